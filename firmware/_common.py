@@ -1,0 +1,132 @@
+"""What the C firmware and the Python reference share: errors, the rules for
+values the host writes, the checks on position arrays, the address.c text.
+
+Nothing here knows the variable layout: each implementation has its own.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import numbers
+import os
+import tempfile
+from dataclasses import dataclass
+
+import numpy as np
+
+BASE_ADDRESS = 0x00030000
+"""Word address of the first firmware variable (see firmware/servo_vars.h)."""
+
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
+UINT32_MAX = 2**32 - 1
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+class FirmwareError(Exception):
+    """Base class of the firmware's errors."""
+
+
+class AddressError(FirmwareError, LookupError):
+    """A word address outside the firmware's map."""
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One host-visible firmware variable.
+
+    kind is ``"f"`` (float32), ``"i"`` (int32) or ``"u"`` (uint32); ``offset``
+    is in 32-bit words from :data:`BASE_ADDRESS`; ``count`` is 1 for scalars.
+    """
+
+    name: str
+    kind: str
+    count: int
+    offset: int
+    initial: float
+
+    @property
+    def address(self) -> int:
+        return BASE_ADDRESS + self.offset
+
+
+def unknown_name(name: str, names) -> KeyError:
+    """The KeyError for an unknown variable, listing the closest names."""
+    close = difflib.get_close_matches(str(name), list(names), n=5, cutoff=0.5)
+    hint = f"; closest: {', '.join(close)}" if close else ""
+    return KeyError(f"no firmware variable {name!r}{hint}")
+
+
+def checked_value(var: Variable, value):
+    """The value `value` becomes in `var`, or a clear error.
+
+    float variables take any real number (NaN and inf included: the host can
+    write them, the firmware must survive them) within float32 range; int and
+    uint variables take integral values within their 32-bit range.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{var.name} takes a number, not {type(value).__name__}")
+    if var.kind == "f":
+        x = float(value)
+        if math.isfinite(x) and abs(x) > FLOAT32_MAX:
+            raise ValueError(f"{var.name} is a float32: {x!r} is out of its range")
+        return x
+    x = float(value) if not isinstance(value, numbers.Integral) else int(value)
+    if isinstance(x, float) and not (math.isfinite(x) and x == math.floor(x)):
+        raise ValueError(f"{var.name} is an integer variable: {value!r} is not a whole number")
+    n = int(x)
+    lo, hi = (INT32_MIN, INT32_MAX) if var.kind == "i" else (0, UINT32_MAX)
+    if not lo <= n <= hi:
+        raise ValueError(f"{var.name} is a 32-bit {'int' if var.kind == 'i' else 'unsigned'}: {n} is out of range")
+    return n
+
+
+def checked_positions(pos) -> np.ndarray:
+    """`pos` as a C-contiguous int32 array of shape (n, 2), or a clear error."""
+    arr = np.asarray(pos)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ValueError(f"pos must have shape (n, 2): one row (pos1, pos2) per tick; got shape {arr.shape}")
+    if arr.dtype.kind not in "iu":
+        raise TypeError(f"pos must hold integer resolver counts; got dtype {arr.dtype}")
+    if arr.size and (arr.min() < INT32_MIN or arr.max() > INT32_MAX):
+        raise ValueError("pos values must fit in int32 resolver counts")
+    return np.ascontiguousarray(arr, dtype=np.int32)
+
+
+def checked_count(name: str, value) -> int:
+    """A resolver count for tick(): an int within int32."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer resolver count, not {type(value).__name__}")
+    n = int(value)
+    if not INT32_MIN <= n <= INT32_MAX:
+        raise ValueError(f"{name} = {n} does not fit in an int32 resolver count")
+    return n
+
+
+def address_c_text(variables) -> str:
+    """The lab's address map: one C declaration per variable.
+
+    ``unsigned long addr_VF_kp1 = 0x000300A4;`` -- the form the seed's Rpl.c
+    includes and its read_parameter() parses (8 hex digits after ``0x``).
+    """
+    lines = [f"unsigned long addr_{v.name} = 0x{v.address:08X};\n" for v in variables]
+    return "".join(lines)
+
+
+def write_atomically(path, text: str) -> None:
+    """Write `text` to `path` through a temporary file in the same folder."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.basename(path))
+    try:
+        with os.fdopen(fd, "w", newline="\n") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise

@@ -1,0 +1,744 @@
+/*
+ * servo.c -- the seed's DSP servo firmware, cleaned up.
+ *
+ * Source: thesis Appendix A.1 `Servo.c` (init_control, control, savedata,
+ * display, Common_part, LuGre_part, adaptive_part).  One call of
+ * servo_control() is one 2 ms interrupt of the TMS320C30: the executive has
+ * put the resolver counts into pos1/pos2, the routine leaves D/A counts in
+ * u1/u2 and the two real-time plot channels in User1/User2.
+ *
+ * Arithmetic is the seed's, operation for operation: every variable is an
+ * IEEE single `float`, and wherever the seed mixes in a double (a double
+ * literal such as 2.0, or the double-valued cos/sin/exp/fabs of math.h) the
+ * promotion is written out with casts, marked "double:".  Build flags that
+ * keep this exact are pinned in firmware/_build.py (no FP contraction, no
+ * fast math).
+ *
+ * Differences from the seed, each deliberate (docs: firmware/README.md):
+ *   F1  ddq1/ddq2 are computed on every tracking tick as (dq - olddq)/Ts
+ *       [rad/s^2]; the seed computed them only in mode 7, and there as
+ *       c2r*(dq - olddq)/Ts, so save mode 3 logged a stale, mis-scaled value.
+ *   F2  every (int) conversion of a float is checked: NaN, +-inf or a value
+ *       outside int32 gives 0 and increments VI_faults (undefined in C).
+ *   F3  trajectory rows are read at min(max(i, 0), PTS-1): a host-written
+ *       VI_PTS > PTS or a negative i can no longer read past the tables.
+ *   F4  i and the cycle-end arithmetic wrap like 32-bit registers instead
+ *       of overflowing (undefined in C) for host-written extremes.
+ *   F5  OCR repairs of the scan: `taulmax` is tau1max, `Fc1=1.857, Fs1=11,`
+ *       ends with `;`, `)` closing blocks is `}`.
+ * None of F1-F5 changes u1, u2, User1, User2 or any VF_/VI_ variable for
+ * finite inputs with 0 <= i and VI_PTS <= PTS.
+ */
+#include "servo.h"
+
+#include <float.h>
+#include <math.h>
+#include <string.h>
+
+/* ------------------------------------------------------------------ */
+/* helpers                                                             */
+
+/* The seed's (int)x, defined for every x (F2). */
+static int32_t truncate_to_int(servo_state *s, float x)
+{
+    if (x >= -2147483648.0f && x < 2147483648.0f)
+        return (int32_t)x;
+    s->VI_faults++;
+    return 0;
+}
+
+/* The seed's -(int)x; -(INT32_MIN) would overflow, so it is a fault too. */
+static int32_t negated_truncation(servo_state *s, float x)
+{
+    int32_t v = truncate_to_int(s, x);
+    if (v == INT32_MIN) {
+        s->VI_faults++;
+        return 0;
+    }
+    return -v;
+}
+
+/* 32-bit register arithmetic (F4): wraps, never undefined. */
+static int32_t wrap_add(int32_t a, int32_t b)
+{
+    return (int32_t)((uint32_t)a + (uint32_t)b);
+}
+
+/* x = (x>max)?max:x; x = (x<-max)?-max:x;  (the seed's tracking/hold clamp) */
+static float clamp_both(float x, float max)
+{
+    x = (x > max) ? max : x;
+    x = (x < -max) ? -max : x;
+    return x;
+}
+
+/* if(x>max)x=max; else if(x<-max)x=-max;  (the seed's mode-7 clamp) */
+static float clamp_either(float x, float max)
+{
+    if (x > max)
+        x = max;
+    else if (x < -max)
+        x = -max;
+    return x;
+}
+
+/* ------------------------------------------------------------------ */
+/* init                                                                */
+
+static const servo_var VARIABLES[] = {
+#define SERVO_ROW_SCALAR(kind, name, init) \
+    {#name, SERVO_KIND_##kind, 1u, (uint32_t)(offsetof(servo_state, name) / 4u), (double)(init)},
+#define SERVO_ROW_ARRAY(kind, name, count) \
+    {#name, SERVO_KIND_##kind, (uint32_t)(count), (uint32_t)(offsetof(servo_state, name) / 4u), 0.0},
+    SERVO_VARIABLES(SERVO_ROW_SCALAR, SERVO_ROW_ARRAY)
+#undef SERVO_ROW_SCALAR
+#undef SERVO_ROW_ARRAY
+};
+
+#define N_VARIABLES ((int)(sizeof VARIABLES / sizeof VARIABLES[0]))
+
+_Static_assert(sizeof(servo_state) % 4 == 0, "servo_state must be whole words");
+_Static_assert(sizeof(float) == 4, "float must be IEEE single");
+
+/* init_control() of the seed. */
+void servo_init_control(servo_state *s)
+{
+    s->i = 0;
+    s->k = 0;
+    s->VI_PTS = 1300;
+    s->Ts = (float)0.002;
+    s->r1 = 0;
+    s->r2 = 0;
+    s->User_Data[0] = 0;
+    s->VF_CYCNUM = 1;
+    s->serr1 = 0;
+    s->serr2 = 0;
+}
+
+/* Static initial values of every variable (the seed's initialisers, each a
+ * double constant rounded once to the variable's kind), then init_control(). */
+void servo_init(servo_state *s)
+{
+    unsigned char *words = (unsigned char *)s;
+    memset(s, 0, sizeof *s);
+    for (int v = 0; v < N_VARIABLES; v++) {
+        const servo_var *var = &VARIABLES[v];
+        for (uint32_t e = 0; e < var->count; e++) {
+            unsigned char *word = words + 4u * (var->offset + e);
+            if (var->kind == SERVO_KIND_F) {
+                float f = (float)var->initial;
+                memcpy(word, &f, 4);
+            } else if (var->kind == SERVO_KIND_I) {
+                int32_t n = (int32_t)var->initial;
+                memcpy(word, &n, 4);
+            } else {
+                uint32_t n = (uint32_t)var->initial;
+                memcpy(word, &n, 4);
+            }
+        }
+    }
+    servo_init_control(s);
+}
+
+/* ------------------------------------------------------------------ */
+/* the control-law parts of the seed                                   */
+
+/* Common_part(): reference velocity/acceleration and regressor.
+ *   qdot_r  = qdot_d  - Lp e     - Li int(e)        (eq. 3.18, PI sliding)
+ *   qddot_r = qddot_d - Lp edot  - Li e
+ *   s       = qdot - qdot_r                          (ev)
+ *   Y(q, qdot, qdot_r, qddot_r), eq. 3.12, row 1: [qddr1, qddr2, Yp13]
+ *                                     row 2: [0, qddr1+qddr2, Yp23] */
+static void common_part(servo_state *s)
+{
+    s->dq1r = s->dq1d - s->rate_fv * (s->VF_lamap1 * s->err1 + s->VF_lamai1 * s->serr1);
+    s->dq2r = s->dq2d - s->rate_fv * (s->VF_lamap2 * s->err2 + s->VF_lamai2 * s->serr2);
+
+    s->ddq1r = s->ddq1d - s->rate_fv * (s->VF_lamap1 * s->derr1 + s->VF_lamai1 * s->err1);
+    s->ddq2r = s->ddq2d - s->rate_fv * (s->VF_lamap2 * s->derr2 + s->VF_lamai2 * s->err2);
+
+    s->ev1 = s->dq1 - s->dq1r;
+    s->ev2 = s->dq2 - s->dq2r;
+
+    /* Yp13 = c2*(2*qddr1 + qddr2) - (qd2*qdr1 + (qd1+qd2)*qdr2)*s2
+     * double: 2.0 is a double literal, so the first product is double;
+     * the second term is all float, promoted for the subtraction. */
+    s->Yp13 = (float)((double)s->c2 * (2.0 * (double)s->ddq1r + (double)s->ddq2r)
+                      - (double)((s->dq2 * s->dq1r + (s->dq1 + s->dq2) * s->dq2r) * s->s2));
+    s->Yp11 = s->ddq1r;
+    s->Yp12 = s->ddq2r;
+
+    s->Yp21 = 0;
+    s->Yp22 = s->ddq1r + s->ddq2r;
+    s->Yp23 = s->c2 * s->ddq1r + s->s2 * s->dq1 * s->dq1r;
+}
+
+/* LuGre_part(): dual observer of the bristle state and friction-parameter
+ * adaptation, eq. 3.36-3.37 discretised by forward Euler at Ts:
+ *   g(v)    = Fc + (Fs - Fc) exp(-(v/vs)^2)            (eq. 2.18)
+ *   varphi  = |v| / g(v)
+ *   z0     += (v - varphi z0 - s) Ts
+ *   z1     += (v - varphi (z1 - s)) Ts
+ *   beta0  -= gamma0 s z0 Ts;  beta1 += gamma1 s varphi z1 Ts;
+ *   beta3  -= gamma3 s qdot_r Ts */
+static void lugre_part(servo_state *s)
+{
+    /* double: fabs and exp are double; -dq*dq*inv_vs is float. */
+    s->varphi1 = (float)(fabs((double)s->dq1)
+                         / ((double)s->Fc1 + (double)(s->Fs1 - s->Fc1)
+                                                 * exp((double)(-s->dq1 * s->dq1 * s->inv_vs1))));
+    s->VF_z01 = s->VF_z01 + (s->dq1 - s->varphi1 * s->VF_z01 - s->ev1) * s->Ts;
+    s->VF_z11 = s->VF_z11 + (s->dq1 - s->varphi1 * (s->VF_z11 - s->ev1)) * s->Ts;
+    s->VF_beta01 = s->VF_beta01 - (s->VF_gamma01 * s->ev1 * s->VF_z01) * s->Ts;
+    s->VF_beta11 = s->VF_beta11 + (s->VF_gamma11 * s->ev1 * s->varphi1 * s->VF_z11) * s->Ts;
+    s->VF_beta31 = s->VF_beta31 - (s->VF_gamma31 * s->ev1 * s->dq1r) * s->Ts;
+
+    s->varphi2 = (float)(fabs((double)s->dq2)
+                         / ((double)s->Fc2 + (double)(s->Fs2 - s->Fc2)
+                                                 * exp((double)(-s->dq2 * s->dq2 * s->inv_vs2))));
+    s->VF_z02 = s->VF_z02 + (s->dq2 - s->varphi2 * s->VF_z02 - s->ev2) * s->Ts;
+    s->VF_z12 = s->VF_z12 + (s->dq2 - s->varphi2 * (s->VF_z12 - s->ev2)) * s->Ts;
+    s->VF_beta02 = s->VF_beta02 - (s->VF_gamma02 * s->ev2 * s->VF_z02) * s->Ts;
+    s->VF_beta12 = s->VF_beta12 + (s->VF_gamma12 * s->ev2 * s->varphi2 * s->VF_z12) * s->Ts;
+    s->VF_beta32 = s->VF_beta32 - (s->VF_gamma32 * s->ev2 * s->dq2r) * s->Ts;
+}
+
+/* adaptive_part(): gradient adaptation, eq. 3.31-3.32 by forward Euler:
+ *   p_hat  -= Gamma_p Y^T s Ts
+ *   f_hat  -= gamma_f qdot_r s Ts                 (viscous, ACS)
+ *   g_hat  -= gamma_g sgn(qdot_r) s Ts            (Coulomb, ACS) */
+static void adaptive_part(servo_state *s)
+{
+    s->tmp3 = s->VF_gAmmap1 * s->Yp11 * s->ev1 * s->Ts;
+    s->VF_p1 = s->VF_p1 - s->tmp3;
+
+    s->tmp3 = s->VF_gAmmap2 * (s->Yp12 * s->ev1 + s->Yp22 * s->ev2) * s->Ts;
+    s->VF_p2 = s->VF_p2 - s->tmp3;
+
+    s->tmp3 = s->VF_gAmmap3 * (s->Yp13 * s->ev1 + s->Yp23 * s->ev2) * s->Ts;
+    s->VF_p3 = s->VF_p3 - s->tmp3;
+
+    s->tmp3 = s->VF_gAmmaf1 * s->dq1r * s->ev1 * s->Ts;
+    s->VF_f1 = s->VF_f1 - s->tmp3;
+
+    s->tmp3 = s->VF_gAmmaf2 * s->dq2r * s->ev2 * s->Ts;
+    s->VF_f2 = s->VF_f2 - s->tmp3;
+
+    if (s->dq1r > 0)
+        s->tmp3 = s->VF_gAmmag1 * s->ev1 * s->Ts;
+    else
+        s->tmp3 = -s->VF_gAmmag1 * s->ev1 * s->Ts;
+    s->VF_g1 = s->VF_g1 - s->tmp3;
+
+    if (s->dq2r > 0)
+        s->tmp3 = s->VF_gAmmag2 * s->ev2 * s->Ts;
+    else
+        s->tmp3 = -s->VF_gAmmag2 * s->ev2 * s->Ts;
+    s->VF_g2 = s->VF_g2 - s->tmp3;
+}
+
+/* ------------------------------------------------------------------ */
+/* the branches of control()                                           */
+
+/* controlflag 100 / 98 / 97: zero output, run ended, hold reference set. */
+static void stop_and_set_hold(servo_state *s, float hold1, float hold2)
+{
+    s->i = 0;
+    s->k = 0;
+    s->u1 = 0;
+    s->u2 = 0;
+    s->ref1 = hold1;
+    s->ref2 = hold2;
+    s->Host_Trigger = 0.0f;
+}
+
+/* controlflag 99: every adaptive variable back to its VVFF_ default, then
+ * controlflag 0.  The outputs u1, u2 are left as they were (the seed's
+ * `goto m1` skips them). */
+static void restore_adaptive_defaults(servo_state *s)
+{
+    s->VF_lamap2 = (float)VVFF_lamap2;
+    s->VF_lamai2 = (float)VVFF_lamai2;
+    s->VF_Fv2 = (float)VVFF_Fv2;
+    s->VF_beta32 = (float)VVFF_beta32;
+    s->VF_beta02 = (float)VVFF_beta02;
+    s->VF_beta12 = (float)VVFF_beta12;
+    s->VF_gamma02 = (float)VVFF_gamma02;
+    s->VF_gamma12 = (float)VVFF_gamma12;
+    s->VF_gamma32 = (float)VVFF_gamma32;
+    s->VF_z02 = (float)VVFF_z02;
+    s->VF_z12 = (float)VVFF_z12;
+
+    s->VF_lamap1 = (float)VVFF_lamap1;
+    s->VF_lamai1 = (float)VVFF_lamai1;
+    s->VF_Fv1 = (float)VVFF_Fv1;
+    s->VF_beta31 = (float)VVFF_beta31;
+    s->VF_beta01 = (float)VVFF_beta01;
+    s->VF_beta11 = (float)VVFF_beta11;
+    s->VF_gamma01 = (float)VVFF_gamma01;
+    s->VF_gamma11 = (float)VVFF_gamma11;
+    s->VF_gamma31 = (float)VVFF_gamma31;
+    s->VF_z01 = (float)VVFF_z01;
+    s->VF_z11 = (float)VVFF_z11;
+
+    s->VF_p1 = (float)VVFF_p1;
+    s->VF_p2 = (float)VVFF_p2;
+    s->VF_p3 = (float)VVFF_p3;
+    s->VF_f1 = (float)VVFF_f1;
+    s->VF_f2 = (float)VVFF_f2;
+    s->VF_g1 = (float)VVFF_g1;
+    s->VF_g2 = (float)VVFF_g2;
+    s->VF_gAmmap1 = (float)VVFF_gAmmap1;
+    s->VF_gAmmap2 = (float)VVFF_gAmmap2;
+    s->VF_gAmmap3 = (float)VVFF_gAmmap3;
+    s->VF_gAmmaf1 = (float)VVFF_gAmmaf1;
+    s->VF_gAmmaf2 = (float)VVFF_gAmmaf2;
+    s->VF_gAmmag1 = (float)VVFF_gAmmag1;
+    s->VF_gAmmag2 = (float)VVFF_gAmmag2;
+
+    s->VF_controlflag = 0;
+}
+
+/* controlflag 7: go to (VF_q1, VF_q2) with PID.
+ *   e = c2r*q - q_target;  tau = kp e + kd edot + ki int(e);  u = -(int)(tau t2c) */
+static void go_to_point(servo_state *s)
+{
+    s->olderr1 = s->err1;
+    s->olderr2 = s->err2;
+
+    s->err1 = s->c2r * s->qq1 - s->VF_q1;
+    s->err2 = s->c2r * s->qq2 - s->VF_q2;
+
+    s->derr1 = (s->err1 - s->olderr1) / s->Ts;
+    s->derr2 = (s->err2 - s->olderr2) / s->Ts;
+
+    s->serr1 += s->err1 * s->Ts;
+    s->serr2 += s->err2 * s->Ts;
+
+    s->dq1 = s->c2r * (s->qq1 - s->oldq1) / s->Ts;
+    s->dq2 = s->c2r * (s->qq2 - s->oldq2) / s->Ts;
+
+    s->ddq1 = (s->dq1 - s->olddq1) / s->Ts; /* F1: the seed has c2r*(...) */
+    s->ddq2 = (s->dq2 - s->olddq2) / s->Ts;
+
+    s->oldq1 = s->qq1;
+    s->oldq2 = s->qq2;
+    s->olddq1 = s->dq1;
+    s->olddq2 = s->dq2;
+
+    s->tmp1 = (s->kp1 * s->err1 + s->kd1 * s->derr1 + s->ki1 * s->serr1);
+    s->tmp2 = (s->kp2 * s->err2 + s->kd2 * s->derr2 + s->ki2 * s->serr2);
+
+    s->tmp2 = clamp_either(s->tmp2, s->tau2max);
+    s->tmp1 = clamp_either(s->tmp1, s->tau1max);
+
+    s->u1 = negated_truncation(s, s->tmp1 * s->t2c_1);
+    s->u2 = negated_truncation(s, s->tmp2 * s->t2c_2);
+}
+
+/* Hold at (hold1, hold2) counts with PID: the trigger-off branch (at
+ * ref1, ref2) and the after-the-cycles branch (at r1, r2).
+ *   e = c2r*(q - hold);  tau = kp e + kd edot + ki int(e);  u = -(int)(tau t2c) */
+static void hold_with_pid(servo_state *s, float hold1, float hold2)
+{
+    s->olderr1 = s->err1;
+    s->olderr2 = s->err2;
+    s->err1 = s->c2r * (float)(s->qq1 - hold1);
+    s->err2 = s->c2r * (float)(s->qq2 - hold2);
+    s->derr1 = (s->err1 - s->olderr1) / s->Ts;
+    s->derr2 = (s->err2 - s->olderr2) / s->Ts;
+    s->serr1 += s->err1 * s->Ts;
+    s->serr2 += s->err2 * s->Ts;
+    s->oldq1 = s->qq1;
+    s->oldq2 = s->qq2;
+
+    s->tmp1 = (s->kp1 * s->err1 + s->kd1 * s->derr1 + s->ki1 * s->serr1);
+    s->tmp2 = (s->kp2 * s->err2 + s->kd2 * s->derr2 + s->ki2 * s->serr2);
+
+    s->tmp1 = clamp_both(s->tmp1, s->tau1max);
+    s->tmp2 = clamp_both(s->tmp2, s->tau2max);
+
+    s->u1 = negated_truncation(s, s->tmp1 * s->t2c_1);
+    s->u2 = negated_truncation(s, s->tmp2 * s->t2c_2);
+}
+
+/* The torque of the tracking controller selected by controlflag. */
+static void tracking_torque(servo_state *s)
+{
+    switch (s->controlflag) {
+    case 10: /* PD: tau = -(Kp e + Kd edot) */
+        s->tau1 = -(s->kp1 * s->err1 + s->kd1 * s->derr1);
+        s->tau2 = -(s->kp2 * s->err2 + s->kd2 * s->derr2);
+        break;
+    case 1: /* ACS, eq. 3.30: tau = Y p_hat - Kv s + f_hat qdot_r + g_hat sgn(qdot_r) */
+        common_part(s);
+        adaptive_part(s);
+        s->tau1 = (s->Yp11 * s->VF_p1 + s->Yp12 * s->VF_p2 + s->Yp13 * s->VF_p3)
+                  - s->VF_Fv1 * s->rate_fv * s->ev1;
+        if (s->dq1r > 0)
+            s->tau1 += s->VF_f1 * s->dq1r + s->VF_g1;
+        else
+            s->tau1 += s->VF_f1 * s->dq1r - s->VF_g1;
+        s->tau2 = (s->Yp22 * s->VF_p2 + s->Yp23 * s->VF_p3) - s->VF_Fv2 * s->rate_fv * s->ev2;
+        if (s->dq2r > 0)
+            s->tau2 += s->VF_f2 * s->dq2r + s->VF_g2;
+        else
+            s->tau2 += s->VF_f2 * s->dq2r - s->VF_g2;
+        break;
+    case 4: /* AC, eq. 3.19: tau = Y p_hat - Kv s */
+        common_part(s);
+        adaptive_part(s);
+        s->tau1 = (s->Yp11 * s->VF_p1 + s->Yp12 * s->VF_p2 + s->Yp13 * s->VF_p3)
+                  - s->VF_Fv1 * s->rate_fv * s->ev1;
+        s->tau2 = (s->Yp22 * s->VF_p2 + s->Yp23 * s->VF_p3) - s->VF_Fv2 * s->rate_fv * s->ev2;
+        break;
+    case 2: /* ACD, eq. 3.35: AC + beta3 qdot + beta0 z0_hat - varphi beta1 z1_hat */
+        common_part(s);
+        lugre_part(s);
+        adaptive_part(s);
+        s->tau1 = (s->Yp11 * s->VF_p1 + s->Yp12 * s->VF_p2 + s->Yp13 * s->VF_p3)
+                  - s->VF_Fv1 * s->rate_fv * s->ev1;
+        s->tau1 = s->tau1 + s->VF_beta31 * s->dq1 + s->VF_beta01 * s->VF_z01
+                  - s->varphi1 * s->VF_beta11 * s->VF_z11;
+        s->tau2 = (s->Yp22 * s->VF_p2 + s->Yp23 * s->VF_p3) - s->VF_Fv2 * s->rate_fv * s->ev2;
+        s->tau2 = s->tau2 + s->VF_beta32 * s->dq2 + s->VF_beta02 * s->VF_z02
+                  - s->varphi2 * s->VF_beta12 * s->VF_z12;
+        break;
+    case 8: /* CT with nominal p1..p3 + LuGre compensation */
+        common_part(s);
+        lugre_part(s);
+        s->tau2 = s->Yp22 * s->p2 + s->Yp23 * s->p3 - s->VF_Fv2 * s->ev2 + s->VF_beta32 * s->dq2
+                  + s->VF_beta02 * s->VF_z02 - s->varphi2 * s->VF_beta12 * s->VF_z12;
+        s->tau1 = s->ddq1r * s->p1 + s->ddq2r * s->p2 + s->Yp13 * s->p3 - s->VF_Fv1 * s->ev1
+                  + s->VF_beta31 * s->dq1 + s->VF_beta01 * s->VF_z01
+                  - s->varphi1 * s->VF_beta11 * s->VF_z11;
+        break;
+    case 3: /* CT, eq. 3.8 as the seed codes it: tau = Y(nominal p) - Kv s */
+        common_part(s);
+        s->tau2 = s->Yp22 * s->p2 + s->Yp23 * s->p3 - s->VF_Fv2 * s->ev2;
+        s->tau1 = s->ddq1r * s->p1 + s->ddq2r * s->p2 + s->Yp13 * s->p3 - s->VF_Fv1 * s->ev1;
+        break;
+    default:
+        s->tau1 = 0.0f;
+        s->tau2 = 0.0f;
+        break;
+    }
+}
+
+/* savedata(): append the values of save mode iSave to TF_output at k. */
+static void save(servo_state *s, float value)
+{
+    s->TF_output[s->k] = value;
+    s->k++;
+}
+
+static void savedata(servo_state *s)
+{
+    switch (s->iSave) {
+    case 0:
+        save(s, s->err1); save(s, s->err2); save(s, s->dq1); save(s, s->dq2);
+        save(s, (float)s->u1); save(s, (float)s->u2);
+        save(s, s->VF_z01); save(s, s->VF_z02);
+        save(s, s->VF_beta02); save(s, s->VF_beta12); save(s, s->VF_beta32);
+        save(s, s->VF_beta01); save(s, s->VF_beta11); save(s, s->VF_beta31);
+        break;
+    case 1: save(s, s->dq1); save(s, s->dq2); break;
+    case 2: save(s, s->VF_beta02); save(s, s->VF_beta12); save(s, s->VF_beta32); break;
+    case 3: save(s, s->ddq1); save(s, s->ddq2); break;
+    case 4: save(s, s->VF_beta01); save(s, s->VF_beta11); save(s, s->VF_beta31); break;
+    case 5: save(s, s->err1); save(s, s->err2); break;
+    case 6:
+        save(s, s->err1); save(s, s->err2); save(s, s->dq1); save(s, s->dq2);
+        save(s, (float)s->u1); save(s, (float)s->u2);
+        save(s, s->VF_p1); save(s, s->VF_p2); save(s, s->VF_p3);
+        save(s, s->VF_f1); save(s, s->VF_f2); save(s, s->VF_g1); save(s, s->VF_g2);
+        break;
+    case 7: save(s, s->VF_p1); save(s, s->VF_p2); save(s, s->VF_p3); break;
+    case 8: save(s, s->VF_f1); save(s, s->VF_f2); break;
+    case 9: save(s, s->VF_g1); save(s, s->VF_g2); break;
+    case 10: save(s, s->VF_f1); save(s, s->VF_g1); break;
+    case 11: save(s, s->VF_f2); save(s, s->VF_g2); break;
+    case 12: save(s, s->VF_beta02); save(s, s->VF_beta12); break;
+    case 13: save(s, s->VF_beta32); save(s, s->VF_beta01); break;
+    case 14: save(s, s->VF_beta11); save(s, s->VF_beta31); break;
+    case 15: save(s, s->VF_p1); save(s, s->VF_p2); break;
+    case 16: save(s, s->VF_p2); save(s, s->VF_p3); break;
+    case 17: save(s, s->VF_z01); save(s, s->VF_z11); break;
+    case 18: save(s, s->VF_z02); save(s, s->VF_z12); break;
+    default: break;
+    }
+}
+
+/* display(): the two real-time plot channels of display mode VF_display. */
+static void display(servo_state *s)
+{
+    s->iDisplay = truncate_to_int(s, s->VF_display);
+    switch (s->iDisplay) {
+    case 0: s->User1 = s->err1 * 50; s->User2 = s->err2 * 50; break;
+    case 1: s->User1 = (float)s->u1 / s->t2c_1; s->User2 = (float)s->u2 / s->t2c_2; break;
+    case 2: s->User1 = s->VF_z02; s->User2 = s->VF_z12; break;
+    case 3: s->User1 = s->VF_z01; s->User2 = s->VF_z11; break;
+    case 4: s->User1 = s->VF_beta02; s->User2 = s->VF_beta12; break;
+    case 5: s->User1 = s->VF_beta02; s->User2 = s->VF_beta32; break;
+    case 6: s->User1 = s->VF_beta12; s->User2 = s->VF_beta32; break;
+    case 7: s->User1 = s->VF_beta01; s->User2 = s->VF_beta11; break;
+    case 8: s->User1 = s->VF_beta01; s->User2 = s->VF_beta31; break;
+    case 9: s->User1 = s->VF_beta11; s->User2 = s->VF_beta31; break;
+    case 10: s->User1 = s->VF_p1; s->User2 = s->VF_p2; break;
+    case 11: s->User1 = s->VF_p2; s->User2 = s->VF_p3; break;
+    case 12: s->User1 = s->VF_p1; s->User2 = s->VF_p3; break;
+    case 13: s->User1 = s->VF_f1; s->User2 = s->VF_f2; break;
+    case 14: s->User1 = s->VF_g1; s->User2 = s->VF_g2; break;
+    case 15: s->User1 = s->VF_f1; s->User2 = s->VF_g1; break;
+    case 16: s->User1 = s->VF_f2; s->User2 = s->VF_g2; break;
+    case 17: s->User1 = s->q1d; s->User2 = s->q2d; break;
+    case 18: s->User1 = s->dq1d; s->User2 = s->dq2d; break;
+    case 19: s->User1 = s->ddq1d; s->User2 = s->ddq2d; break;
+    default: break;
+    }
+}
+
+/* The end of one pass over the table (i == VI_PTS-1): latch the hold point,
+ * count the cycle, publish the cycle's |e| sums, and on the save trigger
+ * (VF_csaveflag == 100) switch to the saved controller and save mode. */
+static void end_of_cycle(servo_state *s)
+{
+    s->r1 = s->qq1;
+    s->r2 = s->qq2;
+    s->VF_CYCNUM = s->VF_CYCNUM - 1.0f;
+
+    s->VF_abs_err1 = s->abs_err1;
+    s->VF_abs_err2 = s->abs_err2;
+    s->abs_err1 = 0;
+    s->abs_err2 = 0;
+
+    s->iSave = truncate_to_int(s, s->VF_csaveflag);
+    if (s->iSave == 100) {
+        s->iSave = truncate_to_int(s, s->VF_controlflag1);
+        s->VF_controlflag = (float)s->iSave;
+        s->k = 0;
+        s->VF_CYCNUM = 7;
+        s->iSave = truncate_to_int(s, s->VF_csaveflag1);
+        s->VF_csaveflag = (float)s->iSave;
+    }
+
+    if (s->VF_CYCNUM > 0)
+        s->i = -1;
+    else
+        s->i = wrap_add(s->VI_PTS, 10);
+}
+
+/* One tick along the trajectory table (Host_Trigger == 1, i < pts). */
+static void track_row(servo_state *s)
+{
+    int32_t row = s->i < 0 ? 0 : (s->i >= SERVO_PTS ? SERVO_PTS - 1 : s->i); /* F3 */
+
+    s->q1d = s->TF_q1[row];
+    s->q2d = s->TF_q2[row];
+    s->dq1d = s->TF_dq1[row];
+    s->dq2d = s->TF_dq2[row];
+    s->ddq1d = s->TF_ddq1[row];
+    s->ddq2d = s->TF_ddq2[row];
+
+    s->olderr1 = s->err1;
+    s->olderr2 = s->err2;
+    s->err1 = s->c2r * s->qq1 - s->q1d;
+    s->err2 = s->c2r * s->qq2 - s->q2d;
+
+    s->derr1 = (s->err1 - s->olderr1) / s->Ts;
+    s->derr2 = (s->err2 - s->olderr2) / s->Ts;
+
+    s->serr1 += s->err1 * s->Ts;
+    s->serr2 += s->err2 * s->Ts;
+
+    s->abs_err1 = (s->err1 > 0) ? s->abs_err1 + s->err1 : s->abs_err1 - s->err1;
+    s->abs_err2 = (s->err2 > 0) ? s->abs_err2 + s->err2 : s->abs_err2 - s->err2;
+
+    s->dq1 = s->c2r * (s->qq1 - s->oldq1) / s->Ts;
+    s->dq2 = s->c2r * (s->qq2 - s->oldq2) / s->Ts;
+
+    s->ddq1 = (s->dq1 - s->olddq1) / s->Ts; /* F1 */
+    s->ddq2 = (s->dq2 - s->olddq2) / s->Ts;
+    s->olddq1 = s->dq1;
+    s->olddq2 = s->dq2;
+
+    s->oldq1 = s->qq1;
+    s->oldq2 = s->qq2;
+
+    s->rate_fv = 1.0f;
+    /* double: cos and sin are double; the argument is a float product. */
+    s->c2 = (float)cos((double)(s->qq2 * s->c2r));
+    s->s2 = (float)sin((double)(s->qq2 * s->c2r));
+    s->tmp2 = 100.0f;
+
+    tracking_torque(s);
+
+    s->tau1 = clamp_both(s->tau1, s->tau1max);
+    s->tau2 = clamp_both(s->tau2, s->tau2max);
+
+    s->u1 = truncate_to_int(s, s->tau1 * s->t2c_1);
+    s->u2 = truncate_to_int(s, s->tau2 * s->t2c_2);
+
+    if (s->i == wrap_add(s->VI_PTS, -1))
+        end_of_cycle(s);
+
+    s->i = wrap_add(s->i, 1);
+
+    if (s->k < SERVO_SAVE_GUARD)
+        savedata(s);
+}
+
+/* control(): one 2 ms interrupt. */
+void servo_control(servo_state *s)
+{
+    s->qq1 = (float)s->pos1;
+    s->qq2 = (float)s->pos2;
+
+    s->kp1 = s->VF_kp1;
+    s->kp2 = s->VF_kp2;
+    s->kd1 = s->VF_kd1;
+    s->kd2 = s->VF_kd2;
+    s->controlflag = truncate_to_int(s, s->VF_controlflag);
+    s->pts = s->VI_PTS;
+
+    s->tau2max = s->VF_tau2max;
+    s->tau1max = s->VF_tau1max;
+
+    switch (s->controlflag) {
+    case 100: /* inactive */
+    case 98:  /* stay where it is */
+        stop_and_set_hold(s, (float)s->pos1, (float)s->pos2);
+        break;
+    case 97: /* go to zero */
+        stop_and_set_hold(s, 0.0f, 0.0f);
+        break;
+    case 99:
+        restore_adaptive_defaults(s);
+        break;
+    case 7:
+        go_to_point(s);
+        break;
+    default:
+        if (s->Host_Trigger == 1.0f) {
+            if (s->i < s->pts)
+                track_row(s);
+            else
+                hold_with_pid(s, s->r1, s->r2);
+        } else { /* Host_Trigger == 0 (or anything but 1) */
+            s->i = 0;
+            s->k = 0;
+            hold_with_pid(s, s->ref1, s->ref2);
+        }
+        break;
+    }
+    display(s);
+}
+
+void servo_tick(servo_state *s, int32_t pos1, int32_t pos2)
+{
+    s->pos1 = pos1;
+    s->pos2 = pos2;
+    servo_control(s);
+}
+
+/* n ticks: pos[2t], pos[2t+1] in, u[2t], u[2t+1] out. */
+void servo_run(servo_state *s, const int32_t *pos, int32_t *u, size_t n)
+{
+    for (size_t t = 0; t < n; t++) {
+        servo_tick(s, pos[2 * t], pos[2 * t + 1]);
+        u[2 * t] = s->u1;
+        u[2 * t + 1] = s->u2;
+    }
+}
+
+/* ------------------------------------------------------------------ */
+/* the table of host-visible variables                                 */
+
+size_t servo_words(void) { return sizeof(servo_state) / 4u; }
+int servo_var_count(void) { return N_VARIABLES; }
+uint32_t servo_base_address(void) { return SERVO_BASE_ADDRESS; }
+
+const servo_var *servo_var_at(int index)
+{
+    if (index < 0 || index >= N_VARIABLES)
+        return NULL;
+    return &VARIABLES[index];
+}
+
+int servo_find(const char *name)
+{
+    for (int v = 0; v < N_VARIABLES; v++)
+        if (strcmp(VARIABLES[v].name, name) == 0)
+            return v;
+    return SERVO_E_NO_VARIABLE;
+}
+
+/* The variable that holds word `address`, or NULL. */
+static const servo_var *variable_at_address(uint32_t address)
+{
+    if (address < SERVO_BASE_ADDRESS)
+        return NULL;
+    uint32_t offset = address - SERVO_BASE_ADDRESS;
+    int lo = 0, hi = N_VARIABLES - 1;
+    while (lo <= hi) { /* rows are sorted by offset */
+        int mid = lo + (hi - lo) / 2;
+        const servo_var *var = &VARIABLES[mid];
+        if (offset < var->offset)
+            hi = mid - 1;
+        else if (offset >= var->offset + var->count)
+            lo = mid + 1;
+        else
+            return var;
+    }
+    return NULL;
+}
+
+/* GetFloat: the word at `address`, as a double. */
+int servo_peek(const servo_state *s, uint32_t address, double *value)
+{
+    const servo_var *var = variable_at_address(address);
+    if (var == NULL)
+        return SERVO_E_NO_VARIABLE;
+    const unsigned char *word = (const unsigned char *)s + 4u * (address - SERVO_BASE_ADDRESS);
+    if (var->kind == SERVO_KIND_F) {
+        float f;
+        memcpy(&f, word, 4);
+        *value = f;
+    } else if (var->kind == SERVO_KIND_I) {
+        int32_t n;
+        memcpy(&n, word, 4);
+        *value = n;
+    } else {
+        uint32_t n;
+        memcpy(&n, word, 4);
+        *value = n;
+    }
+    return SERVO_OK;
+}
+
+/* PutFloat / PutInt: write `value` in the kind of the variable at `address`.
+ * Nothing is written on an error. */
+int servo_poke(servo_state *s, uint32_t address, double value)
+{
+    const servo_var *var = variable_at_address(address);
+    if (var == NULL)
+        return SERVO_E_NO_VARIABLE;
+    unsigned char *word = (unsigned char *)s + 4u * (address - SERVO_BASE_ADDRESS);
+    if (var->kind == SERVO_KIND_F) {
+        if (isfinite(value) && fabs(value) > FLT_MAX)
+            return SERVO_E_BAD_VALUE;
+        float f = (float)value;
+        memcpy(word, &f, 4);
+    } else if (var->kind == SERVO_KIND_I) {
+        if (!(value >= -2147483648.0 && value <= 2147483647.0) || value != floor(value))
+            return SERVO_E_BAD_VALUE;
+        int32_t n = (int32_t)value;
+        memcpy(word, &n, 4);
+    } else {
+        if (!(value >= 0.0 && value <= 4294967295.0) || value != floor(value))
+            return SERVO_E_BAD_VALUE;
+        uint32_t n = (uint32_t)value;
+        memcpy(word, &n, 4);
+    }
+    return SERVO_OK;
+}

@@ -1,0 +1,112 @@
+/*
+ * servo.h -- the seed's DSP servo firmware (servo.c, thesis Appendix A.1),
+ * cleaned up: all state in one struct per instance, no globals, no malloc,
+ * no I/O.  The caller owns the memory of every `servo_state`.
+ *
+ * Use:
+ *     servo_state s;            (Python: ffi.new("servo_state *"))
+ *     servo_init(&s);           static initial values, then init_control()
+ *     servo_tick(&s, p1, p2);   pos1/pos2 <- resolver counts, one control()
+ *     s.u1, s.u2                D/A counts for the next 2 ms
+ */
+#ifndef SERVO_H
+#define SERVO_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#define SERVO_PTS 2503                 /* rows of TF_q1 ... TF_ddq2 (PTS)   */
+#define SERVO_OUTPUT_WORDS 0x8000      /* TF_output[0x8000]                 */
+#define SERVO_SAVE_GUARD 0x7ff0u       /* savedata() only while k < 0x7ff0  */
+#define SERVO_USER_DATA_WORDS 8        /* executive's User_Data[]: our size */
+#define SERVO_BASE_ADDRESS 0x00030000u /* word address of the first variable */
+
+/* The seed's VVFF_ defaults, restored by controlflag 99. */
+#define VVFF_lamap2 15.0
+#define VVFF_lamai2 0.01
+#define VVFF_Fv2 25.0
+#define VVFF_beta32 0
+#define VVFF_beta02 0
+#define VVFF_beta12 0
+#define VVFF_gamma02 5.0
+#define VVFF_gamma12 5.0
+#define VVFF_gamma32 5.0
+#define VVFF_z02 0.0
+#define VVFF_z12 0.0
+#define VVFF_lamap1 15.0
+#define VVFF_lamai1 0.01
+#define VVFF_Fv1 100.0
+#define VVFF_beta31 0
+#define VVFF_beta01 0
+#define VVFF_beta11 0
+#define VVFF_gamma01 5.0
+#define VVFF_gamma11 5.0
+#define VVFF_gamma31 5.0
+#define VVFF_z01 0.0
+#define VVFF_z11 0.0
+#define VVFF_p1 1.7
+#define VVFF_p2 0.5
+#define VVFF_p3 0.5
+#define VVFF_f1 0.0
+#define VVFF_f2 0.0
+#define VVFF_g1 0.0
+#define VVFF_g2 0.0
+#define VVFF_gAmmap1 1.0
+#define VVFF_gAmmap2 .2
+#define VVFF_gAmmap3 .2
+#define VVFF_gAmmaf1 1
+#define VVFF_gAmmaf2 1
+#define VVFF_gAmmag1 1
+#define VVFF_gAmmag2 1
+
+#include "servo_vars.h"
+
+typedef float servo_F;
+typedef int32_t servo_I;
+typedef uint32_t servo_U;
+
+/* One firmware instance: every variable is one 32-bit word, so the struct
+ * has no padding and word offset == offsetof / 4. */
+typedef struct servo_state {
+#define SERVO_MEMBER_SCALAR(kind, name, init) servo_##kind name;
+#define SERVO_MEMBER_ARRAY(kind, name, count) servo_##kind name[count];
+    SERVO_VARIABLES(SERVO_MEMBER_SCALAR, SERVO_MEMBER_ARRAY)
+#undef SERVO_MEMBER_SCALAR
+#undef SERVO_MEMBER_ARRAY
+} servo_state;
+
+/* Kinds of a variable in the table. */
+enum { SERVO_KIND_F = 0, SERVO_KIND_I = 1, SERVO_KIND_U = 2 };
+
+/* Status codes of the table calls. */
+enum {
+    SERVO_OK = 0,
+    SERVO_E_NO_VARIABLE = -1, /* address outside the map                */
+    SERVO_E_BAD_VALUE = -2,   /* not representable in the variable's kind */
+    SERVO_E_BAD_INDEX = -3    /* table row outside 0 .. count-1          */
+};
+
+/* One row of the table of host-visible variables. */
+typedef struct servo_var {
+    const char *name;
+    int kind;          /* SERVO_KIND_F / _I / _U                 */
+    uint32_t count;    /* 1 for scalars                           */
+    uint32_t offset;   /* word offset from SERVO_BASE_ADDRESS     */
+    double initial;    /* initial value of every element          */
+} servo_var;
+
+void servo_init(servo_state *s);
+void servo_init_control(servo_state *s);
+void servo_control(servo_state *s);
+void servo_tick(servo_state *s, int32_t pos1, int32_t pos2);
+void servo_run(servo_state *s, const int32_t *pos, int32_t *u, size_t n);
+
+size_t servo_words(void);
+int servo_var_count(void);
+const servo_var *servo_var_at(int index);
+int servo_find(const char *name);
+uint32_t servo_base_address(void);
+int servo_peek(const servo_state *s, uint32_t address, double *value);
+int servo_poke(servo_state *s, uint32_t address, double value);
+
+#endif

@@ -1,0 +1,39 @@
+/* cffi declarations of servo.h (cffi's parser takes no preprocessor
+ * includes, so this is kept by hand; the compiler checks it against servo.h
+ * when the extension is built).  The struct is partial: Python reaches the
+ * other members through the variable table. */
+typedef struct servo_state {
+    int32_t pos1;
+    int32_t pos2;
+    int32_t u1;
+    int32_t u2;
+    float ref1;
+    float ref2;
+    float Host_Trigger;
+    float User1;
+    float User2;
+    int32_t VI_faults;
+    ...;
+} servo_state;
+
+typedef struct servo_var {
+    const char *name;
+    int kind;
+    uint32_t count;
+    uint32_t offset;
+    double initial;
+} servo_var;
+
+void servo_init(servo_state *s);
+void servo_init_control(servo_state *s);
+void servo_control(servo_state *s);
+void servo_tick(servo_state *s, int32_t pos1, int32_t pos2);
+void servo_run(servo_state *s, const int32_t *pos, int32_t *u, size_t n);
+
+size_t servo_words(void);
+int servo_var_count(void);
+const servo_var *servo_var_at(int index);
+int servo_find(const char *name);
+uint32_t servo_base_address(void);
+int servo_peek(const servo_state *s, uint32_t address, double *value);
+int servo_poke(servo_state *s, uint32_t address, double value);

@@ -1,0 +1,1 @@
+"""traj package (see README)."""
