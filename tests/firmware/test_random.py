@@ -1,0 +1,92 @@
+"""Random host sessions: hypothesis draws the host's actions (controller,
+trigger, F12, table length, display, targets, gains) and the resolver counts;
+C, reference and the seed's servo.c agree after every tick.  Plus the long
+run: at least 10^5 compared ticks, C against reference."""
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from firmware import Firmware
+from firmware.reference import ReferenceFirmware
+from tests.firmware import seed_oracle
+from tests.firmware.lockstep import Follower, Lockstep, following_positions, sine_tables
+
+FLAGS = [10, 4, 1, 2, 3, 8, 7, 100, 98, 97, 99, 0, 5]
+
+action = st.one_of(
+    st.tuples(st.just("VF_controlflag"), st.sampled_from(FLAGS)),
+    st.tuples(st.just("Host_Trigger"), st.sampled_from([0.0, 1.0, 1.0, 1.0])),
+    st.tuples(st.just("F12"), st.tuples(st.sampled_from(FLAGS[:6]), st.integers(0, 20))),
+    st.tuples(st.just("VI_PTS"), st.integers(1, 2503)),
+    st.tuples(st.just("VF_CYCNUM"), st.integers(-1, 3)),
+    st.tuples(st.just("VF_display"), st.integers(0, 21)),
+    st.tuples(st.sampled_from(["VF_q1", "VF_q2"]), st.floats(-1.5, 1.5)),
+    st.tuples(st.sampled_from(["VF_kp1", "VF_kd2", "VF_gAmmap1", "VF_gamma02", "VF_lamai1", "ki2"]), st.floats(0, 50)),
+    st.tuples(st.sampled_from(["VF_tau1max", "VF_tau2max"]), st.floats(0, 300)),
+)
+segment = st.tuples(st.integers(1, 120), action)
+walk = st.tuples(st.integers(0, 2**31 - 1), st.sampled_from([0.5, 5.0, 80.0]))
+
+
+def apply(ls, act):
+    name, value = act
+    if name == "F12":
+        controller, save_mode = value
+        ls.set("VF_controlflag1", controller)
+        ls.set("VF_csaveflag1", save_mode)
+        ls.set("VF_csaveflag", 100)
+    else:
+        ls.set(name, value)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(segments=st.lists(segment, min_size=1, max_size=12), noise=walk)
+def test_random_host_sessions_match_seed(seed, segments, noise):
+    seed.reset()
+    ls = Lockstep(
+        Firmware(),
+        Follower(ReferenceFirmware()),
+        # F1 changes TF_output in save mode 3 only; the C-vs-reference check covers TF_output
+        Follower(seed, exclude=seed_oracle.EMULATOR_ONLY | seed_oracle.FIXED_IN_EMULATOR, output=False),
+    )
+    ls.load(sine_tables())
+    ls.set("VI_PTS", 200)
+    ls.set("VF_CYCNUM", 2)
+    ls.set("Host_Trigger", 1.0)
+    rng_seed, step = noise
+    total = sum(n for n, _ in segments)
+    pos = following_positions(total, rows=200, seed=rng_seed % 1000, noise_counts=step)
+    at = 0
+    for n, act in segments:
+        apply(ls, act)
+        ls.run(pos[at : at + n])
+        at += n
+
+
+def test_hundred_thousand_ticks_c_against_reference():
+    """10^5 ticks through every tracking controller, save triggers, cycle
+    ends, homing and stops; every scalar compared every tick, TF_output
+    every 250 ticks and at the end."""
+    ls = Lockstep(Firmware(), ReferenceFirmware(), output_every=250)
+    ls.load(sine_tables())
+    ls.set("VI_PTS", 2500)
+    ls.set("VF_CYCNUM", 40)
+    ls.set("Host_Trigger", 1.0)
+    plan = [(10, 0), (4, 7), (1, 6), (2, 0), (3, 5), (8, 2), (2, 17), (7, 0), (10, 18), (2, 4)]
+    pos = following_positions(100_000, rows=2500, seed=11)
+    block = 10_000
+    for n, (flag, save_mode) in enumerate(plan):
+        ls.set("VF_controlflag", flag)
+        ls.set("VF_controlflag1", flag if flag != 7 else 2)
+        ls.set("VF_csaveflag1", save_mode)
+        ls.set("VF_csaveflag", 100)
+        if flag == 7:
+            ls.set("VF_q1", 0.3)
+        ls.run(pos[n * block : (n + 1) * block])
+        if flag == 7:
+            ls.set("Host_Trigger", 1.0)
+            ls.set("VF_CYCNUM", 40)
+    for follower in ls.followers:
+        ls.compare_output(follower.fw)
+    assert ls.ticks == 100_000
