@@ -24,7 +24,11 @@ def tracking(flag, n=800, seed=0, **settings):
         fw[name] = value
     pos = following_positions(n, seed=seed)
     for p1, p2 in pos:
-        before = {name: fw[name] for name in fw.names() if not name.startswith("TF_") and name != "User_Data" and name != "ft_data"}
+        before = {
+            name: fw[name]
+            for name in fw.names()
+            if not name.startswith("TF_") and name != "User_Data" and name != "ft_data"
+        }
         fw.tick(int(p1), int(p2))
         yield before, fw
 

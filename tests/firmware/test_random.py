@@ -3,7 +3,6 @@ trigger, F12, table length, display, targets, gains) and the resolver counts;
 C, reference and the seed's servo.c agree after every tick.  Plus the long
 run: at least 10^5 compared ticks, C against reference."""
 
-import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 

@@ -1,0 +1,45 @@
+# The two commands a user types are `make run` and `make test`; each sets up
+# .venv and installs the project (building the C) when needed.
+
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+SOURCES := pyproject.toml setup.py firmware/_build.py $(wildcard firmware/*.c firmware/*.h)
+SANITIZE_DIR := build/sanitize
+
+.PHONY: help run test bench lint sanitize clean
+
+help: ## list the targets
+	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-9s %s\n", $$1, $$2}'
+
+$(STAMP): $(SOURCES)
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $@
+
+run: $(STAMP) ## set up, then start the main job
+	$(BIN)/python -m firmware demo
+
+test: $(STAMP) lint sanitize ## set up, then the whole test suite (and the sanitizer run)
+	$(BIN)/python -m pytest
+
+bench: $(STAMP) ## print the speed figures
+	$(BIN)/python -m bench
+
+lint: $(STAMP) ## ruff
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+sanitize: $(STAMP) ## the C under ASan + UBSan, against the reference
+	mkdir -p $(SANITIZE_DIR)
+	$(BIN)/python firmware/_build.py --sanitize --outdir $(SANITIZE_DIR) > $(SANITIZE_DIR).path
+	SERVO_EXTENSION=$$(cat $(SANITIZE_DIR).path) \
+	LD_PRELOAD=$$(gcc -print-file-name=libasan.so) \
+	ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	$(BIN)/python -m pytest -p no:cacheprovider -q tests/firmware
+
+clean: ## remove the venv and build products
+	rm -rf $(VENV) build build-cffi *.egg-info firmware/*.so .pytest_cache .ruff_cache .hypothesis
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

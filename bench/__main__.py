@@ -1,0 +1,17 @@
+"""`python -m bench`: every benchmark, one figure a line."""
+
+import sys
+
+from bench import firmware_bench
+
+
+def main() -> None:
+    sections = [("firmware", firmware_bench.run)]
+    for title, run in sections:
+        sys.stdout.write(f"[{title}]\n")
+        for name, value in run().items():
+            sys.stdout.write(f"  {name:50s} {value:10.3f}\n")
+
+
+if __name__ == "__main__":
+    main()
