@@ -2,15 +2,15 @@
 
 import sys
 
-from bench import firmware_bench
+from bench import firmware_bench, plant_bench
 
 
 def main() -> None:
-    sections = [("firmware", firmware_bench.run)]
+    sections = [("firmware", firmware_bench.run), ("plant", plant_bench.run)]
     for title, run in sections:
         sys.stdout.write(f"[{title}]\n")
         for name, value in run().items():
-            sys.stdout.write(f"  {name:50s} {value:10.3f}\n")
+            sys.stdout.write(f"  {name:66s} {value:10.3f}\n")
 
 
 if __name__ == "__main__":
