@@ -34,8 +34,9 @@ def run() -> dict[str, float]:
         arm = NSKArm(substeps=substeps)
         for u1, u2 in torques:
             arm.step(int(u1), int(u2))
-        figures[f"LuGre, {substeps} sub-step(s): |q - solve_ivp| after 2 s [urad]"] = np.abs(arm.q - reference).max() * 1e6
-        figures[f"LuGre, {substeps} sub-step(s): step() [us]"] = _us_per_step(NSKArm(substeps=substeps), n=1000)
+        label = f"LuGre, {substeps} sub-step(s)"
+        figures[f"{label}: |q - solve_ivp| after 2 s [urad]"] = np.abs(arm.q - reference).max() * 1e6
+        figures[f"{label}: step() [us]"] = _us_per_step(NSKArm(substeps=substeps), n=1000)
     return figures
 
 
