@@ -114,7 +114,8 @@ def address_c_text(variables) -> str:
 
 
 def write_atomically(path, text: str) -> None:
-    """Write `text` to `path` through a temporary file in the same folder."""
+    """Write `text` to `path` through a temporary file in the same folder.
+    (traj.atomic has the project's writer; firmware imports no other package.)"""
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.basename(path))

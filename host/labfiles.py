@@ -1,0 +1,475 @@
+"""The lab PC's files, read and written as Rpl.c reads and writes them.
+
+Every writer is atomic (traj.atomic); uploads keep an earlier file as a
+numbered backup (``aaact.c.1``, ...).  Every reader reports a mistake in one
+line naming the file and line.  traj.tra lives in traj.tra (re-exported here).
+
+aaa.c -- the experiment (read_data_from_file())
+    ``AMP1 FREQ1 AMP2 FREQ2 ctr save saveto``: whitespace-separated, the six
+    numbers scanned as C floats, ``ctr`` goes to VF_controlflag1, ``save`` to
+    VF_csaveflag1.  ``saveto`` was a DOS path (``c:\\robot\\zhu\\aaact.c``);
+    the emulator keeps its last path component as a file name in the working
+    folder.  It may be absent (then the upload goes to aaact.c, as in the seed).
+
+address.c / addresss.c -- the address map and the parameter file
+    One C declaration per variable, ``unsigned long addr_VF_kp1 = 0x0003002C;``,
+    and in the parameter file a value may follow the semicolon
+    (``... = 0x0003002C; 2040``).  Parsed as the seed's read_parameter() scans:
+    whitespace-separated tokens; the last token holding ``_`` is the name; after
+    a token holding ``=`` skip three characters (`` 0x``), read two groups of up
+    to four hex digits (high and low half of the address), a token (``;``), then
+    one more token: a value unless it contains ``unsigned``.  Fixed: the seed
+    wrote 0 to the last variable of a file that gave it no value (atof of a
+    stale token); here a declaration without a value writes nothing.  Better than
+    the lab: a name whose address differs from this firmware's map is refused,
+    naming both variables, instead of poking the wrong word.
+
+aaact.c -- the uploaded buffer (Upload_Table1())
+    One record per line: the time ``li*Ts`` of record li, then the save mode's
+    values (SAVE_MODES), C's %g.  Kept from the seed: mode 0 prints its 7th and
+    8th values (z01, z02) divided by t2c_1 and t2c_2.  Fixed: save mode 6 was
+    not uploaded at all (it is now, 13 values); the seed's loop read a fixed
+    6*(nPts-1) records, past what was saved (in mode 0 past the end of
+    TF_output): only the records actually saved (k / width) are written.
+
+aaaref.c -- the reference table
+    ``t q1 q2 dq1 dq2 ddq1 ddq2`` for each of the cycle's rows, C's %g.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from traj import LabFileError, parse_tra, read_tra, tra_text, write_tra
+from traj.atomic import backup_existing, write_text
+from traj.cformat import g, parse_float32
+
+TS = 0.002
+T2C = (np.float32(8.3551), np.float32(51.75))
+
+# savedata(): the values of each save mode, in order (servo.c).  The one
+# table the upload, the readers and the sidecar use.
+SAVE_MODES: dict[int, tuple[str, ...]] = {
+    0: ("err1", "err2", "dq1", "dq2", "u1", "u2", "VF_z01", "VF_z02",
+        "VF_beta02", "VF_beta12", "VF_beta32", "VF_beta01", "VF_beta11", "VF_beta31"),
+    1: ("dq1", "dq2"),
+    2: ("VF_beta02", "VF_beta12", "VF_beta32"),
+    3: ("ddq1", "ddq2"),
+    4: ("VF_beta01", "VF_beta11", "VF_beta31"),
+    5: ("err1", "err2"),
+    6: ("err1", "err2", "dq1", "dq2", "u1", "u2", "VF_p1", "VF_p2", "VF_p3",
+        "VF_f1", "VF_f2", "VF_g1", "VF_g2"),
+    7: ("VF_p1", "VF_p2", "VF_p3"),
+    8: ("VF_f1", "VF_f2"),
+    9: ("VF_g1", "VF_g2"),
+    10: ("VF_f1", "VF_g1"),
+    11: ("VF_f2", "VF_g2"),
+    12: ("VF_beta02", "VF_beta12"),
+    13: ("VF_beta32", "VF_beta01"),
+    14: ("VF_beta11", "VF_beta31"),
+    15: ("VF_p1", "VF_p2"),
+    16: ("VF_p2", "VF_p3"),
+    17: ("VF_z01", "VF_z11"),
+    18: ("VF_z02", "VF_z12"),
+}  # fmt: skip
+
+UNITS = {
+    "err1": "rad", "err2": "rad", "dq1": "rad/s", "dq2": "rad/s", "ddq1": "rad/s^2", "ddq2": "rad/s^2",
+    "u1": "D/A counts", "u2": "D/A counts", "VF_z01": "rad", "VF_z02": "rad", "VF_z11": "rad", "VF_z12": "rad",
+    "VF_z01/t2c_1": "rad per (counts/N m)", "VF_z02/t2c_2": "rad per (counts/N m)",
+    "VF_beta01": "N m/rad", "VF_beta02": "N m/rad", "VF_beta11": "N m s/rad", "VF_beta12": "N m s/rad",
+    "VF_beta31": "N m s/rad", "VF_beta32": "N m s/rad",
+    "VF_p1": "kg m^2", "VF_p2": "kg m^2", "VF_p3": "kg m^2",
+    "VF_f1": "N m s/rad", "VF_f2": "N m s/rad", "VF_g1": "N m", "VF_g2": "N m", "t": "s",
+}  # fmt: skip
+
+
+def upload_columns(mode: int) -> tuple[str, ...]:
+    """The column names of aaact.c in save mode `mode` (time first)."""
+    names = list(SAVE_MODES[mode])
+    if mode == 0:  # the seed prints tf7/t2c_1 and tf8/t2c_2
+        names[6], names[7] = "VF_z01/t2c_1", "VF_z02/t2c_2"
+    return ("t", *names)
+
+
+# -- aaa.c -------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """aaa.c: sine amplitudes [rad] and frequencies [Hz], the controller and
+    save mode the save trigger switches to, and the upload's file name."""
+
+    amp1: float
+    freq1: float
+    amp2: float
+    freq2: float
+    controller: float
+    save: float
+    saveto: str = "aaact.c"
+
+
+def _dos_name(path: str) -> str:
+    """The file name of a DOS path (``c:\\robot\\zhu\\aaact.c`` -> ``aaact.c``)."""
+    name = re.split(r"[\\/:]", path)[-1]
+    return name or "aaact.c"
+
+
+def _tokens(text: str):
+    """(token, line number) of every whitespace-separated token."""
+    for number, line in enumerate(text.splitlines(), start=1):
+        for token in line.split():
+            yield token, number
+
+
+def parse_experiment(text: str, name: str = "aaa.c") -> Experiment:
+    tokens = list(_tokens(text))
+    fields = ("AMP1", "FREQ1", "AMP2", "FREQ2", "ctr", "save")
+    if len(tokens) < 6:
+        line = tokens[-1][1] if tokens else 1
+        raise LabFileError(f"{name}:{line}: {len(tokens)} values, need 6 numbers ({' '.join(fields)}) and a file name")
+    if len(tokens) > 7:
+        raise LabFileError(f"{name}:{tokens[7][1]}: unexpected {tokens[7][0]!r} after the file name")
+    values = []
+    for (token, line), field in zip(tokens[:6], fields):
+        try:
+            value = float(token)
+        except ValueError:
+            raise LabFileError(f"{name}:{line}: {field} = {token!r} is not a number") from None
+        if not math.isfinite(value):
+            raise LabFileError(f"{name}:{line}: {field} = {token} is not a finite number")
+        values.append(token)
+    amp1, freq1, amp2, freq2, ctr, save = (float(v) for v in parse_float32(values))
+    saveto = _dos_name(tokens[6][0]) if len(tokens) == 7 else "aaact.c"
+    return Experiment(amp1, freq1, amp2, freq2, ctr, save, saveto)
+
+
+def read_experiment(path) -> Experiment:
+    return parse_experiment(_read(path), os.fspath(path))
+
+
+def experiment_text(e: Experiment) -> str:
+    return f"{g(e.amp1)} {g(e.freq1)} {g(e.amp2)} {g(e.freq2)} {g(e.controller)} {g(e.save)} {e.saveto}\n"
+
+
+def write_experiment(path, e: Experiment) -> None:
+    write_text(path, experiment_text(e))
+
+
+# -- address.c / addresss.c ----------------------------------------------------
+
+
+@dataclass(frozen=True)
+class AddressEntry:
+    """One declaration: name (without ``addr_``), word address, the value
+    that follows it in a parameter file (or None), its line."""
+
+    name: str
+    address: int
+    value: float | None
+    line: int
+
+
+class _Scanner:
+    """The fscanf/fseek calls of read_parameter() over a text."""
+
+    def __init__(self, text: str):
+        self.text, self.pos = text, 0
+
+    def line(self) -> int:
+        return self.text.count("\n", 0, self.pos) + 1
+
+    def _skip_space(self):
+        while self.pos < len(self.text) and self.text[self.pos].isspace():
+            self.pos += 1
+
+    def token(self) -> str | None:  # fscanf("%s")
+        self._skip_space()
+        start = self.pos
+        while self.pos < len(self.text) and not self.text[self.pos].isspace():
+            self.pos += 1
+        return self.text[start : self.pos] if self.pos > start else None
+
+    def seek(self, n: int):  # fseek(fn, n, SEEK_CUR)
+        self.pos = min(self.pos + n, len(self.text))
+
+    def hex4(self) -> int | None:  # fscanf("%04x")
+        self._skip_space()
+        start = self.pos
+        while self.pos < len(self.text) and self.pos - start < 4 and self.text[self.pos] in "0123456789abcdefABCDEF":
+            self.pos += 1
+        return int(self.text[start : self.pos], 16) if self.pos > start else None
+
+
+def parse_addresses(text: str, name: str = "addresss.c") -> list[AddressEntry]:
+    """Every declaration of an address.c / addresss.c text, scanned as
+    read_parameter() scans it."""
+    scan = _Scanner(text)
+    entries, current = [], None
+    while True:
+        token = scan.token()
+        if token is None:
+            break
+        if "_" in token:
+            current = token
+        if "=" not in token:
+            continue
+        line = scan.line()
+        if current is None or not current.startswith("addr_"):
+            raise LabFileError(f"{name}:{line}: '=' without an addr_ name before it")
+        scan.seek(3)
+        high, low = scan.hex4(), scan.hex4()
+        if high is None or low is None:
+            raise LabFileError(f"{name}:{line}: {current}: the address must be written 0x followed by 8 hex digits")
+        address = (high << 16) + (low & 0xFFFF)
+        end = scan.token()  # ";"
+        if end is None or not end.startswith(";"):
+            raise LabFileError(f"{name}:{line}: {current}: expected ';' after the address")
+        mark = scan.pos
+        value_token = scan.token()
+        value = None
+        if value_token is not None and "unsigned" not in value_token:
+            if scan.line() != line:
+                raise LabFileError(f"{name}:{scan.line()}: {value_token!r} is not a declaration")
+            try:
+                value = float(value_token)
+            except ValueError:
+                raise LabFileError(f"{name}:{line}: {current} = {value_token!r} is not a number") from None
+            if not math.isfinite(value):
+                raise LabFileError(f"{name}:{line}: {current} = {value_token} is not a finite number")
+        elif value_token is not None:
+            scan.pos = mark  # "unsigned" opens the next declaration
+        entries.append(AddressEntry(current[len("addr_") :], address, value, line))
+        current = None
+    return entries
+
+
+def read_addresses(path) -> list[AddressEntry]:
+    return parse_addresses(_read(path), os.fspath(path))
+
+
+def parameter_text(fw, values: dict[str, float]) -> str:
+    """An addresss.c: every variable's declaration, with `values` after the
+    ones named there (in the map's order)."""
+    lines = []
+    for name in fw.names():
+        line = f"unsigned long addr_{name} = 0x{fw.address(name):08X};"
+        if name in values:
+            line += f" {g(values[name])}"
+        lines.append(line + "\n")
+    return "".join(lines)
+
+
+def load_parameters(fw, entries: list[AddressEntry], name: str = "addresss.c") -> list[tuple[str, float]]:
+    """Poke every valued entry into `fw` after checking all of them against
+    its map (nothing is written if any is wrong); returns (name, value)."""
+    known = set(fw.names())
+    writes = []
+    for e in entries:
+        if e.value is None:
+            continue
+        if e.name not in known:
+            raise LabFileError(f"{name}:{e.line}: this firmware has no variable {e.name}")
+        if fw.address(e.name) != e.address:
+            try:
+                other = _name_at(fw, e.address)
+            except LookupError:
+                other = "no variable"
+            raise LabFileError(
+                f"{name}:{e.line}: addr_{e.name} = 0x{e.address:08X} is {other} in this firmware "
+                f"(its {e.name} is at 0x{fw.address(e.name):08X}): a map from another build?"
+            )
+        if fw.variable(e.name).kind != "f" and e.value != int(e.value):
+            raise LabFileError(f"{name}:{e.line}: {e.name} is an integer variable; {g(e.value)} is not a whole number")
+        writes.append((e.name, e.value))
+    for var, value in writes:  # atof() into a float, then PutFloat (PutInt for the int words)
+        fw[var] = float(np.float32(value)) if fw.variable(var).kind == "f" else int(value)
+    return writes
+
+
+def _name_at(fw, address: int) -> str:
+    for var in fw.names():
+        v = fw.variable(var)
+        if v.address <= address < v.address + v.count:
+            return var if v.count == 1 else f"{var}[{address - v.address}]"
+    raise LookupError(address)
+
+
+# -- aaact.c / aaaref.c ----------------------------------------------------------
+
+
+def save_mode_of(fw) -> int | None:
+    """The save mode Upload_Table1() would use (VF_csaveflag), if it saves."""
+    flag = fw["VF_csaveflag"]
+    mode = int(flag) if math.isfinite(flag) and flag == int(flag) else None
+    return mode if mode in SAVE_MODES else None
+
+
+def saved_records(fw) -> np.ndarray:
+    """(records, width) float32: what savedata() wrote into TF_output."""
+    mode = save_mode_of(fw)
+    if mode is None:
+        return np.zeros((0, 0), dtype=np.float32)
+    width = len(SAVE_MODES[mode])
+    n = min(fw["k"], 0x8000) // width
+    return fw.table("TF_output")[: n * width].reshape(n, width).copy()
+
+
+def upload_text(mode: int, records: np.ndarray) -> str:
+    """aaact.c text of `records` saved in `mode`."""
+    lines = []
+    for li, row in enumerate(records):
+        values = [float(np.float32(li)) * TS]  # (float)li*Ts, Ts a double #define
+        values += [float(v) for v in row]
+        if mode == 0:
+            values[7] = float(np.float32(row[6]) / T2C[0])  # tf7/t2c_1, float / float
+            values[8] = float(np.float32(row[7]) / T2C[1])
+        lines.append(" ".join(g(v) for v in values) + "\n")
+    return "".join(lines)
+
+
+def reference_text(fw, points: int) -> str:
+    """aaaref.c text: ``(float)i*Ts`` and the six table values, i < points."""
+    tables = [fw.table(n) for n in ("TF_q1", "TF_q2", "TF_dq1", "TF_dq2", "TF_ddq1", "TF_ddq2")]
+    lines = []
+    for i in range(points):
+        values = [float(np.float32(i)) * TS] + [float(t[i]) for t in tables]
+        lines.append(" ".join(g(v) for v in values) + "\n")
+    return "".join(lines)
+
+
+@dataclass(frozen=True)
+class Upload:
+    mode: int
+    records: int
+    path: str
+    reference: str
+    backups: tuple[str, ...]
+
+
+def upload(fw, path="aaact.c", reference="aaaref.c", points: int | None = None) -> Upload:
+    """Upload_Table1(): write what was saved to `path` and the reference table
+    to `reference` (both atomically, earlier files kept as backups)."""
+    mode = save_mode_of(fw)
+    if mode is None:
+        raise LabFileError(
+            f"nothing to upload: save mode VF_csaveflag = {fw['VF_csaveflag']:g} saves nothing (press F12 during a run)"
+        )
+    records = saved_records(fw)
+    points = fw["VI_PTS"] if points is None else points
+    points = max(0, min(int(points), len(fw.table("TF_q1"))))
+    text, ref = upload_text(mode, records), reference_text(fw, points)
+    backups = tuple(b for b in (backup_existing(path), backup_existing(reference)) if b)
+    write_text(path, text)
+    write_text(reference, ref)
+    return Upload(mode, len(records), os.fspath(path), os.fspath(reference), backups)
+
+
+def parse_upload(text: str, mode: int, name: str = "aaact.c") -> dict[str, np.ndarray]:
+    """Named float64 columns of an aaact.c text saved in `mode`."""
+    if mode not in SAVE_MODES:
+        raise LabFileError(f"{name}: save mode {mode} is unknown (0-18)")
+    columns = upload_columns(mode)
+    rows = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        fields = line.split()
+        if not fields:
+            continue
+        if len(fields) != len(columns):
+            raise LabFileError(
+                f"{name}:{number}: {len(fields)} columns, save mode {mode} has {len(columns)} ({' '.join(columns)})"
+            )
+        if len(rows) >= 0x8000:
+            raise LabFileError(f"{name}:{number}: more records than TF_output holds")
+        row = []
+        for field in fields:
+            try:
+                value = float(field)
+            except ValueError:
+                raise LabFileError(f"{name}:{number}: {field!r} is not a number") from None
+            if not math.isfinite(value):
+                raise LabFileError(f"{name}:{number}: {field} is not a finite number")
+            row.append(value)
+        rows.append(row)
+    data = np.array(rows, dtype=np.float64).reshape(len(rows), len(columns))
+    return {c: data[:, n] for n, c in enumerate(columns)}
+
+
+def read_upload(path, mode: int) -> dict[str, np.ndarray]:
+    return parse_upload(_read(path), mode, os.fspath(path))
+
+
+def parse_reference(text: str, name: str = "aaaref.c") -> dict[str, np.ndarray]:
+    rows = []
+    columns = ("t", "q1", "q2", "dq1", "dq2", "ddq1", "ddq2")
+    for number, line in enumerate(text.splitlines(), start=1):
+        fields = line.split()
+        if not fields:
+            continue
+        if len(fields) != 7:
+            raise LabFileError(f"{name}:{number}: {len(fields)} columns, need 7 ({' '.join(columns)})")
+        try:
+            row = [float(f) for f in fields]
+        except ValueError:
+            bad = next(f for f in fields if not _is_number(f))
+            raise LabFileError(f"{name}:{number}: {bad!r} is not a number") from None
+        if not all(math.isfinite(v) for v in row):
+            raise LabFileError(f"{name}:{number}: not every value is finite")
+        rows.append(row)
+    data = np.array(rows, dtype=np.float64).reshape(len(rows), 7)
+    return {c: data[:, n] for n, c in enumerate(columns)}
+
+
+def read_reference(path) -> dict[str, np.ndarray]:
+    return parse_reference(_read(path), os.fspath(path))
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+        return True
+    except ValueError:
+        return False
+
+
+def _read(path) -> str:
+    try:
+        with open(path) as f:
+            return f.read()
+    except FileNotFoundError:
+        raise LabFileError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise LabFileError(f"{path}: is a folder, not a file") from None
+    except UnicodeDecodeError:
+        raise LabFileError(f"{path}: not a text file") from None
+
+
+__all__ = [
+    "AddressEntry",
+    "Experiment",
+    "LabFileError",
+    "SAVE_MODES",
+    "Upload",
+    "load_parameters",
+    "parameter_text",
+    "parse_addresses",
+    "parse_experiment",
+    "parse_reference",
+    "parse_tra",
+    "parse_upload",
+    "read_addresses",
+    "read_experiment",
+    "read_reference",
+    "read_tra",
+    "read_upload",
+    "tra_text",
+    "upload",
+    "upload_columns",
+    "write_experiment",
+    "write_tra",
+]

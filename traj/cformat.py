@@ -1,0 +1,51 @@
+"""C's text conversions as the lab PC did them: printf's ``%g`` and
+scanf's ``%g`` / ``%f`` into a 32-bit float.
+
+Python's ``'%g' % x`` follows C99 exactly (6 significant digits, trailing
+zeros stripped, two-digit exponents, ``-0``, ``inf``, ``nan``).  scanf into a
+``float`` rounds the decimal text once, straight to float32; going through a
+double first can round twice, so :func:`parse_float32` corrects the rare
+double-rounding ties exactly.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import numpy as np
+
+
+def g(x) -> str:
+    """printf("%g", x) of a C float or double (floats are promoted first)."""
+    return "%g" % float(x)  # noqa: UP031 -- the printf spec, on purpose
+
+
+def _exact_float32(text: str) -> np.float32:
+    """The float32 nearest to the decimal `text` (ties to even), exactly."""
+    value = Fraction(text)
+    f = np.float32(float(value))
+    if not np.isfinite(f):
+        return f
+    below = np.nextafter(f, np.float32(-np.inf))
+    above = np.nextafter(f, np.float32(np.inf))
+    best = f
+    for candidate in (below, above):
+        d_best, d_cand = abs(Fraction(float(best)) - value), abs(Fraction(float(candidate)) - value)
+        if d_cand < d_best or (d_cand == d_best and int(candidate.view(np.uint32)) % 2 == 0):
+            best = candidate
+    return np.float32(best)
+
+
+def parse_float32(texts) -> np.ndarray:
+    """scanf("%g") into float of each decimal string: float32, rounded once."""
+    doubles = np.array([float(t) for t in texts], dtype=np.float64)
+    singles = doubles.astype(np.float32)
+    # double rounding can only bite when the double lands on a float32 midpoint
+    with np.errstate(over="ignore"):  # the neighbours of FLT_MAX are inf
+        lower = np.nextafter(singles, np.float32(-np.inf)).astype(np.float64)
+        upper = np.nextafter(singles, np.float32(np.inf)).astype(np.float64)
+    s64 = singles.astype(np.float64)
+    suspect = np.isfinite(doubles) & ((doubles == (s64 + lower) / 2) | (doubles == (s64 + upper) / 2))
+    for index in np.nonzero(suspect)[0]:
+        singles[index] = _exact_float32(texts[index])
+    return singles

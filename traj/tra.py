@@ -1,0 +1,101 @@
+"""traj.tra, the lab's trajectory file, and loading it into the firmware.
+
+Format (Rpl.c, Download_sin()): 2501 lines, each six numbers and a space,
+``fprintf(fn, "%g %g %g %g %g %g \\n", q1, q2, dq1, dq2, ddq1, ddq2)`` --
+rad, rad/s, rad/s^2 -- with C's %g (six significant digits).  Rows past the
+cycle repeat its last row.
+
+Reading (read_traj_from_file()): up to 2501 rows, each number scanned into a
+C float.  Stricter than the seed's fscanf loop, which ignores line structure
+and repeats the last row once at the end of file: here every line must hold
+six finite numbers, and a mistake names the file and line.  When the file has
+fewer than 2503 rows, the firmware's rows past it are filled with its last row
+(the seed left stale values there).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from traj.atomic import write_text
+from traj.cformat import g, parse_float32
+from traj.generators import FILE_ROWS, FIRMWARE_ROWS, Trajectory
+
+TABLES = ("TF_q1", "TF_q2", "TF_dq1", "TF_dq2", "TF_ddq1", "TF_ddq2")
+
+
+class LabFileError(ValueError):
+    """A lab file that cannot be read; the message names the file and line."""
+
+
+def tra_text(traj: Trajectory, rows: int = FILE_ROWS) -> str:
+    """The traj.tra text of `traj` (its rows, then its last row repeated)."""
+    cols = traj.columns().astype(np.float32)
+    lines = []
+    for i in range(rows):
+        row = cols[min(i, len(cols) - 1)]
+        lines.append(" ".join(g(v) for v in row) + " \n")
+    return "".join(lines)
+
+
+def write_tra(path, traj: Trajectory) -> None:
+    """Write traj.tra atomically."""
+    write_text(path, tra_text(traj))
+
+
+def parse_tra(text: str, name: str = "traj.tra") -> np.ndarray:
+    """(n, 6) float32 rows of a traj.tra text, n <= 2501."""
+    rows, texts = 0, []
+    for number, line in enumerate(text.splitlines(), start=1):
+        fields = line.split()
+        if not fields:
+            continue
+        rows += 1
+        if rows > FILE_ROWS:
+            raise LabFileError(f"{name}:{number}: more than {FILE_ROWS} rows (read_traj_from_file() reads {FILE_ROWS})")
+        if len(fields) != 6:
+            raise LabFileError(f"{name}:{number}: {len(fields)} columns, need 6 (q1 q2 dq1 dq2 ddq1 ddq2)")
+        for field in fields:
+            try:
+                value = float(field)
+            except ValueError:
+                raise LabFileError(f"{name}:{number}: {field!r} is not a number") from None
+            if not math.isfinite(value):
+                raise LabFileError(f"{name}:{number}: {field} is not a finite number")
+        texts.extend(fields)
+    if rows == 0:
+        raise LabFileError(f"{name}: no rows")
+    return parse_float32(texts).reshape(rows, 6)
+
+
+def read_tra(path) -> np.ndarray:
+    """(n, 6) float32 rows of the traj.tra at `path`."""
+    try:
+        with open(path) as f:
+            text = f.read()
+    except FileNotFoundError:
+        raise LabFileError(f"{path}: no such file") from None
+    except UnicodeDecodeError:
+        raise LabFileError(f"{path}: not a text file") from None
+    return parse_tra(text, os.fspath(path))
+
+
+def load_rows(fw, rows: np.ndarray) -> int:
+    """Write (n, 6) rows into the firmware's TF_ tables (rows past n get row
+    n-1); returns n."""
+    n = len(rows)
+    padded = np.empty((FIRMWARE_ROWS, 6), dtype=np.float32)
+    padded[:n] = rows
+    padded[n:] = rows[-1]
+    for column, name in enumerate(TABLES):
+        fw.table(name)[:] = padded[:, column]
+    return n
+
+
+def as_loaded(traj: Trajectory) -> np.ndarray:
+    """The float32 rows the firmware gets for `traj`: through the %g text,
+    exactly as writing traj.tra and reading it back gives them."""
+    return parse_tra(tra_text(traj, rows=traj.points))
