@@ -25,12 +25,107 @@ def _traj_circle(args) -> str:
     return f"wrote {args.output}: circle r = {args.r:g} m about ({args.xc:g}, {args.yc:g}) m, {t.points} points"
 
 
+def _speed(text: str):
+    if text == "max":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"speed must be a number (times real time) or 'max', got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"speed must be positive, got {text!r}")
+    return value
+
+
+def _init(args) -> str:
+    from host.rpl import init_workdir
+
+    written = init_workdir(args.folder, overwrite=args.force)
+    kept = "" if args.force else " (existing files kept; --force rewrites them)"
+    return f"{args.folder}: wrote {', '.join(written) if written else 'nothing'}{kept}"
+
+
+def _run(args) -> str:
+    from host.experiment import run_experiment
+
+    result = run_experiment(
+        workdir=args.workdir,
+        controller=args.controller,
+        trajectory=args.traj,
+        amp=args.amp,
+        freq=args.freq,
+        cycles=args.cycles,
+        save=args.save,
+        out=args.out,
+        payload=args.payload,
+        payload_at=args.payload_at,
+        friction=args.friction,
+        speed=args.speed,
+        impl=args.impl,
+    )
+    from host.rpl import FLAG_NAMES
+
+    lines = [
+        f"{FLAG_NAMES.get(result.controller, result.controller)} on {result.trajectory.get('kind')}: "
+        f"{result.cycles} cycles of {result.points} points, {result.upload.records} records of save mode "
+        f"{result.upload.mode} in {result.upload.path} (table in {result.upload.reference})",
+        f"{'joint':>6} {'2-norm of e [rad]':>18} {'max |e| [rad]':>14}",
+    ]
+    for j in range(2):
+        lines.append(f"{j + 1:>6} {result.norm2[j]:18.6f} {result.max_abs[j]:14.6f}")
+    pace = result.pacing
+    if args.speed is not None:
+        lines.append(
+            f"pacing: {pace['late']} of {pace['ticks']} ticks late by more than a tick, worst {pace['worst_ms']:.2f} ms"
+        )
+    return "\n".join(lines)
+
+
+def _shell(args) -> str:
+    from host.shell import run_shell
+
+    return run_shell(args.workdir, speed=args.speed, impl=args.impl, friction=args.friction)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rpl",
         description="The lab PC's RPL program for the emulated NSK arm: trajectories, runs, the interactive shell.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    sh = sub.add_parser("shell", help="the interactive lab PC (F-keys, F12, strip chart)",
+                        description="The lab PC: F1-F10 select controllers, F12 saves, commands with completion; "
+                        "'help' inside lists them.")  # fmt: skip
+    sh.add_argument("--workdir", default=".", help="working folder with the lab files (default .; written when empty)")
+    sh.add_argument("--speed", type=_speed, default=1.0, help="times real time, or 'max' (default 1)")
+    sh.add_argument("--impl", choices=["c", "reference"], default="c", help="firmware implementation (default c)")
+    sh.add_argument("--friction", default="lugre", help="plant friction model (default lugre)")
+    sh.set_defaults(run=_shell)
+
+    rn = sub.add_parser("run", help="run an experiment headless and upload it",
+                        description="The lab's experiment without a terminal: the arm at rest at the trajectory's "
+                        "first point, the working folder's addresss.c, saving from the first tick, upload.")  # fmt: skip
+    rn.add_argument("--controller", default="ACD", help="PD, CT, AC, ACS, ACD, CTL (CT + LuGre) or a seed number")
+    rn.add_argument("--traj", default="sin", help="sin, circle, or a traj.tra file (default sin)")
+    rn.add_argument("--amp", type=float, default=0.8, help="sine amplitude, both joints [rad] (default 0.8)")
+    rn.add_argument("--freq", type=float, default=0.2, help="sine frequency, both joints [Hz] (default 0.2)")
+    rn.add_argument("--cycles", type=int, default=6, help="cycles to track (default 6)")
+    rn.add_argument("--save", type=int, default=5, help="save mode 0-18 (default 5: err1, err2)")
+    rn.add_argument("--out", default="aaact.c", help="upload file (default aaact.c; aaaref.c beside it)")
+    rn.add_argument("--payload", type=float, default=0.0, help="payload at the end effector [kg] (default 0)")
+    rn.add_argument("--payload-at", type=float, default=None, help="step the payload in at this time [s] of the run")
+    rn.add_argument("--friction", default="lugre", help="plant friction model (default lugre)")
+    rn.add_argument("--workdir", default=".", help="working folder (default .; missing lab files are written)")
+    rn.add_argument("--speed", type=_speed, default=None, help="times real time, or max (default max)")
+    rn.add_argument("--impl", choices=["c", "reference"], default="c", help="firmware implementation (default c)")
+    rn.set_defaults(run=_run)
+
+    it = sub.add_parser("init", help="write a working set of lab files", description="Write address.c, "
+                        "addresss.c (Section 5.2 gains), aaa.c (sine, ACD, save mode 5) and traj.tra.")  # fmt: skip
+    it.add_argument("folder", nargs="?", default=".", help="folder (default .)")
+    it.add_argument("--force", action="store_true", help="rewrite existing files")
+    it.set_defaults(run=_init)
 
     tp = sub.add_parser("traj", help="write a trajectory file (traj.tra)", description="Write traj.tra.")
     tsub = tp.add_subparsers(dest="kind", required=True, metavar="KIND")
@@ -59,11 +154,16 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from host.runner import RPLError
+
     try:
         message = args.run(args)
-    except (TrajectoryError, LabFileError, OSError) as exc:
+    except (TrajectoryError, LabFileError, RPLError, ValueError, OSError) as exc:
         sys.stderr.write(f"rpl: {exc}\n")
         return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("rpl: interrupted\n")
+        return 130
     if message:
         sys.stdout.write(message + "\n")
     return 0

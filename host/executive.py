@@ -1,0 +1,189 @@
+"""The run-time executive: one firmware instance, one plant, the 2 ms tick.
+
+One tick (design.md), at t_n = n Ts:
+  1. the resolvers give pos(t_n) = round(q(t_n) / c2r) to the firmware;
+  2. control() runs once and leaves u1, u2;
+  3. the D/A holds u_n over (t_n, t_n+1]; the plant integrates to t_n+1.
+Host actions (a variable write, Slave_Trigger, a key) are applied between
+ticks, never inside one: they are queued and drained before the next tick.
+The tick count is the only clock the emulation knows, so the same actions at
+the same ticks give the same bits at any pacing; pacing only decides how the
+ticks are spread over wall-clock time (Pacer).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from plant import NSKArm, PlantError
+
+TS = 0.002
+
+
+class RunStopped(RuntimeError):
+    """The run was stopped for safety (fault, divergence); the arm is inactive."""
+
+
+@dataclass
+class Action:
+    """One host action, applied between ticks: set `name` to `value`, or a key."""
+
+    tick: int
+    name: str
+    value: float | None = None
+    source: str = "program"  # "program", "key" or "script"
+
+
+class Pacer:
+    """Spreads ticks over wall time: `speed` times real time (500 ticks per
+    second at 1), or as fast as possible (speed None).  Emulated time never
+    skips: a host that falls behind is late, and that is measured."""
+
+    def __init__(self, speed: float | None = 1.0):
+        self.set_speed(speed)
+        self.lags: list[float] = []  # s behind schedule, per paced tick
+        self.late_ticks = 0  # ticks more than one tick period behind
+
+    def set_speed(self, speed: float | None) -> None:
+        if speed is not None and not (math.isfinite(speed) and speed > 0):
+            raise ValueError(f"speed must be a positive number or 'max', got {speed!r}")
+        self.speed = speed
+        self._anchor = None
+
+    def reanchor(self) -> None:
+        """Forget the schedule (after a pause, a speed change)."""
+        self._anchor = None
+
+    def wait_for_tick(self, tick: int) -> None:
+        """Sleep until `tick` is due; record how late it is."""
+        if self.speed is None:
+            return
+        period = TS / self.speed
+        now = time.perf_counter()
+        if self._anchor is None:
+            self._anchor = (now, tick)
+        start, first = self._anchor
+        due = start + (tick - first) * period
+        if due > now:
+            time.sleep(due - now)
+            lag = 0.0
+        else:
+            lag = now - due
+        self.lags.append(lag)
+        if lag > period:
+            self.late_ticks += 1
+
+    def report(self) -> dict:
+        """Ticks paced, ticks late by more than one tick, worst and p99 lag [ms]."""
+        lags = np.array(self.lags) if self.lags else np.zeros(1)
+        return {
+            "ticks": len(self.lags),
+            "late": self.late_ticks,
+            "worst_ms": float(lags.max() * 1e3),
+            "p99_ms": float(np.percentile(lags, 99) * 1e3),
+        }
+
+
+@dataclass
+class TickRecord:
+    """What drove a run: resolver counts per tick and every host action."""
+
+    positions: list = field(default_factory=list)
+    actions: list = field(default_factory=list)
+
+
+class Executive:
+    """Firmware + plant + the tick.  Thread-safe entry points: put(), key(),
+    pause(), resume(); everything else runs on the thread that calls tick()."""
+
+    def __init__(self, firmware, arm: NSKArm | None = None):
+        self.fw = firmware
+        self.arm = arm or NSKArm()
+        self.tick_count = 0
+        self._queue: deque[Action] = deque()
+        self._lock = threading.Lock()
+        self.record: TickRecord | None = None
+        self.torque_mode = True
+        self._faults_seen = firmware.faults
+        self.history: deque = deque(maxlen=4000)  # (User1, User2) per tick for the strip chart
+        self.stopped: str | None = None
+
+    # -- host actions ------------------------------------------------------------
+    def put(self, name: str, value, source: str = "program") -> None:
+        """PutFloat/PutInt by name: applied before the next tick."""
+        self.fw.variable(name)  # unknown names fail now, in the caller
+        with self._lock:
+            self._queue.append(Action(self.tick_count, name, value, source))
+
+    def key(self, name: str, value: float) -> None:
+        """A key press that writes `name` (F-keys, F12)."""
+        self.put(name, value, source="key")
+
+    def get(self, name: str):
+        """GetFloat by name (the firmware's current value)."""
+        return self.fw[name]
+
+    def slave_trigger(self, value: float) -> None:
+        """Slave_Trigger(x): the executive's Host_Trigger."""
+        self.put("Host_Trigger", float(value))
+
+    def torque_mode_on(self) -> None:
+        """Torque_Mode(): the drivers in torque mode."""
+        if self.arm.mode != "torque":
+            self.arm.mode = "torque"
+        self.torque_mode = True
+
+    def velocity_mode_on(self) -> None:
+        self.arm.mode = "velocity"
+        self.torque_mode = False
+
+    def _drain(self) -> None:
+        with self._lock:
+            actions, self._queue = list(self._queue), deque()
+        for action in actions:
+            action.tick = self.tick_count
+            self.fw[action.name] = action.value
+            if self.record is not None:
+                self.record.actions.append((self.tick_count, action.name, float(action.value), action.source))
+
+    # -- the tick ----------------------------------------------------------------
+    def tick(self) -> tuple[int, int]:
+        """One 2 ms tick; raises RunStopped (arm made inactive) on a fault."""
+        self._drain()
+        pos1, pos2 = self.arm.counts()
+        if self.record is not None:
+            self.record.positions.append((pos1, pos2))
+        u1, u2 = self.fw.tick(pos1, pos2)
+        faults = self.fw.faults
+        if faults != self._faults_seen:
+            self._faults_seen = faults
+            self._make_safe(f"firmware fault (VI_faults = {faults}): a non-finite torque was stopped at the D/A")
+        try:
+            self.arm.step(u1, u2)
+        except PlantError as exc:
+            self._make_safe(str(exc))
+        self.tick_count += 1
+        self.history.append((self.fw["User1"], self.fw["User2"]))
+        return u1, u2
+
+    def _make_safe(self, why: str) -> None:
+        """Zero torque (controlflag 100), trigger off, and stop the run."""
+        self.fw["VF_controlflag"] = 100.0
+        self.fw["Host_Trigger"] = 0.0
+        self.fw["u1"] = 0
+        self.fw["u2"] = 0
+        if not all(np.isfinite(self.arm.q)) or not all(np.isfinite(self.arm.qd)):
+            self.arm.reset()
+        self.stopped = why
+        raise RunStopped(why)
+
+    @property
+    def time(self) -> float:
+        """Emulated time [s]."""
+        return self.tick_count * TS

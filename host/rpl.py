@@ -1,0 +1,344 @@
+"""The RPL program of the lab PC (Rpl.c, Appendix A.2) on the emulator.
+
+A Session is a working folder with the lab's files, an Executive and a
+Runner.  The procedures are generators (see host.runner) named as in Rpl.c.
+Where the seed is wrong, the port says so:
+  - go_point() waited with zWait_For(-7.0), which never returns by itself:
+    here it waits until the home error and velocity settle (|e| < 1e-3 rad,
+    |dq| < 0.01 rad/s for 0.2 s) and gives up after 10 s with a message.
+  - after read_parameter() a controlflag still 7 (home) would never track:
+    test() selects PD (10) and says so.
+  - read_parameter() first emptied aaact.c (fopen "w"): the upload now keeps
+    earlier files as numbered backups instead.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+import traj
+from firmware import Firmware, write_address_c
+from host import labfiles
+from host.executive import Executive, Pacer
+from host.runner import RPLError, Runner, Ticks, Until, seconds
+from plant import NSKArm
+
+C2R = 0.00004091
+
+CONTROLLERS = {"PD": 10, "CT": 3, "AC": 4, "ACS": 1, "ACD": 2, "CTL": 8}
+FLAG_NAMES = {10: "PD", 3: "CT", 4: "AC", 1: "ACS", 2: "ACD", 8: "CT+LuGre", 7: "home", 100: "inactive",
+              98: "stay", 97: "zero", 99: "reset", 0: "no controller"}  # fmt: skip
+
+# Section 5.2's gains and initial estimates, as an addresss.c gives them.
+SECTION_5_2 = {
+    "VF_kp1": 85 * 24, "VF_kp2": 18 * 4, "VF_kd1": 1.9 * 24, "VF_kd2": 1.9 * 4,  # servo.c's PD gains
+    "VF_lamap1": 15, "VF_lamap2": 15, "VF_lamai1": 0, "VF_lamai2": 0,  # Lambda_p = diag(15, 15)
+    "VF_Fv1": 100, "VF_Fv2": 25,  # Lambda_v = diag(100, 25)
+    "VF_gAmmap1": 1, "VF_gAmmap2": 0.2, "VF_gAmmap3": 0.2,  # Gamma = diag(1, 0.2, 0.2)
+    "VF_gAmmaf1": 1, "VF_gAmmaf2": 1, "VF_gAmmag1": 1, "VF_gAmmag2": 1,  # Gamma_fs = diag(1, 1, 1, 1)
+    "VF_gamma01": 100, "VF_gamma02": 25, "VF_gamma11": 100, "VF_gamma12": 25,  # Gamma_0, Gamma_1
+    "VF_gamma31": 100, "VF_gamma32": 25,  # Gamma_3 = diag(100, 25)
+    "VF_p1": 1.7, "VF_p2": 0.5, "VF_p3": 0.5,  # beta_hat(0)
+}  # fmt: skip
+
+# the seed's $command codes
+KEY_F1, KEY_F10, KEY_F12 = 59, 68, 88
+KEY_INACTIVE, KEY_STAY, KEY_ZERO = 91, 92, 93
+
+
+def controller_flag(name) -> int:
+    """PD, CT, AC, ACS, ACD, CTL or a seed number -> controlflag."""
+    text = str(name).upper()
+    if text in CONTROLLERS:
+        return CONTROLLERS[text]
+    try:
+        number = float(name)
+    except ValueError:
+        raise ValueError(f"unknown controller {name!r}: use PD, CT, AC, ACS, ACD, CTL or a number") from None
+    if number != int(number):
+        raise ValueError(f"controller number must be whole, got {name!r}")
+    return int(number)
+
+
+def init_workdir(folder, overwrite: bool = False) -> list[str]:
+    """`rpl init`: a working set of lab files (address.c, addresss.c with
+    Section 5.2's gains, aaa.c for the sine experiment with ACD saving in mode
+    5, traj.tra with the thesis's sine).  Existing files are kept unless
+    `overwrite`; returns the files written."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+
+    def want(name):
+        return overwrite or not (folder / name).exists()
+
+    if want("address.c"):
+        write_address_c(folder / "address.c")
+        written.append("address.c")
+    if want("addresss.c"):
+        from traj.atomic import write_text
+
+        write_text(folder / "addresss.c", labfiles.parameter_text(Firmware(), SECTION_5_2))
+        written.append("addresss.c")
+    if want("aaa.c"):
+        labfiles.write_experiment(folder / "aaa.c", labfiles.Experiment(0.8, 0.2, 0.8, 0.2, 2, 5, "aaact.c"))
+        written.append("aaa.c")
+    if want("traj.tra"):
+        traj.write_tra(folder / "traj.tra", traj.sine(0.8, 0.2, 0.8, 0.2))
+        written.append("traj.tra")
+    return written
+
+
+def cycle_points(rows: np.ndarray) -> int:
+    """The cycle length of a traj.tra: its rows up to the final run of rows
+    equal to the last (Download_sin() pads with repeats of the last row)."""
+    last = rows[-1]
+    n = len(rows)
+    while n > 1 and np.array_equal(rows[n - 2], last):
+        n -= 1
+    return n
+
+
+@dataclass
+class Status:
+    """What the toolbar shows; read by the UI thread."""
+
+    fields: dict = field(default_factory=dict)
+
+
+class Session:
+    """One lab session in a working folder."""
+
+    def __init__(self, workdir=".", impl: str = "c", speed: float | None = 1.0, friction: str = "lugre",
+                 payload: float = 0.0, arm: NSKArm | None = None):  # fmt: skip
+        self.workdir = Path(workdir)
+        fw = Firmware() if impl == "c" else _reference()
+        self.impl = impl
+        self.ex = Executive(fw, arm or NSKArm(friction=friction, payload=payload))
+        self.runner = Runner(self.ex, Pacer(speed))
+        self.experiment: labfiles.Experiment | None = None
+        self.points: int | None = None  # VI_PTS of the loaded trajectory
+        self.trajectory_name = ""
+        self.last_key = 0
+        self.saved_k = 0  # k when a run was stopped by a key, for the upload
+        self.saved_mode: int | None = None
+        self.uploads: list[labfiles.Upload] = []
+
+    @property
+    def fw(self):
+        return self.ex.fw
+
+    def path(self, name) -> Path:
+        p = Path(name)
+        return p if p.is_absolute() else self.workdir / p
+
+    def say(self, text: str) -> None:
+        self.runner.say(text)
+
+    # -- keys ------------------------------------------------------------------------
+    def press(self, code: int) -> str:
+        """A key of the lab PC, by the seed's $command code; returns what it did."""
+        self.last_key = code
+        if KEY_F1 <= code <= KEY_F10:
+            flag = code - 58
+            self.ex.key("VF_controlflag", float(flag))
+            return f"F{flag}: controller {FLAG_NAMES.get(flag, flag)}"
+        if code == KEY_F12:
+            self.ex.key("VF_csaveflag", 100.0)
+            return "F12: save trigger (at the cycle end: controller VF_controlflag1, save mode VF_csaveflag1, 7 cycles)"
+        if code in (KEY_INACTIVE, KEY_STAY, KEY_ZERO):
+            return self.end_run(code)
+        raise ValueError(f"no key with code {code}")
+
+    def keep_saved(self) -> None:
+        """Remember how much was saved: Slave_Trigger(0) and the stop modes
+        reset k, but TF_output keeps the data and the upload needs its length."""
+        if self.fw["k"]:
+            self.saved_k, self.saved_mode = self.fw["k"], labfiles.save_mode_of(self.fw)
+
+    def end_run(self, code: int) -> str:
+        """inactive (91), stay (92), zero (93): end the run, keep what was saved."""
+        self.keep_saved()
+        self.runner.cancel_program()
+        flag = {KEY_INACTIVE: 100, KEY_STAY: 98, KEY_ZERO: 97}[code]
+        self.last_key = code
+
+        def ending():
+            self.ex.key("VF_controlflag", float(flag))
+            yield Ticks(1)
+            if flag != 100:  # then hold where it is / at zero with PID (trigger off)
+                self.ex.put("VF_controlflag", 10.0)
+                yield Ticks(1)
+
+        self.runner.start_program(ending(), FLAG_NAMES[flag])
+        kept = f"; {self.saved_k} words saved are kept for 'upload'" if self.saved_k else ""
+        what = {100: "inactive: zero torque", 98: "stay: holding the arm where it is", 97: "zero: back to 0 and hold"}
+        return what[flag] + kept
+
+    # -- RPL procedures (generators) ----------------------------------------------------
+    def wait_for(self, s: float):
+        """Wait_For(s) in emulated time."""
+        yield seconds(s)
+
+    def set_current_ref(self):
+        self.ex.put("ref1", float(self.ex.arm.counts()[0]))
+        self.ex.put("ref2", float(self.ex.arm.counts()[1]))
+        yield Ticks(0)
+
+    def go_point(self, timeout: float = 10.0):
+        """Home to (VF_q1, VF_q2) with the firmware's mode 7 PID, wait until
+        settled (|e| < 1e-3 rad and |dq| < 0.01 rad/s for 0.2 s), then hold."""
+        self.ex.put("VF_controlflag", 7.0)
+        yield Ticks(1)
+        calm = {"ticks": 0}
+
+        def settled():
+            fw = self.fw
+            ok = max(abs(fw["err1"]), abs(fw["err2"])) < 1e-3 and max(abs(fw["dq1"]), abs(fw["dq2"])) < 0.01
+            calm["ticks"] = calm["ticks"] + 1 if ok else 0
+            return calm["ticks"] >= 100
+
+        yield Until(
+            settled,
+            int(timeout / 0.002),
+            f"go_point: the arm did not settle at (VF_q1, VF_q2) within {timeout:g} s "
+            f"(check the PD gains VF_kp1/VF_kd1 and VF_tau1max, or press F7 again)",
+        )
+        yield seconds(1.0)  # zWait_For(1.0)
+        yield from self.set_current_ref()
+
+    def read_parameter(self, name="addresss.c"):
+        """Load the parameter file: each value written, then 0.1 s (as the seed)."""
+        entries = labfiles.read_addresses(self.path(name))
+        writes = labfiles.load_parameters(_Checker(self.fw), entries, name)
+        for var, value in writes:
+            self.ex.put(var, value if self.fw.variable(var).kind == "f" else int(value))
+            yield seconds(0.1)
+        self.say(f"{name}: {len(writes)} parameters loaded")
+
+    def read_data_from_file(self, name="aaa.c"):
+        e = labfiles.read_experiment(self.path(name))
+        self.experiment = e
+        self.ex.put("VF_controlflag1", e.controller)
+        self.ex.put("VF_csaveflag1", e.save)
+        self.say(
+            f"[Amp1:{e.amp1:g} Freq1:{e.freq1:g} Amp2:{e.amp2:g} Freq2:{e.freq2:g} "
+            f"ctr:{e.controller:g} save:{e.save:g} saveto:{e.saveto}]"
+        )
+        yield Ticks(0)
+
+    def read_traj_from_file(self, name="traj.tra"):
+        rows = traj.read_tra(self.path(name))
+        traj.load_rows(self.fw, rows)  # between ticks: the program runs between ticks
+        self.points = cycle_points(rows)
+        self.trajectory_name = name
+        self.say(f"{name}: {len(rows)} rows, {self.points} points per cycle")
+        yield Ticks(0)
+
+    def download(self, trajectory: traj.Trajectory, name="traj.tra"):
+        """Write a generated trajectory to traj.tra and read it back (Download_sin)."""
+        traj.write_tra(self.path(name), trajectory)
+        yield from self.read_traj_from_file(name)
+        self.points = trajectory.points
+
+    def test(self):
+        """Rpl.c's test(): home, parameters, experiment, trajectory, the run
+        until the cycles are done (keys work), hold, upload."""
+        self.ex.slave_trigger(0.0)
+        self.ex.torque_mode_on()
+        self.ex.put("VF_controlflag", 99.0)
+        yield seconds(0.1)
+        yield from self.go_point()
+        yield from self.read_parameter()
+        if self.fw["VF_controlflag"] == 7.0:
+            self.ex.put("VF_controlflag", 10.0)
+            self.say("controlflag was still 7 (home) after the parameters: PD (10) selected; F1-F10 choose another")
+        yield from self.read_data_from_file()
+        yield from self.read_traj_from_file()
+        yield from self.track(cycles=None)
+        self.upload(self.experiment.saveto if self.experiment else "aaact.c")
+
+    def track(self, cycles: int | None):
+        """VI_PTS, VF_CYCNUM, Slave_Trigger(1), wait until the cycles are done,
+        set_current_ref(), Slave_Trigger(0), Wait_For(.5)."""
+        if self.points is None:
+            raise RPLError("no trajectory loaded: use 'sin', 'circle' or 'load' first")
+        self.ex.put("VI_PTS", self.points)
+        if cycles is None:
+            cycles = self.fw["VF_CYCNUM"]
+            if cycles < 1:
+                cycles = 1  # CYC_NUM
+        self.ex.put("VF_CYCNUM", float(cycles))
+        self.ex.slave_trigger(1.0)
+        yield Ticks(2)
+        yield Until(lambda: self.fw["VF_CYCNUM"] <= 0 and self.fw["i"] > self.points)
+        self.keep_saved()
+        yield from self.set_current_ref()
+        self.ex.slave_trigger(0.0)
+        yield seconds(0.5)
+
+    # -- files ----------------------------------------------------------------------------
+    def upload(self, name="aaact.c", reference="aaaref.c") -> labfiles.Upload:
+        """Upload_Table1(): what was saved to `name`, the table to `reference`."""
+        fw = _Checker(self.fw)
+        if self.fw["k"] == 0 and self.saved_k:
+            fw = _Checker(self.fw, k=self.saved_k, mode=self.saved_mode)
+        up = labfiles.upload(fw, self.path(name), self.path(reference), self.points)
+        self.uploads.append(up)
+        backups = f" (earlier kept as {', '.join(os.path.basename(b) for b in up.backups)})" if up.backups else ""
+        self.say(f"uploaded {up.records} records of save mode {up.mode} to {name}, table to {reference}{backups}")
+        return up
+
+    # -- status ------------------------------------------------------------------------------
+    def status(self) -> dict:
+        fw = self.fw
+        flag = fw["VF_controlflag"]
+        rep = self.runner.pacer.report()
+        speed = self.runner.pacer.speed
+        return {
+            "cycles": fw["VF_CYCNUM"],
+            "key": self.last_key,
+            "p": (fw["VF_p1"], fw["VF_p2"], fw["VF_p3"]),
+            "e": (fw["VF_abs_err1"], fw["VF_abs_err2"]),
+            "controller": FLAG_NAMES.get(int(flag), f"{flag:g}") if flag == flag else "NaN",
+            "trigger": fw["Host_Trigger"],
+            "time": self.ex.time,
+            "speed": "max" if speed is None else f"{speed:g}x",
+            "paused": self.runner.paused,
+            "late": rep["late"],
+            "worst_ms": rep["worst_ms"],
+            "program": self.runner.program_name if self.runner.busy else "",
+            "save": fw["VF_csaveflag"],
+            "k": fw["k"],
+        }
+
+
+class _Checker:
+    """A read-only view of a firmware for the lab-file helpers (names,
+    addresses, values); optionally with another k and save mode."""
+
+    def __init__(self, fw, k=None, mode=None):
+        self._fw, self._k, self._mode = fw, k, mode
+
+    def __getitem__(self, name):
+        if name == "k" and self._k is not None:
+            return self._k
+        if name == "VF_csaveflag" and self._mode is not None:
+            return float(self._mode)
+        return self._fw[name]
+
+    def __setitem__(self, name, value):
+        pass  # load_parameters() only validates here; the session writes between ticks
+
+    def __getattr__(self, name):
+        return getattr(self._fw, name)
+
+
+def _reference():
+    from firmware.reference import ReferenceFirmware
+
+    return ReferenceFirmware()

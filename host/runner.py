@@ -1,0 +1,166 @@
+"""Drives the executive: ticks, the RPL program between ticks, pacing.
+
+An RPL procedure is a generator.  It runs between ticks, writes through the
+executive, and yields what it waits for:
+    yield Ticks(n)                       n ticks of emulated time
+    yield Until(predicate, timeout, why) until predicate() holds after a tick
+Because the program advances only at tick boundaries, a session is the same
+bits at any pacing: real time, N times real time, as fast as possible,
+paused and resumed.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+from host.executive import TS, Executive, Pacer, RunStopped
+
+
+class RPLError(RuntimeError):
+    """An RPL procedure could not go on; the message says what to do."""
+
+
+@dataclass
+class Ticks:
+    n: int
+
+
+@dataclass
+class Until:
+    predicate: Callable[[], bool]
+    timeout_ticks: int | None = None
+    why: str = ""
+
+
+def seconds(s: float) -> Ticks:
+    """Wait_For(s) in emulated time."""
+    return Ticks(max(0, int(round(s / TS))))
+
+
+class Runner:
+    """Runs the executive's ticks and one program at a time.
+
+    run(program) drives the program to its end on the calling thread (the
+    headless path); start() runs a background thread that ticks for ever,
+    holding the arm when no program runs (the shell's path)."""
+
+    def __init__(self, executive: Executive, pacer: Pacer | None = None):
+        self.ex = executive
+        self.pacer = pacer or Pacer(None)
+        self.program = None
+        self.program_name = ""
+        self._wait: Ticks | Until | None = None
+        self._wait_start = 0
+        self._paused = threading.Event()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.messages: list[str] = []
+        self.on_message: Callable[[str], None] | None = None
+        self.error: str | None = None
+        self._lock = threading.Lock()
+
+    # -- messages ------------------------------------------------------------------
+    def say(self, text: str) -> None:
+        self.messages.append(text)
+        if self.on_message:
+            self.on_message(text)
+
+    # -- programs --------------------------------------------------------------------
+    def start_program(self, generator, name: str) -> None:
+        with self._lock:
+            if self.program is not None:
+                raise RPLError(f"'{self.program_name}' is running; wait for it or press Ctrl-C")
+            self.program, self.program_name, self._wait, self.error = generator, name, None, None
+
+    @property
+    def busy(self) -> bool:
+        return self.program is not None
+
+    def cancel_program(self, why: str = "") -> None:
+        with self._lock:
+            if self.program is not None:
+                self.program.close()
+                self.program, self._wait = None, None
+                if why:
+                    self.say(why)
+
+    def _advance_program(self) -> None:
+        """Run the program until it waits on something not yet true."""
+        while self.program is not None:
+            wait = self._wait
+            if isinstance(wait, Ticks):
+                if self.ex.tick_count - self._wait_start < wait.n:
+                    return
+            elif isinstance(wait, Until):
+                if not wait.predicate():
+                    if wait.timeout_ticks is not None and self.ex.tick_count - self._wait_start >= wait.timeout_ticks:
+                        self._fail(RPLError(wait.why or "timed out"))
+                    return
+            try:
+                self._wait = self.program.send(None)
+                self._wait_start = self.ex.tick_count
+            except StopIteration:
+                with self._lock:
+                    self.program, self._wait = None, None
+            except (RPLError, ValueError, KeyError, OSError) as exc:
+                self._fail(exc)
+
+    def _fail(self, exc: Exception) -> None:
+        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+        self.error = f"{self.program_name}: {message}"
+        with self._lock:
+            if self.program is not None:
+                self.program.close()
+            self.program, self._wait = None, None
+        self.say(self.error)
+
+    # -- ticking ----------------------------------------------------------------------
+    def step(self) -> None:
+        """Program between ticks, then one paced tick."""
+        self._advance_program()
+        self.pacer.wait_for_tick(self.ex.tick_count)
+        try:
+            self.ex.tick()
+        except RunStopped as exc:
+            self.cancel_program()
+            self.say(f"run stopped, arm inactive (zero torque): {exc}")
+
+    def run(self, generator, name: str = "program") -> None:
+        """Drive `generator` to its end on this thread (headless)."""
+        self.start_program(generator, name)
+        self._advance_program()
+        while self.program is not None:
+            self.step()
+        if self.error:
+            raise RPLError(self.error)
+
+    def start(self) -> None:
+        """Tick for ever on a background thread (the shell)."""
+        self._thread = threading.Thread(target=self._loop, name="executive", daemon=True)
+        self._thread.start()
+
+    def _loop(self) -> None:
+        while not self._stop.is_set():
+            if self._paused.is_set():
+                time.sleep(0.01)
+                continue
+            self.step()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2)
+
+    def pause(self) -> None:
+        self._paused.set()
+
+    def resume(self) -> None:
+        self.pacer.reanchor()
+        self._paused.clear()
+
+    @property
+    def paused(self) -> bool:
+        return self._paused.is_set()
