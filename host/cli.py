@@ -103,9 +103,12 @@ def build_parser() -> argparse.ArgumentParser:
     sh.add_argument("--friction", default="lugre", help="plant friction model (default lugre)")
     sh.set_defaults(run=_shell)
 
-    rn = sub.add_parser("run", help="run an experiment headless and upload it",
-                        description="The lab's experiment without a terminal: the arm at rest at the trajectory's "
-                        "first point, the working folder's addresss.c, saving from the first tick, upload.")  # fmt: skip
+    rn = sub.add_parser(
+        "run",
+        help="run an experiment headless and upload it",
+        description="The lab's experiment without a terminal: the arm at rest at the trajectory's first point, "
+        "the working folder's addresss.c, saving from the first tick, upload.",
+    )
     rn.add_argument("--controller", default="ACD", help="PD, CT, AC, ACS, ACD, CTL (CT + LuGre) or a seed number")
     rn.add_argument("--traj", default="sin", help="sin, circle, or a traj.tra file (default sin)")
     rn.add_argument("--amp", type=float, default=0.8, help="sine amplitude, both joints [rad] (default 0.8)")

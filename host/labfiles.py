@@ -333,9 +333,11 @@ def upload_text(mode: int, records: np.ndarray) -> str:
     return "".join(lines)
 
 
-def reference_text(fw, points: int) -> str:
-    """aaaref.c text: ``(float)i*Ts`` and the six table values, i < points."""
-    tables = [fw.table(n) for n in ("TF_q1", "TF_q2", "TF_dq1", "TF_dq2", "TF_ddq1", "TF_ddq2")]
+def reference_text(tables, points: int) -> str:
+    """aaaref.c text: ``(float)i*Ts`` and the six table values, i < points;
+    `tables` is a firmware (its TF_ tables) or six arrays."""
+    if hasattr(tables, "table"):
+        tables = [tables.table(n) for n in ("TF_q1", "TF_q2", "TF_dq1", "TF_dq2", "TF_ddq1", "TF_ddq2")]
     lines = []
     for i in range(points):
         values = [float(np.float32(i)) * TS] + [float(t[i]) for t in tables]
@@ -352,22 +354,44 @@ class Upload:
     backups: tuple[str, ...]
 
 
-def upload(fw, path="aaact.c", reference="aaaref.c", points: int | None = None) -> Upload:
-    """Upload_Table1(): write what was saved to `path` and the reference table
-    to `reference` (both atomically, earlier files kept as backups)."""
+@dataclass(frozen=True)
+class SavedData:
+    """What an upload writes, copied out of the firmware between ticks."""
+
+    mode: int
+    records: np.ndarray
+    tables: tuple[np.ndarray, ...]
+    points: int
+
+
+def capture(fw, points: int | None = None) -> SavedData:
+    """Copy what was saved and the reference table out of `fw` (fast: do it
+    between ticks; format and write afterwards, off the tick)."""
     mode = save_mode_of(fw)
     if mode is None:
         raise LabFileError(
             f"nothing to upload: save mode VF_csaveflag = {fw['VF_csaveflag']:g} saves nothing (press F12 during a run)"
         )
-    records = saved_records(fw)
     points = fw["VI_PTS"] if points is None else points
-    points = max(0, min(int(points), len(fw.table("TF_q1"))))
-    text, ref = upload_text(mode, records), reference_text(fw, points)
+    tables = tuple(fw.table(n).copy() for n in ("TF_q1", "TF_q2", "TF_dq1", "TF_dq2", "TF_ddq1", "TF_ddq2"))
+    points = max(0, min(int(points), len(tables[0])))
+    return SavedData(mode, saved_records(fw), tables, points)
+
+
+def write_upload(data: SavedData, path="aaact.c", reference="aaaref.c") -> Upload:
+    """Write captured data: `path` and `reference` atomically, earlier files
+    kept as numbered backups."""
+    text, ref = upload_text(data.mode, data.records), reference_text(data.tables, data.points)
     backups = tuple(b for b in (backup_existing(path), backup_existing(reference)) if b)
     write_text(path, text)
     write_text(reference, ref)
-    return Upload(mode, len(records), os.fspath(path), os.fspath(reference), backups)
+    return Upload(data.mode, len(data.records), os.fspath(path), os.fspath(reference), backups)
+
+
+def upload(fw, path="aaact.c", reference="aaaref.c", points: int | None = None) -> Upload:
+    """Upload_Table1(): what was saved to `path` and the reference table to
+    `reference` (both atomically, earlier files kept as backups)."""
+    return write_upload(capture(fw, points), path, reference)
 
 
 def parse_upload(text: str, mode: int, name: str = "aaact.c") -> dict[str, np.ndarray]:

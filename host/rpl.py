@@ -15,6 +15,7 @@ Where the seed is wrong, the port says so:
 from __future__ import annotations
 
 import os
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -127,6 +128,8 @@ class Session:
         self.saved_k = 0  # k when a run was stopped by a key, for the upload
         self.saved_mode: int | None = None
         self.uploads: list[labfiles.Upload] = []
+        self.watch: list[str] = []  # variables the shell's status line shows
+        self.background_uploads = False  # the shell writes uploads off the executive thread
 
     @property
     def fw(self):
@@ -260,7 +263,7 @@ class Session:
         yield from self.read_data_from_file()
         yield from self.read_traj_from_file()
         yield from self.track(cycles=None)
-        self.upload(self.experiment.saveto if self.experiment else "aaact.c")
+        self.upload(self.experiment.saveto if self.experiment else "aaact.c", background=self.background_uploads)
 
     def track(self, cycles: int | None):
         """VI_PTS, VF_CYCNUM, Slave_Trigger(1), wait until the cycles are done,
@@ -282,16 +285,30 @@ class Session:
         yield seconds(0.5)
 
     # -- files ----------------------------------------------------------------------------
-    def upload(self, name="aaact.c", reference="aaaref.c") -> labfiles.Upload:
-        """Upload_Table1(): what was saved to `name`, the table to `reference`."""
+    def upload(self, name="aaact.c", reference="aaaref.c", background: bool = False):
+        """Upload_Table1(): what was saved to `name`, the table to `reference`.
+        The data is copied at once; with `background` the files are formatted
+        and written on another thread, so that the ticks are not held up."""
         fw = _Checker(self.fw)
         if self.fw["k"] == 0 and self.saved_k:
             fw = _Checker(self.fw, k=self.saved_k, mode=self.saved_mode)
-        up = labfiles.upload(fw, self.path(name), self.path(reference), self.points)
-        self.uploads.append(up)
-        backups = f" (earlier kept as {', '.join(os.path.basename(b) for b in up.backups)})" if up.backups else ""
-        self.say(f"uploaded {up.records} records of save mode {up.mode} to {name}, table to {reference}{backups}")
-        return up
+        data = labfiles.capture(fw, self.points)
+
+        def write():
+            try:
+                up = labfiles.write_upload(data, self.path(name), self.path(reference))
+            except OSError as exc:
+                self.say(f"upload to {name} failed: {exc}")
+                return None
+            self.uploads.append(up)
+            backups = f" (earlier kept as {', '.join(os.path.basename(b) for b in up.backups)})" if up.backups else ""
+            self.say(f"uploaded {up.records} records of save mode {up.mode} to {name}, table to {reference}{backups}")
+            return up
+
+        if not background:
+            return write()
+        threading.Thread(target=write, name="upload").start()
+        return None
 
     # -- status ------------------------------------------------------------------------------
     def status(self) -> dict:

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from host.executive import TS, Executive, Pacer, RunStopped
 
@@ -60,6 +60,7 @@ class Runner:
         self.messages: list[str] = []
         self.on_message: Callable[[str], None] | None = None
         self.error: str | None = None
+        self.after_tick: list[Callable[[int], None]] = []  # hooks: scripted keys, recorders
         self._lock = threading.Lock()
 
     # -- messages ------------------------------------------------------------------
@@ -127,6 +128,8 @@ class Runner:
         except RunStopped as exc:
             self.cancel_program()
             self.say(f"run stopped, arm inactive (zero torque): {exc}")
+        for hook in self.after_tick:
+            hook(self.ex.tick_count)
 
     def run(self, generator, name: str = "program") -> None:
         """Drive `generator` to its end on this thread (headless)."""

@@ -1,0 +1,265 @@
+"""`rpl shell`: the lab PC in a terminal (prompt-toolkit).
+
+One app-state object (the Session); key bindings from a factory; the status
+toolbar and the strip chart are pure functions of the state; the executive
+ticks on a background thread and the screen refreshes five times a second.
+
+Keys as on the lab PC: F1-F10 set VF_controlflag to 1-10 (the seed's
+$command - 58: F1 ACS, F2 ACD, F3 CT, F4 AC, F7 home, F8 CT + LuGre, F10 PD),
+F12 the save trigger.  The seed's three Windows keys (91, 92, 93) are Alt-I
+(inactive), Alt-S (stay) and Alt-Z (zero); Ctrl-C during a run is inactive.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+from collections import deque
+from pathlib import Path
+
+from prompt_toolkit.application import Application
+from prompt_toolkit.buffer import Buffer
+from prompt_toolkit.completion import Completer, Completion, PathCompleter
+from prompt_toolkit.document import Document
+from prompt_toolkit.history import FileHistory
+from prompt_toolkit.key_binding import KeyBindings
+from prompt_toolkit.layout import HSplit, Layout, Window
+from prompt_toolkit.layout.controls import BufferControl, FormattedTextControl
+from prompt_toolkit.layout.dimension import Dimension
+from prompt_toolkit.layout.processors import BeforeInput
+from prompt_toolkit.styles import Style
+
+from host.rpl import KEY_F1, KEY_F12, KEY_INACTIVE, KEY_STAY, KEY_ZERO, Session, init_workdir
+from host.shell import chart
+from host.shell.commands import COMMANDS, KEY_HELP, CommandError, Quit, execute
+
+LAB_FILES = ("address.c", "addresss.c", "aaa.c", "traj.tra")
+
+STYLE = Style.from_dict(
+    {
+        "toolbar": "reverse",
+        "toolbar.keys": "reverse italic",
+        "chart.one": "ansiyellow bold",
+        "chart.two": "ansicyan bold",
+        "chart.zero": "ansibrightblack",
+        "chart.scale": "ansibrightblack",
+        "log.error": "ansired",
+        "prompt": "bold",
+    }
+)
+
+
+class ShellCompleter(Completer):
+    """Commands first; then variable names or file names as the command takes."""
+
+    def __init__(self, session: Session):
+        self.session = session
+        self.paths = PathCompleter(get_paths=lambda: [str(session.workdir)])
+
+    def get_completions(self, document, complete_event):
+        text = document.text_before_cursor
+        words = text.split()
+        if len(words) == 0 or (len(words) == 1 and not text.endswith(" ")):
+            prefix = words[0] if words else ""
+            for name in COMMANDS:
+                if name.startswith(prefix):
+                    yield Completion(name, -len(prefix))
+            return
+        command = COMMANDS.get(words[0])
+        if command is None:
+            return
+        prefix = "" if text.endswith(" ") else words[-1]
+        if command.variables:
+            for name in self.session.fw.names():
+                if name.startswith(prefix):
+                    yield Completion(name, -len(prefix))
+        elif command.files:
+            yield from self.paths.get_completions(Document(prefix, len(prefix)), complete_event)
+
+
+def toolbar_text(session: Session) -> list[tuple[str, str]]:
+    """The status toolbar: what the seed printed (cycles, last key, p1 p2 p3,
+    e1 e2), controller, trigger, time, pacing, lateness, and the keys."""
+    s = session.status()
+    run = f" | {s['program']}" if s["program"] else ""
+    pace = "paused" if s["paused"] else s["speed"]
+    line1 = (
+        f" {s['cycles']:g} {s['key']}[p1:{s['p'][0]: 6.4f} p2:{s['p'][1]: 6.4f} p3:{s['p'][2]: 6.4f} "
+        f"e1:{s['e'][0]: 6.4f} e2:{s['e'][1]:6.4f}] | {s['controller']} | trigger {s['trigger']:g} | "
+        f"t {s['time']:8.3f} s | {pace} | late {s['late']} (worst {s['worst_ms']:.1f} ms){run} "
+    )
+    lines = [("class:toolbar", line1 + "\n")]
+    if session.watch:
+        watched = "  ".join(f"{n}={_fmt(session.fw[n])}" for n in session.watch)
+        lines.append(("class:toolbar", f" {watched} \n"))
+    lines.append(("class:toolbar.keys", " " + KEY_HELP + " "))
+    return lines
+
+
+def _fmt(value) -> str:
+    try:
+        return f"{value:g}"
+    except (TypeError, ValueError):
+        return str(value)
+
+
+class ShellState:
+    """The shell's own state next to the session: the message log."""
+
+    def __init__(self, session: Session):
+        self.session = session
+        self.log: deque[tuple[str, str]] = deque(maxlen=200)
+        self._lock = threading.Lock()
+        session.runner.on_message = self.add
+
+    def add(self, text: str, style: str = "") -> None:
+        with self._lock:
+            for line in str(text).splitlines() or [""]:
+                self.log.append((style, line))
+
+    def log_text(self, height: int) -> list[tuple[str, str]]:
+        with self._lock:
+            lines = list(self.log)[-height:]
+        out = []
+        for style, line in lines:
+            out.append((style, line + "\n"))
+        return out
+
+
+def make_key_bindings(state: ShellState, app_exit) -> KeyBindings:
+    """F1-F10, F12, Alt-I/S/Z, Ctrl-C, Ctrl-D."""
+    kb = KeyBindings()
+    session = state.session
+
+    def press(code):
+        def handler(event):
+            state.add(session.press(code))
+
+        return handler
+
+    for n in range(1, 11):
+        kb.add(f"f{n}")(press(KEY_F1 + n - 1))
+    kb.add("f12")(press(KEY_F12))
+    kb.add("escape", "i")(press(KEY_INACTIVE))
+    kb.add("escape", "s")(press(KEY_STAY))
+    kb.add("escape", "z")(press(KEY_ZERO))
+
+    @kb.add("c-c")
+    def _(event):
+        buffer = event.app.current_buffer
+        if session.runner.busy or session.fw["Host_Trigger"] == 1.0:
+            state.add("Ctrl-C: " + session.press(KEY_INACTIVE))
+        elif buffer.text:
+            buffer.reset()
+        else:
+            state.add("(Ctrl-D or 'quit' leaves the shell)")
+
+    @kb.add("c-d")
+    def _(event):
+        if not event.app.current_buffer.text:
+            app_exit(event.app)
+
+    return kb
+
+
+def build_app(session: Session, input=None, output=None, chart_height: int = 12) -> Application:
+    """The shell's Application on `session` (input/output for tests)."""
+    state = ShellState(session)
+
+    def leave(app):
+        session.runner.stop()
+        app.exit(result="bye")
+
+    def accept(buffer: Buffer) -> bool:
+        line = buffer.text.strip()
+        if not line:
+            return False
+        state.add(f"rpl> {line}", "class:prompt")
+        try:
+            text = execute(session, line)
+            if text:
+                state.add(text)
+        except CommandError as exc:
+            state.add(str(exc), "class:log.error")
+        except Quit:
+            leave(app)
+        return False
+
+    history = FileHistory(str(session.workdir / ".rpl_history"))
+    buffer = Buffer(completer=ShellCompleter(session), history=history, accept_handler=accept, multiline=False,
+                    complete_while_typing=False)  # fmt: skip
+
+    def chart_fragments():
+        width = max(20, (app.output.get_size().columns if app.output else 80) - 1)
+        rows = chart.render(session.ex.history, width, chart_height)
+        out = [("class:chart.scale", f" User1 * / User2 +  (display mode {session.fw['VF_display']:g})\n")]
+        for row in rows:
+            out.extend(row)
+            out.append(("", "\n"))
+        return out
+
+    body = HSplit(
+        [
+            Window(FormattedTextControl(chart_fragments), height=chart_height + 1),
+            Window(
+                FormattedTextControl(lambda: state.log_text(200)), height=Dimension(min=3, preferred=8), wrap_lines=True
+            ),  # fmt: skip
+            Window(BufferControl(buffer, input_processors=[BeforeInput("rpl> ", style="class:prompt")]), height=1),
+            Window(
+                FormattedTextControl(lambda: toolbar_text(session)), height=Dimension(min=2, max=3), wrap_lines=True
+            ),  # fmt: skip
+        ]
+    )
+    app = Application(
+        layout=Layout(body, focused_element=buffer),
+        key_bindings=make_key_bindings(state, leave),
+        style=STYLE,
+        full_screen=True,
+        refresh_interval=0.2,
+        input=input,
+        output=output,
+    )
+    app.shell_state = state
+    return app
+
+
+def prepare_workdir(workdir) -> str:
+    """An empty working folder gets the default lab files; say what is there."""
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    present = [n for n in LAB_FILES if (workdir / n).exists()]
+    if not present:
+        written = init_workdir(workdir)
+        return f"{workdir}: new working folder, wrote {', '.join(written)} (Section 5.2 gains, sine, ACD, save mode 5)"
+    missing = [n for n in LAB_FILES if n not in present]
+    return f"{workdir}: lab files {' '.join(present)}" + (f"; missing {' '.join(missing)}" if missing else "")
+
+
+def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction: str = "lugre",
+              autostart: bool = True, input=None, output=None) -> str:  # fmt: skip
+    """Run the interactive shell; returns a closing line."""
+    # the executive thread must get the GIL back within a fraction of a tick
+    # while the screen is drawn (the default switch interval is 5 ms)
+    sys.setswitchinterval(0.0002)
+    intro = prepare_workdir(workdir)
+    session = Session(workdir, impl=impl, speed=speed, friction=friction)
+    session.background_uploads = True
+    app = build_app(session, input=input, output=output)
+    state = app.shell_state
+    state.add(intro)
+    state.add("The robot is running under PD control. 'help' lists the commands; F-keys pick controllers.")
+    if autostart and all((Path(workdir) / n).exists() for n in LAB_FILES[1:]):
+        session.ex.put("VF_CYCNUM", 3.0)
+        state.add("test: homing, loading addresss.c, aaa.c, traj.tra, then 3 cycles under PD -- "
+                  "press F2 (ACD) and F12 (save) to record 7 cycles into aaact.c")  # fmt: skip
+        session.runner.start_program(session.test(), "test")
+    session.runner.start()
+    try:
+        app.run()
+    finally:
+        session.runner.stop()
+    rep = session.runner.pacer.report()
+    uploads = ", ".join(os.path.basename(u.path) for u in session.uploads) or "nothing uploaded"
+    return (f"bye: {session.ex.time:.1f} s emulated, {rep['late']} of {rep['ticks']} ticks late by more than a "
+            f"tick (worst {rep['worst_ms']:.1f} ms); {uploads}")  # fmt: skip

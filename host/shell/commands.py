@@ -1,0 +1,326 @@
+"""The shell's typed commands: one table of name, arguments, help and the
+function that runs it.  Every user mistake becomes one line saying what to do
+(CommandError); nothing here prints a traceback."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import traj
+from host import labfiles
+from host.rpl import (
+    FLAG_NAMES,
+    KEY_F12,
+    KEY_INACTIVE,
+    KEY_STAY,
+    KEY_ZERO,
+    Session,
+    controller_flag,
+)
+from host.runner import RPLError, Ticks
+from traj.atomic import backup_existing
+
+
+class CommandError(Exception):
+    """A user mistake; the message says what to do."""
+
+
+class Quit(Exception):
+    """The user asked to leave."""
+
+
+@dataclass(frozen=True)
+class Command:
+    name: str
+    usage: str
+    help: str
+    run: Callable[[Session, list[str]], str | None]
+    files: bool = False  # complete file names
+    variables: bool = False  # complete variable names
+
+
+def _number(text: str, what: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise CommandError(f"{what} must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise CommandError(f"{what} must be finite, got {text!r}")
+    return value
+
+
+def _args(args, low, high, usage):
+    if not low <= len(args) <= high:
+        raise CommandError(f"usage: {usage}")
+
+
+def _start(session: Session, program, name: str) -> str:
+    try:
+        session.runner.start_program(program, name)
+    except RPLError as exc:
+        raise CommandError(str(exc)) from None
+    return f"{name} started"
+
+
+def _download(session: Session, t: traj.Trajectory, what: str) -> str:
+    path = session.path("traj.tra")
+    backup = backup_existing(path)
+    kept = f" (earlier traj.tra kept as {backup.rsplit('/', 1)[-1]})" if backup else ""
+
+    def program():
+        yield from session.download(t)
+
+    _start(session, program(), "download")
+    return f"{what}: {t.points} points per cycle written to traj.tra{kept}"
+
+
+def cmd_sin(session, args):
+    _args(args, 4, 4, "sin A1 F1 A2 F2   (amplitudes rad, frequencies Hz)")
+    a1, f1, a2, f2 = (_number(a, n) for a, n in zip(args, ("A1", "F1", "A2", "F2")))
+    return _download(session, traj.sine(a1, f1, a2, f2), "sine")
+
+
+def cmd_circle(session, args):
+    _args(args, 0, 4, "circle [r xc yc tf]   (m, m, m, s)")
+    values = [_number(a, n) for a, n in zip(args, ("r", "xc", "yc", "tf"))]
+    defaults = [0.1, 0.48, 0.0, 4.0]
+    r, xc, yc, tf = values + defaults[len(values) :]
+    return _download(session, traj.circle(r=r, xc=xc, yc=yc, tf=tf), "circle")
+
+
+def _program_on_file(session, args, usage, default, method, name):
+    _args(args, 0, 1, usage)
+    file = args[0] if args else default
+    if not session.path(file).exists():
+        raise CommandError(f"{file}: no such file in {session.workdir} ('rpl init' writes the default lab files)")
+    return _start(session, method(file), name)
+
+
+def cmd_load(session, args):
+    return _program_on_file(session, args, "load [traj.tra]", "traj.tra", session.read_traj_from_file, "load")
+
+
+def cmd_params(session, args):
+    return _program_on_file(session, args, "params [addresss.c]", "addresss.c", session.read_parameter, "params")
+
+
+def cmd_exp(session, args):
+    return _program_on_file(session, args, "exp [aaa.c]", "aaa.c", session.read_data_from_file, "exp")
+
+
+def cmd_test(session, args):
+    _args(args, 0, 0, "test")
+    for name in ("addresss.c", "aaa.c", "traj.tra"):
+        if not session.path(name).exists():
+            raise CommandError(f"test needs {name} in {session.workdir}: 'rpl init' writes a working set")
+    return _start(session, session.test(), "test")
+
+
+def cmd_run(session, args):
+    _args(args, 0, 1, "run [cycles]")
+    cycles = None
+    if args:
+        cycles = _number(args[0], "cycles")
+        if cycles < 1 or cycles != int(cycles):
+            raise CommandError("cycles must be a whole number >= 1")
+    if session.points is None:
+        raise CommandError("no trajectory loaded: use 'sin', 'circle' or 'load' first")
+    return _start(session, session.track(None if cycles is None else int(cycles)), "run")
+
+
+def cmd_save(session, args):
+    _args(args, 0, 0, "save")
+    return session.press(KEY_F12)
+
+
+def cmd_upload(session, args):
+    _args(args, 0, 1, "upload [file]")
+    try:
+        up = session.upload(args[0] if args else (session.experiment.saveto if session.experiment else "aaact.c"))
+    except labfiles.LabFileError as exc:
+        raise CommandError(str(exc)) from None
+    return None if up else ""
+
+
+def cmd_home(session, args):
+    _args(args, 0, 0, "home")
+    return _start(session, session.go_point(), "home")
+
+
+def _ending(code):
+    def run(session, args):
+        _args(args, 0, 0, {KEY_INACTIVE: "inactive", KEY_STAY: "stay", KEY_ZERO: "zero"}[code])
+        return session.end_run(code)
+
+    return run
+
+
+def cmd_controller(session, args):
+    _args(args, 1, 1, "controller NAME|N   (PD CT AC ACS ACD CTL, or the seed's number)")
+    try:
+        flag = controller_flag(args[0])
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
+    session.ex.put("VF_controlflag", float(flag))
+    return f"controller {FLAG_NAMES.get(flag, flag)} (VF_controlflag = {flag})"
+
+
+def _variable(session, name):
+    try:
+        return session.fw.variable(name)
+    except KeyError as exc:
+        raise CommandError(exc.args[0]) from None
+
+
+def cmd_set(session, args):
+    _args(args, 2, 2, "set NAME VALUE")
+    var = _variable(session, args[0])
+    if var.count != 1:
+        raise CommandError(f"{var.name} is a table of {var.count} values: use 'load' or 'sin'")
+    value = float(args[1]) if args[1].lower() in ("nan", "inf", "-inf") else _number(args[1], "VALUE")
+    if var.kind != "f":
+        if value != int(value):
+            raise CommandError(f"{var.name} is an integer variable: give a whole number")
+        value = int(value)
+    session.ex.put(var.name, value)
+    return f"{var.name} = {args[1]} (from the next tick)"
+
+
+def cmd_get(session, args):
+    if not args:
+        raise CommandError("usage: get NAME...")
+    out = []
+    for name in args:
+        var = _variable(session, name)
+        value = session.fw[var.name]
+        if var.count != 1:
+            out.append(f"{var.name}[{var.count}] = {value[0]:g} {value[1]:g} ... {value[-1]:g}")
+        else:
+            out.append(f"{var.name} = {value:g}  (0x{var.address:08X})")
+    return "\n".join(out)
+
+
+def cmd_watch(session, args):
+    for name in args:
+        _variable(session, name)
+    session.watch = list(args)
+    return f"watching {' '.join(args)}" if args else "watch list cleared"
+
+
+def cmd_display(session, args):
+    _args(args, 1, 1, "display N   (0-19: the firmware's display modes)")
+    mode = _number(args[0], "N")
+    if mode != int(mode) or not 0 <= mode <= 19:
+        raise CommandError("display mode must be a whole number 0-19")
+    session.ex.put("VF_display", mode)
+    return f"display mode {int(mode)}"
+
+
+def cmd_speed(session, args):
+    _args(args, 1, 1, "speed X|max")
+    speed = None if args[0] == "max" else _number(args[0], "speed")
+    if speed is not None and speed <= 0:
+        raise CommandError("speed must be positive, or 'max'")
+    session.runner.pacer.set_speed(speed)
+    return f"speed {'max' if speed is None else f'{speed:g}x real time'}"
+
+
+def cmd_pause(session, args):
+    session.runner.pause()
+    return f"paused at t = {session.ex.time:.3f} s"
+
+
+def cmd_resume(session, args):
+    session.runner.resume()
+    return "resumed"
+
+
+def cmd_status(session, args):
+    s = session.status()
+    return (
+        f"t = {s['time']:.3f} s, controller {s['controller']}, trigger {s['trigger']:g}, cycles left {s['cycles']:g}, "
+        f"save mode {s['save']:g} (k = {s['k']}), p = {s['p'][0]:.4f} {s['p'][1]:.4f} {s['p'][2]:.4f}, "
+        f"e = {s['e'][0]:.4f} {s['e'][1]:.4f}, speed {s['speed']}, late ticks {s['late']} "
+        f"(worst {s['worst_ms']:.2f} ms)" + (f", running {s['program']}" if s["program"] else "")
+    )
+
+
+def cmd_help(session, args):
+    if args:
+        command = COMMANDS.get(args[0])
+        if command is None:
+            raise CommandError(f"no command {args[0]!r}; 'help' lists them")
+        return f"{command.usage}\n  {command.help}"
+    width = max(len(c.usage) for c in COMMANDS.values())
+    lines = [f"  {c.usage:<{width}}  {c.help.splitlines()[0]}" for c in COMMANDS.values()]
+    return "\n".join(["commands (help CMD for one):", *lines, KEY_HELP])
+
+
+def cmd_quit(session, args):
+    raise Quit()
+
+
+KEY_HELP = (
+    "keys: F1 ACS  F2 ACD  F3 CT  F4 AC  F7 home  F8 CT+LuGre  F10 PD  (F1-F10: VF_controlflag 1-10)  "
+    "F12 save trigger;  Alt-I inactive  Alt-S stay  Alt-Z zero  Ctrl-C inactive during a run  Ctrl-D quit"
+)
+
+COMMANDS: dict[str, Command] = {
+    c.name: c
+    for c in [
+        Command("sin", "sin A1 F1 A2 F2", "download a sine (Download_sin) into traj.tra and the tables", cmd_sin),
+        Command("circle", "circle [r xc yc tf]", "download the circle of Section 5.1", cmd_circle),
+        Command("load", "load [traj.tra]", "read a trajectory file into the tables", cmd_load, files=True),
+        Command("params", "params [addresss.c]", "load a parameter file (read_parameter)", cmd_params, files=True),
+        Command(
+            "exp", "exp [aaa.c]", "read the experiment file: controller and save mode for F12", cmd_exp, files=True
+        ),
+        Command("test", "test", "the lab's whole session: home, params, exp, load, run, upload", cmd_test),
+        Command("run", "run [cycles]", "track the loaded trajectory (keys work), then hold", cmd_run),
+        Command("save", "save", "the save trigger (F12)", cmd_save),
+        Command(
+            "upload", "upload [file]", "write what was saved (aaact.c) and the table (aaaref.c)", cmd_upload, files=True
+        ),  # fmt: skip
+        Command("home", "home", "go to (VF_q1, VF_q2) with PID (go_point)", cmd_home),
+        Command("stay", "stay", "end the run, hold the arm where it is", _ending(KEY_STAY)),
+        Command("zero", "zero", "end the run, bring the arm to zero and hold", _ending(KEY_ZERO)),
+        Command("inactive", "inactive", "end the run, zero torque", _ending(KEY_INACTIVE)),
+        Command("controller", "controller NAME|N", "select PD CT AC ACS ACD CTL or a seed number", cmd_controller),
+        Command("set", "set NAME VALUE", "write a firmware variable (between ticks)", cmd_set, variables=True),
+        Command("get", "get NAME...", "read firmware variables", cmd_get, variables=True),
+        Command("watch", "watch NAME...", "show variables in the status line", cmd_watch, variables=True),
+        Command("display", "display N", "pick the firmware's display mode for the chart", cmd_display),
+        Command("speed", "speed X|max", "pacing: X times real time or as fast as possible", cmd_speed),
+        Command("pause", "pause", "stop emulated time", cmd_pause),
+        Command("resume", "resume", "restart emulated time", cmd_resume),
+        Command("status", "status", "one line of the session's state", cmd_status),
+        Command("help", "help [CMD]", "this list, or one command", cmd_help),
+        Command("quit", "quit", "leave the shell (Ctrl-D)", cmd_quit),
+    ]
+}
+
+
+def execute(session: Session, line: str) -> str | None:
+    """Run one typed line; returns the text to show (CommandError, Quit raise)."""
+    words = line.split()
+    if not words:
+        return None
+    command = COMMANDS.get(words[0])
+    if command is None:
+        import difflib
+
+        close = difflib.get_close_matches(words[0], COMMANDS, n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise CommandError(f"unknown command {words[0]!r}{hint} ('help' lists the commands)")
+    try:
+        return command.run(session, words[1:])
+    except (CommandError, Quit):
+        raise
+    except (traj.TrajectoryError, labfiles.LabFileError, RPLError, ValueError, KeyError, OSError) as exc:
+        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+        raise CommandError(message) from None
+
+
+__all__ = ["COMMANDS", "Command", "CommandError", "KEY_HELP", "Quit", "Ticks", "execute"]

@@ -1,0 +1,187 @@
+"""The executive and the RPL procedures: the tick, determinism across
+pacings, test() end to end, go_point's time-out, faults, rpl run and init."""
+
+import filecmp
+
+import numpy as np
+import pytest
+
+import traj
+from firmware import Firmware
+from host import labfiles
+from host.executive import Executive, Pacer
+from host.experiment import run_experiment
+from host.rpl import KEY_F1, KEY_F12, Session, cycle_points, init_workdir
+from host.runner import RPLError, Runner, Ticks
+from plant import NSKArm
+
+FAST = traj.sine(0.3, 1.0, 0.3, 1.0)  # 500 points a cycle: short tests
+N = FAST.points
+
+
+def test_tick_order_and_actions_between_ticks():
+    ex = Executive(Firmware(), NSKArm())
+    ex.put("VF_kp1", 100.0)
+    assert ex.fw["VF_kp1"] == 2040.0  # not yet: applied before the next tick
+    ex.tick()
+    assert ex.fw["VF_kp1"] == 100.0 and ex.tick_count == 1 and ex.arm.ticks == 1
+
+
+def scripted_session(workdir, speed):
+    """A session whose keys come at fixed ticks: F10 (PD), F2 (ACD), F12."""
+    init_workdir(workdir)
+    traj.write_tra(workdir / "traj.tra", FAST)
+    session = Session(workdir, speed=speed)
+
+    def program():
+        yield from session.set_current_ref()
+        yield from session.read_parameter()
+        yield from session.read_data_from_file()
+        yield from session.read_traj_from_file()
+        session.ex.put("VF_CYCNUM", 2.0)
+        session.ex.slave_trigger(1.0)
+        yield Ticks(40)
+        session.press(KEY_F1 + 9)  # F10
+        yield Ticks(60)
+        session.press(KEY_F1 + 1)  # F2
+        yield Ticks(10)
+        session.press(KEY_F12)
+        yield Ticks(N * 9)
+        session.keep_saved()
+        session.ex.slave_trigger(0.0)
+        yield Ticks(5)
+
+    session.runner.run(program(), "scripted")
+    up = session.upload("aaact.c")
+    return session, up
+
+
+def test_same_session_same_files_at_any_pacing(tmp_path):
+    files = {}
+    for speed in (1.0, 20.0, None):  # real time, 20 x, as fast as possible
+        folder = tmp_path / f"speed-{speed}"
+        folder.mkdir()
+        session, up = scripted_session(folder, speed)
+        assert up.records > 0
+        files[speed] = folder
+    for speed in (20.0, None):
+        for name in ("aaact.c", "aaaref.c"):
+            assert filecmp.cmp(files[1.0] / name, files[speed] / name, shallow=False), (name, speed)
+    assert session.fw["VF_controlflag"] == 2.0  # F12 switched to aaa.c's controller
+
+
+def test_pacer_measures_lateness():
+    pacer = Pacer(1.0)
+    pacer.wait_for_tick(0)
+    import time
+
+    time.sleep(0.01)  # 10 ms behind: five ticks
+    pacer.wait_for_tick(1)
+    report = pacer.report()
+    assert report["late"] == 1 and report["worst_ms"] > 5
+
+
+def test_rpl_test_sequence_end_to_end(tmp_path):
+    init_workdir(tmp_path)
+    traj.write_tra(tmp_path / "traj.tra", FAST)
+    session = Session(tmp_path, speed=None)
+
+    def keyboard(tick):  # F12 once, during the first cycle
+        if (
+            not session.fw["VF_csaveflag"] in (100.0, 5.0)
+            and session.fw["Host_Trigger"] == 1.0
+            and session.fw["i"] > 50
+        ):
+            session.press(KEY_F12)
+
+    session.runner.after_tick.append(keyboard)
+    session.runner.run(session.test(), "test")
+    messages = "\n".join(session.runner.messages)
+    assert "26 parameters loaded" in messages
+    assert "PD (10) selected" in messages
+    assert session.uploads and session.uploads[0].records == 7 * N + 1
+    cols = labfiles.read_upload(tmp_path / "aaact.c", 5)
+    assert len(cols["err1"]) == 7 * N + 1
+    assert np.abs(cols["err1"][N:]).max() < 0.02  # ACD tracks
+
+
+def test_go_point_times_out_with_a_message(tmp_path):
+    session = Session(tmp_path, speed=None)
+    session.fw["VF_kp1"] = 0.0  # no stiffness: it cannot settle at the target
+    session.fw["VF_kd1"] = 0.0
+    session.fw["VF_q1"] = 0.5
+    with pytest.raises(RPLError, match="go_point: the arm did not settle .* within 2 s"):
+        session.runner.run(session.go_point(timeout=2.0), "home")
+
+
+def test_fault_stops_the_run_with_zero_torque(tmp_path):
+    session = Session(tmp_path, speed=None)
+
+    def program():
+        yield Ticks(5)
+        session.ex.put("VF_kp1", float("nan"))
+        yield Ticks(50)
+
+    session.runner.run(program(), "fault")
+    assert session.fw["VF_controlflag"] == 100.0
+    assert any("firmware fault" in m for m in session.runner.messages)
+    assert session.ex.stopped and session.fw.faults >= 1
+
+
+def test_cycle_points_of_padded_files():
+    assert cycle_points(traj.parse_tra(traj.tra_text(traj.sine()))) == 2499
+    assert cycle_points(traj.parse_tra(traj.tra_text(traj.circle()))) == 2000
+
+
+@pytest.mark.parametrize("controller", ["PD", "CT", "AC", "ACS", "ACD", "CTL", "10"])
+def test_rpl_run_every_controller(tmp_path, controller):
+    result = run_experiment(tmp_path, controller=controller, trajectory=FAST, cycles=2, save=5)
+    assert result.upload.records == 2 * N
+    assert result.errors.shape == (2 * N, 2)
+    assert np.all(result.norm2 > 0) and np.all(result.max_abs < 1.0)
+    cols = labfiles.read_upload(tmp_path / "aaact.c", 5)
+    assert np.allclose(cols["err1"], result.errors[:, 0], rtol=1e-5, atol=1e-9)
+
+
+def test_rpl_run_cli(tmp_path, capsys):
+    from host.cli import main
+
+    assert main(["run", "--workdir", str(tmp_path), "--controller", "ACD", "--freq", "1", "--amp", "0.3",
+                 "--cycles", "1", "--out", "x.c"]) == 0  # fmt: skip
+    out = capsys.readouterr().out
+    assert "ACD on sin: 1 cycles of 500 points" in out and "2-norm" in out
+    assert (tmp_path / "x.c").exists() and (tmp_path / "aaaref.c").exists()
+    assert main(["run", "--workdir", str(tmp_path), "--controller", "warp"]) == 2
+    assert "unknown controller 'warp'" in capsys.readouterr().err
+
+
+def test_rpl_run_circle_and_payload(tmp_path):
+    result = run_experiment(tmp_path, controller="ACD", trajectory="circle", cycles=1, payload=2.0, payload_at=2.0)
+    assert result.points == 2000 and result.upload.records == 2000
+
+
+def test_init_writes_a_working_set(tmp_path):
+    from host.cli import main
+
+    assert main(["init", str(tmp_path)]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "aaa.c",
+        "aaact.c"[:0] + "address.c",
+        "addresss.c",
+        "traj.tra",
+    ]
+    values = {e.name: e.value for e in labfiles.read_addresses(tmp_path / "addresss.c") if e.value is not None}
+    assert values["VF_lamap1"] == 15 and values["VF_Fv1"] == 100 and values["VF_Fv2"] == 25
+    assert values["VF_gamma02"] == 25 and values["VF_gAmmap2"] == 0.2 and values["VF_p1"] == 1.7
+    e = labfiles.read_experiment(tmp_path / "aaa.c")
+    assert (e.controller, e.save) == (2.0, 5.0)
+    (tmp_path / "aaa.c").write_text("mine\n")
+    init_workdir(tmp_path)
+    assert (tmp_path / "aaa.c").read_text() == "mine\n"  # kept
+
+
+def test_runner_refuses_a_second_program(tmp_path):
+    runner = Runner(Executive(Firmware(), NSKArm()))
+    runner.start_program(iter([Ticks(5)]), "one")
+    with pytest.raises(RPLError, match="'one' is running"):
+        runner.start_program(iter([]), "two")
