@@ -19,8 +19,8 @@ $(STAMP): $(SOURCES)
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $@
 
-run: $(STAMP) ## set up, then start the main job
-	$(BIN)/python -m firmware demo
+run: $(STAMP) ## set up, then the lab PC shell in ./lab (default lab files written there)
+	$(BIN)/rpl shell --workdir lab
 
 test: $(STAMP) lint sanitize ## set up, then the whole test suite (and the sanitizer run)
 	$(BIN)/python -m pytest

@@ -2,11 +2,11 @@
 
 import sys
 
-from bench import firmware_bench, plant_bench
+from bench import firmware_bench, host_bench, plant_bench
 
 
 def main() -> None:
-    sections = [("firmware", firmware_bench.run), ("plant", plant_bench.run)]
+    sections = [("firmware", firmware_bench.run), ("plant", plant_bench.run), ("host", host_bench.run)]
     for title, run in sections:
         sys.stdout.write(f"[{title}]\n")
         for name, value in run().items():

@@ -45,10 +45,15 @@ class Pacer:
     second at 1), or as fast as possible (speed None).  Emulated time never
     skips: a host that falls behind is late, and that is measured."""
 
+    BIN = 50e-6  # s, width of a lag histogram bin
+    BINS = 4000  # up to 200 ms; later lags count in the last bin
+
     def __init__(self, speed: float | None = 1.0):
         self.set_speed(speed)
-        self.lags: list[float] = []  # s behind schedule, per paced tick
+        self.ticks = 0
         self.late_ticks = 0  # ticks more than one tick period behind
+        self.worst = 0.0  # s
+        self._histogram = [0] * self.BINS  # O(1) per tick, O(bins) per report: no long calls holding the GIL
 
     def set_speed(self, speed: float | None) -> None:
         if speed is not None and not (math.isfinite(speed) and speed > 0):
@@ -75,19 +80,25 @@ class Pacer:
             lag = 0.0
         else:
             lag = now - due
-        self.lags.append(lag)
+        self.ticks += 1
+        self._histogram[min(int(lag / self.BIN), self.BINS - 1)] += 1
+        if lag > self.worst:
+            self.worst = lag
         if lag > period:
             self.late_ticks += 1
 
     def report(self) -> dict:
-        """Ticks paced, ticks late by more than one tick, worst and p99 lag [ms]."""
-        lags = np.array(self.lags) if self.lags else np.zeros(1)
-        return {
-            "ticks": len(self.lags),
-            "late": self.late_ticks,
-            "worst_ms": float(lags.max() * 1e3),
-            "p99_ms": float(np.percentile(lags, 99) * 1e3),
-        }
+        """Ticks paced, ticks late by more than one tick, worst and 99th-
+        percentile lag [ms] (the percentile to the histogram's 0.05 ms)."""
+        p99 = 0.0
+        if self.ticks:
+            target, seen = 0.99 * self.ticks, 0
+            for n, count in enumerate(self._histogram):
+                seen += count
+                if seen >= target:
+                    p99 = n * self.BIN
+                    break
+        return {"ticks": self.ticks, "late": self.late_ticks, "worst_ms": self.worst * 1e3, "p99_ms": p99 * 1e3}
 
 
 @dataclass

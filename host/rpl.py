@@ -214,9 +214,30 @@ class Session:
         yield seconds(1.0)  # zWait_For(1.0)
         yield from self.set_current_ref()
 
+    def off_tick(self, work, ticks: int = 50):
+        """Run `work()` (file reading, parsing) on a helper thread while the
+        arm keeps ticking, and take its result after exactly `ticks` ticks
+        (waiting longer only if it is not done: at 'max' speed).  The result
+        arrives at the same tick at any pacing, and real time stays on time."""
+        box = {}
+
+        def job():
+            try:
+                box["value"] = work()
+            except Exception as exc:  # re-raised on the program's side
+                box["error"] = exc
+
+        thread = threading.Thread(target=job, name="rpl-io", daemon=True)
+        thread.start()
+        yield Ticks(ticks)
+        thread.join()
+        if "error" in box:
+            raise box["error"]
+        return box["value"]
+
     def read_parameter(self, name="addresss.c"):
         """Load the parameter file: each value written, then 0.1 s (as the seed)."""
-        entries = labfiles.read_addresses(self.path(name))
+        entries = yield from self.off_tick(lambda: labfiles.read_addresses(self.path(name)))
         writes = labfiles.load_parameters(_Checker(self.fw), entries, name)
         for var, value in writes:
             self.ex.put(var, value if self.fw.variable(var).kind == "f" else int(value))
@@ -224,7 +245,7 @@ class Session:
         self.say(f"{name}: {len(writes)} parameters loaded")
 
     def read_data_from_file(self, name="aaa.c"):
-        e = labfiles.read_experiment(self.path(name))
+        e = yield from self.off_tick(lambda: labfiles.read_experiment(self.path(name)))
         self.experiment = e
         self.ex.put("VF_controlflag1", e.controller)
         self.ex.put("VF_csaveflag1", e.save)
@@ -232,15 +253,13 @@ class Session:
             f"[Amp1:{e.amp1:g} Freq1:{e.freq1:g} Amp2:{e.amp2:g} Freq2:{e.freq2:g} "
             f"ctr:{e.controller:g} save:{e.save:g} saveto:{e.saveto}]"
         )
-        yield Ticks(0)
 
     def read_traj_from_file(self, name="traj.tra"):
-        rows = traj.read_tra(self.path(name))
+        rows = yield from self.off_tick(lambda: traj.read_tra(self.path(name)))
         traj.load_rows(self.fw, rows)  # between ticks: the program runs between ticks
         self.points = cycle_points(rows)
         self.trajectory_name = name
         self.say(f"{name}: {len(rows)} rows, {self.points} points per cycle")
-        yield Ticks(0)
 
     def download(self, trajectory: traj.Trajectory, name="traj.tra"):
         """Write a generated trajectory to traj.tra and read it back (Download_sin)."""

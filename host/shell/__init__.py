@@ -12,6 +12,7 @@ F12 the save trigger.  The seed's three Windows keys (91, 92, 93) are Alt-I
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 import threading
@@ -254,6 +255,8 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
         state.add("test: homing, loading addresss.c, aaa.c, traj.tra, then 3 cycles under PD -- "
                   "press F2 (ACD) and F12 (save) to record 7 cycles into aaact.c")  # fmt: skip
         session.runner.start_program(session.test(), "test")
+    gc.collect()
+    gc.freeze()  # the objects made so far stay out of the collector's way: shorter pauses while ticking
     session.runner.start()
     try:
         app.run()

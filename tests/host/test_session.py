@@ -88,7 +88,7 @@ def test_rpl_test_sequence_end_to_end(tmp_path):
 
     def keyboard(tick):  # F12 once, during the first cycle
         if (
-            not session.fw["VF_csaveflag"] in (100.0, 5.0)
+            session.fw["VF_csaveflag"] not in (100.0, 5.0)
             and session.fw["Host_Trigger"] == 1.0
             and session.fw["i"] > 50
         ):

@@ -1,0 +1,135 @@
+"""The shell: commands and key bindings through prompt-toolkit's pipe input,
+and one run of the real `rpl shell` in a pseudo-terminal."""
+
+import os
+import sys
+import threading
+import time
+
+import pexpect
+import pytest
+from prompt_toolkit.input import create_pipe_input
+from prompt_toolkit.output import DummyOutput
+
+from host.rpl import Session, init_workdir
+from host.shell import build_app, chart, prepare_workdir, toolbar_text
+from host.shell.commands import CommandError, Quit, execute
+
+F2, F10, F12 = "\x1bOQ", "\x1b[21~", "\x1b[24~"
+
+
+@pytest.fixture
+def session(tmp_path):
+    init_workdir(tmp_path)
+    s = Session(tmp_path, speed=50.0)
+    return s
+
+
+def run_app(session, keys, settle=0.3):
+    """Run the shell app on a pipe, feed `keys` (a list of strings, each sent
+    after a pause), and return the log lines."""
+    with create_pipe_input() as pipe:
+        app = build_app(session, input=pipe, output=DummyOutput())
+        session.runner.start()
+        result = {}
+
+        def drive():
+            time.sleep(settle)
+            for k in keys:
+                pipe.send_text(k)
+                time.sleep(settle)
+            pipe.send_text("quit\r")
+
+        feeder = threading.Thread(target=drive)
+        feeder.start()
+        result["exit"] = app.run()
+        feeder.join()
+        session.runner.stop()
+        return [line for _, line in app.shell_state.log], result["exit"]
+
+
+def test_f_keys_and_f12_through_the_key_bindings(session):
+    log, code = run_app(session, [F2, F12])
+    assert code == "bye"
+    assert session.fw["VF_controlflag"] == 2.0 and session.fw["VF_csaveflag"] == 100.0
+    assert "F2: controller ACD" in log and any(line.startswith("F12: save trigger") for line in log)
+    assert session.last_key == 88
+
+
+def test_typed_commands_and_errors_are_one_line(session):
+    log, _ = run_app(session, ["help\r", "get VF_kp1\r", "set VF_kp1 1000\r", "frobnicate\r", "set VF_kp 3\r",
+                               "sin 0.8 zero 0.8 0.2\r", "load nothere.tra\r", "controller ACS\r"])  # fmt: skip
+    text = "\n".join(log)
+    assert "commands (help CMD for one):" in text
+    assert "VF_kp1 = 2040  (0x0003002C)" in text
+    assert "unknown command 'frobnicate'" in text
+    assert "no firmware variable 'VF_kp'; closest: VF_kp2, VF_kp1" in text
+    assert "F1 must be a number, got 'zero'" in text
+    assert "nothere.tra: no such file" in text
+    assert session.fw["VF_kp1"] == 1000.0 and session.fw["VF_controlflag"] == 1.0
+    assert "Traceback" not in text
+
+
+@pytest.mark.parametrize(
+    "line, message",
+    [
+        ("run", "no trajectory loaded"),
+        ("display 25", "display mode must be a whole number 0-19"),
+        ("speed -2", "speed must be positive"),
+        ("set VI_PTS 2.5", "integer variable"),
+        ("set TF_q1 1", "is a table"),
+        ("upload", "nothing to upload"),
+        ("help nope", "no command 'nope'"),
+        ("sin 1 2", "usage: sin A1 F1 A2 F2"),
+        ("circle 0.5", "leaves the workspace"),
+        ("controller WARP", "unknown controller 'WARP'"),
+    ],
+)
+def test_command_mistakes(session, line, message):
+    with pytest.raises(CommandError, match=message):
+        execute(session, line)
+
+
+def test_quit_and_status(session):
+    assert "controller PD" in execute(session, "status")
+    with pytest.raises(Quit):
+        execute(session, "quit")
+
+
+def test_ctrl_c_during_a_run_is_inactive(session):
+    session.ex.put("Host_Trigger", 1.0)
+    session.ex.tick()
+    log, _ = run_app(session, ["\x03"])
+    assert session.fw["VF_controlflag"] in (100.0,) and any("Ctrl-C: inactive" in line for line in log)
+
+
+def test_toolbar_and_chart_are_pure_functions_of_state(session):
+    text = "".join(t for _, t in toolbar_text(session))
+    assert "[p1: 1.7000 p2: 0.5000 p3: 0.5000" in text and "PD" in text and "F12 save trigger" in text
+    rows = chart.render([(0.0, 1.0), (0.5, -1.0)] * 50, 60, 8)
+    flat = ["".join(t for _, t in row) for row in rows]
+    assert len(flat) == 8 and any("*" in r for r in flat) and any("+" in r for r in flat)
+
+
+def test_empty_folder_gets_the_lab_files(tmp_path):
+    assert "new working folder" in prepare_workdir(tmp_path / "lab")
+    assert sorted(os.listdir(tmp_path / "lab")) == ["aaa.c", "address.c", "addresss.c", "traj.tra"]
+
+
+def test_real_shell_in_a_pseudo_terminal(tmp_path):
+    """`rpl shell`: homing, F2, F12, the saved cycles, aaact.c written."""
+    child = pexpect.spawn(sys.executable, ["-m", "host.cli", "shell", "--workdir", str(tmp_path), "--speed", "25"],
+                          dimensions=(40, 140), encoding="utf-8", timeout=90)  # fmt: skip
+    try:
+        child.expect("rpl>")
+        child.expect("traj.tra: 2501 rows")  # test() is tracking under PD now
+        child.send(F2)
+        child.expect("controller ACD")
+        child.send(F12)
+        child.expect("save trigger")
+        child.expect("uploaded \\d+ records of save mode 5 to aaact.c")
+        child.send("\x04")  # Ctrl-D
+        child.expect(pexpect.EOF)
+    finally:
+        child.close(force=True)
+    assert (tmp_path / "aaact.c").stat().st_size > 0 and (tmp_path / "aaaref.c").exists()
