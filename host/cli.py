@@ -81,6 +81,38 @@ def _run(args) -> str:
     return "\n".join(lines)
 
 
+def _replay(args) -> str:
+    from host import replay
+
+    if args.lab:
+        impl = "c" if args.impl == "both" else args.impl
+        result = replay.check_lab(args.log, mode=args.save_mode, controller=args.controller, impl=impl)
+        print(result.describe(args.log))
+        return 0 if result.ok else 1
+    if args.play:
+        from host.shell.play import play
+
+        return play(args.log, speed=args.speed)
+    impl = args.impl
+    results = replay.check(args.log, impl)
+    text, status = replay.describe(results, args.log)
+    print(text)
+    return status
+
+
+def _plot(args) -> str:
+    from host.plots import plot_log
+
+    written = plot_log(args.log, out=args.out, mode=args.save_mode, show=args.show)
+    return "wrote " + ", ".join(written) if written else f"{args.log}: nothing to plot in this save mode"
+
+
+def _report(args) -> str:
+    from host.report import run_report
+
+    return run_report(args.out, cycles=args.cycles)
+
+
 def _shell(args) -> str:
     from host.shell import run_shell
 
@@ -124,6 +156,40 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--impl", choices=["c", "reference"], default="c", help="firmware implementation (default c)")
     rn.set_defaults(run=_run)
 
+    rp = sub.add_parser(
+        "replay",
+        help="re-run the firmware on a saved log and compare (--check), or play it back (--play)",
+        description="--check (the default): re-run the firmware on what an emulator upload recorded and compare "
+        "every uploaded column, record by record; exit 1 on any difference.  --lab: a lab log without a record "
+        "(aaact.c, aaaref.c, addresss.c).  --play: play the log back through the shell's display.",
+    )
+    rp.add_argument("log", help="the upload (aaact.c); its sidecar aaact.c.json and record sit beside it")
+    mode = rp.add_mutually_exclusive_group()
+    mode.add_argument("--check", action="store_true", help="replay and compare (default)")
+    mode.add_argument("--play", action="store_true", help="play the log back with the live display")
+    mode.add_argument("--lab", action="store_true", help="a lab log with no record: rebuild positions from errors")
+    rp.add_argument("--impl", choices=["c", "reference", "both"], default="c", help="firmware to re-run (default c)")
+    rp.add_argument("--speed", type=_speed, default=1.0, help="--play pacing: times real time or max (default 1)")
+    rp.add_argument("--save-mode", type=int, default=None, help="--lab: the log's save mode (0, 5 or 6)")
+    rp.add_argument("--controller", type=float, default=None, help="--lab: the controller that ran (default 2, ACD)")
+    rp.set_defaults(run=_replay)
+
+    pl = sub.add_parser("plot", help="figures of an upload (PNG; a window with --show)",
+                        description="Position, velocity and tracking error per link, and the estimates the save "
+                        "mode logs, like the thesis's figures.")  # fmt: skip
+    pl.add_argument("log", help="the upload (aaact.c); aaaref.c beside it gives the positions")
+    pl.add_argument("--out", default=None, help="folder for the PNG files (default: beside the log)")
+    pl.add_argument("--save-mode", type=int, default=None, help="the save mode, when there is no sidecar")
+    pl.add_argument("--show", action="store_true", help="open a window as well, when a display exists")
+    pl.set_defaults(run=_plot)
+
+    rt = sub.add_parser("report", help="the thesis's experiment matrix: table and figures",
+                        description="PD, CT, AC, ACS, ACD and CT+LuGre on the sine and the circle, six cycles each, "
+                        "and the payload experiment; writes report.md and figures.")  # fmt: skip
+    rt.add_argument("--out", default="report", help="folder to write (default report)")
+    rt.add_argument("--cycles", type=int, default=6, help="saved cycles per experiment (default 6)")
+    rt.set_defaults(run=_report)
+
     it = sub.add_parser("init", help="write a working set of lab files", description="Write address.c, "
                         "addresss.c (Section 5.2 gains), aaa.c (sine, ACD, save mode 5) and traj.tra.")  # fmt: skip
     it.add_argument("folder", nargs="?", default=".", help="folder (default .)")
@@ -161,12 +227,14 @@ def main(argv=None) -> int:
 
     try:
         message = args.run(args)
-    except (TrajectoryError, LabFileError, RPLError, ValueError, OSError) as exc:
+    except (TrajectoryError, LabFileError, RPLError, ValueError, OSError) as exc:  # RecordError is a ValueError
         sys.stderr.write(f"rpl: {exc}\n")
         return 2
     except KeyboardInterrupt:
         sys.stderr.write("rpl: interrupted\n")
         return 130
+    if isinstance(message, int):  # the command printed its own report
+        return message
     if message:
         sys.stdout.write(message + "\n")
     return 0

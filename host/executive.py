@@ -17,13 +17,17 @@ import math
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from plant import NSKArm, PlantError
 
 TS = 0.002
+
+# words per record of each save mode (host.labfiles.SAVE_MODES), for the recorder
+_SAVE_WIDTHS = {0: 14, 1: 2, 2: 3, 3: 2, 4: 3, 5: 2, 6: 13, 7: 3, 8: 2, 9: 2, 10: 2, 11: 2, 12: 2, 13: 2, 14: 2, 15: 2,
+                16: 2, 17: 2, 18: 2}  # fmt: skip
 
 
 class RunStopped(RuntimeError):
@@ -101,14 +105,6 @@ class Pacer:
         return {"ticks": self.ticks, "late": self.late_ticks, "worst_ms": self.worst * 1e3, "p99_ms": p99 * 1e3}
 
 
-@dataclass
-class TickRecord:
-    """What drove a run: resolver counts per tick and every host action."""
-
-    positions: list = field(default_factory=list)
-    actions: list = field(default_factory=list)
-
-
 class Executive:
     """Firmware + plant + the tick.  Thread-safe entry points: put(), key(),
     pause(), resume(); everything else runs on the thread that calls tick()."""
@@ -119,7 +115,7 @@ class Executive:
         self.tick_count = 0
         self._queue: deque[Action] = deque()
         self._lock = threading.Lock()
-        self.record: TickRecord | None = None
+        self.recorder = None  # host.record.Recorder while a session is recorded
         self.torque_mode = True
         self._faults_seen = firmware.faults
         self.history: deque = deque(maxlen=4000)  # (User1, User2) per tick for the strip chart
@@ -139,6 +135,32 @@ class Executive:
     def get(self, name: str):
         """GetFloat by name (the firmware's current value)."""
         return self.fw[name]
+
+    def put_address(self, address: int, value) -> None:
+        """PutFloat / PutInt by word address (as Rpl.c's addr_ constants)."""
+        self.put(self.name_at(address), value)
+
+    def get_address(self, address: int):
+        """GetFloat by word address."""
+        return self.fw.peek(address)
+
+    def name_at(self, address: int) -> str:
+        """The scalar variable at word `address` (tables are written with
+        load_tables); raises AddressError outside the map."""
+        from firmware import AddressError
+
+        self.fw.peek(address)  # AddressError outside the map
+        for name in self.fw.names():
+            var = self.fw.variable(name)
+            if var.address == address and var.count == 1:
+                return name
+        raise AddressError(f"0x{address:08X} is inside a table: write tables with load_tables()")
+
+    @staticmethod
+    def sample_time(seconds: float) -> None:
+        """Sample_Time(Ts): the emulated DSP ticks at servo.c's 2 ms only."""
+        if abs(seconds - TS) > 1e-12:
+            raise ValueError(f"Sample_Time({seconds:g}): the emulated DSP ticks at {TS:g} s (servo.c's Ts) only")
 
     def slave_trigger(self, value: float) -> None:
         """Slave_Trigger(x): the executive's Host_Trigger."""
@@ -160,16 +182,17 @@ class Executive:
         for action in actions:
             action.tick = self.tick_count
             self.fw[action.name] = action.value
-            if self.record is not None:
-                self.record.actions.append((self.tick_count, action.name, float(action.value), action.source))
+            if self.recorder is not None:
+                self.recorder.action(self.tick_count, action.name, action.value, action.source)
 
     # -- the tick ----------------------------------------------------------------
     def tick(self) -> tuple[int, int]:
         """One 2 ms tick; raises RunStopped (arm made inactive) on a fault."""
         self._drain()
         pos1, pos2 = self.arm.counts()
-        if self.record is not None:
-            self.record.positions.append((pos1, pos2))
+        recorder = self.recorder
+        if recorder is not None:
+            recorder.position(pos1, pos2)
         u1, u2 = self.fw.tick(pos1, pos2)
         faults = self.fw.faults
         if faults != self._faults_seen:
@@ -181,14 +204,34 @@ class Executive:
             self._make_safe(str(exc))
         self.tick_count += 1
         self.history.append((self.fw["User1"], self.fw["User2"]))
+        if recorder is not None:
+            recorder.after_tick(self.tick_count, self.fw["k"], _SAVE_WIDTHS.get(self.fw["iSave"]))
         return u1, u2
+
+    def start_recording(self) -> None:
+        """Record from now on: the firmware snapshot, then every tick's inputs."""
+        from host.record import Recorder
+
+        self._drain()
+        self.recorder = Recorder(self.fw.snapshot(), self.tick_count)
+        self.recorder.last_k = self.fw["k"]
+
+    def load_tables(self, rows) -> int:
+        """Write trajectory rows into the firmware's tables (between ticks),
+        recorded so that a replay loads them at the same tick."""
+        from traj import load_rows
+
+        self._drain()
+        if self.recorder is not None:
+            self.recorder.table_loads.append((self.tick_count - self.recorder.start_tick, np.array(rows, np.float32)))
+        return load_rows(self.fw, rows)
 
     def _make_safe(self, why: str) -> None:
         """Zero torque (controlflag 100), trigger off, and stop the run."""
-        self.fw["VF_controlflag"] = 100.0
-        self.fw["Host_Trigger"] = 0.0
-        self.fw["u1"] = 0
-        self.fw["u2"] = 0
+        for name, value in (("VF_controlflag", 100.0), ("Host_Trigger", 0.0), ("u1", 0), ("u2", 0)):
+            self.fw[name] = value
+            if self.recorder is not None:  # applied before the next tick, like any host action
+                self.recorder.action(self.tick_count + 1, name, value, "safety")
         if not all(np.isfinite(self.arm.q)) or not all(np.isfinite(self.arm.qd)):
             self.arm.reset()
         self.stopped = why

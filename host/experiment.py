@@ -6,6 +6,8 @@ folder's addresss.c (Section 5.2's gains when `rpl init` wrote it), holds
 there, then tracks `cycles` cycles with the chosen controller, saving from
 the first tracking tick in the chosen save mode (iSave is set directly, so
 the seed's "mode 0 until the first cycle end" does not apply), and uploads.
+With `warmup_cycles`, that many cycles are tracked first without saving --
+as in the lab, where F12 at a cycle end started the six saved cycles.
 The tracking error is the firmware's own err1, err2 [rad] on every tracking
 tick; its 2-norm is sqrt(sum e^2) over all cycles (MATLAB's norm(e)).
 """
@@ -73,6 +75,7 @@ def run_experiment(
     impl="c",
     params=None,
     keep_estimates=False,
+    warmup_cycles=0,
 ) -> RunResult:
     """One headless experiment; see the module docstring."""
     workdir = Path(workdir)
@@ -80,6 +83,8 @@ def run_experiment(
     flag = controller_flag(controller)
     if not (isinstance(cycles, int) and cycles >= 1):
         raise ValueError(f"cycles must be a whole number >= 1, got {cycles!r}")
+    if not (isinstance(warmup_cycles, int) and warmup_cycles >= 0):
+        raise ValueError(f"warmup_cycles must be a whole number >= 0, got {warmup_cycles!r}")
     if isinstance(trajectory, traj.Trajectory):
         t = trajectory
         rows = traj.as_loaded(t)
@@ -100,6 +105,7 @@ def run_experiment(
     arm = NSKArm(friction=friction, payload=payload if payload_at is None else 0.0)
     arm.reset(q=(float(rows[0, 0]), float(rows[0, 1])))
     session = Session(workdir, impl=impl, speed=speed, arm=arm)
+    session.trajectory_info = description
     fw, ex = session.fw, session.ex
     errors = np.empty((cycles * points, 2))
     estimates = {name: np.empty(cycles * points) for name in ESTIMATES} if keep_estimates else {}
@@ -112,17 +118,20 @@ def run_experiment(
             yield from session.read_parameter("addresss.c")
         for name, value in (params or {}).items():
             ex.put(name, value)
-        traj.load_rows(fw, rows)
+        ex.load_tables(rows)
         session.points = points
         ex.put("VI_PTS", points)
-        ex.put("VF_CYCNUM", float(cycles))
-        ex.put("iSave", int(save))  # save from the first tick
-        ex.put("VF_csaveflag", float(save))
-        ex.put("k", 0)
+        ex.put("VF_CYCNUM", float(cycles + warmup_cycles))
         ex.put("VF_controlflag", float(flag))
         if payload_at is not None:
             arm.schedule_payload(payload, at=arm.t + 0.002 + payload_at)
+        ex.put("iSave", -1)  # nothing saved during the warm-up cycles
+        ex.put("VF_csaveflag", -1.0)
         ex.slave_trigger(1.0)
+        yield Ticks(warmup_cycles * points)
+        ex.put("iSave", int(save))  # save from this tick (a cycle start) on
+        ex.put("VF_csaveflag", float(save))
+        ex.put("k", 0)
         for n in range(cycles * points):
             yield Ticks(1)
             errors[n] = fw["err1"], fw["err2"]

@@ -25,6 +25,7 @@ import traj
 from firmware import Firmware, write_address_c
 from host import labfiles
 from host.executive import Executive, Pacer
+from host.record import emulator_version, firmware_build, frozen, record_name, sidecar_name, write_record, write_sidecar
 from host.runner import RPLError, Runner, Ticks, Until, seconds
 from plant import NSKArm
 
@@ -130,6 +131,8 @@ class Session:
         self.uploads: list[labfiles.Upload] = []
         self.watch: list[str] = []  # variables the shell's status line shows
         self.background_uploads = False  # the shell writes uploads off the executive thread
+        self.trajectory_info: dict = {}
+        self.ex.start_recording()  # every session is recorded: uploads can be replayed
 
     @property
     def fw(self):
@@ -256,9 +259,10 @@ class Session:
 
     def read_traj_from_file(self, name="traj.tra"):
         rows = yield from self.off_tick(lambda: traj.read_tra(self.path(name)))
-        traj.load_rows(self.fw, rows)  # between ticks: the program runs between ticks
+        self.ex.load_tables(rows)  # between ticks: the program runs between ticks
         self.points = cycle_points(rows)
         self.trajectory_name = name
+        self.trajectory_info = {"kind": "file", "file": name, "points": self.points}
         self.say(f"{name}: {len(rows)} rows, {self.points} points per cycle")
 
     def download(self, trajectory: traj.Trajectory, name="traj.tra"):
@@ -266,6 +270,7 @@ class Session:
         traj.write_tra(self.path(name), trajectory)
         yield from self.read_traj_from_file(name)
         self.points = trajectory.points
+        self.trajectory_info = dict(trajectory.params, points=trajectory.points)
 
     def test(self):
         """Rpl.c's test(): home, parameters, experiment, trajectory, the run
@@ -312,10 +317,17 @@ class Session:
         if self.fw["k"] == 0 and self.saved_k:
             fw = _Checker(self.fw, k=self.saved_k, mode=self.saved_mode)
         data = labfiles.capture(fw, self.points)
+        recorder = frozen(self.ex.recorder) if self.ex.recorder is not None else None
+        info = self.sidecar_info(data, name, reference)
 
         def write():
             try:
                 up = labfiles.write_upload(data, self.path(name), self.path(reference))
+                if recorder is not None:
+                    rec = record_name(self.path(name))
+                    info["record_sha256"] = write_record(rec, recorder, data.records)
+                    info["record_ticks"] = recorder.ticks()
+                    write_sidecar(sidecar_name(self.path(name)), info)
             except OSError as exc:
                 self.say(f"upload to {name} failed: {exc}")
                 return None
@@ -328,6 +340,42 @@ class Session:
             return write()
         threading.Thread(target=write, name="upload").start()
         return None
+
+    def sidecar_info(self, data, name, reference) -> dict:
+        """The upload's sidecar: what aaact.c itself cannot say."""
+        fw = self.fw
+        arm = self.ex.arm
+        columns = labfiles.upload_columns(data.mode)
+        scale = {c: 1.0 for c in columns}
+        if data.mode == 0:
+            scale.update({"VF_z01/t2c_1": 1 / 8.3551, "VF_z02/t2c_2": 1 / 51.75})
+        actions = self.ex.recorder.actions if self.ex.recorder else []
+        flags = sorted({float(fw["VF_controlflag"])} | {float(v) for _, n, v, _ in actions if n == "VF_controlflag"})
+        return {
+            "upload": os.path.basename(os.fspath(name)),
+            "reference": os.path.basename(os.fspath(reference)),
+            "save_mode": data.mode,
+            "records": int(len(data.records)),
+            "columns": [
+                {"name": c, "unit": labfiles.UNITS.get(c.split("/")[0], ""), "scale": scale[c]} for c in columns
+            ],  # fmt: skip
+            "controllers": [{"flag": f, "name": FLAG_NAMES.get(int(f), str(f))} for f in flags if f == f],
+            "trajectory": self.trajectory_info,
+            "points": self.points,
+            "gains": {n: fw[n] for n in SECTION_5_2},
+            "plant": {
+                "friction": arm.friction_name,
+                "mode": arm.mode,
+                "substeps": arm.substeps,
+                "payload_kg": arm.payload,
+                "p": [arm.params.p1, arm.params.p2, arm.params.p3],
+                "resolver_noise_counts": arm.resolver_noise,
+            },
+            "firmware": {"implementation": self.impl, **firmware_build()},
+            "emulator_version": emulator_version(),
+            "record_file": os.path.basename(record_name(name)),
+            "record_sha256": None,
+        }
 
     # -- status ------------------------------------------------------------------------------
     def status(self) -> dict:

@@ -185,3 +185,27 @@ def test_runner_refuses_a_second_program(tmp_path):
     runner.start_program(iter([Ticks(5)]), "one")
     with pytest.raises(RPLError, match="'one' is running"):
         runner.start_program(iter([]), "two")
+
+
+def test_executive_by_address_and_sample_time():
+    from firmware import AddressError
+
+    ex = Executive(Firmware(), NSKArm())
+    ex.put_address(ex.fw.address("VF_kp1"), 321.0)
+    ex.tick()
+    assert ex.get_address(ex.fw.address("VF_kp1")) == 321.0 and ex.get("VF_kp1") == 321.0
+    with pytest.raises(AddressError):
+        ex.put_address(0x10, 1.0)
+    with pytest.raises(AddressError, match="inside a table"):
+        ex.put_address(ex.fw.address("TF_q1") + 5, 1.0)
+    ex.sample_time(0.002)
+    with pytest.raises(ValueError, match="ticks at 0.002 s"):
+        ex.sample_time(0.001)
+
+
+def test_velocity_mode_switch():
+    ex = Executive(Firmware(), NSKArm())
+    ex.velocity_mode_on()
+    assert ex.arm.mode == "velocity"
+    ex.torque_mode_on()
+    assert ex.arm.mode == "torque"

@@ -1,0 +1,193 @@
+"""Session records and the upload's sidecar.
+
+record (``aaact.c.rec.npz``, numpy's compressed archive)
+    ``snapshot``  the firmware's whole state (bytes) when recording started;
+    ``positions`` (n, 2) int32 resolver counts of every tick since;
+    ``action_tick``, ``action_name``, ``action_value``, ``action_source``:
+    every host action with the tick (counted from the snapshot) before which
+    it was applied; ``saved`` the float32 records the upload wrote, bit for
+    bit; ``record_tick`` the tick at which each of them was saved.
+    Replaying (host.replay) restores the snapshot and re-runs the firmware on
+    these inputs: no plant is needed, the positions are what the resolvers gave.
+
+sidecar (``aaact.c.json``)
+    What the lab file cannot say: save mode, named columns with units and
+    scale, controllers, trajectory, gains, plant, firmware implementation and
+    build, emulator version, the record's file name and its sha256.  The lab
+    format of aaact.c itself is never changed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+from array import array
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from traj.atomic import write_text
+
+
+@dataclass
+class Recorder:
+    """Collects a session's inputs from the moment it starts."""
+
+    snapshot: bytes
+    start_tick: int
+    positions: array = field(default_factory=lambda: array("i"))
+    actions: list = field(default_factory=list)  # (tick since start, name, value, source)
+    table_loads: list = field(default_factory=list)  # (tick since start, (n, 6) float32 rows)
+    record_ticks: dict = field(default_factory=dict)  # record index -> tick it was saved at
+    last_k: int = 0
+
+    def position(self, pos1: int, pos2: int) -> None:
+        self.positions.append(pos1)
+        self.positions.append(pos2)
+
+    def action(self, tick: int, name: str, value: float, source: str) -> None:
+        self.actions.append((tick - self.start_tick, name, float(value), source))
+
+    def after_tick(self, tick: int, k: int, width: int | None) -> None:
+        """Note which records the tick that just ran saved (k grew)."""
+        if width and k > self.last_k:
+            for r in range(self.last_k // width, k // width):
+                self.record_ticks[r] = tick - 1 - self.start_tick
+        self.last_k = k
+
+    def ticks(self) -> int:
+        return len(self.positions) // 2
+
+
+def firmware_build() -> dict:
+    """The firmware's source hash and build flags (what a replay must match)."""
+    from firmware._build import COMPILE_FLAGS
+
+    here = Path(__file__).resolve().parent.parent / "firmware"
+    digest = hashlib.sha256()
+    for name in ("servo.c", "servo.h", "servo_vars.h"):
+        path = here / name
+        if path.exists():
+            digest.update(path.read_bytes())
+    return {"source_sha256": digest.hexdigest(), "flags": COMPILE_FLAGS}
+
+
+def emulator_version() -> str:
+    try:
+        return metadata.version("nsk-servo-lab")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def record_name(upload_path) -> str:
+    return os.fspath(upload_path) + ".rec.npz"
+
+
+def sidecar_name(upload_path) -> str:
+    return os.fspath(upload_path) + ".json"
+
+
+def frozen(recorder: Recorder) -> Recorder:
+    """A copy that later ticks do not change (for a background upload)."""
+    return Recorder(
+        recorder.snapshot,
+        recorder.start_tick,
+        array("i", recorder.positions),
+        list(recorder.actions),
+        list(recorder.table_loads),
+        dict(recorder.record_ticks),
+        recorder.last_k,
+    )
+
+
+def write_record(path, recorder: Recorder, saved: np.ndarray) -> str:
+    """Write the record atomically; returns its sha256."""
+    buffer = io.BytesIO()
+    n = len(saved)
+    ticks = np.array([recorder.record_ticks.get(r, -1) for r in range(n)], dtype=np.int64)
+    loads = recorder.table_loads
+    np.savez_compressed(
+        buffer,
+        snapshot=np.frombuffer(recorder.snapshot, dtype=np.uint8),
+        start_tick=np.int64(recorder.start_tick),
+        positions=np.frombuffer(recorder.positions.tobytes(), dtype=np.int32).reshape(-1, 2),
+        action_tick=np.array([a[0] for a in recorder.actions], dtype=np.int64),
+        action_name=np.array([a[1] for a in recorder.actions], dtype="U32"),
+        action_value=np.array([a[2] for a in recorder.actions], dtype=np.float64),
+        action_source=np.array([a[3] for a in recorder.actions], dtype="U8"),
+        saved=np.ascontiguousarray(saved, dtype=np.float32),
+        record_tick=ticks,
+        table_tick=np.array([t for t, _ in loads], dtype=np.int64),
+        table_rows=np.array([len(r) for _, r in loads], dtype=np.int64),
+        tables=np.concatenate([r for _, r in loads]) if loads else np.zeros((0, 6), np.float32),
+    )
+    data = buffer.getvalue()
+    tmp = os.fspath(path) + ".tmp"
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    return hashlib.sha256(data).hexdigest()
+
+
+@dataclass
+class Record:
+    snapshot: bytes
+    positions: np.ndarray
+    actions: list  # (tick, name, value, source)
+    table_loads: list  # (tick, rows)
+    saved: np.ndarray
+    record_tick: np.ndarray
+
+
+class RecordError(ValueError):
+    """A record or sidecar that cannot be used; the message says which and why."""
+
+
+def read_record(path) -> Record:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            actions = list(
+                zip(
+                    z["action_tick"].tolist(),
+                    z["action_name"].tolist(),
+                    z["action_value"].tolist(),
+                    z["action_source"].tolist(),
+                )  # fmt: skip
+            )
+            loads, at = [], 0
+            for tick, n in zip(z["table_tick"].tolist(), z["table_rows"].tolist()):
+                loads.append((tick, z["tables"][at : at + n]))
+                at += n
+            return Record(z["snapshot"].tobytes(), z["positions"], actions, loads, z["saved"], z["record_tick"])
+    except FileNotFoundError:
+        raise RecordError(f"{path}: the record file is missing (it sits next to the upload)") from None
+    except (OSError, ValueError, KeyError) as exc:
+        raise RecordError(f"{path}: not a readable record ({exc})") from None
+
+
+def write_sidecar(path, info: dict) -> None:
+    write_text(path, json.dumps(info, indent=2, sort_keys=True) + "\n")
+
+
+def read_sidecar(path) -> dict:
+    try:
+        with open(path) as f:
+            info = json.load(f)
+    except FileNotFoundError:
+        raise RecordError(f"{path}: no sidecar (an emulator upload writes one; for a lab log use --lab)") from None
+    except json.JSONDecodeError as exc:
+        raise RecordError(f"{path}: the sidecar is not valid JSON (line {exc.lineno})") from None
+    for key in ("save_mode", "columns", "records", "record_file", "record_sha256"):
+        if key not in info:
+            raise RecordError(f"{path}: the sidecar lacks '{key}'")
+    return info
+
+
+def file_sha256(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()

@@ -1,0 +1,250 @@
+"""`rpl replay LOG`: re-run the firmware on what drove a saved upload.
+
+--check, for a log the emulator made (aaact.c + aaact.c.json + aaact.c.rec.npz):
+restore the firmware snapshot of the record, apply every recorded host action
+and table load at its tick, tick the firmware with every recorded resolver
+count, then compare (1) the records it saves with the recorded float32
+records, bit for bit, and (2) the aaact.c text they give with the file on
+disk, value for value.  Any difference -- a firmware change, an edited or
+corrupted file -- is reported per column (largest difference, first differing
+record and the tick that saved it) and makes the exit status non-zero.
+
+--lab, for a lab log with no record (aaact.c, aaaref.c, addresss.c in one
+folder, save modes 0, 5 and 6 -- the ones that log err1, err2): the joint
+positions are rebuilt from the logged errors and the reference,
+q = err + q_d, rounded to counts, and drive a fresh firmware with the
+folder's parameters.  What cannot be known is said, not guessed: the adaptive
+state when saving began was not logged, so the adaptive estimates start from
+the parameter file's values and their columns are compared with a tolerance;
+the errors themselves must come back to within the %g text's six digits.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from firmware import Firmware
+from host import labfiles
+from host.record import RecordError, file_sha256, read_record, read_sidecar, sidecar_name
+from traj.cformat import parse_float32
+
+C2R = 0.00004091
+
+
+@dataclass
+class ColumnDiff:
+    column: str
+    max_diff: float
+    first_record: int
+    first_tick: int
+
+
+@dataclass
+class CheckResult:
+    implementation: str
+    records: int
+    ticks: int
+    bits: list = field(default_factory=list)  # ColumnDiff of the float32 records
+    text: list = field(default_factory=list)  # ColumnDiff of the aaact.c values
+
+    @property
+    def identical(self) -> bool:
+        return not self.bits and not self.text
+
+
+def _make(impl: str):
+    if impl == "c":
+        return Firmware()
+    if impl == "reference":
+        from firmware.reference import ReferenceFirmware
+
+        return ReferenceFirmware()
+    raise ValueError(f"unknown implementation {impl!r}: c, reference or both")
+
+
+def replay_firmware(record, impl: str = "c"):
+    """The firmware after re-running the record."""
+    fw = _make(impl)
+    fw.restore(record.snapshot)
+    actions: dict[int, list] = {}
+    for tick, name, value, _source in record.actions:
+        actions.setdefault(tick, []).append((name, value))
+    loads: dict[int, list] = {}
+    for tick, rows in record.table_loads:
+        loads.setdefault(tick, []).append(rows)
+    from traj import load_rows
+
+    for t, (p1, p2) in enumerate(record.positions.tolist()):
+        for name, value in actions.get(t, ()):
+            fw[name] = value
+        for rows in loads.get(t, ()):
+            load_rows(fw, rows)
+        fw.tick(p1, p2)
+    return fw
+
+
+def _column_diffs(columns, a: np.ndarray, b: np.ndarray, ticks: np.ndarray, exact_bits: bool) -> list[ColumnDiff]:
+    diffs = []
+    n = min(len(a), len(b))
+    for c, name in enumerate(columns):
+        x, y = a[:n, c], b[:n, c]
+        bad = (x.view(np.uint32) != y.view(np.uint32)) if exact_bits else (x != y)
+        if len(a) != len(b):
+            bad = np.concatenate([bad, np.ones(abs(len(a) - len(b)), bool)])
+        if bad.any():
+            first = int(np.argmax(bad))
+            with np.errstate(invalid="ignore"):
+                delta = np.abs(x.astype(float) - y.astype(float))
+            worst = float(np.nanmax(delta)) if np.isfinite(delta).any() else float("nan")
+            tick = int(ticks[first]) if first < len(ticks) else -1
+            diffs.append(ColumnDiff(name, worst, first, tick))
+    return diffs
+
+
+def check(log, impl: str = "c") -> list[CheckResult]:
+    """Replay an emulator log and compare; one result per implementation."""
+    log = Path(log)
+    info = read_sidecar(sidecar_name(log))
+    mode = int(info["save_mode"])
+    if mode not in labfiles.SAVE_MODES:
+        raise RecordError(f"{sidecar_name(log)}: save mode {mode} is unknown (0-18)")
+    record_path = log.parent / info["record_file"]
+    if not record_path.exists():
+        raise RecordError(f"{record_path}: the record file is missing (it sits next to the upload)")
+    if file_sha256(record_path) != info["record_sha256"]:
+        raise RecordError(f"{record_path}: changed since the upload (its sha256 differs from the sidecar's)")
+    record = read_record(record_path)
+    logged = labfiles.read_upload(log, mode)
+    names = labfiles.upload_columns(mode)
+    logged_values = np.column_stack([logged[c] for c in names]) if len(logged["t"]) else np.zeros((0, len(names)))
+    if len(logged_values) != info["records"]:
+        raise RecordError(f"{log}: {len(logged_values)} records, the sidecar says {info['records']} (truncated?)")
+    width = len(labfiles.SAVE_MODES[mode])
+    results = []
+    for which in ("c", "reference") if impl == "both" else (impl,):
+        fw = replay_firmware(record, which)
+        n = info["records"]
+        saved = fw.table("TF_output")[: n * width].reshape(n, width).copy()
+        result = CheckResult(which, n, len(record.positions))
+        result.bits = _column_diffs(labfiles.SAVE_MODES[mode], record.saved, saved, record.record_tick, True)
+        text_values = _text_values(labfiles.upload_text(mode, saved), len(names))
+        result.text = _column_diffs(names, _as32(logged_values), _as32(text_values), record.record_tick, False)
+        results.append(result)
+    return results
+
+
+def _text_values(text: str, width: int) -> np.ndarray:
+    tokens = text.split()
+    return np.array([float(t) for t in tokens], dtype=np.float64).reshape(-1, width) if tokens else np.zeros((0, width))
+
+
+def _as32(values: np.ndarray) -> np.ndarray:
+    return values.astype(np.float64)
+
+
+def describe(results: list[CheckResult], log) -> tuple[str, int]:
+    """The report and the exit status (0 only if every check is identical)."""
+    lines, status = [], 0
+    for r in results:
+        if r.identical:
+            lines.append(f"{log}: {r.implementation} firmware: {r.records} records over {r.ticks} ticks, bit-identical")
+            continue
+        status = 1
+        lines.append(f"{log}: {r.implementation} firmware: DIFFERS ({r.records} records over {r.ticks} ticks)")
+        for kind, diffs in (("saved float32 bits", r.bits), ("aaact.c values", r.text)):
+            for d in diffs:
+                lines.append(
+                    f"  {kind}: column {d.column}: largest difference {d.max_diff:.6g}, "
+                    f"first at record {d.first_record} (tick {d.first_tick})"
+                )
+    return "\n".join(lines), status
+
+
+# -- lab logs without a record ---------------------------------------------------------
+
+
+@dataclass
+class LabResult:
+    mode: int
+    records: int
+    compared: dict  # column -> (max abs diff, tolerance, ok)
+    notes: list
+
+    @property
+    def ok(self) -> bool:
+        return all(ok for _, _, ok in self.compared.values())
+
+    def describe(self, log) -> str:
+        lines = [f"{log}: lab log, save mode {self.mode}, {self.records} records replayed without a record"]
+        for c, (diff, tol, ok) in self.compared.items():
+            judged = "informational (depends on the unlogged adaptive state)" if tol is None else (
+                f"tolerance {tol:g}: {'ok' if ok else 'DIFFERS'}")  # fmt: skip
+            lines.append(f"  {c}: largest difference {diff:.6g} -- {judged}")
+        lines += [f"  note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+
+def check_lab(log, mode: int | None = None, controller: float | None = None, impl: str = "c") -> LabResult:
+    """Replay a lab log that has no record (see the module docstring)."""
+    log = Path(log)
+    folder = log.parent
+    text = labfiles._read(log)
+    first = next((line.split() for line in text.splitlines() if line.split()), [])
+    if mode is None:
+        by_width = {15: 0, 14: 6, 3: 5}
+        mode = by_width.get(len(first))
+        if mode is None:
+            raise RecordError(
+                f"{log}: {len(first)} columns: give the save mode with --save-mode (0, 5 or 6 log errors)"
+            )
+    if mode not in (0, 5, 6):
+        raise RecordError(f"{log}: save mode {mode} does not log err1, err2: the joint positions cannot be rebuilt")
+    cols = labfiles.parse_upload(text, mode, os.fspath(log))
+    ref = labfiles.read_reference(folder / "aaaref.c")
+    n = min(len(cols["t"]), len(ref["t"]) * 1000)
+    points = len(ref["t"])
+    rows = np.arange(n) % points
+    q_d = np.column_stack([ref["q1"], ref["q2"]])[rows]
+    err = np.column_stack([cols["err1"], cols["err2"]])[:n]
+    counts = np.round((err + q_d) / C2R).astype(np.int64)  # q = err + q_d
+    fw = _make(impl)
+    notes = [
+        "positions rebuilt as round((err + q_d) / c2r): exact to the %g text's six digits, not to the bit",
+        "the adaptive state when saving began was not logged: estimates start from the parameter file",
+    ]
+    params = folder / "addresss.c"
+    if params.exists():
+        labfiles.load_parameters(fw, labfiles.read_addresses(params), "addresss.c")
+    else:
+        notes.append("no addresss.c beside the log: the firmware's defaults were used")
+    tables = np.column_stack([ref[c] for c in ("q1", "q2", "dq1", "dq2", "ddq1", "ddq2")])
+    from traj import load_rows
+
+    load_rows(fw, parse_float32([repr(float(v)) for v in tables.ravel()]).reshape(-1, 6))
+    fw["VI_PTS"] = points
+    fw["VF_CYCNUM"] = float(n // points + 1)
+    fw["VF_controlflag"] = float(controller if controller is not None else 2.0)
+    if controller is None:
+        notes.append("the controller was not logged: ACD (2) assumed; give --controller")
+    fw["iSave"] = mode
+    fw["VF_csaveflag"] = float(mode)
+    fw["Host_Trigger"] = 1.0
+    fw["oldq1"], fw["oldq2"] = float(counts[0, 0]), float(counts[0, 1])
+    fw.run(counts.astype(np.int32))
+    width = len(labfiles.SAVE_MODES[mode])
+    saved = fw.table("TF_output")[: n * width].reshape(-1, width)
+    replayed = labfiles.parse_upload(labfiles.upload_text(mode, saved), mode)
+    compared = {}
+    # the errors and velocities follow from the positions alone: they must come back;
+    # outputs and estimates depend on the unlogged adaptive state: reported, not judged
+    tolerances = {"err1": 5e-6, "err2": 5e-6, "dq1": 0.05, "dq2": 0.05}
+    for c in labfiles.upload_columns(mode)[1:]:
+        a, b = cols[c][: len(replayed[c])], replayed[c]
+        diff = float(np.abs(a - b).max()) if len(a) else 0.0
+        tol = tolerances.get(c)
+        compared[c] = (diff, tol, True if tol is None else diff <= tol)
+    return LabResult(mode, n, compared, notes)

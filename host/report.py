@@ -1,0 +1,237 @@
+"""`rpl report`: the thesis's experiment matrix on the emulator.
+
+Controllers PD, CT, AC, ACS, ACD and CT + LuGre on the sine (0.8 rad, 0.2 Hz,
+both joints) and on the circle of Section 5.1, Section 5.2's gains and initial
+estimates, six saved cycles each after one unsaved cycle (as in the lab, where
+F12 at a cycle end started saving); and the payload experiment of Figures 3.4
+and 3.8 (PD and ACS on the circle, a payload stepped in at t = 2 s).  Writes
+report.md (the table, and the seed's statements checked against it) and the
+figures into a folder.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from host.experiment import RunResult, run_experiment
+from traj.atomic import write_text
+
+CONTROLLERS = ("PD", "CT", "AC", "ACS", "ACD", "CTL")
+LABELS = {"CTL": "CT+LuGre"}
+PAYLOAD_KG = 5.0  # assumed: the thesis does not give the payload's mass
+
+
+@dataclass
+class Statement:
+    text: str
+    source: str
+    holds: bool
+    evidence: str
+
+
+def _runs(cycles: int, progress) -> dict:
+    results = {}
+    plan = [(c, t, None) for t in ("sin", "circle") for c in CONTROLLERS]
+    plan += [(c, "circle", PAYLOAD_KG) for c in ("PD", "ACS", "ACD")]
+    with tempfile.TemporaryDirectory() as tmp:
+        for n, (controller, trajectory, payload) in enumerate(plan):
+            folder = Path(tmp) / f"{n}"
+            kwargs = dict(payload=payload, payload_at=2.0) if payload else {}
+            results[(controller, trajectory, payload)] = run_experiment(
+                folder, controller=controller, trajectory=trajectory, cycles=cycles, save=5, warmup_cycles=1,
+                keep_estimates=controller in ("AC", "ACS", "ACD"), **kwargs,
+            )  # fmt: skip
+            progress(n + 1, len(plan), f"{LABELS.get(controller, controller)} on the {trajectory}"
+                     + (f" with {payload:g} kg" if payload else ""))  # fmt: skip
+    return results
+
+
+def statements(results: dict) -> list[Statement]:
+    """The seed's claims (Sections 5.6 and 6.1) on the sine, checked."""
+    n = {c: results[(c, "sin", None)].norm2 for c in CONTROLLERS}
+
+    def ratio(a, b):
+        return n[a] / n[b]
+
+    def show(r):
+        return ", ".join(f"link {j + 1} {r[j]:.2f}" for j in range(2))
+
+    half = ratio("ACD", "ACS")
+    fifths = {c: ratio("ACD", c) for c in ("PD", "CT", "AC")}
+    ac_ct = ratio("AC", "CT")
+    better = {c: n[c] < n["PD"] for c in ("CT", "AC", "ACS", "ACD")}
+    return [
+        Statement("ACD about half of ACS", "5.6, 6.1", bool(np.all((half > 0.3) & (half < 0.7))),
+                  f"2-norm ACD / ACS: {show(half)} (agrees if 0.3-0.7)"),
+        Statement("ACD about a fifth of PD, CT and AC", "5.6, 6.1",
+                  all(bool(np.all((r > 0.1) & (r < 0.33))) for r in fifths.values()),
+                  "2-norm ACD / X: " + "; ".join(f"{c}: {show(r)}" for c, r in fifths.items())
+                  + " (agrees if 0.1-0.33)"),
+        Statement("AC about CT", "5.6", bool(np.all((ac_ct > 0.75) & (ac_ct < 1.33))),
+                  f"2-norm AC / CT: {show(ac_ct)} (agrees if 0.75-1.33)"),
+        Statement("all better than PD", "6.1", all(bool(np.all(v)) for v in better.values()),
+                  "2-norm below PD's on both links: " + ", ".join(f"{c} {'yes' if np.all(v) else 'no'}"
+                                                                     for c, v in better.items())),
+    ]  # fmt: skip
+
+
+def _table(results: dict, trajectory: str, payload=None) -> list[str]:
+    header = (
+        "| controller | link 1 2-norm [rad] | link 1 max abs e [rad] | link 2 2-norm [rad] | link 2 max abs e [rad] |"
+    )
+    rows = [header, "|---|---:|---:|---:|---:|"]
+    for c in CONTROLLERS:
+        r = results.get((c, trajectory, payload))
+        if r is None:
+            continue
+        rows.append(
+            f"| {LABELS.get(c, c)} | {r.norm2[0]:.4f} | {r.max_abs[0]:.5f} | {r.norm2[1]:.4f} | {r.max_abs[1]:.5f} |"
+        )
+    return rows
+
+
+def _figures(results: dict, out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+
+    def save(fig, name):
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=90)
+        plt.close(fig)
+        written.append(name)
+
+    for trajectory in ("sin", "circle"):
+        r0 = results[("PD", trajectory, None)]
+        t = np.arange(len(r0.errors)) * 0.002
+        two = 2 * r0.points
+        for j in (0, 1):  # Figures 5.21/5.22 (circle), 5.26-5.33 (sine): errors side by side
+            fig, axes = plt.subplots(len(CONTROLLERS), 1, figsize=(9, 10), sharex=True, sharey=True)
+            for ax, c in zip(axes, CONTROLLERS):
+                r = results[(c, trajectory, None)]
+                ax.plot(t[:two], r.errors[:two, j], lw=0.8)
+                ax.set_ylabel(f"{LABELS.get(c, c)}\ne [rad]")
+            axes[0].set_title(f"link {j + 1}: tracking error, first two saved cycles ({trajectory})")
+            axes[-1].set_xlabel("t [s]")
+            save(fig, f"errors_{trajectory}_link{j + 1}.png")
+        fig, ax = plt.subplots(figsize=(8, 3.5))  # Figures 5.23/5.24, 5.32/5.33: the 2-norms
+        x = np.arange(len(CONTROLLERS))
+        for j in (0, 1):
+            ax.bar(x + (j - 0.5) * 0.38, [results[(c, trajectory, None)].norm2[j] for c in CONTROLLERS], 0.38,
+                   label=f"link {j + 1}")  # fmt: skip
+        ax.set_xticks(x, [LABELS.get(c, c) for c in CONTROLLERS])
+        ax.set(title=f"2-norm of the tracking error over six cycles ({trajectory})", ylabel="rad")
+        ax.legend()
+        save(fig, f"norms_{trajectory}.png")
+    r = results[("ACD", "sin", None)]  # Figures 5.29-5.31: ACD's estimates
+    t = np.arange(len(r.errors)) * 0.002
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    for name in ("VF_p1", "VF_p2", "VF_p3"):
+        axes[0].plot(t, r.estimates[name], lw=0.9, label=name[3:])
+    for name in ("VF_beta01", "VF_beta11", "VF_beta31", "VF_beta02", "VF_beta12", "VF_beta32"):
+        axes[1].plot(t, r.estimates[name], lw=0.9, label=name[3:])
+    for name in ("VF_z01", "VF_z11", "VF_z02", "VF_z12"):
+        axes[2].plot(t, r.estimates[name], lw=0.9, label=name[3:])
+    for ax, title in zip(axes, ("p_hat", "Q0 Q1 Q3 hat", "z_hat")):
+        ax.set_title(f"ACD on the sine: {title}")
+        ax.legend(loc="right", fontsize=7)
+    axes[-1].set_xlabel("t [s]")
+    save(fig, "estimates_acd_sin.png")
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)  # Figures 3.4, 3.8: payload at t = 2 s
+    for c in ("PD", "ACS", "ACD"):
+        rp = results[(c, "circle", PAYLOAD_KG)]
+        tp = np.arange(len(rp.errors)) * 0.002
+        for j in (0, 1):
+            axes[j].plot(tp[: 2 * rp.points], rp.errors[: 2 * rp.points, j], lw=0.8, label=LABELS.get(c, c))
+    for j in (0, 1):
+        axes[j].axvline(2.0, color="grey", ls=":")
+        axes[j].set(title=f"link {j + 1}: circle, {PAYLOAD_KG:g} kg payload stepped in at t = 2 s", ylabel="e [rad]")
+        axes[j].legend()
+    axes[-1].set_xlabel("t [s]")
+    save(fig, "payload_circle.png")
+    return written
+
+
+def report_markdown(results: dict, checks: list[Statement], figures: list[str], seconds: float, cycles: int) -> str:
+    lines = [
+        "# The thesis's experiments on the emulator",
+        "",
+        f"Six controllers, Section 5.2's gains and initial estimates, {cycles} saved cycles after one unsaved cycle, "
+        "LuGre plant with Section 5.4's values.  2-norm: sqrt(sum e^2) over the saved cycles (2 ms samples).",
+        "",
+        "## Sine, 0.8 rad at 0.2 Hz on both joints",
+        "",
+        *_table(results, "sin"),
+        "",
+        "## Circle of Section 5.1 (r = 0.1 m about (0.48, 0) m, 4 s)",
+        "",
+        *_table(results, "circle"),
+        "",
+        f"## Payload: {PAYLOAD_KG:g} kg stepped in at t = 2 s (circle; the thesis's Figures 3.4, 3.8)",
+        "",
+        *_table(results, "circle", PAYLOAD_KG),
+        "",
+        "## The seed's statements, on the sine",
+        "",
+        "| statement | seed | agrees | evidence |",
+        "|---|---|---|---|",
+        *[f"| {s.text} | {s.source} | {'yes' if s.holds else 'no'} | {s.evidence} |" for s in checks],
+        "",
+        "## Figures",
+        "",
+        *[f"![{f}]({f})" for f in figures],
+        "",
+        f"Made by `rpl report` in {seconds:.1f} s.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def make_report(out="report", cycles: int = 6, progress=None) -> tuple[Path, list[Statement], dict]:
+    start = time.perf_counter()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    results = _runs(cycles, progress or (lambda *a: None))
+    checks = statements(results)
+    figures = _figures(results, out)
+    seconds = time.perf_counter() - start
+    write_text(out / "report.md", report_markdown(results, checks, figures, seconds, cycles))
+    return out / "report.md", checks, results
+
+
+def run_report(out="report", cycles: int = 6) -> str:
+    """`rpl report` with a progress bar (prompt-toolkit's, on a terminal)."""
+    if sys.stdout.isatty():
+        from prompt_toolkit.shortcuts import ProgressBar
+
+        with ProgressBar(title="rpl report") as pb:
+            counter = pb(range(1_000_000), label="experiments", total=15)
+            iterator = iter(counter)
+
+            def progress(done, total, what):
+                counter.label = what
+                next(iterator)
+
+            path, checks, _ = make_report(out, cycles, progress)
+            counter.done = True
+    else:
+
+        def progress(done, total, what):
+            sys.stdout.write(f"[{done}/{total}] {what}\n")
+            sys.stdout.flush()
+
+        path, checks, _ = make_report(out, cycles, progress)
+    agree = sum(s.holds for s in checks)
+    return f"wrote {path} and its figures; the emulator agrees with {agree} of {len(checks)} of the seed's statements"
+
+
+__all__ = ["RunResult", "make_report", "run_report", "statements"]

@@ -1,0 +1,100 @@
+"""`rpl replay LOG --play`: a saved session played back through the shell's
+live display (status line and strip chart), as if it were running.
+
+The firmware is restored from the record's snapshot and driven, at the chosen
+pacing, by the recorded resolver counts, host actions and table loads; a
+stand-in arm gives the counts, so the plot and the status show what the lab
+PC showed.  Keys and commands work on the replayed firmware (and so make it
+depart from the recording from then on).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from host.record import read_record, read_sidecar, sidecar_name
+from host.rpl import Session
+from host.runner import Ticks
+
+C2R = 0.00004091
+
+
+class PlaybackArm:
+    """An arm that is the recorded resolver counts: counts() gives the next
+    one (the last one when the record ends); step() does nothing."""
+
+    def __init__(self, positions: np.ndarray, info: dict):
+        self.positions = positions
+        self.index = 0
+        self.mode = "torque"
+        plant = info.get("plant", {})
+        self.friction_name = f"playback of {plant.get('friction', '?')}"
+        self.substeps = plant.get("substeps", 1)
+        self.payload = plant.get("payload_kg", 0.0)
+        self.resolver_noise = 0.0
+        self.params = type("P", (), {"p1": 0.0, "p2": 0.0, "p3": 0.0})()
+        self.t = 0.0
+
+    def counts(self):
+        i = min(self.index, len(self.positions) - 1)
+        return int(self.positions[i, 0]), int(self.positions[i, 1])
+
+    def step(self, u1, u2):
+        self.index += 1
+        self.t = self.index * 0.002
+
+    @property
+    def q(self):
+        return np.array(self.counts(), dtype=float) * C2R
+
+    @property
+    def qd(self):
+        return np.zeros(2)
+
+    def reset(self, q=(0.0, 0.0), qd=(0.0, 0.0)):
+        pass
+
+
+def playback_session(log, speed: float | None = 1.0) -> tuple[Session, object]:
+    """A session that replays `log`, and the program that feeds it."""
+    log = Path(log)
+    info = read_sidecar(sidecar_name(log))
+    record = read_record(log.parent / info["record_file"])
+    arm = PlaybackArm(record.positions, info)
+    session = Session(log.parent, impl=info.get("firmware", {}).get("implementation", "c"), speed=speed, arm=arm)
+    session.fw.restore(record.snapshot)
+    session.points = info.get("points")
+    actions: dict[int, list] = {}
+    for tick, name, value, _ in record.actions:
+        actions.setdefault(tick, []).append((name, value))
+    loads = dict(record.table_loads) if record.table_loads else {}
+
+    def program():
+        for t in range(len(record.positions)):
+            for name, value in actions.get(t, ()):
+                session.ex.put(name, value, source="playback")
+            if t in loads:
+                session.ex.load_tables(loads[t])
+            yield Ticks(1)
+        session.say(f"end of {log.name}: {len(record.positions)} ticks played")
+
+    return session, program()
+
+
+def play(log, speed: float | None = 1.0, input=None, output=None) -> str:
+    from host.shell import build_app
+
+    sys.setswitchinterval(0.0002)
+    session, program = playback_session(log, speed)
+    app = build_app(session, input=input, output=output)
+    app.shell_state.add(f"playing {log} ({'max' if speed is None else f'{speed:g}x'}); Ctrl-D leaves")
+    session.runner.start_program(program, "playback")
+    session.runner.start()
+    try:
+        app.run()
+    finally:
+        session.runner.stop()
+    return f"played {session.ex.tick_count} ticks of {log}"

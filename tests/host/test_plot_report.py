@@ -1,0 +1,45 @@
+"""rpl plot and rpl report."""
+
+import pytest
+
+import traj
+from host.cli import main
+from host.experiment import run_experiment
+from host.record import RecordError
+from host.report import make_report
+
+FAST = traj.sine(0.3, 1.0, 0.3, 1.0)
+
+
+@pytest.mark.parametrize("save, figures", [(0, {"tracking", "q1", "q2", "z"}), (6, {"tracking", "p", "fv", "fc"}),
+                                           (7, {"p"}), (1, {"velocity"}), (18, {"z"})])  # fmt: skip
+def test_plot_writes_the_figures_the_save_mode_allows(tmp_path, save, figures):
+    run_experiment(tmp_path, controller="ACD" if save != 6 else "ACS", trajectory=FAST, cycles=1, save=save)
+    assert main(["plot", str(tmp_path / "aaact.c"), "--out", str(tmp_path / "fig")]) == 0
+    made = {p.name.split(".")[2] for p in (tmp_path / "fig").iterdir()}
+    assert made == figures
+    assert all(p.stat().st_size > 5000 for p in (tmp_path / "fig").iterdir())
+
+
+def test_plot_without_sidecar_needs_a_unique_column_count(tmp_path, capsys):
+    run_experiment(tmp_path, controller="ACD", trajectory=FAST, cycles=1, save=5)
+    (tmp_path / "aaact.c.json").unlink()
+    assert main(["plot", str(tmp_path / "aaact.c")]) == 2
+    assert "give --save-mode" in capsys.readouterr().err
+    assert main(["plot", str(tmp_path / "aaact.c"), "--save-mode", "5"]) == 0
+
+
+def test_report_table_statements_and_figures(tmp_path):
+    path, checks, results = make_report(tmp_path / "report", cycles=1)
+    text = path.read_text()
+    assert "| ACD |" in text and "## The seed's statements, on the sine" in text
+    assert len(checks) == 4 and all(s.evidence for s in checks)
+    assert {"ACD about half of ACS", "AC about CT", "all better than PD"} <= {s.text for s in checks}
+    for name in ("errors_sin_link1.png", "norms_circle.png", "estimates_acd_sin.png", "payload_circle.png"):
+        assert (tmp_path / "report" / name).stat().st_size > 5000
+    pd = results[("PD", "sin", None)]
+    assert pd.norm2[1] > results[("ACD", "sin", None)].norm2[1]
+
+
+def test_record_error_is_a_value_error():
+    assert issubclass(RecordError, ValueError)
