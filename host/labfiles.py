@@ -48,6 +48,7 @@ import numpy as np
 from traj import LabFileError, parse_tra, read_tra, tra_text, write_tra
 from traj.atomic import backup_existing, write_text
 from traj.cformat import g, parse_float32
+from traj.tra import finite_number
 
 TS = 0.002
 T2C = (np.float32(8.3551), np.float32(51.75))
@@ -137,12 +138,7 @@ def parse_experiment(text: str, name: str = "aaa.c") -> Experiment:
         raise LabFileError(f"{name}:{tokens[7][1]}: unexpected {tokens[7][0]!r} after the file name")
     values = []
     for (token, line), field in zip(tokens[:6], fields):
-        try:
-            value = float(token)
-        except ValueError:
-            raise LabFileError(f"{name}:{line}: {field} = {token!r} is not a number") from None
-        if not math.isfinite(value):
-            raise LabFileError(f"{name}:{line}: {field} = {token} is not a finite number")
+        finite_number(token, f"{name}:{line}", field)
         values.append(token)
     amp1, freq1, amp2, freq2, ctr, save = (float(v) for v in parse_float32(values))
     saveto = _dos_name(tokens[6][0]) if len(tokens) == 7 else "aaact.c"
@@ -236,12 +232,7 @@ def parse_addresses(text: str, name: str = "addresss.c") -> list[AddressEntry]:
         if value_token is not None and "unsigned" not in value_token:
             if scan.line() != line:
                 raise LabFileError(f"{name}:{scan.line()}: {value_token!r} is not a declaration")
-            try:
-                value = float(value_token)
-            except ValueError:
-                raise LabFileError(f"{name}:{line}: {current} = {value_token!r} is not a number") from None
-            if not math.isfinite(value):
-                raise LabFileError(f"{name}:{line}: {current} = {value_token} is not a finite number")
+            value = finite_number(value_token, f"{name}:{line}", current)
         elif value_token is not None:
             scan.pos = mark  # "unsigned" opens the next declaration
         entries.append(AddressEntry(current[len("addr_") :], address, value, line))
@@ -410,16 +401,7 @@ def parse_upload(text: str, mode: int, name: str = "aaact.c") -> dict[str, np.nd
             )
         if len(rows) >= 0x8000:
             raise LabFileError(f"{name}:{number}: more records than TF_output holds")
-        row = []
-        for field in fields:
-            try:
-                value = float(field)
-            except ValueError:
-                raise LabFileError(f"{name}:{number}: {field!r} is not a number") from None
-            if not math.isfinite(value):
-                raise LabFileError(f"{name}:{number}: {field} is not a finite number")
-            row.append(value)
-        rows.append(row)
+        rows.append([finite_number(field, f"{name}:{number}") for field in fields])
     data = np.array(rows, dtype=np.float64).reshape(len(rows), len(columns))
     return {c: data[:, n] for n, c in enumerate(columns)}
 
@@ -437,28 +419,13 @@ def parse_reference(text: str, name: str = "aaaref.c") -> dict[str, np.ndarray]:
             continue
         if len(fields) != 7:
             raise LabFileError(f"{name}:{number}: {len(fields)} columns, need 7 ({' '.join(columns)})")
-        try:
-            row = [float(f) for f in fields]
-        except ValueError:
-            bad = next(f for f in fields if not _is_number(f))
-            raise LabFileError(f"{name}:{number}: {bad!r} is not a number") from None
-        if not all(math.isfinite(v) for v in row):
-            raise LabFileError(f"{name}:{number}: not every value is finite")
-        rows.append(row)
+        rows.append([finite_number(field, f"{name}:{number}") for field in fields])
     data = np.array(rows, dtype=np.float64).reshape(len(rows), 7)
     return {c: data[:, n] for n, c in enumerate(columns)}
 
 
 def read_reference(path) -> dict[str, np.ndarray]:
     return parse_reference(_read(path), os.fspath(path))
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-        return True
-    except ValueError:
-        return False
 
 
 def _read(path) -> str:

@@ -31,6 +31,18 @@ class LabFileError(ValueError):
     """A lab file that cannot be read; the message names the file and line."""
 
 
+def finite_number(text: str, where: str, label: str = "") -> float:
+    """float(text), or a LabFileError naming `where` (``file:line``)."""
+    named = f"{label} = " if label else ""
+    try:
+        value = float(text)
+    except ValueError:
+        raise LabFileError(f"{where}: {named}{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise LabFileError(f"{where}: {named}{text} is not a finite number")
+    return value
+
+
 def tra_text(traj: Trajectory, rows: int = FILE_ROWS) -> str:
     """The traj.tra text of `traj` (its rows, then its last row repeated)."""
     cols = traj.columns().astype(np.float32)
@@ -59,12 +71,7 @@ def parse_tra(text: str, name: str = "traj.tra") -> np.ndarray:
         if len(fields) != 6:
             raise LabFileError(f"{name}:{number}: {len(fields)} columns, need 6 (q1 q2 dq1 dq2 ddq1 ddq2)")
         for field in fields:
-            try:
-                value = float(field)
-            except ValueError:
-                raise LabFileError(f"{name}:{number}: {field!r} is not a number") from None
-            if not math.isfinite(value):
-                raise LabFileError(f"{name}:{number}: {field} is not a finite number")
+            finite_number(field, f"{name}:{number}")
         texts.extend(fields)
     if rows == 0:
         raise LabFileError(f"{name}: no rows")
