@@ -21,6 +21,7 @@ def headless() -> dict[str, float]:
 def realtime(seconds: float = 60.0) -> dict[str, float]:
     """`rpl shell` at real time for `seconds`, drawing to a real VT100 output
     (into /dev/null) five times a second, running test() with F2 and F12."""
+    from prompt_toolkit.data_structures import Size
     from prompt_toolkit.input import create_pipe_input
     from prompt_toolkit.output.vt100 import Vt100_Output
 
@@ -32,7 +33,7 @@ def realtime(seconds: float = 60.0) -> dict[str, float]:
         init_workdir(tmp)
         session = Session(tmp, speed=1.0)
         session.background_uploads = True
-        output = Vt100_Output(sink, lambda: __import__("prompt_toolkit").data_structures.Size(rows=40, columns=130))
+        output = Vt100_Output(sink, lambda: Size(rows=40, columns=130))
         app = build_app(session, input=pipe, output=output)
         session.ex.put("VF_CYCNUM", 3.0)
         session.runner.start_program(session.test(), "test")

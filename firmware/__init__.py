@@ -53,7 +53,7 @@ PTS = 2503
 """Rows of the trajectory tables TF_q1 ... TF_ddq2 (the seed's PTS)."""
 
 _KINDS = {0: "f", 1: "i", 2: "u"}
-_STATUS = {-1: "no firmware variable at address", -2: "value not representable", -3: "bad index"}
+_STATUS = {-1: "no firmware variable at address", -2: "value not representable"}
 
 
 def _read_table() -> tuple[Variable, ...]:

@@ -82,8 +82,7 @@ enum { SERVO_KIND_F = 0, SERVO_KIND_I = 1, SERVO_KIND_U = 2 };
 enum {
     SERVO_OK = 0,
     SERVO_E_NO_VARIABLE = -1, /* address outside the map                */
-    SERVO_E_BAD_VALUE = -2,   /* not representable in the variable's kind */
-    SERVO_E_BAD_INDEX = -3    /* table row outside 0 .. count-1          */
+    SERVO_E_BAD_VALUE = -2    /* not representable in the variable's kind */
 };
 
 /* One row of the table of host-visible variables. */

@@ -1,7 +1,13 @@
 """`rpl`: the lab PC's program from the command line.
 
+rpl shell [--workdir DIR] [--speed X|max] [--impl c|reference]    the interactive lab PC
+rpl run --controller ACD --traj sin --cycles 6 --save 5 --out aaact.c    headless
+rpl init DIR                                     a working set of lab files
 rpl traj sin A1 F1 A2 F2 -o traj.tra
 rpl traj circle [--r R] [--xc X] [--yc Y] [--tf T] [--elbow up|down] -o traj.tra
+rpl replay LOG [--check|--lab|--play] [--impl c|reference|both]
+rpl plot LOG [--out DIR] [--show]
+rpl report [--out DIR] [--cycles N]
 """
 
 from __future__ import annotations
@@ -122,7 +128,8 @@ def _shell(args) -> str:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rpl",
-        description="The lab PC's RPL program for the emulated NSK arm: trajectories, runs, the interactive shell.",
+        description="The lab PC's RPL program for the emulated NSK arm: the interactive shell, headless runs, "
+        "trajectories and lab files, replay of saved logs, plots and the thesis's experiment report.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 

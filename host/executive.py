@@ -21,13 +21,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from host.labfiles import SAVE_MODES
 from plant import NSKArm, PlantError
 
 TS = 0.002
 
-# words per record of each save mode (host.labfiles.SAVE_MODES), for the recorder
-_SAVE_WIDTHS = {0: 14, 1: 2, 2: 3, 3: 2, 4: 3, 5: 2, 6: 13, 7: 3, 8: 2, 9: 2, 10: 2, 11: 2, 12: 2, 13: 2, 14: 2, 15: 2,
-                16: 2, 17: 2, 18: 2}  # fmt: skip
+# words per record of each save mode, for the recorder
+_SAVE_WIDTHS = {mode: len(names) for mode, names in SAVE_MODES.items()}
 
 
 class RunStopped(RuntimeError):
@@ -116,7 +116,6 @@ class Executive:
         self._queue: deque[Action] = deque()
         self._lock = threading.Lock()
         self.recorder = None  # host.record.Recorder while a session is recorded
-        self.torque_mode = True
         self._faults_seen = firmware.faults
         self.history: deque = deque(maxlen=4000)  # (User1, User2) per tick for the strip chart
         self.stopped: str | None = None
@@ -168,13 +167,10 @@ class Executive:
 
     def torque_mode_on(self) -> None:
         """Torque_Mode(): the drivers in torque mode."""
-        if self.arm.mode != "torque":
-            self.arm.mode = "torque"
-        self.torque_mode = True
+        self.arm.mode = "torque"
 
     def velocity_mode_on(self) -> None:
         self.arm.mode = "velocity"
-        self.torque_mode = False
 
     def _drain(self) -> None:
         with self._lock:

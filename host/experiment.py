@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 import traj
-from host.rpl import SECTION_5_2, Session, controller_flag, init_workdir
+from host.rpl import Session, controller_flag, cycle_points, init_workdir
 from host.runner import Ticks
 from plant import NSKArm
 
@@ -51,14 +51,6 @@ ESTIMATES = ("VF_p1", "VF_p2", "VF_p3", "VF_f1", "VF_f2", "VF_g1", "VF_g2", "VF_
              "VF_beta31", "VF_beta02", "VF_beta12", "VF_beta32", "VF_z01", "VF_z11", "VF_z02", "VF_z12")  # fmt: skip
 
 
-def make_trajectory(kind: str, amp: float = 0.8, freq: float = 0.2, file=None) -> traj.Trajectory:
-    if kind == "sin":
-        return traj.sine(amp, freq, amp, freq)
-    if kind == "circle":
-        return traj.circle()
-    raise ValueError(f"unknown trajectory {kind!r}: sin, circle or a traj.tra file")
-
-
 def run_experiment(
     workdir=".",
     controller="ACD",
@@ -85,19 +77,15 @@ def run_experiment(
         raise ValueError(f"cycles must be a whole number >= 1, got {cycles!r}")
     if not (isinstance(warmup_cycles, int) and warmup_cycles >= 0):
         raise ValueError(f"warmup_cycles must be a whole number >= 0, got {warmup_cycles!r}")
+    if trajectory == "sin":
+        trajectory = traj.sine(amp, freq, amp, freq)
+    elif trajectory == "circle":
+        trajectory = traj.circle()
     if isinstance(trajectory, traj.Trajectory):
-        t = trajectory
-        rows = traj.as_loaded(t)
-        points = t.points
-        description = t.params
-    elif trajectory in ("sin", "circle"):
-        t = make_trajectory(trajectory, amp, freq)
-        rows = traj.as_loaded(t)
-        points = t.points
-        description = t.params
+        rows = traj.as_loaded(trajectory)  # the bits a traj.tra of it would give
+        points = trajectory.points
+        description = trajectory.params
     else:  # a traj.tra file
-        from host.rpl import cycle_points
-
         path = Path(trajectory) if Path(trajectory).is_absolute() else workdir / trajectory
         rows = traj.read_tra(path)
         points = cycle_points(rows)
@@ -146,8 +134,8 @@ def run_experiment(
     start = time.perf_counter()
     session.runner.run(program(), "run")
     wall = time.perf_counter() - start
-    up = session.upload(out, str(Path(out).with_name("aaaref.c")) if Path(out).parent != Path(".") else "aaaref.c")
+    up = session.upload(out, str(Path(out).with_name("aaaref.c")))
     return RunResult(flag, description, cycles, points, errors, estimates, up, session.runner.pacer.report(), wall)
 
 
-__all__ = ["ESTIMATES", "SECTION_5_2", "RunResult", "make_trajectory", "run_experiment"]
+__all__ = ["ESTIMATES", "RunResult", "run_experiment"]

@@ -256,9 +256,9 @@ def parameter_text(fw, values: dict[str, float]) -> str:
     return "".join(lines)
 
 
-def load_parameters(fw, entries: list[AddressEntry], name: str = "addresss.c") -> list[tuple[str, float]]:
-    """Poke every valued entry into `fw` after checking all of them against
-    its map (nothing is written if any is wrong); returns (name, value)."""
+def check_parameters(fw, entries: list[AddressEntry], name: str = "addresss.c") -> list[tuple[str, float]]:
+    """Check every valued entry against `fw`'s map; returns the (name, value)
+    writes, or raises naming the first wrong line.  Writes nothing."""
     known = set(fw.names())
     writes = []
     for e in entries:
@@ -277,9 +277,16 @@ def load_parameters(fw, entries: list[AddressEntry], name: str = "addresss.c") -
             )
         if fw.variable(e.name).kind != "f" and e.value != int(e.value):
             raise LabFileError(f"{name}:{e.line}: {e.name} is an integer variable; {g(e.value)} is not a whole number")
-        writes.append((e.name, e.value))
+        writes.append((e.name, e.value if fw.variable(e.name).kind == "f" else int(e.value)))
+    return writes
+
+
+def load_parameters(fw, entries: list[AddressEntry], name: str = "addresss.c") -> list[tuple[str, float]]:
+    """Poke every valued entry into `fw` after checking all of them against
+    its map (nothing is written if any is wrong); returns (name, value)."""
+    writes = check_parameters(fw, entries, name)
     for var, value in writes:  # atof() into a float, then PutFloat (PutInt for the int words)
-        fw[var] = float(np.float32(value)) if fw.variable(var).kind == "f" else int(value)
+        fw[var] = float(np.float32(value)) if fw.variable(var).kind == "f" else value
     return writes
 
 
@@ -294,20 +301,21 @@ def _name_at(fw, address: int) -> str:
 # -- aaact.c / aaaref.c ----------------------------------------------------------
 
 
-def save_mode_of(fw) -> int | None:
+def save_mode_of(fw, flag: float | None = None) -> int | None:
     """The save mode Upload_Table1() would use (VF_csaveflag), if it saves."""
-    flag = fw["VF_csaveflag"]
+    flag = fw["VF_csaveflag"] if flag is None else flag
     mode = int(flag) if math.isfinite(flag) and flag == int(flag) else None
     return mode if mode in SAVE_MODES else None
 
 
-def saved_records(fw) -> np.ndarray:
-    """(records, width) float32: what savedata() wrote into TF_output."""
-    mode = save_mode_of(fw)
+def saved_records(fw, k: int | None = None, mode: int | None = None) -> np.ndarray:
+    """(records, width) float32: what savedata() wrote into TF_output (k
+    words in save mode `mode`, by default the firmware's own)."""
+    mode = save_mode_of(fw) if mode is None else mode
     if mode is None:
         return np.zeros((0, 0), dtype=np.float32)
     width = len(SAVE_MODES[mode])
-    n = min(fw["k"], 0x8000) // width
+    n = min(fw["k"] if k is None else k, 0x8000) // width
     return fw.table("TF_output")[: n * width].reshape(n, width).copy()
 
 
@@ -355,10 +363,11 @@ class SavedData:
     points: int
 
 
-def capture(fw, points: int | None = None) -> SavedData:
+def capture(fw, points: int | None = None, k: int | None = None, mode: int | None = None) -> SavedData:
     """Copy what was saved and the reference table out of `fw` (fast: do it
-    between ticks; format and write afterwards, off the tick)."""
-    mode = save_mode_of(fw)
+    between ticks; format and write afterwards, off the tick).  `k` and
+    `mode` override the firmware's when a stop has already reset k."""
+    mode = save_mode_of(fw) if mode is None else mode
     if mode is None:
         raise LabFileError(
             f"nothing to upload: save mode VF_csaveflag = {fw['VF_csaveflag']:g} saves nothing (press F12 during a run)"
@@ -366,7 +375,7 @@ def capture(fw, points: int | None = None) -> SavedData:
     points = fw["VI_PTS"] if points is None else points
     tables = tuple(fw.table(n).copy() for n in ("TF_q1", "TF_q2", "TF_dq1", "TF_dq2", "TF_ddq1", "TF_ddq2"))
     points = max(0, min(int(points), len(tables[0])))
-    return SavedData(mode, saved_records(fw), tables, points)
+    return SavedData(mode, saved_records(fw, k, mode), tables, points)
 
 
 def write_upload(data: SavedData, path="aaact.c", reference="aaaref.c") -> Upload:

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from traj.atomic import write_text
+from traj.atomic import write_bytes, write_text
 
 
 @dataclass
@@ -126,12 +126,7 @@ def write_record(path, recorder: Recorder, saved: np.ndarray) -> str:
         tables=np.concatenate([r for _, r in loads]) if loads else np.zeros((0, 6), np.float32),
     )
     data = buffer.getvalue()
-    tmp = os.fspath(path) + ".tmp"
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    write_bytes(path, data)
     return hashlib.sha256(data).hexdigest()
 
 

@@ -132,7 +132,7 @@ def check(log, impl: str = "c") -> list[CheckResult]:
         result = CheckResult(which, n, len(record.positions))
         result.bits = _column_diffs(labfiles.SAVE_MODES[mode], record.saved, saved, record.record_tick, True)
         text_values = _text_values(labfiles.upload_text(mode, saved), len(names))
-        result.text = _column_diffs(names, _as32(logged_values), _as32(text_values), record.record_tick, False)
+        result.text = _column_diffs(names, logged_values, text_values, record.record_tick, False)
         results.append(result)
     return results
 
@@ -140,10 +140,6 @@ def check(log, impl: str = "c") -> list[CheckResult]:
 def _text_values(text: str, width: int) -> np.ndarray:
     tokens = text.split()
     return np.array([float(t) for t in tokens], dtype=np.float64).reshape(-1, width) if tokens else np.zeros((0, width))
-
-
-def _as32(values: np.ndarray) -> np.ndarray:
-    return values.astype(np.float64)
 
 
 def describe(results: list[CheckResult], log) -> tuple[str, int]:
@@ -205,7 +201,7 @@ def check_lab(log, mode: int | None = None, controller: float | None = None, imp
         raise RecordError(f"{log}: save mode {mode} does not log err1, err2: the joint positions cannot be rebuilt")
     cols = labfiles.parse_upload(text, mode, os.fspath(log))
     ref = labfiles.read_reference(folder / "aaaref.c")
-    n = min(len(cols["t"]), len(ref["t"]) * 1000)
+    n = len(cols["t"])
     points = len(ref["t"])
     rows = np.arange(n) % points
     q_d = np.column_stack([ref["q1"], ref["q2"]])[rows]

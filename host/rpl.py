@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import os
 import threading
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -103,13 +102,6 @@ def cycle_points(rows: np.ndarray) -> int:
     while n > 1 and np.array_equal(rows[n - 2], last):
         n -= 1
     return n
-
-
-@dataclass
-class Status:
-    """What the toolbar shows; read by the UI thread."""
-
-    fields: dict = field(default_factory=dict)
 
 
 class Session:
@@ -241,9 +233,9 @@ class Session:
     def read_parameter(self, name="addresss.c"):
         """Load the parameter file: each value written, then 0.1 s (as the seed)."""
         entries = yield from self.off_tick(lambda: labfiles.read_addresses(self.path(name)))
-        writes = labfiles.load_parameters(_Checker(self.fw), entries, name)
+        writes = labfiles.check_parameters(self.fw, entries, name)
         for var, value in writes:
-            self.ex.put(var, value if self.fw.variable(var).kind == "f" else int(value))
+            self.ex.put(var, value)
             yield seconds(0.1)
         self.say(f"{name}: {len(writes)} parameters loaded")
 
@@ -313,10 +305,10 @@ class Session:
         """Upload_Table1(): what was saved to `name`, the table to `reference`.
         The data is copied at once; with `background` the files are formatted
         and written on another thread, so that the ticks are not held up."""
-        fw = _Checker(self.fw)
-        if self.fw["k"] == 0 and self.saved_k:
-            fw = _Checker(self.fw, k=self.saved_k, mode=self.saved_mode)
-        data = labfiles.capture(fw, self.points)
+        if self.fw["k"] == 0 and self.saved_k:  # a stop reset k; TF_output still has the data
+            data = labfiles.capture(self.fw, self.points, k=self.saved_k, mode=self.saved_mode)
+        else:
+            data = labfiles.capture(self.fw, self.points)
         recorder = frozen(self.ex.recorder) if self.ex.recorder is not None else None
         info = self.sidecar_info(data, name, reference)
 
@@ -399,27 +391,6 @@ class Session:
             "save": fw["VF_csaveflag"],
             "k": fw["k"],
         }
-
-
-class _Checker:
-    """A read-only view of a firmware for the lab-file helpers (names,
-    addresses, values); optionally with another k and save mode."""
-
-    def __init__(self, fw, k=None, mode=None):
-        self._fw, self._k, self._mode = fw, k, mode
-
-    def __getitem__(self, name):
-        if name == "k" and self._k is not None:
-            return self._k
-        if name == "VF_csaveflag" and self._mode is not None:
-            return float(self._mode)
-        return self._fw[name]
-
-    def __setitem__(self, name, value):
-        pass  # load_parameters() only validates here; the session writes between ticks
-
-    def __getattr__(self, name):
-        return getattr(self._fw, name)
 
 
 def _reference():

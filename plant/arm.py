@@ -52,18 +52,12 @@ def _phi123(x: float) -> tuple[float, float, float]:
     return p1, p2, (p2 - 0.5) / x
 
 
-_RK4_WEIGHTS = None
-
-
 def _etd_coefficients(rate: float, h: float) -> tuple[float, float, float, float, float, float]:
     """ETDRK4 coefficients of one component with linear part -rate:
     (e^(ch/2), h/2 phi1(ch/2), e^(ch), weight of F(u), of F(a) and F(b),
     of F(c)), c = -rate.  At rate 0 these are RK4's (1, h/2, 1, h/6, h/3, h/6)."""
-    global _RK4_WEIGHTS
     if rate == 0.0:
-        if _RK4_WEIGHTS is None or _RK4_WEIGHTS[0] != h:
-            _RK4_WEIGHTS = (h, (1.0, 0.5 * h, 1.0, h / 6.0, h / 3.0, h / 6.0))
-        return _RK4_WEIGHTS[1]
+        return (1.0, 0.5 * h, 1.0, h / 6.0, h / 3.0, h / 6.0)
     x = -rate * h
     if abs(x) < 0.05:
         half1 = _phi123(0.5 * x)[0]
@@ -481,7 +475,6 @@ class NSKArm:
 
     def _static_substep(self, tau1: float, tau2: float, h: float) -> None:
         """Midpoint step with Karnopp stick-slip for memoryless friction."""
-        f1, f2 = self.friction
         q1, q2, v1, v2 = self._q1, self._q2, self._v1, self._v2
         stuck1, stuck2 = self._stuck(q2, v1, v2, tau1, tau2)
         a1, a2 = self._static_accel(q2, v1, v2, tau1, tau2, stuck1, stuck2)
@@ -494,7 +487,6 @@ class NSKArm:
         # let the next sub-step decide between sticking and breaking away
         self._v1 = 0.0 if stuck1 or (v1 != 0.0 and n1 * v1 < 0.0) else n1
         self._v2 = 0.0 if stuck2 or (v2 != 0.0 and n2 * v2 < 0.0) else n2
-        del f1, f2
 
     def _static_accel(self, q2, v1, v2, tau1, tau2, stuck1, stuck2):
         f1, f2 = self.friction

@@ -26,6 +26,24 @@ def write_text(path, text: str) -> None:
         raise
 
 
+def write_bytes(path, data: bytes) -> None:
+    """Write `data` to `path` the same way: temporary file, fsync, rename."""
+    path = os.fspath(path)
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), prefix=".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
 def backup_existing(path) -> str | None:
     """Rename an existing `path` to the first free `path.N` (N = 1, 2, ...);
     returns the backup's name, or None when there was nothing to keep."""
