@@ -8,10 +8,10 @@ STAMP  := $(VENV)/.installed
 SOURCES := pyproject.toml setup.py firmware/_build.py $(wildcard firmware/*.c firmware/*.h)
 SANITIZE_DIR := build/sanitize
 
-.PHONY: help run test bench lint sanitize clean
+.PHONY: help run test test-fast dist-check bench lint sanitize clean
 
 help: ## list the targets
-	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-9s %s\n", $$1, $$2}'
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-9s %s\n", $$1, $$2}'
 
 $(STAMP): $(SOURCES)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -24,6 +24,18 @@ run: $(STAMP) ## set up, then the lab PC shell in ./lab (default lab files writt
 
 test: $(STAMP) lint sanitize ## set up, then the whole test suite (and the sanitizer run)
 	$(BIN)/python -m pytest
+
+test-fast: $(STAMP) ## the suite without the slow tests (under a minute)
+	$(BIN)/python -m pytest -m "not slow" -q
+
+DIST := build/dist
+dist-check: $(STAMP) ## build the sdist, install it in a fresh venv, try it from outside the checkout
+	rm -rf $(DIST) && mkdir -p $(DIST)
+	$(BIN)/python -m build --sdist --outdir $(DIST) . > $(DIST)/build.log
+	$(PYTHON) -m venv $(DIST)/venv
+	$(DIST)/venv/bin/python -m pip install --quiet --upgrade pip
+	$(DIST)/venv/bin/python -m pip install --quiet $(DIST)/*.tar.gz
+	cd $$(mktemp -d) && $(CURDIR)/$(DIST)/venv/bin/python $(CURDIR)/.ci/dist_check.py
 
 bench: $(STAMP) ## print the speed figures
 	$(BIN)/python -m bench

@@ -1,5 +1,22 @@
-"""setuptools entry for the cffi extension; metadata lives in pyproject.toml."""
+"""setuptools entry: the four top-level folders installed as one namespace.
 
-from setuptools import setup
+firmware/, plant/, traj/ and host/ stay where they are in the checkout and are
+installed as nsklab.firmware, nsklab.plant, nsklab.traj and nsklab.host;
+nsklab itself is a namespace package, so no other top-level name reaches
+site-packages.  Every subpackage (any folder with an __init__.py) is found
+here, none is listed by hand.  Metadata lives in pyproject.toml; the cffi
+extension nsklab.firmware._servo is built from firmware/_build.py.
+"""
 
-setup(cffi_modules=["firmware/_build.py:ffibuilder"])
+from setuptools import find_packages, setup
+
+ROOMS = ("firmware", "plant", "traj", "host")
+
+packages = [f"nsklab.{name}" for name in find_packages(include=[*ROOMS, *(f"{room}.*" for room in ROOMS)])]
+
+setup(
+    packages=packages,
+    package_dir={f"nsklab.{room}": room for room in ROOMS},
+    package_data={"nsklab.firmware": ["*.h", "*.c"]},
+    cffi_modules=["firmware/_build.py:ffibuilder"],
+)

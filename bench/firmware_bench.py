@@ -13,10 +13,9 @@ import tempfile
 import time
 
 import numpy as np
-
-from firmware import Firmware
-from firmware._build import COMPILE_FLAGS
-from firmware.reference import ReferenceFirmware
+from nsklab.firmware import Firmware
+from nsklab.firmware._build import COMPILE_FLAGS
+from nsklab.firmware.reference import ReferenceFirmware
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SEED_FLAGS = ["-std=gnu89", "-O2", "-ffp-contract=off", "-fno-fast-math", "-w"]

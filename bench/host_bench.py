@@ -9,7 +9,7 @@ import tempfile
 import threading
 import time
 
-from host.experiment import run_experiment
+from nsklab.host.core.experiment import run_experiment
 
 
 def headless() -> dict[str, float]:
@@ -21,12 +21,11 @@ def headless() -> dict[str, float]:
 def realtime(seconds: float = 60.0) -> dict[str, float]:
     """`rpl shell` at real time for `seconds`, drawing to a real VT100 output
     (into /dev/null) five times a second, running test() with F2 and F12."""
+    from nsklab.host.lab.pc import Session, init_workdir
+    from nsklab.host.shell import build_app
     from prompt_toolkit.data_structures import Size
     from prompt_toolkit.input import create_pipe_input
     from prompt_toolkit.output.vt100 import Vt100_Output
-
-    from host.rpl import Session, init_workdir
-    from host.shell import build_app
 
     sys.setswitchinterval(0.0002)  # as run_shell() sets it
     with tempfile.TemporaryDirectory() as tmp, open(os.devnull, "w") as sink, create_pipe_input() as pipe:
@@ -66,7 +65,7 @@ def realtime(seconds: float = 60.0) -> dict[str, float]:
 
 def baseline(seconds: float = 20.0) -> dict[str, float]:
     """The machine's own scheduling noise: a bare 2 ms loop, nothing else."""
-    from host.executive import Pacer
+    from nsklab.host.core.executive import Pacer
 
     pacer = Pacer(1.0)
     for n in range(int(seconds / 0.002)):

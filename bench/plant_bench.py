@@ -7,8 +7,7 @@ import sys
 import time
 
 import numpy as np
-
-from plant import MODELS, NSKArm
+from nsklab.plant import MODELS, NSKArm
 
 
 def _us_per_step(arm, n=2000, repeats=7) -> float:
@@ -25,7 +24,7 @@ def _us_per_step(arm, n=2000, repeats=7) -> float:
 def run() -> dict[str, float]:
     figures = {f"step(), {name}, default [us]": _us_per_step(NSKArm(friction=name)) for name in MODELS}
     try:
-        from tests.plant.ode_reference import simulate, varied_torques
+        from nsklab.plant.reference import simulate, varied_torques
     except ImportError:  # scipy is a test dependency
         return figures
     torques = varied_torques(1000)

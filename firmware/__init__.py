@@ -13,12 +13,12 @@ word addresses and kinds come from the C's own table (firmware/servo_vars.h).
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import os
 
 import numpy as np
-
-from firmware._common import (
+from nsklab.firmware._common import (
     BASE_ADDRESS,
     AddressError,
     FirmwareError,
@@ -37,10 +37,10 @@ def _load_extension():
     build of it (``make sanitize`` uses this for its ASan/UBSan build)."""
     path = os.environ.get("SERVO_EXTENSION")
     if not path:
-        from firmware import _servo
+        from nsklab.firmware import _servo
 
         return _servo
-    spec = importlib.util.spec_from_file_location("firmware._servo", path)
+    spec = importlib.util.spec_from_file_location("nsklab.firmware._servo", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -87,6 +87,20 @@ def _check(status: int, address: int) -> None:
     if status == -1:
         raise AddressError(f"no firmware variable at address 0x{address:08X} (map: {map_bounds()})")
     raise FirmwareError(f"{_STATUS.get(status, 'error')} (status {status}) at 0x{address:08X}")
+
+
+def build_info() -> dict:
+    """The firmware's source hash and build flags (what a replay must match)."""
+    from nsklab.firmware._build import COMPILE_FLAGS
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    digest = hashlib.sha256()
+    for name in ("servo.c", "servo.h", "servo_vars.h"):
+        path = os.path.join(here, name)
+        if os.path.exists(path):
+            with open(path, "rb") as f:
+                digest.update(f.read())
+    return {"source_sha256": digest.hexdigest(), "flags": COMPILE_FLAGS}
 
 
 def map_bounds() -> str:

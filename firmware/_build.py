@@ -1,4 +1,4 @@
-"""cffi build script of the firmware extension ``firmware._servo``.
+"""cffi build script of the firmware extension ``nsklab.firmware._servo``.
 
 Run by setuptools through ``cffi_modules`` (``pip install .``), or by hand:
 ``python firmware/_build.py [--sanitize] [--outdir DIR]``.
@@ -45,7 +45,7 @@ def make_ffibuilder(sanitize=False, relative_sources=True):
     extra = SANITIZE_FLAGS if sanitize else []
     source = os.path.join(HERE, "servo.c")
     ffibuilder.set_source(
-        "firmware._servo",
+        "nsklab.firmware._servo",
         '#include "servo.h"',
         # cffi's own compile() changes directory, setuptools wants relative paths
         sources=[_relative(source) if relative_sources else source],
@@ -64,13 +64,13 @@ if __name__ == "__main__":
 
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--sanitize", action="store_true", help="build with ASan + UBSan")
-    parser.add_argument("--outdir", default=os.path.dirname(HERE), help="where firmware/_servo*.so goes")
+    parser.add_argument("--outdir", default=os.path.dirname(HERE), help="where nsklab/firmware/_servo*.so goes")
     args = parser.parse_args()
     builder = make_ffibuilder(sanitize=args.sanitize, relative_sources=False)
     tmp = os.path.join(args.outdir, "build-cffi")
     so = builder.compile(tmpdir=tmp, verbose=False)
-    # compile() writes <tmp>/firmware/_servo*.so; move it beside a firmware/ dir in outdir
-    target_dir = os.path.join(args.outdir, "firmware")
+    # compile() writes <tmp>/nsklab/firmware/_servo*.so; move it to <outdir>/nsklab/firmware/
+    target_dir = os.path.join(args.outdir, "nsklab", "firmware")
     os.makedirs(target_dir, exist_ok=True)
     target = os.path.join(target_dir, os.path.basename(so))
     os.replace(so, target)

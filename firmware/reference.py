@@ -18,8 +18,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from firmware._common import (
+from nsklab.firmware._common import (
     BASE_ADDRESS,
     AddressError,
     Variable,

@@ -15,8 +15,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-import traj
-from traj import LabFileError, TrajectoryError
+from nsklab import traj
+from nsklab.traj import LabFileError, TrajectoryError
 
 
 def _traj_sin(args) -> str:
@@ -44,7 +44,7 @@ def _speed(text: str):
 
 
 def _init(args) -> str:
-    from host.rpl import init_workdir
+    from nsklab.host.lab.pc import init_workdir
 
     written = init_workdir(args.folder, overwrite=args.force)
     kept = "" if args.force else " (existing files kept; --force rewrites them)"
@@ -52,7 +52,7 @@ def _init(args) -> str:
 
 
 def _run(args) -> str:
-    from host.experiment import run_experiment
+    from nsklab.host.core.experiment import run_experiment
 
     result = run_experiment(
         workdir=args.workdir,
@@ -69,7 +69,7 @@ def _run(args) -> str:
         speed=args.speed,
         impl=args.impl,
     )
-    from host.rpl import FLAG_NAMES
+    from nsklab.host.lab.pc import FLAG_NAMES
 
     lines = [
         f"{FLAG_NAMES.get(result.controller, result.controller)} on {result.trajectory.get('kind')}: "
@@ -88,7 +88,7 @@ def _run(args) -> str:
 
 
 def _replay(args) -> str:
-    from host import replay
+    from nsklab.host.analysis import replay
 
     if args.lab:
         impl = "c" if args.impl == "both" else args.impl
@@ -96,7 +96,7 @@ def _replay(args) -> str:
         print(result.describe(args.log))
         return 0 if result.ok else 1
     if args.play:
-        from host.shell.play import play
+        from nsklab.host.shell.play import play
 
         return play(args.log, speed=args.speed)
     impl = args.impl
@@ -107,20 +107,20 @@ def _replay(args) -> str:
 
 
 def _plot(args) -> str:
-    from host.plots import plot_log
+    from nsklab.host.analysis.plots import plot_log
 
     written = plot_log(args.log, out=args.out, mode=args.save_mode, show=args.show)
     return "wrote " + ", ".join(written) if written else f"{args.log}: nothing to plot in this save mode"
 
 
 def _report(args) -> str:
-    from host.report import run_report
+    from nsklab.host.analysis.report import run_report
 
     return run_report(args.out, cycles=args.cycles)
 
 
 def _shell(args) -> str:
-    from host.shell import run_shell
+    from nsklab.host.shell import run_shell
 
     return run_shell(args.workdir, speed=args.speed, impl=args.impl, friction=args.friction)
 
@@ -230,7 +230,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    from host.runner import RPLError
+    from nsklab.host.core.runner import RPLError
 
     try:
         message = args.run(args)

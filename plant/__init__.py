@@ -7,9 +7,9 @@ friction models (Chapter 2, Section 5.4), drives and resolvers (Section 4.1).
 >>> arm.counts()               # resolver counts
 """
 
-from plant.arm import TS, NSKArm, PlantError
-from plant.friction import MODELS
-from plant.params import LUGRE_LINK1, LUGRE_LINK2, ArmParameters, DriveParameters, LuGreParameters
+from nsklab.plant.arm import TS, NSKArm, PlantError
+from nsklab.plant.friction import MODELS
+from nsklab.plant.params import LUGRE_LINK1, LUGRE_LINK2, ArmParameters, DriveParameters, LuGreParameters
 
 __all__ = [
     "MODELS",

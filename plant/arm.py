@@ -29,9 +29,8 @@ import math
 import numbers
 
 import numpy as np
-
-from plant import friction as friction_models
-from plant.params import LUGRE_LINK1, LUGRE_LINK2, ArmParameters, DriveParameters, LuGreParameters
+from nsklab.plant import friction as friction_models
+from nsklab.plant.params import LUGRE_LINK1, LUGRE_LINK2, ArmParameters, DriveParameters, LuGreParameters
 
 TS = 0.002  # s, the firmware's tick (servo.c Ts)
 

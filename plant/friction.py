@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 
-from plant.params import LuGreParameters
+from nsklab.plant.params import LuGreParameters
 
 
 def _sgn(v: float) -> float:

@@ -5,8 +5,8 @@
 2499
 """
 
-from traj.generators import FILE_ROWS, FIRMWARE_ROWS, TS, Trajectory, TrajectoryError, circle, sine
-from traj.tra import LabFileError, as_loaded, load_rows, parse_tra, read_tra, tra_text, write_tra
+from nsklab.traj.generators import FILE_ROWS, FIRMWARE_ROWS, TS, Trajectory, TrajectoryError, circle, sine
+from nsklab.traj.tra import LabFileError, as_loaded, load_rows, parse_tra, read_tra, tra_text, write_tra
 
 __all__ = [
     "FILE_ROWS",

@@ -7,8 +7,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from traj import kinematics
+from nsklab.traj import kinematics
 
 TS = 0.002  # s, the firmware's tick
 PI2 = 6.2831854  # Rpl.c's PI2, as the seed writes it

@@ -19,10 +19,9 @@ import math
 import os
 
 import numpy as np
-
-from traj.atomic import write_text
-from traj.cformat import g, parse_float32
-from traj.generators import FILE_ROWS, FIRMWARE_ROWS, Trajectory
+from nsklab.traj.atomic import write_text
+from nsklab.traj.cformat import g, parse_float32
+from nsklab.traj.generators import FILE_ROWS, FIRMWARE_ROWS, Trajectory
 
 TABLES = ("TF_q1", "TF_q2", "TF_dq1", "TF_dq2", "TF_ddq1", "TF_ddq2")
 

@@ -19,6 +19,9 @@ import threading
 from collections import deque
 from pathlib import Path
 
+from nsklab.host.lab.pc import KEY_F1, KEY_F12, KEY_INACTIVE, KEY_STAY, KEY_ZERO, Session, init_workdir
+from nsklab.host.shell import chart
+from nsklab.host.shell.commands import COMMANDS, KEY_HELP, CommandError, Quit, execute
 from prompt_toolkit.application import Application
 from prompt_toolkit.buffer import Buffer
 from prompt_toolkit.completion import Completer, Completion, PathCompleter
@@ -30,10 +33,6 @@ from prompt_toolkit.layout.controls import BufferControl, FormattedTextControl
 from prompt_toolkit.layout.dimension import Dimension
 from prompt_toolkit.layout.processors import BeforeInput
 from prompt_toolkit.styles import Style
-
-from host.rpl import KEY_F1, KEY_F12, KEY_INACTIVE, KEY_STAY, KEY_ZERO, Session, init_workdir
-from host.shell import chart
-from host.shell.commands import COMMANDS, KEY_HELP, CommandError, Quit, execute
 
 LAB_FILES = ("address.c", "addresss.c", "aaa.c", "traj.tra")
 

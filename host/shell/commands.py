@@ -8,9 +8,10 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import traj
-from host import labfiles
-from host.rpl import (
+from nsklab import traj
+from nsklab.host.core.runner import RPLError, Ticks
+from nsklab.host.lab import files as labfiles
+from nsklab.host.lab.pc import (
     FLAG_NAMES,
     KEY_F12,
     KEY_INACTIVE,
@@ -19,8 +20,7 @@ from host.rpl import (
     Session,
     controller_flag,
 )
-from host.runner import RPLError, Ticks
-from traj.atomic import backup_existing
+from nsklab.traj.atomic import backup_existing
 
 
 class CommandError(Exception):

@@ -14,10 +14,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
-
-from host.record import read_record, read_sidecar, sidecar_name
-from host.rpl import Session
-from host.runner import Ticks
+from nsklab.host.core.runner import Ticks
+from nsklab.host.lab.pc import Session
+from nsklab.host.lab.record import read_record, read_sidecar, sidecar_name
 
 C2R = 0.00004091
 
@@ -85,7 +84,7 @@ def playback_session(log, speed: float | None = 1.0) -> tuple[Session, object]:
 
 
 def play(log, speed: float | None = 1.0, input=None, output=None) -> str:
-    from host.shell import build_app
+    from nsklab.host.shell import build_app
 
     sys.setswitchinterval(0.0002)
     session, program = playback_session(log, speed)

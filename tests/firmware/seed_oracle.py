@@ -12,8 +12,7 @@ import sys
 
 import numpy as np
 from cffi import FFI
-
-from firmware import VARIABLES
+from nsklab.firmware import VARIABLES
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SEED_DIR = os.path.join(os.path.dirname(HERE), "seed")

@@ -5,11 +5,10 @@ import re
 
 import numpy as np
 import pytest
-
-import firmware
-from firmware import AddressError, Firmware
-from firmware import reference as ref_module
-from firmware.reference import ReferenceFirmware
+from nsklab import firmware
+from nsklab.firmware import AddressError, Firmware
+from nsklab.firmware import reference as ref_module
+from nsklab.firmware.reference import ReferenceFirmware
 
 IMPLS = [Firmware, ReferenceFirmware]
 

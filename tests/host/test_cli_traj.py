@@ -4,9 +4,8 @@ import subprocess
 import sys
 
 import pytest
-
-import traj
-from host.cli import main
+from nsklab import traj
+from nsklab.host.cli import main
 
 
 def test_rpl_traj_sin(tmp_path, capsys):

@@ -5,12 +5,12 @@ import os
 
 import numpy as np
 import pytest
+from nsklab import traj
+from nsklab.firmware import Firmware, address_c
+from nsklab.host.lab import files as L
+from nsklab.traj import LabFileError
 
-import traj
-from firmware import Firmware, address_c
-from host import labfiles as L
 from tests.firmware.lockstep import following_positions
-from traj import LabFileError
 
 # -- aaa.c --------------------------------------------------------------------------
 
@@ -120,7 +120,7 @@ def saved_run(mode, controller=2, pts=300):
 
 
 def test_save_modes_match_the_firmwares_own_table():
-    from firmware.reference import SAVE_LAYOUTS
+    from nsklab.firmware.reference import SAVE_LAYOUTS
 
     assert L.SAVE_MODES == SAVE_LAYOUTS
 

@@ -1,12 +1,11 @@
 """rpl plot and rpl report."""
 
 import pytest
-
-import traj
-from host.cli import main
-from host.experiment import run_experiment
-from host.record import RecordError
-from host.report import make_report
+from nsklab import traj
+from nsklab.host.analysis.report import make_report
+from nsklab.host.cli import main
+from nsklab.host.core.experiment import run_experiment
+from nsklab.host.lab.record import RecordError
 
 FAST = traj.sine(0.3, 1.0, 0.3, 1.0)
 

@@ -6,12 +6,11 @@ import shutil
 
 import numpy as np
 import pytest
-
-import traj
-from host import replay
-from host.cli import main
-from host.experiment import run_experiment
-from host.record import RecordError
+from nsklab import traj
+from nsklab.host.analysis import replay
+from nsklab.host.cli import main
+from nsklab.host.core.experiment import run_experiment
+from nsklab.host.lab.record import RecordError
 
 FAST = traj.sine(0.3, 1.0, 0.3, 1.0)
 
@@ -125,7 +124,7 @@ def test_lab_log_of_a_mode_without_errors_is_refused(tmp_path):
 
 
 def test_play_drives_the_display(tmp_path):
-    from host.shell.play import playback_session
+    from nsklab.host.shell.play import playback_session
 
     log = make_log(tmp_path)
     session, program = playback_session(log, speed=None)

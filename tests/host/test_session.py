@@ -5,15 +5,14 @@ import filecmp
 
 import numpy as np
 import pytest
-
-import traj
-from firmware import Firmware
-from host import labfiles
-from host.executive import Executive, Pacer
-from host.experiment import run_experiment
-from host.rpl import KEY_F1, KEY_F12, Session, cycle_points, init_workdir
-from host.runner import RPLError, Runner, Ticks
-from plant import NSKArm
+from nsklab import traj
+from nsklab.firmware import Firmware
+from nsklab.host.core.executive import Executive, Pacer
+from nsklab.host.core.experiment import run_experiment
+from nsklab.host.core.runner import RPLError, Runner, Ticks
+from nsklab.host.lab import files as labfiles
+from nsklab.host.lab.pc import KEY_F1, KEY_F12, Session, cycle_points, init_workdir
+from nsklab.plant import NSKArm
 
 FAST = traj.sine(0.3, 1.0, 0.3, 1.0)  # 500 points a cycle: short tests
 N = FAST.points
@@ -144,7 +143,7 @@ def test_rpl_run_every_controller(tmp_path, controller):
 
 
 def test_rpl_run_cli(tmp_path, capsys):
-    from host.cli import main
+    from nsklab.host.cli import main
 
     assert main(["run", "--workdir", str(tmp_path), "--controller", "ACD", "--freq", "1", "--amp", "0.3",
                  "--cycles", "1", "--out", "x.c"]) == 0  # fmt: skip
@@ -161,7 +160,7 @@ def test_rpl_run_circle_and_payload(tmp_path):
 
 
 def test_init_writes_a_working_set(tmp_path):
-    from host.cli import main
+    from nsklab.host.cli import main
 
     assert main(["init", str(tmp_path)]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == [
@@ -188,7 +187,7 @@ def test_runner_refuses_a_second_program(tmp_path):
 
 
 def test_executive_by_address_and_sample_time():
-    from firmware import AddressError
+    from nsklab.firmware import AddressError
 
     ex = Executive(Firmware(), NSKArm())
     ex.put_address(ex.fw.address("VF_kp1"), 321.0)

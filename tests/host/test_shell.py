@@ -8,12 +8,11 @@ import time
 
 import pexpect
 import pytest
+from nsklab.host.lab.pc import Session, init_workdir
+from nsklab.host.shell import build_app, chart, prepare_workdir, toolbar_text
+from nsklab.host.shell.commands import CommandError, Quit, execute
 from prompt_toolkit.input import create_pipe_input
 from prompt_toolkit.output import DummyOutput
-
-from host.rpl import Session, init_workdir
-from host.shell import build_app, chart, prepare_workdir, toolbar_text
-from host.shell.commands import CommandError, Quit, execute
 
 F2, F10, F12 = "\x1bOQ", "\x1b[21~", "\x1b[24~"
 

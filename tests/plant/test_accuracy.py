@@ -2,9 +2,8 @@
 
 import numpy as np
 import pytest
-
-from plant import NSKArm
-from tests.plant.ode_reference import simulate, varied_torques
+from nsklab.plant import NSKArm
+from nsklab.plant.reference import simulate, varied_torques
 
 
 @pytest.fixture(scope="module")

@@ -4,10 +4,9 @@ import math
 
 import numpy as np
 import pytest
-
-from plant import LUGRE_LINK1, MODELS, ArmParameters, DriveParameters, LuGreParameters, NSKArm, PlantError
-from plant import friction as fm
-from plant.arm import coriolis_matrix, mass_matrix
+from nsklab.plant import LUGRE_LINK1, MODELS, ArmParameters, DriveParameters, LuGreParameters, NSKArm, PlantError
+from nsklab.plant import friction as fm
+from nsklab.plant.arm import coriolis_matrix, mass_matrix
 
 
 def test_mdot_minus_2c_is_skew_symmetric():

@@ -7,13 +7,12 @@ import subprocess
 
 import numpy as np
 import pytest
-
-import traj
-from firmware import Firmware
-from traj import LabFileError, TrajectoryError
-from traj.cformat import g, parse_float32
-from traj.generators import circle_phase_coefficients
-from traj.kinematics import L1, L2, forward
+from nsklab import traj
+from nsklab.firmware import Firmware
+from nsklab.traj import LabFileError, TrajectoryError
+from nsklab.traj.cformat import g, parse_float32
+from nsklab.traj.generators import circle_phase_coefficients
+from nsklab.traj.kinematics import L1, L2, forward
 
 SEED = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "seed")
 libc = ctypes.CDLL(None)

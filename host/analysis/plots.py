@@ -13,9 +13,8 @@ import os
 from pathlib import Path
 
 import numpy as np
-
-from host import labfiles
-from host.record import RecordError, read_sidecar, sidecar_name
+from nsklab.host.lab import files as labfiles
+from nsklab.host.lab.record import RecordError, read_sidecar, sidecar_name
 
 GROUPS = {  # figure name -> (title, y label, columns)
     "p": ("estimated parameters p_hat", "kg m^2", ("VF_p1", "VF_p2", "VF_p3")),

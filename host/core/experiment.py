@@ -19,11 +19,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-import traj
-from host.rpl import Session, controller_flag, cycle_points, init_workdir
-from host.runner import Ticks
-from plant import NSKArm
+from nsklab import traj
+from nsklab.host.core.runner import Ticks
+from nsklab.host.lab.pc import Session, controller_flag, cycle_points, init_workdir
+from nsklab.plant import NSKArm
 
 
 @dataclass

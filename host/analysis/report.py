@@ -18,9 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from host.experiment import RunResult, run_experiment
-from traj.atomic import write_text
+from nsklab.host.core.experiment import RunResult, run_experiment
+from nsklab.traj.atomic import write_text
 
 CONTROLLERS = ("PD", "CT", "AC", "ACS", "ACD", "CTL")
 LABELS = {"CTL": "CT+LuGre"}

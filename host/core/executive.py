@@ -20,9 +20,8 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-
-from host.labfiles import SAVE_MODES
-from plant import NSKArm, PlantError
+from nsklab.host.lab.files import SAVE_MODES
+from nsklab.plant import NSKArm, PlantError
 
 TS = 0.002
 
@@ -115,7 +114,7 @@ class Executive:
         self.tick_count = 0
         self._queue: deque[Action] = deque()
         self._lock = threading.Lock()
-        self.recorder = None  # host.record.Recorder while a session is recorded
+        self.recorder = None  # Recorder while a session is recorded
         self._faults_seen = firmware.faults
         self.history: deque = deque(maxlen=4000)  # (User1, User2) per tick for the strip chart
         self.stopped: str | None = None
@@ -146,7 +145,7 @@ class Executive:
     def name_at(self, address: int) -> str:
         """The scalar variable at word `address` (tables are written with
         load_tables); raises AddressError outside the map."""
-        from firmware import AddressError
+        from nsklab.firmware import AddressError
 
         self.fw.peek(address)  # AddressError outside the map
         for name in self.fw.names():
@@ -206,7 +205,7 @@ class Executive:
 
     def start_recording(self) -> None:
         """Record from now on: the firmware snapshot, then every tick's inputs."""
-        from host.record import Recorder
+        from nsklab.host.lab.record import Recorder
 
         self._drain()
         self.recorder = Recorder(self.fw.snapshot(), self.tick_count)
@@ -215,7 +214,7 @@ class Executive:
     def load_tables(self, rows) -> int:
         """Write trajectory rows into the firmware's tables (between ticks),
         recorded so that a replay loads them at the same tick."""
-        from traj import load_rows
+        from nsklab.traj import load_rows
 
         self._drain()
         if self.recorder is not None:

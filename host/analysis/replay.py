@@ -26,11 +26,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-
-from firmware import Firmware
-from host import labfiles
-from host.record import RecordError, file_sha256, read_record, read_sidecar, sidecar_name
-from traj.cformat import parse_float32
+from nsklab.firmware import Firmware
+from nsklab.host.lab import files as labfiles
+from nsklab.host.lab.record import RecordError, file_sha256, read_record, read_sidecar, sidecar_name
+from nsklab.traj.cformat import parse_float32
 
 C2R = 0.00004091
 
@@ -60,7 +59,7 @@ def _make(impl: str):
     if impl == "c":
         return Firmware()
     if impl == "reference":
-        from firmware.reference import ReferenceFirmware
+        from nsklab.firmware.reference import ReferenceFirmware
 
         return ReferenceFirmware()
     raise ValueError(f"unknown implementation {impl!r}: c, reference or both")
@@ -76,7 +75,7 @@ def replay_firmware(record, impl: str = "c"):
     loads: dict[int, list] = {}
     for tick, rows in record.table_loads:
         loads.setdefault(tick, []).append(rows)
-    from traj import load_rows
+    from nsklab.traj import load_rows
 
     for t, (p1, p2) in enumerate(record.positions.tolist()):
         for name, value in actions.get(t, ()):
@@ -218,7 +217,7 @@ def check_lab(log, mode: int | None = None, controller: float | None = None, imp
     else:
         notes.append("no addresss.c beside the log: the firmware's defaults were used")
     tables = np.column_stack([ref[c] for c in ("q1", "q2", "dq1", "dq2", "ddq1", "ddq2")])
-    from traj import load_rows
+    from nsklab.traj import load_rows
 
     load_rows(fw, parse_float32([repr(float(v)) for v in tables.ravel()]).reshape(-1, 6))
     fw["VI_PTS"] = points

@@ -16,7 +16,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from host.executive import TS, Executive, Pacer, RunStopped
+from nsklab.host.core.executive import TS, Executive, Pacer, RunStopped
 
 
 class RPLError(RuntimeError):

@@ -45,10 +45,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from traj import LabFileError, parse_tra, read_tra, tra_text, write_tra
-from traj.atomic import backup_existing, write_text
-from traj.cformat import g, parse_float32
-from traj.tra import finite_number
+from nsklab.traj import LabFileError, parse_tra, read_tra, tra_text, write_tra
+from nsklab.traj.atomic import backup_existing, write_text
+from nsklab.traj.cformat import g, parse_float32
+from nsklab.traj.tra import finite_number
 
 TS = 0.002
 T2C = (np.float32(8.3551), np.float32(51.75))

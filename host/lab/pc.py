@@ -1,7 +1,7 @@
 """The RPL program of the lab PC (Rpl.c, Appendix A.2) on the emulator.
 
 A Session is a working folder with the lab's files, an Executive and a
-Runner.  The procedures are generators (see host.runner) named as in Rpl.c.
+Runner.  The procedures are generators (see nsklab.host.core.runner) named as in Rpl.c.
 Where the seed is wrong, the port says so:
   - go_point() waited with zWait_For(-7.0), which never returns by itself:
     here it waits until the home error and velocity settle (|e| < 1e-3 rad,
@@ -20,13 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
-import traj
-from firmware import Firmware, write_address_c
-from host import labfiles
-from host.executive import Executive, Pacer
-from host.record import emulator_version, firmware_build, frozen, record_name, sidecar_name, write_record, write_sidecar
-from host.runner import RPLError, Runner, Ticks, Until, seconds
-from plant import NSKArm
+from nsklab import traj
+from nsklab.firmware import Firmware, build_info, write_address_c
+from nsklab.host.lab import files as labfiles
+from nsklab.host.core.executive import Executive, Pacer
+from nsklab.host.lab.record import emulator_version, frozen, record_name, sidecar_name, write_record, write_sidecar
+from nsklab.host.core.runner import RPLError, Runner, Ticks, Until, seconds
+from nsklab.plant import NSKArm
 
 C2R = 0.00004091
 
@@ -81,7 +81,7 @@ def init_workdir(folder, overwrite: bool = False) -> list[str]:
         write_address_c(folder / "address.c")
         written.append("address.c")
     if want("addresss.c"):
-        from traj.atomic import write_text
+        from nsklab.traj.atomic import write_text
 
         write_text(folder / "addresss.c", labfiles.parameter_text(Firmware(), SECTION_5_2))
         written.append("addresss.c")
@@ -363,7 +363,7 @@ class Session:
                 "p": [arm.params.p1, arm.params.p2, arm.params.p3],
                 "resolver_noise_counts": arm.resolver_noise,
             },
-            "firmware": {"implementation": self.impl, **firmware_build()},
+            "firmware": {"implementation": self.impl, **build_info()},
             "emulator_version": emulator_version(),
             "record_file": os.path.basename(record_name(name)),
             "record_sha256": None,
@@ -394,6 +394,6 @@ class Session:
 
 
 def _reference():
-    from firmware.reference import ReferenceFirmware
+    from nsklab.firmware.reference import ReferenceFirmware
 
     return ReferenceFirmware()

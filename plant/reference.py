@@ -1,12 +1,13 @@
 """The arm's equations written out independently for scipy's solve_ivp
-(Radau, tight tolerances): the accuracy reference of the plant's integrator."""
+(Radau, tight tolerances): the accuracy reference of the plant's integrator,
+used by the tests and by `make bench`.  Needs scipy (the test extra); the
+constants here are this module's own copy on purpose, as for
+nsklab.firmware.reference."""
 
 import math
 
 import numpy as np
-from scipy.integrate import solve_ivp
-
-from plant import LUGRE_LINK1, LUGRE_LINK2, ArmParameters
+from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, ArmParameters
 
 T2C = (8.3551, 51.75)
 
@@ -39,6 +40,8 @@ def rhs(t, y, tau, p, friction):
 
 def simulate(u, friction="lugre", p=None, y0=None):
     """Joint angles after holding each row of D/A counts `u` for 2 ms."""
+    from scipy.integrate import solve_ivp  # scipy: the test extra, imported only here
+
     p = p or ArmParameters()
     y = np.zeros(6) if y0 is None else np.asarray(y0, float)
     for u1, u2 in u:

@@ -7,7 +7,7 @@ record (``aaact.c.rec.npz``, numpy's compressed archive)
     every host action with the tick (counted from the snapshot) before which
     it was applied; ``saved`` the float32 records the upload wrote, bit for
     bit; ``record_tick`` the tick at which each of them was saved.
-    Replaying (host.replay) restores the snapshot and re-runs the firmware on
+    Replaying (nsklab.host.analysis.replay) restores the snapshot and re-runs the firmware on
     these inputs: no plant is needed, the positions are what the resolvers gave.
 
 sidecar (``aaact.c.json``)
@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from traj.atomic import write_bytes, write_text
+from nsklab.traj.atomic import write_bytes, write_text
 
 
 @dataclass
@@ -61,19 +61,6 @@ class Recorder:
 
     def ticks(self) -> int:
         return len(self.positions) // 2
-
-
-def firmware_build() -> dict:
-    """The firmware's source hash and build flags (what a replay must match)."""
-    from firmware._build import COMPILE_FLAGS
-
-    here = Path(__file__).resolve().parent.parent / "firmware"
-    digest = hashlib.sha256()
-    for name in ("servo.c", "servo.h", "servo_vars.h"):
-        path = here / name
-        if path.exists():
-            digest.update(path.read_bytes())
-    return {"source_sha256": digest.hexdigest(), "flags": COMPILE_FLAGS}
 
 
 def emulator_version() -> str:
