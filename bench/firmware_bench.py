@@ -13,6 +13,7 @@ import tempfile
 import time
 
 import numpy as np
+
 from nsklab.firmware import Firmware
 from nsklab.firmware._build import COMPILE_FLAGS
 from nsklab.firmware.reference import ReferenceFirmware

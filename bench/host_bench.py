@@ -9,23 +9,26 @@ import tempfile
 import threading
 import time
 
-from nsklab.host.core.experiment import run_experiment
+from nsklab.host.core.spec import ExperimentSpec
+from nsklab.host.lab.pc import run_in_workdir
 
 
 def headless() -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
-        best = min(run_experiment(tmp, controller="ACD", cycles=6).wall_s for _ in range(3))
+        best = min(run_in_workdir(tmp, ExperimentSpec(controller="ACD", cycles=6)).wall_s for _ in range(3))
     return {"rpl run: 6-cycle ACD sine, 15 000 ticks [s]": best}
 
 
 def realtime(seconds: float = 60.0) -> dict[str, float]:
     """`rpl shell` at real time for `seconds`, drawing to a real VT100 output
     (into /dev/null) five times a second, running test() with F2 and F12."""
-    from nsklab.host.lab.pc import Session, init_workdir
-    from nsklab.host.shell import build_app
     from prompt_toolkit.data_structures import Size
     from prompt_toolkit.input import create_pipe_input
     from prompt_toolkit.output.vt100 import Vt100_Output
+
+    from nsklab.host.lab.pc import LabPC as Session
+    from nsklab.host.lab.pc import init_workdir
+    from nsklab.host.shell import build_app
 
     sys.setswitchinterval(0.0002)  # as run_shell() sets it
     with tempfile.TemporaryDirectory() as tmp, open(os.devnull, "w") as sink, create_pipe_input() as pipe:

@@ -18,10 +18,11 @@ import importlib.util
 import os
 
 import numpy as np
+
 from nsklab.firmware._common import (
-    BASE_ADDRESS,
     AddressError,
     FirmwareError,
+    FirmwareLike,
     Variable,
     address_c_text,
     checked_count,
@@ -49,11 +50,19 @@ def _load_extension():
 _ext = _load_extension()
 ffi, lib = _ext.ffi, _ext.lib
 
-PTS = 2503
+# The firmware's constants, read from the C (servo.h); the reference keeps
+# its own copies and tests/firmware/test_api.py compares the two.
+PTS = int(lib.SERVO_PTS)
 """Rows of the trajectory tables TF_q1 ... TF_ddq2 (the seed's PTS)."""
+OUTPUT_WORDS = int(lib.SERVO_OUTPUT_WORDS)
+"""Words of TF_output, the save buffer."""
+SAVE_GUARD = int(lib.SERVO_SAVE_GUARD)
+"""savedata() runs only while k < SAVE_GUARD (0x7ff0)."""
+BASE_ADDRESS = int(lib.SERVO_BASE_ADDRESS)
+"""Word address of the first firmware variable."""
 
 _KINDS = {0: "f", 1: "i", 2: "u"}
-_STATUS = {-1: "no firmware variable at address", -2: "value not representable"}
+_STATUS = {lib.SERVO_E_NO_VARIABLE: "no firmware variable at address", lib.SERVO_E_BAD_VALUE: "value not representable"}
 
 
 def _read_table() -> tuple[Variable, ...]:
@@ -67,6 +76,7 @@ def _read_table() -> tuple[Variable, ...]:
                 count=int(row.count),
                 offset=int(row.offset),
                 initial=float(row.initial),
+                address=int(lib.servo_base_address()) + int(row.offset),
             )
         )
     return tuple(rows)
@@ -77,14 +87,35 @@ VARIABLES = _read_table()
 
 _BY_NAME = {v.name: v for v in VARIABLES}
 _N_SCALARS = sum(1 for v in VARIABLES if v.count == 1)
-assert lib.servo_base_address() == BASE_ADDRESS
+_BY_OFFSET = {v.offset: v.name for v in VARIABLES if v.count == 1}
+
+TS = _BY_NAME["Ts"].initial
+"""Sample time [s]: servo.c's Ts (0.002), the tick of the whole emulator."""
+C2R = _BY_NAME["c2r"].initial
+"""Resolver resolution [rad per count]: servo.c's c2r."""
+T2C = (_BY_NAME["t2c_1"].initial, _BY_NAME["t2c_2"].initial)
+"""Torque gains [D/A counts per N m]: servo.c's t2c_1, t2c_2."""
+V2C = _BY_NAME["v2c"].initial
+"""D/A counts per volt: servo.c's v2c."""
+
+
+def _read_save_layouts() -> dict[int, tuple[str, ...]]:
+    layouts = {}
+    for mode in range(lib.SERVO_SAVE_MODES):
+        words = [lib.servo_save_word(mode, n) for n in range(lib.servo_save_width(mode))]
+        layouts[mode] = tuple(_BY_OFFSET[w] for w in words)
+    return layouts
+
+
+SAVE_LAYOUTS = _read_save_layouts()
+"""savedata()'s values of each save mode, in order, from the C's own table."""
 
 
 def _check(status: int, address: int) -> None:
     """The one place a C status code becomes a Python exception."""
-    if status == 0:
+    if status == lib.SERVO_OK:
         return
-    if status == -1:
+    if status == lib.SERVO_E_NO_VARIABLE:
         raise AddressError(f"no firmware variable at address 0x{address:08X} (map: {map_bounds()})")
     raise FirmwareError(f"{_STATUS.get(status, 'error')} (status {status}) at 0x{address:08X}")
 
@@ -265,9 +296,19 @@ class Firmware:
 
 __all__ = [
     "AddressError",
+    "BASE_ADDRESS",
+    "C2R",
     "Firmware",
     "FirmwareError",
+    "FirmwareLike",
+    "OUTPUT_WORDS",
     "PTS",
+    "SAVE_GUARD",
+    "SAVE_LAYOUTS",
+    "T2C",
+    "TS",
+    "V2C",
+    "build_info",
     "VARIABLES",
     "Variable",
     "address_c",

@@ -12,11 +12,9 @@ import numbers
 import os
 import tempfile
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
-
-BASE_ADDRESS = 0x00030000
-"""Word address of the first firmware variable (see firmware/servo_vars.h)."""
 
 INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
 UINT32_MAX = 2**32 - 1
@@ -36,7 +34,8 @@ class Variable:
     """One host-visible firmware variable.
 
     kind is ``"f"`` (float32), ``"i"`` (int32) or ``"u"`` (uint32); ``offset``
-    is in 32-bit words from :data:`BASE_ADDRESS`; ``count`` is 1 for scalars.
+    is in 32-bit words from the map's base address, ``address`` the word
+    address of its first element; ``count`` is 1 for scalars.
     """
 
     name: str
@@ -44,10 +43,37 @@ class Variable:
     count: int
     offset: int
     initial: float
+    address: int
 
+
+@runtime_checkable
+class FirmwareLike(Protocol):
+    """What the host needs of a firmware: the C one (:class:`Firmware`) and the
+    Python reference (:class:`ReferenceFirmware`) both are one.  Units are
+    the seed's: resolver counts in, D/A counts out."""
+
+    implementation: str
+
+    def tick(self, pos1: int, pos2: int) -> tuple[int, int]: ...
+    def run(self, pos) -> np.ndarray: ...
+    def reset(self) -> None: ...
+    def init_control(self) -> None: ...
+    @staticmethod
+    def names() -> list[str]: ...
+    @staticmethod
+    def variable(name: str) -> Variable: ...
+    def __getitem__(self, name: str): ...
+    def __setitem__(self, name: str, value) -> None: ...
+    def table(self, name: str) -> np.ndarray: ...
+    @staticmethod
+    def address(name: str) -> int: ...
+    def peek(self, address: int): ...
+    def poke(self, address: int, value) -> None: ...
+    def snapshot(self) -> bytes: ...
+    def scalar_bytes(self) -> bytes: ...
+    def restore(self, data: bytes) -> None: ...
     @property
-    def address(self) -> int:
-        return BASE_ADDRESS + self.offset
+    def faults(self) -> int: ...
 
 
 def unknown_name(name: str, names) -> KeyError:

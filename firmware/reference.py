@@ -18,8 +18,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from nsklab.firmware._common import (
-    BASE_ADDRESS,
     AddressError,
     Variable,
     address_c_text,
@@ -33,6 +33,7 @@ F = np.float32
 PTS = 2503
 OUTPUT_WORDS = 0x8000
 SAVE_GUARD = 0x7FF0
+BASE_ADDRESS = 0x00030000  # word address of the first variable
 USER_DATA_WORDS = 8
 
 # The seed's VVFF_ defaults (restored by controlflag 99), as the seed writes them.
@@ -232,7 +233,7 @@ def _parse_layout(text: str) -> tuple[Variable, ...]:
             count, initial = int(spec[1:-1]), 0.0
         else:
             count, initial = 1, float(spec)
-        rows.append(Variable(name, kind, count, offset, initial))
+        rows.append(Variable(name, kind, count, offset, initial, BASE_ADDRESS + offset))
         offset += count
     return tuple(rows)
 

@@ -432,41 +432,83 @@ static void save(servo_state *s, float value)
     s->k++;
 }
 
+/* The one table of savedata()'s layouts: the words each save mode appends,
+ * in order.  Python reads it through servo_save_width() / servo_save_word(),
+ * so the upload, its readers and the sidecar name the columns from here. */
+typedef struct {
+    uint16_t offset; /* word offset in servo_state */
+    uint8_t is_int;  /* u1, u2: (float) of an int32 word, as the seed's save((float)u1) */
+} save_slot;
+
+#define SAVE_F_(name) {(uint16_t)(offsetof(servo_state, name) / 4u), 0u}
+#define SAVE_I_(name) {(uint16_t)(offsetof(servo_state, name) / 4u), 1u}
+#define SAVE_MODE_(...) {(save_slot[]){__VA_ARGS__}, sizeof((save_slot[]){__VA_ARGS__}) / sizeof(save_slot)}
+
+typedef struct {
+    const save_slot *slots;
+    size_t width;
+} save_layout;
+
+static const save_layout SAVE_LAYOUTS[SERVO_SAVE_MODES] = {
+    /* 0 */ SAVE_MODE_(SAVE_F_(err1), SAVE_F_(err2), SAVE_F_(dq1), SAVE_F_(dq2), SAVE_I_(u1), SAVE_I_(u2),
+                       SAVE_F_(VF_z01), SAVE_F_(VF_z02), SAVE_F_(VF_beta02), SAVE_F_(VF_beta12), SAVE_F_(VF_beta32),
+                       SAVE_F_(VF_beta01), SAVE_F_(VF_beta11), SAVE_F_(VF_beta31)),
+    /* 1 */ SAVE_MODE_(SAVE_F_(dq1), SAVE_F_(dq2)),
+    /* 2 */ SAVE_MODE_(SAVE_F_(VF_beta02), SAVE_F_(VF_beta12), SAVE_F_(VF_beta32)),
+    /* 3 */ SAVE_MODE_(SAVE_F_(ddq1), SAVE_F_(ddq2)),
+    /* 4 */ SAVE_MODE_(SAVE_F_(VF_beta01), SAVE_F_(VF_beta11), SAVE_F_(VF_beta31)),
+    /* 5 */ SAVE_MODE_(SAVE_F_(err1), SAVE_F_(err2)),
+    /* 6 */ SAVE_MODE_(SAVE_F_(err1), SAVE_F_(err2), SAVE_F_(dq1), SAVE_F_(dq2), SAVE_I_(u1), SAVE_I_(u2),
+                       SAVE_F_(VF_p1), SAVE_F_(VF_p2), SAVE_F_(VF_p3), SAVE_F_(VF_f1), SAVE_F_(VF_f2),
+                       SAVE_F_(VF_g1), SAVE_F_(VF_g2)),
+    /* 7 */ SAVE_MODE_(SAVE_F_(VF_p1), SAVE_F_(VF_p2), SAVE_F_(VF_p3)),
+    /* 8 */ SAVE_MODE_(SAVE_F_(VF_f1), SAVE_F_(VF_f2)),
+    /* 9 */ SAVE_MODE_(SAVE_F_(VF_g1), SAVE_F_(VF_g2)),
+    /* 10 */ SAVE_MODE_(SAVE_F_(VF_f1), SAVE_F_(VF_g1)),
+    /* 11 */ SAVE_MODE_(SAVE_F_(VF_f2), SAVE_F_(VF_g2)),
+    /* 12 */ SAVE_MODE_(SAVE_F_(VF_beta02), SAVE_F_(VF_beta12)),
+    /* 13 */ SAVE_MODE_(SAVE_F_(VF_beta32), SAVE_F_(VF_beta01)),
+    /* 14 */ SAVE_MODE_(SAVE_F_(VF_beta11), SAVE_F_(VF_beta31)),
+    /* 15 */ SAVE_MODE_(SAVE_F_(VF_p1), SAVE_F_(VF_p2)),
+    /* 16 */ SAVE_MODE_(SAVE_F_(VF_p2), SAVE_F_(VF_p3)),
+    /* 17 */ SAVE_MODE_(SAVE_F_(VF_z01), SAVE_F_(VF_z11)),
+    /* 18 */ SAVE_MODE_(SAVE_F_(VF_z02), SAVE_F_(VF_z12)),
+};
+
+#undef SAVE_F_
+#undef SAVE_I_
+#undef SAVE_MODE_
+
 static void savedata(servo_state *s)
 {
-    switch (s->iSave) {
-    case 0:
-        save(s, s->err1); save(s, s->err2); save(s, s->dq1); save(s, s->dq2);
-        save(s, (float)s->u1); save(s, (float)s->u2);
-        save(s, s->VF_z01); save(s, s->VF_z02);
-        save(s, s->VF_beta02); save(s, s->VF_beta12); save(s, s->VF_beta32);
-        save(s, s->VF_beta01); save(s, s->VF_beta11); save(s, s->VF_beta31);
-        break;
-    case 1: save(s, s->dq1); save(s, s->dq2); break;
-    case 2: save(s, s->VF_beta02); save(s, s->VF_beta12); save(s, s->VF_beta32); break;
-    case 3: save(s, s->ddq1); save(s, s->ddq2); break;
-    case 4: save(s, s->VF_beta01); save(s, s->VF_beta11); save(s, s->VF_beta31); break;
-    case 5: save(s, s->err1); save(s, s->err2); break;
-    case 6:
-        save(s, s->err1); save(s, s->err2); save(s, s->dq1); save(s, s->dq2);
-        save(s, (float)s->u1); save(s, (float)s->u2);
-        save(s, s->VF_p1); save(s, s->VF_p2); save(s, s->VF_p3);
-        save(s, s->VF_f1); save(s, s->VF_f2); save(s, s->VF_g1); save(s, s->VF_g2);
-        break;
-    case 7: save(s, s->VF_p1); save(s, s->VF_p2); save(s, s->VF_p3); break;
-    case 8: save(s, s->VF_f1); save(s, s->VF_f2); break;
-    case 9: save(s, s->VF_g1); save(s, s->VF_g2); break;
-    case 10: save(s, s->VF_f1); save(s, s->VF_g1); break;
-    case 11: save(s, s->VF_f2); save(s, s->VF_g2); break;
-    case 12: save(s, s->VF_beta02); save(s, s->VF_beta12); break;
-    case 13: save(s, s->VF_beta32); save(s, s->VF_beta01); break;
-    case 14: save(s, s->VF_beta11); save(s, s->VF_beta31); break;
-    case 15: save(s, s->VF_p1); save(s, s->VF_p2); break;
-    case 16: save(s, s->VF_p2); save(s, s->VF_p3); break;
-    case 17: save(s, s->VF_z01); save(s, s->VF_z11); break;
-    case 18: save(s, s->VF_z02); save(s, s->VF_z12); break;
-    default: break;
+    if (s->iSave < 0 || s->iSave >= SERVO_SAVE_MODES)
+        return; /* the seed's switch has no case for it: nothing saved */
+    const save_layout *layout = &SAVE_LAYOUTS[s->iSave];
+    const unsigned char *words = (const unsigned char *)s;
+    for (size_t n = 0; n < layout->width; n++) {
+        const save_slot *slot = &layout->slots[n];
+        float value;
+        if (slot->is_int) {
+            int32_t word;
+            memcpy(&word, words + 4u * slot->offset, 4);
+            value = (float)word;
+        } else {
+            memcpy(&value, words + 4u * slot->offset, 4);
+        }
+        save(s, value);
     }
+}
+
+int servo_save_width(int mode)
+{
+    return (mode < 0 || mode >= SERVO_SAVE_MODES) ? -1 : (int)SAVE_LAYOUTS[mode].width;
+}
+
+int servo_save_word(int mode, int index)
+{
+    if (mode < 0 || mode >= SERVO_SAVE_MODES || index < 0 || (size_t)index >= SAVE_LAYOUTS[mode].width)
+        return -1;
+    return (int)SAVE_LAYOUTS[mode].slots[index].offset;
 }
 
 /* display(): the two real-time plot channels of display mode VF_display. */

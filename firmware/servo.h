@@ -20,6 +20,7 @@
 #define SERVO_SAVE_GUARD 0x7ff0u       /* savedata() only while k < 0x7ff0  */
 #define SERVO_USER_DATA_WORDS 8        /* executive's User_Data[]: our size */
 #define SERVO_BASE_ADDRESS 0x00030000u /* word address of the first variable */
+#define SERVO_SAVE_MODES 19            /* savedata()'s modes 0..18          */
 
 /* The seed's VVFF_ defaults, restored by controlflag 99. */
 #define VVFF_lamap2 15.0
@@ -107,5 +108,7 @@ int servo_find(const char *name);
 uint32_t servo_base_address(void);
 int servo_peek(const servo_state *s, uint32_t address, double *value);
 int servo_poke(servo_state *s, uint32_t address, double value);
+int servo_save_width(int mode);            /* words per record, -1: saves nothing */
+int servo_save_word(int mode, int index);  /* word offset of value `index`, or -1 */
 
 #endif

@@ -2,6 +2,14 @@
  * includes, so this is kept by hand; the compiler checks it against servo.h
  * when the extension is built).  The struct is partial: Python reaches the
  * other members through the variable table. */
+#define SERVO_PTS ...
+#define SERVO_OUTPUT_WORDS ...
+#define SERVO_SAVE_GUARD ...
+#define SERVO_BASE_ADDRESS ...
+#define SERVO_SAVE_MODES ...
+
+enum { SERVO_OK = 0, SERVO_E_NO_VARIABLE = -1, SERVO_E_BAD_VALUE = -2 };
+
 typedef struct servo_state {
     int32_t pos1;
     int32_t pos2;
@@ -37,3 +45,5 @@ int servo_find(const char *name);
 uint32_t servo_base_address(void);
 int servo_peek(const servo_state *s, uint32_t address, double *value);
 int servo_poke(servo_state *s, uint32_t address, double value);
+int servo_save_width(int mode);
+int servo_save_word(int mode, int index);

@@ -1,7 +1,8 @@
 """`rpl`: the lab PC's program from the command line.
 
 rpl shell [--workdir DIR] [--speed X|max] [--impl c|reference]    the interactive lab PC
-rpl run --controller ACD --traj sin --cycles 6 --save 5 --out aaact.c    headless
+rpl run --controller ACD --traj sin --cycles 6 --save 5 --out aaact.c [--set NAME=VALUE]    headless
+rpl run --list-parameters                        every name --set takes
 rpl init DIR                                     a working set of lab files
 rpl traj sin A1 F1 A2 F2 -o traj.tra
 rpl traj circle [--r R] [--xc X] [--yc Y] [--tf T] [--elbow up|down] -o traj.tra
@@ -51,30 +52,51 @@ def _init(args) -> str:
     return f"{args.folder}: wrote {', '.join(written) if written else 'nothing'}{kept}"
 
 
+def _setting(text: str) -> tuple[str, object]:
+    """`--set NAME=VALUE`: a number, or a word for controller, traj, friction."""
+    name, sep, value = text.partition("=")
+    name, value = name.strip(), value.strip()
+    if not sep or not name or not value:
+        raise argparse.ArgumentTypeError(f"--set takes NAME=VALUE (e.g. VF_kp1=2040 or plant.p1=3.6), got {text!r}")
+    if name in ("controller", "traj", "friction"):
+        return name, value
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--set {name}: {value!r} is not a number") from None
+    return name, int(number) if number.is_integer() and name in ("cycles", "save_mode", "plant.substeps") else number
+
+
+def _list_parameters() -> str:
+    from nsklab.host.core.spec import parameter_names
+
+    rows = parameter_names()
+    width = max(len(n) for n, _ in rows)
+    return "\n".join(f"{n:<{width}}  {what}" for n, what in rows)
+
+
 def _run(args) -> str:
-    from nsklab.host.core.experiment import run_experiment
+    if args.list_parameters:
+        return _list_parameters()
+    from nsklab.host.core.controllers import FLAG_NAMES
+    from nsklab.host.core.spec import ExperimentSpec
+    from nsklab.host.lab.pc import run_in_workdir
 
-    result = run_experiment(
-        workdir=args.workdir,
-        controller=args.controller,
-        trajectory=args.traj,
-        amp=args.amp,
-        freq=args.freq,
-        cycles=args.cycles,
-        save=args.save,
-        out=args.out,
-        payload=args.payload,
-        payload_at=args.payload_at,
-        friction=args.friction,
-        speed=args.speed,
-        impl=args.impl,
+    spec = ExperimentSpec(
+        controller=args.controller, traj=args.traj, amp=args.amp, freq=args.freq, cycles=args.cycles,
+        save_mode=args.save, payload=args.payload, payload_at=args.payload_at, friction=args.friction,
+        speed=args.speed, impl=args.impl,
+    ).with_settings(args.set)  # fmt: skip
+    result = run_in_workdir(args.workdir, spec, out=args.out, upload=not args.no_upload)
+    where = (
+        f"{result.upload.records} records of save mode {result.upload.mode} in {result.upload.path} "
+        f"(table in {result.upload.reference})"
+        if result.upload is not None
+        else "no lab files written (--no-upload)"
     )
-    from nsklab.host.lab.pc import FLAG_NAMES
-
     lines = [
         f"{FLAG_NAMES.get(result.controller, result.controller)} on {result.trajectory.get('kind')}: "
-        f"{result.cycles} cycles of {result.points} points, {result.upload.records} records of save mode "
-        f"{result.upload.mode} in {result.upload.path} (table in {result.upload.reference})",
+        f"{result.cycles} cycles of {result.points} points, {where}",
         f"{'joint':>6} {'2-norm of e [rad]':>18} {'max |e| [rad]':>14}",
     ]
     for j in range(2):
@@ -161,6 +183,11 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--workdir", default=".", help="working folder (default .; missing lab files are written)")
     rn.add_argument("--speed", type=_speed, default=None, help="times real time, or max (default max)")
     rn.add_argument("--impl", choices=["c", "reference"], default="c", help="firmware implementation (default c)")
+    rn.add_argument("--set", type=_setting, action="append", default=[], metavar="NAME=VALUE",
+                    help="any parameter: a firmware variable (VF_kp1=2040) or the plant's (plant.p1=3.6, "
+                    "plant.lugre.link1.fs=9); repeatable; --list-parameters lists the names")  # fmt: skip
+    rn.add_argument("--list-parameters", action="store_true", help="list every name --set takes, and exit")
+    rn.add_argument("--no-upload", action="store_true", help="run only: write no lab files")
     rn.set_defaults(run=_run)
 
     rp = sub.add_parser(

@@ -29,10 +29,10 @@ import math
 import numbers
 
 import numpy as np
+
+from nsklab.firmware import TS  # s, the firmware's tick (servo.c Ts)
 from nsklab.plant import friction as friction_models
 from nsklab.plant.params import LUGRE_LINK1, LUGRE_LINK2, ArmParameters, DriveParameters, LuGreParameters
-
-TS = 0.002  # s, the firmware's tick (servo.c Ts)
 
 
 def _phi123(x: float) -> tuple[float, float, float]:

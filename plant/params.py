@@ -9,6 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from nsklab.firmware import C2R, T2C, V2C  # the lab's constants, as servo.c declares them
+
 INCH = 0.0254  # m
 
 
@@ -83,14 +85,14 @@ class DriveParameters:
     driver_period : s; the driver's velocity-loop period, 550 us (4.1.1).
     """
 
-    t2c_1: float = 8.3551
-    t2c_2: float = 51.75
-    v2c: float = 204.8
+    t2c_1: float = T2C[0]
+    t2c_2: float = T2C[1]
+    v2c: float = V2C
     dac_min: int = -2048
     dac_max: int = 2047
     tau1_max: float = 245.0
     tau2_max: float = 40.0
-    c2r: float = 0.00004091
+    c2r: float = C2R
     velocity_per_volt: float = 0.3
     velocity_kp_1: float = 4.0 * 2 * math.pi * 50
     velocity_kp_2: float = 0.4 * 2 * math.pi * 50

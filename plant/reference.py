@@ -7,6 +7,7 @@ nsklab.firmware.reference."""
 import math
 
 import numpy as np
+
 from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, ArmParameters
 
 T2C = (8.3551, 51.75)

@@ -7,12 +7,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from nsklab.firmware import PTS as FIRMWARE_ROWS  # servo.c's PTS: rows of the firmware's tables
+from nsklab.firmware import TS  # s, servo.c's Ts: the firmware's tick and Rpl.c's Ts
 from nsklab.traj import kinematics
 
-TS = 0.002  # s, the firmware's tick
 PI2 = 6.2831854  # Rpl.c's PI2, as the seed writes it
 FILE_ROWS = 2501  # Rpl.c's P5000: rows of traj.tra, rows read_traj_from_file() reads
-FIRMWARE_ROWS = 2503  # servo.c's PTS
 
 
 class TrajectoryError(ValueError):

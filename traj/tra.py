@@ -19,6 +19,7 @@ import math
 import os
 
 import numpy as np
+
 from nsklab.traj.atomic import write_text
 from nsklab.traj.cformat import g, parse_float32
 from nsklab.traj.generators import FILE_ROWS, FIRMWARE_ROWS, Trajectory
@@ -98,6 +99,16 @@ def load_rows(fw, rows: np.ndarray) -> int:
     padded[n:] = rows[-1]
     for column, name in enumerate(TABLES):
         fw.table(name)[:] = padded[:, column]
+    return n
+
+
+def cycle_points(rows: np.ndarray) -> int:
+    """The cycle length of a traj.tra: its rows up to the final run of rows
+    equal to the last (Download_sin() pads with repeats of the last row)."""
+    last = rows[-1]
+    n = len(rows)
+    while n > 1 and np.array_equal(rows[n - 2], last):
+        n -= 1
     return n
 
 

@@ -13,6 +13,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import RecordError, read_sidecar, sidecar_name
 

@@ -26,12 +26,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from nsklab.firmware import Firmware
+
+from nsklab.firmware import C2R
+from nsklab.host.core.recording import HostInput, InputSchedule, apply_input, replay_inputs
+from nsklab.host.core.session import make_firmware
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import RecordError, file_sha256, read_record, read_sidecar, sidecar_name
 from nsklab.traj.cformat import parse_float32
-
-C2R = 0.00004091
 
 
 @dataclass
@@ -56,34 +57,18 @@ class CheckResult:
 
 
 def _make(impl: str):
-    if impl == "c":
-        return Firmware()
-    if impl == "reference":
-        from nsklab.firmware.reference import ReferenceFirmware
-
-        return ReferenceFirmware()
-    raise ValueError(f"unknown implementation {impl!r}: c, reference or both")
+    try:
+        return make_firmware(impl)
+    except ValueError:
+        raise ValueError(f"unknown implementation {impl!r}: c, reference or both") from None
 
 
 def replay_firmware(record, impl: str = "c"):
-    """The firmware after re-running the record."""
+    """The firmware after re-running the record (the one replay engine:
+    nsklab.host.core.recording)."""
     fw = _make(impl)
     fw.restore(record.snapshot)
-    actions: dict[int, list] = {}
-    for tick, name, value, _source in record.actions:
-        actions.setdefault(tick, []).append((name, value))
-    loads: dict[int, list] = {}
-    for tick, rows in record.table_loads:
-        loads.setdefault(tick, []).append(rows)
-    from nsklab.traj import load_rows
-
-    for t, (p1, p2) in enumerate(record.positions.tolist()):
-        for name, value in actions.get(t, ()):
-            fw[name] = value
-        for rows in loads.get(t, ()):
-            load_rows(fw, rows)
-        fw.tick(p1, p2)
-    return fw
+    return replay_inputs(fw, record.positions, InputSchedule.of(record))
 
 
 def _column_diffs(columns, a: np.ndarray, b: np.ndarray, ticks: np.ndarray, exact_bits: bool) -> list[ColumnDiff]:
@@ -217,9 +202,7 @@ def check_lab(log, mode: int | None = None, controller: float | None = None, imp
     else:
         notes.append("no addresss.c beside the log: the firmware's defaults were used")
     tables = np.column_stack([ref[c] for c in ("q1", "q2", "dq1", "dq2", "ddq1", "ddq2")])
-    from nsklab.traj import load_rows
-
-    load_rows(fw, parse_float32([repr(float(v)) for v in tables.ravel()]).reshape(-1, 6))
+    apply_input(fw, HostInput.tables(parse_float32([repr(float(v)) for v in tables.ravel()]).reshape(-1, 6)))
     fw["VI_PTS"] = points
     fw["VF_CYCNUM"] = float(n // points + 1)
     fw["VF_controlflag"] = float(controller if controller is not None else 2.0)

@@ -12,13 +12,15 @@ figures into a folder.
 from __future__ import annotations
 
 import sys
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from nsklab.host.core.experiment import RunResult, run_experiment
+
+from nsklab.firmware import TS
+from nsklab.host.core.experiment import RunResult, run
+from nsklab.host.core.spec import ExperimentSpec
 from nsklab.traj.atomic import write_text
 
 CONTROLLERS = ("PD", "CT", "AC", "ACS", "ACD", "CTL")
@@ -38,16 +40,13 @@ def _runs(cycles: int, progress) -> dict:
     results = {}
     plan = [(c, t, None) for t in ("sin", "circle") for c in CONTROLLERS]
     plan += [(c, "circle", PAYLOAD_KG) for c in ("PD", "ACS", "ACD")]
-    with tempfile.TemporaryDirectory() as tmp:
-        for n, (controller, trajectory, payload) in enumerate(plan):
-            folder = Path(tmp) / f"{n}"
-            kwargs = dict(payload=payload, payload_at=2.0) if payload else {}
-            results[(controller, trajectory, payload)] = run_experiment(
-                folder, controller=controller, trajectory=trajectory, cycles=cycles, save=5, warmup_cycles=1,
-                keep_estimates=controller in ("AC", "ACS", "ACD"), **kwargs,
-            )  # fmt: skip
-            progress(n + 1, len(plan), f"{LABELS.get(controller, controller)} on the {trajectory}"
-                     + (f" with {payload:g} kg" if payload else ""))  # fmt: skip
+    for n, (controller, trajectory, payload) in enumerate(plan):
+        kwargs = dict(payload=payload, payload_at=2.0) if payload else {}
+        spec = ExperimentSpec(controller=controller, traj=trajectory, cycles=cycles, save_mode=5, warmup_cycles=1,
+                              keep_estimates=controller in ("AC", "ACS", "ACD"), **kwargs)  # fmt: skip
+        results[(controller, trajectory, payload)] = run(spec)
+        progress(n + 1, len(plan), f"{LABELS.get(controller, controller)} on the {trajectory}"
+                 + (f" with {payload:g} kg" if payload else ""))  # fmt: skip
     return results
 
 
@@ -111,7 +110,7 @@ def _figures(results: dict, out: Path) -> list[str]:
 
     for trajectory in ("sin", "circle"):
         r0 = results[("PD", trajectory, None)]
-        t = np.arange(len(r0.errors)) * 0.002
+        t = np.arange(len(r0.errors)) * TS
         two = 2 * r0.points
         for j in (0, 1):  # Figures 5.21/5.22 (circle), 5.26-5.33 (sine): errors side by side
             fig, axes = plt.subplots(len(CONTROLLERS), 1, figsize=(9, 10), sharex=True, sharey=True)
@@ -132,7 +131,7 @@ def _figures(results: dict, out: Path) -> list[str]:
         ax.legend()
         save(fig, f"norms_{trajectory}.png")
     r = results[("ACD", "sin", None)]  # Figures 5.29-5.31: ACD's estimates
-    t = np.arange(len(r.errors)) * 0.002
+    t = np.arange(len(r.errors)) * TS
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     for name in ("VF_p1", "VF_p2", "VF_p3"):
         axes[0].plot(t, r.estimates[name], lw=0.9, label=name[3:])
@@ -148,7 +147,7 @@ def _figures(results: dict, out: Path) -> list[str]:
     fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)  # Figures 3.4, 3.8: payload at t = 2 s
     for c in ("PD", "ACS", "ACD"):
         rp = results[(c, "circle", PAYLOAD_KG)]
-        tp = np.arange(len(rp.errors)) * 0.002
+        tp = np.arange(len(rp.errors)) * TS
         for j in (0, 1):
             axes[j].plot(tp[: 2 * rp.points], rp.errors[: 2 * rp.points, j], lw=0.8, label=LABELS.get(c, c))
     for j in (0, 1):

@@ -5,7 +5,11 @@ One tick (design.md), at t_n = n Ts:
   2. control() runs once and leaves u1, u2;
   3. the D/A holds u_n over (t_n, t_n+1]; the plant integrates to t_n+1.
 Host actions (a variable write, Slave_Trigger, a key) are applied between
-ticks, never inside one: they are queued and drained before the next tick.
+ticks, never inside one: they are queued and drained before the next tick,
+each through nsklab.host.core.recording.apply_input.  Two stages sit on the
+tick's boundary (nsklab.host.core.stages): `sensor_stages` between the
+resolver counts and the firmware, `actuator_stages` between u and the plant;
+both empty by default.
 The tick count is the only clock the emulation knows, so the same actions at
 the same ticks give the same bits at any pacing; pacing only decides how the
 ticks are spread over wall-clock time (Pacer).
@@ -17,30 +21,16 @@ import math
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass
 
 import numpy as np
-from nsklab.host.lab.files import SAVE_MODES
+
+from nsklab.firmware import TS, AddressError
+from nsklab.host.core.recording import SAVE_WIDTHS, HostInput, Recorder, apply_input
 from nsklab.plant import NSKArm, PlantError
-
-TS = 0.002
-
-# words per record of each save mode, for the recorder
-_SAVE_WIDTHS = {mode: len(names) for mode, names in SAVE_MODES.items()}
 
 
 class RunStopped(RuntimeError):
     """The run was stopped for safety (fault, divergence); the arm is inactive."""
-
-
-@dataclass
-class Action:
-    """One host action, applied between ticks: set `name` to `value`, or a key."""
-
-    tick: int
-    name: str
-    value: float | None = None
-    source: str = "program"  # "program", "key" or "script"
 
 
 class Pacer:
@@ -112,9 +102,11 @@ class Executive:
         self.fw = firmware
         self.arm = arm or NSKArm()
         self.tick_count = 0
-        self._queue: deque[Action] = deque()
+        self._queue: deque[HostInput] = deque()
         self._lock = threading.Lock()
-        self.recorder = None  # Recorder while a session is recorded
+        self.recorder: Recorder | None = None  # while a session is recorded
+        self.sensor_stages: list = []  # stage(tick, pos1, pos2) -> (pos1, pos2), see stages.py
+        self.actuator_stages: list = []  # stage(tick, u1, u2) -> (u1, u2)
         self._faults_seen = firmware.faults
         self.history: deque = deque(maxlen=4000)  # (User1, User2) per tick for the strip chart
         self.stopped: str | None = None
@@ -123,8 +115,12 @@ class Executive:
     def put(self, name: str, value, source: str = "program") -> None:
         """PutFloat/PutInt by name: applied before the next tick."""
         self.fw.variable(name)  # unknown names fail now, in the caller
+        self.submit(HostInput.write(name, value, source))
+
+    def submit(self, host_input: HostInput) -> None:
+        """Queue any host input (a write or a table load) for the next tick."""
         with self._lock:
-            self._queue.append(Action(self.tick_count, name, value, source))
+            self._queue.append(host_input)
 
     def key(self, name: str, value: float) -> None:
         """A key press that writes `name` (F-keys, F12)."""
@@ -145,8 +141,6 @@ class Executive:
     def name_at(self, address: int) -> str:
         """The scalar variable at word `address` (tables are written with
         load_tables); raises AddressError outside the map."""
-        from nsklab.firmware import AddressError
-
         self.fw.peek(address)  # AddressError outside the map
         for name in self.fw.names():
             var = self.fw.variable(name)
@@ -174,21 +168,30 @@ class Executive:
     def _drain(self) -> None:
         with self._lock:
             actions, self._queue = list(self._queue), deque()
-        for action in actions:
-            action.tick = self.tick_count
-            self.fw[action.name] = action.value
-            if self.recorder is not None:
-                self.recorder.action(self.tick_count, action.name, action.value, action.source)
+        for host_input in actions:
+            self._apply(host_input)
+
+    def _apply(self, host_input: HostInput) -> None:
+        apply_input(self.fw, host_input)
+        if self.recorder is not None:
+            self.recorder.record_input(self.tick_count, host_input)
 
     # -- the tick ----------------------------------------------------------------
     def tick(self) -> tuple[int, int]:
         """One 2 ms tick; raises RunStopped (arm made inactive) on a fault."""
         self._drain()
         pos1, pos2 = self.arm.counts()
+        for stage in self.sensor_stages:
+            pos1, pos2 = stage(self.tick_count, pos1, pos2)
         recorder = self.recorder
         if recorder is not None:
             recorder.position(pos1, pos2)
         u1, u2 = self.fw.tick(pos1, pos2)
+        if self.actuator_stages:
+            for stage in self.actuator_stages:
+                u1, u2 = stage(self.tick_count, u1, u2)
+            if recorder is not None:
+                recorder.actuation(u1, u2)
         faults = self.fw.faults
         if faults != self._faults_seen:
             self._faults_seen = faults
@@ -200,13 +203,11 @@ class Executive:
         self.tick_count += 1
         self.history.append((self.fw["User1"], self.fw["User2"]))
         if recorder is not None:
-            recorder.after_tick(self.tick_count, self.fw["k"], _SAVE_WIDTHS.get(self.fw["iSave"]))
+            recorder.after_tick(self.tick_count, self.fw["k"], SAVE_WIDTHS.get(self.fw["iSave"]))
         return u1, u2
 
     def start_recording(self) -> None:
         """Record from now on: the firmware snapshot, then every tick's inputs."""
-        from nsklab.host.lab.record import Recorder
-
         self._drain()
         self.recorder = Recorder(self.fw.snapshot(), self.tick_count)
         self.recorder.last_k = self.fw["k"]
@@ -214,19 +215,17 @@ class Executive:
     def load_tables(self, rows) -> int:
         """Write trajectory rows into the firmware's tables (between ticks),
         recorded so that a replay loads them at the same tick."""
-        from nsklab.traj import load_rows
-
         self._drain()
-        if self.recorder is not None:
-            self.recorder.table_loads.append((self.tick_count - self.recorder.start_tick, np.array(rows, np.float32)))
-        return load_rows(self.fw, rows)
+        host_input = HostInput.tables(rows)
+        self._apply(host_input)
+        return len(host_input.rows)
 
     def _make_safe(self, why: str) -> None:
         """Zero torque (controlflag 100), trigger off, and stop the run."""
         for name, value in (("VF_controlflag", 100.0), ("Host_Trigger", 0.0), ("u1", 0), ("u2", 0)):
             self.fw[name] = value
             if self.recorder is not None:  # applied before the next tick, like any host action
-                self.recorder.action(self.tick_count + 1, name, value, "safety")
+                self.recorder.record_input(self.tick_count + 1, HostInput.write(name, value, "safety"))
         if not all(np.isfinite(self.arm.q)) or not all(np.isfinite(self.arm.qd)):
             self.arm.reset()
         self.stopped = why

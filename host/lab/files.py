@@ -45,39 +45,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nsklab.firmware import SAVE_LAYOUTS, T2C, TS, FirmwareLike
+from nsklab.host.core.recording import save_mode_of
 from nsklab.traj import LabFileError, parse_tra, read_tra, tra_text, write_tra
 from nsklab.traj.atomic import backup_existing, write_text
 from nsklab.traj.cformat import g, parse_float32
 from nsklab.traj.tra import finite_number
 
-TS = 0.002
-T2C = (np.float32(8.3551), np.float32(51.75))
+T2C_F32 = tuple(np.float32(x) for x in T2C)  # t2c_1, t2c_2 as the firmware stores them
 
-# savedata(): the values of each save mode, in order (servo.c).  The one
-# table the upload, the readers and the sidecar use.
-SAVE_MODES: dict[int, tuple[str, ...]] = {
-    0: ("err1", "err2", "dq1", "dq2", "u1", "u2", "VF_z01", "VF_z02",
-        "VF_beta02", "VF_beta12", "VF_beta32", "VF_beta01", "VF_beta11", "VF_beta31"),
-    1: ("dq1", "dq2"),
-    2: ("VF_beta02", "VF_beta12", "VF_beta32"),
-    3: ("ddq1", "ddq2"),
-    4: ("VF_beta01", "VF_beta11", "VF_beta31"),
-    5: ("err1", "err2"),
-    6: ("err1", "err2", "dq1", "dq2", "u1", "u2", "VF_p1", "VF_p2", "VF_p3",
-        "VF_f1", "VF_f2", "VF_g1", "VF_g2"),
-    7: ("VF_p1", "VF_p2", "VF_p3"),
-    8: ("VF_f1", "VF_f2"),
-    9: ("VF_g1", "VF_g2"),
-    10: ("VF_f1", "VF_g1"),
-    11: ("VF_f2", "VF_g2"),
-    12: ("VF_beta02", "VF_beta12"),
-    13: ("VF_beta32", "VF_beta01"),
-    14: ("VF_beta11", "VF_beta31"),
-    15: ("VF_p1", "VF_p2"),
-    16: ("VF_p2", "VF_p3"),
-    17: ("VF_z01", "VF_z11"),
-    18: ("VF_z02", "VF_z12"),
-}  # fmt: skip
+SAVE_MODES: dict[int, tuple[str, ...]] = SAVE_LAYOUTS
+"""savedata()'s values of each save mode, in order: the C's own table."""
 
 UNITS = {
     "err1": "rad", "err2": "rad", "dq1": "rad/s", "dq2": "rad/s", "ddq1": "rad/s^2", "ddq2": "rad/s^2",
@@ -301,13 +279,6 @@ def _name_at(fw, address: int) -> str:
 # -- aaact.c / aaaref.c ----------------------------------------------------------
 
 
-def save_mode_of(fw, flag: float | None = None) -> int | None:
-    """The save mode Upload_Table1() would use (VF_csaveflag), if it saves."""
-    flag = fw["VF_csaveflag"] if flag is None else flag
-    mode = int(flag) if math.isfinite(flag) and flag == int(flag) else None
-    return mode if mode in SAVE_MODES else None
-
-
 def saved_records(fw, k: int | None = None, mode: int | None = None) -> np.ndarray:
     """(records, width) float32: what savedata() wrote into TF_output (k
     words in save mode `mode`, by default the firmware's own)."""
@@ -326,8 +297,8 @@ def upload_text(mode: int, records: np.ndarray) -> str:
         values = [float(np.float32(li)) * TS]  # (float)li*Ts, Ts a double #define
         values += [float(v) for v in row]
         if mode == 0:
-            values[7] = float(np.float32(row[6]) / T2C[0])  # tf7/t2c_1, float / float
-            values[8] = float(np.float32(row[7]) / T2C[1])
+            values[7] = float(np.float32(row[6]) / T2C_F32[0])  # tf7/t2c_1, float / float
+            values[8] = float(np.float32(row[7]) / T2C_F32[1])
         lines.append(" ".join(g(v) for v in values) + "\n")
     return "".join(lines)
 
@@ -335,7 +306,7 @@ def upload_text(mode: int, records: np.ndarray) -> str:
 def reference_text(tables, points: int) -> str:
     """aaaref.c text: ``(float)i*Ts`` and the six table values, i < points;
     `tables` is a firmware (its TF_ tables) or six arrays."""
-    if hasattr(tables, "table"):
+    if isinstance(tables, FirmwareLike):
         tables = [tables.table(n) for n in ("TF_q1", "TF_q2", "TF_dq1", "TF_dq2", "TF_ddq1", "TF_ddq2")]
     lines = []
     for i in range(points):

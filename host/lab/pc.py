@@ -1,11 +1,11 @@
-"""The RPL program of the lab PC (Rpl.c, Appendix A.2) on the emulator.
+"""The lab PC's program (Rpl.c, Appendix A.2) in a working folder: the
+procedures that read and write the lab's files, and the upload.
 
-A Session is a working folder with the lab's files, an Executive and a
-Runner.  The procedures are generators (see nsklab.host.core.runner) named as in Rpl.c.
-Where the seed is wrong, the port says so:
-  - go_point() waited with zWait_For(-7.0), which never returns by itself:
-    here it waits until the home error and velocity settle (|e| < 1e-3 rad,
-    |dq| < 0.01 rad/s for 0.2 s) and gives up after 10 s with a message.
+:class:`LabPC` is a core Session (nsklab.host.core.session) with a working
+folder: read_parameter() (addresss.c), read_data_from_file() (aaa.c),
+read_traj_from_file() / download() (traj.tra), test(), and the upload
+(aaact.c, aaaref.c, the sidecar and the record).  Where the seed is wrong,
+the port says so:
   - after read_parameter() a controlflag still 7 (home) would never track:
     test() selects PD (10) and says so.
   - read_parameter() first emptied aaact.c (fopen "w"): the upload now keeps
@@ -14,55 +14,25 @@ Where the seed is wrong, the port says so:
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import threading
+from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from nsklab import traj
-from nsklab.firmware import Firmware, build_info, write_address_c
+from nsklab.firmware import T2C, Firmware, build_info, write_address_c
+from nsklab.host.core.controllers import FLAG_NAMES
+from nsklab.host.core.experiment import RunResult, run
+from nsklab.host.core.recording import Recorder
+from nsklab.host.core.runner import seconds
+from nsklab.host.core.session import Session
+from nsklab.host.core.spec import SECTION_5_2, ExperimentSpec
+from nsklab.host.core.stages import describe
 from nsklab.host.lab import files as labfiles
-from nsklab.host.core.executive import Executive, Pacer
-from nsklab.host.lab.record import emulator_version, frozen, record_name, sidecar_name, write_record, write_sidecar
-from nsklab.host.core.runner import RPLError, Runner, Ticks, Until, seconds
+from nsklab.host.lab.record import emulator_version, record_name, sidecar_name, write_record, write_sidecar
 from nsklab.plant import NSKArm
-
-C2R = 0.00004091
-
-CONTROLLERS = {"PD": 10, "CT": 3, "AC": 4, "ACS": 1, "ACD": 2, "CTL": 8}
-FLAG_NAMES = {10: "PD", 3: "CT", 4: "AC", 1: "ACS", 2: "ACD", 8: "CT+LuGre", 7: "home", 100: "inactive",
-              98: "stay", 97: "zero", 99: "reset", 0: "no controller"}  # fmt: skip
-
-# Section 5.2's gains and initial estimates, as an addresss.c gives them.
-SECTION_5_2 = {
-    "VF_kp1": 85 * 24, "VF_kp2": 18 * 4, "VF_kd1": 1.9 * 24, "VF_kd2": 1.9 * 4,  # servo.c's PD gains
-    "VF_lamap1": 15, "VF_lamap2": 15, "VF_lamai1": 0, "VF_lamai2": 0,  # Lambda_p = diag(15, 15)
-    "VF_Fv1": 100, "VF_Fv2": 25,  # Lambda_v = diag(100, 25)
-    "VF_gAmmap1": 1, "VF_gAmmap2": 0.2, "VF_gAmmap3": 0.2,  # Gamma = diag(1, 0.2, 0.2)
-    "VF_gAmmaf1": 1, "VF_gAmmaf2": 1, "VF_gAmmag1": 1, "VF_gAmmag2": 1,  # Gamma_fs = diag(1, 1, 1, 1)
-    "VF_gamma01": 100, "VF_gamma02": 25, "VF_gamma11": 100, "VF_gamma12": 25,  # Gamma_0, Gamma_1
-    "VF_gamma31": 100, "VF_gamma32": 25,  # Gamma_3 = diag(100, 25)
-    "VF_p1": 1.7, "VF_p2": 0.5, "VF_p3": 0.5,  # beta_hat(0)
-}  # fmt: skip
-
-# the seed's $command codes
-KEY_F1, KEY_F10, KEY_F12 = 59, 68, 88
-KEY_INACTIVE, KEY_STAY, KEY_ZERO = 91, 92, 93
-
-
-def controller_flag(name) -> int:
-    """PD, CT, AC, ACS, ACD, CTL or a seed number -> controlflag."""
-    text = str(name).upper()
-    if text in CONTROLLERS:
-        return CONTROLLERS[text]
-    try:
-        number = float(name)
-    except ValueError:
-        raise ValueError(f"unknown controller {name!r}: use PD, CT, AC, ACS, ACD, CTL or a number") from None
-    if number != int(number):
-        raise ValueError(f"controller number must be whole, got {name!r}")
-    return int(number)
+from nsklab.traj.atomic import write_text
 
 
 def init_workdir(folder, overwrite: bool = False) -> list[str]:
@@ -81,8 +51,6 @@ def init_workdir(folder, overwrite: bool = False) -> list[str]:
         write_address_c(folder / "address.c")
         written.append("address.c")
     if want("addresss.c"):
-        from nsklab.traj.atomic import write_text
-
         write_text(folder / "addresss.c", labfiles.parameter_text(Firmware(), SECTION_5_2))
         written.append("addresss.c")
     if want("aaa.c"):
@@ -94,150 +62,27 @@ def init_workdir(folder, overwrite: bool = False) -> list[str]:
     return written
 
 
-def cycle_points(rows: np.ndarray) -> int:
-    """The cycle length of a traj.tra: its rows up to the final run of rows
-    equal to the last (Download_sin() pads with repeats of the last row)."""
-    last = rows[-1]
-    n = len(rows)
-    while n > 1 and np.array_equal(rows[n - 2], last):
-        n -= 1
-    return n
-
-
-class Session:
-    """One lab session in a working folder."""
+class LabPC(Session):
+    """One lab session in a working folder, with the lab's files."""
 
     def __init__(self, workdir=".", impl: str = "c", speed: float | None = 1.0, friction: str = "lugre",
                  payload: float = 0.0, arm: NSKArm | None = None):  # fmt: skip
+        super().__init__(impl=impl, speed=speed, friction=friction, payload=payload, arm=arm)
         self.workdir = Path(workdir)
-        fw = Firmware() if impl == "c" else _reference()
-        self.impl = impl
-        self.ex = Executive(fw, arm or NSKArm(friction=friction, payload=payload))
-        self.runner = Runner(self.ex, Pacer(speed))
         self.experiment: labfiles.Experiment | None = None
-        self.points: int | None = None  # VI_PTS of the loaded trajectory
-        self.trajectory_name = ""
-        self.last_key = 0
-        self.saved_k = 0  # k when a run was stopped by a key, for the upload
-        self.saved_mode: int | None = None
         self.uploads: list[labfiles.Upload] = []
-        self.watch: list[str] = []  # variables the shell's status line shows
         self.background_uploads = False  # the shell writes uploads off the executive thread
-        self.trajectory_info: dict = {}
-        self.ex.start_recording()  # every session is recorded: uploads can be replayed
-
-    @property
-    def fw(self):
-        return self.ex.fw
 
     def path(self, name) -> Path:
         p = Path(name)
         return p if p.is_absolute() else self.workdir / p
 
-    def say(self, text: str) -> None:
-        self.runner.say(text)
-
-    # -- keys ------------------------------------------------------------------------
-    def press(self, code: int) -> str:
-        """A key of the lab PC, by the seed's $command code; returns what it did."""
-        self.last_key = code
-        if KEY_F1 <= code <= KEY_F10:
-            flag = code - 58
-            self.ex.key("VF_controlflag", float(flag))
-            return f"F{flag}: controller {FLAG_NAMES.get(flag, flag)}"
-        if code == KEY_F12:
-            self.ex.key("VF_csaveflag", 100.0)
-            return "F12: save trigger (at the cycle end: controller VF_controlflag1, save mode VF_csaveflag1, 7 cycles)"
-        if code in (KEY_INACTIVE, KEY_STAY, KEY_ZERO):
-            return self.end_run(code)
-        raise ValueError(f"no key with code {code}")
-
-    def keep_saved(self) -> None:
-        """Remember how much was saved: Slave_Trigger(0) and the stop modes
-        reset k, but TF_output keeps the data and the upload needs its length."""
-        if self.fw["k"]:
-            self.saved_k, self.saved_mode = self.fw["k"], labfiles.save_mode_of(self.fw)
-
-    def end_run(self, code: int) -> str:
-        """inactive (91), stay (92), zero (93): end the run, keep what was saved."""
-        self.keep_saved()
-        self.runner.cancel_program()
-        flag = {KEY_INACTIVE: 100, KEY_STAY: 98, KEY_ZERO: 97}[code]
-        self.last_key = code
-
-        def ending():
-            self.ex.key("VF_controlflag", float(flag))
-            yield Ticks(1)
-            if flag != 100:  # then hold where it is / at zero with PID (trigger off)
-                self.ex.put("VF_controlflag", 10.0)
-                yield Ticks(1)
-
-        self.runner.start_program(ending(), FLAG_NAMES[flag])
-        kept = f"; {self.saved_k} words saved are kept for 'upload'" if self.saved_k else ""
-        what = {100: "inactive: zero torque", 98: "stay: holding the arm where it is", 97: "zero: back to 0 and hold"}
-        return what[flag] + kept
-
-    # -- RPL procedures (generators) ----------------------------------------------------
-    def wait_for(self, s: float):
-        """Wait_For(s) in emulated time."""
-        yield seconds(s)
-
-    def set_current_ref(self):
-        self.ex.put("ref1", float(self.ex.arm.counts()[0]))
-        self.ex.put("ref2", float(self.ex.arm.counts()[1]))
-        yield Ticks(0)
-
-    def go_point(self, timeout: float = 10.0):
-        """Home to (VF_q1, VF_q2) with the firmware's mode 7 PID, wait until
-        settled (|e| < 1e-3 rad and |dq| < 0.01 rad/s for 0.2 s), then hold."""
-        self.ex.put("VF_controlflag", 7.0)
-        yield Ticks(1)
-        calm = {"ticks": 0}
-
-        def settled():
-            fw = self.fw
-            ok = max(abs(fw["err1"]), abs(fw["err2"])) < 1e-3 and max(abs(fw["dq1"]), abs(fw["dq2"])) < 0.01
-            calm["ticks"] = calm["ticks"] + 1 if ok else 0
-            return calm["ticks"] >= 100
-
-        yield Until(
-            settled,
-            int(timeout / 0.002),
-            f"go_point: the arm did not settle at (VF_q1, VF_q2) within {timeout:g} s "
-            f"(check the PD gains VF_kp1/VF_kd1 and VF_tau1max, or press F7 again)",
-        )
-        yield seconds(1.0)  # zWait_For(1.0)
-        yield from self.set_current_ref()
-
-    def off_tick(self, work, ticks: int = 50):
-        """Run `work()` (file reading, parsing) on a helper thread while the
-        arm keeps ticking, and take its result after exactly `ticks` ticks
-        (waiting longer only if it is not done: at 'max' speed).  The result
-        arrives at the same tick at any pacing, and real time stays on time."""
-        box = {}
-
-        def job():
-            try:
-                box["value"] = work()
-            except Exception as exc:  # re-raised on the program's side
-                box["error"] = exc
-
-        thread = threading.Thread(target=job, name="rpl-io", daemon=True)
-        thread.start()
-        yield Ticks(ticks)
-        thread.join()
-        if "error" in box:
-            raise box["error"]
-        return box["value"]
-
+    # -- RPL procedures with files (generators) ---------------------------------------------
     def read_parameter(self, name="addresss.c"):
         """Load the parameter file: each value written, then 0.1 s (as the seed)."""
         entries = yield from self.off_tick(lambda: labfiles.read_addresses(self.path(name)))
         writes = labfiles.check_parameters(self.fw, entries, name)
-        for var, value in writes:
-            self.ex.put(var, value)
-            yield seconds(0.1)
-        self.say(f"{name}: {len(writes)} parameters loaded")
+        yield from self.apply_parameters(writes, name)
 
     def read_data_from_file(self, name="aaa.c"):
         e = yield from self.off_tick(lambda: labfiles.read_experiment(self.path(name)))
@@ -251,10 +96,7 @@ class Session:
 
     def read_traj_from_file(self, name="traj.tra"):
         rows = yield from self.off_tick(lambda: traj.read_tra(self.path(name)))
-        self.ex.load_tables(rows)  # between ticks: the program runs between ticks
-        self.points = cycle_points(rows)
-        self.trajectory_name = name
-        self.trajectory_info = {"kind": "file", "file": name, "points": self.points}
+        self.load_trajectory(rows, traj.cycle_points(rows), {"kind": "file", "file": name}, name)
         self.say(f"{name}: {len(rows)} rows, {self.points} points per cycle")
 
     def download(self, trajectory: traj.Trajectory, name="traj.tra"):
@@ -281,45 +123,16 @@ class Session:
         yield from self.track(cycles=None)
         self.upload(self.experiment.saveto if self.experiment else "aaact.c", background=self.background_uploads)
 
-    def track(self, cycles: int | None):
-        """VI_PTS, VF_CYCNUM, Slave_Trigger(1), wait until the cycles are done,
-        set_current_ref(), Slave_Trigger(0), Wait_For(.5)."""
-        if self.points is None:
-            raise RPLError("no trajectory loaded: use 'sin', 'circle' or 'load' first")
-        self.ex.put("VI_PTS", self.points)
-        if cycles is None:
-            cycles = self.fw["VF_CYCNUM"]
-            if cycles < 1:
-                cycles = 1  # CYC_NUM
-        self.ex.put("VF_CYCNUM", float(cycles))
-        self.ex.slave_trigger(1.0)
-        yield Ticks(2)
-        yield Until(lambda: self.fw["VF_CYCNUM"] <= 0 and self.fw["i"] > self.points)
-        self.keep_saved()
-        yield from self.set_current_ref()
-        self.ex.slave_trigger(0.0)
-        yield seconds(0.5)
-
     # -- files ----------------------------------------------------------------------------
     def upload(self, name="aaact.c", reference="aaaref.c", background: bool = False):
         """Upload_Table1(): what was saved to `name`, the table to `reference`.
         The data is copied at once; with `background` the files are formatted
         and written on another thread, so that the ticks are not held up."""
-        if self.fw["k"] == 0 and self.saved_k:  # a stop reset k; TF_output still has the data
-            data = labfiles.capture(self.fw, self.points, k=self.saved_k, mode=self.saved_mode)
-        else:
-            data = labfiles.capture(self.fw, self.points)
-        recorder = frozen(self.ex.recorder) if self.ex.recorder is not None else None
-        info = self.sidecar_info(data, name, reference)
+        pending = capture_upload(self, name, reference)
 
         def write():
             try:
-                up = labfiles.write_upload(data, self.path(name), self.path(reference))
-                if recorder is not None:
-                    rec = record_name(self.path(name))
-                    info["record_sha256"] = write_record(rec, recorder, data.records)
-                    info["record_ticks"] = recorder.ticks()
-                    write_sidecar(sidecar_name(self.path(name)), info)
+                up = write_upload_set(pending, self.path(name), self.path(reference))
             except OSError as exc:
                 self.say(f"upload to {name} failed: {exc}")
                 return None
@@ -333,67 +146,108 @@ class Session:
         threading.Thread(target=write, name="upload").start()
         return None
 
-    def sidecar_info(self, data, name, reference) -> dict:
-        """The upload's sidecar: what aaact.c itself cannot say."""
-        fw = self.fw
-        arm = self.ex.arm
-        columns = labfiles.upload_columns(data.mode)
-        scale = {c: 1.0 for c in columns}
-        if data.mode == 0:
-            scale.update({"VF_z01/t2c_1": 1 / 8.3551, "VF_z02/t2c_2": 1 / 51.75})
-        actions = self.ex.recorder.actions if self.ex.recorder else []
-        flags = sorted({float(fw["VF_controlflag"])} | {float(v) for _, n, v, _ in actions if n == "VF_controlflag"})
-        return {
-            "upload": os.path.basename(os.fspath(name)),
-            "reference": os.path.basename(os.fspath(reference)),
-            "save_mode": data.mode,
-            "records": int(len(data.records)),
-            "columns": [
-                {"name": c, "unit": labfiles.UNITS.get(c.split("/")[0], ""), "scale": scale[c]} for c in columns
-            ],  # fmt: skip
-            "controllers": [{"flag": f, "name": FLAG_NAMES.get(int(f), str(f))} for f in flags if f == f],
-            "trajectory": self.trajectory_info,
-            "points": self.points,
-            "gains": {n: fw[n] for n in SECTION_5_2},
-            "plant": {
-                "friction": arm.friction_name,
-                "mode": arm.mode,
-                "substeps": arm.substeps,
-                "payload_kg": arm.payload,
-                "p": [arm.params.p1, arm.params.p2, arm.params.p3],
-                "resolver_noise_counts": arm.resolver_noise,
-            },
-            "firmware": {"implementation": self.impl, **build_info()},
-            "emulator_version": emulator_version(),
-            "record_file": os.path.basename(record_name(name)),
-            "record_sha256": None,
-        }
 
-    # -- status ------------------------------------------------------------------------------
-    def status(self) -> dict:
-        fw = self.fw
-        flag = fw["VF_controlflag"]
-        rep = self.runner.pacer.report()
-        speed = self.runner.pacer.speed
-        return {
-            "cycles": fw["VF_CYCNUM"],
-            "key": self.last_key,
-            "p": (fw["VF_p1"], fw["VF_p2"], fw["VF_p3"]),
-            "e": (fw["VF_abs_err1"], fw["VF_abs_err2"]),
-            "controller": FLAG_NAMES.get(int(flag), f"{flag:g}") if flag == flag else "NaN",
-            "trigger": fw["Host_Trigger"],
-            "time": self.ex.time,
-            "speed": "max" if speed is None else f"{speed:g}x",
-            "paused": self.runner.paused,
-            "late": rep["late"],
-            "worst_ms": rep["worst_ms"],
-            "program": self.runner.program_name if self.runner.busy else "",
-            "save": fw["VF_csaveflag"],
-            "k": fw["k"],
-        }
+def sidecar_info(session: Session, data: labfiles.SavedData, name, reference) -> dict:
+    """The upload's sidecar: what aaact.c itself cannot say."""
+    fw = session.fw
+    arm = session.ex.arm
+    columns = labfiles.upload_columns(data.mode)
+    scale = {c: 1.0 for c in columns}
+    if data.mode == 0:
+        scale.update({"VF_z01/t2c_1": 1 / T2C[0], "VF_z02/t2c_2": 1 / T2C[1]})
+    actions = session.ex.recorder.actions if session.ex.recorder else []
+    flags = sorted({float(fw["VF_controlflag"])} | {float(v) for _, n, v, _ in actions if n == "VF_controlflag"})
+    return {
+        "upload": os.path.basename(os.fspath(name)),
+        "reference": os.path.basename(os.fspath(reference)),
+        "save_mode": data.mode,
+        "records": int(len(data.records)),
+        "columns": [
+            {"name": c, "unit": labfiles.UNITS.get(c.split("/")[0], ""), "scale": scale[c]} for c in columns
+        ],  # fmt: skip
+        "controllers": [{"flag": f, "name": FLAG_NAMES.get(int(f), str(f))} for f in flags if f == f],
+        "trajectory": session.trajectory_info,
+        "points": session.points,
+        "gains": {n: fw[n] for n in SECTION_5_2},
+        "plant": {
+            "friction": arm.friction_name,
+            "mode": arm.mode,
+            "substeps": arm.substeps,
+            "payload_kg": arm.payload,
+            "p": [arm.params.p1, arm.params.p2, arm.params.p3],
+            "resolver_noise_counts": arm.resolver_noise,
+        },
+        "firmware": {"implementation": session.impl, **build_info()},
+        "stages": {
+            "sensor": [describe(stage) for stage in session.ex.sensor_stages],
+            "actuator": [describe(stage) for stage in session.ex.actuator_stages],
+        },
+        "emulator_version": emulator_version(),
+        "record_file": os.path.basename(record_name(name)),
+        "record_sha256": None,
+    }
 
 
-def _reference():
-    from nsklab.firmware.reference import ReferenceFirmware
+@dataclass
+class PendingUpload:
+    """An upload copied out of the firmware between ticks, to be written off the tick."""
 
-    return ReferenceFirmware()
+    data: labfiles.SavedData
+    recorder: Recorder | None
+    info: dict
+
+
+def capture_upload(session: Session, name="aaact.c", reference="aaaref.c") -> PendingUpload:
+    """Copy what was saved, the table and the record out of `session` (fast:
+    do it between ticks).  A stop that reset k keeps what was saved."""
+    fw = session.fw
+    if fw["k"] == 0 and session.saved_k:  # a stop reset k; TF_output still has the data
+        data = labfiles.capture(fw, session.points, k=session.saved_k, mode=session.saved_mode)
+    else:
+        data = labfiles.capture(fw, session.points)
+    recorder = session.ex.recorder.frozen() if session.ex.recorder is not None else None
+    return PendingUpload(data, recorder, sidecar_info(session, data, name, reference))
+
+
+def write_upload_set(pending: PendingUpload, path, reference) -> labfiles.Upload:
+    """Write aaact.c, aaaref.c, the record and the sidecar of `pending`."""
+    up = labfiles.write_upload(pending.data, path, reference)
+    if pending.recorder is not None:
+        info = dict(pending.info)
+        info["record_sha256"] = write_record(record_name(path), pending.recorder, pending.data.records)
+        info["record_ticks"] = pending.recorder.ticks()
+        write_sidecar(sidecar_name(path), info)
+    return up
+
+
+def workdir_gains(workdir) -> tuple[tuple[str, float], ...] | None:
+    """The parameters of the working folder's addresss.c, checked against
+    this firmware's map (None when there is none)."""
+    path = Path(workdir) / "addresss.c"
+    if not path.exists():
+        return None
+    return tuple(labfiles.check_parameters(Firmware(), labfiles.read_addresses(path), "addresss.c"))
+
+
+def write_run_files(result: RunResult, path="aaact.c", reference=None) -> labfiles.Upload:
+    """The optional step after a run: its upload (aaact.c, aaaref.c beside
+    it, the sidecar and the record), as the lab's Upload_Table1() wrote it."""
+    reference = Path(path).with_name("aaaref.c") if reference is None else reference
+    pending = capture_upload(result.session, os.fspath(path), os.fspath(reference))
+    result.upload = write_upload_set(pending, path, reference)
+    return result.upload
+
+
+def run_in_workdir(workdir, spec: ExperimentSpec, out="aaact.c", upload: bool = True) -> RunResult:
+    """`rpl run`: the working folder's missing lab files written, its
+    addresss.c as the gains (unless the spec gives them), the run, then
+    (with `upload`) the lab files of the run; `out` is relative to `workdir`."""
+    workdir = Path(workdir)
+    init_workdir(workdir)  # writes only the missing lab files
+    if spec.gains is None:
+        spec = dataclasses.replace(spec, gains=workdir_gains(workdir))
+    result = run(spec, workdir)
+    if upload:
+        target = Path(out) if Path(out).is_absolute() else workdir / out
+        write_run_files(result, target)
+    return result

@@ -30,37 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+from nsklab.host.core.recording import Recorder
 from nsklab.traj.atomic import write_bytes, write_text
-
-
-@dataclass
-class Recorder:
-    """Collects a session's inputs from the moment it starts."""
-
-    snapshot: bytes
-    start_tick: int
-    positions: array = field(default_factory=lambda: array("i"))
-    actions: list = field(default_factory=list)  # (tick since start, name, value, source)
-    table_loads: list = field(default_factory=list)  # (tick since start, (n, 6) float32 rows)
-    record_ticks: dict = field(default_factory=dict)  # record index -> tick it was saved at
-    last_k: int = 0
-
-    def position(self, pos1: int, pos2: int) -> None:
-        self.positions.append(pos1)
-        self.positions.append(pos2)
-
-    def action(self, tick: int, name: str, value: float, source: str) -> None:
-        self.actions.append((tick - self.start_tick, name, float(value), source))
-
-    def after_tick(self, tick: int, k: int, width: int | None) -> None:
-        """Note which records the tick that just ran saved (k grew)."""
-        if width and k > self.last_k:
-            for r in range(self.last_k // width, k // width):
-                self.record_ticks[r] = tick - 1 - self.start_tick
-        self.last_k = k
-
-    def ticks(self) -> int:
-        return len(self.positions) // 2
 
 
 def emulator_version() -> str:
@@ -78,17 +49,8 @@ def sidecar_name(upload_path) -> str:
     return os.fspath(upload_path) + ".json"
 
 
-def frozen(recorder: Recorder) -> Recorder:
-    """A copy that later ticks do not change (for a background upload)."""
-    return Recorder(
-        recorder.snapshot,
-        recorder.start_tick,
-        array("i", recorder.positions),
-        list(recorder.actions),
-        list(recorder.table_loads),
-        dict(recorder.record_ticks),
-        recorder.last_k,
-    )
+def _pairs(counts: array) -> np.ndarray:
+    return np.frombuffer(counts.tobytes(), dtype=np.int32).reshape(-1, 2)
 
 
 def write_record(path, recorder: Recorder, saved: np.ndarray) -> str:
@@ -101,7 +63,7 @@ def write_record(path, recorder: Recorder, saved: np.ndarray) -> str:
         buffer,
         snapshot=np.frombuffer(recorder.snapshot, dtype=np.uint8),
         start_tick=np.int64(recorder.start_tick),
-        positions=np.frombuffer(recorder.positions.tobytes(), dtype=np.int32).reshape(-1, 2),
+        positions=_pairs(recorder.positions),
         action_tick=np.array([a[0] for a in recorder.actions], dtype=np.int64),
         action_name=np.array([a[1] for a in recorder.actions], dtype="U32"),
         action_value=np.array([a[2] for a in recorder.actions], dtype=np.float64),
@@ -111,6 +73,7 @@ def write_record(path, recorder: Recorder, saved: np.ndarray) -> str:
         table_tick=np.array([t for t, _ in loads], dtype=np.int64),
         table_rows=np.array([len(r) for _, r in loads], dtype=np.int64),
         tables=np.concatenate([r for _, r in loads]) if loads else np.zeros((0, 6), np.float32),
+        **({} if recorder.applied is None else {"applied": _pairs(recorder.applied)}),
     )
     data = buffer.getvalue()
     write_bytes(path, data)
@@ -125,6 +88,7 @@ class Record:
     table_loads: list  # (tick, rows)
     saved: np.ndarray
     record_tick: np.ndarray
+    applied: np.ndarray | None = None  # D/A counts after an actuator stage, if one ran
 
 
 class RecordError(ValueError):
@@ -146,7 +110,10 @@ def read_record(path) -> Record:
             for tick, n in zip(z["table_tick"].tolist(), z["table_rows"].tolist()):
                 loads.append((tick, z["tables"][at : at + n]))
                 at += n
-            return Record(z["snapshot"].tobytes(), z["positions"], actions, loads, z["saved"], z["record_tick"])
+            applied = z["applied"] if "applied" in z.files else None
+            return Record(
+                z["snapshot"].tobytes(), z["positions"], actions, loads, z["saved"], z["record_tick"], applied
+            )
     except FileNotFoundError:
         raise RecordError(f"{path}: the record file is missing (it sits next to the upload)") from None
     except (OSError, ValueError, KeyError) as exc:

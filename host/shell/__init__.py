@@ -1,6 +1,6 @@
 """`rpl shell`: the lab PC in a terminal (prompt-toolkit).
 
-One app-state object (the Session); key bindings from a factory; the status
+One app-state object (the LabPC session); key bindings from a factory; the status
 toolbar and the strip chart are pure functions of the state; the executive
 ticks on a background thread and the screen refreshes five times a second.
 
@@ -19,9 +19,6 @@ import threading
 from collections import deque
 from pathlib import Path
 
-from nsklab.host.lab.pc import KEY_F1, KEY_F12, KEY_INACTIVE, KEY_STAY, KEY_ZERO, Session, init_workdir
-from nsklab.host.shell import chart
-from nsklab.host.shell.commands import COMMANDS, KEY_HELP, CommandError, Quit, execute
 from prompt_toolkit.application import Application
 from prompt_toolkit.buffer import Buffer
 from prompt_toolkit.completion import Completer, Completion, PathCompleter
@@ -33,6 +30,11 @@ from prompt_toolkit.layout.controls import BufferControl, FormattedTextControl
 from prompt_toolkit.layout.dimension import Dimension
 from prompt_toolkit.layout.processors import BeforeInput
 from prompt_toolkit.styles import Style
+
+from nsklab.host.core.controllers import KEY_F1, KEY_F12, KEY_INACTIVE, KEY_STAY, KEY_ZERO
+from nsklab.host.lab.pc import LabPC, init_workdir
+from nsklab.host.shell import chart
+from nsklab.host.shell.commands import COMMANDS, KEY_HELP, CommandError, Quit, execute
 
 LAB_FILES = ("address.c", "addresss.c", "aaa.c", "traj.tra")
 
@@ -53,7 +55,7 @@ STYLE = Style.from_dict(
 class ShellCompleter(Completer):
     """Commands first; then variable names or file names as the command takes."""
 
-    def __init__(self, session: Session):
+    def __init__(self, session: LabPC):
         self.session = session
         self.paths = PathCompleter(get_paths=lambda: [str(session.workdir)])
 
@@ -78,7 +80,7 @@ class ShellCompleter(Completer):
             yield from self.paths.get_completions(Document(prefix, len(prefix)), complete_event)
 
 
-def toolbar_text(session: Session) -> list[tuple[str, str]]:
+def toolbar_text(session: LabPC) -> list[tuple[str, str]]:
     """The status toolbar: what the seed printed (cycles, last key, p1 p2 p3,
     e1 e2), controller, trigger, time, pacing, lateness, and the keys."""
     s = session.status()
@@ -107,7 +109,7 @@ def _fmt(value) -> str:
 class ShellState:
     """The shell's own state next to the session: the message log."""
 
-    def __init__(self, session: Session):
+    def __init__(self, session: LabPC):
         self.session = session
         self.log: deque[tuple[str, str]] = deque(maxlen=200)
         self._lock = threading.Lock()
@@ -163,7 +165,7 @@ def make_key_bindings(state: ShellState, app_exit) -> KeyBindings:
     return kb
 
 
-def build_app(session: Session, input=None, output=None, chart_height: int = 12) -> Application:
+def build_app(session: LabPC, input=None, output=None, chart_height: int = 12) -> Application:
     """The shell's Application on `session` (input/output for tests)."""
     state = ShellState(session)
 
@@ -243,7 +245,7 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
     # while the screen is drawn (the default switch interval is 5 ms)
     sys.setswitchinterval(0.0002)
     intro = prepare_workdir(workdir)
-    session = Session(workdir, impl=impl, speed=speed, friction=friction)
+    session = LabPC(workdir, impl=impl, speed=speed, friction=friction)
     session.background_uploads = True
     app = build_app(session, input=input, output=output)
     state = app.shell_state

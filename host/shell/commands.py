@@ -9,17 +9,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from nsklab import traj
+from nsklab.host.core.controllers import FLAG_NAMES, KEY_F12, KEY_INACTIVE, KEY_STAY, KEY_ZERO, controller_flag
 from nsklab.host.core.runner import RPLError, Ticks
 from nsklab.host.lab import files as labfiles
-from nsklab.host.lab.pc import (
-    FLAG_NAMES,
-    KEY_F12,
-    KEY_INACTIVE,
-    KEY_STAY,
-    KEY_ZERO,
-    Session,
-    controller_flag,
-)
+from nsklab.host.lab.pc import LabPC
 from nsklab.traj.atomic import backup_existing
 
 
@@ -36,7 +29,7 @@ class Command:
     name: str
     usage: str
     help: str
-    run: Callable[[Session, list[str]], str | None]
+    run: Callable[[LabPC, list[str]], str | None]
     files: bool = False  # complete file names
     variables: bool = False  # complete variable names
 
@@ -56,7 +49,7 @@ def _args(args, low, high, usage):
         raise CommandError(f"usage: {usage}")
 
 
-def _start(session: Session, program, name: str) -> str:
+def _start(session: LabPC, program, name: str) -> str:
     try:
         session.runner.start_program(program, name)
     except RPLError as exc:
@@ -64,7 +57,7 @@ def _start(session: Session, program, name: str) -> str:
     return f"{name} started"
 
 
-def _download(session: Session, t: traj.Trajectory, what: str) -> str:
+def _download(session: LabPC, t: traj.Trajectory, what: str) -> str:
     path = session.path("traj.tra")
     backup = backup_existing(path)
     kept = f" (earlier traj.tra kept as {backup.rsplit('/', 1)[-1]})" if backup else ""
@@ -302,7 +295,7 @@ COMMANDS: dict[str, Command] = {
 }
 
 
-def execute(session: Session, line: str) -> str | None:
+def execute(session: LabPC, line: str) -> str | None:
     """Run one typed line; returns the text to show (CommandError, Quit raise)."""
     words = line.split()
     if not words:

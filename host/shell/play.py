@@ -10,15 +10,17 @@ depart from the recording from then on).
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 
 import numpy as np
-from nsklab.host.core.runner import Ticks
-from nsklab.host.lab.pc import Session
-from nsklab.host.lab.record import read_record, read_sidecar, sidecar_name
 
-C2R = 0.00004091
+from nsklab.firmware import C2R, TS
+from nsklab.host.core.recording import InputSchedule
+from nsklab.host.core.runner import Ticks
+from nsklab.host.lab.pc import LabPC
+from nsklab.host.lab.record import read_record, read_sidecar, sidecar_name
 
 
 class PlaybackArm:
@@ -43,7 +45,7 @@ class PlaybackArm:
 
     def step(self, u1, u2):
         self.index += 1
-        self.t = self.index * 0.002
+        self.t = self.index * TS
 
     @property
     def q(self):
@@ -57,26 +59,21 @@ class PlaybackArm:
         pass
 
 
-def playback_session(log, speed: float | None = 1.0) -> tuple[Session, object]:
+def playback_session(log, speed: float | None = 1.0) -> tuple[LabPC, object]:
     """A session that replays `log`, and the program that feeds it."""
     log = Path(log)
     info = read_sidecar(sidecar_name(log))
     record = read_record(log.parent / info["record_file"])
     arm = PlaybackArm(record.positions, info)
-    session = Session(log.parent, impl=info.get("firmware", {}).get("implementation", "c"), speed=speed, arm=arm)
+    session = LabPC(log.parent, impl=info.get("firmware", {}).get("implementation", "c"), speed=speed, arm=arm)
     session.fw.restore(record.snapshot)
     session.points = info.get("points")
-    actions: dict[int, list] = {}
-    for tick, name, value, _ in record.actions:
-        actions.setdefault(tick, []).append((name, value))
-    loads = dict(record.table_loads) if record.table_loads else {}
+    schedule = InputSchedule.of(record)
 
     def program():
         for t in range(len(record.positions)):
-            for name, value in actions.get(t, ()):
-                session.ex.put(name, value, source="playback")
-            if t in loads:
-                session.ex.load_tables(loads[t])
+            for host_input in schedule.at(t):  # the one replay engine: every write and table load of tick t
+                session.ex.submit(dataclasses.replace(host_input, source="playback"))
             yield Ticks(1)
         session.say(f"end of {log.name}: {len(record.positions)} ticks played")
 

@@ -1,7 +1,7 @@
 import pytest
+
 from nsklab.firmware import Firmware
 from nsklab.firmware.reference import ReferenceFirmware
-
 from tests.firmware import seed_oracle
 from tests.firmware.lockstep import Follower, Lockstep
 

@@ -4,6 +4,7 @@ compare their bit patterns after every tick."""
 from __future__ import annotations
 
 import numpy as np
+
 from nsklab.firmware import PTS, VARIABLES
 
 SCALARS = [v for v in VARIABLES if v.count == 1]

@@ -12,6 +12,7 @@ import sys
 
 import numpy as np
 from cffi import FFI
+
 from nsklab.firmware import VARIABLES
 
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -5,6 +5,7 @@ import re
 
 import numpy as np
 import pytest
+
 from nsklab import firmware
 from nsklab.firmware import AddressError, Firmware
 from nsklab.firmware import reference as ref_module
@@ -200,3 +201,26 @@ def test_address_c_is_the_lab_form(tmp_path):
         match = pattern.match(line)
         assert match and match.group(1) == var.name and int(match.group(2), 16) == var.address
     assert "unsigned long addr_VF_kp1 = 0x0003002C;" in lines
+
+
+def test_constants_come_from_the_c_and_match_the_reference():
+    """One source: PTS, the buffer, the save guard, the base address, the
+    status codes and the save layouts are read from the C; the reference's
+    own copies agree."""
+    from nsklab import firmware
+    from nsklab.firmware import lib, reference
+
+    assert (firmware.PTS, firmware.OUTPUT_WORDS, firmware.SAVE_GUARD) == (lib.SERVO_PTS, 0x8000, 0x7FF0)
+    assert firmware.PTS == reference.PTS and firmware.OUTPUT_WORDS == reference.OUTPUT_WORDS
+    assert firmware.SAVE_GUARD == reference.SAVE_GUARD and firmware.BASE_ADDRESS == reference.BASE_ADDRESS
+    assert firmware.SAVE_LAYOUTS == reference.SAVE_LAYOUTS
+    assert (firmware.TS, firmware.C2R, firmware.T2C, firmware.V2C) == (0.002, 0.00004091, (8.3551, 51.75), 204.8)
+    assert lib.servo_save_width(-1) == lib.servo_save_width(19) == -1 and lib.servo_save_word(5, 2) == -1
+
+
+def test_both_implementations_are_firmware_like():
+    from nsklab.firmware import FirmwareLike
+    from nsklab.firmware.reference import ReferenceFirmware
+
+    assert isinstance(Firmware(), FirmwareLike) and isinstance(ReferenceFirmware(), FirmwareLike)
+    assert not isinstance(object(), FirmwareLike)

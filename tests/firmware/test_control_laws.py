@@ -5,8 +5,8 @@ import math
 
 import numpy as np
 import pytest
-from nsklab.firmware import Firmware
 
+from nsklab.firmware import Firmware
 from tests.firmware.lockstep import C2R, following_positions, sine_tables
 
 TS = 0.002

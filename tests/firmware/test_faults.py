@@ -4,9 +4,9 @@ implementations."""
 
 import numpy as np
 import pytest
+
 from nsklab.firmware import Firmware
 from nsklab.firmware.reference import ReferenceFirmware
-
 from tests.firmware.lockstep import Lockstep, following_positions, sine_tables
 
 

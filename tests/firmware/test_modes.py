@@ -4,8 +4,8 @@ what the seed's code does."""
 
 import numpy as np
 import pytest
-from nsklab.firmware import Firmware
 
+from nsklab.firmware import Firmware
 from tests.firmware.lockstep import C2R, following_positions, sine_tables
 
 TRACKING_FLAGS = {10: "PD", 4: "AC", 1: "ACS", 2: "ACD", 3: "CT", 8: "CT+LuGre", 0: "none", 5: "unassigned"}

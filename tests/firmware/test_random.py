@@ -5,9 +5,9 @@ run: at least 10^5 compared ticks, C against reference."""
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
 from nsklab.firmware import Firmware
 from nsklab.firmware.reference import ReferenceFirmware
-
 from tests.firmware import seed_oracle
 from tests.firmware.lockstep import Follower, Lockstep, following_positions, sine_tables
 

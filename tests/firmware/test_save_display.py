@@ -3,9 +3,9 @@ saving quirks of the seed -- C, reference and seed's servo.c in lockstep."""
 
 import numpy as np
 import pytest
+
 from nsklab.firmware import Firmware
 from nsklab.firmware.reference import DISPLAY_CHANNELS, SAVE_LAYOUTS
-
 from tests.firmware.lockstep import Follower, Lockstep, following_positions, sine_tables
 
 GUARD = 0x7FF0

@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import pytest
+
 from nsklab import traj
 from nsklab.host.cli import main
 

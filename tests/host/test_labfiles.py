@@ -5,11 +5,11 @@ import os
 
 import numpy as np
 import pytest
+
 from nsklab import traj
 from nsklab.firmware import Firmware, address_c
 from nsklab.host.lab import files as L
 from nsklab.traj import LabFileError
-
 from tests.firmware.lockstep import following_positions
 
 # -- aaa.c --------------------------------------------------------------------------

@@ -1,10 +1,12 @@
 """rpl plot and rpl report."""
 
 import pytest
+
 from nsklab import traj
 from nsklab.host.analysis.report import make_report
 from nsklab.host.cli import main
-from nsklab.host.core.experiment import run_experiment
+from nsklab.host.core.spec import ExperimentSpec
+from nsklab.host.lab.pc import run_in_workdir
 from nsklab.host.lab.record import RecordError
 
 FAST = traj.sine(0.3, 1.0, 0.3, 1.0)
@@ -13,7 +15,9 @@ FAST = traj.sine(0.3, 1.0, 0.3, 1.0)
 @pytest.mark.parametrize("save, figures", [(0, {"tracking", "q1", "q2", "z"}), (6, {"tracking", "p", "fv", "fc"}),
                                            (7, {"p"}), (1, {"velocity"}), (18, {"z"})])  # fmt: skip
 def test_plot_writes_the_figures_the_save_mode_allows(tmp_path, save, figures):
-    run_experiment(tmp_path, controller="ACD" if save != 6 else "ACS", trajectory=FAST, cycles=1, save=save)
+    run_in_workdir(
+        tmp_path, ExperimentSpec(controller="ACD" if save != 6 else "ACS", amp=0.3, freq=1.0, cycles=1, save_mode=save)
+    )
     assert main(["plot", str(tmp_path / "aaact.c"), "--out", str(tmp_path / "fig")]) == 0
     made = {p.name.split(".")[2] for p in (tmp_path / "fig").iterdir()}
     assert made == figures
@@ -21,7 +25,7 @@ def test_plot_writes_the_figures_the_save_mode_allows(tmp_path, save, figures):
 
 
 def test_plot_without_sidecar_needs_a_unique_column_count(tmp_path, capsys):
-    run_experiment(tmp_path, controller="ACD", trajectory=FAST, cycles=1, save=5)
+    run_in_workdir(tmp_path, ExperimentSpec(controller="ACD", amp=0.3, freq=1.0, cycles=1, save_mode=5))
     (tmp_path / "aaact.c.json").unlink()
     assert main(["plot", str(tmp_path / "aaact.c")]) == 2
     assert "give --save-mode" in capsys.readouterr().err

@@ -6,17 +6,19 @@ import shutil
 
 import numpy as np
 import pytest
+
 from nsklab import traj
 from nsklab.host.analysis import replay
 from nsklab.host.cli import main
-from nsklab.host.core.experiment import run_experiment
+from nsklab.host.core.spec import ExperimentSpec
+from nsklab.host.lab.pc import run_in_workdir
 from nsklab.host.lab.record import RecordError
 
 FAST = traj.sine(0.3, 1.0, 0.3, 1.0)
 
 
 def make_log(folder, controller="ACD", save=5, cycles=2):
-    run_experiment(folder, controller=controller, trajectory=FAST, cycles=cycles, save=save)
+    run_in_workdir(folder, ExperimentSpec(controller=controller, amp=0.3, freq=1.0, cycles=cycles, save_mode=save))
     return folder / "aaact.c"
 
 

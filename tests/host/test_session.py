@@ -5,14 +5,18 @@ import filecmp
 
 import numpy as np
 import pytest
+
 from nsklab import traj
 from nsklab.firmware import Firmware
+from nsklab.host.core.controllers import KEY_F1, KEY_F12
 from nsklab.host.core.executive import Executive, Pacer
-from nsklab.host.core.experiment import run_experiment
 from nsklab.host.core.runner import RPLError, Runner, Ticks
+from nsklab.host.core.spec import ExperimentSpec
 from nsklab.host.lab import files as labfiles
-from nsklab.host.lab.pc import KEY_F1, KEY_F12, Session, cycle_points, init_workdir
+from nsklab.host.lab.pc import LabPC as Session
+from nsklab.host.lab.pc import init_workdir, run_in_workdir
 from nsklab.plant import NSKArm
+from nsklab.traj import cycle_points
 
 FAST = traj.sine(0.3, 1.0, 0.3, 1.0)  # 500 points a cycle: short tests
 N = FAST.points
@@ -134,7 +138,7 @@ def test_cycle_points_of_padded_files():
 
 @pytest.mark.parametrize("controller", ["PD", "CT", "AC", "ACS", "ACD", "CTL", "10"])
 def test_rpl_run_every_controller(tmp_path, controller):
-    result = run_experiment(tmp_path, controller=controller, trajectory=FAST, cycles=2, save=5)
+    result = run_in_workdir(tmp_path, ExperimentSpec(controller=controller, amp=0.3, freq=1.0, cycles=2, save_mode=5))
     assert result.upload.records == 2 * N
     assert result.errors.shape == (2 * N, 2)
     assert np.all(result.norm2 > 0) and np.all(result.max_abs < 1.0)
@@ -155,7 +159,9 @@ def test_rpl_run_cli(tmp_path, capsys):
 
 
 def test_rpl_run_circle_and_payload(tmp_path):
-    result = run_experiment(tmp_path, controller="ACD", trajectory="circle", cycles=1, payload=2.0, payload_at=2.0)
+    result = run_in_workdir(
+        tmp_path, ExperimentSpec(controller="ACD", traj="circle", cycles=1, payload=2.0, payload_at=2.0)
+    )
     assert result.points == 2000 and result.upload.records == 2000
 
 

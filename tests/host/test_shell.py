@@ -8,11 +8,13 @@ import time
 
 import pexpect
 import pytest
-from nsklab.host.lab.pc import Session, init_workdir
-from nsklab.host.shell import build_app, chart, prepare_workdir, toolbar_text
-from nsklab.host.shell.commands import CommandError, Quit, execute
 from prompt_toolkit.input import create_pipe_input
 from prompt_toolkit.output import DummyOutput
+
+from nsklab.host.lab.pc import LabPC as Session
+from nsklab.host.lab.pc import init_workdir
+from nsklab.host.shell import build_app, chart, prepare_workdir, toolbar_text
+from nsklab.host.shell.commands import CommandError, Quit, execute
 
 F2, F10, F12 = "\x1bOQ", "\x1b[21~", "\x1b[24~"
 

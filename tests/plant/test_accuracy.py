@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from nsklab.plant import NSKArm
 from nsklab.plant.reference import simulate, varied_torques
 

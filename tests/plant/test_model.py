@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+
 from nsklab.plant import LUGRE_LINK1, MODELS, ArmParameters, DriveParameters, LuGreParameters, NSKArm, PlantError
 from nsklab.plant import friction as fm
 from nsklab.plant.arm import coriolis_matrix, mass_matrix

@@ -7,6 +7,7 @@ import subprocess
 
 import numpy as np
 import pytest
+
 from nsklab import traj
 from nsklab.firmware import Firmware
 from nsklab.traj import LabFileError, TrajectoryError
