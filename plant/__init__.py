@@ -7,7 +7,7 @@ friction models (Chapter 2, Section 5.4), drives and resolvers (Section 4.1).
 >>> arm.counts()               # resolver counts
 """
 
-from nsklab.plant.arm import TS, NSKArm, PlantError
+from nsklab.plant.arm import TS, ArmState, NSKArm, PlantError
 from nsklab.plant.friction import MODELS
 from nsklab.plant.params import LUGRE_LINK1, LUGRE_LINK2, ArmParameters, DriveParameters, LuGreParameters
 
@@ -15,6 +15,7 @@ __all__ = [
     "MODELS",
     "TS",
     "ArmParameters",
+    "ArmState",
     "DriveParameters",
     "LUGRE_LINK1",
     "LUGRE_LINK2",

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -79,19 +80,65 @@ def _etd_coefficients(rate: float, h: float) -> tuple[float, float, float, float
     )
 
 
+# -- the rigid body, each term written once (eq. 4.12-4.14) -----------------------------
+
+
+def mass_terms(p1: float, p2: float, p3: float, c: float) -> tuple[float, float]:
+    """M(q) of eq. 4.14 at cos(q2) = c: (M11, M12); M22 = p2.
+    M11 = p1 + 2 p3 cos q2, M12 = M21 = p2 + p3 cos q2 [kg m^2]."""
+    return p1 + 2.0 * p3 * c, p2 + p3 * c
+
+
+def solve_mass(m11: float, m12: float, p2: float, r1: float, r2: float) -> tuple[float, float]:
+    """x = M^-1 r for M = [[m11, m12], [m12, p2]] (Cramer's rule)."""
+    det = m11 * p2 - m12 * m12
+    return (p2 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+
+def coriolis_torque(p3: float, s: float, v1: float, v2: float) -> tuple[float, float]:
+    """C(q, qd) qd of eq. 4.13 at sin(q2) = s [N m]:
+    (-p3 s (2 qd1 qd2 + qd2^2), p3 s qd1^2)."""
+    return -(p3 * s * (2.0 * v1 * v2 + v2 * v2)), p3 * s * v1 * v1
+
+
+def kinetic_gradient(p3: float, s: float, v1: float, v2: float) -> float:
+    """-dT/dq2 = p3 sin(q2) qd1 (qd1 + qd2) [N m]: the momentum form's
+    P2' = tau2 - f2 - kinetic_gradient (T = 1/2 qd^T M(q) qd)."""
+    return p3 * s * v1 * (v1 + v2)
+
+
 def mass_matrix(p: ArmParameters, q2: float) -> np.ndarray:
-    """M(q) of eq. 4.14 [kg m^2]."""
-    c = math.cos(q2)
-    return np.array([[p.p1 + 2 * p.p3 * c, p.p2 + p.p3 * c], [p.p2 + p.p3 * c, p.p2]])
+    """M(q) of eq. 4.14 [kg m^2], from :func:`mass_terms`."""
+    m11, m12 = mass_terms(p.p1, p.p2, p.p3, math.cos(q2))
+    return np.array([[m11, m12], [m12, p.p2]])
 
 
 def coriolis_matrix(p: ArmParameters, q2: float, qd) -> np.ndarray:
-    """C(q, qd) of eq. 4.13, from the Christoffel symbols of M.  The scan
-    prints C12 = -(q1 + q2) p3 sin q2: the velocities qd1 + qd2 are meant
-    (the MATLAB of Appendix B and the regressor 3.12 agree)."""
+    """C(q, qd) of eq. 4.13, from the Christoffel symbols of M; C qd is
+    :func:`coriolis_torque`.  The scan prints C12 = -(q1 + q2) p3 sin q2: the
+    velocities qd1 + qd2 are meant (the MATLAB of Appendix B and the
+    regressor 3.12 agree)."""
     s = math.sin(q2)
     qd1, qd2 = qd
     return p.p3 * s * np.array([[-qd2, -(qd1 + qd2)], [qd1, 0.0]])
+
+
+@dataclass(frozen=True)
+class ArmState:
+    """A snapshot of an NSKArm (NSKArm.state / set_state).  q [rad], qd
+    [rad/s], friction: each joint's model state, integral: the velocity-mode
+    PI integrators [rad], ticks since reset, tau [N m] of the last tick."""
+
+    q: tuple[float, float]
+    qd: tuple[float, float]
+    friction: tuple[tuple[float, ...], tuple[float, ...]]
+    integral: tuple[float, float]
+    ticks: int
+    tau: tuple[float, float]
+    payload: float
+    payload_schedule: tuple[tuple[float, float], ...]
+    saturations: int
+    rng: dict
 
 
 class PlantError(RuntimeError):
@@ -122,6 +169,8 @@ class NSKArm:
         (default 0: the ideal resolver round(q / c2r)).
     seed : seed of the noise generator.
     """
+
+    _fast = True  # the scalar ETDRK4 for <= 1 friction state per joint (bit-equal to the general one)
 
     def __init__(
         self,
@@ -171,6 +220,42 @@ class NSKArm:
         self.tau = (0.0, 0.0)
 
     @property
+    def state(self) -> ArmState:
+        """Everything that decides the arm's future: a snapshot for
+        :meth:`set_state` (joint state, friction states, drive integrators,
+        time, payload and its schedule, the noise generator)."""
+        return ArmState(
+            q=(self._q1, self._q2),
+            qd=(self._v1, self._v2),
+            friction=(self.friction[0].state, self.friction[1].state),
+            integral=(self._integral[0], self._integral[1]),
+            ticks=self.ticks,
+            tau=self.tau,
+            payload=self.payload,
+            payload_schedule=tuple(self._payload_schedule),
+            saturations=self.saturations,
+            rng=self._rng.bit_generator.state,
+        )
+
+    def set_state(self, state: ArmState) -> None:
+        """Put the arm back to a :attr:`state` snapshot (of an arm with the
+        same friction model)."""
+        for f, x in zip(self.friction, state.friction):
+            if len(x) != len(f.state):
+                raise ValueError(f"a {self.friction_name} arm has {len(f.state)} friction states a joint, got {len(x)}")
+        (self._q1, self._q2), (self._v1, self._v2) = state.q, state.qd
+        for f, x in zip(self.friction, state.friction):
+            f.set_state(tuple(x))
+        self._integral = list(state.integral)
+        self.ticks = state.ticks
+        self.t = state.ticks * TS
+        self.tau = state.tau
+        self.set_payload(state.payload)
+        self._payload_schedule = list(state.payload_schedule)
+        self.saturations = state.saturations
+        self._rng.bit_generator.state = state.rng
+
+    @property
     def q(self) -> np.ndarray:
         """Joint angles [rad]."""
         return np.array([self._q1, self._q2])
@@ -205,10 +290,9 @@ class NSKArm:
     def kinetic_energy(self) -> float:
         """1/2 qd^T M(q) qd [J]."""
         p = self.params
-        c = math.cos(self._q2)
-        m11, m12, m22 = p.p1 + 2 * p.p3 * c, p.p2 + p.p3 * c, p.p2
+        m11, m12 = mass_terms(p.p1, p.p2, p.p3, math.cos(self._q2))
         v1, v2 = self._v1, self._v2
-        return 0.5 * (m11 * v1 * v1 + 2 * m12 * v1 * v2 + m22 * v2 * v2)
+        return 0.5 * (m11 * v1 * v1 + 2 * m12 * v1 * v2 + p.p2 * v2 * v2)
 
     # -- one tick --------------------------------------------------------------
     def _dac(self, name: str, u) -> int:
@@ -246,7 +330,7 @@ class NSKArm:
             tau1 = min(max(u1 / d.t2c_1, -d.tau1_max), d.tau1_max)
             tau2 = min(max(u2 / d.t2c_2, -d.tau2_max), d.tau2_max)
             f1 = self.friction[0]
-            if f1.breakaway == 0.0 and (f1.single_state or not f1.dynamic):
+            if self._fast and f1.breakaway == 0.0 and (f1.single_state or not f1.dynamic):
                 self._etdrk4_fast(tau1, tau2, h, self.substeps)
             else:
                 for _ in range(self.substeps):
@@ -279,36 +363,29 @@ class NSKArm:
     def _accel(self, q2, v1, v2, r1, r2):
         """qdd from M(q) qdd = r - C(q, qd) qd  (eq. 4.12-4.14)."""
         p = self.params
-        c, s = math.cos(q2), math.sin(q2)
-        m11 = p.p1 + 2.0 * p.p3 * c
-        m12 = p.p2 + p.p3 * c
-        m22 = p.p2
-        # C(q, qd) qd with C = p3 s [[-qd2, -(qd1+qd2)], [qd1, 0]] (eq. 4.13 repaired)
-        b1 = r1 + p.p3 * s * (2.0 * v1 * v2 + v2 * v2)
-        b2 = r2 - p.p3 * s * v1 * v1
-        det = m11 * m22 - m12 * m12
-        return (m22 * b1 - m12 * b2) / det, (m11 * b2 - m12 * b1) / det
+        m11, m12 = mass_terms(p.p1, p.p2, p.p3, math.cos(q2))
+        c1, c2 = coriolis_torque(p.p3, math.sin(q2), v1, v2)
+        return solve_mass(m11, m12, p.p2, r1 - c1, r2 - c2)
 
     def _substep(self, tau1: float, tau2: float, h: float) -> None:
         f1 = self.friction[0]
         if f1.breakaway > 0.0:
             self._static_substep(tau1, tau2, h)
-        elif f1.single_state or not f1.dynamic:
+        elif self._fast and (f1.single_state or not f1.dynamic):
             self._etdrk4_fast(tau1, tau2, h)
         else:
             self._etdrk4(tau1, tau2, h)
 
     def _etdrk4_fast(self, tau1: float, tau2: float, h: float, count: int = 1) -> None:
-        """`count` sub-steps of _etdrk4 written out for at most one friction
-        state per joint (no friction, Dahl, LuGre): the same arithmetic,
-        without lists, with LuGre's equations inlined."""
+        """`count` sub-steps of :meth:`_etdrk4` for at most one friction state
+        per joint (no friction, Dahl, LuGre): the same arithmetic in the same
+        order on scalars instead of lists (tests/plant/test_model.py shows the
+        two bit-equal), with the same M, C and friction functions."""
         f1, f2 = self.friction
         p = self.params
         p1, p2, p3 = p.p1, p.p2, p.p3
-        two_p3 = 2.0 * p3
-        sin, cos, exp = math.sin, math.cos, math.exp
+        sin, cos = math.sin, math.cos
         dyn = f1.dynamic
-        lugre = isinstance(f1, friction_models.LuGre)
         if dyn:
             g1, g2 = f1.momentum_gain, f2.momentum_gain
             d1, d2 = f1.deriv1, f2.deriv1
@@ -316,49 +393,28 @@ class NSKArm:
             z1, z2 = f1.x, f2.x
         else:
             g1 = g2 = z1 = z2 = 0.0
-        if lugre:  # eq. 5.13-5.15 constants
-            l1, l2 = f1.p, f2.p
-            fc1, ds1, iw1, b01, b21 = l1.fc, l1.fs - l1.fc, 1.0 / (l1.ws * l1.ws), l1.beta0, l1.beta2
-            fc2, ds2, iw2, b02, b22 = l2.fc, l2.fs - l2.fc, 1.0 / (l2.ws * l2.ws), l2.beta0, l2.beta2
         ra = rb = 0.0
         ka = kb = _etd_coefficients(0.0, h)
 
         def stage(q2, big1, big2, z1, z2):
             """F(y) = f(y) + rate * y for y = (q1, q2, P1, P2, z1, z2)."""
-            c, s = cos(q2), sin(q2)
-            m11 = p1 + two_p3 * c
-            m12 = p2 + p3 * c
-            det = m11 * p2 - m12 * m12
-            r1 = big1 - g1 * z1
-            r2 = big2 - g2 * z2
-            v1 = (p2 * r1 - m12 * r2) / det
-            v2 = (m11 * r2 - m12 * r1) / det
-            coriolis = p3 * s * v1 * (v1 + v2)
-            if lugre:  # dz/dt = v - beta0 |v| / g(v) z;  f - beta1 dz/dt = beta0 z + beta2 v
-                dz1 = v1 - b01 * abs(v1) / (fc1 + ds1 * exp(-v1 * v1 * iw1)) * z1
-                dz2 = v2 - b02 * abs(v2) / (fc2 + ds2 * exp(-v2 * v2 * iw2)) * z2
-                return (
-                    v1,
-                    v2,
-                    tau1 - b01 * z1 - b21 * v1,
-                    tau2 - b02 * z2 - b22 * v2 - coriolis,
-                    dz1 + ra * z1,
-                    dz2 + rb * z2,
-                )
+            m11, m12 = mass_terms(p1, p2, p3, cos(q2))
+            v1, v2 = solve_mass(m11, m12, p2, big1 - g1 * z1, big2 - g2 * z2)
+            gradient = kinetic_gradient(p3, sin(q2), v1, v2)
             if dyn:
                 dz1, fr1 = d1(v1, z1)
                 dz2, fr2 = d2(v2, z2)
-                return v1, v2, tau1 - fr1, tau2 - fr2 - coriolis, dz1 + ra * z1, dz2 + rb * z2
-            return v1, v2, tau1, tau2 - coriolis, 0.0, 0.0
+                return v1, v2, tau1 - fr1, tau2 - fr2 - gradient, dz1 + ra * z1, dz2 + rb * z2
+            return v1, v2, tau1 - 0.0, tau2 - 0.0 - gradient, 0.0, 0.0
 
         q1, q2, v1, v2 = self._q1, self._q2, self._v1, self._v2
-        c = cos(q2)
-        m12 = p2 + p3 * c
-        big1 = (p1 + two_p3 * c) * v1 + m12 * v2 + g1 * z1
-        big2 = m12 * v1 + p2 * v2 + g2 * z2
         hh = 0.5 * h
         w0, w1 = h / 6.0, h / 3.0
         for _ in range(count):
+            # each sub-step starts from (q, qd, z), as the general one does: P = M(q) qd + G z
+            m11, m12 = mass_terms(p1, p2, p3, cos(q2))
+            big1 = m11 * v1 + m12 * v2 + g1 * z1
+            big2 = m12 * v1 + p2 * v2 + g2 * z2
             if dyn:
                 ra, rb = rate1(v1), rate2(v2)
                 ka, kb = _etd_coefficients(ra, h), _etd_coefficients(rb, h)
@@ -379,20 +435,16 @@ class NSKArm:
                 pa1 + hh * (2.0 * fb[2] - n[2]), pa2 + hh * (2.0 * fb[3] - n[3]),
                 ka[0] * za1 + ka[1] * (2.0 * fb[4] - n[4]), kb[0] * za2 + kb[1] * (2.0 * fb[5] - n[5]),
             )  # fmt: skip
-            q1 = q1 + w0 * (n[0] + fc[0]) + w1 * (fa[0] + fb[0])
-            q2 = q2 + w0 * (n[1] + fc[1]) + w1 * (fa[1] + fb[1])
-            big1 = big1 + w0 * (n[2] + fc[2]) + w1 * (fa[2] + fb[2])
-            big2 = big2 + w0 * (n[3] + fc[3]) + w1 * (fa[3] + fb[3])
+            # y+ = E(h) y + h (phi1 - 3 phi2 + 4 phi3) F(y) + 2h (phi2 - 2 phi3) (F(a) + F(b)) + h (4 phi3 - phi2) F(c)
+            q1 = q1 + w0 * n[0] + w1 * (fa[0] + fb[0]) + w0 * fc[0]
+            q2 = q2 + w0 * n[1] + w1 * (fa[1] + fb[1]) + w0 * fc[1]
+            big1 = big1 + w0 * n[2] + w1 * (fa[2] + fb[2]) + w0 * fc[2]
+            big2 = big2 + w0 * n[3] + w1 * (fa[3] + fb[3]) + w0 * fc[3]
             if dyn:
                 z1 = ka[2] * z1 + ka[3] * n[4] + ka[4] * (fa[4] + fb[4]) + ka[5] * fc[4]
                 z2 = kb[2] * z2 + kb[3] * n[5] + kb[4] * (fa[5] + fb[5]) + kb[5] * fc[5]
-            c = cos(q2)
-            m11 = p1 + two_p3 * c
-            m12 = p2 + p3 * c
-            det = m11 * p2 - m12 * m12
-            r1, r2 = big1 - g1 * z1, big2 - g2 * z2
-            v1 = (p2 * r1 - m12 * r2) / det
-            v2 = (m11 * r2 - m12 * r1) / det
+            m11, m12 = mass_terms(p1, p2, p3, cos(q2))
+            v1, v2 = solve_mass(m11, m12, p2, big1 - g1 * z1, big2 - g2 * z2)
         self._q1, self._q2, self._v1, self._v2 = q1, q2, v1, v2
         if dyn:
             f1.x, f2.x = z1, z2
@@ -408,16 +460,13 @@ class NSKArm:
         p = self.params
         q2, big1, big2 = y[1], y[2], y[3]
         x1, x2 = y[4 : 4 + n1], y[4 + n1 :]
-        c, s = math.cos(q2), math.sin(q2)
-        m11, m12, m22 = p.p1 + 2.0 * p.p3 * c, p.p2 + p.p3 * c, p.p2
-        r1 = big1 - (f1.momentum_gain * x1[0] if x1 else 0.0)
-        r2 = big2 - (f2.momentum_gain * x2[0] if x2 else 0.0)
-        det = m11 * m22 - m12 * m12
-        v1 = (m22 * r1 - m12 * r2) / det
-        v2 = (m11 * r2 - m12 * r1) / det
-        dx1, fr1 = f1.derivative(v1, x1)
-        dx2, fr2 = f2.derivative(v2, x2)
-        return [v1, v2, tau1 - fr1, tau2 - fr2 - p.p3 * s * v1 * (v1 + v2), *dx1, *dx2]
+        m11, m12 = mass_terms(p.p1, p.p2, p.p3, math.cos(q2))
+        g1 = f1.momentum_gain * x1[0] if x1 else 0.0
+        g2 = f2.momentum_gain * x2[0] if x2 else 0.0
+        v1, v2 = solve_mass(m11, m12, p.p2, big1 - g1, big2 - g2)
+        dx1, fr1 = f1.derivative(v1, x1) if x1 else ((), 0.0)
+        dx2, fr2 = f2.derivative(v2, x2) if x2 else ((), 0.0)
+        return [v1, v2, tau1 - fr1, tau2 - fr2 - kinetic_gradient(p.p3, math.sin(q2), v1, v2), *dx1, *dx2]
 
     def _etdrk4(self, tau1: float, tau2: float, h: float) -> None:
         """One sub-step of exponential time differencing RK4 (Cox & Matthews
@@ -431,46 +480,44 @@ class NSKArm:
         p = self.params
         x1, x2 = f1.state, f2.state
         n1 = len(x1)
-        c = math.cos(self._q2)
-        m11, m12, m22 = p.p1 + 2.0 * p.p3 * c, p.p2 + p.p3 * c, p.p2
+        m11, m12 = mass_terms(p.p1, p.p2, p.p3, math.cos(self._q2))
         v1, v2 = self._v1, self._v2
         y = [
             self._q1,
             self._q2,
-            m11 * v1 + m12 * v2 + (f1.momentum_gain * x1[0] if x1 else 0.0),
-            m12 * v1 + m22 * v2 + (f2.momentum_gain * x2[0] if x2 else 0.0),
+            m11 * v1 + m12 * v2 + (f1.momentum_gain * x1[0] if x1 else 0.0 * 0.0),
+            m12 * v1 + p.p2 * v2 + (f2.momentum_gain * x2[0] if x2 else 0.0 * 0.0),
             *x1,
             *x2,
         ]
-        rates = [0.0, 0.0, 0.0, 0.0, *f1.rates(v1), *f2.rates(v2)]
-        coef = [_etd_coefficients(r, h) for r in rates]
+        rates = [*f1.rates(v1), *f2.rates(v2)]  # of the friction states; q and P have none
+        coef = [_etd_coefficients(0.0, h)] * 4 + [_etd_coefficients(r, h) for r in rates]
         rhs = self._rhs
 
-        def nonlinear(yy):  # F(y) = f(y) + rate * y
-            return [d + r * v for d, r, v in zip(rhs(tau1, tau2, yy, n1), rates, yy)]
+        def nonlinear(yy):  # F(y) = f(y) + rate * y (the friction states only)
+            d = rhs(tau1, tau2, yy, n1)
+            return d[:4] + [x + r * v for x, r, v in zip(d[4:], rates, yy[4:])]
 
         fn = nonlinear(y)
-        ya = [k[0] * v + k[1] * f for k, v, f in zip(coef, y, fn)]
+        ya = [k[0] * v + k[1] * f if i >= 4 else v + k[1] * f for i, (k, v, f) in enumerate(zip(coef, y, fn))]
         fa = nonlinear(ya)
-        yb = [k[0] * v + k[1] * f for k, v, f in zip(coef, y, fa)]
+        yb = [k[0] * v + k[1] * f if i >= 4 else v + k[1] * f for i, (k, v, f) in enumerate(zip(coef, y, fa))]
         fb = nonlinear(yb)
-        yc = [k[0] * v + k[1] * (2.0 * g - f) for k, v, g, f in zip(coef, ya, fb, fn)]
+        yc = [k[0] * v + k[1] * (2.0 * g - f) if i >= 4 else v + k[1] * (2.0 * g - f)
+              for i, (k, v, g, f) in enumerate(zip(coef, ya, fb, fn))]  # fmt: skip
         fc = nonlinear(yc)
-        out = [
-            k[2] * v + k[3] * f0 + k[4] * (f1_ + f2_) + k[5] * f3
-            for k, v, f0, f1_, f2_, f3 in zip(coef, y, fn, fa, fb, fc)
-        ]
+        out = []
+        for i, (k, v, f0, f1_, f2_, f3) in enumerate(zip(coef, y, fn, fa, fb, fc)):
+            start = k[2] * v if i >= 4 else v  # E(h) y; E = 1 for q and P
+            out.append(start + k[3] * f0 + k[4] * (f1_ + f2_) + k[5] * f3)
         self._q1, self._q2 = out[0], out[1]
         x1, x2 = tuple(out[4 : 4 + n1]), tuple(out[4 + n1 :])
         f1.set_state(x1)
         f2.set_state(x2)
-        c = math.cos(self._q2)
-        m11, m12 = p.p1 + 2.0 * p.p3 * c, p.p2 + p.p3 * c
-        r1 = out[2] - (f1.momentum_gain * x1[0] if x1 else 0.0)
-        r2 = out[3] - (f2.momentum_gain * x2[0] if x2 else 0.0)
-        det = m11 * m22 - m12 * m12
-        self._v1 = (m22 * r1 - m12 * r2) / det
-        self._v2 = (m11 * r2 - m12 * r1) / det
+        m11, m12 = mass_terms(p.p1, p.p2, p.p3, math.cos(self._q2))
+        g1 = f1.momentum_gain * x1[0] if x1 else 0.0 * 0.0
+        g2 = f2.momentum_gain * x2[0] if x2 else 0.0 * 0.0
+        self._v1, self._v2 = solve_mass(m11, m12, p.p2, out[2] - g1, out[3] - g2)
 
     def _static_substep(self, tau1: float, tau2: float, h: float) -> None:
         """Midpoint step with Karnopp stick-slip for memoryless friction."""
@@ -491,14 +538,13 @@ class NSKArm:
         f1, f2 = self.friction
         if stuck1 and stuck2:
             return 0.0, 0.0
+        p = self.params
         if stuck1:  # qdd1 = 0: row 2 alone moves joint 2
-            p = self.params
-            b2 = tau2 - f2.force(v2) - p.p3 * math.sin(q2) * v1 * v1
+            b2 = tau2 - f2.force(v2) - coriolis_torque(p.p3, math.sin(q2), v1, v2)[1]
             return 0.0, b2 / p.p2
         if stuck2:  # qdd2 = 0: row 1 alone moves joint 1
-            p = self.params
-            m11 = p.p1 + 2.0 * p.p3 * math.cos(q2)
-            b1 = tau1 - f1.force(v1) + p.p3 * math.sin(q2) * (2.0 * v1 * v2 + v2 * v2)
+            m11 = mass_terms(p.p1, p.p2, p.p3, math.cos(q2))[0]
+            b1 = tau1 - f1.force(v1) - coriolis_torque(p.p3, math.sin(q2), v1, v2)[0]
             return b1 / m11, 0.0
         return self._accel(q2, v1, v2, tau1 - f1.force(v1), tau2 - f2.force(v2))
 
@@ -510,10 +556,10 @@ class NSKArm:
         if not (rest1 or rest2):
             return False, False
         p = self.params
-        c, s = math.cos(q2), math.sin(q2)
-        m11, m12, m22 = p.p1 + 2.0 * p.p3 * c, p.p2 + p.p3 * c, p.p2
-        b1 = tau1 + p.p3 * s * (2.0 * v1 * v2 + v2 * v2)  # r - C qd, friction apart
-        b2 = tau2 - p.p3 * s * v1 * v1
+        m11, m12 = mass_terms(p.p1, p.p2, p.p3, math.cos(q2))
+        m22 = p.p2
+        c1, c2 = coriolis_torque(p.p3, math.sin(q2), v1, v2)
+        b1, b2 = tau1 - c1, tau2 - c2  # r - C qd, friction apart
         if rest1 and rest2:
             # both held: the friction needed is b itself
             hold1, hold2 = abs(b1) <= f1.breakaway, abs(b2) <= f2.breakaway

@@ -41,17 +41,21 @@ class FrictionModel:
     # coefficients,  x' = forcing(v) - rate(v) * x  (element-wise); the plant
     # integrates them with the rate as an integrating factor.
     def rates(self, v: float) -> tuple[float, ...]:
-        return ()
+        return (self.rate1(v),) if self.single_state else ()
 
     def derivative(self, v: float, x: tuple[float, ...]) -> tuple[tuple[float, ...], float]:
         """(x', f - momentum_gain * x[0]') at velocity v and state x."""
+        if self.single_state:
+            dx, f = self.deriv1(v, x[0])
+            return (dx,), f
         return (), self.force(v)
 
     def set_state(self, x: tuple[float, ...]) -> None:
         """Replace the internal state."""
 
-    # One-state models (Dahl, LuGre) also give the scalar forms the plant's
-    # fast path uses: rate1(v), and deriv1(v, x) -> (x', f - gain x').
+    # One-state models (Dahl, LuGre) give their equations once, in scalar
+    # form: rate1(v), and deriv1(v, x) -> (x', f - gain x'); rates() and
+    # derivative() above are built from them.
     single_state = False
 
     def reset(self) -> None:
@@ -127,13 +131,6 @@ class Dahl(FrictionModel):
     def force(self, v):
         return self.f
 
-    def rates(self, v):
-        return (self.sigma * abs(v) / self.fc,)
-
-    def derivative(self, v, x):
-        f = x[0]
-        return (self.sigma * v - self.sigma * abs(v) / self.fc * f,), f
-
     def set_state(self, x):
         (self.f,) = x
 
@@ -143,7 +140,7 @@ class Dahl(FrictionModel):
         return self.sigma * abs(v) / self.fc
 
     def deriv1(self, v, f):
-        return self.sigma * v - self.sigma * abs(v) / self.fc * f, f
+        return self.sigma * v - self.rate1(v) * f, f
 
     @property
     def x(self):
@@ -209,33 +206,26 @@ class LuGre(FrictionModel):
         self.momentum_gain = p.beta1
         self.z = 0.0
 
-    def _rate(self, v: float) -> float:
+    def rate1(self, v: float) -> float:
+        """beta0 |v| / g(v) [1/s] (eq. 5.13-5.14)."""
         p = self.p
         return p.beta0 * abs(v) / (p.fc + (p.fs - p.fc) * math.exp(-((v / p.ws) ** 2)))
 
     def force(self, v):
         p = self.p
-        zdot = v - self._rate(v) * self.z
-        return p.beta0 * self.z + p.beta1 * zdot + p.beta2 * v
-
-    def rates(self, v):
-        return (self._rate(v),)
-
-    def derivative(self, v, x):
-        p = self.p
-        z = x[0]
-        return (v - self._rate(v) * z,), p.beta0 * z + p.beta2 * v
+        zdot, f = self.deriv1(v, self.z)
+        return f + p.beta1 * zdot
 
     def set_state(self, x):
         (self.z,) = x
 
     single_state = True
-    rate1 = _rate
 
     def deriv1(self, v, z):
+        """(dz/dt, beta0 z + beta2 v): the state equation and the friction
+        without its beta1 dz/dt term (folded into the momentum)."""
         p = self.p
-        g = p.fc + (p.fs - p.fc) * math.exp(-((v / p.ws) ** 2))
-        return v - p.beta0 * abs(v) / g * z, p.beta0 * z + p.beta2 * v
+        return v - self.rate1(v) * z, p.beta0 * z + p.beta2 * v
 
     @property
     def x(self):

@@ -119,9 +119,13 @@ class Runner:
         self.say(self.error)
 
     # -- ticking ----------------------------------------------------------------------
-    def step(self) -> None:
-        """Program between ticks, then one paced tick."""
+    def step(self, until_done: bool = False) -> None:
+        """Program between ticks, then one paced tick (none with `until_done`
+        once the program has ended: a headless run ticks only as long as its
+        program waits)."""
         self._advance_program()
+        if until_done and self.program is None:
+            return
         self.pacer.wait_for_tick(self.ex.tick_count)
         try:
             self.ex.tick()
@@ -136,7 +140,7 @@ class Runner:
         self.start_program(generator, name)
         self._advance_program()
         while self.program is not None:
-            self.step()
+            self.step(until_done=True)
         if self.error:
             raise RPLError(self.error)
 

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nsklab.firmware import SAVE_LAYOUTS, T2C, TS, FirmwareLike
+from nsklab.firmware import OUTPUT_WORDS, SAVE_LAYOUTS, T2C, TS, FirmwareLike
 from nsklab.host.core.recording import save_mode_of
 from nsklab.traj import LabFileError, parse_tra, read_tra, tra_text, write_tra
 from nsklab.traj.atomic import backup_existing, write_text
@@ -286,7 +286,7 @@ def saved_records(fw, k: int | None = None, mode: int | None = None) -> np.ndarr
     if mode is None:
         return np.zeros((0, 0), dtype=np.float32)
     width = len(SAVE_MODES[mode])
-    n = min(fw["k"] if k is None else k, 0x8000) // width
+    n = min(fw["k"] if k is None else k, OUTPUT_WORDS) // width
     return fw.table("TF_output")[: n * width].reshape(n, width).copy()
 
 
@@ -379,7 +379,7 @@ def parse_upload(text: str, mode: int, name: str = "aaact.c") -> dict[str, np.nd
             raise LabFileError(
                 f"{name}:{number}: {len(fields)} columns, save mode {mode} has {len(columns)} ({' '.join(columns)})"
             )
-        if len(rows) >= 0x8000:
+        if len(rows) >= OUTPUT_WORDS:
             raise LabFileError(f"{name}:{number}: more records than TF_output holds")
         rows.append([finite_number(field, f"{name}:{number}") for field in fields])
     data = np.array(rows, dtype=np.float64).reshape(len(rows), len(columns))

@@ -22,12 +22,15 @@ def start_tracking(ls, flag, pts=600, cycles=3):
 @pytest.mark.parametrize("flag", list(TRACKING_FLAGS), ids=list(TRACKING_FLAGS.values()))
 def test_tracking_controller_matches_seed(trio, flag):
     start_tracking(trio, flag, pts=600, cycles=3)
-    trio.run(following_positions(2000, rows=600, seed=flag))
+    positions = following_positions(2000, rows=600, seed=flag)
+    trio.run(positions)
     fw = trio.leader
-    # three passes of 600 rows, then the hold at the last point
+    # three passes of 600 rows (cycle ends at ticks 599, 1199, 1799), then the
+    # hold: the references stay where the arm was at the last cycle end
     assert fw["VF_CYCNUM"] == 0.0
     assert fw["i"] == 600 + 11
-    assert (fw["r1"], fw["r2"]) == (fw["qq1"], fw["qq2"]) or fw["Host_Trigger"] == 1.0
+    assert (fw["r1"], fw["r2"]) == (float(positions[1799, 0]), float(positions[1799, 1]))
+    assert (fw["r1"], fw["r2"]) != (fw["qq1"], fw["qq2"])  # the arm moved on since: r is the held point
 
 
 @pytest.mark.parametrize("flag", [0, 5, 42, 6, 9])

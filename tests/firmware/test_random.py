@@ -3,6 +3,7 @@ trigger, F12, table length, display, targets, gains) and the resolver counts;
 C, reference and the seed's servo.c agree after every tick.  Plus the long
 run: at least 10^5 compared ticks, C against reference."""
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -63,6 +64,7 @@ def test_random_host_sessions_match_seed(seed, segments, noise):
         at += n
 
 
+@pytest.mark.slow
 def test_hundred_thousand_ticks_c_against_reference():
     """10^5 ticks through every tracking controller, save triggers, cycle
     ends, homing and stops; every scalar compared every tick, TF_output

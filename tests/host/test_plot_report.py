@@ -1,5 +1,8 @@
 """rpl plot and rpl report."""
 
+import hashlib
+import json
+
 import pytest
 
 from nsklab import traj
@@ -32,6 +35,7 @@ def test_plot_without_sidecar_needs_a_unique_column_count(tmp_path, capsys):
     assert main(["plot", str(tmp_path / "aaact.c"), "--save-mode", "5"]) == 0
 
 
+@pytest.mark.slow
 def test_report_table_statements_and_figures(tmp_path):
     path, checks, results = make_report(tmp_path / "report", cycles=1)
     text = path.read_text()
@@ -44,5 +48,20 @@ def test_report_table_statements_and_figures(tmp_path):
     assert pd.norm2[1] > results[("ACD", "sin", None)].norm2[1]
 
 
-def test_record_error_is_a_value_error():
-    assert issubclass(RecordError, ValueError)
+def test_a_bad_record_is_one_line_from_the_cli(tmp_path, capsys):
+    """A record that is not a zip archive: RecordError, which the CLI turns
+    into one line and exit 2 (it is a ValueError, caught with the others)."""
+    from nsklab.host.lab.record import read_record
+
+    bad = tmp_path / "aaact.c.rec.npz"
+    bad.write_bytes(b"not a zip archive")
+    with pytest.raises(RecordError, match="not a readable record"):
+        read_record(bad)
+    run_in_workdir(tmp_path, ExperimentSpec(controller="PD", amp=0.3, freq=1.0, cycles=1, save_mode=5))
+    (tmp_path / "aaact.c.rec.npz").write_bytes(b"not a zip archive")
+    info = json.loads((tmp_path / "aaact.c.json").read_text())
+    info["record_sha256"] = hashlib.sha256(b"not a zip archive").hexdigest()
+    (tmp_path / "aaact.c.json").write_text(json.dumps(info))
+    assert main(["replay", str(tmp_path / "aaact.c")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rpl: ") and err.count("\n") == 1 and "not a readable record" in err

@@ -59,6 +59,7 @@ def scripted_session(workdir, speed):
     return session, up
 
 
+@pytest.mark.slow
 def test_same_session_same_files_at_any_pacing(tmp_path):
     files = {}
     for speed in (1.0, 20.0, None):  # real time, 20 x, as fast as possible

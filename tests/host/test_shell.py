@@ -117,6 +117,7 @@ def test_empty_folder_gets_the_lab_files(tmp_path):
     assert sorted(os.listdir(tmp_path / "lab")) == ["aaa.c", "address.c", "addresss.c", "traj.tra"]
 
 
+@pytest.mark.slow
 def test_real_shell_in_a_pseudo_terminal(tmp_path):
     """`rpl shell`: homing, F2, F12, the saved cycles, aaact.c written."""
     child = pexpect.spawn(sys.executable, ["-m", "host.cli", "shell", "--workdir", str(tmp_path), "--speed", "25"],

@@ -12,6 +12,7 @@ def torques():
     return varied_torques(1000)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("friction, substeps", [("none", 4), ("lugre", 4), ("dahl", 16)])
 def test_within_a_fortieth_of_a_count_of_solve_ivp(torques, friction, substeps):
     """2 s of a varied torque sequence: |q - q_ref| < 1e-6 rad.  (Dahl, with
@@ -24,6 +25,7 @@ def test_within_a_fortieth_of_a_count_of_solve_ivp(torques, friction, substeps):
     assert np.abs(arm.qd - reference[2:4]).max() < 1e-4
 
 
+@pytest.mark.slow
 def test_default_setting_within_a_quarter_of_a_count(torques):
     reference = simulate(torques, "lugre")
     arm = NSKArm()
@@ -32,6 +34,7 @@ def test_default_setting_within_a_quarter_of_a_count(torques):
     assert np.abs(arm.q - reference[:2]).max() < 0.00004091 / 4
 
 
+@pytest.mark.slow
 def test_more_substeps_converge(torques):
     short = torques[:300]
     reference = simulate(short, "lugre")

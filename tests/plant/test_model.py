@@ -208,3 +208,43 @@ def test_non_finite_state_raises():
     arm.reset(q=(0.0, 1.0), qd=(1e200, 0.0))
     with pytest.raises(PlantError, match="non-finite"):
         arm.step(0, 0)
+
+
+@pytest.mark.parametrize("friction", ["none", "dahl", "lugre"])
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_fast_path_is_bit_equal_to_the_general_integrator(friction, substeps):
+    """The scalar ETDRK4 is kept only because it gives the general one's bits."""
+    rng = np.random.default_rng(7)
+    u = rng.integers(-900, 900, size=(600, 2))
+    fast, general = NSKArm(friction=friction, substeps=substeps), NSKArm(friction=friction, substeps=substeps)
+    general._fast = False
+    for a, b in u:
+        fast.step(int(a), int(b // 6))
+        general.step(int(a), int(b // 6))
+        s, g = fast.state, general.state
+        assert (s.q, s.qd, s.friction) == (g.q, g.qd, g.friction)
+    assert np.any(fast.qd != 0.0)
+
+
+@pytest.mark.parametrize("friction", MODELS)
+def test_state_snapshot_restores_the_future(friction):
+    """set_state(state) makes the arm repeat its future bit for bit (friction
+    state, payload schedule and noise generator included)."""
+    arm = NSKArm(friction=friction, resolver_noise=0.7, seed=3)
+    arm.schedule_payload(4.0, at=0.05)
+    rng = np.random.default_rng(2)
+    u = rng.integers(-700, 700, size=(80, 2))
+    for a, b in u[:20]:
+        arm.step(int(a), int(b // 6))
+    snap = arm.state
+
+    def future():
+        out = []
+        for a, b in u[20:]:
+            arm.step(int(a), int(b // 6))
+            out.append((*arm.q, *arm.qd, *arm.counts(), arm.payload))
+        return out
+
+    first = future()
+    arm.set_state(snap)
+    assert future() == first
