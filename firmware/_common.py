@@ -139,15 +139,25 @@ def address_c_text(variables) -> str:
     return "".join(lines)
 
 
-def write_atomically(path, text: str) -> None:
-    """Write `text` to `path` through a temporary file in the same folder.
-    (traj.atomic has the project's writer; firmware imports no other package.)"""
+_UMASK = os.umask(0)
+os.umask(_UMASK)  # read once, at import: new files get the mode the user's umask gives
+
+
+def write_atomically(path, data: bytes | str) -> None:
+    """Write `data` (text is written as UTF-8, newlines untouched) to `path`:
+    a temporary file in the same folder, fsync, then rename over `path`, so
+    that a reader sees the old file or the new one, never half of one.  The
+    file's mode follows the umask, as open() would give it.  The project's
+    one atomic writer (nsklab.traj.atomic builds its backups on it)."""
+    if isinstance(data, str):
+        data = data.encode("utf-8")
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.basename(path))
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".", suffix=".tmp")
     try:
-        with os.fdopen(fd, "w", newline="\n") as f:
-            f.write(text)
+        os.fchmod(fd, 0o666 & ~_UMASK)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)

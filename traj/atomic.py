@@ -4,44 +4,18 @@ Never a half-written file; an earlier upload is kept as a numbered backup."""
 from __future__ import annotations
 
 import os
-import tempfile
+
+from nsklab.firmware._common import write_atomically  # the one writer (firmware imports no other package)
 
 
 def write_text(path, text: str) -> None:
     """Write `text` to `path`: temporary file, fsync, rename over."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="\n") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    write_atomically(path, text)
 
 
 def write_bytes(path, data: bytes) -> None:
     """Write `data` to `path` the same way: temporary file, fsync, rename."""
-    path = os.fspath(path)
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), prefix=".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    write_atomically(path, data)
 
 
 def backup_existing(path) -> str | None:

@@ -1,0 +1,1 @@
+"""Replay of saved logs, plots and the thesis's experiment report."""

@@ -1,0 +1,1 @@
+"""Headless core of the host: executive, stages, runner, session, recording, spec, experiment (no file formats)."""
