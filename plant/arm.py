@@ -402,10 +402,10 @@ class NSKArm:
             v1, v2 = solve_mass(m11, m12, p2, big1 - g1 * z1, big2 - g2 * z2)
             gradient = kinetic_gradient(p3, sin(q2), v1, v2)
             if dyn:
-                dz1, fr1 = d1(v1, z1)
-                dz2, fr2 = d2(v2, z2)
-                return v1, v2, tau1 - fr1, tau2 - fr2 - gradient, dz1 + ra * z1, dz2 + rb * z2
-            return v1, v2, tau1 - 0.0, tau2 - 0.0 - gradient, 0.0, 0.0
+                dz1, net1 = d1(v1, z1, tau1)
+                dz2, net2 = d2(v2, z2, tau2)
+                return v1, v2, net1, net2 - gradient, dz1 + ra * z1, dz2 + rb * z2
+            return v1, v2, tau1, tau2 - gradient, 0.0, 0.0
 
         q1, q2, v1, v2 = self._q1, self._q2, self._v1, self._v2
         hh = 0.5 * h
@@ -436,10 +436,10 @@ class NSKArm:
                 ka[0] * za1 + ka[1] * (2.0 * fb[4] - n[4]), kb[0] * za2 + kb[1] * (2.0 * fb[5] - n[5]),
             )  # fmt: skip
             # y+ = E(h) y + h (phi1 - 3 phi2 + 4 phi3) F(y) + 2h (phi2 - 2 phi3) (F(a) + F(b)) + h (4 phi3 - phi2) F(c)
-            q1 = q1 + w0 * n[0] + w1 * (fa[0] + fb[0]) + w0 * fc[0]
-            q2 = q2 + w0 * n[1] + w1 * (fa[1] + fb[1]) + w0 * fc[1]
-            big1 = big1 + w0 * n[2] + w1 * (fa[2] + fb[2]) + w0 * fc[2]
-            big2 = big2 + w0 * n[3] + w1 * (fa[3] + fb[3]) + w0 * fc[3]
+            q1 = q1 + w0 * (n[0] + fc[0]) + w1 * (fa[0] + fb[0])
+            q2 = q2 + w0 * (n[1] + fc[1]) + w1 * (fa[1] + fb[1])
+            big1 = big1 + w0 * (n[2] + fc[2]) + w1 * (fa[2] + fb[2])
+            big2 = big2 + w0 * (n[3] + fc[3]) + w1 * (fa[3] + fb[3])
             if dyn:
                 z1 = ka[2] * z1 + ka[3] * n[4] + ka[4] * (fa[4] + fb[4]) + ka[5] * fc[4]
                 z2 = kb[2] * z2 + kb[3] * n[5] + kb[4] * (fa[5] + fb[5]) + kb[5] * fc[5]
@@ -455,6 +455,7 @@ class NSKArm:
           qd   = M^-1 (P - G x0)
           P1'  = tau1 - f1                      (f without the G x0' term)
           P2'  = tau2 - f2 - p3 sin(q2) qd1 (qd1 + qd2)   (= tau2 - f2 + dT/dq2)
+        (each model's derivative() gives x' and tau - f).
           x'   = the friction models' state equations."""
         f1, f2 = self.friction
         p = self.params
@@ -464,9 +465,9 @@ class NSKArm:
         g1 = f1.momentum_gain * x1[0] if x1 else 0.0
         g2 = f2.momentum_gain * x2[0] if x2 else 0.0
         v1, v2 = solve_mass(m11, m12, p.p2, big1 - g1, big2 - g2)
-        dx1, fr1 = f1.derivative(v1, x1) if x1 else ((), 0.0)
-        dx2, fr2 = f2.derivative(v2, x2) if x2 else ((), 0.0)
-        return [v1, v2, tau1 - fr1, tau2 - fr2 - kinetic_gradient(p.p3, math.sin(q2), v1, v2), *dx1, *dx2]
+        dx1, net1 = f1.derivative(v1, x1, tau1) if x1 else ((), tau1)
+        dx2, net2 = f2.derivative(v2, x2, tau2) if x2 else ((), tau2)
+        return [v1, v2, net1, net2 - kinetic_gradient(p.p3, math.sin(q2), v1, v2), *dx1, *dx2]
 
     def _etdrk4(self, tau1: float, tau2: float, h: float) -> None:
         """One sub-step of exponential time differencing RK4 (Cox & Matthews
@@ -508,8 +509,10 @@ class NSKArm:
         fc = nonlinear(yc)
         out = []
         for i, (k, v, f0, f1_, f2_, f3) in enumerate(zip(coef, y, fn, fa, fb, fc)):
-            start = k[2] * v if i >= 4 else v  # E(h) y; E = 1 for q and P
-            out.append(start + k[3] * f0 + k[4] * (f1_ + f2_) + k[5] * f3)
+            if i >= 4:  # ETDRK4's combination
+                out.append(k[2] * v + k[3] * f0 + k[4] * (f1_ + f2_) + k[5] * f3)
+            else:  # q and P: no rate, classic RK4 (k[3] == k[5] == h/6, k[4] == h/3)
+                out.append(v + k[3] * (f0 + f3) + k[4] * (f1_ + f2_))
         self._q1, self._q2 = out[0], out[1]
         x1, x2 = tuple(out[4 : 4 + n1]), tuple(out[4 + n1 :])
         f1.set_state(x1)

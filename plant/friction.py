@@ -43,19 +43,21 @@ class FrictionModel:
     def rates(self, v: float) -> tuple[float, ...]:
         return (self.rate1(v),) if self.single_state else ()
 
-    def derivative(self, v: float, x: tuple[float, ...]) -> tuple[tuple[float, ...], float]:
-        """(x', f - momentum_gain * x[0]') at velocity v and state x."""
+    def derivative(self, v: float, x: tuple[float, ...], tau: float) -> tuple[tuple[float, ...], float]:
+        """(x', tau - (f - momentum_gain * x[0]')) at velocity v, state x and
+        motor torque tau: the state equation and the torque left to move the
+        joint (the gain term is folded into the momentum)."""
         if self.single_state:
-            dx, f = self.deriv1(v, x[0])
-            return (dx,), f
-        return (), self.force(v)
+            dx, net = self.deriv1(v, x[0], tau)
+            return (dx,), net
+        return (), tau - self.force(v)
 
     def set_state(self, x: tuple[float, ...]) -> None:
         """Replace the internal state."""
 
     # One-state models (Dahl, LuGre) give their equations once, in scalar
-    # form: rate1(v), and deriv1(v, x) -> (x', f - gain x'); rates() and
-    # derivative() above are built from them.
+    # form: rate1(v), and deriv1(v, x, tau) -> (x', tau - (f - gain x'));
+    # rates() and derivative() above are built from them.
     single_state = False
 
     def reset(self) -> None:
@@ -139,8 +141,8 @@ class Dahl(FrictionModel):
     def rate1(self, v):
         return self.sigma * abs(v) / self.fc
 
-    def deriv1(self, v, f):
-        return self.sigma * v - self.rate1(v) * f, f
+    def deriv1(self, v, f, tau):
+        return self.sigma * v - self.rate1(v) * f, tau - f
 
     @property
     def x(self):
@@ -178,10 +180,10 @@ class BlimanSorine(FrictionModel):
     def rates(self, v):
         return (abs(v) / (self.eta * self.ef), abs(v) / self.ef)
 
-    def derivative(self, v, x):
+    def derivative(self, v, x, tau):
         fast = self.eta * self.ef
         x1, x2 = x
-        return ((self.f1 * v - abs(v) * x1) / fast, (-self.f2 * v - abs(v) * x2) / self.ef), x1 + x2
+        return ((self.f1 * v - abs(v) * x1) / fast, (-self.f2 * v - abs(v) * x2) / self.ef), tau - (x1 + x2)
 
     def set_state(self, x):
         self.x1, self.x2 = x
@@ -204,28 +206,36 @@ class LuGre(FrictionModel):
     def __init__(self, p: LuGreParameters):
         self.p = p
         self.momentum_gain = p.beta1
+        self._stribeck, self._inv_ws2 = p.fs - p.fc, 1.0 / (p.ws * p.ws)
         self.z = 0.0
 
     def rate1(self, v: float) -> float:
-        """beta0 |v| / g(v) [1/s] (eq. 5.13-5.14)."""
+        """beta0 |v| / g(v) [1/s], g(v) = Fc + (Fs - Fc) exp(-(v/ws)^2) (eq. 5.13-5.14):
+        the relaxation rate the plant's exponential integrator freezes."""
         p = self.p
         return p.beta0 * abs(v) / (p.fc + (p.fs - p.fc) * math.exp(-((v / p.ws) ** 2)))
 
     def force(self, v):
         p = self.p
-        zdot, f = self.deriv1(v, self.z)
-        return f + p.beta1 * zdot
+        zdot, net = self.deriv1(v, self.z, 0.0)  # net = -(beta0 z + beta2 v)
+        return p.beta1 * zdot - net
 
     def set_state(self, x):
         (self.z,) = x
 
     single_state = True
 
-    def deriv1(self, v, z):
-        """(dz/dt, beta0 z + beta2 v): the state equation and the friction
-        without its beta1 dz/dt term (folded into the momentum)."""
+    def deriv1(self, v, z, tau):
+        """(dz/dt, tau - beta0 z - beta2 v): the state equation and the torque
+        left after the friction without its beta1 dz/dt term (folded into
+        the momentum)."""
         p = self.p
-        return v - self.rate1(v) * z, p.beta0 * z + p.beta2 * v
+        # g(v) here as v*v/ws^2, one rounding from rate1's (v/ws)^2: both forms
+        # are kept so that every figure made so far reproduces bit for bit (the
+        # circle's table moves in its 4th digit with a one-ulp change here: the
+        # resolver counts of a slow arm sit near their rounding boundaries)
+        rate = p.beta0 * abs(v) / (p.fc + self._stribeck * math.exp(-v * v * self._inv_ws2))
+        return v - rate * z, tau - p.beta0 * z - p.beta2 * v
 
     @property
     def x(self):

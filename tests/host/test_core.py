@@ -184,3 +184,19 @@ def test_recorder_frozen_copy_is_independent():
     copy = rec.frozen()
     rec.position(3, 4)
     assert copy.ticks() == 1 and rec.ticks() == 2
+
+
+@pytest.mark.parametrize(
+    ("controller", "norm2", "max_abs"),
+    [
+        ("PD", [0.18771056591752497, 0.7912343519059175], [0.008838057518005371, 0.028486967086791992]),
+        ("ACD", [0.19291456154706257, 0.08393802853266538], [0.007034406065940857, 0.0031835436820983887]),
+    ],
+)
+def test_circle_figures_are_those_of_the_first_release(controller, norm2, max_abs):
+    """The report's circle run (one warm-up cycle, then a saved one), to the
+    bit as the first release computed it: the closed loop is sensitive to a
+    one-ulp change in the plant (slow joints sit near resolver count
+    boundaries), so this guards every refactoring of the plant and the host."""
+    result = run(ExperimentSpec(controller=controller, traj="circle", cycles=1, warmup_cycles=1, save_mode=5))
+    assert result.norm2.tolist() == norm2 and result.max_abs.tolist() == max_abs

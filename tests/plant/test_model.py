@@ -102,7 +102,7 @@ def test_dynamic_models_reach_their_steady_state(model, steady):
     v = 0.6
     x = model.state
     for _ in range(100000):  # explicit Euler at 1 us over 0.1 s: ten space constants
-        dx, _ = model.derivative(v, x)
+        dx, _ = model.derivative(v, x, 0.0)
         x = tuple(a + 1e-6 * b for a, b in zip(x, dx))
     model.set_state(x)
     force = model.force(v)
