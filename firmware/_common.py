@@ -18,7 +18,12 @@ import numpy as np
 
 INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
 UINT32_MAX = 2**32 - 1
-FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def as_float32(x: float) -> float:
+    """x as the float32 the firmware stores (inf past float32's range)."""
+    with np.errstate(over="ignore"):
+        return float(np.float32(x))
 
 
 class FirmwareError(Exception):
@@ -94,8 +99,8 @@ def checked_value(var: Variable, value):
         raise TypeError(f"{var.name} takes a number, not {type(value).__name__}")
     if var.kind == "f":
         x = float(value)
-        if math.isfinite(x) and abs(x) > FLOAT32_MAX:
-            raise ValueError(f"{var.name} is a float32: {x!r} is out of its range")
+        if math.isfinite(x) and math.isinf(as_float32(x)):
+            raise ValueError(f"{var.name} is a float32: {x!r} is out of its range (|x| < 3.4028235e38)")
         return x
     x = float(value) if not isinstance(value, numbers.Integral) else int(value)
     if isinstance(x, float) and not (math.isfinite(x) and x == math.floor(x)):
@@ -105,6 +110,22 @@ def checked_value(var: Variable, value):
     if not lo <= n <= hi:
         raise ValueError(f"{var.name} is a 32-bit {'int' if var.kind == 'i' else 'unsigned'}: {n} is out of range")
     return n
+
+
+def checked_input(var: Variable, value):
+    """A value a person gave for `var` (command line, shell, lab file), as
+    the firmware will store it: a finite number within float32 for a float
+    variable, a whole number within 32 bits for an int one.  The one check
+    at the boundary; raises ValueError with a line that names the variable.
+    (:func:`checked_value`, for the firmware API, also lets NaN and inf
+    through: the firmware must survive them, a person need not type them.)"""
+    try:
+        x = checked_value(var, value)
+    except TypeError as exc:
+        raise ValueError(str(exc)) from None
+    if var.kind == "f" and not math.isfinite(as_float32(x)):
+        raise ValueError(f"{var.name} is a float32 and takes a finite number, got {value!r}")
+    return x
 
 
 def checked_positions(pos) -> np.ndarray:
@@ -143,12 +164,10 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)  # read once, at import: new files get the mode the user's umask gives
 
 
-def write_atomically(path, data: bytes | str) -> None:
-    """Write `data` (text is written as UTF-8, newlines untouched) to `path`:
-    a temporary file in the same folder, fsync, then rename over `path`, so
-    that a reader sees the old file or the new one, never half of one.  The
-    file's mode follows the umask, as open() would give it.  The project's
-    one atomic writer (nsklab.traj.atomic builds its backups on it)."""
+def stage_file(path, data: bytes | str) -> str:
+    """Write `data` (text as UTF-8, newlines untouched) to a new temporary
+    file beside `path`, fsynced, with the mode the umask gives; returns its
+    name.  os.replace(tmp, path) then puts it in place atomically."""
     if isinstance(data, str):
         data = data.encode("utf-8")
     path = os.fspath(path)
@@ -160,10 +179,24 @@ def write_atomically(path, data: bytes | str) -> None:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
-        os.replace(tmp, path)
     except BaseException:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        raise
+    return tmp
+
+
+def write_atomically(path, data: bytes | str) -> None:
+    """Write `data` to `path`: a temporary file in the same folder, fsync,
+    then rename over `path`, so that a reader sees the old file or the new
+    one, never half of one.  The file's mode follows the umask, as open()
+    would give it.  The project's one atomic writer (nsklab.traj.atomic
+    builds its generations of backups on it)."""
+    tmp = stage_file(path, data)
+    try:
+        os.replace(tmp, os.fspath(path))
+    except BaseException:
+        os.unlink(tmp)
         raise

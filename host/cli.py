@@ -9,15 +9,29 @@ rpl traj circle [--r R] [--xc X] [--yc Y] [--tf T] [--elbow up|down] -o traj.tra
 rpl replay LOG [--check|--lab|--play] [--impl c|reference|both]
 rpl plot LOG [--out DIR] [--show]
 rpl report [--out DIR] [--cycles N]
+
+Exit status: 0 done; 1 replay found a difference or a mixed set; 2 refused
+(bad input, one line naming the source; nothing ran or was written); 3 a
+run stopped for safety (what was saved is kept); 4 an upload that could not
+be written (its data kept in the rescue file named); 130 interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 
 from nsklab import traj
 from nsklab.traj import LabFileError, TrajectoryError
+
+# Exit status of every command (README, "Reliability").
+EXIT_OK = 0
+EXIT_DIFFERS = 1  # rpl replay: a difference, or a mixed set
+EXIT_REFUSED = 2  # bad input, refused before anything ran or was written
+EXIT_SAFETY = 3  # rpl run: stopped for safety (arm inactive); what was saved is kept
+EXIT_RESCUED = 4  # the upload could not be written; the data is in the rescue file named
+EXIT_INTERRUPTED = 130  # Ctrl-C; what was saved is kept
 
 
 def _traj_sin(args) -> str:
@@ -35,13 +49,26 @@ def _traj_circle(args) -> str:
 def _speed(text: str):
     if text == "max":
         return None
+    from nsklab.host.core.executive import Pacer
+
     try:
         value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"speed must be a number (times real time) or 'max', got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"speed must be positive, got {text!r}")
+        Pacer(value)  # the executive's own bounds
+    except ValueError as exc:
+        message = str(exc) if "speed" in str(exc) else f"speed must be a number (times real time) or 'max': {text!r}"
+        raise argparse.ArgumentTypeError(message) from None
     return value
+
+
+class UsageError(Exception):
+    """A mistake on the command line (one line, exit 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a mistake as one line instead of the usage text and a second line."""
+
+    def error(self, message):
+        raise UsageError(f"{message} (see '{self.prog} --help')")
 
 
 def _init(args) -> str:
@@ -75,28 +102,76 @@ def _list_parameters() -> str:
     return "\n".join(f"{n:<{width}}  {what}" for n, what in rows)
 
 
-def _run(args) -> str:
+class ProgressBar:
+    """`rpl run`'s progress on a terminal (standard error): ticks done,
+    ticks per second and the time left; nothing when it is not a terminal."""
+
+    def __init__(self, stream=sys.stderr):
+        self.stream = stream
+        self.shown = stream.isatty()
+        self.start = time.perf_counter()
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self.shown or total <= 0:
+            return
+        elapsed = max(time.perf_counter() - self.start, 1e-9)
+        rate = done / elapsed
+        left = (total - done) / rate if rate > 0 else float("inf")
+        bar = "#" * int(30 * done / total)
+        self.stream.write(f"\r[{bar:<30}] {100 * done / total:5.1f}% {done}/{total} ticks, {rate:,.0f} ticks/s, "
+                          f"{left:,.0f} s left ")  # fmt: skip
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.shown:
+            self.stream.write("\r" + " " * 100 + "\r")
+            self.stream.flush()
+
+
+def _run(args) -> str | int:
     if args.list_parameters:
         return _list_parameters()
+    import signal
+
     from nsklab.host.core.controllers import FLAG_NAMES
     from nsklab.host.core.spec import ExperimentSpec
-    from nsklab.host.lab.pc import run_in_workdir
+    from nsklab.host.lab.pc import UploadFailed, run_in_workdir
 
     spec = ExperimentSpec(
         controller=args.controller, traj=args.traj, amp=args.amp, freq=args.freq, cycles=args.cycles,
         save_mode=args.save, payload=args.payload, payload_at=args.payload_at, friction=args.friction,
         speed=args.speed, impl=args.impl,
     ).with_settings(args.set)  # fmt: skip
-    result = run_in_workdir(args.workdir, spec, out=args.out, upload=not args.no_upload)
+    bar, interrupt = ProgressBar(), {"asked": False}
+
+    def progress(done, total):
+        bar(done, total)
+        if interrupt["asked"]:
+            raise KeyboardInterrupt  # between two ticks: the run ends cleanly
+
+    def on_sigint(signum, frame):
+        interrupt["asked"] = True
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        result = run_in_workdir(args.workdir, spec, out=args.out, upload=not args.no_upload, progress=progress)
+    except UploadFailed as exc:
+        sys.stderr.write(f"rpl: {exc}\n")
+        return EXIT_RESCUED
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        bar.close()
     where = (
         f"{result.upload.records} records of save mode {result.upload.mode} in {result.upload.path} "
         f"(table in {result.upload.reference})"
         if result.upload is not None
         else "no lab files written (--no-upload)"
     )
+    ran = f"{result.cycles} cycles of {result.points} points"
+    if not result.complete:
+        ran = f"{result.ticks_tracked} of {result.cycles * result.points} tracking ticks ({ran})"
     lines = [
-        f"{FLAG_NAMES.get(result.controller, result.controller)} on {result.trajectory.get('kind')}: "
-        f"{result.cycles} cycles of {result.points} points, {where}",
+        f"{FLAG_NAMES.get(result.controller, result.controller)} on {result.trajectory.get('kind')}: {ran}, {where}",
         f"{'joint':>6} {'2-norm of e [rad]':>18} {'max |e| [rad]':>14}",
     ]
     for j in range(2):
@@ -106,7 +181,17 @@ def _run(args) -> str:
         lines.append(
             f"pacing: {pace['late']} of {pace['ticks']} ticks late by more than a tick, worst {pace['worst_ms']:.2f} ms"
         )
-    return "\n".join(lines)
+    sys.stdout.write("\n".join(lines) + "\n")
+    if result.stopped:
+        sys.stderr.write(
+            f"rpl: run stopped for safety at {result.stopped}; the arm is inactive (zero torque), "
+            f"the statistics and the upload cover the {result.ticks_tracked} tracking ticks before\n"
+        )
+        return EXIT_SAFETY
+    if result.interrupted:
+        sys.stderr.write(f"rpl: interrupted after {result.ticks_tracked} tracking ticks; what was saved is kept\n")
+        return EXIT_INTERRUPTED
+    return EXIT_OK
 
 
 def _replay(args) -> str:
@@ -148,7 +233,7 @@ def _shell(args) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="rpl",
         description="The lab PC's RPL program for the emulated NSK arm: the interactive shell, headless runs, "
         "trajectories and lab files, replay of saved logs, plots and the thesis's experiment report.",
@@ -254,19 +339,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(exc: Exception) -> str:
+    text = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+    return " ".join(str(text).split()) or type(exc).__name__
+
+
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except UsageError as exc:
+        sys.stderr.write(f"rpl: {exc}\n")
+        return EXIT_REFUSED
     from nsklab.host.core.runner import RPLError
 
     try:
         message = args.run(args)
     except (TrajectoryError, LabFileError, RPLError, ValueError, OSError) as exc:  # RecordError is a ValueError
-        sys.stderr.write(f"rpl: {exc}\n")
-        return 2
+        sys.stderr.write(f"rpl: {_one_line(exc)}\n")
+        return EXIT_REFUSED
     except KeyboardInterrupt:
         sys.stderr.write("rpl: interrupted\n")
-        return 130
+        return EXIT_INTERRUPTED
     if isinstance(message, int):  # the command printed its own report
         return message
     if message:

@@ -1,11 +1,12 @@
 """Atomic file writing: a temporary file in the same folder, then rename.
-Never a half-written file; an earlier upload is kept as a numbered backup."""
+Never a half-written file; an earlier upload is kept, the whole set of its
+files together, as one numbered generation."""
 
 from __future__ import annotations
 
 import os
 
-from nsklab.firmware._common import write_atomically  # the one writer (firmware imports no other package)
+from nsklab.firmware._common import stage_file, write_atomically  # the one writer (firmware imports no other package)
 
 
 def write_text(path, text: str) -> None:
@@ -18,14 +19,41 @@ def write_bytes(path, data: bytes) -> None:
     write_atomically(path, data)
 
 
-def backup_existing(path) -> str | None:
-    """Rename an existing `path` to the first free `path.N` (N = 1, 2, ...);
-    returns the backup's name, or None when there was nothing to keep."""
-    path = os.fspath(path)
-    if not os.path.exists(path):
-        return None
-    n = 1
-    while os.path.exists(f"{path}.{n}"):
-        n += 1
-    os.replace(path, f"{path}.{n}")
-    return f"{path}.{n}"
+def write_generation(members) -> list[str]:
+    """Write a set of files as one generation.  `members` is a list of
+    (path, data, backup) with backup(n) the name of that file in generation
+    n.  Every new content is staged in a temporary file first (if that fails,
+    nothing is moved or replaced); then the files of the existing set are
+    renamed to the first generation n free for all of them, and the new
+    files are renamed into place in the order given.  Returns the backups'
+    names."""
+    staged = []
+    try:
+        for path, data, _ in members:
+            staged.append(stage_file(path, data))
+        n = 1
+        while any(os.path.exists(backup(n)) for _, _, backup in members):
+            n += 1
+        backups = []
+        for path, _, backup in members:
+            if os.path.exists(path):
+                os.replace(path, backup(n))
+                backups.append(backup(n))
+        for (path, _, _), tmp in zip(members, list(staged)):
+            os.replace(tmp, os.fspath(path))
+            staged.remove(tmp)
+        return backups
+    finally:
+        for tmp in staged:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+
+
+def replace_keeping_backup(path, data: bytes | str) -> str | None:
+    """Write `path` atomically, an existing file kept as `path.N` (the first
+    free N); the old file is moved only once the new content is on disk.
+    Returns the backup's name, or None."""
+    backups = write_generation([(path, data, lambda n: f"{os.fspath(path)}.{n}")])
+    return backups[0] if backups else None

@@ -10,6 +10,7 @@ import numpy as np
 
 from nsklab.firmware import PTS as FIRMWARE_ROWS  # servo.c's PTS: rows of the firmware's tables
 from nsklab.firmware import TS  # s, servo.c's Ts: the firmware's tick and Rpl.c's Ts
+from nsklab.firmware._common import as_float32
 from nsklab.traj import kinematics
 
 PI2 = 6.2831854  # Rpl.c's PI2, as the seed writes it
@@ -67,14 +68,22 @@ def sine(amp1=0.8, freq1=0.2, amp2=0.8, freq2=0.2) -> Trajectory:
     nPts = (int)(1.0 / (min(f1, f2) * Ts)) rows (0.2 Hz gives 2499, not 2500:
     0.2f is 0.20000000298...).  Values are C floats; each expression is
     evaluated in double, as the seed's double PI2 and sin/cos make it."""
-    for name, value in (("amp1", amp1), ("amp2", amp2)):
-        if not math.isfinite(float(value)):
-            raise TrajectoryError(f"{name} must be a finite number, got {value!r}")
-    _positive("freq1", freq1)
-    _positive("freq2", freq2)
-    a1, f1, a2, f2 = (float(np.float32(v)) for v in (amp1, freq1, amp2, freq2))
+    for name, value in (("amp1", amp1), ("amp2", amp2)):  # AMP1, AMP2 are C floats
+        if not math.isfinite(as_float32(float(value))):
+            raise TrajectoryError(f"{name} must be a finite number within float32, got {value!r}")
+    for name, value in (("freq1", freq1), ("freq2", freq2)):
+        _positive(name, value)
+        if not as_float32(float(value)) > 0:
+            raise TrajectoryError(f"{name} = {value!r} Hz is 0 as the C float the lab PC stores")
+    a1, f1, a2, f2 = (as_float32(float(v)) for v in (amp1, freq1, amp2, freq2))
     slowest = f1 if f1 < f2 else f2  # if(FREQ1<FREQ2)tmp1=FREQ1; else tmp1=FREQ2;
-    n = int(1.0 / (slowest * TS))  # nPts=1.0/(tmp1*Ts);
+    points = 1.0 / (slowest * TS)  # nPts=1.0/(tmp1*Ts);
+    if not points <= 10 * FILE_ROWS:  # inf for a frequency near float32's smallest
+        raise TrajectoryError(
+            f"a sine of {min(freq1, freq2):g} Hz needs {points:.3g} rows; traj.tra holds at most {FILE_ROWS} "
+            f"(the slowest frequency is {1 / (FILE_ROWS * TS):g} Hz)"
+        )
+    n = int(points)
     _check_rows(n, f"a sine of {min(freq1, freq2):g} Hz")
     f32 = np.float32
     rows = np.empty((n, 6), dtype=np.float32)

@@ -20,6 +20,7 @@ import os
 
 import numpy as np
 
+from nsklab.firmware._common import as_float32
 from nsklab.traj.atomic import write_text
 from nsklab.traj.cformat import g, parse_float32
 from nsklab.traj.generators import FILE_ROWS, FIRMWARE_ROWS, Trajectory
@@ -40,6 +41,16 @@ def finite_number(text: str, where: str, label: str = "") -> float:
         raise LabFileError(f"{where}: {named}{text!r} is not a number") from None
     if not math.isfinite(value):
         raise LabFileError(f"{where}: {named}{text} is not a finite number")
+    return value
+
+
+def finite_float32(text: str, where: str, label: str = "") -> float:
+    """finite_number(text), also finite as the C float the firmware (or the
+    lab PC's fscanf "%f") stores, or a LabFileError naming `where`."""
+    value = finite_number(text, where, label)
+    if not math.isfinite(as_float32(value)):
+        named = f"{label} = " if label else ""
+        raise LabFileError(f"{where}: {named}{text} is beyond float32 (|x| < 3.4e38): the firmware stores C floats")
     return value
 
 
@@ -71,7 +82,7 @@ def parse_tra(text: str, name: str = "traj.tra") -> np.ndarray:
         if len(fields) != 6:
             raise LabFileError(f"{name}:{number}: {len(fields)} columns, need 6 (q1 q2 dq1 dq2 ddq1 ddq2)")
         for field in fields:
-            finite_number(field, f"{name}:{number}")
+            finite_float32(field, f"{name}:{number}")
         texts.extend(fields)
     if rows == 0:
         raise LabFileError(f"{name}: no rows")

@@ -24,8 +24,9 @@ from collections import deque
 
 import numpy as np
 
-from nsklab.firmware import TS, AddressError
+from nsklab.firmware import TS, AddressError, checked_input
 from nsklab.host.core.recording import SAVE_WIDTHS, HostInput, Recorder, apply_input
+from nsklab.host.core.stages import describe
 from nsklab.plant import NSKArm, PlantError
 
 
@@ -48,9 +49,13 @@ class Pacer:
         self.worst = 0.0  # s
         self._histogram = [0] * self.BINS  # O(1) per tick, O(bins) per report: no long calls holding the GIL
 
+    SLOWEST, FASTEST = 1e-3, 1e4  # times real time; faster than that is 'max'
+
     def set_speed(self, speed: float | None) -> None:
-        if speed is not None and not (math.isfinite(speed) and speed > 0):
-            raise ValueError(f"speed must be a positive number or 'max', got {speed!r}")
+        if speed is not None and not (math.isfinite(speed) and self.SLOWEST <= speed <= self.FASTEST):
+            raise ValueError(
+                f"speed must be {self.SLOWEST:g} to {self.FASTEST:g} times real time, or 'max'; got {speed!r}"
+            )
         self.speed = speed
         self._anchor = None
 
@@ -96,7 +101,14 @@ class Pacer:
 
 class Executive:
     """Firmware + plant + the tick.  Thread-safe entry points: put(), key(),
-    pause(), resume(); everything else runs on the thread that calls tick()."""
+    pause(), resume(); everything else runs on the thread that calls tick().
+
+    Safety: a firmware fault (a non-finite or out-of-range torque, VI_faults),
+    a plant whose state stops being finite, a failing stage, or a tracking
+    error beyond `error_limit` while tracking stops the run: zero torque,
+    trigger off, RunStopped with the tick and the reason."""
+
+    error_limit = math.pi  # rad: half a turn off the trajectory is a runaway, not tracking
 
     def __init__(self, firmware, arm: NSKArm | None = None):
         self.fw = firmware
@@ -108,14 +120,20 @@ class Executive:
         self.sensor_stages: list = []  # stage(tick, pos1, pos2) -> (pos1, pos2), see stages.py
         self.actuator_stages: list = []  # stage(tick, u1, u2) -> (u1, u2)
         self._faults_seen = firmware.faults
+        self.report = lambda text: None  # one line about a host input that failed (the runner says it)
         self.history: deque = deque(maxlen=4000)  # (User1, User2) per tick for the strip chart
-        self.stopped: str | None = None
+        self.stopped: str | None = None  # why the last run was stopped for safety
+        self.stop_tick: int | None = None
 
     # -- host actions ------------------------------------------------------------
     def put(self, name: str, value, source: str = "program") -> None:
-        """PutFloat/PutInt by name: applied before the next tick."""
-        self.fw.variable(name)  # unknown names fail now, in the caller
-        self.submit(HostInput.write(name, value, source))
+        """PutFloat/PutInt by name: applied before the next tick.  The name and
+        the value are checked now, in the caller, as the firmware will store
+        them (checked_input): a refused value never reaches the queue."""
+        var = self.fw.variable(name)
+        if var.count != 1:
+            raise ValueError(f"{name} is a table of {var.count} values: load tables with load_tables()")
+        self.submit(HostInput.write(name, checked_input(var, value), source))
 
     def submit(self, host_input: HostInput) -> None:
         """Queue any host input (a write or a table load) for the next tick."""
@@ -169,7 +187,10 @@ class Executive:
         with self._lock:
             actions, self._queue = list(self._queue), deque()
         for host_input in actions:
-            self._apply(host_input)
+            try:
+                self._apply(host_input)
+            except Exception as exc:  # the tick never dies: the action ends itself
+                self.report(f"host input {host_input.name or 'tables'} refused, not applied: {exc}")
 
     def _apply(self, host_input: HostInput) -> None:
         apply_input(self.fw, host_input)
@@ -178,33 +199,53 @@ class Executive:
 
     # -- the tick ----------------------------------------------------------------
     def tick(self) -> tuple[int, int]:
-        """One 2 ms tick; raises RunStopped (arm made inactive) on a fault."""
+        """One 2 ms tick; raises RunStopped (arm made inactive) on a fault,
+        after the tick's bookkeeping: the tick count and the record stay
+        consistent whatever happens."""
         self._drain()
+        why = None
         pos1, pos2 = self.arm.counts()
-        for stage in self.sensor_stages:
-            pos1, pos2 = stage(self.tick_count, pos1, pos2)
+        pos1, pos2, why = self._through(self.sensor_stages, "sensor", pos1, pos2)
         recorder = self.recorder
         if recorder is not None:
             recorder.position(pos1, pos2)
         u1, u2 = self.fw.tick(pos1, pos2)
         if self.actuator_stages:
-            for stage in self.actuator_stages:
-                u1, u2 = stage(self.tick_count, u1, u2)
+            u1, u2, failed = self._through(self.actuator_stages, "actuator", u1, u2)
+            why = why or failed
             if recorder is not None:
                 recorder.actuation(u1, u2)
+        if self.fw["Host_Trigger"] == 1.0:  # tracking: a runaway error is a safety stop
+            e1, e2 = self.fw["err1"], self.fw["err2"]
+            if not (abs(e1) <= self.error_limit and abs(e2) <= self.error_limit):
+                why = why or (f"tracking error ({e1:.6g}, {e2:.6g}) rad beyond the safety limit of "
+                              f"{self.error_limit:g} rad (check the trajectory's values)")  # fmt: skip
         faults = self.fw.faults
         if faults != self._faults_seen:
             self._faults_seen = faults
-            self._make_safe(f"firmware fault (VI_faults = {faults}): a non-finite torque was stopped at the D/A")
+            why = why or f"firmware fault (VI_faults = {faults}): a non-finite torque was stopped at the D/A"
         try:
-            self.arm.step(u1, u2)
+            self.arm.step(*((0, 0) if why else (u1, u2)))  # a faulty tick holds zero torque
         except PlantError as exc:
-            self._make_safe(str(exc))
+            why = why or str(exc)
         self.tick_count += 1
         self.history.append((self.fw["User1"], self.fw["User2"]))
         if recorder is not None:
             recorder.after_tick(self.tick_count, self.fw["k"], SAVE_WIDTHS.get(self.fw["iSave"]))
+        if why:
+            self._make_safe(f"tick {self.tick_count - 1} (t = {(self.tick_count - 1) * TS:.3f} s): {why}")
         return u1, u2
+
+    def _through(self, stages: list, kind: str, a: int, b: int):
+        """(a, b) through a list of stages; a stage that raises is taken out
+        and named (the run then stops safely)."""
+        for stage in list(stages):
+            try:
+                a, b = stage(self.tick_count, a, b)
+            except Exception as exc:
+                stages.remove(stage)
+                return a, b, f"{kind} stage {describe(stage)} failed and was removed: {exc}"
+        return a, b, None
 
     def start_recording(self) -> None:
         """Record from now on: the firmware snapshot, then every tick's inputs."""
@@ -225,11 +266,19 @@ class Executive:
         for name, value in (("VF_controlflag", 100.0), ("Host_Trigger", 0.0), ("u1", 0), ("u2", 0)):
             self.fw[name] = value
             if self.recorder is not None:  # applied before the next tick, like any host action
-                self.recorder.record_input(self.tick_count + 1, HostInput.write(name, value, "safety"))
+                self.recorder.record_input(self.tick_count, HostInput.write(name, value, "safety"))
         if not all(np.isfinite(self.arm.q)) or not all(np.isfinite(self.arm.qd)):
             self.arm.reset()
         self.stopped = why
+        self.stop_tick = self.tick_count - 1
         raise RunStopped(why)
+
+    def make_safe_quietly(self, why: str) -> None:
+        """_make_safe without the exception (for a host that caught a bug)."""
+        try:
+            self._make_safe(why)
+        except RunStopped:
+            pass
 
     @property
     def time(self) -> float:

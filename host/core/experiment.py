@@ -30,31 +30,57 @@ from nsklab.host.core.session import Session
 from nsklab.host.core.spec import ExperimentSpec, section_5_2_gains
 from nsklab.plant import NSKArm
 
+PROGRESS_TICKS = 5000  # tracking ticks between progress calls (10 s of emulated time)
+
 ESTIMATES = ("VF_p1", "VF_p2", "VF_p3", "VF_f1", "VF_f2", "VF_g1", "VF_g2", "VF_beta01", "VF_beta11",
              "VF_beta31", "VF_beta02", "VF_beta12", "VF_beta32", "VF_z01", "VF_z11", "VF_z02", "VF_z12")  # fmt: skip
 
 
+KEEP_TICKS = 1_000_000
+"""Per-tick arrays (errors, estimates) are kept for runs of up to this many
+tracking ticks (16 MB of errors); longer runs keep only running sums, so a
+run's memory does not grow with its length."""
+
+
 @dataclass
 class RunResult:
+    """What a run gave.  errors: (ticks, 2) rad per tracking tick, None for a
+    run longer than KEEP_TICKS; norm2 and max_abs [rad] cover the tracking
+    ticks that ran (all of them, or those before a stop)."""
+
     spec: ExperimentSpec
     controller: int
     trajectory: dict
     cycles: int
     points: int
-    errors: np.ndarray  # (ticks, 2) rad
+    errors: np.ndarray | None
     estimates: dict  # name -> (ticks,) of VF_p1.. etc. per tracking tick
     pacing: dict
     wall_s: float
     session: Session  # the firmware and the record, for the lab files
+    ticks_tracked: int = 0
+    stopped: str | None = None  # why the run was stopped for safety
+    stop_tick: int | None = None  # the executive's tick of the stop
+    interrupted: bool = False  # Ctrl-C (or a progress callback) ended it early
+    sum_squares: tuple[float, float] = (0.0, 0.0)
+    peaks: tuple[float, float] = (0.0, 0.0)
     upload: object = None  # nsklab.host.lab.files.Upload once the lab files are written
 
     @property
+    def complete(self) -> bool:
+        return not self.stopped and not self.interrupted
+
+    @property
     def norm2(self) -> np.ndarray:
-        return np.sqrt((self.errors**2).sum(axis=0))
+        if self.errors is not None:
+            return np.sqrt((self.errors**2).sum(axis=0))
+        return np.sqrt(np.array(self.sum_squares))
 
     @property
     def max_abs(self) -> np.ndarray:
-        return np.abs(self.errors).max(axis=0)
+        if self.errors is not None:
+            return np.abs(self.errors).max(axis=0) if len(self.errors) else np.zeros(2)
+        return np.array(self.peaks)
 
 
 def trajectory_rows(spec: ExperimentSpec, workdir=".") -> tuple[np.ndarray, int, dict]:
@@ -69,9 +95,12 @@ def trajectory_rows(spec: ExperimentSpec, workdir=".") -> tuple[np.ndarray, int,
     return rows, traj.cycle_points(rows), {"kind": "file", "file": str(path)}
 
 
-def run(spec: ExperimentSpec, workdir=".", stages=None) -> RunResult:
+def run(spec: ExperimentSpec, workdir=".", stages=None, progress=None) -> RunResult:
     """Run `spec` headless; `stages` = (sensor, actuator) lists of tick
-    stages (nsklab.host.core.stages)."""
+    stages (nsklab.host.core.stages); `progress(done, total)` is called
+    between ticks every PROGRESS_TICKS tracking ticks (a KeyboardInterrupt
+    from it, or from Ctrl-C, ends the run between two ticks with the arm
+    made safe and what was saved kept)."""
     rows, points, description = trajectory_rows(spec, workdir)
     arm = NSKArm(**{k: v for k, v in spec.arm_kwargs().items() if v is not None})
     arm.reset(q=(float(rows[0, 0]), float(rows[0, 1])))
@@ -81,9 +110,14 @@ def run(spec: ExperimentSpec, workdir=".", stages=None) -> RunResult:
     if stages is not None:
         ex.sensor_stages[:], ex.actuator_stages[:] = stages
     cycles, flag = spec.cycles, spec.controller_flag
-    errors = np.empty((cycles * points, 2))
-    estimates = {name: np.empty(cycles * points) for name in ESTIMATES} if spec.keep_estimates else {}
+    total = cycles * points
+    keep = total <= KEEP_TICKS
+    errors = np.empty((total, 2)) if keep else None
+    estimates = {name: np.empty(total) for name in ESTIMATES} if spec.keep_estimates and keep else {}
     gains = section_5_2_gains() if spec.gains is None else spec.gains
+    stats = {"done": 0, "s1": 0.0, "s2": 0.0, "m1": 0.0, "m2": 0.0}
+    if ex.recorder is not None:
+        ex.recorder.close_when_full = True  # the run never empties the buffer: later ticks cannot be uploaded
 
     def program():
         yield from session.set_current_ref()
@@ -107,11 +141,20 @@ def run(spec: ExperimentSpec, workdir=".", stages=None) -> RunResult:
         ex.put("iSave", int(spec.save_mode))  # save from this tick (a cycle start) on
         ex.put("VF_csaveflag", float(spec.save_mode))
         ex.put("k", 0)
-        for n in range(cycles * points):
+        for n in range(total):
             yield Ticks(1)
-            errors[n] = fw["err1"], fw["err2"]
-            for name in estimates:
-                estimates[name][n] = fw[name]
+            e1, e2 = fw["err1"], fw["err2"]
+            if keep:
+                errors[n] = e1, e2
+                for name in estimates:
+                    estimates[name][n] = fw[name]
+            else:
+                stats["s1"] += e1 * e1
+                stats["s2"] += e2 * e2
+                stats["m1"], stats["m2"] = max(stats["m1"], abs(e1)), max(stats["m2"], abs(e2))
+            stats["done"] = n + 1
+            if progress is not None and (n + 1) % PROGRESS_TICKS == 0:
+                progress(n + 1, total)
         session.keep_saved()
         yield from session.set_current_ref()
         ex.slave_trigger(0.0)
@@ -119,10 +162,27 @@ def run(spec: ExperimentSpec, workdir=".", stages=None) -> RunResult:
         yield Ticks(1)
 
     start = time.perf_counter()
-    session.runner.run(program(), "run")
+    interrupted = False
+    try:
+        session.runner.run(program(), "run")
+    except KeyboardInterrupt:  # between two ticks (the program's progress call) or a Ctrl-C
+        interrupted = True
+        session.runner.cancel_program()
+        session.keep_saved()
+        ex.make_safe_quietly("interrupted")
     wall = time.perf_counter() - start
-    return RunResult(spec, flag, description, cycles, points, errors, estimates, session.runner.pacer.report(), wall,
-                     session)  # fmt: skip
+    done = stats["done"]
+    if progress is not None and not interrupted:
+        progress(done, total)
+    if keep:
+        errors = errors[:done]
+        estimates = {name: values[:done] for name, values in estimates.items()}
+    result = RunResult(spec, flag, description, cycles, points, errors, estimates, session.runner.pacer.report(),
+                       wall, session, ticks_tracked=done, interrupted=interrupted,
+                       sum_squares=(stats["s1"], stats["s2"]), peaks=(stats["m1"], stats["m2"]))  # fmt: skip
+    if ex.stopped and not interrupted:
+        result.stopped, result.stop_tick = ex.stopped, ex.stop_tick
+    return result
 
 
 __all__ = ["ESTIMATES", "RunResult", "run", "trajectory_rows"]

@@ -17,12 +17,14 @@ lab room's business; nothing here reads or writes a file.
 
 from __future__ import annotations
 
+import os
+import tempfile
 from array import array
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from nsklab.firmware import SAVE_LAYOUTS
+from nsklab.firmware import SAVE_GUARD, SAVE_LAYOUTS
 from nsklab.traj import load_rows
 
 SAVE_WIDTHS = {mode: len(names) for mode, names in SAVE_LAYOUTS.items()}
@@ -91,30 +93,103 @@ def replay_inputs(fw, positions, schedule: InputSchedule):
     return fw
 
 
+class PairLog:
+    """An append-only log of int32 pairs (resolver or D/A counts, one pair a
+    tick): in memory up to `chunk` pairs, then spilled to an anonymous
+    temporary file, so that a session of any length holds at most `chunk`
+    pairs in memory (8 bytes a tick go to disk: 14 MB an hour at real time)."""
+
+    def __init__(self, chunk: int = 1 << 18):
+        self.chunk = int(chunk)
+        self.tail = array("i")  # the pairs not yet spilled, flat
+        self._file = None
+        self._spilled = 0  # pairs in the file
+        self._read_only = False
+
+    def append(self, a: int, b: int) -> None:
+        tail = self.tail
+        tail.append(a)
+        tail.append(b)
+        if len(tail) >= 2 * self.chunk:
+            self._spill()
+
+    def _spill(self) -> None:
+        if not self.tail:
+            return
+        if self._read_only:
+            raise RuntimeError("a frozen PairLog does not grow")
+        if self._file is None:
+            self._file = tempfile.TemporaryFile(prefix="nsklab-record-")
+        self._file.seek(0, os.SEEK_END)
+        self.tail.tofile(self._file)
+        self._file.flush()
+        self._spilled += len(self.tail) // 2
+        del self.tail[:]
+
+    def __len__(self) -> int:
+        return self._spilled + len(self.tail) // 2
+
+    def frozen(self) -> PairLog:
+        """A read-only copy of the pairs so far: later appends do not change it."""
+        copy = PairLog(self.chunk)
+        if self._file is None:
+            copy.tail = array("i", self.tail)
+        else:
+            self._spill()
+            copy._file, copy._spilled = self._file, self._spilled
+        copy._read_only = True
+        return copy
+
+    def as_array(self) -> np.ndarray:
+        """(n, 2) int32; a spilled log is a read-only memory map of its file."""
+        tail = np.frombuffer(self.tail.tobytes(), dtype=np.int32).reshape(-1, 2)
+        if self._file is None:
+            return tail
+        spilled = np.memmap(self._file, dtype=np.int32, mode="r", shape=(self._spilled, 2))
+        return spilled if not len(tail) else np.concatenate([spilled, tail])
+
+
 @dataclass
 class Recorder:
-    """Collects a session's inputs from the moment it starts."""
+    """Collects a session's inputs from the moment it starts.
+
+    With `close_when_full` (a headless run, which never empties the save
+    buffer) recording ends once TF_output is full (k >= SAVE_GUARD): no
+    later tick can change what an upload writes, so the record stays
+    bounded however long the run goes on."""
 
     snapshot: bytes
     start_tick: int
-    positions: array = field(default_factory=lambda: array("i"))
+    chunk_ticks: int = 1 << 18
     actions: list = field(default_factory=list)  # (tick since start, name, value, source)
     table_loads: list = field(default_factory=list)  # (tick since start, (n, 6) float32 rows)
     record_ticks: dict = field(default_factory=dict)  # record index -> tick it was saved at
     last_k: int = 0
-    applied: array | None = None  # D/A counts after the actuator stage, when one is present
+    close_when_full: bool = False
+    closed: bool = False
+    positions: PairLog = None  # resolver counts the firmware saw, one pair a tick
+    applied: PairLog | None = None  # D/A counts after the actuator stage, when one is present
+
+    def __post_init__(self):
+        if self.positions is None:
+            self.positions = PairLog(self.chunk_ticks)
 
     def position(self, pos1: int, pos2: int) -> None:
-        self.positions.append(pos1)
-        self.positions.append(pos2)
+        if not self.closed:
+            self.positions.append(pos1, pos2)
 
     def actuation(self, u1: int, u2: int) -> None:
+        if self.closed:
+            return
         if self.applied is None:  # the first tick with an actuator stage: the earlier ones passed u through
-            self.applied = array("i", [0] * (2 * (self.ticks() - 1)))
-        self.applied.append(u1)
-        self.applied.append(u2)
+            self.applied = PairLog(self.chunk_ticks)
+            for _ in range(self.ticks() - 1):
+                self.applied.append(0, 0)
+        self.applied.append(u1, u2)
 
     def record_input(self, tick: int, host_input: HostInput) -> None:
+        if self.closed:
+            return
         if host_input.rows is not None:
             self.table_loads.append((tick - self.start_tick, host_input.rows))
         else:
@@ -122,25 +197,35 @@ class Recorder:
 
     def after_tick(self, tick: int, k: int, width: int | None) -> None:
         """Note which records the tick that just ran saved (k grew)."""
+        if self.closed:
+            return
         if width and k > self.last_k:
             for r in range(self.last_k // width, k // width):
                 self.record_ticks[r] = tick - 1 - self.start_tick
         self.last_k = k
+        if self.close_when_full and k >= SAVE_GUARD:
+            self.closed = True
 
     def ticks(self) -> int:
-        return len(self.positions) // 2
+        return len(self.positions)
+
+    def positions_array(self) -> np.ndarray:
+        return self.positions.as_array()
 
     def frozen(self) -> Recorder:
         """A copy that later ticks do not change (for a background upload)."""
         return Recorder(
             self.snapshot,
             self.start_tick,
-            array("i", self.positions),
+            self.chunk_ticks,
             list(self.actions),
             list(self.table_loads),
             dict(self.record_ticks),
             self.last_k,
-            None if self.applied is None else array("i", self.applied),
+            self.close_when_full,
+            True,
+            self.positions.frozen(),
+            None if self.applied is None else self.applied.frozen(),
         )
 
 

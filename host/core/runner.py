@@ -62,6 +62,7 @@ class Runner:
         self.error: str | None = None
         self.after_tick: list[Callable[[int], None]] = []  # hooks: scripted keys, recorders
         self._lock = threading.Lock()
+        executive.report = self.say
 
     # -- messages ------------------------------------------------------------------
     def say(self, text: str) -> None:
@@ -106,11 +107,12 @@ class Runner:
             except StopIteration:
                 with self._lock:
                     self.program, self._wait = None, None
-            except (RPLError, ValueError, KeyError, OSError) as exc:
+            except Exception as exc:  # the tick never dies: a failing procedure ends itself
                 self._fail(exc)
 
     def _fail(self, exc: Exception) -> None:
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+        message = (str(message).splitlines() or [type(exc).__name__])[0]  # one line
         self.error = f"{self.program_name}: {message}"
         with self._lock:
             if self.program is not None:
@@ -131,9 +133,13 @@ class Runner:
             self.ex.tick()
         except RunStopped as exc:
             self.cancel_program()
-            self.say(f"run stopped, arm inactive (zero torque): {exc}")
-        for hook in self.after_tick:
-            hook(self.ex.tick_count)
+            self.say(f"run stopped for safety, arm inactive (zero torque): {exc}")
+        for hook in list(self.after_tick):
+            try:
+                hook(self.ex.tick_count)
+            except Exception as exc:  # a failing hook ends itself
+                self.after_tick.remove(hook)
+                self.say(f"after-tick hook {getattr(hook, '__name__', hook)!r} failed and was removed: {exc}")
 
     def run(self, generator, name: str = "program") -> None:
         """Drive `generator` to its end on this thread (headless)."""
@@ -154,7 +160,12 @@ class Runner:
             if self._paused.is_set():
                 time.sleep(0.01)
                 continue
-            self.step()
+            try:
+                self.step()
+            except Exception as exc:  # a bug, not a fault: one line, the arm made safe, ticking goes on
+                self.cancel_program()
+                self.ex.make_safe_quietly(f"internal error: {type(exc).__name__}: {exc}")
+                self.say(f"internal error, arm inactive (zero torque): {type(exc).__name__}: {exc}")
 
     def stop(self) -> None:
         self._stop.set()

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from nsklab.firmware import VARIABLES, FirmwareError
 from nsklab.firmware._common import checked_value
 from nsklab.host.core.controllers import controller_flag
+from nsklab.host.core.executive import Pacer
 from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, MODELS, ArmParameters, DriveParameters, LuGreParameters
 
 # Section 5.2's gains and initial estimates, as an addresss.c gives them.
@@ -42,6 +43,8 @@ _SCALARS = {v.name: v for v in VARIABLES if v.count == 1}
 _ARM_FIELDS = tuple(f.name for f in dataclasses.fields(ArmParameters))
 _DRIVE_FIELDS = tuple(f.name for f in dataclasses.fields(DriveParameters))
 _LUGRE_FIELDS = tuple(f.name for f in dataclasses.fields(LuGreParameters))
+MAX_CYCLES = 2**24  # VF_CYCNUM is a float32: whole numbers are exact up to 2^24
+
 _EXPERIMENT_FIELDS = {"controller", "traj", "payload", "friction", "cycles", "save_mode"}
 _PLANT_SCALARS = {"plant.payload": "payload", "plant.payload_at": "payload_at"}
 
@@ -94,8 +97,9 @@ def checked_setting(name: str, value) -> float:
             "no firmware variable", "no parameter"))  # fmt: skip
     parts = name.split(".")
     if name == "plant.substeps":
-        if isinstance(value, bool) or not isinstance(value, numbers.Real) or value != int(value) or value < 1:
-            raise ValueError(f"plant.substeps takes a whole number >= 1, got {value!r}")
+        if (isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value)
+                or value != int(value) or not 1 <= value <= 1024):  # fmt: skip
+            raise ValueError(f"plant.substeps takes a whole number from 1 to 1024, got {value!r}")
         return int(value)
     known = (
         (len(parts) == 2 and parts[1] in (*_ARM_FIELDS, "resolver_noise"))
@@ -141,8 +145,11 @@ class ExperimentSpec:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Integral):
                 raise ValueError(f"{name} must be a whole number, got {value!r}")
-        if self.cycles < 1 or self.warmup_cycles < 0:
-            raise ValueError(f"cycles must be >= 1 and warmup_cycles >= 0, got {self.cycles}, {self.warmup_cycles}")
+        if not (1 <= self.cycles and 0 <= self.warmup_cycles and self.cycles + self.warmup_cycles <= MAX_CYCLES):
+            raise ValueError(
+                f"cycles must be 1 to {MAX_CYCLES} in all (VF_CYCNUM is a float32), warmup_cycles >= 0; "
+                f"got {self.cycles}, {self.warmup_cycles}"
+            )
         if not 0 <= self.save_mode <= 18:
             raise ValueError(f"save mode must be 0-18, got {self.save_mode}")
         if self.friction not in MODELS:
@@ -153,8 +160,8 @@ class ExperimentSpec:
             raise ValueError(f"payload must be >= 0 kg, got {self.payload!r}")
         if self.payload_at is not None and _finite("payload_at", self.payload_at) < 0:
             raise ValueError(f"payload_at must be >= 0 s, got {self.payload_at!r}")
-        if self.speed is not None and not (_finite("speed", self.speed) > 0):
-            raise ValueError(f"speed must be a positive number or None (as fast as possible), got {self.speed!r}")
+        if self.speed is not None:
+            Pacer(self.speed)  # the executive's bounds: one check
         if self.impl not in ("c", "reference"):
             raise ValueError(f"unknown firmware implementation {self.impl!r}: c or reference")
         for name, value in self.settings:

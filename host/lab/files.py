@@ -38,24 +38,26 @@ aaaref.c -- the reference table
 
 from __future__ import annotations
 
-import math
 import os
 import re
 from dataclasses import dataclass
 
 import numpy as np
 
-from nsklab.firmware import OUTPUT_WORDS, SAVE_LAYOUTS, T2C, TS, FirmwareLike
+from nsklab.firmware import OUTPUT_WORDS, SAVE_LAYOUTS, T2C, TS, FirmwareLike, checked_input
 from nsklab.host.core.recording import save_mode_of
 from nsklab.traj import LabFileError, parse_tra, read_tra, tra_text, write_tra
-from nsklab.traj.atomic import backup_existing, write_text
+from nsklab.traj.atomic import write_generation, write_text
 from nsklab.traj.cformat import g, parse_float32
-from nsklab.traj.tra import finite_number
+from nsklab.traj.tra import finite_float32, finite_number
 
 T2C_F32 = tuple(np.float32(x) for x in T2C)  # t2c_1, t2c_2 as the firmware stores them
 
 SAVE_MODES: dict[int, tuple[str, ...]] = SAVE_LAYOUTS
 """savedata()'s values of each save mode, in order: the C's own table."""
+
+INPUT_NAMES = ("traj.tra", "aaa.c", "addresss.c", "address.c", "aaaref.c")
+"""What a session reads (aaaref.c is the upload's own reference table): no upload may be named so."""
 
 UNITS = {
     "err1": "rad", "err2": "rad", "dq1": "rad/s", "dq2": "rad/s", "ddq1": "rad/s^2", "ddq2": "rad/s^2",
@@ -116,10 +118,13 @@ def parse_experiment(text: str, name: str = "aaa.c") -> Experiment:
         raise LabFileError(f"{name}:{tokens[7][1]}: unexpected {tokens[7][0]!r} after the file name")
     values = []
     for (token, line), field in zip(tokens[:6], fields):
-        finite_number(token, f"{name}:{line}", field)
+        finite_float32(token, f"{name}:{line}", field)  # the lab PC's fscanf("%f") stores C floats
         values.append(token)
     amp1, freq1, amp2, freq2, ctr, save = (float(v) for v in parse_float32(values))
     saveto = _dos_name(tokens[6][0]) if len(tokens) == 7 else "aaact.c"
+    if saveto.lower() in INPUT_NAMES:
+        raise LabFileError(f"{name}:{tokens[6][1]}: saveto {saveto} is an input of the lab session; the upload would "
+                           "overwrite it -- name another file (e.g. aaact.c)")  # fmt: skip
     return Experiment(amp1, freq1, amp2, freq2, ctr, save, saveto)
 
 
@@ -253,9 +258,10 @@ def check_parameters(fw, entries: list[AddressEntry], name: str = "addresss.c") 
                 f"{name}:{e.line}: addr_{e.name} = 0x{e.address:08X} is {other} in this firmware "
                 f"(its {e.name} is at 0x{fw.address(e.name):08X}): a map from another build?"
             )
-        if fw.variable(e.name).kind != "f" and e.value != int(e.value):
-            raise LabFileError(f"{name}:{e.line}: {e.name} is an integer variable; {g(e.value)} is not a whole number")
-        writes.append((e.name, e.value if fw.variable(e.name).kind == "f" else int(e.value)))
+        try:  # the one check at the boundary, as the firmware will store the value
+            writes.append((e.name, checked_input(fw.variable(e.name), e.value)))
+        except ValueError as exc:
+            raise LabFileError(f"{name}:{e.line}: {exc}") from None
     return writes
 
 
@@ -349,14 +355,21 @@ def capture(fw, points: int | None = None, k: int | None = None, mode: int | Non
     return SavedData(mode, saved_records(fw, k, mode), tables, points)
 
 
+def upload_members(data: SavedData, path, reference) -> list[tuple]:
+    """The lab files of an upload as write_generation() members: aaact.c and
+    aaaref.c, each with its name in generation n (aaact.c.n, aaaref.c.n)."""
+    path, reference = os.fspath(path), os.fspath(reference)
+    return [
+        (path, upload_text(data.mode, data.records), lambda n: f"{path}.{n}"),
+        (reference, reference_text(data.tables, data.points), lambda n: f"{reference}.{n}"),
+    ]
+
+
 def write_upload(data: SavedData, path="aaact.c", reference="aaaref.c") -> Upload:
-    """Write captured data: `path` and `reference` atomically, earlier files
-    kept as numbered backups."""
-    text, ref = upload_text(data.mode, data.records), reference_text(data.tables, data.points)
-    backups = tuple(b for b in (backup_existing(path), backup_existing(reference)) if b)
-    write_text(path, text)
-    write_text(reference, ref)
-    return Upload(data.mode, len(data.records), os.fspath(path), os.fspath(reference), backups)
+    """Write captured data: `path` and `reference` as one generation (the
+    earlier pair kept together as aaact.c.N, aaaref.c.N)."""
+    backups = write_generation(upload_members(data, path, reference))
+    return Upload(data.mode, len(data.records), os.fspath(path), os.fspath(reference), tuple(backups))
 
 
 def upload(fw, path="aaact.c", reference="aaaref.c", points: int | None = None) -> Upload:
@@ -400,6 +413,8 @@ def parse_reference(text: str, name: str = "aaaref.c") -> dict[str, np.ndarray]:
         if len(fields) != 7:
             raise LabFileError(f"{name}:{number}: {len(fields)} columns, need 7 ({' '.join(columns)})")
         rows.append([finite_number(field, f"{name}:{number}") for field in fields])
+    if not rows:
+        raise LabFileError(f"{name}: no rows (the reference table holds one row per point of the cycle)")
     data = np.array(rows, dtype=np.float64).reshape(len(rows), 7)
     return {c: data[:, n] for n, c in enumerate(columns)}
 

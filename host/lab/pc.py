@@ -15,10 +15,16 @@ the port says so:
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import os
+import tempfile
 import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from nsklab import traj
 from nsklab.firmware import T2C, Firmware, build_info, write_address_c
@@ -30,9 +36,9 @@ from nsklab.host.core.session import Session
 from nsklab.host.core.spec import SECTION_5_2, ExperimentSpec
 from nsklab.host.core.stages import describe
 from nsklab.host.lab import files as labfiles
-from nsklab.host.lab.record import emulator_version, record_name, sidecar_name, write_record, write_sidecar
+from nsklab.host.lab.record import emulator_version, record_bytes, record_name, sidecar_name
 from nsklab.plant import NSKArm
-from nsklab.traj.atomic import write_text
+from nsklab.traj.atomic import replace_keeping_backup, write_generation, write_text
 
 
 def init_workdir(folder, overwrite: bool = False) -> list[str]:
@@ -74,8 +80,14 @@ class LabPC(Session):
         self.background_uploads = False  # the shell writes uploads off the executive thread
 
     def path(self, name) -> Path:
-        p = Path(name)
-        return p if p.is_absolute() else self.workdir / p
+        """`name` in the working folder; a name that leads outside it (an
+        absolute path, ``..``) is refused, as aaa.c's saveto is confined."""
+        p = self.workdir / Path(name)
+        root = self.workdir.resolve()
+        if Path(name).is_absolute() or not (p.resolve() == root or root in p.resolve().parents):
+            raise labfiles.LabFileError(f"{name}: files are read and written inside the working folder {self.workdir}; "
+                                        "give a name in it (e.g. aaact.c)")  # fmt: skip
+        return p
 
     # -- RPL procedures with files (generators) ---------------------------------------------
     def read_parameter(self, name="addresss.c"):
@@ -100,8 +112,12 @@ class LabPC(Session):
         self.say(f"{name}: {len(rows)} rows, {self.points} points per cycle")
 
     def download(self, trajectory: traj.Trajectory, name="traj.tra"):
-        """Write a generated trajectory to traj.tra and read it back (Download_sin)."""
-        traj.write_tra(self.path(name), trajectory)
+        """Write a generated trajectory to traj.tra and read it back (Download_sin).
+        An earlier traj.tra is kept as traj.tra.N, moved only once the new
+        file is on disk (and never when the procedure is refused)."""
+        backup = replace_keeping_backup(self.path(name), traj.tra_text(trajectory))
+        if backup:
+            self.say(f"earlier {name} kept as {os.path.basename(backup)}")
         yield from self.read_traj_from_file(name)
         self.points = trajectory.points
         self.trajectory_info = dict(trajectory.params, points=trajectory.points)
@@ -128,13 +144,14 @@ class LabPC(Session):
         """Upload_Table1(): what was saved to `name`, the table to `reference`.
         The data is copied at once; with `background` the files are formatted
         and written on another thread, so that the ticks are not held up."""
+        check_upload_target(self.path(name), self.path(reference))  # before anything is copied or moved
         pending = capture_upload(self, name, reference)
 
         def write():
             try:
-                up = write_upload_set(pending, self.path(name), self.path(reference))
-            except OSError as exc:
-                self.say(f"upload to {name} failed: {exc}")
+                up = write_or_rescue(pending, self.path(name), self.path(reference))
+            except OSError as exc:  # UploadFailed names the rescue file
+                self.say(str(exc))
                 return None
             self.uploads.append(up)
             backups = f" (earlier kept as {', '.join(os.path.basename(b) for b in up.backups)})" if up.backups else ""
@@ -209,15 +226,106 @@ def capture_upload(session: Session, name="aaact.c", reference="aaaref.c") -> Pe
     return PendingUpload(data, recorder, sidecar_info(session, data, name, reference))
 
 
+INPUT_FILES = ("traj.tra", "aaa.c", "addresss.c", "address.c")
+"""The lab files a session reads: an upload never replaces one of them."""
+
+
+def set_paths(path, reference) -> dict[str, Path]:
+    """The files of one upload: aaact.c, aaaref.c, the sidecar and the record."""
+    path = Path(path)
+    return {"upload": path, "reference": Path(reference), "sidecar": Path(sidecar_name(path)),
+            "record": Path(record_name(path))}  # fmt: skip
+
+
+def check_upload_target(path, reference, inputs=()) -> None:
+    """Before a run: the upload's folder exists and can be written, and none
+    of its files is a folder, another member of the set or an input of the
+    session (`inputs`, and the working folder's INPUT_FILES).  Raises
+    LabFileError naming the file and what to do."""
+    paths = set_paths(path, reference)
+    folder = paths["upload"].resolve().parent
+    protected = {Path(p).resolve() for p in inputs}
+    for base in {folder, paths["reference"].resolve().parent}:
+        protected |= {(base / name).resolve() for name in INPUT_FILES}
+    for p in paths.values():
+        parent = p.resolve().parent
+        if not parent.is_dir():
+            raise labfiles.LabFileError(f"{p}: the folder {p.parent} does not exist (create it first)")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise labfiles.LabFileError(f"{p}: the folder {p.parent} cannot be written (choose another --out)")
+        if p.is_dir():
+            raise labfiles.LabFileError(f"{p}: is a folder; the upload needs a file name (e.g. aaact.c)")
+        if p.resolve() in protected:
+            raise labfiles.LabFileError(
+                f"{p}: is an input of this session ({p.name}); the upload would overwrite it -- choose another name"
+            )
+    if paths["upload"].resolve() == paths["reference"].resolve():
+        raise labfiles.LabFileError(
+            f"{paths['upload']}: the upload and its reference table would be the same file; choose another name"
+        )
+
+
 def write_upload_set(pending: PendingUpload, path, reference) -> labfiles.Upload:
-    """Write aaact.c, aaaref.c, the record and the sidecar of `pending`."""
-    up = labfiles.write_upload(pending.data, path, reference)
+    """Write aaact.c, aaaref.c, the record and the sidecar of `pending` as
+    one generation: every file staged first, the earlier set kept whole
+    (aaact.c.N, aaaref.c.N, aaact.c.N.json, aaact.c.N.rec.npz), then the new
+    files put in place, the sidecar last; the sidecar holds the sha256 of
+    each file of its set."""
+    paths = set_paths(path, reference)
+    members = labfiles.upload_members(pending.data, paths["upload"], paths["reference"])
+    up, ref = os.fspath(paths["upload"]), os.fspath(paths["reference"])
+    info = dict(pending.info)
+    digests = {os.path.basename(m[0]): hashlib.sha256(m[1].encode()).hexdigest() for m in members}
     if pending.recorder is not None:
-        info = dict(pending.info)
-        info["record_sha256"] = write_record(record_name(path), pending.recorder, pending.data.records)
+        data = record_bytes(pending.recorder, pending.data.records)
+        members.append((os.fspath(paths["record"]), data, lambda n: record_name(f"{up}.{n}")))
+        digests[paths["record"].name] = info["record_sha256"] = hashlib.sha256(data).hexdigest()
         info["record_ticks"] = pending.recorder.ticks()
-        write_sidecar(sidecar_name(path), info)
-    return up
+    info["sha256"] = digests
+    sidecar = json.dumps(info, indent=2, sort_keys=True) + "\n"
+    members.append((os.fspath(paths["sidecar"]), sidecar, lambda n: sidecar_name(f"{up}.{n}")))
+    backups = write_generation(members)
+    return labfiles.Upload(pending.data.mode, len(pending.data.records), up, ref, tuple(backups))
+
+
+class UploadFailed(OSError):
+    """Writing an upload failed after the run; the data is in `rescue`."""
+
+    def __init__(self, message: str, rescue: str):
+        super().__init__(message)
+        self.rescue = rescue
+
+
+def rescue_upload(pending: PendingUpload, folder) -> str:
+    """Keep an upload that could not be written: one .npz with the saved
+    records (`saved`, `mode`), the reference table (`tables`, `points`) and
+    the record's arrays, in `folder` or, failing that, the system's
+    temporary folder.  Returns its name."""
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    data = pending.data
+    arrays = {"saved": data.records, "mode": np.int64(data.mode), "points": np.int64(data.points),
+              "tables": np.stack(data.tables)}  # fmt: skip
+    if pending.recorder is not None:
+        arrays["record"] = np.frombuffer(record_bytes(pending.recorder, pending.data.records), np.uint8)
+    for place in (Path(folder), Path(tempfile.gettempdir())):
+        target = place / f"rpl-rescue-{stamp}-{os.getpid()}.npz"
+        try:
+            with open(target, "wb") as f:
+                np.savez(f, **arrays)
+            return os.fspath(target)
+        except OSError:
+            continue
+    raise OSError("the rescue file could not be written either (working folder and temporary folder)")
+
+
+def write_or_rescue(pending: PendingUpload, path, reference) -> labfiles.Upload:
+    """write_upload_set, or UploadFailed naming the rescue file."""
+    try:
+        return write_upload_set(pending, path, reference)
+    except OSError as exc:
+        rescue = rescue_upload(pending, Path(path).parent)
+        raise UploadFailed(f"upload to {path} failed ({exc.strerror or exc}); the run's data is kept in {rescue}",
+                           rescue) from None  # fmt: skip
 
 
 def workdir_gains(workdir) -> tuple[tuple[str, float], ...] | None:
@@ -234,20 +342,23 @@ def write_run_files(result: RunResult, path="aaact.c", reference=None) -> labfil
     it, the sidecar and the record), as the lab's Upload_Table1() wrote it."""
     reference = Path(path).with_name("aaaref.c") if reference is None else reference
     pending = capture_upload(result.session, os.fspath(path), os.fspath(reference))
-    result.upload = write_upload_set(pending, path, reference)
+    result.upload = write_or_rescue(pending, path, reference)
     return result.upload
 
 
-def run_in_workdir(workdir, spec: ExperimentSpec, out="aaact.c", upload: bool = True) -> RunResult:
+def run_in_workdir(workdir, spec: ExperimentSpec, out="aaact.c", upload: bool = True, progress=None) -> RunResult:
     """`rpl run`: the working folder's missing lab files written, its
     addresss.c as the gains (unless the spec gives them), the run, then
     (with `upload`) the lab files of the run; `out` is relative to `workdir`."""
     workdir = Path(workdir)
+    target = Path(out) if Path(out).is_absolute() else workdir / out
+    if upload:  # refused before anything runs or is written
+        inputs = [] if spec.traj in ("sin", "circle") else [workdir / spec.traj]
+        check_upload_target(target, target.with_name("aaaref.c"), inputs)
     init_workdir(workdir)  # writes only the missing lab files
     if spec.gains is None:
         spec = dataclasses.replace(spec, gains=workdir_gains(workdir))
-    result = run(spec, workdir)
+    result = run(spec, workdir, progress=progress)
     if upload:
-        target = Path(out) if Path(out).is_absolute() else workdir / out
         write_run_files(result, target)
     return result

@@ -23,8 +23,7 @@ import hashlib
 import io
 import json
 import os
-from array import array
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
@@ -49,12 +48,15 @@ def sidecar_name(upload_path) -> str:
     return os.fspath(upload_path) + ".json"
 
 
-def _pairs(counts: array) -> np.ndarray:
-    return np.frombuffer(counts.tobytes(), dtype=np.int32).reshape(-1, 2)
-
-
 def write_record(path, recorder: Recorder, saved: np.ndarray) -> str:
     """Write the record atomically; returns its sha256."""
+    data = record_bytes(recorder, saved)
+    write_bytes(path, data)
+    return hashlib.sha256(data).hexdigest()
+
+
+def record_bytes(recorder: Recorder, saved: np.ndarray) -> bytes:
+    """The record file's bytes (numpy's compressed archive)."""
     buffer = io.BytesIO()
     n = len(saved)
     ticks = np.array([recorder.record_ticks.get(r, -1) for r in range(n)], dtype=np.int64)
@@ -63,7 +65,7 @@ def write_record(path, recorder: Recorder, saved: np.ndarray) -> str:
         buffer,
         snapshot=np.frombuffer(recorder.snapshot, dtype=np.uint8),
         start_tick=np.int64(recorder.start_tick),
-        positions=_pairs(recorder.positions),
+        positions=recorder.positions_array(),
         action_tick=np.array([a[0] for a in recorder.actions], dtype=np.int64),
         action_name=np.array([a[1] for a in recorder.actions], dtype="U32"),
         action_value=np.array([a[2] for a in recorder.actions], dtype=np.float64),
@@ -73,11 +75,9 @@ def write_record(path, recorder: Recorder, saved: np.ndarray) -> str:
         table_tick=np.array([t for t, _ in loads], dtype=np.int64),
         table_rows=np.array([len(r) for _, r in loads], dtype=np.int64),
         tables=np.concatenate([r for _, r in loads]) if loads else np.zeros((0, 6), np.float32),
-        **({} if recorder.applied is None else {"applied": _pairs(recorder.applied)}),
+        **({} if recorder.applied is None else {"applied": recorder.applied.as_array()}),
     )
-    data = buffer.getvalue()
-    write_bytes(path, data)
-    return hashlib.sha256(data).hexdigest()
+    return buffer.getvalue()
 
 
 @dataclass
@@ -96,45 +96,104 @@ class RecordError(ValueError):
 
 
 def read_record(path) -> Record:
+    """The record at `path`, checked: every array of the right kind and
+    shape, every action a firmware scalar with a value it can hold.  Any
+    other file raises RecordError with one line (a zip that is not one, a
+    truncated or altered archive, a record of another build)."""
     try:
         with np.load(path, allow_pickle=False) as z:
-            actions = list(
-                zip(
-                    z["action_tick"].tolist(),
-                    z["action_name"].tolist(),
-                    z["action_value"].tolist(),
-                    z["action_source"].tolist(),
-                )  # fmt: skip
-            )
-            loads, at = [], 0
-            for tick, n in zip(z["table_tick"].tolist(), z["table_rows"].tolist()):
-                loads.append((tick, z["tables"][at : at + n]))
-                at += n
-            applied = z["applied"] if "applied" in z.files else None
-            return Record(
-                z["snapshot"].tobytes(), z["positions"], actions, loads, z["saved"], z["record_tick"], applied
-            )
+            arrays = {name: z[name] for name in z.files}
     except FileNotFoundError:
         raise RecordError(f"{path}: the record file is missing (it sits next to the upload)") from None
-    except (OSError, ValueError, KeyError) as exc:
-        raise RecordError(f"{path}: not a readable record ({exc})") from None
+    except Exception as exc:  # BadZipFile, zlib.error, EOFError, ValueError, OSError: all "not a record"
+        raise RecordError(f"{path}: not a readable record ({type(exc).__name__}: {_first_line(exc)})") from None
+    try:
+        return _record_of(arrays)
+    except (KeyError, ValueError, TypeError) as exc:
+        raise RecordError(f"{path}: not a readable record ({_first_line(exc)})") from None
+
+
+def _first_line(exc: Exception) -> str:
+    text = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+    return (str(text).splitlines() or [""])[0]
+
+
+def _record_of(z: dict) -> Record:
+    from nsklab.firmware import VARIABLES
+    from nsklab.firmware._common import checked_value
+
+    def need(name, kind, ndim, width=None):
+        if name not in z:
+            raise KeyError(f"it has no {name!r}")
+        a = z[name]
+        if a.dtype.kind not in kind or a.ndim != ndim or (width is not None and a.shape[1] != width):
+            raise ValueError(f"{name!r} has dtype {a.dtype} and shape {a.shape}")
+        return a
+
+    positions = need("positions", "i", 2, 2).astype(np.int32)
+    ticks, names = need("action_tick", "i", 1), need("action_name", "U", 1)
+    values, sources = need("action_value", "f", 1), need("action_source", "U", 1)
+    if not len(ticks) == len(names) == len(values) == len(sources):
+        raise ValueError("its action arrays differ in length")
+    scalars = {v.name: v for v in VARIABLES if v.count == 1}
+    for name, value in zip(names.tolist(), values.tolist()):
+        if name not in scalars:
+            raise ValueError(f"an action writes {name!r}, which is no firmware scalar")
+        checked_value(scalars[name], value)
+    if len(ticks) and (ticks.min() < 0 or ticks.max() > len(positions)):
+        raise ValueError("an action's tick lies outside the record")
+    table_ticks, table_rows = need("table_tick", "i", 1), need("table_rows", "i", 1)
+    tables = need("tables", "f", 2, 6).astype(np.float32)
+    if len(table_ticks) != len(table_rows) or (table_rows < 1).any() or table_rows.sum() != len(tables):
+        raise ValueError("its table loads do not add up")
+    loads, at = [], 0
+    for tick, n in zip(table_ticks.tolist(), table_rows.tolist()):
+        loads.append((tick, tables[at : at + n]))
+        at += n
+    snapshot = need("snapshot", "u", 1)
+    saved = need("saved", "f", 2).astype(np.float32)
+    record_tick = need("record_tick", "i", 1)
+    if len(record_tick) != len(saved):
+        raise ValueError("its saved records and their ticks differ in number")
+    applied = need("applied", "i", 2, 2).astype(np.int32) if "applied" in z else None
+    actions = list(zip(ticks.tolist(), names.tolist(), values.tolist(), sources.tolist()))
+    return Record(snapshot.tobytes(), positions, actions, loads, saved, record_tick, applied)
 
 
 def write_sidecar(path, info: dict) -> None:
     write_text(path, json.dumps(info, indent=2, sort_keys=True) + "\n")
 
 
+_SIDECAR_TYPES = {"save_mode": int, "columns": list, "records": int, "record_file": str, "record_sha256": str}
+_OPTIONAL_TYPES = {"upload": str, "reference": str, "sha256": dict, "points": (int, type(None))}
+
+
 def read_sidecar(path) -> dict:
+    """The sidecar at `path`, checked: a JSON object with the keys a replay
+    needs, each of its type; anything else is a RecordError (one line)."""
     try:
-        with open(path) as f:
+        with open(path, encoding="utf-8") as f:
             info = json.load(f)
     except FileNotFoundError:
         raise RecordError(f"{path}: no sidecar (an emulator upload writes one; for a lab log use --lab)") from None
     except json.JSONDecodeError as exc:
         raise RecordError(f"{path}: the sidecar is not valid JSON (line {exc.lineno})") from None
-    for key in ("save_mode", "columns", "records", "record_file", "record_sha256"):
+    except (OSError, UnicodeDecodeError, RecursionError) as exc:
+        raise RecordError(f"{path}: not a readable sidecar ({type(exc).__name__})") from None
+    if not isinstance(info, dict):
+        raise RecordError(f"{path}: the sidecar is not a JSON object")
+    for key, kind in _SIDECAR_TYPES.items():
         if key not in info:
             raise RecordError(f"{path}: the sidecar lacks '{key}'")
+        if not isinstance(info[key], kind) or isinstance(info[key], bool):
+            raise RecordError(f"{path}: the sidecar's '{key}' is not a {kind.__name__}")
+    for key, kind in _OPTIONAL_TYPES.items():
+        if key in info and (not isinstance(info[key], kind) or isinstance(info[key], bool)):
+            raise RecordError(f"{path}: the sidecar's '{key}' has the wrong type")
+    if info["records"] < 0 or not all(isinstance(v, str) for v in info.get("sha256", {}).values()):
+        raise RecordError(f"{path}: the sidecar's record count or hashes are malformed")
+    if os.path.basename(info["record_file"]) != info["record_file"]:
+        raise RecordError(f"{path}: the sidecar's record_file must be a file name beside it")
     return info
 
 

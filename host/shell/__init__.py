@@ -22,6 +22,7 @@ from pathlib import Path
 from prompt_toolkit.application import Application
 from prompt_toolkit.buffer import Buffer
 from prompt_toolkit.completion import Completer, Completion, PathCompleter
+from prompt_toolkit.data_structures import Point
 from prompt_toolkit.document import Document
 from prompt_toolkit.history import FileHistory
 from prompt_toolkit.key_binding import KeyBindings
@@ -37,6 +38,7 @@ from nsklab.host.shell import chart
 from nsklab.host.shell.commands import COMMANDS, KEY_HELP, CommandError, Quit, execute
 
 LAB_FILES = ("address.c", "addresss.c", "aaa.c", "traj.tra")
+LOG_LINES = 200  # messages the shell keeps in view; the window scrolls to the newest
 
 STYLE = Style.from_dict(
     {
@@ -119,6 +121,12 @@ class ShellState:
         with self._lock:
             for line in str(text).splitlines() or [""]:
                 self.log.append((style, line))
+
+    def cursor_line(self, height: int = 200) -> int:
+        """The last line of log_text(height): the message window keeps its
+        (hidden) cursor there, so the newest message is always in view."""
+        with self._lock:
+            return max(0, min(len(self.log), height) - 1)
 
     def log_text(self, height: int) -> list[tuple[str, str]]:
         with self._lock:
@@ -205,7 +213,13 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12) -
         [
             Window(FormattedTextControl(chart_fragments), height=chart_height + 1),
             Window(
-                FormattedTextControl(lambda: state.log_text(200)), height=Dimension(min=3, preferred=8), wrap_lines=True
+                FormattedTextControl(
+                    lambda: state.log_text(LOG_LINES),
+                    show_cursor=False,
+                    get_cursor_position=lambda: Point(0, state.cursor_line(LOG_LINES)),
+                ),
+                height=Dimension(min=3, preferred=8),
+                wrap_lines=True,
             ),  # fmt: skip
             Window(BufferControl(buffer, input_processors=[BeforeInput("rpl> ", style="class:prompt")]), height=1),
             Window(

@@ -11,9 +11,9 @@ from dataclasses import dataclass
 from nsklab import traj
 from nsklab.host.core.controllers import FLAG_NAMES, KEY_F12, KEY_INACTIVE, KEY_STAY, KEY_ZERO, controller_flag
 from nsklab.host.core.runner import RPLError, Ticks
+from nsklab.host.core.spec import MAX_CYCLES
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.pc import LabPC
-from nsklab.traj.atomic import backup_existing
 
 
 class CommandError(Exception):
@@ -58,15 +58,11 @@ def _start(session: LabPC, program, name: str) -> str:
 
 
 def _download(session: LabPC, t: traj.Trajectory, what: str) -> str:
-    path = session.path("traj.tra")
-    backup = backup_existing(path)
-    kept = f" (earlier traj.tra kept as {backup.rsplit('/', 1)[-1]})" if backup else ""
-
     def program():
         yield from session.download(t)
 
     _start(session, program(), "download")
-    return f"{what}: {t.points} points per cycle written to traj.tra{kept}"
+    return f"{what}: {t.points} points per cycle, downloading to traj.tra"
 
 
 def cmd_sin(session, args):
@@ -116,8 +112,8 @@ def cmd_run(session, args):
     cycles = None
     if args:
         cycles = _number(args[0], "cycles")
-        if cycles < 1 or cycles != int(cycles):
-            raise CommandError("cycles must be a whole number >= 1")
+        if not (1 <= cycles <= MAX_CYCLES and cycles == int(cycles)):
+            raise CommandError(f"cycles must be a whole number from 1 to {MAX_CYCLES} (VF_CYCNUM is a float32)")
     if session.points is None:
         raise CommandError("no trajectory loaded: use 'sin', 'circle' or 'load' first")
     return _start(session, session.track(None if cycles is None else int(cycles)), "run")

@@ -20,7 +20,7 @@ from nsklab.firmware import C2R, TS
 from nsklab.host.core.recording import InputSchedule
 from nsklab.host.core.runner import Ticks
 from nsklab.host.lab.pc import LabPC
-from nsklab.host.lab.record import read_record, read_sidecar, sidecar_name
+from nsklab.host.lab.record import read_record, read_sidecar, record_name, sidecar_name
 
 
 class PlaybackArm:
@@ -63,7 +63,7 @@ def playback_session(log, speed: float | None = 1.0) -> tuple[LabPC, object]:
     """A session that replays `log`, and the program that feeds it."""
     log = Path(log)
     info = read_sidecar(sidecar_name(log))
-    record = read_record(log.parent / info["record_file"])
+    record = read_record(record_name(log))  # aaact.c.N.rec.npz for an earlier generation aaact.c.N
     arm = PlaybackArm(record.positions, info)
     session = LabPC(log.parent, impl=info.get("firmware", {}).get("implementation", "c"), speed=speed, arm=arm)
     session.fw.restore(record.snapshot)

@@ -30,12 +30,13 @@ def test_rpl_reports_one_line_and_exit_2(tmp_path, capsys):
 
 
 def test_console_script_help():
-    out = subprocess.run([sys.executable, "-m", "host.cli", "traj", "circle", "--help"], capture_output=True, text=True)
+    out = subprocess.run([sys.executable, "-m", "nsklab.host.cli", "traj", "circle", "--help"], capture_output=True,
+                         text=True)  # fmt: skip
     assert out.returncode == 0 and "--elbow" in out.stdout
 
 
 @pytest.mark.parametrize("argv", [["traj"], ["traj", "sin", "0.8"], ["bogus"]])
-def test_usage_errors(argv):
-    with pytest.raises(SystemExit) as exit_info:
-        main(argv)
-    assert exit_info.value.code == 2
+def test_usage_errors(argv, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rpl: ") and err.count("\n") == 1 and "--help" in err

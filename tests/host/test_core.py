@@ -59,7 +59,7 @@ def test_set_names_firmware_variables_and_plant_parameters():
         ("plant.lugre.link3.fs", 1.0, "no plant parameter"),
         ("VF_kpp1", 1.0, "closest: VF_kp1"),
         ("plant.p1", float("inf"), "finite"),
-        ("plant.substeps", 0, "whole number >= 1"),
+        ("plant.substeps", 0, "whole number from 1"),
     ],
 )
 def test_bad_settings_are_refused_with_the_name(name, value, message):
@@ -152,7 +152,7 @@ def test_playback_applies_every_table_load_of_a_tick(tmp_path):
     assert [t for t, _ in rec.table_loads] == [0, 0]
     fw = make_firmware("c")
     fw.restore(rec.snapshot)
-    replay_inputs(fw, np.frombuffer(rec.positions.tobytes(), np.int32).reshape(-1, 2), InputSchedule.of(rec))
+    replay_inputs(fw, rec.positions_array(), InputSchedule.of(rec))
     assert np.array_equal(fw.table("TF_q1"), session.fw.table("TF_q1"))
     assert fw.table("TF_q1")[0] == np.float32(-0.2)
 

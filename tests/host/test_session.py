@@ -34,6 +34,8 @@ def scripted_session(workdir, speed):
     """A session whose keys come at fixed ticks: F10 (PD), F2 (ACD), F12."""
     init_workdir(workdir)
     traj.write_tra(workdir / "traj.tra", FAST)
+    # F12 switches to PD: ACD at 1 Hz with Section 5.2's gains runs away (and is stopped for safety)
+    labfiles.write_experiment(workdir / "aaa.c", labfiles.Experiment(0.3, 1.0, 0.3, 1.0, 10, 5, "aaact.c"))
     session = Session(workdir, speed=speed)
 
     def program():
@@ -41,6 +43,7 @@ def scripted_session(workdir, speed):
         yield from session.read_parameter()
         yield from session.read_data_from_file()
         yield from session.read_traj_from_file()
+        session.ex.put("VI_PTS", session.points)
         session.ex.put("VF_CYCNUM", 2.0)
         session.ex.slave_trigger(1.0)
         yield Ticks(40)
@@ -71,7 +74,7 @@ def test_same_session_same_files_at_any_pacing(tmp_path):
     for speed in (20.0, None):
         for name in ("aaact.c", "aaaref.c"):
             assert filecmp.cmp(files[1.0] / name, files[speed] / name, shallow=False), (name, speed)
-    assert session.fw["VF_controlflag"] == 2.0  # F12 switched to aaa.c's controller
+    assert session.fw["VF_controlflag"] == 10.0 and not session.ex.stopped  # F12 switched to aaa.c's controller
 
 
 def test_pacer_measures_lateness():
@@ -123,7 +126,9 @@ def test_fault_stops_the_run_with_zero_torque(tmp_path):
 
     def program():
         yield Ticks(5)
-        session.ex.put("VF_kp1", float("nan"))
+        with pytest.raises(ValueError, match="finite"):  # a person cannot type it...
+            session.ex.put("VF_kp1", float("nan"))
+        session.fw["VF_kp1"] = float("nan")  # ...but the firmware must survive it (a memory fault)
         yield Ticks(50)
 
     session.runner.run(program(), "fault")
