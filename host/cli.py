@@ -139,7 +139,8 @@ def _run(args) -> str | int:
 
     spec = ExperimentSpec(
         controller=args.controller, traj=args.traj, amp=args.amp, freq=args.freq, cycles=args.cycles,
-        save_mode=args.save, payload=args.payload, payload_at=args.payload_at, friction=args.friction,
+        save_mode=args.save, points=args.points, payload=args.payload, payload_at=args.payload_at,
+        friction=args.friction,
         speed=args.speed, impl=args.impl,
     ).with_settings(args.set)  # fmt: skip
     bar, interrupt = ProgressBar(), {"asked": False}
@@ -257,6 +258,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rn.add_argument("--controller", default="ACD", help="PD, CT, AC, ACS, ACD, CTL (CT + LuGre) or a seed number")
     rn.add_argument("--traj", default="sin", help="sin, circle, or a traj.tra file (default sin)")
+    rn.add_argument("--points", type=int, default=None,
+                    help="VI_PTS of a traj.tra file (default: its traj.tra.json, else Rpl.c's nPts, 2000)")  # fmt: skip
     rn.add_argument("--amp", type=float, default=0.8, help="sine amplitude, both joints [rad] (default 0.8)")
     rn.add_argument("--freq", type=float, default=0.2, help="sine frequency, both joints [Hz] (default 0.2)")
     rn.add_argument("--cycles", type=int, default=6, help="cycles to track (default 6)")

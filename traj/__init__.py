@@ -6,7 +6,16 @@
 """
 
 from nsklab.traj.generators import FILE_ROWS, FIRMWARE_ROWS, TS, Trajectory, TrajectoryError, circle, sine
-from nsklab.traj.tra import LabFileError, as_loaded, cycle_points, load_rows, parse_tra, read_tra, tra_text, write_tra
+from nsklab.traj.tra import (
+    LabFileError,
+    as_loaded,
+    load_rows,
+    parse_tra,
+    points_beside,
+    read_tra,
+    tra_text,
+    write_tra,
+)
 
 __all__ = [
     "FILE_ROWS",
@@ -17,9 +26,9 @@ __all__ = [
     "TrajectoryError",
     "as_loaded",
     "circle",
-    "cycle_points",
     "load_rows",
     "parse_tra",
+    "points_beside",
     "read_tra",
     "sine",
     "tra_text",

@@ -49,11 +49,3 @@ def write_generation(members) -> list[str]:
                 os.unlink(tmp)
             except FileNotFoundError:
                 pass
-
-
-def replace_keeping_backup(path, data: bytes | str) -> str | None:
-    """Write `path` atomically, an existing file kept as `path.N` (the first
-    free N); the old file is moved only once the new content is on disk.
-    Returns the backup's name, or None."""
-    backups = write_generation([(path, data, lambda n: f"{os.fspath(path)}.{n}")])
-    return backups[0] if backups else None

@@ -15,13 +15,14 @@ fewer than 2503 rows, the firmware's rows past it are filled with its last row
 
 from __future__ import annotations
 
+import json
 import math
 import os
 
 import numpy as np
 
 from nsklab.firmware._common import as_float32
-from nsklab.traj.atomic import write_text
+from nsklab.traj.atomic import write_generation
 from nsklab.traj.cformat import g, parse_float32
 from nsklab.traj.generators import FILE_ROWS, FIRMWARE_ROWS, Trajectory
 
@@ -64,9 +65,40 @@ def tra_text(traj: Trajectory, rows: int = FILE_ROWS) -> str:
     return "".join(lines)
 
 
-def write_tra(path, traj: Trajectory) -> None:
-    """Write traj.tra atomically."""
-    write_text(path, tra_text(traj))
+def points_name(path) -> str:
+    """The emulator's note beside a traj.tra it wrote: ``traj.tra.json``."""
+    return os.fspath(path) + ".json"
+
+
+def write_tra(path, traj: Trajectory) -> list[str]:
+    """Write traj.tra and, beside it, ``traj.tra.json`` (the points of a
+    cycle, VI_PTS, and what generated it; the lab format is untouched) as
+    one generation: an earlier pair is kept as traj.tra.N, traj.tra.N.json,
+    moved only once the new files are on disk.  Returns the backups' names."""
+    note = json.dumps({"points": traj.points, "rows": FILE_ROWS, "generator": traj.params}, sort_keys=True) + "\n"
+    path = os.fspath(path)
+    return write_generation([
+        (path, tra_text(traj), lambda n: f"{path}.{n}"),
+        (points_name(path), note, lambda n: points_name(f"{path}.{n}")),
+    ])  # fmt: skip
+
+
+def points_beside(path) -> int | None:
+    """VI_PTS as the emulator's traj.tra.json beside `path` gives it (None
+    when there is none: a traj.tra from elsewhere)."""
+    note = points_name(path)
+    try:
+        with open(note, encoding="utf-8") as f:
+            info = json.load(f)
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError) as exc:
+        raise LabFileError(f"{note}: not a readable note of the cycle's points ({type(exc).__name__}); "
+                           "delete it, or give the points") from None  # fmt: skip
+    points = info.get("points") if isinstance(info, dict) else None
+    if isinstance(points, bool) or not isinstance(points, int) or not 2 <= points <= FIRMWARE_ROWS:
+        raise LabFileError(f"{note}: 'points' must be a whole number 2-{FIRMWARE_ROWS}; delete it, or give the points")
+    return points
 
 
 def parse_tra(text: str, name: str = "traj.tra") -> np.ndarray:
@@ -110,16 +142,6 @@ def load_rows(fw, rows: np.ndarray) -> int:
     padded[n:] = rows[-1]
     for column, name in enumerate(TABLES):
         fw.table(name)[:] = padded[:, column]
-    return n
-
-
-def cycle_points(rows: np.ndarray) -> int:
-    """The cycle length of a traj.tra: its rows up to the final run of rows
-    equal to the last (Download_sin() pads with repeats of the last row)."""
-    last = rows[-1]
-    n = len(rows)
-    while n > 1 and np.array_equal(rows[n - 2], last):
-        n -= 1
     return n
 
 

@@ -30,6 +30,7 @@ from nsklab.host.core.session import Session
 from nsklab.host.core.spec import ExperimentSpec, section_5_2_gains
 from nsklab.plant import NSKArm
 
+RPL_NPTS = 2000  # Rpl.c's nPts + nStayPts when nothing says a file's points (2000 + 0)
 PROGRESS_TICKS = 5000  # tracking ticks between progress calls (10 s of emulated time)
 
 ESTIMATES = ("VF_p1", "VF_p2", "VF_p3", "VF_f1", "VF_f2", "VF_g1", "VF_g2", "VF_beta01", "VF_beta11",
@@ -92,7 +93,8 @@ def trajectory_rows(spec: ExperimentSpec, workdir=".") -> tuple[np.ndarray, int,
         return traj.as_loaded(t), t.points, t.params  # the bits a traj.tra of it would give
     path = Path(spec.traj) if Path(spec.traj).is_absolute() else Path(workdir) / spec.traj
     rows = traj.read_tra(path)
-    return rows, traj.cycle_points(rows), {"kind": "file", "file": str(path)}
+    points = spec.points or traj.points_beside(path) or RPL_NPTS  # the lab PC's rule, as LabPC's
+    return rows, points, {"kind": "file", "file": str(path)}
 
 
 def run(spec: ExperimentSpec, workdir=".", stages=None, progress=None) -> RunResult:

@@ -89,7 +89,12 @@ class Session:
             self.saved_k, self.saved_mode = self.fw["k"], save_mode_of(self.fw)
 
     def end_run(self, code: int) -> str:
-        """inactive (91), stay (92), zero (93): end the run, keep what was saved."""
+        """inactive (91), stay (92), zero (93), as Rpl.c's zWait_For() does:
+        controlflag 100, 98 or 97 and Slave_Trigger(0).  In all three the
+        firmware puts out zero torque on every tick (servo.c's stop branch);
+        98 sets the hold references where the arm is, 97 to zero, for the
+        next run.  Rpl.c then left the program (bye()); the shell stays.
+        What was saved is kept for 'upload'."""
         self.keep_saved()
         self.runner.cancel_program()
         flag = {KEY_INACTIVE: 100, KEY_STAY: 98, KEY_ZERO: 97}[code]
@@ -97,14 +102,13 @@ class Session:
 
         def ending():
             self.ex.key("VF_controlflag", float(flag))
+            self.ex.slave_trigger(0.0)
             yield Ticks(1)
-            if flag != 100:  # then hold where it is / at zero with PID (trigger off)
-                self.ex.put("VF_controlflag", 10.0)
-                yield Ticks(1)
 
         self.runner.start_program(ending(), FLAG_NAMES[flag])
         kept = f"; {self.saved_k} words saved are kept for 'upload'" if self.saved_k else ""
-        what = {100: "inactive: zero torque", 98: "stay: holding the arm where it is", 97: "zero: back to 0 and hold"}
+        what = {100: "inactive: zero torque", 98: "stay: zero torque, the hold reference set here for the next run",
+                97: "zero: zero torque, the hold reference set to 0 for the next run"}  # fmt: skip
         return what[flag] + kept
 
     # -- RPL procedures (generators) ----------------------------------------------------

@@ -129,6 +129,7 @@ class ExperimentSpec:
     cycles: int = 6
     warmup_cycles: int = 0
     save_mode: int = 5
+    points: int | None = None  # VI_PTS of a traj.tra file (None: its traj.tra.json, else Rpl.c's 2000)
     payload: float = 0.0
     payload_at: float | None = None
     friction: str = "lugre"
@@ -150,6 +151,9 @@ class ExperimentSpec:
                 f"cycles must be 1 to {MAX_CYCLES} in all (VF_CYCNUM is a float32), warmup_cycles >= 0; "
                 f"got {self.cycles}, {self.warmup_cycles}"
             )
+        if self.points is not None and (isinstance(self.points, bool) or not isinstance(self.points, numbers.Integral)
+                                        or not 2 <= self.points <= 2503):  # fmt: skip
+            raise ValueError(f"points must be a whole number 2-2503 (the firmware's tables), got {self.points!r}")
         if not 0 <= self.save_mode <= 18:
             raise ValueError(f"save mode must be 0-18, got {self.save_mode}")
         if self.friction not in MODELS:

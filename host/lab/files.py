@@ -10,6 +10,9 @@ aaa.c -- the experiment (read_data_from_file())
     VF_csaveflag1.  ``saveto`` was a DOS path (``c:\\robot\\zhu\\aaact.c``);
     the emulator keeps its last path component as a file name in the working
     folder.  It may be absent (then the upload goes to aaact.c, as in the seed).
+    As the seed's fscanf: tokens after the file name are ignored.  Refused:
+    a number beyond float32, and a saveto that names an input of the session
+    (traj.tra, aaa.c, addresss.c, address.c, aaaref.c).
 
 address.c / addresss.c -- the address map and the parameter file
     One C declaration per variable, ``unsigned long addr_VF_kp1 = 0x0003002C;``,
@@ -18,22 +21,36 @@ address.c / addresss.c -- the address map and the parameter file
     whitespace-separated tokens; the last token holding ``_`` is the name; after
     a token holding ``=`` skip three characters (`` 0x``), read two groups of up
     to four hex digits (high and low half of the address), a token (``;``), then
-    one more token: a value unless it contains ``unsigned``.  Fixed: the seed
-    wrote 0 to the last variable of a file that gave it no value (atof of a
-    stale token); here a declaration without a value writes nothing.  Better than
-    the lab: a name whose address differs from this firmware's map is refused,
-    naming both variables, instead of poking the wrong word.
+    one more token: a value unless it contains ``unsigned``.  Each form, as the
+    seed reads it or refused in one line (tests/host/test_lab_logs.py compares
+    with the seed's own read_parameter()):
+      - a value on the next line: read, as the seed does;
+      - ``2040;``: read as 2040, as the seed's atof();
+      - ``;2040`` (no space): refused -- the seed drops the value unseen;
+      - ``1,5``, ``12abc``: refused -- the seed's atof() reads 1 and 12;
+      - a value beyond float32 (``3.4028236e38``) or not whole for an int
+        variable: refused -- the seed stores inf or a truncation.
+    Fixed: the seed wrote 0 to the last variable of a file that gave it no
+    value (atof of a stale token); here a declaration without a value writes
+    nothing.  Better than the lab: a name whose address differs from this
+    firmware's map is refused, naming both variables, instead of poking the
+    wrong word.
 
 aaact.c -- the uploaded buffer (Upload_Table1())
     One record per line: the time ``li*Ts`` of record li, then the save mode's
     values (SAVE_MODES), C's %g.  Kept from the seed: mode 0 prints its 7th and
-    8th values (z01, z02) divided by t2c_1 and t2c_2.  Fixed: save mode 6 was
-    not uploaded at all (it is now, 13 values); the seed's loop read a fixed
-    6*(nPts-1) records, past what was saved (in mode 0 past the end of
-    TF_output): only the records actually saved (k / width) are written.
+    8th values (z01, z02) divided by t2c_1 and t2c_2.  Fixed: save mode 6 has
+    no branch in the seed, which writes an empty file (it is uploaded here,
+    13 values); the seed's loop reads a fixed 6*(nPts-1) records whatever was
+    saved -- 14988 for the 2499-point sine, fewer than the 16376 a 7-cycle
+    save in mode 5 fills, and in mode 0 far past the 2340 it fills and past
+    the end of TF_output: only the records actually saved (k / width) are
+    written here, so the project's file and the seed's agree on their common
+    records.
 
 aaaref.c -- the reference table
-    ``t q1 q2 dq1 dq2 ddq1 ddq2`` for each of the cycle's rows, C's %g.
+    ``t q1 q2 dq1 dq2 ddq1 ddq2`` for each of the cycle's rows (VI_PTS, the
+    seed's nPts + nStayPts), C's %g.
 """
 
 from __future__ import annotations
@@ -114,14 +131,12 @@ def parse_experiment(text: str, name: str = "aaa.c") -> Experiment:
     if len(tokens) < 6:
         line = tokens[-1][1] if tokens else 1
         raise LabFileError(f"{name}:{line}: {len(tokens)} values, need 6 numbers ({' '.join(fields)}) and a file name")
-    if len(tokens) > 7:
-        raise LabFileError(f"{name}:{tokens[7][1]}: unexpected {tokens[7][0]!r} after the file name")
     values = []
     for (token, line), field in zip(tokens[:6], fields):
         finite_float32(token, f"{name}:{line}", field)  # the lab PC's fscanf("%f") stores C floats
         values.append(token)
     amp1, freq1, amp2, freq2, ctr, save = (float(v) for v in parse_float32(values))
-    saveto = _dos_name(tokens[6][0]) if len(tokens) == 7 else "aaact.c"
+    saveto = _dos_name(tokens[6][0]) if len(tokens) >= 7 else "aaact.c"
     if saveto.lower() in INPUT_NAMES:
         raise LabFileError(f"{name}:{tokens[6][1]}: saveto {saveto} is an input of the lab session; the upload would "
                            "overwrite it -- name another file (e.g. aaact.c)")  # fmt: skip
@@ -209,18 +224,39 @@ def parse_addresses(text: str, name: str = "addresss.c") -> list[AddressEntry]:
         end = scan.token()  # ";"
         if end is None or not end.startswith(";"):
             raise LabFileError(f"{name}:{line}: {current}: expected ';' after the address")
+        if end.strip(";"):  # ";2040": read_parameter() takes it as the ';' and drops the value unseen
+            raise LabFileError(f"{name}:{line}: {current}: put a space between ';' and {end.strip(';')!r} "
+                               "(Rpl.c's read_parameter() would skip the value without a word)")  # fmt: skip
         mark = scan.pos
         value_token = scan.token()
         value = None
         if value_token is not None and "unsigned" not in value_token:
-            if scan.line() != line:
-                raise LabFileError(f"{name}:{scan.line()}: {value_token!r} is not a declaration")
-            value = finite_number(value_token, f"{name}:{line}", current)
+            # the seed's next fscanf("%s"), wherever it is: a value on the next line is read too
+            value = _parameter_value(value_token, f"{name}:{scan.line()}", current)
         elif value_token is not None:
             scan.pos = mark  # "unsigned" opens the next declaration
         entries.append(AddressEntry(current[len("addr_") :], address, value, line))
         current = None
     return entries
+
+
+_C_FLOAT_PREFIX = re.compile(r"[ \t]*[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
+
+
+def _parameter_value(token: str, where: str, label: str) -> float:
+    """A parameter value as read_parameter()'s atof() reads it, where that is
+    what its writer meant: a number, or a number with trailing ';'s
+    (``2040;``).  Anything else atof() would read only in part (``1,5`` as
+    1, ``12abc`` as 12) is refused, saying what atof() would make of it."""
+    text = token.rstrip(";") or token
+    try:
+        float(text)
+    except ValueError:
+        prefix = _C_FLOAT_PREFIX.match(text)
+        seed = float(prefix.group(0)) if prefix else 0.0
+        raise LabFileError(f"{where}: {label} = {token!r} is not a number (Rpl.c's atof() would read {seed:g}; "
+                           "write it with a decimal point, e.g. 1.5)") from None  # fmt: skip
+    return finite_number(text, where, label)
 
 
 def read_addresses(path) -> list[AddressEntry]:
@@ -340,11 +376,17 @@ class SavedData:
     points: int
 
 
-def capture(fw, points: int | None = None, k: int | None = None, mode: int | None = None) -> SavedData:
+def capture(fw, points: int | None = None, k: int | None = None, mode: int | None = None,
+            empty: bool = False) -> SavedData:  # fmt: skip
     """Copy what was saved and the reference table out of `fw` (fast: do it
     between ticks; format and write afterwards, off the tick).  `k` and
-    `mode` override the firmware's when a stop has already reset k."""
+    `mode` override the firmware's when a stop has already reset k.  With
+    `empty`, nothing saved is no error: no records (mode -1), the table."""
     mode = save_mode_of(fw) if mode is None else mode
+    if mode is None and empty:
+        tables = tuple(fw.table(n).copy() for n in ("TF_q1", "TF_q2", "TF_dq1", "TF_dq2", "TF_ddq1", "TF_ddq2"))
+        points = max(0, min(int(fw["VI_PTS"] if points is None else points), len(tables[0])))
+        return SavedData(-1, np.zeros((0, 0), np.float32), tables, points)
     if mode is None:
         raise LabFileError(
             f"nothing to upload: save mode VF_csaveflag = {fw['VF_csaveflag']:g} saves nothing (press F12 during a run)"
@@ -453,6 +495,7 @@ __all__ = [
     "read_reference",
     "read_tra",
     "read_upload",
+    "save_mode_of",
     "tra_text",
     "upload",
     "upload_columns",

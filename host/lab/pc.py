@@ -38,7 +38,7 @@ from nsklab.host.core.stages import describe
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import emulator_version, record_bytes, record_name, sidecar_name
 from nsklab.plant import NSKArm
-from nsklab.traj.atomic import replace_keeping_backup, write_generation, write_text
+from nsklab.traj.atomic import write_generation, write_text
 
 
 def init_workdir(folder, overwrite: bool = False) -> list[str]:
@@ -78,6 +78,7 @@ class LabPC(Session):
         self.experiment: labfiles.Experiment | None = None
         self.uploads: list[labfiles.Upload] = []
         self.background_uploads = False  # the shell writes uploads off the executive thread
+        self.npts, self.nstay = 2000, 0  # Rpl.c's nPts (2000: the circle's 4 s) and nStayPts
 
     def path(self, name) -> Path:
         """`name` in the working folder; a name that leads outside it (an
@@ -106,18 +107,31 @@ class LabPC(Session):
             f"ctr:{e.controller:g} save:{e.save:g} saveto:{e.saveto}]"
         )
 
-    def read_traj_from_file(self, name="traj.tra"):
-        rows = yield from self.off_tick(lambda: traj.read_tra(self.path(name)))
-        self.load_trajectory(rows, traj.cycle_points(rows), {"kind": "file", "file": name}, name)
-        self.say(f"{name}: {len(rows)} rows, {self.points} points per cycle")
+    def read_traj_from_file(self, name="traj.tra", points: int | None = None):
+        """read_traj_from_file(), then VI_PTS by one rule: `points` when
+        given (the shell's ``load FILE --points N``), else what the emulator
+        noted beside the file it wrote (traj.tra.json), else the seed's
+        nPts + nStayPts (Rpl.c: nPts = 2000, the circle's 4 s, until a
+        Download_sin() sets it; nStayPts = 0)."""
+        path = self.path(name)
+        rows, noted = yield from self.off_tick(lambda: (traj.read_tra(path), traj.points_beside(path)))
+        if points is not None:
+            source = "given"
+        elif noted is not None:
+            points, source = noted, f"from {os.path.basename(traj.tra.points_name(name))}"
+        else:
+            points, source = self.npts + self.nstay, "Rpl.c's nPts + nStayPts: no traj.tra.json beside it"
+        self.load_trajectory(rows, points, {"kind": "file", "file": name}, name)
+        self.say(f"{name}: {len(rows)} rows, {self.points} points per cycle ({source})")
 
     def download(self, trajectory: traj.Trajectory, name="traj.tra"):
         """Write a generated trajectory to traj.tra and read it back (Download_sin).
         An earlier traj.tra is kept as traj.tra.N, moved only once the new
         file is on disk (and never when the procedure is refused)."""
-        backup = replace_keeping_backup(self.path(name), traj.tra_text(trajectory))
-        if backup:
-            self.say(f"earlier {name} kept as {os.path.basename(backup)}")
+        backups = traj.write_tra(self.path(name), trajectory)
+        if backups:
+            self.say(f"earlier {name} kept as {os.path.basename(backups[0])}")
+        self.npts = trajectory.points  # Download_sin(): nPts=1.0/(tmp1*Ts);
         yield from self.read_traj_from_file(name)
         self.points = trajectory.points
         self.trajectory_info = dict(trajectory.params, points=trajectory.points)
@@ -137,7 +151,17 @@ class LabPC(Session):
         yield from self.read_data_from_file()
         yield from self.read_traj_from_file()
         yield from self.track(cycles=None)
-        self.upload(self.experiment.saveto if self.experiment else "aaact.c", background=self.background_uploads)
+        name = self.experiment.saveto if self.experiment else "aaact.c"
+        if labfiles.save_mode_of(self.fw) is None and not self.saved_k:
+            # no F12: Rpl.c's RPL() calls Upload_Table1() all the same, which writes
+            # an empty aaact.c (no branch for the save flag) and the whole aaaref.c
+            up = labfiles.write_upload(labfiles.capture(self.fw, self.points, empty=True), self.path(name),
+                                       self.path("aaaref.c"))  # fmt: skip
+            self.uploads.append(up)
+            self.say(f"nothing was saved (no F12): {name} written empty and aaaref.c with the table, as "
+                     "Rpl.c's Upload_Table1() does")  # fmt: skip
+            return
+        self.upload(name, background=self.background_uploads)
 
     # -- files ----------------------------------------------------------------------------
     def upload(self, name="aaact.c", reference="aaaref.c", background: bool = False):

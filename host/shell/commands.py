@@ -88,7 +88,19 @@ def _program_on_file(session, args, usage, default, method, name):
 
 
 def cmd_load(session, args):
-    return _program_on_file(session, args, "load [traj.tra]", "traj.tra", session.read_traj_from_file, "load")
+    usage = "load [traj.tra] [--points N]"
+    points = None
+    if "--points" in args:
+        at = args.index("--points")
+        if at + 1 >= len(args):
+            raise CommandError(f"usage: {usage}")
+        points = _number(args[at + 1], "N")
+        if not (points == int(points) and 2 <= points <= 2503):
+            raise CommandError("--points takes a whole number 2-2503 (rows of the firmware's tables)")
+        args = args[:at] + args[at + 2 :]
+        points = int(points)
+    return _program_on_file(session, args, usage, "traj.tra",
+                            lambda file: session.read_traj_from_file(file, points), "load")  # fmt: skip
 
 
 def cmd_params(session, args):
@@ -261,7 +273,8 @@ COMMANDS: dict[str, Command] = {
     for c in [
         Command("sin", "sin A1 F1 A2 F2", "download a sine (Download_sin) into traj.tra and the tables", cmd_sin),
         Command("circle", "circle [r xc yc tf]", "download the circle of Section 5.1", cmd_circle),
-        Command("load", "load [traj.tra]", "read a trajectory file into the tables", cmd_load, files=True),
+        Command("load", "load [traj.tra] [--points N]", "read a trajectory file into the tables; VI_PTS is N, "
+                "else traj.tra.json's, else Rpl.c's nPts (2000, or the last sin's)", cmd_load, files=True),
         Command("params", "params [addresss.c]", "load a parameter file (read_parameter)", cmd_params, files=True),
         Command(
             "exp", "exp [aaa.c]", "read the experiment file: controller and save mode for F12", cmd_exp, files=True
@@ -273,8 +286,8 @@ COMMANDS: dict[str, Command] = {
             "upload", "upload [file]", "write what was saved (aaact.c) and the table (aaaref.c)", cmd_upload, files=True
         ),  # fmt: skip
         Command("home", "home", "go to (VF_q1, VF_q2) with PID (go_point)", cmd_home),
-        Command("stay", "stay", "end the run, hold the arm where it is", _ending(KEY_STAY)),
-        Command("zero", "zero", "end the run, bring the arm to zero and hold", _ending(KEY_ZERO)),
+        Command("stay", "stay", "end the run: zero torque, hold reference here (Rpl.c's key 92)", _ending(KEY_STAY)),
+        Command("zero", "zero", "end the run: zero torque, hold reference 0 (Rpl.c's key 93)", _ending(KEY_ZERO)),
         Command("inactive", "inactive", "end the run, zero torque", _ending(KEY_INACTIVE)),
         Command("controller", "controller NAME|N", "select PD CT AC ACS ACD CTL or a seed number", cmd_controller),
         Command("set", "set NAME VALUE", "write a firmware variable (between ticks)", cmd_set, variables=True),

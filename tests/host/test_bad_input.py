@@ -111,7 +111,7 @@ def test_stopped_run_statistics_cover_only_the_saved_ticks(tmp_path):
     init_workdir(tmp_path)
     rows = traj.read_tra(tmp_path / "traj.tra")
     rows[300] = 1e30
-    traj.tra.write_text(tmp_path / "bad.tra", "".join(" ".join(f"{v:g}" for v in r) + " \n" for r in rows))
+    (tmp_path / "bad.tra").write_text("".join(" ".join(f"{v:g}" for v in r) + " \n" for r in rows))
     result = run(ExperimentSpec(controller="PD", traj="bad.tra", cycles=1), tmp_path)
     assert result.stopped and result.stop_tick is not None
     assert len(result.errors) < 2499 and np.all(np.isfinite(result.errors))

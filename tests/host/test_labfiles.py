@@ -36,13 +36,18 @@ def test_experiment_round_trip(tmp_path):
         ("0.8 0.2 0.8\n", r"aaa.c:1: 3 values, need 6"),
         ("0.8 0.2 0.8 zero 2 5 x.c\n", r"aaa.c:1: FREQ2 = 'zero' is not a number"),
         ("0.8 0.2\n0.8 0.2 inf 5 x.c\n", r"aaa.c:2: ctr = inf is not a finite"),
-        ("0.8 0.2 0.8 0.2 2 5 x.c extra\n", r"aaa.c:1: unexpected 'extra'"),
+        ("0.8 0.2 0.8 0.2 2 5 aaaref.c\n", r"aaa.c:1: saveto aaaref.c is an input"),
+        ("0.8 0.2 0.8 1e39 2 5 x.c\n", r"aaa.c:1: FREQ2 = 1e39 is beyond float32"),
         ("", r"aaa.c:1: 0 values"),
     ],
 )
 def test_bad_experiment_files(text, message):
     with pytest.raises(LabFileError, match=message):
         L.parse_experiment(text)
+
+
+def test_experiment_file_tokens_after_the_name_are_ignored_as_the_seed_does():
+    assert L.parse_experiment("0.8 0.2 0.8 0.2 2 5 c:\\robot\\x.c extra words\n").saveto == "x.c"
 
 
 # -- address.c / addresss.c ---------------------------------------------------------

@@ -16,7 +16,6 @@ from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.pc import LabPC as Session
 from nsklab.host.lab.pc import init_workdir, run_in_workdir
 from nsklab.plant import NSKArm
-from nsklab.traj import cycle_points
 
 FAST = traj.sine(0.3, 1.0, 0.3, 1.0)  # 500 points a cycle: short tests
 N = FAST.points
@@ -137,9 +136,21 @@ def test_fault_stops_the_run_with_zero_torque(tmp_path):
     assert session.ex.stopped and session.fw.faults >= 1
 
 
-def test_cycle_points_of_padded_files():
-    assert cycle_points(traj.parse_tra(traj.tra_text(traj.sine()))) == 2499
-    assert cycle_points(traj.parse_tra(traj.tra_text(traj.circle()))) == 2000
+def test_vi_pts_rule(tmp_path):
+    """VI_PTS: given (load --points), else traj.tra.json, else Rpl.c's nPts + nStayPts."""
+    init_workdir(tmp_path)
+    session = Session(tmp_path, speed=None)
+    session.runner.run(session.read_traj_from_file(), "load")
+    assert session.points == 2499 and "from traj.tra.json" in session.runner.messages[-1]
+    held = traj.tra_text(traj.sine(0.3, 1.0, 0.3, 1.0))  # 500 rows, then the last repeated: a hold
+    (tmp_path / "mine.tra").write_text(held)
+    session.runner.run(session.read_traj_from_file("mine.tra"), "load")
+    assert session.points == 2000 and "nPts + nStayPts" in session.runner.messages[-1]
+    session.runner.run(session.read_traj_from_file("mine.tra", points=600), "load")
+    assert session.points == 600
+    session.runner.run(session.download(traj.sine(0.5, 0.5, 0.5, 0.5)), "sin")  # Download_sin() sets nPts
+    session.runner.run(session.read_traj_from_file("mine.tra"), "load")
+    assert session.points == 1000
 
 
 @pytest.mark.parametrize("controller", ["PD", "CT", "AC", "ACS", "ACD", "CTL", "10"])
@@ -175,12 +186,8 @@ def test_init_writes_a_working_set(tmp_path):
     from nsklab.host.cli import main
 
     assert main(["init", str(tmp_path)]) == 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == [
-        "aaa.c",
-        "aaact.c"[:0] + "address.c",
-        "addresss.c",
-        "traj.tra",
-    ]
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["aaa.c", "address.c", "addresss.c", "traj.tra", "traj.tra.json"]
     values = {e.name: e.value for e in labfiles.read_addresses(tmp_path / "addresss.c") if e.value is not None}
     assert values["VF_lamap1"] == 15 and values["VF_Fv1"] == 100 and values["VF_Fv2"] == 25
     assert values["VF_gamma02"] == 25 and values["VF_gAmmap2"] == 0.2 and values["VF_p1"] == 1.7

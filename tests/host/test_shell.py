@@ -114,7 +114,7 @@ def test_toolbar_and_chart_are_pure_functions_of_state(session):
 
 def test_empty_folder_gets_the_lab_files(tmp_path):
     assert "new working folder" in prepare_workdir(tmp_path / "lab")
-    assert sorted(os.listdir(tmp_path / "lab")) == ["aaa.c", "address.c", "addresss.c", "traj.tra"]
+    assert sorted(os.listdir(tmp_path / "lab")) == ["aaa.c", "address.c", "addresss.c", "traj.tra", "traj.tra.json"]
 
 
 @pytest.mark.slow
