@@ -199,10 +199,12 @@ def _replay(args) -> str:
     from nsklab.host.analysis import replay
 
     if args.lab:
+        from nsklab.host.analysis.lab_replay import check_lab
+
         impl = "c" if args.impl == "both" else args.impl
-        result = replay.check_lab(args.log, mode=args.save_mode, controller=args.controller, impl=impl)
+        result = check_lab(args.log, mode=args.save_mode, controller=args.controller, impl=impl)
         print(result.describe(args.log))
-        return 0 if result.ok else 1
+        return EXIT_OK if result.ok else EXIT_DIFFERS
     if args.play:
         from nsklab.host.shell.play import play
 
@@ -292,8 +294,18 @@ def build_parser() -> argparse.ArgumentParser:
     mode.add_argument("--lab", action="store_true", help="a lab log with no record: rebuild positions from errors")
     rp.add_argument("--impl", choices=["c", "reference", "both"], default="c", help="firmware to re-run (default c)")
     rp.add_argument("--speed", type=_speed, default=1.0, help="--play pacing: times real time or max (default 1)")
-    rp.add_argument("--save-mode", type=int, default=None, help="--lab: the log's save mode (0, 5 or 6)")
-    rp.add_argument("--controller", type=float, default=None, help="--lab: the controller that ran (default 2, ACD)")
+    rp.add_argument(
+        "--save-mode",
+        type=int,
+        default=None,
+        help="--lab: the log's save mode (default: aaa.c's beside the log, else the columns' one mode)",
+    )
+    rp.add_argument(
+        "--controller",
+        type=float,
+        default=None,
+        help="--lab: the controller that ran (default: aaa.c's ctr beside the log)",
+    )
     rp.set_defaults(run=_replay)
 
     pl = sub.add_parser("plot", help="figures of an upload (PNG; a window with --show)",

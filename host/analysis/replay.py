@@ -9,30 +9,20 @@ disk, value for value.  Any difference -- a firmware change, an edited or
 corrupted file -- is reported per column (largest difference, first differing
 record and the tick that saved it) and makes the exit status non-zero.
 
---lab, for a lab log with no record (aaact.c, aaaref.c, addresss.c in one
-folder, save modes 0, 5 and 6 -- the ones that log err1, err2): the joint
-positions are rebuilt from the logged errors and the reference,
-q = err + q_d, rounded to counts, and drive a fresh firmware with the
-folder's parameters.  What cannot be known is said, not guessed: the adaptive
-state when saving began was not logged, so the adaptive estimates start from
-the parameter file's values and their columns are compared with a tolerance;
-the errors themselves must come back to within the %g text's six digits.
+--lab, for a lab log with no record: nsklab.host.analysis.lab_replay.
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from nsklab.firmware import C2R
-from nsklab.host.core.recording import HostInput, InputSchedule, apply_input, replay_inputs
+from nsklab.host.core.recording import InputSchedule, replay_inputs
 from nsklab.host.core.session import make_firmware
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import RecordError, file_sha256, read_record, read_sidecar, record_name, sidecar_name
-from nsklab.traj.cformat import parse_float32
 
 
 @dataclass
@@ -174,87 +164,3 @@ def describe(results: list[CheckResult], log) -> tuple[str, int]:
                     f"first at record {d.first_record} (tick {d.first_tick})"
                 )
     return "\n".join(lines), status
-
-
-# -- lab logs without a record ---------------------------------------------------------
-
-
-@dataclass
-class LabResult:
-    mode: int
-    records: int
-    compared: dict  # column -> (max abs diff, tolerance, ok)
-    notes: list
-
-    @property
-    def ok(self) -> bool:
-        return all(ok for _, _, ok in self.compared.values())
-
-    def describe(self, log) -> str:
-        lines = [f"{log}: lab log, save mode {self.mode}, {self.records} records replayed without a record"]
-        for c, (diff, tol, ok) in self.compared.items():
-            judged = "informational (depends on the unlogged adaptive state)" if tol is None else (
-                f"tolerance {tol:g}: {'ok' if ok else 'DIFFERS'}")  # fmt: skip
-            lines.append(f"  {c}: largest difference {diff:.6g} -- {judged}")
-        lines += [f"  note: {n}" for n in self.notes]
-        return "\n".join(lines)
-
-
-def check_lab(log, mode: int | None = None, controller: float | None = None, impl: str = "c") -> LabResult:
-    """Replay a lab log that has no record (see the module docstring)."""
-    log = Path(log)
-    folder = log.parent
-    text = labfiles._read(log)
-    first = next((line.split() for line in text.splitlines() if line.split()), [])
-    if mode is None:
-        by_width = {15: 0, 14: 6, 3: 5}
-        mode = by_width.get(len(first))
-        if mode is None:
-            raise RecordError(
-                f"{log}: {len(first)} columns: give the save mode with --save-mode (0, 5 or 6 log errors)"
-            )
-    if mode not in (0, 5, 6):
-        raise RecordError(f"{log}: save mode {mode} does not log err1, err2: the joint positions cannot be rebuilt")
-    cols = labfiles.parse_upload(text, mode, os.fspath(log))
-    ref = labfiles.read_reference(folder / "aaaref.c")
-    n = len(cols["t"])
-    points = len(ref["t"])
-    rows = np.arange(n) % points
-    q_d = np.column_stack([ref["q1"], ref["q2"]])[rows]
-    err = np.column_stack([cols["err1"], cols["err2"]])[:n]
-    counts = np.round((err + q_d) / C2R).astype(np.int64)  # q = err + q_d
-    fw = _make(impl)
-    notes = [
-        "positions rebuilt as round((err + q_d) / c2r): exact to the %g text's six digits, not to the bit",
-        "the adaptive state when saving began was not logged: estimates start from the parameter file",
-    ]
-    params = folder / "addresss.c"
-    if params.exists():
-        labfiles.load_parameters(fw, labfiles.read_addresses(params), "addresss.c")
-    else:
-        notes.append("no addresss.c beside the log: the firmware's defaults were used")
-    tables = np.column_stack([ref[c] for c in ("q1", "q2", "dq1", "dq2", "ddq1", "ddq2")])
-    apply_input(fw, HostInput.tables(parse_float32([repr(float(v)) for v in tables.ravel()]).reshape(-1, 6)))
-    fw["VI_PTS"] = points
-    fw["VF_CYCNUM"] = float(n // points + 1)
-    fw["VF_controlflag"] = float(controller if controller is not None else 2.0)
-    if controller is None:
-        notes.append("the controller was not logged: ACD (2) assumed; give --controller")
-    fw["iSave"] = mode
-    fw["VF_csaveflag"] = float(mode)
-    fw["Host_Trigger"] = 1.0
-    fw["oldq1"], fw["oldq2"] = float(counts[0, 0]), float(counts[0, 1])
-    fw.run(counts.astype(np.int32))
-    width = len(labfiles.SAVE_MODES[mode])
-    saved = fw.table("TF_output")[: n * width].reshape(-1, width)
-    replayed = labfiles.parse_upload(labfiles.upload_text(mode, saved), mode)
-    compared = {}
-    # the errors and velocities follow from the positions alone: they must come back;
-    # outputs and estimates depend on the unlogged adaptive state: reported, not judged
-    tolerances = {"err1": 5e-6, "err2": 5e-6, "dq1": 0.05, "dq2": 0.05}
-    for c in labfiles.upload_columns(mode)[1:]:
-        a, b = cols[c][: len(replayed[c])], replayed[c]
-        diff = float(np.abs(a - b).max()) if len(a) else 0.0
-        tol = tolerances.get(c)
-        compared[c] = (diff, tol, True if tol is None else diff <= tol)
-    return LabResult(mode, n, compared, notes)

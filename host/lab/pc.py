@@ -152,7 +152,7 @@ class LabPC(Session):
         yield from self.read_traj_from_file()
         yield from self.track(cycles=None)
         name = self.experiment.saveto if self.experiment else "aaact.c"
-        if labfiles.save_mode_of(self.fw) is None and not self.saved_k:
+        if labfiles.save_mode_of(self.fw) is None:
             # no F12: Rpl.c's RPL() calls Upload_Table1() all the same, which writes
             # an empty aaact.c (no branch for the save flag) and the whole aaaref.c
             up = labfiles.write_upload(labfiles.capture(self.fw, self.points, empty=True), self.path(name),

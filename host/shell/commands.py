@@ -273,8 +273,14 @@ COMMANDS: dict[str, Command] = {
     for c in [
         Command("sin", "sin A1 F1 A2 F2", "download a sine (Download_sin) into traj.tra and the tables", cmd_sin),
         Command("circle", "circle [r xc yc tf]", "download the circle of Section 5.1", cmd_circle),
-        Command("load", "load [traj.tra] [--points N]", "read a trajectory file into the tables; VI_PTS is N, "
-                "else traj.tra.json's, else Rpl.c's nPts (2000, or the last sin's)", cmd_load, files=True),
+        Command(
+            "load",
+            "load [traj.tra] [--points N]",
+            "read a trajectory file into the tables; VI_PTS is N, "
+            "else traj.tra.json's, else Rpl.c's nPts (2000, or the last sin's)",
+            cmd_load,
+            files=True,
+        ),
         Command("params", "params [addresss.c]", "load a parameter file (read_parameter)", cmd_params, files=True),
         Command(
             "exp", "exp [aaa.c]", "read the experiment file: controller and save mode for F12", cmd_exp, files=True

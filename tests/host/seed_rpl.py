@@ -71,8 +71,10 @@ def read_parameter(path, scratch) -> list[tuple[int, float]]:
     ffi, lib = _build()
     addresses, values = ffi.new("unsigned long[4096]"), ffi.new("float[4096]")
     lib.seed_set_put_buffer(addresses, values, 4096)
-    paths = [ffi.new("char[]", os.fsencode(p)) for p in (os.path.join(scratch, "aaaref.c"),
-                                                          os.path.join(scratch, "aaact.c"), os.fspath(path))]
+    paths = [
+        ffi.new("char[]", os.fsencode(p))
+        for p in (os.path.join(scratch, "aaaref.c"), os.path.join(scratch, "aaact.c"), os.fspath(path))
+    ]
     lib.seed_set_paths(*paths)
     lib.read_parameter()
     n = min(lib.seed_put_count(), 4096)

@@ -9,6 +9,7 @@ import pytest
 
 from nsklab import traj
 from nsklab.host.analysis import replay
+from nsklab.host.analysis.lab_replay import check_lab
 from nsklab.host.cli import main
 from nsklab.host.core.spec import ExperimentSpec
 from nsklab.host.lab.pc import run_in_workdir
@@ -110,19 +111,19 @@ def test_lab_log_without_a_record(tmp_path, capsys):
     lab.mkdir()
     for name in ("aaact.c", "aaaref.c", "addresss.c"):
         shutil.copy(tmp_path / name, lab / name)
-    result = replay.check_lab(lab / "aaact.c", controller=2)
-    assert result.mode == 0 and result.ok
-    assert result.compared["err1"][0] < 5e-6 and result.compared["err1"][1] == 5e-6
-    assert result.compared["VF_beta01"][1] is None  # reported, not judged
+    result = check_lab(lab / "aaact.c", controller=2)
+    assert result.mode == 0 and result.ok and result.first_row == 0  # rpl run saves from row 0
+    assert result.columns["err1"].max_diff < 5e-6 and result.columns["err1"].tolerance == 5e-6
+    assert result.columns["VF_beta01"].tolerance is None  # reported, not judged
     assert any("adaptive state" in n for n in result.notes)
     assert main(["replay", "--lab", str(lab / "aaact.c"), "--controller", "2"]) == 0
-    assert "informational" in capsys.readouterr().out
+    assert "reported, not judged" in capsys.readouterr().out
 
 
-def test_lab_log_of_a_mode_without_errors_is_refused(tmp_path):
+def test_lab_log_of_a_mode_without_errors_is_not_replayed(tmp_path):
     log = make_log(tmp_path, save=7)
-    with pytest.raises(RecordError, match="does not log err1, err2"):
-        replay.check_lab(log, mode=7)
+    result = check_lab(log, mode=7)
+    assert not result.replayed and not result.columns and any("cannot be rebuilt" in n for n in result.notes)
 
 
 def test_play_drives_the_display(tmp_path):
