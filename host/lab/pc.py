@@ -285,7 +285,8 @@ def check_upload_target(path, reference, inputs=()) -> None:
             )
     if paths["upload"].resolve() == paths["reference"].resolve():
         raise labfiles.LabFileError(
-            f"{paths['upload']}: the upload and its reference table would be the same file; choose another name"
+            f"{paths['upload']}: is the upload's own reference table; the upload would overwrite it -- "
+            "choose another name"
         )
 
 

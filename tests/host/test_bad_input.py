@@ -336,27 +336,50 @@ def test_long_runs_keep_bounded_memory_and_show_progress(tmp_path):
     assert result.session.fw["VF_controlflag"] == 100.0  # left safe: zero torque
 
 
+SHELL_CASES = [
+    ("set VF_kp1 1e39", "VF_kp1 is a float32"),
+    ("set VF_kp1 inf", "finite"),
+    ("set k -1", "k is a 32-bit unsigned"),
+    ("run 1e39", "cycles must be a whole number"),
+    ("speed 1e-300", "speed must be"),
+    ("controller inf", "controller number must be a whole number"),
+    ("sin 0.8 1e-46 0.8 0.2", "freq1 = 1e-46 Hz is 0"),
+    ("upload ../../x.c", "inside the working folder"),
+    ("upload /tmp/x.c", "inside the working folder"),
+    ("load ../x.tra", "inside the working folder"),
+    ("upload aaaref.c", "the upload would overwrite it"),
+    ("upload traj.tra", "the upload would overwrite it"),
+]
+
+
 @pytest.mark.slow
 def test_real_shell_survives_bad_input_in_a_pseudo_terminal(tmp_path):
+    """Every refused shell command of the suite, typed into the real `rpl shell`
+    in a pseudo-terminal: one line each, and emulated time goes on."""
     import pexpect
 
     child = pexpect.spawn(sys.executable, ["-m", "nsklab.host.cli", "shell", "--workdir", str(tmp_path), "--speed",
-                                           "20"], dimensions=(40, 140), encoding="utf-8", timeout=60)  # fmt: skip
+                                           "20"], dimensions=(50, 160), encoding="utf-8", timeout=60)  # fmt: skip
     try:
         child.expect("rpl>")
-        child.send("set VF_kp1 1e39\r")
-        child.expect("VF_kp1 is a float32")
-        child.send("upload ../../x.c\r")
-        child.expect("inside the working folder")
+        for line, message in SHELL_CASES:
+            child.send(line + "\r")
+            child.expect(message)
         child.send("status\r")
         child.expect(r"t = (\d+\.\d+) s")
         t1 = float(child.match.group(1))
-        time.sleep(1.0)
-        child.send("status\r")
-        child.expect(r"t = (\d+\.\d+) s")
-        assert float(child.match.group(1)) > t1  # the emulated DSP goes on ticking
+        later = t1
+        for _ in range(20):  # the full-screen redraw repeats earlier lines: read on until a newer time shows
+            time.sleep(0.3)
+            child.send("status\r")
+            child.expect(r"t = (\d+\.\d+) s")
+            later = max(later, float(child.match.group(1)))
+            if later > t1:
+                break
+        assert later > t1  # the emulated DSP goes on ticking
+        assert "Traceback" not in child.before
         child.send("\x04")
         child.expect(pexpect.EOF)
     finally:
         child.close(force=True)
-    assert not (tmp_path.parent.parent / "x.c").exists()
+    assert not (tmp_path.parent.parent / "x.c").exists() and not os.path.exists("/tmp/x.c")
