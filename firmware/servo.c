@@ -693,6 +693,24 @@ void servo_run(servo_state *s, const int32_t *pos, int32_t *u, size_t n)
     }
 }
 
+/* A batch: n instances in one array, one tick each, in one call (the
+ * sweeps' path): pos[2j], pos[2j+1] in, u[2j], u[2j+1] out for instance j.
+ * Each instance's bits are those of servo_tick() on it alone. */
+void servo_tick_batch(servo_state *states, size_t n, const int32_t *pos, int32_t *u)
+{
+    for (size_t j = 0; j < n; j++) {
+        servo_tick(&states[j], pos[2 * j], pos[2 * j + 1]);
+        u[2 * j] = states[j].u1;
+        u[2 * j + 1] = states[j].u2;
+    }
+}
+
+void servo_init_batch(servo_state *states, size_t n)
+{
+    for (size_t j = 0; j < n; j++)
+        servo_init(&states[j]);
+}
+
 /* ------------------------------------------------------------------ */
 /* the table of host-visible variables                                 */
 

@@ -100,6 +100,8 @@ void servo_init_control(servo_state *s);
 void servo_control(servo_state *s);
 void servo_tick(servo_state *s, int32_t pos1, int32_t pos2);
 void servo_run(servo_state *s, const int32_t *pos, int32_t *u, size_t n);
+void servo_tick_batch(servo_state *states, size_t n, const int32_t *pos, int32_t *u);
+void servo_init_batch(servo_state *states, size_t n);
 
 size_t servo_words(void);
 int servo_var_count(void);
