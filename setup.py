@@ -5,7 +5,8 @@ installed as nsklab.firmware, nsklab.plant, nsklab.traj and nsklab.host;
 nsklab itself is a namespace package, so no other top-level name reaches
 site-packages.  Every subpackage (any folder with an __init__.py) is found
 here, none is listed by hand.  Metadata lives in pyproject.toml; the cffi
-extension nsklab.firmware._servo is built from firmware/_build.py.
+extensions nsklab.firmware._servo and nsklab.plant._arm_batch are built from
+firmware/_build.py and plant/_build.py.
 """
 
 from setuptools import find_packages, setup
@@ -17,6 +18,6 @@ packages = [f"nsklab.{name}" for name in find_packages(include=[*ROOMS, *(f"{roo
 setup(
     packages=packages,
     package_dir={f"nsklab.{room}": room for room in ROOMS},
-    package_data={"nsklab.firmware": ["*.h", "*.c"]},
-    cffi_modules=["firmware/_build.py:ffibuilder"],
+    package_data={"nsklab.firmware": ["*.h", "*.c"], "nsklab.plant": ["*.h", "*.c"]},
+    cffi_modules=["firmware/_build.py:ffibuilder", "plant/_build.py:ffibuilder"],
 )

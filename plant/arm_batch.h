@@ -1,0 +1,30 @@
+/* N arms in one call (plant/arm_batch.c); also the cffi declarations. */
+#ifndef ARM_BATCH_H
+#define ARM_BATCH_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+enum { ARM_NONE = 0, ARM_DAHL = 1, ARM_LUGRE = 2 };
+
+typedef struct {
+    double p1, p2, p3;                       /* kg m^2, with the payload */
+    double t2c_1, t2c_2, tau1_max, tau2_max; /* D/A counts per N m; N m */
+    int32_t dac_min, dac_max;                /* D/A counts */
+    int32_t model;                           /* ARM_NONE, ARM_DAHL, ARM_LUGRE */
+    int32_t substeps;
+    double fc[2], fs[2], ws[2], beta0[2], beta1[2], beta2[2]; /* per link (Dahl: fc, sigma = beta0) */
+} arm_params;
+
+typedef struct {
+    double q1, q2, v1, v2; /* rad, rad/s */
+    double z1, z2;         /* friction states (LuGre z [rad], Dahl f [N m]) */
+    double tau1, tau2;     /* N m of the last tick */
+    int64_t saturations;   /* D/A values clipped */
+    int32_t bad;           /* the state stopped being finite */
+    int32_t pad;
+} arm_state;
+
+void arm_step_batch(const arm_params *params, arm_state *states, size_t n, const int32_t *u, double ts);
+
+#endif

@@ -1,0 +1,152 @@
+"""N NSK arms stepped together: each instance with its own parameters (p1-p3
+and payload, friction model and per-link friction parameters, drive,
+resolver noise and its seed), each giving the bits of its own NSKArm.
+
+Instances in torque mode with no friction, Dahl or LuGre and an ideal
+resolver -- the sweeps' case -- are stepped by one C call
+(plant/arm_batch.c, the scalar arm's fast path operation for operation,
+libm's exp/sin/cos as Python's math: bit-equal, where numpy's vectorised exp
+would round differently and by an array's layout); every other instance
+(static or Bliman-Sorine friction, velocity mode, resolver noise) steps its
+own NSKArm, so a batch takes any mix and every instance keeps its NSKArm's
+bits.
+
+>>> arms = [NSKArm(friction="lugre", arm=ArmParameters(p1=p)) for p in (3.2, 3.4, 3.6)]
+>>> batch = ArmBatch(arms)
+>>> batch.step(u)          # u: (N, 2) D/A counts held for one tick
+>>> batch.counts()         # (N, 2) resolver counts
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from nsklab.firmware import TS
+from nsklab.plant import friction as friction_models
+from nsklab.plant._arm_batch import ffi, lib
+from nsklab.plant.arm import NSKArm
+
+_MODELS = {"none": lib.ARM_NONE, "dahl": lib.ARM_DAHL, "lugre": lib.ARM_LUGRE}
+
+
+def _in_c(arm: NSKArm) -> bool:
+    return arm.friction_name in _MODELS and arm.mode == "torque" and not arm.resolver_noise
+
+
+class ArmBatch:
+    """`arms`, stepped together; their states live here until :meth:`sync`."""
+
+    def __init__(self, arms):
+        self.arms = list(arms)
+        self.n = len(self.arms)
+        self.fast = np.array([_in_c(a) for a in self.arms], dtype=bool)
+        self._fast_index = np.flatnonzero(self.fast)
+        self._slow_index = np.flatnonzero(~self.fast)
+        m = len(self._fast_index)
+        self._params = ffi.new("arm_params[]", max(m, 1))
+        self._states = ffi.new("arm_state[]", max(m, 1))
+        for k, j in enumerate(self._fast_index):
+            self._load(k, self.arms[j])
+        words = np.frombuffer(ffi.buffer(self._states), dtype=np.float64).reshape(max(m, 1), -1)
+        self._state_words = words  # q1 q2 v1 v2 z1 z2 tau1 tau2, then the counters
+        self._u = np.zeros((max(m, 1), 2), dtype=np.int32)
+        self._u_c = ffi.from_buffer("int32_t[]", self._u)
+        self.ticks = self.arms[0].ticks if self.arms else 0
+        c2r = {a.drive.c2r for a in self.arms}
+        self._c2r = np.array([a.drive.c2r for a in self.arms])
+        self._uniform_c2r = c2r.pop() if len(c2r) == 1 else None
+
+    def _load(self, k: int, arm: NSKArm) -> None:
+        p, s = self._params[k], self._states[k]
+        self._load_params(k, arm)
+        d = arm.drive
+        p.t2c_1, p.t2c_2, p.tau1_max, p.tau2_max = d.t2c_1, d.t2c_2, d.tau1_max, d.tau2_max
+        p.dac_min, p.dac_max = d.dac_min, d.dac_max
+        p.model = _MODELS[arm.friction_name]
+        p.substeps = arm.substeps
+        for j, f in enumerate(arm.friction):
+            if isinstance(f, friction_models.LuGre):
+                lp = f.p
+                p.fc[j], p.fs[j], p.ws[j], p.beta0[j], p.beta1[j], p.beta2[j] = (
+                    lp.fc, lp.fs, lp.ws, lp.beta0, lp.beta1, lp.beta2)  # fmt: skip
+            elif isinstance(f, friction_models.Dahl):
+                p.fc[j], p.beta0[j], p.beta1[j] = f.fc, f.sigma, 0.0
+        s.q1, s.q2, s.v1, s.v2 = arm._q1, arm._q2, arm._v1, arm._v2
+        s.z1 = arm.friction[0].x if arm.friction[0].dynamic else 0.0
+        s.z2 = arm.friction[1].x if arm.friction[1].dynamic else 0.0
+        s.tau1, s.tau2 = arm.tau
+        s.saturations, s.bad = arm.saturations, 0
+
+    def _load_params(self, k: int, arm: NSKArm) -> None:
+        p = self._params[k]
+        p.p1, p.p2, p.p3 = arm.params.p1, arm.params.p2, arm.params.p3
+
+    # -- one tick ---------------------------------------------------------------------------
+    def counts(self) -> np.ndarray:
+        """(N, 2) resolver counts, round(q / c2r) as each NSKArm.counts() gives them."""
+        out = np.empty((self.n, 2), dtype=np.int64)
+        if len(self._fast_index):
+            q = self._state_words[: len(self._fast_index), 0:2]
+            c2r = self._uniform_c2r if self._uniform_c2r is not None else self._c2r[self._fast_index, None]
+            out[self._fast_index] = np.rint(q / c2r)  # Python's round(): half to even, as rint
+        for j in self._slow_index:
+            out[j] = self.arms[j].counts()
+        return out
+
+    def step(self, u) -> None:
+        """Hold D/A counts u (N, 2) for one 2 ms tick on every arm."""
+        u = np.asarray(u)
+        t = self.ticks * TS
+        for k, j in enumerate(self._fast_index):  # payload steps, as NSKArm.step() takes them
+            arm = self.arms[j]
+            if arm._payload_schedule and arm._payload_schedule[0][0] <= t + 1e-12:
+                while arm._payload_schedule and arm._payload_schedule[0][0] <= t + 1e-12:
+                    arm.set_payload(arm._payload_schedule.pop(0)[1])
+                self._load_params(k, arm)
+        m = len(self._fast_index)
+        if m:
+            self._u[:m] = u[self._fast_index]
+            lib.arm_step_batch(self._params, self._states, m, self._u_c, TS)
+        for j in self._slow_index:
+            self.arms[j].step(int(u[j, 0]), int(u[j, 1]))
+        self.ticks += 1
+
+    # -- state -------------------------------------------------------------------------------
+    @property
+    def q(self) -> np.ndarray:
+        out = np.empty((self.n, 2))
+        out[self._fast_index] = self._state_words[: len(self._fast_index), 0:2]
+        for j in self._slow_index:
+            out[j] = self.arms[j].q
+        return out
+
+    @property
+    def saturations(self) -> np.ndarray:
+        out = np.array([a.saturations for a in self.arms], dtype=np.int64)
+        for k, j in enumerate(self._fast_index):
+            out[j] = self._states[k].saturations
+        return out
+
+    @property
+    def broken(self) -> np.ndarray:
+        """(N,) bool: the instance's state stopped being finite."""
+        out = np.zeros(self.n, dtype=bool)
+        for k, j in enumerate(self._fast_index):
+            out[j] = bool(self._states[k].bad)
+        for j in self._slow_index:
+            a = self.arms[j]
+            out[j] = not all(math.isfinite(x) for x in (a._q1, a._q2, a._v1, a._v2))
+        return out
+
+    def sync(self) -> list[NSKArm]:
+        """Write the C instances' states back into their NSKArms; returns them."""
+        for k, j in enumerate(self._fast_index):
+            arm, s = self.arms[j], self._states[k]
+            arm._q1, arm._q2, arm._v1, arm._v2 = s.q1, s.q2, s.v1, s.v2
+            if arm.friction[0].dynamic:
+                arm.friction[0].x, arm.friction[1].x = s.z1, s.z2
+            arm.tau, arm.saturations = (s.tau1, s.tau2), int(s.saturations)
+            arm.ticks, arm.t = self.ticks, self.ticks * TS
+        return self.arms

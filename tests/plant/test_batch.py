@@ -1,0 +1,56 @@
+"""The batch plant: every instance gives the bits of its own NSKArm."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, MODELS, ArmParameters, NSKArm
+from nsklab.plant.batch import ArmBatch
+
+
+def arms_of(kinds):
+    out = []
+    for n, (friction, substeps) in enumerate(kinds):
+        scale = 0.6 + 0.2 * n
+        lugre = (dataclasses.replace(LUGRE_LINK1, fs=LUGRE_LINK1.fs * scale, beta0=LUGRE_LINK1.beta0 / scale),
+                 dataclasses.replace(LUGRE_LINK2, fc=LUGRE_LINK2.fc * min(scale, 2.0)))  # fmt: skip
+        arm = NSKArm(friction=friction, substeps=substeps, arm=ArmParameters(p1=3.0 + 0.1 * n), lugre=lugre)
+        arm.reset(q=(0.1 * n, -0.05 * n))
+        out.append(arm)
+    return out
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_every_instance_is_bit_equal_to_its_own_arm(substeps):
+    kinds = [(m, substeps) for m in MODELS] + [("lugre", substeps)] * 3
+    batch_arms, singles = arms_of(kinds), arms_of(kinds)
+    batch_arms[2].schedule_payload(4.0, at=0.3)
+    singles[2].schedule_payload(4.0, at=0.3)
+    batch = ArmBatch(batch_arms)
+    assert batch.fast.sum() == 3 + 3  # none, dahl, lugre and the three extra lugre go through C
+    rng = np.random.default_rng(3)
+    for _ in range(400):
+        u = np.column_stack([rng.integers(-2300, 2300, len(kinds)), rng.integers(-2300, 2300, len(kinds)) // 8])
+        counts = batch.counts()
+        assert counts.tolist() == [list(a.counts()) for a in singles]
+        batch.step(u)
+        for j, a in enumerate(singles):
+            a.step(int(u[j, 0]), int(u[j, 1]))
+    batch.sync()
+    for b, s in zip(batch_arms, singles):
+        assert (b._q1, b._q2, b._v1, b._v2) == (s._q1, s._q2, s._v1, s._v2), b.friction_name
+        assert b.friction[0].state == s.friction[0].state and b.saturations == s.saturations
+        assert b.payload == s.payload
+    assert np.array_equal(batch.saturations, [s.saturations for s in singles]) and not batch.broken.any()
+
+
+def test_noisy_and_velocity_mode_arms_take_the_scalar_path():
+    arms = [NSKArm(resolver_noise=1.0, seed=4), NSKArm(mode="velocity"), NSKArm()]
+    batch = ArmBatch(arms)
+    assert batch.fast.tolist() == [False, False, True]
+    twin = NSKArm(resolver_noise=1.0, seed=4)
+    for _ in range(50):
+        assert tuple(batch.counts()[0]) == twin.counts()
+        batch.step(np.array([[300, 20], [300, 20], [300, 20]]))
+        twin.step(300, 20)
