@@ -7,6 +7,7 @@ rpl init DIR                                     a working set of lab files
 rpl traj sin A1 F1 A2 F2 -o traj.tra
 rpl traj circle [--r R] [--xc X] [--yc Y] [--tf T] [--elbow up|down] -o traj.tra
 rpl replay LOG [--check|--lab|--play] [--impl c|reference|both]
+rpl sweep SPEC.toml --out DIR [--workers K] [--chunk N]; rpl sweep DIR --show ROW
 rpl plot LOG [--out DIR] [--show]
 rpl report [--out DIR] [--cycles N]
 
@@ -139,6 +140,7 @@ def _run(args) -> str | int:
 
     spec = ExperimentSpec(
         controller=args.controller, traj=args.traj, amp=args.amp, freq=args.freq, cycles=args.cycles,
+        warmup_cycles=args.warmup, seed=args.seed,
         save_mode=args.save, points=args.points, payload=args.payload, payload_at=args.payload_at,
         friction=args.friction,
         speed=args.speed, impl=args.impl,
@@ -216,6 +218,33 @@ def _replay(args) -> str:
     return status
 
 
+def _sweep(args) -> str | int:
+    from nsklab.host.batch import sweep
+
+    if args.show is not None:
+        return sweep.show(args.spec, args.show)
+    if args.out is None:
+        raise ValueError("rpl sweep SPEC.toml needs --out DIR (the folder for results.csv and sweep.json)")
+    start = time.perf_counter()
+    shown = sys.stderr.isatty()
+
+    def progress(done, total, instance_ticks, wall):
+        if shown:
+            rate = instance_ticks / wall if wall > 0 else 0.0
+            left = wall / done * (total - done) if done else float("inf")
+            sys.stderr.write(f"\r{done}/{total} points, {rate:,.0f} instance-ticks/s, {left:,.0f} s left ")
+            sys.stderr.flush()
+
+    summary = sweep.run_sweep(args.spec, args.out, workers=args.workers, chunk=args.chunk, progress=progress,
+                              workdir=args.workdir)  # fmt: skip
+    if shown:
+        sys.stderr.write("\r" + " " * 80 + "\r")
+    return (
+        f"{summary['points']} points in {summary['chunks']} chunks, {time.perf_counter() - start:.1f} s, "
+        f"{summary['instance_ticks_per_s']:,.0f} instance-ticks/s: {args.out}/results.csv, {args.out}/sweep.json"
+    )
+
+
 def _plot(args) -> str:
     from nsklab.host.analysis.plots import plot_log
 
@@ -265,6 +294,8 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--amp", type=float, default=0.8, help="sine amplitude, both joints [rad] (default 0.8)")
     rn.add_argument("--freq", type=float, default=0.2, help="sine frequency, both joints [Hz] (default 0.2)")
     rn.add_argument("--cycles", type=int, default=6, help="cycles to track (default 6)")
+    rn.add_argument("--warmup", type=int, default=0, help="cycles tracked first without saving (default 0)")
+    rn.add_argument("--seed", type=int, default=0, help="seed of the resolver noise, plant.resolver_noise (default 0)")
     rn.add_argument("--save", type=int, default=5, help="save mode 0-18 (default 5: err1, err2)")
     rn.add_argument("--out", default="aaact.c", help="upload file (default aaact.c; aaaref.c beside it)")
     rn.add_argument("--payload", type=float, default=0.0, help="payload at the end effector [kg] (default 0)")
@@ -307,6 +338,17 @@ def build_parser() -> argparse.ArgumentParser:
         help="--lab: the controller that ran (default: aaa.c's ctr beside the log)",
     )
     rp.set_defaults(run=_replay)
+
+    sw = sub.add_parser("sweep", help="many experiments in lock-step batches: results.csv, sweep.json",
+                        description="Run the [base] experiment over the [grid] and the [random] draws of a TOML "
+                        "spec (nsklab.host.batch.sweep); --show DIR ROW prints the rpl run of one row.")  # fmt: skip
+    sw.add_argument("spec", help="the sweep's TOML spec (with --show: the sweep's folder)")
+    sw.add_argument("--out", default=None, help="folder for results.csv and sweep.json")
+    sw.add_argument("--show", type=int, default=None, metavar="ROW", help="print the rpl run command of ROW")
+    sw.add_argument("--workers", type=int, default=1, help="local processes (default 1: in this process)")
+    sw.add_argument("--chunk", type=int, default=2000, help="instances a batch at most (default 2000)")
+    sw.add_argument("--workdir", default=".", help="where traj.tra files of the spec are (default .)")
+    sw.set_defaults(run=_sweep)
 
     pl = sub.add_parser("plot", help="figures of an upload (PNG; a window with --show)",
                         description="Position, velocity and tracking error per link, and the estimates the save "
@@ -370,7 +412,7 @@ def main(argv=None) -> int:
 
     try:
         message = args.run(args)
-    except (TrajectoryError, LabFileError, RPLError, ValueError, OSError) as exc:  # RecordError is a ValueError
+    except (TrajectoryError, LabFileError, RPLError, ValueError, OSError) as exc:  # RecordError, SweepError: ValueError
         sys.stderr.write(f"rpl: {_one_line(exc)}\n")
         return EXIT_REFUSED
     except KeyboardInterrupt:

@@ -136,7 +136,7 @@ class ExperimentSpec:
     gains: tuple[tuple[str, float], ...] | None = None
     settings: tuple[tuple[str, float], ...] = ()
     speed: float | None = None
-    seed: int | None = None
+    seed: int | None = 0  # the resolver noise generator's seed: the same spec gives the same bits
     impl: str = "c"
     keep_estimates: bool = False
 

@@ -1,0 +1,270 @@
+"""`rpl sweep SPEC.toml --out DIR`: many experiments, in lock-step batches.
+
+The spec (TOML):
+
+    [base]                      # an experiment: the keys of `rpl run`
+    controller = "ACD"
+    cycles = 2
+    [grid]                      # a full factorial of lists
+    controller = ["ACD", "ACS"]
+    "plant.payload" = [0, 5, 10]
+    "Fc1" = {scale = [0.5, 1, 2]}      # times the seed's value (the firmware's Fc1 here)
+    [random]                    # n seeded draws
+    n = 100
+    seed = 1
+    "plant.lugre.link1.fs" = {uniform = [5, 15]}
+    "plant.p1" = {normal = [3.4, 0.1]}
+    "Fs1" = {loguniform = [5, 20]}
+    friction = {choice = ["lugre", "dahl"]}
+
+Names are those of `rpl run --set` (`rpl run --list-parameters`), and
+controller, traj, payload, friction, cycles, save_mode.  The points are the
+grid's, each crossed with every random draw when both are given.  Points
+are grouped into batches that share a timeline, cut into chunks of at most
+`chunk` instances (memory: about 180 kB an instance, the firmware's state),
+and run in-process or on `workers` local processes; every instance's figures
+are those of its single run, whatever the chunking or the engine, so the CSV
+is the same bit for bit.
+
+Writes DIR/results.csv (one row a point: the axis values, then norm1 norm2
+max1 max2 saturated faults status) and DIR/sweep.json (the spec, the
+versions, the seeds, wall time and instance-ticks per second).
+`rpl sweep --show DIR ROW` prints the `rpl run` command of one row.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import json
+import math
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import tomllib
+
+from nsklab.firmware import VARIABLES
+from nsklab.host.batch.runner import run_batch
+from nsklab.host.core.spec import ExperimentSpec, parameter_names
+from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, ArmParameters, DriveParameters
+from nsklab.traj import LabFileError
+from nsklab.traj.atomic import write_text
+
+RESULT_COLUMNS = ("norm1", "norm2", "max1", "max2", "saturated", "faults", "status")
+BASE_KEYS = {"controller", "traj", "amp", "freq", "cycles", "warmup_cycles", "save_mode", "points", "payload",
+             "payload_at", "friction", "seed", "set"}  # fmt: skip
+DRAWS = ("uniform", "normal", "loguniform", "choice")
+DEFAULT_CHUNK = 2000
+
+
+class SweepError(ValueError):
+    """A sweep spec that cannot be run; the message names the key."""
+
+
+def seed_value(name: str) -> float:
+    """The seed's value of a parameter, for {scale = [...]}: a firmware
+    variable's initial value, or the plant's default."""
+    for v in VARIABLES:
+        if v.name == name and v.count == 1:
+            return float(v.initial)
+    parts = name.split(".")
+    if name.startswith("plant.lugre.") and len(parts) == 4:
+        return float(getattr({"link1": LUGRE_LINK1, "link2": LUGRE_LINK2}[parts[2]], parts[3]))
+    if name.startswith("plant.drive.") and len(parts) == 3:
+        return float(getattr(DriveParameters(), parts[2]))
+    if name.startswith("plant.") and len(parts) == 2 and hasattr(ArmParameters(), parts[1]):
+        return float(getattr(ArmParameters(), parts[1]))
+    raise SweepError(f"{name}: no seed value to scale (scale applies to firmware variables and plant.* parameters)")
+
+
+def _axis(name: str, value) -> list:
+    if isinstance(value, list):
+        if not value:
+            raise SweepError(f"[grid] {name}: an empty list")
+        return value
+    if isinstance(value, dict) and set(value) == {"scale"} and isinstance(value["scale"], list):
+        base = seed_value(name)
+        return [base * float(k) for k in value["scale"]]
+    raise SweepError(f"[grid] {name}: give a list of values, or {{scale = [...]}}")
+
+
+def _draw(name: str, how: dict, rng: np.random.Generator, n: int) -> list:
+    if not isinstance(how, dict) or len(how) != 1 or next(iter(how)) not in DRAWS:
+        raise SweepError(f"[random] {name}: give one of {', '.join(f'{{{d} = [...]}}' for d in DRAWS)}")
+    kind, args = next(iter(how.items()))
+    if not isinstance(args, list) or (kind != "choice" and len(args) != 2) or (kind == "choice" and not args):
+        raise SweepError(f"[random] {name}: {kind} takes {'a list of choices' if kind == 'choice' else '[a, b]'}")
+    if kind == "uniform":
+        return rng.uniform(float(args[0]), float(args[1]), n).tolist()
+    if kind == "normal":
+        return rng.normal(float(args[0]), float(args[1]), n).tolist()
+    if kind == "loguniform":
+        lo, hi = float(args[0]), float(args[1])
+        if not 0 < lo < hi:
+            raise SweepError(f"[random] {name}: loguniform needs 0 < a < b")
+        return np.exp(rng.uniform(math.log(lo), math.log(hi), n)).tolist()
+    return [args[int(k)] for k in rng.integers(0, len(args), n)]
+
+
+def load_spec(path) -> dict:
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise SweepError(f"{path}: no such file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SweepError(f"{path}: not a TOML spec ({' '.join(str(exc).split())})") from None
+
+
+def points_of(spec: dict, where: str = "sweep") -> tuple[ExperimentSpec, list[str], list[tuple]]:
+    """(the base experiment, the axis names, one tuple of values a point)."""
+    unknown = set(spec) - {"base", "grid", "random"}
+    if unknown:
+        raise SweepError(f"{where}: unknown section(s) {sorted(unknown)}: use [base], [grid], [random]")
+    base_keys = dict(spec.get("base", {}))
+    extra = set(base_keys) - BASE_KEYS
+    if extra:
+        raise SweepError(f"{where}: [base] {sorted(extra)[0]} is not a key of rpl run (use 'set = {{NAME = VALUE}}')")
+    sets = base_keys.pop("set", {})
+    try:
+        base = ExperimentSpec(**{k: v for k, v in base_keys.items()}).with_settings(list(sets.items()))
+    except (TypeError, ValueError) as exc:
+        raise SweepError(f"{where}: [base]: {exc}") from None
+    names = set(n for n, _ in parameter_names())
+    grid = spec.get("grid", {})
+    random = dict(spec.get("random", {}))
+    n_draws = random.pop("n", 0 if not random else None)
+    seed = random.pop("seed", 0)
+    for name in (*grid, *random):
+        if name not in names:
+            raise SweepError(f"{where}: {name} is not a parameter (rpl run --list-parameters lists them)")
+    axes = list(grid)
+    values = [_axis(name, grid[name]) for name in axes]
+    grid_points = list(itertools.product(*values)) if axes else [()]
+    if random:
+        if not isinstance(n_draws, int) or isinstance(n_draws, bool) or n_draws < 1:
+            raise SweepError(f"{where}: [random] needs n, a whole number of draws >= 1")
+        rng = np.random.default_rng(seed)
+        draws = list(zip(*[_draw(name, random[name], rng, n_draws) for name in random]))
+        axes += list(random)
+        grid_points = [g + d for g in grid_points for d in draws]
+    return base, axes, grid_points
+
+
+def spec_of(base: ExperimentSpec, axes: list[str], point: tuple) -> ExperimentSpec:
+    return base.with_settings(list(zip(axes, point)))
+
+
+def _run_chunk(payload) -> list[tuple]:
+    """One chunk (in this process or a worker): rows of results, in order."""
+    base, axes, points, workdir = payload
+    results, timing = run_batch([spec_of(base, axes, p) for p in points], workdir)
+    return [(r.norm1, r.norm2, r.max1, r.max2, r.saturated, r.faults, r.status) for r in results], timing
+
+
+def _chunks(base, axes, points, chunk: int):
+    """Indices of points grouped by timeline shape, then cut into chunks."""
+    groups: dict = {}
+    for i, p in enumerate(points):
+        s = spec_of(base, axes, p)
+        key = (s.traj, s.amp, s.freq, s.points, s.cycles, s.warmup_cycles, tuple(n for n, _ in s.firmware_settings()))
+        groups.setdefault(key, []).append(i)
+    for indices in groups.values():
+        for at in range(0, len(indices), chunk):
+            yield indices[at : at + chunk]
+
+
+def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, progress=None, workdir=".") -> dict:
+    """Run the sweep of `spec_path` into folder `out`; returns the summary."""
+    spec = load_spec(spec_path)
+    base, axes, points = points_of(spec, os.fspath(spec_path))
+    for p in points[:1] + points[-1:]:
+        try:
+            spec_of(base, axes, p)
+        except ValueError as exc:
+            raise SweepError(f"{spec_path}: a point is not an experiment: {exc}") from None
+    if not isinstance(chunk, int) or chunk < 1:
+        raise SweepError(f"chunk must be a whole number >= 1, got {chunk!r}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows: list = [None] * len(points)
+    chunks = list(_chunks(base, axes, points, chunk))
+    started, instance_ticks, finished = time.perf_counter(), 0, 0
+    payloads = [(base, axes, [points[i] for i in idx], os.fspath(workdir)) for idx in chunks]
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            outcomes = pool.map(_run_chunk, payloads)
+            for idx, (chunk_rows, timing) in zip(chunks, outcomes):
+                finished, instance_ticks = _take(rows, idx, chunk_rows, timing, finished, instance_ticks, progress,
+                                                 len(points), started)  # fmt: skip
+    else:
+        for idx, payload in zip(chunks, payloads):
+            chunk_rows, timing = _run_chunk(payload)
+            finished, instance_ticks = _take(rows, idx, chunk_rows, timing, finished, instance_ticks, progress,
+                                             len(points), started)  # fmt: skip
+    wall = time.perf_counter() - started
+    write_text(out / "results.csv", results_csv(axes, points, rows))
+    from nsklab.host.lab.record import emulator_version
+
+    summary = {
+        "spec": spec, "axes": axes, "points": len(points), "chunks": len(chunks), "chunk": chunk,
+        "workers": workers, "wall_s": wall, "instance_ticks": instance_ticks,
+        "instance_ticks_per_s": instance_ticks / wall if wall > 0 else None,
+        "seeds": {"random": spec.get("random", {}).get("seed", 0), "resolver_noise": base.seed},
+        "versions": {"nsk-servo-lab": emulator_version(), "numpy": np.__version__},
+    }  # fmt: skip
+    write_text(out / "sweep.json", json.dumps(summary, indent=2, sort_keys=True, default=str) + "\n")
+    return summary
+
+
+def _take(rows, idx, chunk_rows, timing, finished, instance_ticks, progress, total, started):
+    for i, r in zip(idx, chunk_rows):
+        rows[i] = r
+    finished += len(idx)
+    instance_ticks += timing["instance_ticks"]
+    if progress is not None:
+        progress(finished, total, instance_ticks, time.perf_counter() - started)
+    return finished, instance_ticks
+
+
+def _cell(value) -> str:
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def results_csv(axes, points, rows) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["row", *axes, *RESULT_COLUMNS])
+    for n, (point, row) in enumerate(zip(points, rows)):
+        writer.writerow([n, *(_cell(v) for v in point), *(_cell(v) for v in row)])
+    return buffer.getvalue()
+
+
+def show(out, row: int) -> str:
+    """The `rpl run` command that reproduces row `row` of DIR/results.csv."""
+    out = Path(out)
+    try:
+        summary = json.loads((out / "sweep.json").read_text())
+    except FileNotFoundError:
+        raise SweepError(f"{out}: no sweep.json: run rpl sweep SPEC.toml --out {out} first") from None
+    base, axes, points = points_of(summary["spec"], os.fspath(out / "sweep.json"))
+    if not 0 <= row < len(points):
+        raise SweepError(f"{out}: row {row} is not in this sweep (0-{len(points) - 1})")
+    spec = spec_of(base, axes, points[row])
+    words = ["rpl", "run", "--controller", str(spec.controller), "--traj", spec.traj, "--amp", repr(spec.amp),
+             "--freq", repr(spec.freq), "--cycles", str(spec.cycles), "--save", str(spec.save_mode),
+             "--friction", spec.friction, "--payload", repr(spec.payload), "--no-upload"]  # fmt: skip
+    if spec.payload_at is not None:
+        words += ["--payload-at", repr(spec.payload_at)]
+    if spec.points is not None:
+        words += ["--points", str(spec.points)]
+    for name, value in spec.settings:
+        words += ["--set", f"{name}={value!r}"]
+    return " ".join(words)
+
+
+__all__ = ["LabFileError", "SweepError", "load_spec", "points_of", "run_sweep", "show"]
