@@ -2,11 +2,16 @@
 
 import sys
 
-from bench import firmware_bench, host_bench, plant_bench
+from bench import batch_bench, firmware_bench, host_bench, plant_bench
 
 
 def main() -> None:
-    sections = [("firmware", firmware_bench.run), ("plant", plant_bench.run), ("host", host_bench.run)]
+    sections = [
+        ("firmware", firmware_bench.run),
+        ("plant", plant_bench.run),
+        ("host", host_bench.run),
+        ("batch", batch_bench.run),
+    ]
     for title, run in sections:
         sys.stdout.write(f"[{title}]\n")
         for name, value in run().items():
