@@ -41,11 +41,11 @@ import json
 import math
 import os
 import time
+import tomllib
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-import tomllib
 
 from nsklab.firmware import VARIABLES
 from nsklab.host.batch.runner import run_batch
