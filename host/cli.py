@@ -236,7 +236,7 @@ def _sweep(args) -> str | int:
             sys.stderr.flush()
 
     summary = sweep.run_sweep(args.spec, args.out, workers=args.workers, chunk=args.chunk, progress=progress,
-                              workdir=args.workdir)  # fmt: skip
+                              workdir=args.workdir, dask=args.dask, resume=args.resume)  # fmt: skip
     if shown:
         sys.stderr.write("\r" + " " * 80 + "\r")
     return (
@@ -348,6 +348,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--workers", type=int, default=1, help="local processes (default 1: in this process)")
     sw.add_argument("--chunk", type=int, default=2000, help="instances a batch at most (default 2000)")
     sw.add_argument("--workdir", default=".", help="where traj.tra files of the spec are (default .)")
+    sw.add_argument("--dask", default=None, metavar="ADDRESS",
+                    help="send the chunks to a Dask scheduler at ADDRESS, or 'local' for a LocalCluster")  # fmt: skip
+    sw.add_argument("--resume", action="store_true", help="run only the chunks DIR/chunks does not hold yet")
     sw.set_defaults(run=_sweep)
 
     pl = sub.add_parser("plot", help="figures of an upload (PNG; a window with --show)",

@@ -35,6 +35,7 @@ versions, the seeds, wall time and instance-ticks per second).
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import itertools
 import json
@@ -81,7 +82,18 @@ def seed_value(name: str) -> float:
     raise SweepError(f"{name}: no seed value to scale (scale applies to firmware variables and plant.* parameters)")
 
 
+def _linked(name: str) -> list[str]:
+    """The names of a linked axis: "Fc1 Fs1 inv_vs1" scales the three together."""
+    return name.split()
+
+
 def _axis(name: str, value) -> list:
+    if len(_linked(name)) > 1:  # a linked axis: one factor for several names
+        if not (isinstance(value, dict) and set(value) == {"scale"} and isinstance(value["scale"], list)):
+            raise SweepError(f"[grid] {name!r}: names linked in one axis take {{scale = [...]}}")
+        for single in _linked(name):
+            seed_value(single)
+        return [float(k) for k in value["scale"]]
     if isinstance(value, list):
         if not value:
             raise SweepError(f"[grid] {name}: an empty list")
@@ -139,7 +151,7 @@ def points_of(spec: dict, where: str = "sweep") -> tuple[ExperimentSpec, list[st
     random = dict(spec.get("random", {}))
     n_draws = random.pop("n", 0 if not random else None)
     seed = random.pop("seed", 0)
-    for name in (*grid, *random):
+    for name in (*[n for key in grid for n in _linked(key)], *random):
         if name not in names:
             raise SweepError(f"{where}: {name} is not a parameter (rpl run --list-parameters lists them)")
     axes = list(grid)
@@ -156,29 +168,123 @@ def points_of(spec: dict, where: str = "sweep") -> tuple[ExperimentSpec, list[st
 
 
 def spec_of(base: ExperimentSpec, axes: list[str], point: tuple) -> ExperimentSpec:
-    return base.with_settings(list(zip(axes, point)))
+    pairs = []
+    for axis, value in zip(axes, point):
+        names = _linked(axis)
+        if len(names) > 1:  # the factor times each name's seed value
+            pairs += [(name, seed_value(name) * float(value)) for name in names]
+        else:
+            pairs.append((axis, value))
+    return base.with_settings(pairs)
 
 
-def _run_chunk(payload) -> list[tuple]:
-    """One chunk (in this process or a worker): rows of results, in order."""
+def _run_chunk(payload) -> tuple[list[tuple], dict]:
+    """One chunk (in this process, a worker or a Dask worker): its rows, in order."""
     base, axes, points, workdir = payload
+    kill_once = os.environ.get("NSKLAB_SWEEP_KILL_ONCE")  # tests: this worker dies the first time, mid-sweep
+    if kill_once and not os.path.exists(kill_once):
+        with open(kill_once, "w"):
+            pass
+        os._exit(1)
     results, timing = run_batch([spec_of(base, axes, p) for p in points], workdir)
     return [(r.norm1, r.norm2, r.max1, r.max2, r.saturated, r.faults, r.status) for r in results], timing
 
 
-def _chunks(base, axes, points, chunk: int):
-    """Indices of points grouped by timeline shape, then cut into chunks."""
+def _chunks(base, axes, points, chunk: int) -> list[list[int]]:
+    """Indices of points grouped by timeline shape, then cut into chunks
+    (the same list for the same spec and chunk size: chunk files are named
+    by their place in it)."""
     groups: dict = {}
     for i, p in enumerate(points):
         s = spec_of(base, axes, p)
         key = (s.traj, s.amp, s.freq, s.points, s.cycles, s.warmup_cycles, tuple(n for n, _ in s.firmware_settings()))
         groups.setdefault(key, []).append(i)
+    out = []
     for indices in groups.values():
-        for at in range(0, len(indices), chunk):
-            yield indices[at : at + chunk]
+        out += [indices[at : at + chunk] for at in range(0, len(indices), chunk)]
+    return out
 
 
-def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, progress=None, workdir=".") -> dict:
+def _spec_hash(spec: dict, chunk: int) -> str:
+    text = json.dumps({"spec": spec, "chunk": chunk}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+class _Chunks:
+    """DIR/chunks/NNNNN.json: a finished chunk's rows, written atomically as
+    it finishes (Ctrl-C or a lost worker keeps it), read back by --resume."""
+
+    def __init__(self, out: Path, key: str, resume: bool):
+        self.folder = out / "chunks"
+        self.key = key
+        if not resume and self.folder.exists():
+            for old in self.folder.glob("*.json"):
+                old.unlink()
+        self.folder.mkdir(parents=True, exist_ok=True)
+
+    def path(self, n: int) -> Path:
+        return self.folder / f"{n:05d}.json"
+
+    def done(self, n: int, size: int):
+        try:
+            data = json.loads(self.path(n).read_text())
+        except (FileNotFoundError, ValueError):
+            return None
+        if not isinstance(data, dict) or data.get("key") != self.key or len(data.get("rows", [])) != size:
+            return None
+        return [tuple(r) for r in data["rows"]], data["timing"]
+
+    def write(self, n: int, rows, timing) -> None:
+        write_text(self.path(n), json.dumps({"key": self.key, "rows": rows, "timing": timing}) + "\n")
+
+
+def _engine(workers: int, dask: str | None):
+    """(run_all(payloads) -> iterator of (index, outcome) as they finish, close)."""
+    if dask:
+        try:
+            from distributed import Client, LocalCluster, as_completed
+        except ImportError:
+            raise SweepError("--dask needs Dask: pip install 'nsk-servo-lab[dask]'") from None
+        if dask == "local":
+            cluster = LocalCluster(n_workers=max(workers, 2), threads_per_worker=1, processes=True,
+                                   dashboard_address=None)  # fmt: skip
+            client = Client(cluster)
+        else:
+            cluster, client = None, Client(dask)
+
+        def run_all(payloads):
+            futures = client.map(_run_chunk, payloads, retries=3, pure=False)
+            index = {f.key: n for n, f in enumerate(futures)}
+            for future in as_completed(futures):
+                yield index[future.key], future.result()
+
+        def close():
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+        return run_all, close
+    if workers > 1:
+        from concurrent.futures import as_completed as done
+
+        pool = ProcessPoolExecutor(max_workers=workers)
+
+        def run_all(payloads):
+            futures = {pool.submit(_run_chunk, p): n for n, p in enumerate(payloads)}
+            for future in done(futures):
+                yield futures[future], future.result()
+
+        return run_all, lambda: pool.shutdown(cancel_futures=True)
+
+    def run_all(payloads):
+        for n, p in enumerate(payloads):
+            yield n, _run_chunk(p)
+
+    return run_all, lambda: None
+
+
+def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, progress=None, workdir=".",
+              dask: str | None = None, resume: bool = False) -> dict:  # fmt: skip
     """Run the sweep of `spec_path` into folder `out`; returns the summary."""
     spec = load_spec(spec_path)
     base, axes, points = points_of(spec, os.fspath(spec_path))
@@ -187,48 +293,56 @@ def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, prog
             spec_of(base, axes, p)
         except ValueError as exc:
             raise SweepError(f"{spec_path}: a point is not an experiment: {exc}") from None
-    if not isinstance(chunk, int) or chunk < 1:
-        raise SweepError(f"chunk must be a whole number >= 1, got {chunk!r}")
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
+        raise SweepError(f"--chunk must be a whole number >= 1, got {chunk!r}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise SweepError(f"--workers must be a whole number >= 1, got {workers!r}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    chunks = _chunks(base, axes, points, chunk)
+    store = _Chunks(out, _spec_hash(spec, chunk), resume)
     rows: list = [None] * len(points)
-    chunks = list(_chunks(base, axes, points, chunk))
-    started, instance_ticks, finished = time.perf_counter(), 0, 0
-    payloads = [(base, axes, [points[i] for i in idx], os.fspath(workdir)) for idx in chunks]
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            outcomes = pool.map(_run_chunk, payloads)
-            for idx, (chunk_rows, timing) in zip(chunks, outcomes):
-                finished, instance_ticks = _take(rows, idx, chunk_rows, timing, finished, instance_ticks, progress,
-                                                 len(points), started)  # fmt: skip
-    else:
-        for idx, payload in zip(chunks, payloads):
-            chunk_rows, timing = _run_chunk(payload)
-            finished, instance_ticks = _take(rows, idx, chunk_rows, timing, finished, instance_ticks, progress,
-                                             len(points), started)  # fmt: skip
+    started, instance_ticks, finished, reused = time.perf_counter(), 0, 0, 0
+    todo = []
+    for n, idx in enumerate(chunks):
+        kept = store.done(n, len(idx)) if resume else None
+        if kept is None:
+            todo.append(n)
+            continue
+        for i, r in zip(idx, kept[0]):
+            rows[i] = r
+        finished, reused = finished + len(idx), reused + len(idx)
+    payloads = [(base, axes, [points[i] for i in chunks[n]], os.fspath(workdir)) for n in todo]
+    run_all, close = _engine(workers, dask)
+    try:
+        for k, (chunk_rows, timing) in run_all(payloads):
+            n = todo[k]
+            store.write(n, chunk_rows, timing)
+            for i, r in zip(chunks[n], chunk_rows):
+                rows[i] = r
+            finished += len(chunks[n])
+            instance_ticks += timing["instance_ticks"]
+            if progress is not None:
+                progress(finished, len(points), instance_ticks, time.perf_counter() - started)
+    finally:
+        close()
     wall = time.perf_counter() - started
     write_text(out / "results.csv", results_csv(axes, points, rows))
     from nsklab.host.lab.record import emulator_version
 
     summary = {
         "spec": spec, "axes": axes, "points": len(points), "chunks": len(chunks), "chunk": chunk,
-        "workers": workers, "wall_s": wall, "instance_ticks": instance_ticks,
-        "instance_ticks_per_s": instance_ticks / wall if wall > 0 else None,
+        "engine": f"dask {dask}" if dask else (f"{workers} local workers" if workers > 1 else "in-process"),
+        "resumed_points": reused, "wall_s": wall, "instance_ticks": instance_ticks,
+        "instance_ticks_per_s": instance_ticks / wall if wall > 0 and instance_ticks else None,
         "seeds": {"random": spec.get("random", {}).get("seed", 0), "resolver_noise": base.seed},
         "versions": {"nsk-servo-lab": emulator_version(), "numpy": np.__version__},
     }  # fmt: skip
     write_text(out / "sweep.json", json.dumps(summary, indent=2, sort_keys=True, default=str) + "\n")
+    from nsklab.host.batch.figures import sweep_figures
+
+    summary["figures"] = sweep_figures(out, axes, points, rows, spec)
     return summary
-
-
-def _take(rows, idx, chunk_rows, timing, finished, instance_ticks, progress, total, started):
-    for i, r in zip(idx, chunk_rows):
-        rows[i] = r
-    finished += len(idx)
-    instance_ticks += timing["instance_ticks"]
-    if progress is not None:
-        progress(finished, total, instance_ticks, time.perf_counter() - started)
-    return finished, instance_ticks
 
 
 def _cell(value) -> str:

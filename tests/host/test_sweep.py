@@ -87,3 +87,62 @@ def test_bad_specs_are_one_line(tmp_path, capsys, text, message):
 def test_scale_needs_a_seed_value():
     with pytest.raises(SweepError, match="no seed value"):
         seed_value("controller")
+
+
+SMALL = """
+[base]
+amp = 0.3
+freq = 1.0
+cycles = 1
+[grid]
+controller = ["ACD", "PD", "ACS"]
+"Fc1 Fs1 Fc2 Fs2" = {scale = [0.5, 2.0]}
+"""
+
+
+def small_sweep(tmp_path, name, **kwargs):
+    from nsklab.host.batch.sweep import run_sweep
+
+    (tmp_path / "s.toml").write_text(SMALL)
+    return run_sweep(tmp_path / "s.toml", tmp_path / name, chunk=2, **kwargs)
+
+
+def test_linked_scale_axis_sets_every_name():
+    import tomllib
+
+    from nsklab.host.batch.sweep import spec_of
+
+    base, axes, points = points_of(tomllib.loads(SMALL))
+    spec = spec_of(base, axes, points[1])
+    values = dict(spec.settings)
+    assert values["Fc1"] == seed_value("Fc1") * 2.0 and values["Fs2"] == seed_value("Fs2") * 2.0
+
+
+def test_interrupted_sweep_keeps_its_chunks_and_resumes(tmp_path):
+    full = small_sweep(tmp_path, "full")
+    assert full["figures"] == ["heatmap.png"] or full["figures"] == []
+
+    def stop_after_first(done, total, ticks, wall):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        small_sweep(tmp_path, "cut", progress=stop_after_first)
+    assert (
+        len(list((tmp_path / "cut" / "chunks").glob("*.json"))) == 1 and not (tmp_path / "cut" / "results.csv").exists()
+    )
+    again = small_sweep(tmp_path, "cut", resume=True)
+    assert again["resumed_points"] == 2
+    assert (tmp_path / "cut" / "results.csv").read_bytes() == (tmp_path / "full" / "results.csv").read_bytes()
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_and_a_killed_worker_give_the_same_csv(tmp_path, monkeypatch):
+    pytest.importorskip("distributed")
+    small_sweep(tmp_path, "here")
+    small_sweep(tmp_path, "dask", dask="local", workers=2)
+    monkeypatch.setenv("NSKLAB_SWEEP_KILL_ONCE", str(tmp_path / "killed"))
+    small_sweep(tmp_path, "killed-worker", dask="local", workers=2)
+    assert (tmp_path / "killed").exists()  # a worker did die mid-sweep, and its chunk was run again
+    here = (tmp_path / "here" / "results.csv").read_bytes()
+    assert (tmp_path / "dask" / "results.csv").read_bytes() == here
+    assert (tmp_path / "killed-worker" / "results.csv").read_bytes() == here
