@@ -239,9 +239,13 @@ def _sweep(args) -> str | int:
                               workdir=args.workdir, dask=args.dask, resume=args.resume)  # fmt: skip
     if shown:
         sys.stderr.write("\r" + " " * 80 + "\r")
+    rate, resumed = summary["instance_ticks_per_s"], summary["resumed_points"]
+    figures = "".join(f", {args.out}/{f}" for f in summary["figures"])
+    how = summary["engine"] + (f", {resumed} points resumed" if resumed else "")
+    speed = f", {rate:,.0f} instance-ticks/s" if rate else ""
     return (
-        f"{summary['points']} points in {summary['chunks']} chunks, {time.perf_counter() - start:.1f} s, "
-        f"{summary['instance_ticks_per_s']:,.0f} instance-ticks/s: {args.out}/results.csv, {args.out}/sweep.json"
+        f"{summary['points']} points in {summary['chunks']} chunks ({how}), {time.perf_counter() - start:.1f} s"
+        f"{speed}: {args.out}/results.csv, {args.out}/sweep.json{figures}"
     )
 
 
@@ -346,7 +350,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", default=None, help="folder for results.csv and sweep.json")
     sw.add_argument("--show", type=int, default=None, metavar="ROW", help="print the rpl run command of ROW")
     sw.add_argument("--workers", type=int, default=1, help="local processes (default 1: in this process)")
-    sw.add_argument("--chunk", type=int, default=2000, help="instances a batch at most (default 2000)")
+    sw.add_argument("--chunk", type=int, default=1000, help="instances a batch at most (default 1000: about 190 MB)")
     sw.add_argument("--workdir", default=".", help="where traj.tra files of the spec are (default .)")
     sw.add_argument("--dask", default=None, metavar="ADDRESS",
                     help="send the chunks to a Dask scheduler at ADDRESS, or 'local' for a LocalCluster")  # fmt: skip

@@ -52,7 +52,9 @@ def sweep_figures(out, axes, points, rows, spec) -> list[str]:
                 ax.set_xlabel(a)
                 ax.set_ylabel(b)
                 title = ", ".join(f"{o}={v}" for o, v in zip(others, combo))
-                ax.set_title(f"link {link + 1} 2-norm [rad]" + (f"\n{title}" if title else ""), fontsize=9)
+                ax.set_title(
+                    f"link {link + 1} 2-norm [rad] (blank: stopped)" + (f"\n{title}" if title else ""), fontsize=9
+                )
                 fig.colorbar(image, ax=ax)
         fig.tight_layout()
         path = out / "heatmap.png"

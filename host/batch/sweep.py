@@ -59,7 +59,7 @@ RESULT_COLUMNS = ("norm1", "norm2", "max1", "max2", "saturated", "faults", "stat
 BASE_KEYS = {"controller", "traj", "amp", "freq", "cycles", "warmup_cycles", "save_mode", "points", "payload",
              "payload_at", "friction", "seed", "set"}  # fmt: skip
 DRAWS = ("uniform", "normal", "loguniform", "choice")
-DEFAULT_CHUNK = 2000
+DEFAULT_CHUNK = 1000  # instances in flight: about 190 MB of firmware state
 
 
 class SweepError(ValueError):
@@ -338,7 +338,8 @@ def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, prog
         "seeds": {"random": spec.get("random", {}).get("seed", 0), "resolver_noise": base.seed},
         "versions": {"nsk-servo-lab": emulator_version(), "numpy": np.__version__},
     }  # fmt: skip
-    write_text(out / "sweep.json", json.dumps(summary, indent=2, sort_keys=True, default=str) + "\n")
+    # not sort_keys: the spec's key order is its points' order (--show regenerates them from it)
+    write_text(out / "sweep.json", json.dumps(summary, indent=2, default=str) + "\n")
     from nsklab.host.batch.figures import sweep_figures
 
     summary["figures"] = sweep_figures(out, axes, points, rows, spec)
@@ -366,12 +367,15 @@ def show(out, row: int) -> str:
     except FileNotFoundError:
         raise SweepError(f"{out}: no sweep.json: run rpl sweep SPEC.toml --out {out} first") from None
     base, axes, points = points_of(summary["spec"], os.fspath(out / "sweep.json"))
+    if axes != summary.get("axes", axes):
+        raise SweepError(f"{out}/sweep.json: its spec no longer gives the sweep's axes {summary['axes']}")
     if not 0 <= row < len(points):
         raise SweepError(f"{out}: row {row} is not in this sweep (0-{len(points) - 1})")
     spec = spec_of(base, axes, points[row])
     words = ["rpl", "run", "--controller", str(spec.controller), "--traj", spec.traj, "--amp", repr(spec.amp),
              "--freq", repr(spec.freq), "--cycles", str(spec.cycles), "--save", str(spec.save_mode),
-             "--friction", spec.friction, "--payload", repr(spec.payload), "--no-upload"]  # fmt: skip
+             "--friction", spec.friction, "--payload", repr(spec.payload), "--warmup", str(spec.warmup_cycles),
+             "--seed", str(spec.seed), "--no-upload"]  # fmt: skip
     if spec.payload_at is not None:
         words += ["--payload-at", repr(spec.payload_at)]
     if spec.points is not None:

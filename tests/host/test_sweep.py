@@ -14,6 +14,7 @@ SPEC = """
 amp = 0.3
 freq = 1.0
 cycles = 1
+warmup_cycles = 1
 controller = "ACD"
 
 [grid]
@@ -54,7 +55,7 @@ def test_the_csv_is_the_same_whatever_the_chunks_and_engine(tmp_path, capsys):
     assert table[0] == ["row", "controller", "Fc1", "plant.payload", "norm1", "norm2", "max1", "max2", "saturated",
                         "faults", "status"]  # fmt: skip
     capsys.readouterr()
-    for row in (1, 6):  # two sampled rows: rpl run gives the same figures
+    for row in (1, 6, 7):  # sampled rows: rpl run gives the same figures
         assert main(["sweep", str(tmp_path / "one"), "--show", str(row)]) == 0
         command = shlex.split(capsys.readouterr().out)
         assert command[:2] == ["rpl", "run"]
