@@ -365,19 +365,15 @@ def test_real_shell_survives_bad_input_in_a_pseudo_terminal(tmp_path):
         for line, message in SHELL_CASES:
             child.send(line + "\r")
             child.expect(message)
-        child.send("status\r")
-        child.expect(r"t = (\d+\.\d+) s")
-        t1 = float(child.match.group(1))
-        later = t1
-        for _ in range(20):  # the full-screen redraw repeats earlier lines: read on until a newer time shows
-            time.sleep(0.3)
-            child.send("status\r")
-            child.expect(r"t = (\d+\.\d+) s")
-            later = max(later, float(child.match.group(1)))
-            if later > t1:
-                break
-        assert later > t1  # the emulated DSP goes on ticking
-        assert "Traceback" not in child.before
+        # the emulated DSP goes on ticking: a download needs ticks to pass (read back 50 ticks later);
+        # checked by its file, not on the screen (the terminal gets only the characters that changed)
+        note = tmp_path / "traj.tra.json"
+        deadline = time.time() + 40
+        while '"points": 1000' not in (note.read_text() if note.exists() else "") and time.time() < deadline:
+            child.send("sin 0.5 0.5 0.5 0.5\r")  # refused while test() still runs, then taken
+            child.expect([pexpect.TIMEOUT], timeout=1.0)  # reads on: what was shown stays in child.before
+            assert "Traceback" not in child.before
+        assert '"points": 1000' in note.read_text()
         child.send("\x04")
         child.expect(pexpect.EOF)
     finally:
