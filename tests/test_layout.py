@@ -42,3 +42,13 @@ def test_no_generic_top_level_imports():
     for folder in ("firmware", "plant", "traj", "host", "bench", "tests"):
         bad = sorted(n for n in imported(folder) if n.split(".")[0] in ("firmware", "plant", "traj", "host"))
         assert not bad, f"{folder} imports {bad}"
+
+
+def test_every_folder_of_code_is_a_package():
+    """A folder of modules without __init__.py is no package: find_packages()
+    leaves it out of the install (the sdist would lack it)."""
+    for room in ("firmware", "plant", "traj", "host"):
+        for folder in [ROOT / room, *(p for p in (ROOT / room).rglob("*") if p.is_dir())]:
+            if folder.name == "__pycache__" or not any(folder.glob("*.py")):
+                continue
+            assert (folder / "__init__.py").exists(), f"{folder.relative_to(ROOT)} has no __init__.py"
