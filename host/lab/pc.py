@@ -376,6 +376,7 @@ def run_in_workdir(workdir, spec: ExperimentSpec, out="aaact.c", upload: bool = 
     addresss.c as the gains (unless the spec gives them), the run, then
     (with `upload`) the lab files of the run; `out` is relative to `workdir`."""
     workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)  # a new working folder, as `rpl init` makes it
     target = Path(out) if Path(out).is_absolute() else workdir / out
     if upload:  # refused before anything runs or is written
         inputs = [] if spec.traj in ("sin", "circle") else [workdir / spec.traj]

@@ -200,3 +200,10 @@ def test_circle_figures_are_those_of_the_first_release(controller, norm2, max_ab
     boundaries), so this guards every refactoring of the plant and the host."""
     result = run(ExperimentSpec(controller=controller, traj="circle", cycles=1, warmup_cycles=1, save_mode=5))
     assert result.norm2.tolist() == norm2 and result.max_abs.tolist() == max_abs
+
+
+def test_rpl_run_makes_a_new_working_folder(tmp_path):
+    assert (
+        main(["run", "--workdir", str(tmp_path / "new" / "lab"), "--cycles", "1", "--freq", "1", "--amp", "0.3"]) == 0
+    )
+    assert (tmp_path / "new" / "lab" / "aaact.c").exists() and (tmp_path / "new" / "lab" / "addresss.c").exists()
