@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import os
 import tempfile
-import time
 
 import numpy as np
 
@@ -19,8 +18,11 @@ def lockstep(n: int = 2000) -> dict[str, float]:
     specs = [ExperimentSpec(controller="ACD", cycles=1).with_settings([("Fc1", float(f))])
              for f in np.linspace(0.9, 3.7, n)]  # fmt: skip
     _, timing = run_batch(specs)
+    per = 1e9 / timing["instance_ticks"]
     return {
-        f"batch of {n}: closed-loop instance-ticks per second (1 process)": timing["instance_ticks"] / timing["wall_s"]
+        f"batch of {n}: closed-loop instance-ticks per second (1 process)": timing["instance_ticks"] / timing["wall_s"],
+        "  of which the firmware's C call [ns per instance-tick]": timing["firmware_s"] * per,
+        "  of which the plant's C call [ns per instance-tick]": timing["plant_s"] * per,
     }
 
 
@@ -34,17 +36,8 @@ def two_workers(n: int = 4000) -> dict[str, float]:
     return {f"sweep of {n} on 2 workers: instance-ticks per second (wall)": summary["instance_ticks_per_s"]}
 
 
-def firmware_only(n: int = 10000, ticks: int = 200) -> dict[str, float]:
-    fb = FirmwareBatch(n)
-    fb["VF_controlflag"], fb["Host_Trigger"], fb["VI_PTS"] = 2.0, 1.0, 2000
-    pos = np.zeros((n, 2), dtype=np.int32)
-    start = time.perf_counter()
-    for t in range(ticks):
-        pos[:, 0] = t
-        fb.tick(pos)
-    per = (time.perf_counter() - start) / (n * ticks)
-    return {"FirmwareBatch.tick, ACD [ns per instance-tick]": per * 1e9,
-            "memory per instance: servo_state [kB]": fb.bytes_per_instance / 1024}  # fmt: skip
+def firmware_only(n: int = 10000) -> dict[str, float]:
+    return {"memory per instance: servo_state [kB]": FirmwareBatch(n).bytes_per_instance / 1024}
 
 
 def run() -> dict[str, float]:

@@ -696,9 +696,36 @@ void servo_run(servo_state *s, const int32_t *pos, int32_t *u, size_t n)
 /* A batch: n instances in one array, one tick each, in one call (the
  * sweeps' path): pos[2j], pos[2j+1] in, u[2j], u[2j+1] out for instance j.
  * Each instance's bits are those of servo_tick() on it alone. */
+/* Ask for a later instance's scalars while this one runs: each state is
+ * 187 kB (its tables and save buffer), so without it every instance starts
+ * with cache and TLB misses.  A hint only: no value changes. */
+static void prefetch_scalars(const servo_state *s)
+{
+    const char *p = (const char *)s;
+    for (size_t at = 0; at < offsetof(servo_state, User_Data) + 64u; at += 64u)
+        __builtin_prefetch(p + at, 1, 3);
+}
+
+/* ... and, once its scalars are in, the table rows and the save slot it will use. */
+static void prefetch_rows(const servo_state *s)
+{
+    int32_t row = s->i < 0 ? 0 : (s->i >= SERVO_PTS ? SERVO_PTS - 1 : s->i);
+    __builtin_prefetch(&s->TF_q1[row], 0, 3);
+    __builtin_prefetch(&s->TF_q2[row], 0, 3);
+    __builtin_prefetch(&s->TF_dq1[row], 0, 3);
+    __builtin_prefetch(&s->TF_dq2[row], 0, 3);
+    __builtin_prefetch(&s->TF_ddq1[row], 0, 3);
+    __builtin_prefetch(&s->TF_ddq2[row], 0, 3);
+    __builtin_prefetch(&s->TF_output[s->k < SERVO_OUTPUT_WORDS ? s->k : 0], 1, 3);
+}
+
 void servo_tick_batch(servo_state *states, size_t n, const int32_t *pos, int32_t *u)
 {
     for (size_t j = 0; j < n; j++) {
+        if (j + 2 < n)
+            prefetch_scalars(&states[j + 2]);
+        if (j + 1 < n)
+            prefetch_rows(&states[j + 1]);
         servo_tick(&states[j], pos[2 * j], pos[2 * j + 1]);
         u[2 * j] = states[j].u1;
         u[2 * j + 1] = states[j].u2;

@@ -49,8 +49,11 @@ class ArmBatch:
         self._states = ffi.new("arm_state[]", max(m, 1))
         for k, j in enumerate(self._fast_index):
             self._load(k, self.arms[j])
-        words = np.frombuffer(ffi.buffer(self._states), dtype=np.float64).reshape(max(m, 1), -1)
-        self._state_words = words  # q1 q2 v1 v2 z1 z2 tau1 tau2, then the counters
+        # arm_state as numpy sees it: q1 q2 v1 v2 z1 z2 tau1 tau2, saturations, bad
+        layout = np.dtype([("x", np.float64, 8), ("saturations", np.int64), ("bad", np.int32), ("pad", np.int32)])
+        assert layout.itemsize == ffi.sizeof("arm_state")
+        self._records = np.frombuffer(ffi.buffer(self._states), dtype=layout)
+        self._state_words = self._records["x"]
         self._u = np.zeros((max(m, 1), 2), dtype=np.int32)
         self._u_c = ffi.from_buffer("int32_t[]", self._u)
         self.ticks = self.arms[0].ticks if self.arms else 0
@@ -124,17 +127,17 @@ class ArmBatch:
 
     @property
     def saturations(self) -> np.ndarray:
-        out = np.array([a.saturations for a in self.arms], dtype=np.int64)
-        for k, j in enumerate(self._fast_index):
-            out[j] = self._states[k].saturations
+        out = np.zeros(self.n, dtype=np.int64)
+        out[self._fast_index] = self._records["saturations"][: len(self._fast_index)]
+        for j in self._slow_index:
+            out[j] = self.arms[j].saturations
         return out
 
     @property
     def broken(self) -> np.ndarray:
         """(N,) bool: the instance's state stopped being finite."""
         out = np.zeros(self.n, dtype=bool)
-        for k, j in enumerate(self._fast_index):
-            out[j] = bool(self._states[k].bad)
+        out[self._fast_index] = self._records["bad"][: len(self._fast_index)] != 0
         for j in self._slow_index:
             a = self.arms[j]
             out[j] = not all(math.isfinite(x) for x in (a._q1, a._q2, a._v1, a._v2))

@@ -93,12 +93,15 @@ def run_batch(specs: list[ExperimentSpec], workdir=".", progress=None) -> tuple[
         view[~active] = keep[~active]
 
     tick = 0
+    spent = [0.0, 0.0]  # s in the firmware's C call, in the plant's
     started = time.perf_counter()
 
     def step(track: int | None = None) -> None:
         nonlocal tick
         counts = plant.counts()
+        t0 = time.perf_counter()
         u = fw.tick(counts)
+        spent[0] += time.perf_counter() - t0
         why = np.zeros(n, dtype=bool)
         tracking = fw.view("Host_Trigger") == np.float32(1.0)
         e = np.column_stack([fw.view("err1"), fw.view("err2")]).astype(np.float64)
@@ -108,17 +111,18 @@ def run_batch(specs: list[ExperimentSpec], workdir=".", progress=None) -> tuple[
         why |= faults != faults_seen
         faults_seen[:] = faults
         u_plant = np.where(why[:, None], 0, u)
+        t0 = time.perf_counter()
         plant.step(u_plant)
+        spent[1] += time.perf_counter() - t0
         why |= plant.broken
         newly = why & active
         if track is not None:  # the run's program reads err after the tick: not on a stopping one
-            ok = active & ~newly
-            e_ok = e[ok]
-            stats[ok, 0] += e_ok[:, 0] * e_ok[:, 0]
-            stats[ok, 1] += e_ok[:, 1] * e_ok[:, 1]
-            stats[ok, 2] = np.maximum(stats[ok, 2], np.abs(e_ok[:, 0]))
-            stats[ok, 3] = np.maximum(stats[ok, 3], np.abs(e_ok[:, 1]))
-            done[ok] = track + 1
+            ok = (active & ~newly)[:, None]
+            with np.errstate(invalid="ignore", over="ignore"):
+                square = np.where(ok, e * e, 0.0)  # + 0.0 and max(., 0) leave a sum of squares, a max |e| as they are
+                stats[:, 0:2] += square
+                np.maximum(stats[:, 2:4], np.where(ok, np.abs(e), 0.0), out=stats[:, 2:4])
+            done[ok[:, 0]] = track + 1
         if newly.any():  # _make_safe(): zero torque, trigger off; the instance's run ends here
             for name, value in (("VF_controlflag", 100.0), ("Host_Trigger", 0.0), ("u1", 0), ("u2", 0)):
                 fw.view(name)[newly] = value
@@ -184,4 +188,5 @@ def run_batch(specs: list[ExperimentSpec], workdir=".", progress=None) -> tuple[
             faults=int(frozen_faults[j] if stopped else faults[j]),
             stop_tick=int(stop_tick[j]) if stopped else None, ticks_tracked=int(done[j]),
         ))  # fmt: skip
-    return results, {"instances": n, "ticks": tick, "instance_ticks": n * tick, "wall_s": wall}
+    return results, {"instances": n, "ticks": tick, "instance_ticks": n * tick, "wall_s": wall,
+                     "firmware_s": spent[0], "plant_s": spent[1]}  # fmt: skip
