@@ -8,6 +8,7 @@ rpl traj sin A1 F1 A2 F2 -o traj.tra
 rpl traj circle [--r R] [--xc X] [--yc Y] [--tf T] [--elbow up|down] -o traj.tra
 rpl replay LOG [--check|--lab|--play] [--impl c|reference|both]
 rpl sweep SPEC.toml --out DIR [--workers K] [--chunk N]; rpl sweep DIR --show ROW
+rpl identify thesis [--link 1|2|both] [--true PARAMS.json] [--noise COUNTS] [--out DIR]
 rpl plot LOG [--out DIR] [--show]
 rpl report [--out DIR] [--cycles N]
 
@@ -145,6 +146,12 @@ def _run(args) -> str | int:
         friction=args.friction,
         speed=args.speed, impl=args.impl,
     ).with_settings(args.set)  # fmt: skip
+    if args.friction_params or args.plant_friction:
+        from nsklab.host.identify.files import firmware_settings, plant_settings, read_lugre
+
+        pairs = plant_settings(read_lugre(args.plant_friction)) if args.plant_friction else []
+        pairs += firmware_settings(read_lugre(args.friction_params)) if args.friction_params else []
+        spec = spec.with_settings(pairs + list(args.set))  # --set still has the last word
     bar, interrupt = ProgressBar(), {"asked": False}
 
     def progress(done, total):
@@ -249,6 +256,19 @@ def _sweep(args) -> str | int:
     )
 
 
+def _identify(args) -> str:
+    from nsklab.host.identify.files import read_lugre
+    from nsklab.host.identify.report import identify
+    from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
+
+    lugre = read_lugre(args.true) if args.true else (LUGRE_LINK1, LUGRE_LINK2)
+    if not (args.noise >= 0 and args.noise == args.noise and args.noise < 1e3):
+        raise ValueError(f"--noise takes a number of counts >= 0, got {args.noise!r}")
+    links = (1, 2) if args.link == "both" else (int(args.link),)
+    table, written = identify(links, lugre, args.noise, args.out, true_given=bool(args.true))
+    return table + (f"\nwrote {', '.join(f'{args.out}/{w}' for w in written)}" if written else "")
+
+
 def _plot(args) -> str:
     from nsklab.host.analysis.plots import plot_log
 
@@ -313,6 +333,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "plant.lugre.link1.fs=9); repeatable; --list-parameters lists the names")  # fmt: skip
     rn.add_argument("--list-parameters", action="store_true", help="list every name --set takes, and exit")
     rn.add_argument("--no-upload", action="store_true", help="run only: write no lab files")
+    rn.add_argument("--friction-params", default=None, metavar="PARAMS.json",
+                    help="identified LuGre parameters into the firmware's Fc, Fs, inv_vs of both links")  # fmt: skip
+    rn.add_argument("--plant-friction", default=None, metavar="PARAMS.json",
+                    help="the emulated plant's LuGre parameters (identified.json's schema)")  # fmt: skip
     rn.set_defaults(run=_run)
 
     rp = sub.add_parser(
@@ -356,6 +380,17 @@ def build_parser() -> argparse.ArgumentParser:
                     help="send the chunks to a Dask scheduler at ADDRESS, or 'local' for a LocalCluster")  # fmt: skip
     sw.add_argument("--resume", action="store_true", help="run only the chunks DIR/chunks does not hold yet")
     sw.set_defaults(run=_sweep)
+
+    idp = sub.add_parser("identify", help="identify the LuGre friction parameters on the emulated arm",
+                         description="Section 5.4's four experiments a link (thesis) and the seed's fits.")  # fmt: skip
+    idp.add_argument("method", choices=["thesis"], help="thesis: Section 5.4's method")
+    idp.add_argument(
+        "--link", choices=["1", "2", "both"], default="both", help="the link(s) to identify (default both)"
+    )
+    idp.add_argument("--true", default=None, metavar="PARAMS.json", help="the emulated plant's LuGre parameters")
+    idp.add_argument("--noise", type=float, default=0.0, metavar="COUNTS", help="resolver noise (standard deviation)")
+    idp.add_argument("--out", default=None, help="folder for identified.json, identified.md and the figures")
+    idp.set_defaults(run=_identify)
 
     pl = sub.add_parser("plot", help="figures of an upload (PNG; a window with --show)",
                         description="Position, velocity and tracking error per link, and the estimates the save "

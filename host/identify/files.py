@@ -1,0 +1,71 @@
+"""The friction-parameter files of `rpl identify` and `rpl run`: one JSON
+schema, the names of nsklab.plant.LuGreParameters per link:
+
+    {"link1": {"fc": 1.857, "fs": 11, "ws": 0.14, "beta0": 3410, "beta1": 116.8, "beta2": 1.9291},
+     "link2": {...}}
+
+A value is a number or {"value": x, "ci95": h} (as identified.json writes
+it); beta1 may be left out (then sqrt(beta0 J), the plant's convention), a
+link may be left out (then the seed's).  `--true` and `--plant-friction`
+read it for the plant; `--friction-params` writes it into the firmware's
+friction constants (Fc, Fs, inv_vs = 1/ws^2 of each link).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+from nsklab.host.identify.lab import NOMINAL_J
+from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, LuGreParameters
+from nsklab.traj import LabFileError
+
+NAMES = tuple(f.name for f in dataclasses.fields(LuGreParameters))
+
+
+def _value(where: str, x) -> float:
+    if isinstance(x, dict):
+        x = x.get("value")
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+        raise LabFileError(f'{where}: a finite number, or {{"value": x, "ci95": h}}, is needed')
+    return float(x)
+
+
+def read_lugre(path) -> tuple[LuGreParameters, LuGreParameters]:
+    """The two links' LuGre parameters of a friction-parameter file."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = json.load(f)
+    except FileNotFoundError:
+        raise LabFileError(f"{path}: no such file") from None
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise LabFileError(f"{path}: not JSON ({type(exc).__name__})") from None
+    if not isinstance(data, dict) or not set(data) <= {"link1", "link2", "method", "experiment", "noise_counts"}:
+        raise LabFileError(f"{path}: keys link1 and link2 (and method, experiment, noise_counts) are expected")
+    out = []
+    for n, (key, seed) in enumerate((("link1", LUGRE_LINK1), ("link2", LUGRE_LINK2))):
+        given = data.get(key, {})
+        if not isinstance(given, dict) or not set(given) <= set(NAMES):
+            raise LabFileError(f"{path}: {key} takes {', '.join(NAMES)}")
+        values = {name: _value(f"{path}: {key}.{name}", v) for name, v in given.items()}
+        if "beta0" in values and "beta1" not in values:
+            values["beta1"] = math.sqrt(values["beta0"] * NOMINAL_J[n])
+        try:
+            out.append(dataclasses.replace(seed, **values))
+        except ValueError as exc:
+            raise LabFileError(f"{path}: {key}: {exc}") from None
+    return out[0], out[1]
+
+
+def firmware_settings(lugre) -> list[tuple[str, float]]:
+    """The firmware's friction constants of ACD and CT + LuGre from LuGre parameters."""
+    out = []
+    for n, p in enumerate(lugre, start=1):
+        out += [(f"Fc{n}", p.fc), (f"Fs{n}", p.fs), (f"inv_vs{n}", 1.0 / (p.ws * p.ws))]
+    return out
+
+
+def plant_settings(lugre) -> list[tuple[str, float]]:
+    """`--set plant.lugre.linkN.*` pairs of LuGre parameters."""
+    return [(f"plant.lugre.link{n}.{name}", getattr(p, name)) for n, p in enumerate(lugre, start=1) for name in NAMES]

@@ -1,0 +1,183 @@
+"""The identification bench: the emulated arm driven as the lab would drive
+it for an identification experiment, and the signal processing of the log.
+
+One link is excited, the other held at zero by the firmware's PID
+(Host_Trigger 0, controlflag 10); the excited link's D/A counts are replaced
+by an open-loop torque sequence through an actuator stage, or (slow motion)
+the firmware's PD tracks a constant-velocity trajectory on it.  What is
+logged is what the lab could log: the resolver counts every 2 ms and the
+D/A counts the drive got (torque = u / t2c).  Velocities and accelerations
+come from the counts by a Savitzky-Golay filter (the low-pass smoothing the
+seed suggests for finite differences).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from nsklab.firmware import C2R, T2C, TS, Firmware
+from nsklab.host.core.executive import Executive
+from nsklab.host.core.spec import section_5_2_gains
+from nsklab.host.core.stages import ResolverNoise
+from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, NSKArm
+from nsklab.traj import load_rows
+
+NOMINAL_J = (3.4 + 2 * 0.3, 0.4)
+"""kg m^2: each link's own inertia with the other at q2 = 0 (p1 + 2 p3, p2),
+the nominal values the seed's identification divides by."""
+
+
+@dataclass
+class Log:
+    """Counts and applied torque of one experiment on one link."""
+
+    link: int  # 1 or 2
+    q: np.ndarray  # rad, from the counts
+    tau: np.ndarray  # N m the excited link's drive applied (u / t2c)
+    q_held: np.ndarray  # rad, the held link's counts
+
+    @property
+    def t(self) -> np.ndarray:
+        return np.arange(len(self.q)) * TS
+
+
+class _Excitation:
+    """Actuator stage: link `link`'s D/A counts from `torque(n)` [N m]."""
+
+    def __init__(self, link: int, torque):
+        self.link, self.torque, self.start, self.applied = link, torque, None, []
+
+    def __call__(self, tick, u1, u2):
+        if self.start is None:
+            self.start = tick
+        tau = self.torque(tick - self.start)
+        u = int(round(tau * T2C[self.link - 1]))
+        self.applied.append(u)
+        return (u, u2) if self.link == 1 else (u1, u)
+
+
+class _Counts:
+    """Sensor stage that logs the counts the firmware gets."""
+
+    def __init__(self):
+        self.counts = []
+
+    def __call__(self, tick, p1, p2):
+        self.counts.append((p1, p2))
+        return p1, p2
+
+
+HOLD_STIFFER = 10.0
+"""The held link's PID gain kp times this (kd times its square root): the
+reaction of the excited link must not swing the held one, whose motion the
+seed's equations leave out (they divide by the excited link's J alone)."""
+
+
+def bench(lugre=(LUGRE_LINK1, LUGRE_LINK2), noise: float = 0.0, seed: int = 0, link: int = 1) -> Executive:
+    """Firmware + arm at rest at q = 0, Section 5.2's gains, PID holding both
+    links, the one that is not identified (`link` is) held stiffer."""
+    ex = Executive(Firmware(), NSKArm(friction="lugre", lugre=tuple(lugre)))
+    other = 3 - link
+    for name, value in section_5_2_gains():
+        if name == f"VF_kp{other}":
+            value *= HOLD_STIFFER
+        elif name == f"VF_kd{other}":
+            value *= math.sqrt(HOLD_STIFFER)
+        ex.put(name, value)
+    ex.put("VF_controlflag", 10.0)
+    ex.put("Host_Trigger", 0.0)
+    ex.put("ref1", 0.0)
+    ex.put("ref2", 0.0)
+    if noise:
+        ex.sensor_stages.append(ResolverNoise(noise, seed))
+    for _ in range(50):  # settle
+        ex.tick()
+    return ex
+
+
+def open_loop(ex: Executive, link: int, torque, ticks: int) -> Log:
+    """Drive link `link` with torque(n) [N m] for `ticks` ticks, the other held."""
+    counts, excite = _Counts(), _Excitation(link, torque)
+    ex.sensor_stages.append(counts)
+    ex.actuator_stages.append(excite)
+    try:
+        for _ in range(ticks):
+            ex.tick()
+    finally:
+        ex.sensor_stages.remove(counts)
+        ex.actuator_stages.remove(excite)
+    c = np.array(counts.counts, dtype=np.float64)
+    return Log(link, c[:, link - 1] * C2R, np.array(excite.applied, dtype=np.float64) / T2C[link - 1],
+               c[:, 2 - link] * C2R)  # fmt: skip
+
+
+def constant_velocity(ex: Executive, link: int, velocity: float, seconds: float) -> Log:
+    """The firmware's PD tracking q_d = v t on link `link` (the other at 0) for
+    `seconds`, from where the link is; logs counts and the PD's torque."""
+    rows = int(min(2503, round(seconds / TS)))
+    start = ex.fw["qq1" if link == 1 else "qq2"] * C2R if ex.tick_count else 0.0
+    table = np.zeros((rows, 6), dtype=np.float32)
+    table[:, link - 1] = start + velocity * np.arange(rows) * TS
+    table[:, link + 1] = velocity
+    load_rows(ex.fw, table)
+    counts = _Counts()
+    ex.sensor_stages.append(counts)
+    ex.fw["VI_PTS"] = rows
+    ex.fw["VF_CYCNUM"] = 1.0
+    ex.fw["i"] = 0
+    ex.fw["Host_Trigger"] = 1.0
+    applied = []
+    try:
+        for _ in range(rows - 1):
+            u = ex.tick()
+            applied.append(u[link - 1])
+    finally:
+        ex.sensor_stages.remove(counts)
+        ex.fw["Host_Trigger"] = 0.0
+        ex.fw["ref1"], ex.fw["ref2"] = float(ex.fw["qq1"]), float(ex.fw["qq2"])
+    c = np.array(counts.counts, dtype=np.float64)
+    return Log(link, c[: len(applied), link - 1] * C2R, np.array(applied, dtype=np.float64) / T2C[link - 1],
+               c[: len(applied), 2 - link] * C2R)  # fmt: skip
+
+
+NOMINAL_COUPLING = 0.4 + 0.3  # kg m^2: M12 = p2 + p3 cos q2 at q2 = 0, nominal
+
+
+def friction_of(log: Log, window: int = 41) -> tuple[np.ndarray, np.ndarray]:
+    """(q_dot, f): the excited link's friction f = tau - J q_ddot - M12 q_ddot_held,
+    eq. 5.17 with the held link's small motion taken out too (both resolvers
+    are logged), nominal J and M12."""
+    v, a = derivatives(log.q, window)
+    _, a_held = derivatives(log.q_held, window)
+    return v, log.tau - NOMINAL_J[log.link - 1] * a - NOMINAL_COUPLING * a_held
+
+
+def savgol(window: int, order: int, deriv: int) -> np.ndarray:
+    """Savitzky-Golay coefficients (centred, odd `window`) of derivative `deriv`."""
+    half = window // 2
+    x = np.arange(-half, half + 1, dtype=np.float64)
+    basis = np.vander(x, order + 1, increasing=True)
+    return np.linalg.pinv(basis)[deriv] * math.factorial(deriv)
+
+
+def derivatives(q: np.ndarray, window: int = 41, order: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """(q_dot [rad/s], q_ddot [rad/s^2]) of q sampled every Ts; the ends,
+    where the window does not fit, are NaN."""
+    out = []
+    for deriv in (1, 2):
+        c = savgol(window, order, deriv)[::-1] / TS**deriv
+        d = np.convolve(q, c, mode="same")
+        d[: window // 2] = np.nan
+        d[-(window // 2) :] = np.nan
+        out.append(d)
+    return out[0], out[1]
+
+
+def settle(ex: Executive, seconds: float = 1.5) -> None:
+    """Hold both links where they are (PID) until the arm is at rest again."""
+    ex.fw["ref1"], ex.fw["ref2"] = float(ex.fw["qq1"]), float(ex.fw["qq2"])
+    for _ in range(int(round(seconds / TS))):
+        ex.tick()

@@ -1,0 +1,143 @@
+"""Section 5.4's identification of one link's LuGre parameters, as four
+experiments on the emulated arm (nsklab.host.identify.lab) and the seed's
+fits:
+
+  Fc, beta2  a sinusoidal torque; where |q_dot| is well above the Stribeck
+             velocity, friction f = tau - J q_ddot = Fc sgn(q_dot) + beta2 q_dot,
+             by least squares (eq. 5.17-5.22; J the link's nominal inertia);
+  Fs         a slow torque ramp from rest, both ways: the torque at break-away;
+  ws         slow motion at constant velocities under the firmware's PD: the
+             steady friction f(v) = Fc + (Fs - Fc) exp(-(v/ws)^2) + beta2 v, so
+             gamma(v) = ln((f - Fc - beta2 v)/(Fs - Fc)) = -(v/ws)^2, a line
+             through the origin in v^2 (eq. 5.23-5.27);
+  beta0      pre-sliding: a small sinusoidal torque well below Fs, where the
+             friction is beta0 z and z follows the displacement: the slope of
+             torque against position (eq. 5.28-5.30).
+
+Each estimate comes with a 95 % confidence half-width: from the
+least-squares covariance (Fc, beta2, ws, beta0) and from the repeated
+break-aways (Fs).  beta1 is not identified (the seed does not either).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from nsklab.host.identify import lab
+from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
+
+SEED = {1: LUGRE_LINK1, 2: LUGRE_LINK2}
+SLOW_STIFFER = 4.0  # the PD's kp during slow motion (kd: its square root): steady tracking, no stick-slip
+
+
+@dataclass(frozen=True)
+class Estimate:
+    value: float
+    ci95: float  # half-width of the 95 % confidence interval
+
+
+@dataclass
+class LinkResult:
+    link: int
+    estimates: dict  # fc, beta2, fs, ws, beta0 -> Estimate
+    data: dict = field(default_factory=dict)  # what the figures plot
+
+
+def _ls(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Least squares: (coefficients, their 95 % half-widths)."""
+    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    residual = y - X @ coef
+    dof = max(len(y) - X.shape[1], 1)
+    cov = (residual @ residual / dof) * np.linalg.inv(X.T @ X)
+    return coef, 1.96 * np.sqrt(np.diag(cov))
+
+
+def coulomb_viscous(ex, link: int) -> tuple[Estimate, Estimate, dict]:
+    s = SEED[link]
+    amplitude, freq, seconds = 3.0 * s.fs, 0.5, 8.0
+    log = lab.open_loop(ex, link, lambda n: amplitude * math.sin(2 * math.pi * freq * n * lab.TS),
+                        int(seconds / lab.TS))  # fmt: skip
+    v, f = lab.friction_of(log)
+    use = np.isfinite(v) & (np.abs(v) > 1.0) & (np.arange(len(v)) * lab.TS > 2.0)  # sliding, past the start-up
+    coef, ci = _ls(np.column_stack([np.sign(v[use]), v[use]]), f[use])
+    return Estimate(coef[0], ci[0]), Estimate(coef[1], ci[1]), {"v": v[use], "f": f[use]}
+
+
+def breakaway(new_bench, link: int, repeats: int = 1) -> tuple[Estimate, dict]:
+    """A ramp from rest, both ways, `repeats` times, each on the arm as it
+    starts (at rest, the bristles relaxed: `new_bench()`), after 0.5 s at
+    zero torque: the friction f = tau - J q_ddot at its
+    peak around the break-away (where the velocity passes half the seed's
+    Stribeck velocity for ten ticks in a row)."""
+    s = SEED[link]
+    rate, rest = 0.06 * s.fs, 0.5  # N m/s, s: slow, so that the peak is the static one
+    ticks = int((rest + 2.25 * s.fs / rate) / lab.TS)  # to 2.25 times the seed's Fs
+    found = []
+    for _ in range(repeats):
+        for sign in (1.0, -1.0):
+            ex = new_bench()
+            log = lab.open_loop(ex, link, lambda n, sign=sign: sign * rate * max(n * lab.TS - rest, 0.0), ticks)
+            v, f = lab.friction_of(log, window=41)
+            f = sign * f
+            fast = np.isfinite(v) & (sign * v > 0.5 * s.ws) & (np.arange(len(v)) * lab.TS > rest + 0.2)
+            run = np.convolve(fast, np.ones(10), mode="valid") == 10  # ten ticks in a row
+            moving = np.flatnonzero(run)
+            if len(moving):
+                at = moving[0]
+                window = slice(max(at - int(0.5 / lab.TS), 0), at + int(0.2 / lab.TS))
+                found.append(float(np.nanmax(f[window])))
+    values = np.array(found)
+    half = 1.96 * values.std(ddof=1) / math.sqrt(len(values)) if len(values) > 1 else float("nan")
+    return Estimate(float(values.mean()), float(half)), {"breakaways": values}
+
+
+def stribeck_velocity(ex, link: int, fc: float, beta2: float, fs: float) -> tuple[Estimate, dict]:
+    velocities = np.geomspace(0.02, 0.6, 10)
+    kp, kd = f"VF_kp{link}", f"VF_kd{link}"
+    ex.fw[kp], ex.fw[kd] = ex.fw[kp] * SLOW_STIFFER, ex.fw[kd] * math.sqrt(SLOW_STIFFER)  # no stick-slip
+    steady = []
+    for v in velocities:
+        for sign in (1.0, -1.0):
+            log = lab.constant_velocity(ex, link, sign * v, 4.0)
+            tail = slice(len(log.tau) // 2, None)  # the steady half
+            steady.append((v, sign * log.tau[tail].mean()))
+    v, f = np.array(steady).T
+    ratio = (f - fc - beta2 * v) / (fs - fc)
+    use = (ratio > 0.1) & (ratio < 0.9)
+    gamma = np.log(ratio[use])
+    x = -(v[use] ** 2)
+    coef, ci = _ls(x[:, None], gamma)  # gamma = x / ws^2
+    inv_ws2, half = coef[0], ci[0]
+    ws = 1.0 / math.sqrt(inv_ws2) if inv_ws2 > 0 else float("nan")
+    ws_half = 0.5 * ws * half / inv_ws2 if inv_ws2 > 0 else float("nan")  # d ws = ws/2 d(1/ws^2)/(1/ws^2)
+    return Estimate(ws, ws_half), {"v": v, "f": f, "v_used": v[use], "gamma": gamma}
+
+
+def presliding(ex, link: int, fs: float) -> tuple[Estimate, dict]:
+    amplitude = 0.3 * fs
+    log = lab.open_loop(ex, link, lambda n: amplitude * math.sin(2 * math.pi * 0.5 * n * lab.TS), int(6.0 / lab.TS))
+    q = log.q - log.q[: int(0.5 / lab.TS)].mean()
+    use = np.arange(len(q)) * lab.TS > 1.0
+    coef, ci = _ls(np.column_stack([q[use], np.ones(use.sum())]), log.tau[use])
+    return Estimate(coef[0], ci[0]), {"q": q[use], "tau": log.tau[use], "intercept": coef[1]}
+
+
+def identify_link(link: int, lugre=(LUGRE_LINK1, LUGRE_LINK2), noise: float = 0.0, seed: int = 0) -> LinkResult:
+    """Section 5.4's four experiments on link `link` of an arm whose plant
+    friction is `lugre`; returns the estimates and the figures' data."""
+    runs = iter(range(1, 1000))
+
+    def new_bench():  # each experiment from rest; the noise seeded per experiment
+        return lab.bench(lugre, noise, seed * 1000 + next(runs), link)
+
+    ex = new_bench()
+    fc, beta2, cv = coulomb_viscous(ex, link)
+    fs, ba = breakaway(new_bench, link)
+    ex = new_bench()
+    ws, sv = stribeck_velocity(ex, link, fc.value, beta2.value, fs.value)
+    beta0, ps = presliding(new_bench(), link, fs.value)
+    return LinkResult(link, {"fc": fc, "beta2": beta2, "fs": fs, "ws": ws, "beta0": beta0},
+                      {"coulomb_viscous": cv, "breakaway": ba, "stribeck": sv, "presliding": ps})  # fmt: skip
