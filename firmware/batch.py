@@ -18,8 +18,8 @@ import numbers
 
 import numpy as np
 
-from nsklab.firmware import _BY_NAME, VARIABLES, ffi, lib
-from nsklab.firmware._common import INT32_MAX, INT32_MIN, UINT32_MAX, Variable, unknown_name
+from nsklab.firmware import Firmware, ffi, lib
+from nsklab.firmware._common import INT32_MAX, INT32_MIN, UINT32_MAX
 
 _WORDS = ffi.sizeof("servo_state") // 4
 
@@ -55,16 +55,8 @@ class FirmwareBatch:
         return self._u
 
     # -- variables ---------------------------------------------------------------------
-    @staticmethod
-    def variable(name: str) -> Variable:
-        try:
-            return _BY_NAME[name]
-        except KeyError:
-            raise unknown_name(name, _BY_NAME) from None
-
-    @staticmethod
-    def names() -> list[str]:
-        return [v.name for v in VARIABLES]
+    variable = staticmethod(Firmware.variable)  # the one table, as a single Firmware reads it
+    names = staticmethod(Firmware.names)
 
     def view(self, name: str) -> np.ndarray:
         """A writable (N,) view of a scalar, or (N, count) of a table, in its kind."""

@@ -27,8 +27,10 @@ are those of its single run, whatever the chunking or the engine, so the CSV
 is the same bit for bit.
 
 Writes DIR/results.csv (one row a point: the axis values, then norm1 norm2
-max1 max2 saturated faults status) and DIR/sweep.json (the spec, the
-versions, the seeds, wall time and instance-ticks per second).
+max1 max2 [rad, over the saved cycles that ran], saturated [D/A values the
+drives clipped, as NSKArm.saturations counts them], faults [VI_faults],
+status [ok, or the tick of a safety stop]) and DIR/sweep.json (the spec,
+the versions, the seeds, wall time and instance-ticks per second).
 `rpl sweep --show DIR ROW` prints the `rpl run` command of one row.
 """
 
