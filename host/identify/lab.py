@@ -163,6 +163,16 @@ def savgol(window: int, order: int, deriv: int) -> np.ndarray:
     return np.linalg.pinv(basis)[deriv] * math.factorial(deriv)
 
 
+def smoothed(q: np.ndarray, window: int = 41, order: int = 3) -> np.ndarray:
+    """q through the same Savitzky-Golay filter (the ends, where the window
+    does not fit, kept as they are)."""
+    c = savgol(window, order, 0)[::-1]
+    out = np.convolve(q, c, mode="same")
+    out[: window // 2] = q[: window // 2]
+    out[-(window // 2) :] = q[-(window // 2) :]
+    return out
+
+
 def derivatives(q: np.ndarray, window: int = 41, order: int = 3) -> tuple[np.ndarray, np.ndarray]:
     """(q_dot [rad/s], q_ddot [rad/s^2]) of q sampled every Ts; the ends,
     where the window does not fit, are NaN."""

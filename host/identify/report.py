@@ -75,8 +75,9 @@ def _figures(out: Path, results) -> list[str]:
         ax[1].set(xlabel="v^2 [rad^2/s^2]", ylabel="gamma", title=f"gamma fit: ws = {e['ws'].value:.4g} rad/s")
         ps = d["presliding"]
         ax[2].plot(ps["q"] * 1e3, ps["tau"], ".", ms=1.5)
-        q = np.linspace(ps["q"].min(), ps["q"].max(), 20)
-        ax[2].plot(q * 1e3, e["beta0"].value * q + ps["intercept"], "r")
+        ax[2].plot(ps["q"] * 1e3, e["beta0"].value * ps["z"] + ps["intercept"], "r", lw=0.8,
+                   label="beta0 z + c (LuGre's pre-sliding loop)")  # fmt: skip
+        ax[2].legend(fontsize=7)
         ax[2].set(
             xlabel="displacement [mrad]", ylabel="torque [N m]", title=f"pre-sliding: beta0 = {e['beta0'].value:.4g}"
         )

@@ -30,6 +30,7 @@ from nsklab.host.identify import lab
 from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
 
 SEED = {1: LUGRE_LINK1, 2: LUGRE_LINK2}
+PRESLIDING = 0.3  # the pre-sliding torque's amplitude, times the identified Fs
 SLOW_STIFFER = 4.0  # the PD's kp during slow motion (kd: its square root): steady tracking, no stick-slip
 
 
@@ -116,13 +117,57 @@ def stribeck_velocity(ex, link: int, fc: float, beta2: float, fs: float) -> tupl
     return Estimate(ws, ws_half), {"v": v, "f": f, "v_used": v[use], "gamma": gamma}
 
 
+def _bristles(dq: np.ndarray, beta0: float, fs: float) -> np.ndarray:
+    """z along a measured pre-sliding path from rest (z = 0): the LuGre state
+    equation quasi-static (|v| far below ws, so g(v) = Fs), in the path
+    variable: dz = dq (1 - beta0 z sgn(dq) / Fs)."""
+    z, out, k = 0.0, np.empty(len(dq) + 1), beta0 / fs
+    out[0] = 0.0
+    for n, d in enumerate(dq.tolist()):
+        if d:
+            z += d * (1.0 - k * z * (1.0 if d > 0 else -1.0))
+        out[n + 1] = z
+    return out
+
+
 def presliding(ex, link: int, fs: float) -> tuple[Estimate, dict]:
-    amplitude = 0.3 * fs
+    """A small sinusoidal torque from rest: tau = beta0 z + b q_dot + c, z the
+    bristles' deflection along the measured displacement (eq. 5.28-5.30 with
+    the pre-sliding hysteresis the LuGre state gives, so that the loop's
+    flattening is not read as a softer spring; b takes the damping beta1 z'
+    and beta2 q_dot).  beta0 by a one-dimensional search, its 95 % interval
+    from the least squares at the optimum."""
+    amplitude = PRESLIDING * fs  # the hysteresis is modelled: a larger loop, more counts, less noise
     log = lab.open_loop(ex, link, lambda n: amplitude * math.sin(2 * math.pi * 0.5 * n * lab.TS), int(6.0 / lab.TS))
-    q = log.q - log.q[: int(0.5 / lab.TS)].mean()
-    use = np.arange(len(q)) * lab.TS > 1.0
-    coef, ci = _ls(np.column_stack([q[use], np.ones(use.sum())]), log.tau[use])
-    return Estimate(coef[0], ci[0]), {"q": q[use], "tau": log.tau[use], "intercept": coef[1]}
+    q = log.q - log.q[0]
+    v, _ = lab.derivatives(q)
+    use = np.isfinite(v)
+    slope, _ = _ls(np.column_stack([q[use], np.ones(use.sum())]), log.tau[use])
+    dq = np.diff(lab.smoothed(q, 81))  # the path without the counts' steps and noise: z must not follow them
+
+    def fit(beta0):
+        z = _bristles(dq, beta0, fs)[use]
+        X = np.column_stack([beta0 * z, v[use], np.ones(use.sum())])
+        coef, ci = _ls(X, log.tau[use])
+        return coef, ci, z
+
+    def cost(beta0):  # the spring's coefficient must come out as 1: the fit is consistent with beta0
+        coef, _, _ = fit(beta0)
+        return (coef[0] - 1.0) ** 2
+
+    lo, hi = 0.5 * slope[0], 3.0 * slope[0]  # golden-section search on beta0
+    g = (math.sqrt(5) - 1) / 2
+    a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+    for _ in range(40):
+        if cost(a) < cost(b):
+            hi, b = b, a
+            a = hi - g * (hi - lo)
+        else:
+            lo, a = a, b
+            b = lo + g * (hi - lo)
+    beta0 = 0.5 * (lo + hi)
+    coef, ci, z = fit(beta0)
+    return Estimate(beta0, beta0 * ci[0]), {"q": q[use], "tau": log.tau[use], "intercept": coef[2], "z": z}
 
 
 def identify_link(link: int, lugre=(LUGRE_LINK1, LUGRE_LINK2), noise: float = 0.0, seed: int = 0) -> LinkResult:
