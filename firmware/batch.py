@@ -76,7 +76,7 @@ class FirmwareBatch:
         var = self.variable(name)
         target = self.view(name)
         x = np.broadcast_to(np.asarray(value), target.shape)
-        if x.dtype.kind not in "iufb" or x.dtype.kind == "b":
+        if x.dtype.kind not in "iuf":
             raise TypeError(f"{name} takes numbers, not {x.dtype}")
         if var.kind == "f":
             x = x.astype(np.float64)
