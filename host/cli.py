@@ -292,7 +292,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="rpl",
         description="The lab PC's RPL program for the emulated NSK arm: the interactive shell, headless runs, "
-        "trajectories and lab files, replay of saved logs, plots and the thesis's experiment report.",
+        "trajectories and lab files, replay of saved logs, plots, the thesis's experiment report, sweeps of many "
+        "experiments and friction identification.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 

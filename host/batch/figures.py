@@ -38,13 +38,14 @@ def sweep_figures(out, axes, points, rows, spec) -> list[str]:
         fig, panels = plt.subplots(2, len(combos), figsize=(4.2 * len(combos), 7), squeeze=False)
         for c, combo in enumerate(combos):
             for link in range(2):
-                grid_values = np.full((len(ys), len(xs)), np.nan)
-                for n in range(len(points)):  # over random draws too: the cell's mean
-                    if all(values[o][n] == v for o, v in zip(others, combo)):
-                        cell = grid_values[ys.index(values[b][n]), xs.index(values[a][n])]
-                        value = norms[n, link] if ok[n] else np.nan
-                        grid_values[ys.index(values[b][n]), xs.index(values[a][n])] = (
-                            value if np.isnan(cell) else np.nanmean([cell, value]))  # fmt: skip
+                total, count = np.zeros((len(ys), len(xs))), np.zeros((len(ys), len(xs)))
+                for n in range(len(points)):  # over random draws too: the mean of the cell's runs that ended
+                    if ok[n] and all(values[o][n] == v for o, v in zip(others, combo)):
+                        cell = ys.index(values[b][n]), xs.index(values[a][n])
+                        total[cell] += norms[n, link]
+                        count[cell] += 1
+                with np.errstate(invalid="ignore"):
+                    grid_values = np.where(count > 0, total / count, np.nan)  # blank: every run stopped
                 ax = panels[link, c]
                 image = ax.imshow(grid_values, origin="lower", aspect="auto", cmap="viridis")
                 ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs], rotation=45)

@@ -205,7 +205,8 @@ class Executive:
         self._drain()
         why = None
         pos1, pos2 = self.arm.counts()
-        pos1, pos2, why = self._through(self.sensor_stages, "sensor", pos1, pos2)
+        if self.sensor_stages:  # none by default: the plain tick pays nothing for them
+            pos1, pos2, why = self._through(self.sensor_stages, "sensor", pos1, pos2)
         recorder = self.recorder
         if recorder is not None:
             recorder.position(pos1, pos2)

@@ -29,8 +29,9 @@ Stage = Callable[[int, int, int], tuple[int, int]]
 
 
 def describe(stage) -> str:
-    """A one-line description of a stage (its repr, or its name)."""
-    return repr(stage) if not callable(getattr(stage, "__name__", None)) else stage.__name__
+    """A one-line description of a stage: a function's name, else its repr."""
+    name = getattr(stage, "__name__", None)
+    return name if isinstance(name, str) else repr(stage)
 
 
 def _link(link: int) -> int:

@@ -118,7 +118,7 @@ def constant_velocity(ex: Executive, link: int, velocity: float, seconds: float)
     """The firmware's PD tracking q_d = v t on link `link` (the other at 0) for
     `seconds`, from where the link is; logs counts and the PD's torque."""
     rows = int(min(2503, round(seconds / TS)))
-    start = ex.fw["qq1" if link == 1 else "qq2"] * C2R if ex.tick_count else 0.0
+    start = ex.fw["qq1" if link == 1 else "qq2"] * C2R  # from where the link is
     table = np.zeros((rows, 6), dtype=np.float32)
     table[:, link - 1] = start + velocity * np.arange(rows) * TS
     table[:, link + 1] = velocity
