@@ -2,7 +2,7 @@
 
 import sys
 
-from bench import batch_bench, firmware_bench, host_bench, plant_bench
+from bench import batch_bench, firmware_bench, host_bench, identify_bench, plant_bench
 
 
 def main() -> None:
@@ -11,6 +11,7 @@ def main() -> None:
         ("plant", plant_bench.run),
         ("host", host_bench.run),
         ("batch", batch_bench.run),
+        ("identify", identify_bench.run),
     ]
     for title, run in sections:
         sys.stdout.write(f"[{title}]\n")

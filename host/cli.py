@@ -9,6 +9,7 @@ rpl traj circle [--r R] [--xc X] [--yc Y] [--tf T] [--elbow up|down] -o traj.tra
 rpl replay LOG [--check|--lab|--play] [--impl c|reference|both]
 rpl sweep SPEC.toml --out DIR [--workers K] [--chunk N]; rpl sweep DIR --show ROW
 rpl identify thesis [--link 1|2|both] [--true PARAMS.json] [--noise COUNTS] [--out DIR]
+rpl identify oneshot [--from-log aaact.c] [--true PARAMS.json] [--noise COUNTS] [--rigid-body] [--out DIR]
 rpl plot LOG [--out DIR] [--show]
 rpl report [--out DIR] [--cycles N]
 
@@ -265,7 +266,23 @@ def _identify(args) -> str:
     if not (args.noise >= 0 and args.noise == args.noise and args.noise < 1e3):
         raise ValueError(f"--noise takes a number of counts >= 0, got {args.noise!r}")
     links = (1, 2) if args.link == "both" else (int(args.link),)
-    table, written = identify(links, lugre, args.noise, args.out, true_given=bool(args.true))
+    if args.method == "oneshot":
+        from nsklab.host.identify.report import identify_oneshot
+
+        if args.from_log is not None and (args.true or args.noise):
+            raise ValueError("--from-log estimates from a log as it is: --true and --noise belong to the emulated "
+                             "experiment (leave them out, or leave out --from-log)")  # fmt: skip
+        if args.save_mode is not None and args.save_mode not in (0, 6):
+            raise ValueError(f"--save-mode {args.save_mode}: oneshot reads save mode 0 or 6 (err, dq and u)")
+        table, written = identify_oneshot(
+            links, lugre, args.noise, args.out, true_given=bool(args.true), from_log=args.from_log,
+            save_mode=args.save_mode, controller=args.controller, rigid_body=args.rigid_body, seed=args.seed,
+        )  # fmt: skip
+    else:
+        for option in ("from_log", "save_mode", "rigid_body"):
+            if getattr(args, option):
+                raise ValueError(f"--{option.replace('_', '-')} belongs to rpl identify oneshot, not thesis")
+        table, written = identify(links, lugre, args.noise, args.out, true_given=bool(args.true))
     return table + (f"\nwrote {', '.join(f'{args.out}/{w}' for w in written)}" if written else "")
 
 
@@ -382,15 +399,30 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--resume", action="store_true", help="run only the chunks DIR/chunks does not hold yet")
     sw.set_defaults(run=_sweep)
 
-    idp = sub.add_parser("identify", help="identify the LuGre friction parameters on the emulated arm",
-                         description="Section 5.4's four experiments a link (thesis) and the seed's fits.")  # fmt: skip
-    idp.add_argument("method", choices=["thesis"], help="thesis: Section 5.4's method")
+    idp = sub.add_parser("identify", help="identify the LuGre friction parameters (emulated arm or a lab log)",
+                         description="thesis: Section 5.4's four experiments a link and the seed's fits. oneshot: "
+                         "one experiment the lab's firmware can run (PD tracking a designed traj.tra, save mode "
+                         "0 or 6), or a lab log (--from-log), and all six LuGre parameters of each link "
+                         "estimated jointly from the log alone.")  # fmt: skip
+    idp.add_argument("method", choices=["thesis", "oneshot"], help="thesis: Section 5.4's method; oneshot: one log")
     idp.add_argument(
         "--link", choices=["1", "2", "both"], default="both", help="the link(s) to identify (default both)"
     )
     idp.add_argument("--true", default=None, metavar="PARAMS.json", help="the emulated plant's LuGre parameters")
     idp.add_argument("--noise", type=float, default=0.0, metavar="COUNTS", help="resolver noise (standard deviation)")
     idp.add_argument("--out", default=None, help="folder for identified.json, identified.md and the figures")
+    idp.add_argument(
+        "--from-log",
+        default=None,
+        metavar="aaact.c",
+        help="oneshot: estimate from this lab log (aaaref.c, aaa.c beside it; save mode 0 or 6)",
+    )
+    idp.add_argument(
+        "--save-mode", type=int, default=None, help="oneshot: the save mode (0 or 6; default 0, or the log's aaa.c)"
+    )
+    idp.add_argument("--controller", choices=["PD", "CT"], default="PD", help="oneshot: the tracking controller")
+    idp.add_argument("--rigid-body", action="store_true", help="oneshot: estimate p1, p2, p3 too")
+    idp.add_argument("--seed", type=int, default=0, help="oneshot: the resolver noise's seed (default 0)")
     idp.set_defaults(run=_identify)
 
     pl = sub.add_parser("plot", help="figures of an upload (PNG; a window with --show)",

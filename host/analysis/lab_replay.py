@@ -106,12 +106,17 @@ class LabResult:
 def _mode_of(log: Path, width: int, mode: int | None, experiment) -> tuple[int, str]:
     if mode is not None:
         return mode, "given"
+    fits = [m for m in labfiles.SAVE_MODES if len(labfiles.upload_columns(m)) == width]
     if experiment is not None:
         save = experiment.save
-        if save == int(save) and int(save) in labfiles.SAVE_MODES:
+        if not (save == int(save) and int(save) in labfiles.SAVE_MODES):
+            raise RecordError(f"{log.parent / 'aaa.c'}: save {save:g} is no save mode (0-18): give --save-mode")
+        if int(save) in fits or len(fits) != 1:
             return int(save), "from aaa.c"
-        raise RecordError(f"{log.parent / 'aaa.c'}: save {save:g} is no save mode (0-18): give --save-mode")
-    fits = [m for m in labfiles.SAVE_MODES if len(labfiles.upload_columns(m)) == width]
+        # aaa.c is the folder's, not necessarily the log's (`rpl run --save N` leaves it as it is): the
+        # columns decide when only one save mode has their number
+        return fits[0], (f"aaa.c says save {int(save)} ({len(labfiles.upload_columns(int(save)))} columns), the "
+                         f"log has {width}: the only save mode with {width} columns")  # fmt: skip
     if len(fits) == 1:
         return fits[0], f"the only save mode with {width} columns"
     listed = ", ".join(str(m) for m in fits) or "none"
@@ -150,8 +155,38 @@ def _first_row(err: np.ndarray, q_d: np.ndarray, c2r: float) -> int | None:
     return int(fits[np.argmin(worst[fits])])
 
 
-def check_lab(log, mode: int | None = None, controller: float | None = None, impl: str = "c") -> LabResult:
-    """Verify a lab log that has no record (see the module docstring)."""
+@dataclass
+class RebuiltLog:
+    """A lab log's records as the DSP saved them, the joint positions rebuilt.
+
+    mode: the save mode; columns: the upload's columns (t and the saved
+    values), all records of the file; end: the records from the DSP's buffer
+    (0..end-1); counts: (end, 2) resolver counts, round((err + q_d) / c2r),
+    None for a save mode that logs no errors; tables: the reference table
+    (rows, 6) as float32; first_row: its row of record 0; experiment: the
+    folder's aaa.c (or None); notes: how each of these was found.
+    """
+
+    log: Path
+    mode: int
+    columns: dict
+    end: int
+    counts: np.ndarray | None = None
+    tables: np.ndarray | None = None
+    first_row: int | None = None
+    experiment: object = None
+    notes: list = field(default_factory=list)
+
+    @property
+    def records(self) -> int:
+        return len(self.columns["t"])
+
+
+def rebuild_positions(log, mode: int | None = None) -> RebuiltLog:
+    """Read a lab log that has no record (aaact.c, with aaaref.c and, when
+    they are there, aaa.c beside it) and rebuild its joint positions (see the
+    module docstring).  Raises RecordError naming the file for a log that
+    cannot be read this way."""
     log = Path(log)
     folder = log.parent
     text = labfiles._read(log)  # universal newlines: CRLF files read as LF ones
@@ -172,12 +207,9 @@ def check_lab(log, mode: int | None = None, controller: float | None = None, imp
     if end < n:
         notes.append(f"records {end}-{n - 1} (t = {cols['t'][end]:g} s on) are not from the DSP's buffer ({why}): "
                      "not compared")  # fmt: skip
+    rebuilt = RebuiltLog(log, mode, cols, end, experiment=experiment, notes=notes)
     if mode not in ERROR_MODES:
-        notes.append(
-            f"save mode {mode} logs {', '.join(names)}, not err1, err2: the joint positions cannot be "
-            "rebuilt, so the firmware is not re-run; checked: the format, the records, where the data ends"
-        )
-        return LabResult(mode, n, 0, None, False, {}, notes)  # fmt: skip
+        return rebuilt
     if end == 0:
         raise RecordError(f"{log}: every record is zero: nothing the DSP saved to replay")
     ref = labfiles.read_reference(folder / "aaaref.c")
@@ -191,7 +223,28 @@ def check_lab(log, mode: int | None = None, controller: float | None = None, imp
         raise RecordError(f"{log}: no row of aaaref.c makes err + q_d whole resolver counts: the reference table is "
                           "not this log's (or the log was edited in its first records)")  # fmt: skip
     rows = (first_row + np.arange(end)) % points
-    counts = np.round((err + q_d[rows]) / C2R).astype(np.int64)  # q = err + q_d
+    rebuilt.counts = np.round((err + q_d[rows]) / C2R).astype(np.int64)  # q = err + q_d
+    rebuilt.tables, rebuilt.first_row = tables, first_row
+    return rebuilt
+
+
+def check_lab(log, mode: int | None = None, controller: float | None = None, impl: str = "c") -> LabResult:
+    """Verify a lab log that has no record (see the module docstring)."""
+    rebuilt = rebuild_positions(log, mode)
+    log, mode, cols, end, notes = rebuilt.log, rebuilt.mode, rebuilt.columns, rebuilt.end, rebuilt.notes
+    folder, experiment, n = log.parent, rebuilt.experiment, rebuilt.records
+    names = labfiles.upload_columns(mode)[1:]
+    width = len(labfiles.SAVE_MODES[mode])
+    if rebuilt.counts is None:
+        notes.append(
+            f"save mode {mode} logs {', '.join(names)}, not err1, err2: the joint positions cannot be "
+            "rebuilt, so the firmware is not re-run; checked: the format, the records, where the data ends"
+        )
+        return LabResult(mode, n, 0, None, False, {}, notes)  # fmt: skip
+    tables, first_row, counts = rebuilt.tables, rebuilt.first_row, rebuilt.counts
+    points = len(tables)
+    err = np.column_stack([cols["err1"], cols["err2"]])[:end]
+    q_d = tables[:, :2].astype(np.float64)
     fw = make_firmware(impl)
     params = folder / "addresss.c"
     if params.exists():

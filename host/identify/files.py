@@ -22,6 +22,7 @@ from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, LuGreParameters
 from nsklab.traj import LabFileError
 
 NAMES = tuple(f.name for f in dataclasses.fields(LuGreParameters))
+KEYS = ("link1", "link2", "method", "experiment", "noise_counts", "diagnostics", "rigid")  # what identified.json has
 
 
 def _value(where: str, x) -> float:
@@ -41,8 +42,8 @@ def read_lugre(path) -> tuple[LuGreParameters, LuGreParameters]:
         raise LabFileError(f"{path}: no such file") from None
     except (ValueError, UnicodeDecodeError) as exc:
         raise LabFileError(f"{path}: not JSON ({type(exc).__name__})") from None
-    if not isinstance(data, dict) or not set(data) <= {"link1", "link2", "method", "experiment", "noise_counts"}:
-        raise LabFileError(f"{path}: keys link1 and link2 (and method, experiment, noise_counts) are expected")
+    if not isinstance(data, dict) or not set(data) <= set(KEYS):
+        raise LabFileError(f"{path}: keys link1 and link2 (and {', '.join(KEYS[2:])}) are expected")
     out = []
     for n, (key, seed) in enumerate((("link1", LUGRE_LINK1), ("link2", LUGRE_LINK2))):
         given = data.get(key, {})

@@ -87,3 +87,113 @@ def _figures(out: Path, results) -> list[str]:
         plt.close(fig)
         names.append(name)
     return names
+
+
+def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: bool = False, from_log=None,
+                     save_mode: int | None = None, controller: str = "PD", rigid_body: bool = False,
+                     seed: int = 0) -> tuple[str, list[str]]:  # fmt: skip
+    """`rpl identify oneshot`: the experiment (unless `from_log`), the joint
+    estimate from the log alone, the table, DIR/identified.json and .md, the
+    figures.  Returns (the table, the files written in `out`)."""
+    import tempfile
+
+    from nsklab.host.identify import joint, oneshot
+
+    temporary = None
+    if from_log is None:
+        folder = Path(out) if out is not None else Path(temporary := tempfile.mkdtemp(prefix="rpl-oneshot-"))
+        log = oneshot.run_experiment(folder / "experiment", lugre if true_given else None, noise, seed, controller,
+                                     0 if save_mode is None else save_mode)  # fmt: skip
+    else:
+        log = Path(from_log)
+    try:
+        q, tau, notes = oneshot.read_log(log, save_mode)
+        result = joint.estimate(q, tau, rigid_body=rigid_body)
+    finally:
+        if temporary is not None:
+            import shutil
+
+            shutil.rmtree(temporary, ignore_errors=True)
+    against = "true" if true_given else "seed"
+    lines = [f"{'':6} {'parameter':>9} {against:>12} {'identified':>12} {'95 % CI':>12} {'error':>8}"]
+    experiment = ("the lab log " + str(log)) if from_log is not None else (
+        f"{controller} tracking the oneshot traj.tra once (pre-sliding sine, slow exponential sweeps both ways, "
+        f"a fast sine), saved in mode {0 if save_mode is None else save_mode}: {log}")  # fmt: skip
+    doc = {
+        "method": "oneshot (all six LuGre parameters of a link from one log, jointly: windowed momentum balance, "
+                  "nonlinear least squares, Newey-West 95 % intervals)",
+        "experiment": experiment,
+        "noise_counts": noise if from_log is None else None,
+        "diagnostics": {"records": int(len(q)), "windows": result.windows, "filter_ticks": result.filter_ticks,
+                        "log_noise_counts": round(result.noise_counts, 3),
+                        "rms_residual_Nm": {k: round(v, 5) for k, v in result.rms_residual.items()},
+                        "starts_spread": {k: float(f"{v:.3g}") for k, v in result.starts_agree.items()},
+                        "notes": notes},
+    }  # fmt: skip
+    for link in links:
+        key = f"link{link}"
+        reference = lugre[link - 1] if true_given else SEED[link]
+        entry = {}
+        for name in joint.NAMES:
+            e, ref = result.estimates[key][name], getattr(reference, name)
+            flag = "" if e.identifiable else "  poorly identifiable"
+            ci = "+-" + format(e.ci95, ".3g")
+            lines.append(f"{'link ' + str(link):6} {name:>9} {ref:12.5g} {e.value:12.5g} {ci:>12} "
+                         f"{100 * (e.value - ref) / ref:+7.1f}%{flag}")  # fmt: skip
+            entry[name] = {"value": e.value, "ci95": e.ci95, "unit": UNITS[name], "identifiable": e.identifiable}
+        doc[key] = entry
+    if rigid_body:
+        doc["rigid"] = {}
+        for name, e in result.estimates["rigid"].items():
+            lines.append(f"{'arm':6} {name:>9} {'':>12} {e.value:12.5g} {'+-' + format(e.ci95, '.3g'):>12}")
+            doc["rigid"][name] = {"value": e.value, "ci95": e.ci95, "unit": "kg m^2", "identifiable": e.identifiable}
+    table = "\n".join(lines)
+    written = []
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        write_text(out / "identified.json", json.dumps(doc, indent=2) + "\n")
+        md = ["# Friction identification in one experiment (rpl identify oneshot)", "", f"Experiment: {experiment}.",
+              "", "```", table, "```", "",
+              f"{result.windows} windows of {joint.WINDOW_TICKS} ticks, a Savitzky-Golay filter of "
+              f"{result.filter_ticks} ticks (the log's noise: {result.noise_counts:.2f} counts rms about a local "
+              "cubic). The intervals are statistical only (the filter's bias is not in them); a parameter whose "
+              f"half-width exceeds {100 * joint.IDENTIFIABLE:g} % of its value is flagged as poorly identifiable.",
+              *(f"- {n}" for n in notes)]  # fmt: skip
+        write_text(out / "identified.md", "\n".join(md) + "\n")
+        written = ["identified.json", "identified.md", *_oneshot_figures(out, result, links)]
+    return table, written
+
+
+def _oneshot_figures(out: Path, result, links) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = []
+    for link in links:
+        d, e = result.data[f"link{link}"], result.estimates[f"link{link}"]
+        fig, ax = plt.subplots(1, 3, figsize=(14, 3.8))
+        ax[0].plot(d["v"], d["f_data"], ".", ms=2, label="log: (int tau - dP) / T")
+        ax[0].plot(d["v"], d["f_model"], ".", ms=1, color="r", label="LuGre, identified")
+        ax[0].set_xscale("symlog", linthresh=e["ws"].value)
+        ax[0].set(xlabel="window's mean velocity [rad/s]", ylabel="mean friction [N m]",
+                  title=f"link {link}: friction against velocity")  # fmt: skip
+        ax[0].legend(fontsize=7)
+        ax[1].plot(d["t"], d["f_data"], lw=0.8, label="log")
+        ax[1].plot(d["t"], d["f_model"], lw=0.8, color="r", label="identified")
+        ax[1].set(xlabel="t [s]", ylabel="mean friction [N m]", title="along the experiment")
+        ax[1].legend(fontsize=7)
+        pre = d["t"] < 0.8
+        ax[2].plot((d["q"][pre] - d["q"][pre][0]) * 1e3, d["f_data"][pre], ".", ms=2, label="log")
+        ax[2].plot((d["q"][pre] - d["q"][pre][0]) * 1e3, d["f_model"][pre], color="r", lw=0.8, label="identified")
+        ax[2].set(xlabel="displacement [mrad]", ylabel="mean friction [N m]",
+                  title=f"pre-sliding: beta0 = {e['beta0'].value:.4g}, beta1 = {e['beta1'].value:.3g}")  # fmt: skip
+        ax[2].legend(fontsize=7)
+        fig.tight_layout()
+        name = f"oneshot_link{link}.png"
+        fig.savefig(out / name, dpi=90)
+        plt.close(fig)
+        names.append(name)
+    return names

@@ -2,7 +2,6 @@
 the plant's known parameters."""
 
 import json
-import math
 
 import numpy as np
 import pytest
@@ -10,8 +9,9 @@ import pytest
 from nsklab.host.cli import main
 from nsklab.host.identify.files import firmware_settings, read_lugre
 from nsklab.host.identify.lab import derivatives
+from nsklab.host.identify.plants import random_plants
 from nsklab.host.identify.thesis import identify_link
-from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, LuGreParameters
+from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
 
 TARGETS = {"fc": 0.03, "beta2": 0.03, "fs": 0.03, "ws": 0.10, "beta0": 0.10}  # the issue's, for the thesis method
 
@@ -30,22 +30,6 @@ def test_the_seeds_plant_is_identified_within_the_targets(link):
         value = result.estimates[name].value
         assert abs(value - getattr(seed, name)) <= tolerance * getattr(seed, name), (name, value)
         assert result.estimates[name].ci95 >= 0
-
-
-def random_plants(n, seed=11):
-    rng = np.random.default_rng(seed)
-
-    def draw(base, j):
-        def k():
-            return float(np.exp(rng.uniform(math.log(0.5), math.log(2))))
-
-        fc = base.fc * k()
-        fs = max(base.fs * k(), 1.2 * fc)
-        beta0 = base.beta0 * k()
-        return LuGreParameters(fc=fc, fs=fs, ws=base.ws * k(), beta0=beta0, beta1=math.sqrt(beta0 * j),
-                               beta2=base.beta2 * k())  # fmt: skip
-
-    return [(draw(LUGRE_LINK1, 4.0), draw(LUGRE_LINK2, 0.4)) for _ in range(n)]
 
 
 @pytest.mark.slow

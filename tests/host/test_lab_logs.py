@@ -223,3 +223,21 @@ def test_test_without_f12_writes_an_empty_aaact_and_the_whole_table(tmp_path):
     assert (tmp_path / "aaact.c").read_text() == ""
     assert len(lines(tmp_path / "aaaref.c")) == QUICK.points
     assert any("nothing was saved (no F12)" in m for m in session.runner.messages)
+
+
+def test_a_log_whose_aaa_c_names_another_save_mode_is_read_by_its_columns(tmp_path, capsys):
+    """`rpl run --save 0` in a folder whose aaa.c says save 5 (rpl init's): the
+    log's 15 columns are save mode 0's alone, so it is read as mode 0 and the
+    note says why; a column count that fits several modes is still refused."""
+    assert main(["run", "--workdir", str(tmp_path), "--controller", "PD", "--freq", "0.5", "--amp", "0.5",
+                 "--cycles", "1", "--save", "0"]) == 0  # fmt: skip
+    capsys.readouterr()
+    for name in ("aaact.c.json", "aaact.c.rec.npz"):
+        (tmp_path / name).unlink()
+    assert labfiles.read_experiment(tmp_path / "aaa.c").save == 5
+    result = check_lab(tmp_path / "aaact.c", controller=2.0)
+    assert result.ok and result.mode == 0
+    assert any("aaa.c says save 5" in n for n in result.notes)
+    labfiles.write_experiment(tmp_path / "aaa.c", labfiles.Experiment(0.5, 0.5, 0.5, 0.5, 2, 1, "aaact.c"))
+    (tmp_path / "aaact.c").write_text("0 0 0\n0.002 1e-05 2e-05\n")  # 2 values: modes 1, 3, 5, 8-18 and aaa.c's 1
+    assert check_lab(tmp_path / "aaact.c").mode == 1

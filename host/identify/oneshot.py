@@ -1,0 +1,129 @@
+"""`rpl identify oneshot`: one experiment the lab's own firmware can run, and
+the joint estimate of all six LuGre parameters of both links from its log
+(nsklab.host.identify.joint).
+
+The experiment is an ordinary `rpl run`: the tool writes a traj.tra, the
+firmware's PD (or CT) tracks it once, saving in mode 0 (or 6: err, dq and u
+are what the estimator reads), and the upload is the lab's aaact.c, aaaref.c,
+aaa.c and addresss.c.  The estimate then reads only those files (as
+`--from-log` does with a lab's own), never the run's sidecar or record.
+
+The trajectory, for each link at once, designed from the seed's values (the
+lab's prior; a plant within x0.5-x2 of them is still excited well):
+  0-0.8 s     pre-sliding: q_d = A sin(2 pi 2.5 t), the PD's torque about
+              0.3 Fs, well below break-away: beta0 and beta1 (the bristles'
+              spring and damper, through the arm's ringing on them);
+  0.8-3.1 s   slow sweeps, each way: the velocity rising exponentially from
+              0.15 ws to 4 ws in 1 s (equal time per factor of velocity, so
+              the whole Stribeck curve is crossed slowly), then back to rest
+              in 0.15 s: Fs, ws, and the zero-velocity crossings;
+  3.1-4.68 s  one period of a fast velocity sine, 2.5 rad/s: Fc and beta2
+              (and the inertia, for the rigid-body option).
+Its 2340 points are what save mode 0 holds (the DSP saves while k < 0x7ff0,
+14 words a record).  The PD's gains are Section 5.2's with kp x4 and kd x2:
+slow motion on the weaker gains sticks and slips (the Stribeck curve's
+negative slope exceeds the link-2 kd of 7.6), which the filter cannot follow.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from nsklab.firmware import TS
+from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
+from nsklab.traj import Trajectory, write_tra
+
+POINTS = 2340  # ceil(0x7ff0 / 14): the records save mode 0 holds
+PRESLIDING_SECONDS, PRESLIDING_HZ, PRESLIDING_TORQUE = 0.8, 2.5, 0.3  # the torque: times the seed's Fs
+SWEEP_SECONDS, SWEEP_STOP_SECONDS, SWEEP_FROM, SWEEP_TO = 1.0, 0.15, 0.15, 4.0  # the velocities: times ws
+FAST_VELOCITY = 2.5  # rad/s
+KP_TIMES, KD_TIMES = 4.0, 2.0  # the experiment's gains: Section 5.2's times these
+SAVE_MODES = (0, 6)  # the save modes that log err, dq and u
+
+
+def experiment_gains() -> list[tuple[str, float]]:
+    """The PD gains of the experiment (`--set` pairs)."""
+    from nsklab.host.core.spec import section_5_2_gains
+
+    times = {"VF_kp1": KP_TIMES, "VF_kp2": KP_TIMES, "VF_kd1": KD_TIMES, "VF_kd2": KD_TIMES}
+    return [(name, value * times[name]) for name, value in section_5_2_gains() if name in times]
+
+
+def design(lugre=(LUGRE_LINK1, LUGRE_LINK2)) -> Trajectory:
+    """The oneshot trajectory (module docstring) for a prior `lugre`."""
+    t = np.arange(POINTS) * TS
+    gains = dict(experiment_gains())
+    qs, vs, accs = [], [], []
+    for link, s in enumerate(lugre, start=1):
+        v = np.zeros(POINTS)
+        w = 2 * math.pi * PRESLIDING_HZ
+        amplitude = PRESLIDING_TORQUE * s.fs * (1.0 / gains[f"VF_kp{link}"] + 1.0 / s.beta0)  # PD spring + bristles
+        m = t < PRESLIDING_SECONDS
+        v[m] = amplitude * w * np.cos(w * t[m])
+        t0, lo, hi = PRESLIDING_SECONDS, SWEEP_FROM * s.ws, SWEEP_TO * s.ws
+        for sign in (1.0, -1.0):
+            m = (t >= t0) & (t < t0 + SWEEP_SECONDS)
+            v[m] = sign * lo * np.exp((t[m] - t0) / SWEEP_SECONDS * math.log(hi / lo))
+            t0 += SWEEP_SECONDS
+            m = (t >= t0) & (t < t0 + SWEEP_STOP_SECONDS)
+            v[m] = sign * hi * 0.5 * (1 + np.cos(math.pi * (t[m] - t0) / SWEEP_STOP_SECONDS))
+            t0 += SWEEP_STOP_SECONDS
+        period = (POINTS - 1) * TS - t0
+        m = t >= t0
+        v[m] = FAST_VELOCITY * np.sin(2 * math.pi * (t[m] - t0) / period)
+        qs.append(np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * TS)]))  # the positions of v
+        vs.append(v)
+        accs.append(np.gradient(v, TS))
+    return Trajectory(t, np.column_stack(qs), np.column_stack(vs), np.column_stack(accs), {"generator": "oneshot"})
+
+
+def run_experiment(out, lugre=None, noise: float = 0.0, seed: int = 0, controller: str = "PD",
+                   save_mode: int = 0) -> Path:  # fmt: skip
+    """Write DIR/traj.tra, track it once on the emulated arm whose plant
+    friction is `lugre` (None: the seed's), save in `save_mode`, upload the
+    lab files to `out`; returns the path of aaact.c."""
+    from nsklab.firmware import Firmware
+    from nsklab.host.core.controllers import controller_flag
+    from nsklab.host.core.spec import SECTION_5_2, ExperimentSpec
+    from nsklab.host.identify.files import plant_settings
+    from nsklab.host.lab import files as labfiles
+    from nsklab.host.lab.pc import run_in_workdir
+    from nsklab.traj.atomic import write_text
+
+    if save_mode not in SAVE_MODES:
+        raise ValueError(f"save mode {save_mode}: oneshot saves in mode 0 or 6 (they log err, dq and u)")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    # the lab files of the experiment, as the lab would leave them beside the log: the table, the
+    # experiment (no sine: its amplitudes 0), the gains
+    write_tra(out / "traj.tra", design())
+    flag = controller_flag(controller)
+    labfiles.write_experiment(out / "aaa.c", labfiles.Experiment(0, 0, 0, 0, flag, save_mode, "aaact.c"))
+    write_text(out / "addresss.c", labfiles.parameter_text(Firmware(), {**SECTION_5_2, **dict(experiment_gains())}))
+    settings = (plant_settings(lugre) if lugre is not None else []) + [("plant.resolver_noise", float(noise))]
+    spec = ExperimentSpec(controller=controller, traj="traj.tra", cycles=1, save_mode=save_mode, seed=seed)
+    result = run_in_workdir(out, spec.with_settings(settings), out="aaact.c")
+    if result.stopped:
+        raise RuntimeError(f"the oneshot experiment stopped for safety at {result.stopped}")
+    return out / "aaact.c"
+
+
+def read_log(log, save_mode: int | None = None):
+    """(q [rad], tau [N m], notes) of a lab log in save mode 0 or 6, from
+    aaact.c and the aaaref.c (and aaa.c) beside it, no sidecar: positions
+    rebuilt as round((err + q_d) / c2r) counts (nsklab.host.analysis.lab_replay),
+    torque as u / t2c with u clipped to the 12-bit D/A's range (what the
+    drive got).  Records past what the DSP saved are left out."""
+    from nsklab.firmware import C2R, T2C
+    from nsklab.host.analysis.lab_replay import rebuild_positions
+    from nsklab.host.lab.record import RecordError
+
+    rebuilt = rebuild_positions(log, save_mode)
+    if rebuilt.mode not in SAVE_MODES:
+        raise RecordError(f"{log}: save mode {rebuilt.mode} does not log err, dq and u; oneshot reads mode 0 or 6")
+    u = np.column_stack([rebuilt.columns["u1"], rebuilt.columns["u2"]])[: rebuilt.end]
+    tau = np.clip(u, -2048, 2047) / np.array(T2C)
+    return rebuilt.counts * C2R, tau, rebuilt.notes
