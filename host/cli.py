@@ -269,9 +269,9 @@ def _identify(args) -> str:
     if args.method == "oneshot":
         from nsklab.host.identify.report import identify_oneshot
 
-        if args.from_log is not None and (args.true or args.noise):
-            raise ValueError("--from-log estimates from a log as it is: --true and --noise belong to the emulated "
-                             "experiment (leave them out, or leave out --from-log)")  # fmt: skip
+        if args.from_log is not None and args.noise:
+            raise ValueError("--from-log estimates from a log as it is: --noise belongs to the emulated experiment "
+                             "(leave it out, or leave out --from-log)")  # fmt: skip
         if args.save_mode is not None and args.save_mode not in (0, 6):
             raise ValueError(f"--save-mode {args.save_mode}: oneshot reads save mode 0 or 6 (err, dq and u)")
         table, written = identify_oneshot(
@@ -408,7 +408,12 @@ def build_parser() -> argparse.ArgumentParser:
     idp.add_argument(
         "--link", choices=["1", "2", "both"], default="both", help="the link(s) to identify (default both)"
     )
-    idp.add_argument("--true", default=None, metavar="PARAMS.json", help="the emulated plant's LuGre parameters")
+    idp.add_argument(
+        "--true",
+        default=None,
+        metavar="PARAMS.json",
+        help="the emulated plant's LuGre parameters (with --from-log: what the table compares with)",
+    )
     idp.add_argument("--noise", type=float, default=0.0, metavar="COUNTS", help="resolver noise (standard deviation)")
     idp.add_argument("--out", default=None, help="folder for identified.json, identified.md and the figures")
     idp.add_argument(

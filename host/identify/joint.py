@@ -24,8 +24,11 @@ exact step (z relaxes towards sgn(v) g(v) / beta0 at rate beta0 |v| / g(v),
 the velocity held over each tick), so a candidate (Fc, Fs, ws, beta0) gives
 z and its integral; the residual of every window, divided by its length
 (a mean torque, N m), is minimised by nonlinear least squares (scipy's
-trust-region reflective) in the logarithms of the six parameters, from three
-starts (the seed's values times 0.5, 1 and 2); the best is kept.  With
+trust-region reflective) in the logarithms of the six parameters, each kept
+within x1/50-x50 of the seed's, from three starts (the seed's values times
+0.5, 1 and 2); the best is kept.  Each link's bristle deflection at the
+first record is a seventh unknown (a log may begin mid-motion, or at rest
+holding a torque after homing).  With
 `rigid_body`, p1, p2 and p3 are estimated too and the links are fitted
 together (the inertia couples them).
 
@@ -35,7 +38,8 @@ over a window's length.  They are statistical only: the bias of the filter
 and of a model that does not fit the arm is not in them.  A parameter whose
 half-width exceeds IDENTIFIABLE of its value is flagged as poorly
 identifiable: the experiment did not excite it enough for the data to pin
-it down.
+it down.  A direction the data do not inform at all (J'J singular) gets no
+made-up interval: its parameters' are infinite.
 """
 
 from __future__ import annotations
@@ -57,6 +61,7 @@ WINDOW_TICKS = 50  # one window, 0.1 s
 STRIDE_TICKS = 2  # a window starts every second tick
 FILTER_QUIET, FILTER_NOISY = 11, 21  # Savitzky-Golay lengths [ticks]: quantisation only; resolver noise
 NOISY_COUNTS = 0.45  # above this rms of q about its local cubic [counts], the longer filter
+BOUND = 50.0  # the fit keeps each parameter within the seed's value times or over this
 IDENTIFIABLE = 0.10  # a 95 % half-width above this fraction of the value: poorly identifiable
 
 
@@ -74,7 +79,8 @@ class JointResult:
     noise_counts: float  # rms of q about its local cubic fit [counts]: the log's own noise level
     windows: int
     rms_residual: dict  # link -> N m, the windows' mean torque residual at the optimum
-    starts_agree: dict  # link -> the largest relative spread of the parameters over the starts that converged
+    starts_agree: dict  # link -> the largest difference of log(parameter) between the starts that found the optimum
+    start_deflection: dict  # link -> z at the first record [rad], estimated with the parameters
     data: dict = field(default_factory=dict)  # what the figures plot
 
 
@@ -91,29 +97,44 @@ def noise_level(q: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.concatenate(e) ** 2)))
 
 
-def bristles(dq: np.ndarray, fc: float, fs: float, ws: float, beta0: float) -> tuple[np.ndarray, np.ndarray]:
+def _phi12(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """phi1(-x) = (1 - e^-x) / x and phi2(-x) = (e^-x - 1 + x) / x^2 for x >= 0,
+    by their series where the closed forms cancel (phi1(0) = 1, phi2(0) = 1/2)."""
+    small = x < 0.05
+    xs = np.where(small, x, 0.0)
+    p1, p2, term = np.zeros_like(x), np.zeros_like(x), np.ones_like(x)
+    for j in range(8):  # sum (-x)^j / (j+1)! and / (j+2)!: < 1e-16 below 0.05
+        term = term / (j + 1) if j else term
+        p1 += term
+        p2 += term / (j + 2)
+        term = term * -xs
+    xl = np.where(small, 1.0, x)
+    big1 = -np.expm1(-xl) / xl
+    return np.where(small, p1, big1), np.where(small, p2, (1.0 - big1) / xl)
+
+
+def bristles(dq: np.ndarray, fc: float, fs: float, ws: float, beta0: float,
+             z0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """(z at the samples [rad], the integral of z over each tick [rad s]) along
-    the path increments dq [rad] from z = 0: eq. 5.13 with the velocity
-    v = dq / Ts held over each tick, solved exactly,
-        z(t) = z_ss + (z0 - z_ss) exp(-r t),  r = beta0 |v| / g(v),  z_ss = sgn(v) g(v) / beta0."""
+    the path increments dq [rad] from z = z0: eq. 5.13 with the velocity
+    v = dq / Ts held over each tick, solved exactly (exponential time
+    differencing, no division by a vanishing rate):
+        z1 = z0 e^-x + dq phi1(-x),   int z dt = Ts (z0 phi1(-x) + dq phi2(-x)),
+    x = r Ts, r = beta0 |v| / g(v) the bristles' relaxation rate.  At rest z
+    stays; sliding steadily it settles at sgn(v) g(v) / beta0."""
     v = dq / TS
     g = fc + (fs - fc) * np.exp(-((v / ws) ** 2))
-    rate = beta0 * np.abs(v) / g
-    decay = np.exp(-rate * TS)
-    target = np.sign(v) * g / beta0
-    moving = rate > 0
-    frac = np.where(moving, -np.expm1(-rate * TS) / np.where(moving, rate, 1.0), TS)  # int_0^Ts exp(-r t) dt
+    x = beta0 * np.abs(dq) / np.maximum(g, 1e-300)  # g > 0 but for a fit's wildest trial values
+    decay = np.exp(-x)
+    p1, p2 = _phi12(x)
     z = np.empty(len(dq) + 1)
     integral = np.empty(len(dq))
-    zz = 0.0
-    for k, (m, zt, d, f) in enumerate(zip(moving.tolist(), target.tolist(), decay.tolist(), frac.tolist())):
-        if m:
-            integral[k] = zt * TS + (zz - zt) * f
-            zz = zt + (zz - zt) * d
-        else:  # at rest: z stays
-            integral[k] = zz * TS
+    zz = float(z0)
+    z[0] = zz
+    for k, (e, a, b, d) in enumerate(zip(decay.tolist(), p1.tolist(), p2.tolist(), dq.tolist())):
+        integral[k] = TS * (zz * a + d * b)
+        zz = zz * e + d * a
         z[k + 1] = zz
-    z[0] = 0.0
     return z, integral
 
 
@@ -146,16 +167,18 @@ class _Windows:
         a, b = self.a, self.b
         return P1[b] - P1[a], P2[b] - P2[a] + cum_kappa[b] - cum_kappa[a]
 
-    def residual(self, j: int, lugre, momentum: np.ndarray) -> np.ndarray:
-        """Window residuals of link j (0, 1) [N m] for LuGre values (fc, fs, ws, beta0, beta1, beta2)."""
+    def residual(self, j: int, lugre, momentum: np.ndarray, z0: float = 0.0) -> np.ndarray:
+        """Window residuals of link j (0, 1) [N m] for LuGre values (fc, fs,
+        ws, beta0, beta1, beta2) and the bristles' deflection z0 [rad] at the
+        log's first record."""
         fc, fs, ws, beta0, beta1, beta2 = lugre
-        z, integral = bristles(self.dq[:, j], fc, fs, ws, beta0)
+        z, integral = bristles(self.dq[:, j], fc, fs, ws, beta0, z0)
         cum = np.concatenate([[0.0], np.cumsum(integral)])
         a, b = self.a, self.b
         r = momentum + beta1 * (z[b] - z[a]) - self.impulse[:, j] + beta0 * (cum[b] - cum[a])
         return (r + beta2 * self.displacement[:, j]) / (WINDOW_TICKS * TS)
 
-    def window_friction(self, j: int, lugre, momentum: np.ndarray) -> dict:
+    def window_friction(self, j: int, lugre, momentum: np.ndarray, z0: float = 0.0) -> dict:
         """Each window's mean velocity [rad/s], mean friction from the data,
         (int tau - momentum change) / T, and from the model [N m]: the
         figure's points (residual = model - data)."""
@@ -163,33 +186,49 @@ class _Windows:
         data = (self.impulse[:, j] - momentum) / length
         middle = (self.a + self.b) // 2
         return {"t": middle * TS, "q": self.qs[middle, j], "v": self.displacement[:, j] / length, "f_data": data,
-                "f_model": data + self.residual(j, lugre, momentum)}  # fmt: skip
+                "f_model": data + self.residual(j, lugre, momentum, z0)}  # fmt: skip
 
 
-def _newey_west(jac: np.ndarray, r: np.ndarray, lags: int) -> np.ndarray:
-    """Covariance of least-squares estimates whose residuals are correlated over
-    `lags` neighbours: (J'J)^-1 S (J'J)^-1, S with Bartlett weights."""
-    bread = np.linalg.pinv(jac.T @ jac)
+def _covariance(jac: np.ndarray, r: np.ndarray, lags: int) -> tuple[np.ndarray, np.ndarray]:
+    """(covariance, unidentified) of least-squares estimates whose residuals
+    are correlated over `lags` neighbours: the Newey-West sandwich
+    (J'J)^+ S (J'J)^+ with Bartlett weights.  A direction of the parameters
+    the data do not inform (an eigenvalue of J'J below 1e-10 of the largest)
+    is left out of the inverse, and each parameter with a part in it is
+    marked unidentified (its interval is infinite)."""
+    info = jac.T @ jac
+    values, vectors = np.linalg.eigh(info)
+    null = values < 1e-10 * max(values.max(), np.finfo(float).tiny)
+    unidentified = np.any(np.abs(vectors[:, null]) > 0.05, axis=1)
+    keep = vectors[:, ~null]
+    bread = keep @ np.diag(1.0 / values[~null]) @ keep.T
     g = jac * r[:, None]
     meat = g.T @ g
     for lag in range(1, lags + 1):
         w = 1.0 - lag / (lags + 1)
         gamma = g[lag:].T @ g[:-lag]
         meat += w * (gamma + gamma.T)
-    return bread @ meat @ bread
+    return bread @ meat @ bread, unidentified
 
 
 def _start(j: int, k: float) -> np.ndarray:
+    """The fit's start for link j: log of the seed's values times k, and no
+    initial bristle deflection."""
     s = SEED[j]
     x = np.array([getattr(s, n) for n in NAMES]) * k
     x[1] = max(x[1], 1.2 * x[0])  # fs above fc
-    return x
+    return np.append(np.log(x), 0.0)
+
+
+PER_LINK = len(NAMES) + 1  # the six parameters' logarithms, and z0 in units of Fs / beta0
 
 
 def estimate(q: np.ndarray, tau: np.ndarray, rigid_body: bool = False, filter_ticks: int | None = None,
              arm: ArmParameters | None = None) -> JointResult:  # fmt: skip
     """Both links' LuGre parameters (and p1, p2, p3 with `rigid_body`) from
-    positions q (n, 2) [rad] and held torques tau (n, 2) [N m] sampled every Ts."""
+    positions q (n, 2) [rad] and held torques tau (n, 2) [N m] sampled every
+    Ts.  Each link's bristle deflection at the first record is estimated
+    too (a log may begin anywhere: the lab's F12 saves from a cycle's end)."""
     from scipy.optimize import least_squares
 
     q, tau = np.asarray(q, dtype=np.float64), np.asarray(tau, dtype=np.float64)
@@ -201,51 +240,58 @@ def estimate(q: np.ndarray, tau: np.ndarray, rigid_body: bool = False, filter_ti
     rigid = np.array([arm.p1, arm.p2, arm.p3])
     lags = WINDOW_TICKS // STRIDE_TICKS
 
+    def link_values(x, i):
+        block = x[PER_LINK * i : PER_LINK * (i + 1)]
+        lugre = np.exp(block[:-1])
+        return lugre, block[-1] * lugre[1] / lugre[3]  # z0 = u Fs / beta0
+
     groups = [(0, 1)] if rigid_body else [(0,), (1,)]
-    estimates, rms, agree = {}, {}, {}
+    estimates, rms, agree, start_state = {}, {}, {}, {}
     for fitted in groups:
 
         def residuals(x, fitted=fitted):
-            theta = np.exp(x)
-            p = theta[-3:] if rigid_body else rigid
+            p = np.exp(x[-3:]) if rigid_body else rigid
             momentum = w.momentum_change(*p)
-            return np.concatenate([w.residual(j, theta[6 * i : 6 * i + 6], momentum[j]) for i, j in enumerate(fitted)])
+            return np.concatenate([w.residual(j, *link_values(x, i)[:1], momentum[j], link_values(x, i)[1])
+                                   for i, j in enumerate(fitted)])  # fmt: skip
 
+        centre = np.concatenate([_start(j, 1.0) for j in fitted] + ([np.log(rigid)] if rigid_body else []))
+        span = np.where(np.arange(len(centre)) % PER_LINK == len(NAMES), 0.0, math.log(BOUND))
+        if rigid_body:
+            span[-3:] = math.log(BOUND)
+        lower, upper = centre - span, centre + span
+        lower[span == 0], upper[span == 0] = -2.0, 2.0  # z0 within twice the stiction deflection
         solutions = []
         for k in STARTS:
-            x0 = np.concatenate([_start(j, k) for j in fitted] + ([rigid] if rigid_body else []))
-            solutions.append(least_squares(residuals, np.log(x0), method="trf", x_scale=1.0))
+            x0 = np.concatenate([_start(j, k) for j in fitted] + ([np.log(rigid)] if rigid_body else []))
+            solutions.append(least_squares(residuals, x0, bounds=(lower, upper), method="trf", x_scale=1.0))
         best = min(solutions, key=lambda s: s.cost)
         close = [s for s in solutions if s.cost <= best.cost * 1.01 + 1e-12]  # the starts that found it
-        spread = float(np.max(np.ptp([np.exp(s.x) for s in close], axis=0) / np.exp(best.x))) if len(close) > 1 else 0.0
-        theta = np.exp(best.x)
-        jac = best.jac / theta[None, :]  # d r / d theta (the fit ran in log theta)
-        cov = _newey_west(jac, best.fun, lags)
-        half = 1.96 * np.sqrt(np.clip(np.diag(cov), 0.0, None))
+        logs = [i for i in range(len(best.x)) if rigid_body and i >= len(best.x) - 3 or i % PER_LINK < len(NAMES)]
+        spread = max((float(np.max(np.abs(s.x[logs] - best.x[logs]))) for s in close), default=0.0)
+        cov, unidentified = _covariance(best.jac, best.fun, lags)
+        sigma = np.sqrt(np.clip(np.diag(cov), 0.0, None))  # of log theta (and of u)
+
+        def entry(value, i, sigma=sigma, unidentified=unidentified):
+            half = math.inf if unidentified[i] else 1.96 * value * sigma[i]  # d theta = theta d(log theta)
+            return JointEstimate(float(value), float(half), bool(half <= IDENTIFIABLE * value))
+
         r = best.fun.reshape(len(fitted), -1)
         for i, j in enumerate(fitted):
             key = f"link{j + 1}"
-            estimates[key] = {
-                name: JointEstimate(float(theta[6 * i + m]), float(half[6 * i + m]),
-                                    bool(half[6 * i + m] <= IDENTIFIABLE * theta[6 * i + m]))
-                for m, name in enumerate(NAMES)
-            }  # fmt: skip
+            lugre, z0 = link_values(best.x, i)
+            estimates[key] = {name: entry(lugre[m], PER_LINK * i + m) for m, name in enumerate(NAMES)}
+            start_state[key] = float(z0)
             rms[key] = float(np.sqrt(np.mean(r[i] ** 2)))
             agree[key] = spread
         if rigid_body:
-            estimates["rigid"] = {
-                name: JointEstimate(float(theta[-3 + m]), float(half[-3 + m]),
-                                    bool(half[-3 + m] <= IDENTIFIABLE * theta[-3 + m]))
-                for m, name in enumerate(RIGID)
-            }  # fmt: skip
+            n = len(best.x) - 3
+            estimates["rigid"] = {name: entry(math.exp(best.x[n + m]), n + m) for m, name in enumerate(RIGID)}
     p = [estimates["rigid"][n].value for n in RIGID] if rigid_body else rigid
     momentum = w.momentum_change(*p)
     data = {}
     for j in (0, 1):
-        lug = [estimates[f"link{j + 1}"][n].value for n in NAMES]
-        data[f"link{j + 1}"] = w.window_friction(j, lug, momentum[j])
-    return JointResult(estimates, filter_ticks, noise, len(w.a), rms, agree, data)
-
-
-def relative_error(value: float, true: float) -> float:
-    return (value - true) / true if true else math.inf
+        key = f"link{j + 1}"
+        lug = [estimates[key][n].value for n in NAMES]
+        data[key] = w.window_friction(j, lug, momentum[j], start_state[key])
+    return JointResult(estimates, filter_ticks, noise, len(w.a), rms, agree, start_state, data)

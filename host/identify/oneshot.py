@@ -113,17 +113,30 @@ def run_experiment(out, lugre=None, noise: float = 0.0, seed: int = 0, controlle
 
 def read_log(log, save_mode: int | None = None):
     """(q [rad], tau [N m], notes) of a lab log in save mode 0 or 6, from
-    aaact.c and the aaaref.c (and aaa.c) beside it, no sidecar: positions
-    rebuilt as round((err + q_d) / c2r) counts (nsklab.host.analysis.lab_replay),
-    torque as u / t2c with u clipped to the 12-bit D/A's range (what the
-    drive got).  Records past what the DSP saved are left out."""
-    from nsklab.firmware import C2R, T2C
+    aaact.c and the aaaref.c (and aaa.c, addresss.c) beside it, no sidecar:
+    positions rebuilt as round((err + q_d) / c2r) counts
+    (nsklab.host.analysis.lab_replay), torque as u / t2c with u clipped to the
+    12-bit D/A's range (what the drive got), t2c_1 and t2c_2 those addresss.c
+    gives, else the seed's.  Records past what the DSP saved are left out."""
+    from nsklab.firmware import C2R, T2C, Firmware
     from nsklab.host.analysis.lab_replay import rebuild_positions
+    from nsklab.host.lab import files as labfiles
     from nsklab.host.lab.record import RecordError
 
     rebuilt = rebuild_positions(log, save_mode)
     if rebuilt.mode not in SAVE_MODES:
         raise RecordError(f"{log}: save mode {rebuilt.mode} does not log err, dq and u; oneshot reads mode 0 or 6")
+    notes = list(rebuilt.notes)
+    t2c = dict(zip(("t2c_1", "t2c_2"), T2C))
+    params = rebuilt.log.parent / "addresss.c"
+    if params.exists():
+        given = dict(labfiles.check_parameters(Firmware(), labfiles.read_addresses(params), "addresss.c"))
+        for name in t2c:
+            if name in given and given[name] != t2c[name]:
+                t2c[name] = given[name]
+                notes.append(f"{name} = {given[name]:g} D/A counts per N m, from addresss.c")
+    if not all(v > 0 for v in t2c.values()):
+        raise RecordError(f"{params}: t2c_1 and t2c_2 must be positive (D/A counts per N m), got {t2c}")
     u = np.column_stack([rebuilt.columns["u1"], rebuilt.columns["u2"]])[: rebuilt.end]
-    tau = np.clip(u, -2048, 2047) / np.array(T2C)
-    return rebuilt.counts * C2R, tau, rebuilt.notes
+    tau = np.clip(u, -2048, 2047) / np.array([t2c["t2c_1"], t2c["t2c_2"]])
+    return rebuilt.counts * C2R, tau, notes

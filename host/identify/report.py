@@ -128,6 +128,7 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
                         "log_noise_counts": round(result.noise_counts, 3),
                         "rms_residual_Nm": {k: round(v, 5) for k, v in result.rms_residual.items()},
                         "starts_spread": {k: float(f"{v:.3g}") for k, v in result.starts_agree.items()},
+                        "start_deflection_rad": {k: float(f"{v:.4g}") for k, v in result.start_deflection.items()},
                         "notes": notes},
     }  # fmt: skip
     for link in links:
@@ -140,13 +141,19 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
             ci = "+-" + format(e.ci95, ".3g")
             lines.append(f"{'link ' + str(link):6} {name:>9} {ref:12.5g} {e.value:12.5g} {ci:>12} "
                          f"{100 * (e.value - ref) / ref:+7.1f}%{flag}")  # fmt: skip
-            entry[name] = {"value": e.value, "ci95": e.ci95, "unit": UNITS[name], "identifiable": e.identifiable}
+            entry[name] = {
+                "value": e.value,
+                "ci95": _finite(e.ci95),
+                "unit": UNITS[name],
+                "identifiable": e.identifiable,
+            }
         doc[key] = entry
     if rigid_body:
         doc["rigid"] = {}
         for name, e in result.estimates["rigid"].items():
             lines.append(f"{'arm':6} {name:>9} {'':>12} {e.value:12.5g} {'+-' + format(e.ci95, '.3g'):>12}")
-            doc["rigid"][name] = {"value": e.value, "ci95": e.ci95, "unit": "kg m^2", "identifiable": e.identifiable}
+            doc["rigid"][name] = {"value": e.value, "ci95": _finite(e.ci95), "unit": "kg m^2",
+                                  "identifiable": e.identifiable}  # fmt: skip
     table = "\n".join(lines)
     written = []
     if out is not None:
@@ -163,6 +170,11 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
         write_text(out / "identified.md", "\n".join(md) + "\n")
         written = ["identified.json", "identified.md", *_oneshot_figures(out, result, links)]
     return table, written
+
+
+def _finite(x: float) -> float | None:
+    """JSON has no infinity: an interval the data do not bound is null."""
+    return x if np.isfinite(x) else None
 
 
 def _oneshot_figures(out: Path, result, links) -> list[str]:

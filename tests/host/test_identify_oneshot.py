@@ -4,17 +4,22 @@ emulated plant's known parameters."""
 
 import json
 import math
+import shutil
 
 import numpy as np
 import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 
 from nsklab.firmware import TS
 from nsklab.host.cli import main
 from nsklab.host.identify import joint, oneshot
 from nsklab.host.identify.files import read_lugre
 from nsklab.host.identify.plants import random_plants
+from nsklab.host.lab import files as labfiles
 from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
 from nsklab.plant.friction import LuGre
+from tests.host.test_lab_logs import lab_session, seed_upload
 
 TARGETS = {"fc": 0.02, "fs": 0.02, "ws": 0.02, "beta2": 0.02, "beta0": 0.05, "beta1": 0.25}  # the issue's
 
@@ -120,7 +125,8 @@ def test_cli_from_log_in_save_mode_6_closes_the_loop(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--from-log", "LOG", "--noise", "1"], "--true and --noise belong to the emulated experiment"),
+        (["--from-log", "LOG", "--noise", "1"], "--noise belongs to the emulated experiment"),
+        (["--from-log", "SHORT"], "too short for the windows"),
         (["--from-log", "LOG", "--save-mode", "5"], "oneshot reads save mode 0 or 6"),
         (["--from-log", "MISSING"], "no such file"),
         (["--from-log", "MODE5"], "save mode 5 does not log err, dq and u"),
@@ -130,7 +136,90 @@ def test_cli_refuses_in_one_line(tmp_path, capsys, args, message):
     assert main(["run", "--workdir", str(tmp_path), "--cycles", "1", "--freq", "1", "--amp", "0.3"]) == 0  # mode 5
     capsys.readouterr()
     log = str(tmp_path / "aaact.c")
-    args = [{"LOG": log, "MODE5": log, "MISSING": str(tmp_path / "none" / "aaact.c")}.get(a, a) for a in args]
+    short = tmp_path / "short"
+    experiment_log(short)
+    text = (short / "aaact.c").read_text().splitlines(keepends=True)
+    (short / "aaact.c").write_text("".join(text[:60]))  # 0.12 s
+    paths = {"LOG": log, "MODE5": log, "MISSING": str(tmp_path / "none" / "aaact.c"), "SHORT": str(short / "aaact.c")}
+    args = [paths.get(a, a) for a in args]
     assert main(["identify", "oneshot", *args]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err
+
+
+@given(st.lists(st.floats(-2e-3, 2e-3), min_size=1, max_size=300), st.floats(0.2, 5.0), st.floats(1.0, 5.0),
+       st.floats(0.01, 0.5), st.floats(100.0, 1e4))  # fmt: skip
+@example(dq=[5e-324], fc=0.21875, ratio=1.0, ws=0.5, beta0=100.0)  # a vanishing rate: no division by it
+@settings(max_examples=200, deadline=None)
+def test_the_bristles_never_deflect_beyond_the_stiction_level(dq, fc, ratio, ws, beta0):
+    """LuGre's bound (Canudas de Wit et al. 1995): from z = 0, |z| <= Fs / beta0
+    along any path; the integral of z over a tick lies between its ends' values."""
+    fs = fc * ratio
+    z, integral = joint.bristles(np.array(dq), fc, fs, ws, beta0)
+    assert np.all(np.abs(z) <= fs / beta0 * (1 + 1e-12))
+    lo, hi = np.minimum(z[:-1], z[1:]) * TS, np.maximum(z[:-1], z[1:]) * TS
+    slack = 1e-12 * TS * fs / beta0
+    assert np.all(integral >= lo - slack) and np.all(integral <= hi + slack)
+
+
+def test_a_lab_log_written_by_the_seeds_upload_after_f12(tmp_path):
+    """The lab's procedure (test(), F12 during a PD cycle, PD saving in mode
+    0 for the cycles after) and the seed's own Upload_Table1(), which writes
+    records past what the DSP saved: they are left out.  The quick sine under
+    Section 5.2's PD was not designed for identification: link 1 comes back
+    within the oneshot targets; link 2's Stribeck curve is barely crossed
+    (its weak PD jumps through it), and the tool says so: Fs and ws flagged."""
+    session = lab_session(tmp_path, 0, controller=10.0)
+    lab = seed_upload(session, tmp_path / "lab")
+    for name in ("aaa.c", "addresss.c"):
+        shutil.copy(tmp_path / name, lab / name)
+    q, tau, notes = oneshot.read_log(lab / "aaact.c")
+    assert any("not from the DSP's buffer" in n for n in notes) and len(q) == math.ceil(0x7FF0 / 14)
+    result = joint.estimate(q, tau)
+    link1, link2 = result.estimates["link1"], result.estimates["link2"]
+    for name, tolerance in TARGETS.items():
+        assert link1[name].value == pytest.approx(getattr(LUGRE_LINK1, name), rel=tolerance), name
+    for name in ("fc", "beta2", "beta1"):
+        assert link2[name].value == pytest.approx(getattr(LUGRE_LINK2, name), rel=0.05), name
+    assert not link2["fs"].identifiable and not link2["ws"].identifiable
+
+
+def test_a_parameter_the_log_does_not_inform_is_flagged_with_an_infinite_interval():
+    """Link 2 never moves in this log (its torque zero, its counts constant):
+    the windows say nothing of its friction, and each of its parameters is
+    flagged with an infinite interval rather than given a made-up one."""
+    rng = np.random.default_rng(0)
+    n = 1500
+    t = np.arange(n) * TS
+    q = np.column_stack([np.round(0.3 * np.sin(2 * np.pi * 0.5 * t) / 4.091e-5), np.zeros(n)]) * 4.091e-5
+    tau = np.column_stack([rng.normal(0, 1, n), np.zeros(n)])
+    result = joint.estimate(q, tau)
+    assert all(not e.identifiable and e.ci95 == math.inf for e in result.estimates["link2"].values())
+
+
+def test_computed_torque_tracks_the_experiment_as_well(tmp_path):
+    log = oneshot.run_experiment(tmp_path, controller="CT")
+    assert labfiles.read_experiment(tmp_path / "aaa.c").controller == 3.0
+    result = joint.estimate(*oneshot.read_log(log)[:2])
+    assert not within_targets(result, (LUGRE_LINK1, LUGRE_LINK2))
+
+
+def test_noise_lengthens_the_filter_and_the_estimate_degrades_gracefully(tmp_path):
+    result = joint.estimate(*oneshot.read_log(experiment_log(tmp_path, noise=1.0))[:2])
+    assert result.filter_ticks == joint.FILTER_NOISY and 0.8 < result.noise_counts < 1.2
+    wider = {k: 5 * v for k, v in TARGETS.items()}  # what the README's table states, with room
+    for (link, name), e in errors(result, (LUGRE_LINK1, LUGRE_LINK2)).items():
+        assert abs(e) <= wider[name], (link, name, e)
+
+
+def test_from_log_with_true_compares_with_it(tmp_path, capsys):
+    true = {"link2": {"fc": 1.0, "fs": 2.0, "ws": 0.07, "beta0": 600.0, "beta2": 0.5}}
+    (tmp_path / "true.json").write_text(json.dumps(true))
+    log = experiment_log(tmp_path / "exp", read_lugre(tmp_path / "true.json"))
+    assert main(["identify", "oneshot", "--from-log", str(log), "--true", str(tmp_path / "true.json"),
+                 "--link", "2", "--rigid-body"]) == 0  # fmt: skip
+    out = capsys.readouterr().out.splitlines()
+    assert "true" in out[0] and "link 1" not in "".join(out)
+    ws = next(line for line in out if line.split()[:3] == ["link", "2", "ws"])
+    assert float(ws.split()[3]) == 0.07 and abs(float(ws.split()[-1].rstrip("%"))) < 2
+    assert any(line.split()[:2] == ["arm", "p1"] for line in out)
