@@ -6,7 +6,10 @@ addresss.c of the run in the same folder.
 What is found from the files themselves, and how:
   - the save mode: --save-mode, else aaa.c's ``save``, else the number of
     columns when only one save mode has it (a log is never read as another
-    mode: two values a record fit modes 1, 3, 5 and 8-18);
+    mode: two values a record fit modes 1, 3, 5 and 8-18); aaa.c is the
+    folder's and may be older than the log (`rpl run --save N` leaves it as
+    it is): when its mode's column count is not the log's and only one mode
+    has the log's, the columns decide;
   - the controller: --controller, else aaa.c's ``ctr`` (the one F12 switches
     to);
   - where the saved data ends: the DSP saves only while k < 0x7ff0 (at most

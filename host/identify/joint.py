@@ -103,11 +103,10 @@ def _phi12(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     small = x < 0.05
     xs = np.where(small, x, 0.0)
     p1, p2, term = np.zeros_like(x), np.zeros_like(x), np.ones_like(x)
-    for j in range(8):  # sum (-x)^j / (j+1)! and / (j+2)!: < 1e-16 below 0.05
-        term = term / (j + 1) if j else term
+    for j in range(8):  # term = (-x)^j / (j+1)!; the sums' tails are below 1e-16 for x < 0.05
         p1 += term
         p2 += term / (j + 2)
-        term = term * -xs
+        term = term * -xs / (j + 2)
     xl = np.where(small, 1.0, x)
     big1 = -np.expm1(-xl) / xl
     return np.where(small, p1, big1), np.where(small, p2, (1.0 - big1) / xl)

@@ -62,6 +62,15 @@ def test_bristles_follow_the_plants_friction_law():
     assert z[-1] == pytest.approx(1e-6, rel=1e-3)
 
 
+def test_the_step_functions_series_meet_their_closed_forms():
+    x = np.array([1e-9, 0.01, 0.0499, 0.0501, 0.5, 30.0])
+    p1, p2 = joint._phi12(x)
+    assert np.allclose(p1, -np.expm1(-x) / x, rtol=1e-14, atol=0)
+    big = x > 0.04  # where the closed form of phi2 still has its digits
+    assert np.allclose(p2[big], ((np.exp(-x) - 1 + x) / x**2)[big], rtol=1e-10, atol=0)
+    assert p2[0] == pytest.approx(0.5 - x[0] / 6, rel=1e-15)
+
+
 def test_the_design_fits_save_mode_0_and_returns_to_its_start():
     t = oneshot.design()
     assert t.points == oneshot.POINTS == math.ceil(0x7FF0 / 14)
@@ -223,3 +232,19 @@ def test_from_log_with_true_compares_with_it(tmp_path, capsys):
     ws = next(line for line in out if line.split()[:3] == ["link", "2", "ws"])
     assert float(ws.split()[3]) == 0.07 and abs(float(ws.split()[-1].rstrip("%"))) < 2
     assert any(line.split()[:2] == ["arm", "p1"] for line in out)
+
+
+def test_from_log_of_a_plain_rpl_run_in_save_mode_0(tmp_path, capsys):
+    """`rpl run --controller PD --save 0` on the thesis's sine, in a folder
+    rpl init made (its aaa.c says save 5: the log's columns decide), the
+    sidecar removed: the seed's plant comes back within 2 %."""
+    assert main(["run", "--workdir", str(tmp_path), "--controller", "PD", "--save", "0", "--cycles", "1"]) == 0
+    for name in ("aaact.c.json", "aaact.c.rec.npz"):
+        (tmp_path / name).unlink()
+    capsys.readouterr()
+    assert main(["identify", "oneshot", "--from-log", str(tmp_path / "aaact.c"), "--out", str(tmp_path / "id")]) == 0
+    doc = json.loads((tmp_path / "id" / "identified.json").read_text())
+    assert "the only save mode with 15 columns" in doc["diagnostics"]["notes"][0]
+    for link, seed in (("link1", LUGRE_LINK1), ("link2", LUGRE_LINK2)):
+        for name in joint.NAMES:
+            assert doc[link][name]["value"] == pytest.approx(getattr(seed, name), rel=0.02), (link, name)
