@@ -1,6 +1,6 @@
 """Identification: the time of `rpl identify` (both links, each method) and
-the accuracy of each method on ten random plants (within x0.5-x2 of the
-seed's, resolver quantisation on), with and without 1 count of resolver
+the accuracy of each method on thirty random plants (the tests' three draws
+of ten, within x0.5-x2 of the seed's, resolver quantisation on), with and without 1 count of resolver
 noise: the worst relative error of each parameter over the plants and links."""
 
 from __future__ import annotations
@@ -33,12 +33,16 @@ def _worst(errors: list[dict]) -> dict[str, float]:
     return {name: 100 * max(abs(e[name]) for e in errors) for name in errors[0]}
 
 
-def accuracy(plants: int = 10) -> dict[str, float]:
+DRAWS = (11, 23, 37)  # the tests' three draws of ten plants
+
+
+def accuracy() -> dict[str, float]:
     out = {}
+    plants = [p for draw in DRAWS for p in random_plants(10, seed=draw)]
     for noise in (0.0, 1.0):
         thesis, shot = [], []
         with tempfile.TemporaryDirectory() as tmp:
-            for n, lugre in enumerate(random_plants(plants)):
+            for n, lugre in enumerate(plants):
                 log = oneshot.run_experiment(Path(tmp) / str(n), lugre, noise, seed=n)
                 result = joint.estimate(*oneshot.read_log(log)[:2])
                 for link in (1, 2):
@@ -49,7 +53,7 @@ def accuracy(plants: int = 10) -> dict[str, float]:
                     shot.append({k: (e[k].value - getattr(true, k)) / getattr(true, k) for k in joint.NAMES})
         for method, errors in (("thesis", thesis), ("oneshot", shot)):
             for name, worst in _worst(errors).items():
-                out[f"{method}, noise {noise:g} count: worst |error| of {name} over {plants} plants [%]"] = worst
+                out[f"{method}, noise {noise:g} count: worst |error| of {name} over {len(plants)} plants [%]"] = worst
     return out
 
 

@@ -39,7 +39,9 @@ and of a model that does not fit the arm is not in them.  A parameter whose
 half-width exceeds IDENTIFIABLE of its value is flagged as poorly
 identifiable: the experiment did not excite it enough for the data to pin
 it down.  A direction the data do not inform at all (J'J singular) gets no
-made-up interval: its parameters' are infinite.
+made-up interval: its parameters' are infinite.  And a parameter that moves
+by more than IDENTIFIABLE along a flagged one's profile (the flagged one
+held at either end of its interval, the rest refitted) is flagged with it.
 """
 
 from __future__ import annotations
@@ -68,8 +70,9 @@ IDENTIFIABLE = 0.10  # a 95 % half-width above this fraction of the value: poorl
 @dataclass(frozen=True)
 class JointEstimate:
     value: float
-    ci95: float  # half-width of the 95 % interval (statistical only)
+    ci95: float  # half-width of the 95 % interval (statistical only; inf: the data do not bound it)
     identifiable: bool
+    note: str = ""  # why it is not, when that is not its own interval
 
 
 @dataclass
@@ -210,6 +213,37 @@ def _covariance(jac: np.ndarray, r: np.ndarray, lags: int) -> tuple[np.ndarray, 
     return bread @ meat @ bread, unidentified
 
 
+def _moved_with_the_unidentified(residuals, x, sigma, flagged, others, names, bounds) -> dict:
+    """{index: note} of the parameters that move by more than IDENTIFIABLE of
+    their value along a flagged parameter's profile: each flagged one held in
+    turn at either end of its own 95 % interval (at most x0.5 and x2 of its
+    estimate), the rest refitted.  The linearised interval misses this when
+    the cost's valley is curved: a parameter tied to an unidentified one is
+    no better known than it."""
+    from scipy.optimize import least_squares
+
+    lower, upper = bounds
+    moved = {}
+    for f in flagged if others else []:
+        free = [i for i in range(len(x)) if i != f]
+        step = min(1.96 * sigma[f], math.log(2.0)) if np.isfinite(sigma[f]) else math.log(2.0)
+        for sign in (-1.0, 1.0):
+            held = x.copy()
+            held[f] = np.clip(x[f] + sign * step, lower[f], upper[f])
+
+            def sub(y, held=held, free=free):
+                trial = held.copy()
+                trial[free] = y
+                return residuals(trial)
+
+            refitted = held.copy()
+            refitted[free] = least_squares(sub, x[free], bounds=(lower[free], upper[free]), method="trf").x
+            for i in others:
+                if abs(refitted[i] - x[i]) > math.log1p(IDENTIFIABLE):
+                    moved.setdefault(i, set()).add(names[f].split(".")[-1])
+    return {i: "moves with " + ", ".join(sorted(by)) for i, by in moved.items()}
+
+
 def _start(j: int, k: float) -> np.ndarray:
     """The fit's start for link j: log of the seed's values times k, and no
     initial bristle deflection."""
@@ -259,7 +293,7 @@ def estimate(q: np.ndarray, tau: np.ndarray, rigid_body: bool = False, filter_ti
         if rigid_body:
             span[-3:] = math.log(BOUND)
         lower, upper = centre - span, centre + span
-        lower[span == 0], upper[span == 0] = -2.0, 2.0  # z0 within twice the stiction deflection
+        lower[span == 0], upper[span == 0] = -1.0, 1.0  # |z0| <= Fs / beta0, LuGre's bound
         solutions = []
         for k in STARTS:
             x0 = np.concatenate([_start(j, k) for j in fitted] + ([np.log(rigid)] if rigid_body else []))
@@ -270,22 +304,29 @@ def estimate(q: np.ndarray, tau: np.ndarray, rigid_body: bool = False, filter_ti
         spread = max((float(np.max(np.abs(s.x[logs] - best.x[logs]))) for s in close), default=0.0)
         cov, unidentified = _covariance(best.jac, best.fun, lags)
         sigma = np.sqrt(np.clip(np.diag(cov), 0.0, None))  # of log theta (and of u)
+        value = np.exp(best.x)  # theta, for the log entries
+        half = np.where(unidentified, math.inf, 1.96 * value * sigma)  # d theta = theta d(log theta)
+        ok = half <= IDENTIFIABLE * value
+        names = [f"link{j + 1}.{n}" for j in fitted for n in (*NAMES, "z0")] + (list(RIGID) if rigid_body else [])
+        notes = _moved_with_the_unidentified(residuals, best.x, np.where(unidentified, np.inf, sigma),
+                                             [i for i in logs if not ok[i]], [i for i in logs if ok[i]], names,
+                                             (lower, upper))  # fmt: skip
+        for i in notes:
+            ok[i] = False
 
-        def entry(value, i, sigma=sigma, unidentified=unidentified):
-            half = math.inf if unidentified[i] else 1.96 * value * sigma[i]  # d theta = theta d(log theta)
-            return JointEstimate(float(value), float(half), bool(half <= IDENTIFIABLE * value))
+        def entry(i, value=value, half=half, ok=ok, notes=notes):
+            return JointEstimate(float(value[i]), float(half[i]), bool(ok[i]), notes.get(i, ""))
 
         r = best.fun.reshape(len(fitted), -1)
         for i, j in enumerate(fitted):
             key = f"link{j + 1}"
-            lugre, z0 = link_values(best.x, i)
-            estimates[key] = {name: entry(lugre[m], PER_LINK * i + m) for m, name in enumerate(NAMES)}
-            start_state[key] = float(z0)
+            estimates[key] = {name: entry(PER_LINK * i + m) for m, name in enumerate(NAMES)}
+            start_state[key] = float(link_values(best.x, i)[1])
             rms[key] = float(np.sqrt(np.mean(r[i] ** 2)))
             agree[key] = spread
         if rigid_body:
             n = len(best.x) - 3
-            estimates["rigid"] = {name: entry(math.exp(best.x[n + m]), n + m) for m, name in enumerate(RIGID)}
+            estimates["rigid"] = {name: entry(n + m) for m, name in enumerate(RIGID)}
     p = [estimates["rigid"][n].value for n in RIGID] if rigid_body else rigid
     momentum = w.momentum_change(*p)
     data = {}

@@ -10,19 +10,27 @@ aaa.c and addresss.c.  The estimate then reads only those files (as
 
 The trajectory, for each link at once, designed from the seed's values (the
 lab's prior; a plant within x0.5-x2 of them is still excited well):
-  0-0.8 s     pre-sliding: q_d = A sin(2 pi 2.5 t), the PD's torque about
-              0.3 Fs, well below break-away: beta0 and beta1 (the bristles'
-              spring and damper, through the arm's ringing on them);
-  0.8-3.1 s   slow sweeps, each way: the velocity rising exponentially from
-              0.15 ws to 4 ws in 1 s (equal time per factor of velocity, so
-              the whole Stribeck curve is crossed slowly), then back to rest
-              in 0.15 s: Fs, ws, and the zero-velocity crossings;
-  3.1-4.68 s  one period of a fast velocity sine, 2.5 rad/s: Fc and beta2
+  0-2.3 s     slow sweeps, each way: from rest, the reference creeps off at
+              0.15 ws while the bristles hold the arm (pre-sliding: the PD's
+              torque builds up to break-away, beta0 and beta1), then its
+              velocity rises exponentially to 4 ws in 1 s (equal time per
+              factor of velocity: the whole Stribeck curve crossed slowly:
+              Fs, ws), then back to rest in 0.15 s;
+  2.3-4.68 s  one period of a fast velocity sine, 2.5 rad/s: Fc and beta2
               (and the inertia, for the rigid-body option).
 Its 2340 points are what save mode 0 holds (the DSP saves while k < 0x7ff0,
 14 words a record).  The PD's gains are Section 5.2's with kp x4 and kd x2:
 slow motion on the weaker gains sticks and slips (the Stribeck curve's
 negative slope exceeds the link-2 kd of 7.6), which the filter cannot follow.
+
+Decided, against the issue's sketch of separate pre-sliding dwells: a 0.8 s
+pre-sliding sine (0.3 Fs at 2.5 Hz) first, or dwells at rest between the
+sweeps, made every estimate worse (on 30 random plants the worst ws error
+went from 0.7 % to 3.6 %, and 0.3 s dwells gave 12 %): the arm moves a few
+resolver counts there, and the bristles' force follows the sub-count motion
+the counts do not show.  The pre-sliding the estimate uses is the stick at
+each sweep's start, where the torque ramps up through the whole pre-sliding
+range within tens of counts of travel.
 """
 
 from __future__ import annotations
@@ -37,7 +45,6 @@ from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
 from nsklab.traj import Trajectory, write_tra
 
 POINTS = 2340  # ceil(0x7ff0 / 14): the records save mode 0 holds
-PRESLIDING_SECONDS, PRESLIDING_HZ, PRESLIDING_TORQUE = 0.8, 2.5, 0.3  # the torque: times the seed's Fs
 SWEEP_SECONDS, SWEEP_STOP_SECONDS, SWEEP_FROM, SWEEP_TO = 1.0, 0.15, 0.15, 4.0  # the velocities: times ws
 FAST_VELOCITY = 2.5  # rad/s
 KP_TIMES, KD_TIMES = 4.0, 2.0  # the experiment's gains: Section 5.2's times these
@@ -55,15 +62,10 @@ def experiment_gains() -> list[tuple[str, float]]:
 def design(lugre=(LUGRE_LINK1, LUGRE_LINK2)) -> Trajectory:
     """The oneshot trajectory (module docstring) for a prior `lugre`."""
     t = np.arange(POINTS) * TS
-    gains = dict(experiment_gains())
     qs, vs, accs = [], [], []
-    for link, s in enumerate(lugre, start=1):
+    for s in lugre:
         v = np.zeros(POINTS)
-        w = 2 * math.pi * PRESLIDING_HZ
-        amplitude = PRESLIDING_TORQUE * s.fs * (1.0 / gains[f"VF_kp{link}"] + 1.0 / s.beta0)  # PD spring + bristles
-        m = t < PRESLIDING_SECONDS
-        v[m] = amplitude * w * np.cos(w * t[m])
-        t0, lo, hi = PRESLIDING_SECONDS, SWEEP_FROM * s.ws, SWEEP_TO * s.ws
+        t0, lo, hi = 0.0, SWEEP_FROM * s.ws, SWEEP_TO * s.ws
         for sign in (1.0, -1.0):
             m = (t >= t0) & (t < t0 + SWEEP_SECONDS)
             v[m] = sign * lo * np.exp((t[m] - t0) / SWEEP_SECONDS * math.log(hi / lo))

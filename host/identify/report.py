@@ -137,7 +137,7 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
         entry = {}
         for name in joint.NAMES:
             e, ref = result.estimates[key][name], getattr(reference, name)
-            flag = "" if e.identifiable else "  poorly identifiable"
+            flag = "" if e.identifiable else "  poorly identifiable" + (f" ({e.note})" if e.note else "")
             ci = "+-" + format(e.ci95, ".3g")
             lines.append(f"{'link ' + str(link):6} {name:>9} {ref:12.5g} {e.value:12.5g} {ci:>12} "
                          f"{100 * (e.value - ref) / ref:+7.1f}%{flag}")  # fmt: skip
@@ -146,6 +146,7 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
                 "ci95": _finite(e.ci95),
                 "unit": UNITS[name],
                 "identifiable": e.identifiable,
+                **({"note": e.note} if e.note else {}),
             }
         doc[key] = entry
     if rigid_body:
@@ -180,6 +181,8 @@ def _finite(x: float) -> float | None:
 def _oneshot_figures(out: Path, result, links) -> list[str]:
     import matplotlib
 
+    from nsklab.host.identify import oneshot
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -197,11 +200,11 @@ def _oneshot_figures(out: Path, result, links) -> list[str]:
         ax[1].plot(d["t"], d["f_model"], lw=0.8, color="r", label="identified")
         ax[1].set(xlabel="t [s]", ylabel="mean friction [N m]", title="along the experiment")
         ax[1].legend(fontsize=7)
-        pre = d["t"] < 0.8
+        pre = d["t"] < oneshot.SWEEP_SECONDS * 0.4  # the first sweep's start: the stick, then break-away
         ax[2].plot((d["q"][pre] - d["q"][pre][0]) * 1e3, d["f_data"][pre], ".", ms=2, label="log")
         ax[2].plot((d["q"][pre] - d["q"][pre][0]) * 1e3, d["f_model"][pre], color="r", lw=0.8, label="identified")
         ax[2].set(xlabel="displacement [mrad]", ylabel="mean friction [N m]",
-                  title=f"pre-sliding: beta0 = {e['beta0'].value:.4g}, beta1 = {e['beta1'].value:.3g}")  # fmt: skip
+                  title=f"from rest: beta0 = {e['beta0'].value:.4g}, beta1 = {e['beta1'].value:.3g}")  # fmt: skip
         ax[2].legend(fontsize=7)
         fig.tight_layout()
         name = f"oneshot_link{link}.png"

@@ -85,13 +85,18 @@ def test_the_seeds_plant_from_its_log_alone(tmp_path):
     assert all(s < 1e-3 for s in result.starts_agree.values())  # the three starts found the same optimum
 
 
-def test_ten_random_plants_with_quantisation_within_the_targets(tmp_path):
+MORE_DRAWS = [pytest.param(23, marks=pytest.mark.slow), pytest.param(37, marks=pytest.mark.slow)]
+
+
+@pytest.mark.parametrize("draw", [11, *MORE_DRAWS])
+def test_ten_random_plants_with_quantisation_within_the_targets(tmp_path, draw):
     """Each parameter drawn within x0.5-x2 of the seed's (the thesis test's
-    plants), resolver quantisation on: Fc, Fs, ws, beta2 within 2 %, beta0
-    within 5 %, beta1 within 25 % or flagged; and the 95 % intervals cover
-    the truth for most parameters (they are statistical only)."""
+    plants, and two more draws of ten), resolver quantisation on: Fc, Fs, ws,
+    beta2 within 2 %, beta0 within 5 %, beta1 within 25 % or flagged; and
+    the 95 % intervals cover the truth for most parameters (they are
+    statistical only)."""
     bad, covered, total = {}, 0, 0
-    for n, lugre in enumerate(random_plants(10)):
+    for n, lugre in enumerate(random_plants(10, seed=draw)):
         result = joint.estimate(*oneshot.read_log(experiment_log(tmp_path / str(n), lugre))[:2])
         bad.update({(n, *k): v for k, v in within_targets(result, lugre).items()})
         for link in (1, 2):
@@ -191,6 +196,9 @@ def test_a_lab_log_written_by_the_seeds_upload_after_f12(tmp_path):
     for name in ("fc", "beta2", "beta1"):
         assert link2[name].value == pytest.approx(getattr(LUGRE_LINK2, name), rel=0.05), name
     assert not link2["fs"].identifiable and not link2["ws"].identifiable
+    # a 7-tick filter pushes Fs to its bound: beta0, tied to ws along the valley, is flagged with it
+    tied = joint.estimate(q, tau, filter_ticks=7).estimates["link2"]
+    assert not tied["beta0"].identifiable and tied["beta0"].note == "moves with ws"
 
 
 def test_a_parameter_the_log_does_not_inform_is_flagged_with_an_infinite_interval():
