@@ -149,10 +149,22 @@ NOMINAL_COUPLING = 0.4 + 0.3  # kg m^2: M12 = p2 + p3 cos q2 at q2 = 0, nominal
 def friction_of(log: Log, window: int = 41) -> tuple[np.ndarray, np.ndarray]:
     """(q_dot, f): the excited link's friction f = tau - J q_ddot - M12 q_ddot_held,
     eq. 5.17 with the held link's small motion taken out too (both resolvers
-    are logged), nominal J and M12."""
+    are logged), nominal J and M12.  The torque at t_n is the mean of the
+    two held values that meet there, (tau_n-1 + tau_n) / 2: the D/A holds
+    tau_n over (t_n, t_n+1] (design.md's timing rule), and the centred
+    filter's q_ddot at t_n is centred on t_n too.  Taking tau_n alone put the
+    torque half a tick late: on a fast sinusoidal torque a lag that reads as
+    viscous friction (-2 % on beta2, -3 % on Fc on a plant that slides at
+    4 rad/s)."""
     v, a = derivatives(log.q, window)
     _, a_held = derivatives(log.q_held, window)
-    return v, log.tau - NOMINAL_J[log.link - 1] * a - NOMINAL_COUPLING * a_held
+    return v, torque_at_samples(log.tau) - NOMINAL_J[log.link - 1] * a - NOMINAL_COUPLING * a_held
+
+
+def torque_at_samples(tau: np.ndarray) -> np.ndarray:
+    """The torque at each sample instant t_n [N m]: (tau_n-1 + tau_n) / 2, the
+    two held values that meet there (the first sample: tau_0)."""
+    return np.concatenate([tau[:1], 0.5 * (tau[1:] + tau[:-1])])
 
 
 def savgol(window: int, order: int, deriv: int) -> np.ndarray:

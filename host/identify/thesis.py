@@ -142,13 +142,14 @@ def presliding(ex, link: int, fs: float) -> tuple[Estimate, dict]:
     q = log.q - log.q[0]
     v, _ = lab.derivatives(q)
     use = np.isfinite(v)
-    slope, _ = _ls(np.column_stack([q[use], np.ones(use.sum())]), log.tau[use])
+    tau = lab.torque_at_samples(log.tau)  # at the samples' instants, as q and v are
+    slope, _ = _ls(np.column_stack([q[use], np.ones(use.sum())]), tau[use])
     dq = np.diff(lab.smoothed(q, 81))  # the path without the counts' steps and noise: z must not follow them
 
     def fit(beta0):
         z = _bristles(dq, beta0, fs)[use]
         X = np.column_stack([beta0 * z, v[use], np.ones(use.sum())])
-        coef, ci = _ls(X, log.tau[use])
+        coef, ci = _ls(X, tau[use])
         return coef, ci, z
 
     def cost(beta0):  # the spring's coefficient must come out as 1: the fit is consistent with beta0
@@ -167,7 +168,7 @@ def presliding(ex, link: int, fs: float) -> tuple[Estimate, dict]:
             b = lo + g * (hi - lo)
     beta0 = 0.5 * (lo + hi)
     coef, ci, z = fit(beta0)
-    return Estimate(beta0, beta0 * ci[0]), {"q": q[use], "tau": log.tau[use], "intercept": coef[2], "z": z}
+    return Estimate(beta0, beta0 * ci[0]), {"q": q[use], "tau": tau[use], "intercept": coef[2], "z": z}
 
 
 def identify_link(link: int, lugre=(LUGRE_LINK1, LUGRE_LINK2), noise: float = 0.0, seed: int = 0) -> LinkResult:

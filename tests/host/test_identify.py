@@ -8,12 +8,27 @@ import pytest
 
 from nsklab.host.cli import main
 from nsklab.host.identify.files import firmware_settings, read_lugre
-from nsklab.host.identify.lab import derivatives
+from nsklab.host.identify.lab import derivatives, torque_at_samples
 from nsklab.host.identify.plants import random_plants
 from nsklab.host.identify.thesis import identify_link
 from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
 
 TARGETS = {"fc": 0.03, "beta2": 0.03, "fs": 0.03, "ws": 0.10, "beta0": 0.10}  # the issue's, for the thesis method
+
+
+def test_the_torque_at_a_sample_is_the_mean_of_the_held_values_that_meet_there():
+    """A held torque sequence drives a unit inertia exactly: the centred
+    filter's q_ddot at t_n matches (tau_n-1 + tau_n) / 2, not tau_n, which is
+    half a tick late."""
+    t = np.arange(6000) * 0.002
+    tau = 25 * np.sin(2 * np.pi * 0.2 * t)  # held over (t_n, t_n+1]
+    v = np.concatenate([[0.0], np.cumsum(tau[:-1] * 0.002)])  # q_dot at t_n, exactly
+    q = np.concatenate([[0.0], np.cumsum(0.002 * v[:-1] + 0.5 * 0.002**2 * tau[:-1])])
+    _, a = derivatives(q)
+    inner = slice(100, -100)
+    lag = np.max(np.abs(tau - torque_at_samples(tau))[inner])  # half a tick of the torque's slope
+    assert np.max(np.abs(torque_at_samples(tau) - a)[inner]) < 0.25 * lag
+    assert np.max(np.abs(tau - a)[inner]) > 0.75 * lag
 
 
 def test_derivatives_of_a_known_signal():
@@ -33,11 +48,13 @@ def test_the_seeds_plant_is_identified_within_the_targets(link):
 
 
 @pytest.mark.slow
-def test_ten_random_plants_with_quantisation_within_the_targets():
+@pytest.mark.parametrize("draw", [11, 23, 37])
+def test_ten_random_plants_with_quantisation_within_the_targets(draw):
     """Each LuGre parameter drawn within x0.5-x2 of the seed's (Fs at least
-    1.2 Fc), resolver quantisation on: the thesis method's targets."""
+    1.2 Fc), resolver quantisation on: the thesis method's targets, on each
+    of the three draws of ten plants oneshot is tested on."""
     worst = {}
-    for lugre in random_plants(10):
+    for lugre in random_plants(10, seed=draw):
         for link in (1, 2):
             estimates = identify_link(link, lugre).estimates
             for name in TARGETS:
