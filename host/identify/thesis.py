@@ -16,7 +16,7 @@ fits:
 
 Each estimate comes with a 95 % confidence half-width: from the
 least-squares covariance (Fc, beta2, ws, beta0) and from the repeated
-break-aways (Fs).  beta1 is not identified (the seed does not either).
+break-aways (Fs: Student's t, at least one D/A count of torque).  beta1 is not identified (the seed does not either).
 """
 
 from __future__ import annotations
@@ -91,7 +91,14 @@ def breakaway(new_bench, link: int, repeats: int = 1) -> tuple[Estimate, dict]:
                 window = slice(max(at - int(0.5 / lab.TS), 0), at + int(0.2 / lab.TS))
                 found.append(float(np.nanmax(f[window])))
     values = np.array(found)
-    half = 1.96 * values.std(ddof=1) / math.sqrt(len(values)) if len(values) > 1 else float("nan")
+    # Student's t for the few break-aways (two, by default: 12.7 standard errors), and never below one
+    # D/A count of torque: the two ramps of a symmetric arm agree to the bit, and a zero interval would
+    # claim a certainty the D/A's resolution does not give
+    from scipy.stats import t as student
+
+    resolution = 1.0 / lab.T2C[link - 1]
+    spread = student.ppf(0.975, len(values) - 1) * values.std(ddof=1) / math.sqrt(len(values)) if len(values) > 1 else 0
+    half = max(spread, resolution) if len(values) else float("nan")
     return Estimate(float(values.mean()), float(half)), {"breakaways": values}
 
 

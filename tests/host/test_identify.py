@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 
+from nsklab.firmware import T2C
 from nsklab.host.cli import main
 from nsklab.host.identify.files import firmware_settings, read_lugre
 from nsklab.host.identify.lab import derivatives, torque_at_samples
@@ -45,6 +46,7 @@ def test_the_seeds_plant_is_identified_within_the_targets(link):
         value = result.estimates[name].value
         assert abs(value - getattr(seed, name)) <= tolerance * getattr(seed, name), (name, value)
         assert result.estimates[name].ci95 >= 0
+    assert result.estimates["fs"].ci95 >= 1 / T2C[link - 1]  # two break-aways that agree: not a zero interval
 
 
 @pytest.mark.slow
