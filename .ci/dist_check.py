@@ -3,7 +3,7 @@ outside the checkout, as a user who installed the sdist would.
 
 Imports every nsklab module, checks that the distribution installs no
 top-level name but nsklab (and the rpl script), runs `rpl shell` with piped
-input and `rpl run --cycles 1`.  Exits non-zero with one line per problem.
+input, `rpl run --cycles 1` and `rpl identify oneshot` (its run-time scipy).  Exits non-zero with one line per problem.
 """
 
 from __future__ import annotations
@@ -59,9 +59,13 @@ with tempfile.TemporaryDirectory() as work:
         problems.append(f"rpl run --cycles 1: exit {run.returncode}: {run.stderr.strip()[-400:]}")
     else:
         print(run.stdout.strip())
+    ident = subprocess.run([str(rpl), "identify", "oneshot", "--out", "id"], capture_output=True, text=True, cwd=work,
+                           timeout=300)  # fmt: skip
+    if ident.returncode != 0 or not os.path.exists(os.path.join(work, "id", "identified.json")):
+        problems.append(f"rpl identify oneshot: exit {ident.returncode}: {ident.stderr.strip()[-400:]}")
 
 if problems:
     print("dist-check FAILED:", *problems, sep="\n  ")
     sys.exit(1)
 print(f"dist-check: {len(modules)} nsklab modules import, only nsklab installed at the top level, "
-      "rpl shell and rpl run work from outside the checkout")  # fmt: skip
+      "rpl shell, rpl run and rpl identify work from outside the checkout")  # fmt: skip
