@@ -283,10 +283,12 @@ def estimate(q: np.ndarray, tau: np.ndarray, rigid_body: bool = False, filter_ti
     for fitted in groups:
 
         def residuals(x, fitted=fitted):
-            p = np.exp(x[-3:]) if rigid_body else rigid
-            momentum = w.momentum_change(*p)
-            return np.concatenate([w.residual(j, *link_values(x, i)[:1], momentum[j], link_values(x, i)[1])
-                                   for i, j in enumerate(fitted)])  # fmt: skip
+            momentum = w.momentum_change(*(np.exp(x[-3:]) if rigid_body else rigid))
+            out = []
+            for i, j in enumerate(fitted):
+                lugre, z0 = link_values(x, i)
+                out.append(w.residual(j, lugre, momentum[j], z0))
+            return np.concatenate(out)
 
         centre = np.concatenate([_start(j, 1.0) for j in fitted] + ([np.log(rigid)] if rigid_body else []))
         span = np.where(np.arange(len(centre)) % PER_LINK == len(NAMES), 0.0, math.log(BOUND))

@@ -117,7 +117,7 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
     against = "true" if true_given else "seed"
     lines = [f"{'':6} {'parameter':>9} {against:>12} {'identified':>12} {'95 % CI':>12} {'error':>8}"]
     experiment = ("the lab log " + str(log)) if from_log is not None else (
-        f"{controller} tracking the oneshot traj.tra once (pre-sliding sine, slow exponential sweeps both ways, "
+        f"{controller} tracking the oneshot traj.tra once (a slow exponential sweep each way from rest, "
         f"a fast sine), saved in mode {0 if save_mode is None else save_mode}: {log}")  # fmt: skip
     doc = {
         "method": "oneshot (all six LuGre parameters of a link from one log, jointly: windowed momentum balance, "
@@ -152,7 +152,8 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
     if rigid_body:
         doc["rigid"] = {}
         for name, e in result.estimates["rigid"].items():
-            lines.append(f"{'arm':6} {name:>9} {'':>12} {e.value:12.5g} {'+-' + format(e.ci95, '.3g'):>12}")
+            flag = "" if e.identifiable else "  poorly identifiable" + (f" ({e.note})" if e.note else "")
+            lines.append(f"{'arm':6} {name:>9} {'':>12} {e.value:12.5g} {'+-' + format(e.ci95, '.3g'):>12}{flag}")
             doc["rigid"][name] = {"value": e.value, "ci95": _finite(e.ci95), "unit": "kg m^2",
                                   "identifiable": e.identifiable}  # fmt: skip
     table = "\n".join(lines)
