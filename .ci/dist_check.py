@@ -3,7 +3,8 @@ outside the checkout, as a user who installed the sdist would.
 
 Imports every nsklab module, checks that the distribution installs no
 top-level name but nsklab (and the rpl script), runs `rpl shell` with piped
-input, `rpl run --cycles 1` and `rpl identify oneshot` (its run-time scipy).  Exits non-zero with one line per problem.
+input, `rpl run --cycles 1` and `rpl identify oneshot` (its run-time scipy).
+Exits non-zero with one line per problem.
 """
 
 from __future__ import annotations

@@ -1,7 +1,8 @@
 """Identification: the time of `rpl identify` (both links, each method) and
 the accuracy of each method on thirty random plants (the tests' three draws
-of ten, within x0.5-x2 of the seed's, resolver quantisation on), with and without 1 count of resolver
-noise: the worst relative error of each parameter over the plants and links."""
+of ten, within x0.5-x2 of the seed's, resolver quantisation on), with and
+without 1 count of resolver noise: the worst relative error of each
+parameter over the plants and links."""
 
 from __future__ import annotations
 
@@ -13,9 +14,8 @@ from nsklab.host.identify import joint, oneshot
 from nsklab.host.identify.plants import random_plants
 from nsklab.host.identify.report import identify, identify_oneshot
 from nsklab.host.identify.thesis import identify_link
-from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
 
-SEED = (LUGRE_LINK1, LUGRE_LINK2)
+SEED = joint.SEED
 
 
 def timings() -> dict[str, float]:

@@ -267,12 +267,13 @@ def _identify(args) -> str:
         raise ValueError(f"--noise takes a number of counts >= 0, got {args.noise!r}")
     links = (1, 2) if args.link == "both" else (int(args.link),)
     if args.method == "oneshot":
+        from nsklab.host.identify.oneshot import SAVE_MODES
         from nsklab.host.identify.report import identify_oneshot
 
         if args.from_log is not None and args.noise:
             raise ValueError("--from-log estimates from a log as it is: --noise belongs to the emulated experiment "
                              "(leave it out, or leave out --from-log)")  # fmt: skip
-        if args.save_mode is not None and args.save_mode not in (0, 6):
+        if args.save_mode is not None and args.save_mode not in SAVE_MODES:
             raise ValueError(f"--save-mode {args.save_mode}: oneshot reads save mode 0 or 6 (err, dq and u)")
         table, written = identify_oneshot(
             links, lugre, args.noise, args.out, true_given=bool(args.true), from_log=args.from_log,

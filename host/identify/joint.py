@@ -54,6 +54,7 @@ import numpy as np
 from nsklab.firmware import C2R, TS
 from nsklab.host.identify.lab import savgol
 from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, ArmParameters
+from nsklab.plant.arm import kinetic_gradient, mass_terms
 
 NAMES = ("fc", "fs", "ws", "beta0", "beta1", "beta2")
 RIGID = ("p1", "p2", "p3")
@@ -162,9 +163,9 @@ class _Windows:
     def momentum_change(self, p1: float, p2: float, p3: float) -> tuple[np.ndarray, np.ndarray]:
         """(P_j(t_b) - P_j(t_a) + int_a^b kappa_j dt) of each window, j = 1, 2."""
         v1, v2 = self.v[:, 0], self.v[:, 1]
-        m11, m12 = p1 + 2 * p3 * self.cos2, p2 + p3 * self.cos2
+        m11, m12 = mass_terms(p1, p2, p3, self.cos2)  # eq. 4.14, element-wise along the log
         P1, P2 = m11 * v1 + m12 * v2, m12 * v1 + p2 * v2
-        kappa = p3 * self.sin2 * v1 * (v1 + v2)
+        kappa = kinetic_gradient(p3, self.sin2, v1, v2)  # the momentum form's -dT/dq2
         cum_kappa = np.concatenate([[0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * TS)])
         a, b = self.a, self.b
         return P1[b] - P1[a], P2[b] - P2[a] + cum_kappa[b] - cum_kappa[a]

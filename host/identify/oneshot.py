@@ -51,12 +51,13 @@ KP_TIMES, KD_TIMES = 4.0, 2.0  # the experiment's gains: Section 5.2's times the
 SAVE_MODES = (0, 6)  # the save modes that log err, dq and u
 
 
-def experiment_gains() -> list[tuple[str, float]]:
-    """The PD gains of the experiment (`--set` pairs)."""
-    from nsklab.host.core.spec import section_5_2_gains
+def experiment_gains() -> dict[str, float]:
+    """The PD gains of the experiment, as its addresss.c gives them: Section
+    5.2's kp times KP_TIMES, kd times KD_TIMES."""
+    from nsklab.host.core.spec import SECTION_5_2
 
     times = {"VF_kp1": KP_TIMES, "VF_kp2": KP_TIMES, "VF_kd1": KD_TIMES, "VF_kd2": KD_TIMES}
-    return [(name, value * times[name]) for name, value in section_5_2_gains() if name in times]
+    return {name: SECTION_5_2[name] * k for name, k in times.items()}
 
 
 def design(lugre=(LUGRE_LINK1, LUGRE_LINK2)) -> Trajectory:
@@ -104,7 +105,7 @@ def run_experiment(out, lugre=None, noise: float = 0.0, seed: int = 0, controlle
     write_tra(out / "traj.tra", design())
     flag = controller_flag(controller)
     labfiles.write_experiment(out / "aaa.c", labfiles.Experiment(0, 0, 0, 0, flag, save_mode, "aaact.c"))
-    write_text(out / "addresss.c", labfiles.parameter_text(Firmware(), {**SECTION_5_2, **dict(experiment_gains())}))
+    write_text(out / "addresss.c", labfiles.parameter_text(Firmware(), {**SECTION_5_2, **experiment_gains()}))
     settings = (plant_settings(lugre) if lugre is not None else []) + [("plant.resolver_noise", float(noise))]
     spec = ExperimentSpec(controller=controller, traj="traj.tra", cycles=1, save_mode=save_mode, seed=seed)
     result = run_in_workdir(out, spec.with_settings(settings), out="aaact.c")
@@ -124,6 +125,7 @@ def read_log(log, save_mode: int | None = None):
     from nsklab.host.analysis.lab_replay import rebuild_positions
     from nsklab.host.lab import files as labfiles
     from nsklab.host.lab.record import RecordError
+    from nsklab.plant import DriveParameters
 
     rebuilt = rebuild_positions(log, save_mode)
     if rebuilt.mode not in SAVE_MODES:
@@ -140,5 +142,6 @@ def read_log(log, save_mode: int | None = None):
     if not all(v > 0 for v in t2c.values()):
         raise RecordError(f"{params}: t2c_1 and t2c_2 must be positive (D/A counts per N m), got {t2c}")
     u = np.column_stack([rebuilt.columns["u1"], rebuilt.columns["u2"]])[: rebuilt.end]
-    tau = np.clip(u, -2048, 2047) / np.array([t2c["t2c_1"], t2c["t2c_2"]])
+    dac = DriveParameters()
+    tau = np.clip(u, dac.dac_min, dac.dac_max) / np.array([t2c["t2c_1"], t2c["t2c_2"]])
     return rebuilt.counts * C2R, tau, notes

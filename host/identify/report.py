@@ -81,11 +81,7 @@ def _figures(out: Path, results) -> list[str]:
         ax[2].set(
             xlabel="displacement [mrad]", ylabel="torque [N m]", title=f"pre-sliding: beta0 = {e['beta0'].value:.4g}"
         )
-        fig.tight_layout()
-        name = f"identify_link{link}.png"
-        fig.savefig(out / name, dpi=90)
-        plt.close(fig)
-        names.append(name)
+        names.append(_save(fig, out / f"identify_link{link}.png"))
     return names
 
 
@@ -174,6 +170,16 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
     return table, written
 
 
+def _save(fig, path: Path) -> str:
+    """Write a figure (PNG, 90 dpi) and close it; returns its file name."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path.name
+
+
 def _finite(x: float) -> float | None:
     """JSON has no infinity: an interval the data do not bound is null."""
     return x if np.isfinite(x) else None
@@ -207,9 +213,5 @@ def _oneshot_figures(out: Path, result, links) -> list[str]:
         ax[2].set(xlabel="displacement [mrad]", ylabel="mean friction [N m]",
                   title=f"from rest: beta0 = {e['beta0'].value:.4g}, beta1 = {e['beta1'].value:.3g}")  # fmt: skip
         ax[2].legend(fontsize=7)
-        fig.tight_layout()
-        name = f"oneshot_link{link}.png"
-        fig.savefig(out / name, dpi=90)
-        plt.close(fig)
-        names.append(name)
+        names.append(_save(fig, out / f"oneshot_link{link}.png"))
     return names

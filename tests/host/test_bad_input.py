@@ -82,20 +82,22 @@ def test_rpl_run_refuses_bad_values_before_running(tmp_path, args, message):
     assert snapshot(tmp_path) == before  # nothing written, nothing moved
 
 
+def edited_traj(folder, row: int, text: str) -> None:
+    """A working folder (rpl init's) with bad.tra: its traj.tra with row `row` replaced by `text`."""
+    init_workdir(folder)
+    rows = (folder / "traj.tra").read_text().splitlines(keepends=True)
+    rows[row] = text
+    (folder / "bad.tra").write_text("".join(rows))
+
+
 def test_traj_file_value_out_of_float32_is_refused_with_its_line(tmp_path):
-    init_workdir(tmp_path)
-    rows = (tmp_path / "traj.tra").read_text().splitlines(keepends=True)
-    rows[6] = "1e39 0 0 0 0 0 \n"
-    (tmp_path / "bad.tra").write_text("".join(rows))
+    edited_traj(tmp_path, 6, "1e39 0 0 0 0 0 \n")
     code, _, err = rpl("run", "--workdir", str(tmp_path), "--traj", "bad.tra", "--cycles", "1", cwd=tmp_path)
     assert code == EXIT_REFUSED and "bad.tra:7" in one_line(err) and "float32" in err
 
 
 def test_safety_stop_exits_non_zero_and_keeps_only_what_was_saved(tmp_path):
-    init_workdir(tmp_path)
-    rows = (tmp_path / "traj.tra").read_text().splitlines(keepends=True)
-    rows[300] = "1e30 1e30 0 0 0 0 \n"
-    (tmp_path / "bad.tra").write_text("".join(rows))
+    edited_traj(tmp_path, 300, "1e30 1e30 0 0 0 0 \n")
     code, out, err = rpl("run", "--workdir", str(tmp_path), "--traj", "bad.tra", "--cycles", "1", cwd=tmp_path)
     assert code == EXIT_SAFETY, (out, err)
     line = one_line(err)
