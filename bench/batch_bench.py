@@ -8,21 +8,28 @@ import tempfile
 
 import numpy as np
 
+from bench.firmware_bench import seed_loop_ns
 from nsklab.firmware.batch import FirmwareBatch
-from nsklab.host.batch.runner import run_batch
 from nsklab.host.batch.sweep import run_sweep
+from nsklab.host.core.experiment import run_batch
 from nsklab.host.core.spec import ExperimentSpec
 
 
 def lockstep(n: int = 2000) -> dict[str, float]:
     specs = [ExperimentSpec(controller="ACD", cycles=1).with_settings([("Fc1", float(f))])
              for f in np.linspace(0.9, 3.7, n)]  # fmt: skip
+    seed = seed_loop_ns()  # the yardstick, measured in the same run
     _, timing = run_batch(specs)
     per = 1e9 / timing["instance_ticks"]
+    whole = timing["wall_s"] * per
     return {
+        "seed servo.c control(), ACD, C loop [ns/tick] (the yardstick)": seed,
         f"batch of {n}: closed-loop instance-ticks per second (1 process)": timing["instance_ticks"] / timing["wall_s"],
+        "  closed loop per instance-tick [x seed loop]": whole / seed,
         "  of which the firmware's C call [ns per instance-tick]": timing["firmware_s"] * per,
+        "  of which the firmware's C call [x seed loop]": timing["firmware_s"] * per / seed,
         "  of which the plant's C call [ns per instance-tick]": timing["plant_s"] * per,
+        "  of which the plant's C call [x seed loop]": timing["plant_s"] * per / seed,
     }
 
 

@@ -70,6 +70,17 @@ def _c_loops(pairs, ticks=2_000_000, repeats=9) -> dict[str, float]:
         return figures
 
 
+def seed_loop_ns(ticks=2_000_000, repeats=5) -> float:
+    """The seed's own servo.c control(), ACD, in a plain C loop [ns/tick]:
+    the yardstick every speed figure is divided by, measured in the same run."""
+    loops = os.path.join(ROOT, "bench", "c")
+    seed_c = os.path.join(ROOT, "tests", "seed", "servo_seed.c")
+    with tempfile.TemporaryDirectory() as tmp:
+        exe = _build_loop(tmp, seed_c, SEED_FLAGS, os.path.join(loops, "loop_seed.c"))
+        runs = [subprocess.run([exe, str(ticks)], check=True, capture_output=True, text=True) for _ in range(repeats)]
+        return min(float(r.stdout.split()[0]) for r in runs)
+
+
 def _sine_firmware(impl):
     fw = impl()
     t = np.arange(2503) * 0.002

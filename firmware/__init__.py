@@ -23,6 +23,8 @@ from nsklab.firmware._common import (
     AddressError,
     FirmwareError,
     FirmwareLike,
+    InputError,
+    NSKLabError,
     Variable,
     address_c_text,
     checked_count,
@@ -91,6 +93,8 @@ _N_SCALARS = sum(1 for v in VARIABLES if v.count == 1)
 _BY_OFFSET = {v.offset: v.name for v in VARIABLES if v.count == 1}
 
 TS = _BY_NAME["Ts"].initial
+LINK_LENGTHS = (_BY_NAME["l1"].initial, _BY_NAME["l2"].initial)
+"""m: servo.c's l1 = 14.5 in, l2 = 9.5 in (the arm's geometry, one source for the plant and the kinematics)."""
 """Sample time [s]: servo.c's Ts (0.002), the tick of the whole emulator."""
 C2R = _BY_NAME["c2r"].initial
 """Resolver resolution [rad per count]: servo.c's c2r."""
@@ -233,14 +237,14 @@ class Firmware:
     def _checked_table(var: Variable, value) -> np.ndarray:
         arr = np.asarray(value, dtype=np.float64)
         if arr.shape != (var.count,):
-            raise ValueError(f"{var.name} holds {var.count} values; got shape {arr.shape}")
+            raise InputError(f"{var.name} holds {var.count} values; got shape {arr.shape}")
         return arr
 
     def table(self, name: str) -> np.ndarray:
         """A writable numpy view of the table `name` (TF_q1, TF_output, ...)."""
         var = self.variable(name)
         if var.count == 1:
-            raise ValueError(f"{name} is a scalar; read it as fw[{name!r}]")
+            raise InputError(f"{name} is a scalar; read it as fw[{name!r}]")
         return self._views[var.kind][var.offset : var.offset + var.count]
 
     # -- variables by word address (GetFloat / PutFloat / PutInt) ---------
@@ -286,7 +290,7 @@ class Firmware:
         """Load a :meth:`snapshot` (of this or the reference implementation)."""
         size = ffi.sizeof("servo_state")
         if len(data) != size:
-            raise ValueError(f"a firmware snapshot is {size} bytes; got {len(data)}")
+            raise InputError(f"a firmware snapshot is {size} bytes; got {len(data)}")
         ffi.memmove(self._state, data, size)
 
     @property
@@ -301,6 +305,9 @@ __all__ = [
     "C2R",
     "Firmware",
     "FirmwareError",
+    "LINK_LENGTHS",
+    "InputError",
+    "NSKLabError",
     "FirmwareLike",
     "OUTPUT_WORDS",
     "PTS",

@@ -26,8 +26,18 @@ def as_float32(x: float) -> float:
         return float(np.float32(x))
 
 
-class FirmwareError(Exception):
-    """Base class of the firmware's errors."""
+class NSKLabError(Exception):
+    """The root of every error the project raises on purpose."""
+
+
+class InputError(NSKLabError, ValueError):
+    """A person's mistake (a value, a name, a file): one line that names its
+    source; `rpl` exits 2 and nothing ran or was written.  Anything else that
+    reaches `rpl` is an internal error and says so."""
+
+
+class FirmwareError(InputError):
+    """Base class of the firmware's errors (a value or an address a host gave)."""
 
 
 class AddressError(FirmwareError, LookupError):
@@ -100,15 +110,15 @@ def checked_value(var: Variable, value):
     if var.kind == "f":
         x = float(value)
         if math.isfinite(x) and math.isinf(as_float32(x)):
-            raise ValueError(f"{var.name} is a float32: {x!r} is out of its range (|x| < 3.4028235e38)")
+            raise InputError(f"{var.name} is a float32: {x!r} is out of its range (|x| < 3.4028235e38)")
         return x
     x = float(value) if not isinstance(value, numbers.Integral) else int(value)
     if isinstance(x, float) and not (math.isfinite(x) and x == math.floor(x)):
-        raise ValueError(f"{var.name} is an integer variable: {value!r} is not a whole number")
+        raise InputError(f"{var.name} is an integer variable: {value!r} is not a whole number")
     n = int(x)
     lo, hi = (INT32_MIN, INT32_MAX) if var.kind == "i" else (0, UINT32_MAX)
     if not lo <= n <= hi:
-        raise ValueError(f"{var.name} is a 32-bit {'int' if var.kind == 'i' else 'unsigned'}: {n} is out of range")
+        raise InputError(f"{var.name} is a 32-bit {'int' if var.kind == 'i' else 'unsigned'}: {n} is out of range")
     return n
 
 
@@ -122,9 +132,9 @@ def checked_input(var: Variable, value):
     try:
         x = checked_value(var, value)
     except TypeError as exc:
-        raise ValueError(str(exc)) from None
+        raise InputError(str(exc)) from None
     if var.kind == "f" and not math.isfinite(as_float32(x)):
-        raise ValueError(f"{var.name} is a float32 and takes a finite number, got {value!r}")
+        raise InputError(f"{var.name} is a float32 and takes a finite number, got {value!r}")
     return x
 
 
@@ -132,11 +142,11 @@ def checked_positions(pos) -> np.ndarray:
     """`pos` as a C-contiguous int32 array of shape (n, 2), or a clear error."""
     arr = np.asarray(pos)
     if arr.ndim != 2 or arr.shape[1] != 2:
-        raise ValueError(f"pos must have shape (n, 2): one row (pos1, pos2) per tick; got shape {arr.shape}")
+        raise InputError(f"pos must have shape (n, 2): one row (pos1, pos2) per tick; got shape {arr.shape}")
     if arr.dtype.kind not in "iu":
         raise TypeError(f"pos must hold integer resolver counts; got dtype {arr.dtype}")
     if arr.size and (arr.min() < INT32_MIN or arr.max() > INT32_MAX):
-        raise ValueError("pos values must fit in int32 resolver counts")
+        raise InputError("pos values must fit in int32 resolver counts")
     return np.ascontiguousarray(arr, dtype=np.int32)
 
 
@@ -146,7 +156,7 @@ def checked_count(name: str, value) -> int:
         raise TypeError(f"{name} must be an integer resolver count, not {type(value).__name__}")
     n = int(value)
     if not INT32_MIN <= n <= INT32_MAX:
-        raise ValueError(f"{name} = {n} does not fit in an int32 resolver count")
+        raise InputError(f"{name} = {n} does not fit in an int32 resolver count")
     return n
 
 

@@ -19,9 +19,10 @@ import numbers
 import numpy as np
 
 from nsklab.firmware import Firmware, ffi, lib
-from nsklab.firmware._common import INT32_MAX, INT32_MIN, UINT32_MAX
+from nsklab.firmware._common import INT32_MAX, INT32_MIN, UINT32_MAX, InputError
 
 _WORDS = ffi.sizeof("servo_state") // 4
+_TABLES = ("TF_q1", "TF_q2", "TF_dq1", "TF_dq2", "TF_ddq1", "TF_ddq2")
 
 
 class FirmwareBatch:
@@ -31,7 +32,7 @@ class FirmwareBatch:
 
     def __init__(self, n: int):
         if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
-            raise ValueError(f"a batch needs a whole number of instances >= 1, got {n!r}")
+            raise InputError(f"a batch needs a whole number of instances >= 1, got {n!r}")
         self.n = int(n)
         self._states = ffi.new("servo_state[]", self.n)
         lib.servo_init_batch(self._states, self.n)
@@ -83,29 +84,62 @@ class FirmwareBatch:
             with np.errstate(over="ignore"):
                 stored = x.astype(np.float32)  # double -> float, as servo_poke() casts
             if np.any(np.isfinite(x) & ~np.isfinite(stored)):
-                raise ValueError(f"{name} is a float32: a value is out of its range")
+                raise InputError(f"{name} is a float32: a value is out of its range")
             target[...] = stored
             return
         xf = x.astype(np.float64)
         if not np.all(np.isfinite(xf)) or np.any(xf != np.floor(xf)):
-            raise ValueError(f"{name} is an integer variable: every value must be a whole number")
+            raise InputError(f"{name} is an integer variable: every value must be a whole number")
         lo, hi = (INT32_MIN, INT32_MAX) if var.kind == "i" else (0, UINT32_MAX)
         if np.any(xf < lo) or np.any(xf > hi):
-            raise ValueError(f"{name} is a 32-bit {'int' if var.kind == 'i' else 'unsigned'}: a value is out of range")
+            raise InputError(f"{name} is a 32-bit {'int' if var.kind == 'i' else 'unsigned'}: a value is out of range")
         target[...] = x.astype(np.int64).astype(target.dtype)
 
-    def load_rows(self, rows) -> None:
-        """Trajectory rows into TF_q1 ... TF_ddq2 of every instance: (m, 6)
-        shared or (N, m, 6) one each; rows past m repeat row m-1 (as
-        nsklab.traj.load_rows does for one firmware)."""
+    def get(self, name: str) -> np.ndarray:
+        """(N,) copy of a scalar (the engine's call, as FirmwareGroup's)."""
+        return self.view(name).copy()
+
+    def set(self, name: str, values, mask=None) -> None:
+        """Write `values` (one, or (N,)) to the instances in `mask` (all: None),
+        checked as __setitem__ checks them; the others keep theirs."""
+        if mask is None:
+            self[name] = values
+            return
+        view = self.view(name)
+        keep = view.copy()
+        self[name] = values
+        view[~mask] = keep[~mask]
+
+    def copy_scalar(self, target: str, source: str, mask=None) -> None:
+        """target = source in each instance (in mask), converted as a host's
+        PutFloat(target, GetFloat(source)) converts it."""
+        src = self.view(source).astype(np.float64)
+        self.set(target, src, mask)
+
+    def instance(self, j: int) -> Firmware:
+        """Instance j as a Firmware of its own (a copy of its state now)."""
+        fw = Firmware()
+        fw.restore(self.snapshot(j))
+        return fw
+
+    def load_rows(self, rows, mask=None) -> None:
+        """Trajectory rows into TF_q1 ... TF_ddq2 of every instance (in
+        `mask`): (m, 6) shared or (N, m, 6) one each; rows past m repeat row
+        m-1 (as nsklab.traj.load_rows does for one firmware)."""
+        if mask is not None:
+            keep = {name: self.view(name)[~mask].copy() for name in _TABLES}
+            self.load_rows(rows)
+            for name, old in keep.items():
+                self.view(name)[~mask] = old
+            return
         rows = np.asarray(rows, dtype=np.float32)
         if rows.ndim == 2:
             rows = np.broadcast_to(rows, (self.n, *rows.shape))
         if rows.ndim != 3 or rows.shape[0] != self.n or rows.shape[2] != 6 or rows.shape[1] < 1:
-            raise ValueError(f"rows must be (m, 6) or ({self.n}, m, 6); got {rows.shape}")
+            raise InputError(f"rows must be (m, 6) or ({self.n}, m, 6); got {rows.shape}")
         count = self.variable("TF_q1").count
         m = min(rows.shape[1], count)
-        for column, name in enumerate(("TF_q1", "TF_q2", "TF_dq1", "TF_dq2", "TF_ddq1", "TF_ddq2")):
+        for column, name in enumerate(_TABLES):
             table = self.view(name)
             table[:, :m] = rows[:, :m, column]
             table[:, m:] = rows[:, m - 1 : m, column]
@@ -118,7 +152,7 @@ class FirmwareBatch:
     def restore(self, j: int, data: bytes) -> None:
         """Load a Firmware (or batch instance) snapshot into instance j."""
         if len(data) != 4 * _WORDS:
-            raise ValueError(f"a firmware snapshot is {4 * _WORDS} bytes; got {len(data)}")
+            raise InputError(f"a firmware snapshot is {4 * _WORDS} bytes; got {len(data)}")
         self._views["u"][j] = np.frombuffer(data, dtype=np.uint32)
 
     @property

@@ -21,6 +21,7 @@ import numpy as np
 
 from nsklab.firmware._common import (
     AddressError,
+    InputError,
     Variable,
     address_c_text,
     checked_count,
@@ -667,7 +668,7 @@ class ReferenceFirmware:
         if var.count != 1:
             arr = np.asarray(value, dtype=np.float64)
             if arr.shape != (var.count,):
-                raise ValueError(f"{name} holds {var.count} values; got shape {arr.shape}")
+                raise InputError(f"{name} holds {var.count} values; got shape {arr.shape}")
             getattr(self._s, name)[:] = arr
             return
         x = checked_value(var, value)
@@ -676,7 +677,7 @@ class ReferenceFirmware:
     def table(self, name: str) -> np.ndarray:
         var = self.variable(name)
         if var.count == 1:
-            raise ValueError(f"{name} is a scalar; read it as fw[{name!r}]")
+            raise InputError(f"{name} is a scalar; read it as fw[{name!r}]")
         return getattr(self._s, name)
 
     @staticmethod
@@ -724,7 +725,7 @@ class ReferenceFirmware:
 
     def restore(self, data: bytes) -> None:
         if len(data) != 4 * _WORDS:
-            raise ValueError(f"a firmware snapshot is {4 * _WORDS} bytes; got {len(data)}")
+            raise InputError(f"a firmware snapshot is {4 * _WORDS} bytes; got {len(data)}")
         words = np.frombuffer(data, dtype="<u4").astype(np.uint32)
         f32, i32 = words.view(np.float32), words.view(np.int32)
         s = self._s

@@ -16,17 +16,22 @@ rpl report [--out DIR] [--cycles N]
 Exit status: 0 done; 1 replay found a difference or a mixed set; 2 refused
 (bad input, one line naming the source; nothing ran or was written); 3 a
 run stopped for safety (what was saved is kept); 4 an upload that could not
-be written (its data kept in the rescue file named); 130 interrupted.
+be written (its data kept in the rescue file named); 5 a file could not be
+written or read (disk full, I/O error); 70 an internal error (a bug: one
+line, the traceback in the file it names); 130 interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
+import json
+import os
 import sys
 import time
 
 from nsklab import traj
-from nsklab.traj import LabFileError, TrajectoryError
+from nsklab.firmware import InputError
 
 # Exit status of every command (README, "Reliability").
 EXIT_OK = 0
@@ -34,7 +39,30 @@ EXIT_DIFFERS = 1  # rpl replay: a difference, or a mixed set
 EXIT_REFUSED = 2  # bad input, refused before anything ran or was written
 EXIT_SAFETY = 3  # rpl run: stopped for safety (arm inactive); what was saved is kept
 EXIT_RESCUED = 4  # the upload could not be written; the data is in the rescue file named
+EXIT_IO = 5  # a file could not be written or read (disk full, I/O error): the message names it
+EXIT_INTERNAL = 70  # an internal error (a bug): one line, the traceback in a file it names
 EXIT_INTERRUPTED = 130  # Ctrl-C; what was saved is kept
+
+_REFUSED_ERRNOS = {errno.ENOENT, errno.EISDIR, errno.ENOTDIR, errno.EACCES, errno.EPERM, errno.ENAMETOOLONG,
+                   errno.ELOOP, errno.EEXIST}  # fmt: skip
+
+
+def _internal_error_file(folder) -> str:
+    """The traceback of an internal error, in `folder` (else the temporary folder)."""
+    import tempfile
+    import traceback
+
+    text = traceback.format_exc()
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    for place in (folder, tempfile.gettempdir()):
+        try:
+            fd, name = tempfile.mkstemp(prefix=f"rpl-internal-error-{stamp}-", suffix=".txt", dir=place)
+            with os.fdopen(fd, "w") as f:
+                f.write(text)
+            return name
+        except OSError:
+            continue
+    return "(nowhere: no folder could be written)"
 
 
 def _traj_sin(args) -> str:
@@ -63,7 +91,7 @@ def _speed(text: str):
     return value
 
 
-class UsageError(Exception):
+class UsageError(InputError):
     """A mistake on the command line (one line, exit 2)."""
 
 
@@ -98,11 +126,42 @@ def _setting(text: str) -> tuple[str, object]:
 
 
 def _list_parameters() -> str:
-    from nsklab.host.core.spec import parameter_names
+    from nsklab.host.core.parameters import listing
 
-    rows = parameter_names()
-    width = max(len(n) for n, _ in rows)
-    return "\n".join(f"{n:<{width}}  {what}" for n, what in rows)
+    return listing()
+
+
+def _option_type(p):
+    """argparse's type for a parameter of the table (the check itself is the table's, at the boundary)."""
+    if p.name == "speed":
+        return _speed
+    if p.kind == "int":
+        return _whole
+    if p.kind == "float":
+        return float
+    return str
+
+
+def _whole(text: str) -> int:
+    try:
+        number = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if not number.is_integer():
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number")
+    return int(number)
+
+
+def _table_options(parser) -> None:
+    """rpl run's experiment options, one per row of the parameter table, with unit and default."""
+    from nsklab.host.core.parameters import EXPERIMENT
+
+    for p in EXPERIMENT:
+        unit = f" [{p.unit}]" if p.unit else ""
+        choices = p.choices if p.kind == "choice" else None
+        text = f"{p.doc}{unit}; {p.range_text} (default {p.default_text})"
+        parser.add_argument(f"--{p.name.replace('_', '-')}", dest=p.name, type=_option_type(p), default=p.default,
+                            choices=choices, help=text)  # fmt: skip
 
 
 class ProgressBar:
@@ -136,42 +195,74 @@ def _run(args) -> str | int:
         return _list_parameters()
     import signal
 
-    from nsklab.host.core.controllers import FLAG_NAMES
+    from nsklab.host.core.parameters import EXPERIMENT
     from nsklab.host.core.spec import ExperimentSpec
     from nsklab.host.lab.pc import UploadFailed, run_in_workdir
 
-    spec = ExperimentSpec(
-        controller=args.controller, traj=args.traj, amp=args.amp, freq=args.freq, cycles=args.cycles,
-        warmup_cycles=args.warmup, seed=args.seed,
-        save_mode=args.save, points=args.points, payload=args.payload, payload_at=args.payload_at,
-        friction=args.friction,
-        speed=args.speed, impl=args.impl,
-    ).with_settings(args.set)  # fmt: skip
+    spec = ExperimentSpec(stages=tuple(args.stage), raw_controller=args.raw).with_settings(
+        [(p.name, getattr(args, p.name)) for p in EXPERIMENT] + list(args.set)
+    )
     if args.friction_params or args.plant_friction:
         from nsklab.host.identify.files import firmware_settings, plant_settings, read_lugre
 
         pairs = plant_settings(read_lugre(args.plant_friction)) if args.plant_friction else []
         pairs += firmware_settings(read_lugre(args.friction_params)) if args.friction_params else []
         spec = spec.with_settings(pairs + list(args.set))  # --set still has the last word
+    if args.dry_run:
+        from nsklab.host.lab.pc import run_timeline
+
+        return run_timeline(args.workdir, spec).text()
     bar, interrupt = ProgressBar(), {"asked": False}
 
-    def progress(done, total):
-        bar(done, total)
-        if interrupt["asked"]:
-            raise KeyboardInterrupt  # between two ticks: the run ends cleanly
-
     def on_sigint(signum, frame):
-        interrupt["asked"] = True
+        interrupt["asked"] = True  # the run ends between two ticks, the arm made safe, what was saved kept
 
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
-        result = run_in_workdir(args.workdir, spec, out=args.out, upload=not args.no_upload, progress=progress)
+        result = run_in_workdir(args.workdir, spec, out=args.out, upload=not args.no_upload, progress=bar,
+                                interrupted=lambda: interrupt["asked"])  # fmt: skip
     except UploadFailed as exc:
         sys.stderr.write(f"rpl: {exc}\n")
         return EXIT_RESCUED
     finally:
         signal.signal(signal.SIGINT, previous)
         bar.close()
+    if args.json:
+        sys.stdout.write(json.dumps(run_json(result), sort_keys=True) + "\n")
+    else:
+        sys.stdout.write(_run_text(result, args) + "\n")
+    if result.stopped:
+        sys.stderr.write(
+            f"rpl: run stopped for safety at {result.stopped}; the arm is inactive (zero torque), "
+            f"the statistics and the upload cover the {result.ticks_tracked} tracking ticks before\n"
+        )
+        return EXIT_SAFETY
+    if result.interrupted:
+        sys.stderr.write(f"rpl: interrupted after {result.ticks_tracked} tracking ticks; what was saved is kept\n")
+        return EXIT_INTERRUPTED
+    return EXIT_OK
+
+
+def run_json(result) -> dict:
+    """`rpl run --json`: the run's parameters (the table's names, the --set
+    settings, the stages) and every figure of a sweep row, at full precision."""
+    from nsklab.host.core.parameters import EXPERIMENT
+
+    spec = result.spec
+    data = {p.name: getattr(spec, p.field) for p in EXPERIMENT}
+    data.update({name: value for name, value in spec.settings})
+    data["stages"] = list(spec.stages)
+    data.update(result.row)
+    data["ticks"] = result.ticks
+    data["loop_s"] = result.loop_s
+    if result.upload is not None:
+        data["upload"] = result.upload.path
+    return data
+
+
+def _run_text(result, args) -> str:
+    from nsklab.host.core.controllers import FLAG_NAMES
+
     where = (
         f"{result.upload.records} records of save mode {result.upload.mode} in {result.upload.path} "
         f"(table in {result.upload.reference})"
@@ -192,17 +283,7 @@ def _run(args) -> str | int:
         lines.append(
             f"pacing: {pace['late']} of {pace['ticks']} ticks late by more than a tick, worst {pace['worst_ms']:.2f} ms"
         )
-    sys.stdout.write("\n".join(lines) + "\n")
-    if result.stopped:
-        sys.stderr.write(
-            f"rpl: run stopped for safety at {result.stopped}; the arm is inactive (zero torque), "
-            f"the statistics and the upload cover the {result.ticks_tracked} tracking ticks before\n"
-        )
-        return EXIT_SAFETY
-    if result.interrupted:
-        sys.stderr.write(f"rpl: interrupted after {result.ticks_tracked} tracking ticks; what was saved is kept\n")
-        return EXIT_INTERRUPTED
-    return EXIT_OK
+    return "\n".join(lines)
 
 
 def _replay(args) -> str:
@@ -232,7 +313,7 @@ def _sweep(args) -> str | int:
     if args.show is not None:
         return sweep.show(args.spec, args.show)
     if args.out is None:
-        raise ValueError("rpl sweep SPEC.toml needs --out DIR (the folder for results.csv and sweep.json)")
+        raise InputError("rpl sweep SPEC.toml needs --out DIR (the folder for results.csv and sweep.json)")
     start = time.perf_counter()
     shown = sys.stderr.isatty()
 
@@ -244,7 +325,8 @@ def _sweep(args) -> str | int:
             sys.stderr.flush()
 
     summary = sweep.run_sweep(args.spec, args.out, workers=args.workers, chunk=args.chunk, progress=progress,
-                              workdir=args.workdir, dask=args.dask, resume=args.resume)  # fmt: skip
+                              workdir=args.workdir, dask=args.dask, resume=args.resume,
+                              records=args.records)  # fmt: skip
     if shown:
         sys.stderr.write("\r" + " " * 80 + "\r")
     rate, resumed = summary["instance_ticks_per_s"], summary["resumed_points"]
@@ -264,17 +346,17 @@ def _identify(args) -> str:
 
     lugre = read_lugre(args.true) if args.true else (LUGRE_LINK1, LUGRE_LINK2)
     if not (args.noise >= 0 and args.noise == args.noise and args.noise < 1e3):
-        raise ValueError(f"--noise takes a number of counts >= 0, got {args.noise!r}")
+        raise InputError(f"--noise takes a number of counts >= 0, got {args.noise!r}")
     links = (1, 2) if args.link == "both" else (int(args.link),)
     if args.method == "oneshot":
         from nsklab.host.identify.oneshot import SAVE_MODES
         from nsklab.host.identify.report import identify_oneshot
 
         if args.from_log is not None and args.noise:
-            raise ValueError("--from-log estimates from a log as it is: --noise belongs to the emulated experiment "
+            raise InputError("--from-log estimates from a log as it is: --noise belongs to the emulated experiment "
                              "(leave it out, or leave out --from-log)")  # fmt: skip
         if args.save_mode is not None and args.save_mode not in SAVE_MODES:
-            raise ValueError(f"--save-mode {args.save_mode}: oneshot reads save mode 0 or 6 (err, dq and u)")
+            raise InputError(f"--save-mode {args.save_mode}: oneshot reads save mode 0 or 6 (err, dq and u)")
         table, written = identify_oneshot(
             links, lugre, args.noise, args.out, true_given=bool(args.true), from_log=args.from_log,
             save_mode=args.save_mode, controller=args.controller, rigid_body=args.rigid_body, seed=args.seed,
@@ -282,7 +364,7 @@ def _identify(args) -> str:
     else:
         for option in ("from_log", "save_mode", "rigid_body"):
             if getattr(args, option):
-                raise ValueError(f"--{option.replace('_', '-')} belongs to rpl identify oneshot, not thesis")
+                raise InputError(f"--{option.replace('_', '-')} belongs to rpl identify oneshot, not thesis")
         table, written = identify(links, lugre, args.noise, args.out, true_given=bool(args.true))
     return table + (f"\nwrote {', '.join(f'{args.out}/{w}' for w in written)}" if written else "")
 
@@ -330,27 +412,22 @@ def build_parser() -> argparse.ArgumentParser:
         description="The lab's experiment without a terminal: the arm at rest at the trajectory's first point, "
         "the working folder's addresss.c, saving from the first tick, upload.",
     )
-    rn.add_argument("--controller", default="ACD", help="PD, CT, AC, ACS, ACD, CTL (CT + LuGre) or a seed number")
-    rn.add_argument("--traj", default="sin", help="sin, circle, or a traj.tra file (default sin)")
-    rn.add_argument("--points", type=int, default=None,
-                    help="VI_PTS of a traj.tra file (default: its traj.tra.json, else Rpl.c's nPts, 2000)")  # fmt: skip
-    rn.add_argument("--amp", type=float, default=0.8, help="sine amplitude, both joints [rad] (default 0.8)")
-    rn.add_argument("--freq", type=float, default=0.2, help="sine frequency, both joints [Hz] (default 0.2)")
-    rn.add_argument("--cycles", type=int, default=6, help="cycles to track (default 6)")
-    rn.add_argument("--warmup", type=int, default=0, help="cycles tracked first without saving (default 0)")
-    rn.add_argument("--seed", type=int, default=0, help="seed of the resolver noise, plant.resolver_noise (default 0)")
-    rn.add_argument("--save", type=int, default=5, help="save mode 0-18 (default 5: err1, err2)")
+    _table_options(rn)
     rn.add_argument("--out", default="aaact.c", help="upload file (default aaact.c; aaaref.c beside it)")
-    rn.add_argument("--payload", type=float, default=0.0, help="payload at the end effector [kg] (default 0)")
-    rn.add_argument("--payload-at", type=float, default=None, help="step the payload in at this time [s] of the run")
-    rn.add_argument("--friction", default="lugre", help="plant friction model (default lugre)")
     rn.add_argument("--workdir", default=".", help="working folder (default .; missing lab files are written)")
-    rn.add_argument("--speed", type=_speed, default=None, help="times real time, or max (default max)")
-    rn.add_argument("--impl", choices=["c", "reference"], default="c", help="firmware implementation (default c)")
+    rn.add_argument("--stage", action="append", default=[], metavar="DECLARATION",
+                    help="a tick stage, e.g. 'ResolverOffset(link=1, counts=1000)' or 'DacGain(link=2, gain=0.8)'; "
+                    "repeatable (default none)")  # fmt: skip
+    rn.add_argument("--raw", action="store_true",
+                    help="take a --controller number no law has (servo.c then puts out zero torque)")  # fmt: skip
+    rn.add_argument("--dry-run", action="store_true", help="print the experiment's timeline tick by tick, run nothing")
+    rn.add_argument("--json", action="store_true",
+                    help="print one JSON object: the parameters and the figures at full precision")  # fmt: skip
     rn.add_argument("--set", type=_setting, action="append", default=[], metavar="NAME=VALUE",
                     help="any parameter: a firmware variable (VF_kp1=2040) or the plant's (plant.p1=3.6, "
                     "plant.lugre.link1.fs=9); repeatable; --list-parameters lists the names")  # fmt: skip
-    rn.add_argument("--list-parameters", action="store_true", help="list every name --set takes, and exit")
+    rn.add_argument("--list-parameters", action="store_true",
+                    help="list every parameter (--set names, these options): unit, range, default")  # fmt: skip
     rn.add_argument("--no-upload", action="store_true", help="run only: write no lab files")
     rn.add_argument("--friction-params", default=None, metavar="PARAMS.json",
                     help="identified LuGre parameters into the firmware's Fc, Fs, inv_vs of both links")  # fmt: skip
@@ -390,7 +467,7 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Run the [base] experiment over the [grid] and the [random] draws of a TOML "
                         "spec (nsklab.host.batch.sweep); --show DIR ROW prints the rpl run of one row.")  # fmt: skip
     sw.add_argument("spec", help="the sweep's TOML spec (with --show: the sweep's folder)")
-    sw.add_argument("--out", default=None, help="folder for results.csv and sweep.json")
+    sw.add_argument("--out", default=None, help="folder for results.csv and sweep.json (required)")
     sw.add_argument("--show", type=int, default=None, metavar="ROW", help="print the rpl run command of ROW")
     sw.add_argument("--workers", type=int, default=1, help="local processes (default 1: in this process)")
     sw.add_argument("--chunk", type=int, default=1000, help="instances a batch at most (default 1000: about 190 MB)")
@@ -398,6 +475,11 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--dask", default=None, metavar="ADDRESS",
                     help="send the chunks to a Dask scheduler at ADDRESS, or 'local' for a LocalCluster")  # fmt: skip
     sw.add_argument("--resume", action="store_true", help="run only the chunks DIR/chunks does not hold yet")
+    sw.add_argument(
+        "--records",
+        action="store_true",
+        help="each row's upload set and record in DIR/records/row-NNNNN/ (rpl replay checks it)",
+    )
     sw.set_defaults(run=_sweep)
 
     idp = sub.add_parser("identify", help="identify the LuGre friction parameters (emulated arm or a lab log)",
@@ -415,8 +497,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PARAMS.json",
         help="the emulated plant's LuGre parameters (with --from-log: what the table compares with)",
     )
-    idp.add_argument("--noise", type=float, default=0.0, metavar="COUNTS", help="resolver noise (standard deviation)")
-    idp.add_argument("--out", default=None, help="folder for identified.json, identified.md and the figures")
+    idp.add_argument("--noise", type=float, default=0.0, metavar="COUNTS",
+                     help="resolver noise, standard deviation [counts] (default 0)")  # fmt: skip
+    idp.add_argument(
+        "--out", default=None, help="folder for identified.json, identified.md, figures (default: none, the table only)"
+    )
     idp.add_argument(
         "--from-log",
         default=None,
@@ -489,16 +574,25 @@ def main(argv=None) -> int:
     except UsageError as exc:
         sys.stderr.write(f"rpl: {exc}\n")
         return EXIT_REFUSED
-    from nsklab.host.core.runner import RPLError
-
     try:
         message = args.run(args)
-    except (TrajectoryError, LabFileError, RPLError, ValueError, OSError) as exc:  # RecordError, SweepError: ValueError
+    except InputError as exc:  # the project's one root of a person's mistakes
         sys.stderr.write(f"rpl: {_one_line(exc)}\n")
         return EXIT_REFUSED
+    except OSError as exc:
+        if exc.errno in _REFUSED_ERRNOS:  # a file a person named: missing, a folder, not readable
+            sys.stderr.write(f"rpl: {_one_line(exc)}\n")
+            return EXIT_REFUSED
+        sys.stderr.write(f"rpl: could not write or read a file ({_one_line(exc)}); check the disk and the folder\n")
+        return EXIT_IO
     except KeyboardInterrupt:
         sys.stderr.write("rpl: interrupted\n")
         return EXIT_INTERRUPTED
+    except Exception as exc:  # a bug, not the user's mistake: say so, keep the details
+        where = _internal_error_file(getattr(args, "workdir", None) or ".")
+        sys.stderr.write(f"rpl: internal error (a bug in rpl, not in your input): {type(exc).__name__}: "
+                         f"{_one_line(exc)}; the details are in {where}\n")  # fmt: skip
+        return EXIT_INTERNAL
     if isinstance(message, int):  # the command printed its own report
         return message
     if message:

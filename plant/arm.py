@@ -31,7 +31,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nsklab.firmware import TS  # s, the firmware's tick (servo.c Ts)
+from nsklab.firmware import (
+    TS,  # s, the firmware's tick (servo.c Ts)
+    InputError,
+    NSKLabError,
+)
 from nsklab.plant import friction as friction_models
 from nsklab.plant.params import LUGRE_LINK1, LUGRE_LINK2, ArmParameters, DriveParameters, LuGreParameters
 
@@ -138,10 +142,9 @@ class ArmState:
     payload: float
     payload_schedule: tuple[tuple[float, float], ...]
     saturations: int
-    rng: dict
 
 
-class PlantError(RuntimeError):
+class PlantError(NSKLabError, RuntimeError):
     """The plant's state stopped being finite."""
 
 
@@ -165,9 +168,9 @@ class NSKArm:
         sampled about as often as the real driver samples it.
     arm, drive, lugre : parameter dataclasses (seed defaults).
     payload : kg at the end effector at the start.
-    resolver_noise : standard deviation [counts] of Gaussian resolver noise
-        (default 0: the ideal resolver round(q / c2r)).
-    seed : seed of the noise generator.
+
+    The resolvers are ideal, round(q / c2r): resolver noise is a sensor
+    stage of the tick (nsklab.host.core.stages.ResolverNoise), its one model.
     """
 
     _fast = True  # the scalar ETDRK4 for <= 1 friction state per joint (bit-equal to the general one)
@@ -181,23 +184,17 @@ class NSKArm:
         drive: DriveParameters | None = None,
         lugre: tuple[LuGreParameters, LuGreParameters] = (LUGRE_LINK1, LUGRE_LINK2),
         payload: float = 0.0,
-        resolver_noise: float = 0.0,
-        seed: int | None = None,
     ):
         if mode not in ("torque", "velocity"):
-            raise ValueError(f"mode must be 'torque' or 'velocity', got {mode!r}")
+            raise InputError(f"mode must be 'torque' or 'velocity', got {mode!r}")
         if not (isinstance(substeps, numbers.Integral) and substeps >= 1):
-            raise ValueError(f"substeps must be a whole number >= 1, got {substeps!r}")
-        if not (math.isfinite(resolver_noise) and resolver_noise >= 0):
-            raise ValueError(f"resolver_noise must be >= 0 counts, got {resolver_noise!r}")
+            raise InputError(f"substeps must be a whole number >= 1, got {substeps!r}")
         self.friction_name = friction
         self.friction = (friction_models.make(friction, lugre[0]), friction_models.make(friction, lugre[1]))
         self.mode = mode
         self.substeps = int(substeps)
         self.base = arm or ArmParameters()
         self.drive = drive or DriveParameters()
-        self.resolver_noise = float(resolver_noise)
-        self._rng = np.random.default_rng(seed)
         self.saturations = 0  # D/A values clipped to the 12-bit range
         self._payload_schedule: list[tuple[float, float]] = []
         self.set_payload(payload)
@@ -210,7 +207,7 @@ class NSKArm:
         q1, q2 = (float(x) for x in q)
         v1, v2 = (float(x) for x in qd)
         if not all(math.isfinite(x) for x in (q1, q2, v1, v2)):
-            raise ValueError("reset needs finite q and qd")
+            raise InputError("reset needs finite q and qd")
         self._q1, self._q2, self._v1, self._v2 = q1, q2, v1, v2
         for f in self.friction:
             f.reset()
@@ -234,7 +231,6 @@ class NSKArm:
             payload=self.payload,
             payload_schedule=tuple(self._payload_schedule),
             saturations=self.saturations,
-            rng=self._rng.bit_generator.state,
         )
 
     def set_state(self, state: ArmState) -> None:
@@ -242,7 +238,7 @@ class NSKArm:
         same friction model)."""
         for f, x in zip(self.friction, state.friction):
             if len(x) != len(f.state):
-                raise ValueError(f"a {self.friction_name} arm has {len(f.state)} friction states a joint, got {len(x)}")
+                raise InputError(f"a {self.friction_name} arm has {len(f.state)} friction states a joint, got {len(x)}")
         (self._q1, self._q2), (self._v1, self._v2) = state.q, state.qd
         for f, x in zip(self.friction, state.friction):
             f.set_state(tuple(x))
@@ -253,7 +249,6 @@ class NSKArm:
         self.set_payload(state.payload)
         self._payload_schedule = list(state.payload_schedule)
         self.saturations = state.saturations
-        self._rng.bit_generator.state = state.rng
 
     @property
     def q(self) -> np.ndarray:
@@ -266,11 +261,8 @@ class NSKArm:
         return np.array([self._v1, self._v2])
 
     def counts(self) -> tuple[int, int]:
-        """Resolver counts round(q / c2r) (plus noise, if asked for)."""
+        """Resolver counts round(q / c2r)."""
         c2r = self.drive.c2r
-        if self.resolver_noise:
-            n1, n2 = self._rng.normal(0.0, self.resolver_noise, size=2)
-            return round(self._q1 / c2r + n1), round(self._q2 / c2r + n2)
         return round(self._q1 / c2r), round(self._q2 / c2r)
 
     # -- payload -------------------------------------------------------------
@@ -298,7 +290,7 @@ class NSKArm:
     def _dac(self, name: str, u) -> int:
         if isinstance(u, (bool, np.bool_)) or not isinstance(u, numbers.Integral):
             if isinstance(u, numbers.Real) and not math.isfinite(float(u)):
-                raise ValueError(f"{name} = {u!r}: D/A counts must be finite integers")
+                raise InputError(f"{name} = {u!r}: D/A counts must be finite integers")
             raise TypeError(f"{name} = {u!r}: D/A counts must be integers, not {type(u).__name__}")
         u = int(u)
         d = self.drive

@@ -1,13 +1,12 @@
 """N NSK arms stepped together: each instance with its own parameters (p1-p3
 and payload, friction model and per-link friction parameters, drive,
-resolver noise and its seed), each giving the bits of its own NSKArm.
+each giving the bits of its own NSKArm.
 
-Instances in torque mode with no friction, Dahl or LuGre and an ideal
-resolver -- the sweeps' case -- are stepped by one C call
+Instances in torque mode with no friction, Dahl or LuGre -- the sweeps' case -- are stepped by one C call
 (plant/arm_batch.c, the scalar arm's fast path operation for operation,
 libm's exp/sin/cos as Python's math: bit-equal, where numpy's vectorised exp
 would round differently and by an array's layout); every other instance
-(static or Bliman-Sorine friction, velocity mode, resolver noise) steps its
+(static or Bliman-Sorine friction, velocity mode) steps its
 own NSKArm, so a batch takes any mix and every instance keeps its NSKArm's
 bits.
 
@@ -32,7 +31,7 @@ _MODELS = {"none": lib.ARM_NONE, "dahl": lib.ARM_DAHL, "lugre": lib.ARM_LUGRE}
 
 
 def _in_c(arm: NSKArm) -> bool:
-    return arm.friction_name in _MODELS and arm.mode == "torque" and not arm.resolver_noise
+    return arm.friction_name in _MODELS and arm.mode == "torque"
 
 
 class ArmBatch:
@@ -115,6 +114,14 @@ class ArmBatch:
         for j in self._slow_index:
             self.arms[j].step(int(u[j, 0]), int(u[j, 1]))
         self.ticks += 1
+
+    def set_payload(self, j: int, kg: float) -> None:
+        """Instance j's payload [kg] from the next step on (NSKArm.set_payload)."""
+        arm = self.arms[j]
+        arm.set_payload(kg)
+        k = np.flatnonzero(self._fast_index == j)
+        if len(k):
+            self._load_params(int(k[0]), arm)
 
     # -- state -------------------------------------------------------------------------------
     @property

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 
+from nsklab.firmware import InputError
 from nsklab.plant.params import LuGreParameters
 
 
@@ -170,7 +171,7 @@ class BlimanSorine(FrictionModel):
 
     def __init__(self, f1: float, f2: float, eta: float, ef: float):
         if not 0 < eta < 1:
-            raise ValueError(f"eta must lie in (0, 1), got {eta}")
+            raise InputError(f"eta must lie in (0, 1), got {eta}")
         self.f1, self.f2, self.eta, self.ef = f1, f2, eta, ef
         self.x1 = self.x2 = 0.0
 
@@ -278,4 +279,4 @@ def make(name: str, p: LuGreParameters) -> FrictionModel:
         return BlimanSorine(f1, f2, eta, (f1 / eta - f2) / p.beta0)
     if name == "lugre":
         return LuGre(p)
-    raise ValueError(f"unknown friction model {name!r}; choose one of {', '.join(MODELS)}")
+    raise InputError(f"unknown friction model {name!r}; choose one of {', '.join(MODELS)}")

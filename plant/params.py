@@ -9,19 +9,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from nsklab.firmware import C2R, T2C, V2C  # the lab's constants, as servo.c declares them
-
-INCH = 0.0254  # m
+from nsklab.firmware import C2R, LINK_LENGTHS, T2C, V2C, InputError  # the lab's constants, as servo.c declares them
 
 
 def _positive(name: str, value: float) -> None:
     if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+        raise InputError(f"{name} must be a positive finite number, got {value!r}")
 
 
 def _non_negative(name: str, value: float) -> None:
     if not (math.isfinite(value) and value >= 0):
-        raise ValueError(f"{name} must be a non-negative finite number, got {value!r}")
+        raise InputError(f"{name} must be a non-negative finite number, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -38,8 +36,8 @@ class ArmParameters:
     p1: float = 3.4
     p2: float = 0.4
     p3: float = 0.3
-    l1: float = 14.5 * INCH
-    l2: float = 9.5 * INCH
+    l1: float = LINK_LENGTHS[0]  # servo.c's l1 (the C's table, one source)
+    l2: float = LINK_LENGTHS[1]
 
     def __post_init__(self):
         for name in ("p1", "p2", "l1", "l2"):
@@ -48,7 +46,7 @@ class ArmParameters:
         # M(q) is positive definite for every q2 iff p2 > 0 and
         # min over q2 of det M = p1 p2 - p2^2 - p3^2 > 0 (and then p1 > 2 p3 follows)
         if self.p1 * self.p2 - self.p2**2 - self.p3**2 <= 0 or self.p1 - 2 * self.p3 <= 0:
-            raise ValueError(
+            raise InputError(
                 f"p1={self.p1}, p2={self.p2}, p3={self.p3}: M(q) is not positive definite for every q "
                 "(need p1*p2 - p2**2 - p3**2 > 0)"
             )
@@ -106,7 +104,7 @@ class DriveParameters:
         for name in ("velocity_kp_1", "velocity_kp_2", "velocity_ki_1", "velocity_ki_2"):
             _non_negative(name, getattr(self, name))
         if not self.dac_min < 0 < self.dac_max:
-            raise ValueError(f"dac_min < 0 < dac_max required, got {self.dac_min}, {self.dac_max}")
+            raise InputError(f"dac_min < 0 < dac_max required, got {self.dac_min}, {self.dac_max}")
 
 
 @dataclass(frozen=True)
@@ -139,7 +137,7 @@ class LuGreParameters:
         for name in ("beta1", "beta2"):
             _non_negative(name, getattr(self, name))
         if self.fs < self.fc:
-            raise ValueError(f"fs ({self.fs}) must not be below fc ({self.fc}): stiction is at least Coulomb")
+            raise InputError(f"fs ({self.fs}) must not be below fc ({self.fc}): stiction is at least Coulomb")
 
 
 # Section 5.4, identified values; beta1 as documented above.

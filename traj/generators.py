@@ -9,7 +9,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from nsklab.firmware import PTS as FIRMWARE_ROWS  # servo.c's PTS: rows of the firmware's tables
-from nsklab.firmware import TS  # s, servo.c's Ts: the firmware's tick and Rpl.c's Ts
+from nsklab.firmware import (
+    TS,  # s, servo.c's Ts: the firmware's tick and Rpl.c's Ts
+    InputError,
+)
 from nsklab.firmware._common import as_float32
 from nsklab.traj import kinematics
 
@@ -17,7 +20,7 @@ PI2 = 6.2831854  # Rpl.c's PI2, as the seed writes it
 FILE_ROWS = 2501  # Rpl.c's P5000: rows of traj.tra, rows read_traj_from_file() reads
 
 
-class TrajectoryError(ValueError):
+class TrajectoryError(InputError):
     """A trajectory that cannot be built; the message says where and why."""
 
 

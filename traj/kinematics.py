@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-INCH = 0.0254
-L1 = 14.5 * INCH  # m, servo.c l1
-L2 = 9.5 * INCH  # m, servo.c l2
+from nsklab.firmware import LINK_LENGTHS, InputError
+
+L1, L2 = LINK_LENGTHS  # m, servo.c's l1, l2 (14.5 in, 9.5 in): the C's table, one source
 
 
 def forward(q1, q2, l1=L1, l2=L2):
@@ -32,7 +32,7 @@ def inverse(x, y, elbow="down", l1=L1, l2=L2):
     the quadrant-safe form of eq. 4.7.
     """
     if elbow not in ("up", "down"):
-        raise ValueError(f"elbow must be 'up' or 'down', got {elbow!r}")
+        raise InputError(f"elbow must be 'up' or 'down', got {elbow!r}")
     d = (np.asarray(x) ** 2 + np.asarray(y) ** 2 - l1 * l1 - l2 * l2) / (2 * l1 * l2)  # eq. 4.6
     q2 = np.arccos(np.clip(d, -1.0, 1.0)) * (1.0 if elbow == "down" else -1.0)
     q1 = np.arctan2(y, x) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))  # eq. 4.7

@@ -21,6 +21,7 @@ import os
 
 import numpy as np
 
+from nsklab.firmware import InputError
 from nsklab.firmware._common import as_float32
 from nsklab.traj.atomic import write_generation
 from nsklab.traj.cformat import g, parse_float32
@@ -29,7 +30,7 @@ from nsklab.traj.generators import FILE_ROWS, FIRMWARE_ROWS, Trajectory
 TABLES = ("TF_q1", "TF_q2", "TF_dq1", "TF_dq2", "TF_ddq1", "TF_ddq2")
 
 
-class LabFileError(ValueError):
+class LabFileError(InputError):
     """A lab file that cannot be read; the message names the file and line."""
 
 

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from nsklab.firmware import InputError
+from nsklab.host.core.parameters import SAVE_MODE_RANGE
 from nsklab.host.core.recording import InputSchedule, replay_inputs
 from nsklab.host.core.session import make_firmware
 from nsklab.host.lab import files as labfiles
@@ -55,7 +57,7 @@ def _make(impl: str):
     try:
         return make_firmware(impl)
     except ValueError:
-        raise ValueError(f"unknown implementation {impl!r}: c, reference or both") from None
+        raise InputError(f"unknown implementation {impl!r}: c, reference or both") from None
 
 
 def replay_firmware(record, impl: str = "c"):
@@ -103,7 +105,7 @@ def check(log, impl: str = "c") -> list[CheckResult]:
     info = read_sidecar(sidecar_name(log))
     mode = int(info["save_mode"])
     if mode not in labfiles.SAVE_MODES:
-        raise RecordError(f"{sidecar_name(log)}: save mode {mode} is unknown (0-18)")
+        raise RecordError(f"{sidecar_name(log)}: save mode {mode} is unknown ({SAVE_MODE_RANGE})")
     record_path, reference_path, first = _generation_names(log, info)
     if not record_path.exists():
         raise RecordError(f"{record_path}: the record file is missing (it sits next to the upload)")

@@ -4,7 +4,8 @@ Controllers PD, CT, AC, ACS, ACD and CT + LuGre on the sine (0.8 rad, 0.2 Hz,
 both joints) and on the circle of Section 5.1, Section 5.2's gains and initial
 estimates, six saved cycles each after one unsaved cycle (as in the lab, where
 F12 at a cycle end started saving); and the payload experiment of Figures 3.4
-and 3.8 (PD and ACS on the circle, a payload stepped in at t = 2 s).  Writes
+and 3.8 (PD and ACS on the circle, a payload stepped in 2 s into the saved
+cycles: payload_at counts from the saved window's start).  Writes
 report.md (the table, and the seed's statements checked against it) and the
 figures into a folder.
 """
@@ -139,8 +140,11 @@ def _figures(results: dict, out: Path) -> list[str]:
         axes[1].plot(t, r.estimates[name], lw=0.9, label=name[3:])
     for name in ("VF_z01", "VF_z11", "VF_z02", "VF_z12"):
         axes[2].plot(t, r.estimates[name], lw=0.9, label=name[3:])
-    for ax, title in zip(axes, ("p_hat", "Q0 Q1 Q3 hat", "z_hat")):
+    # servo.c: tau += beta0 z + beta1 z_dot + beta3 q_dot, z_dot = q_dot - varphi z - ev (z in rad)
+    units = ("p_hat [kg m^2]", "beta0 [N m/rad]; beta1, beta3 [N m s/rad]", "z_hat [rad]")
+    for ax, title, unit in zip(axes, ("p_hat", "Q0 Q1 Q3 hat", "z_hat"), units):
         ax.set_title(f"ACD on the sine: {title}")
+        ax.set_ylabel(unit)
         ax.legend(loc="right", fontsize=7)
     axes[-1].set_xlabel("t [s]")
     save(fig, "estimates_acd_sin.png")
@@ -150,7 +154,7 @@ def _figures(results: dict, out: Path) -> list[str]:
         tp = np.arange(len(rp.errors)) * TS
         for j in (0, 1):
             axes[j].plot(tp[: 2 * rp.points], rp.errors[: 2 * rp.points, j], lw=0.8, label=LABELS.get(c, c))
-    for j in (0, 1):
+    for j in (0, 1):  # t counts from the first saved tick: the step is 2 s into the saved cycles (the timeline's)
         axes[j].axvline(2.0, color="grey", ls=":")
         axes[j].set(title=f"link {j + 1}: circle, {PAYLOAD_KG:g} kg payload stepped in at t = 2 s", ylabel="e [rad]")
         axes[j].legend()

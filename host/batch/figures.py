@@ -11,6 +11,19 @@ from pathlib import Path
 import numpy as np
 
 
+def axis_label(name: str) -> str:
+    """An axis name with its unit from the parameter table (a linked axis is a factor of the seed's values)."""
+    from nsklab.host.core.parameters import PARAMETERS, canonical
+
+    if len(name.split()) > 1:
+        return f"{name} [x seed]"
+    try:
+        unit = PARAMETERS[canonical(name)].unit
+    except ValueError:
+        unit = ""
+    return f"{name} [{unit}]" if unit else name
+
+
 def _numeric(values) -> bool:
     return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
 
@@ -50,8 +63,8 @@ def sweep_figures(out, axes, points, rows, spec) -> list[str]:
                 image = ax.imshow(grid_values, origin="lower", aspect="auto", cmap="viridis")
                 ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs], rotation=45)
                 ax.set_yticks(range(len(ys)), [f"{y:g}" for y in ys])
-                ax.set_xlabel(a)
-                ax.set_ylabel(b)
+                ax.set_xlabel(axis_label(a))
+                ax.set_ylabel(axis_label(b))
                 title = ", ".join(f"{o}={v}" for o, v in zip(others, combo))
                 ax.set_title(
                     f"link {link + 1} 2-norm [rad] (blank: stopped)" + (f"\n{title}" if title else ""), fontsize=9
@@ -74,7 +87,7 @@ def sweep_figures(out, axes, points, rows, spec) -> list[str]:
             if _numeric(values[name]):
                 for link in range(2):
                     panels[0, k].plot(x[ok].astype(float), norms[ok, link], ".", ms=3, label=f"link {link + 1}")
-            panels[0, k].set_xlabel(name)
+            panels[0, k].set_xlabel(axis_label(name))
             panels[0, k].set_ylabel("2-norm [rad]")
         fig.tight_layout()
         path = out / "distributions.png"

@@ -43,6 +43,7 @@ import itertools
 import json
 import math
 import os
+import shlex
 import time
 import tomllib
 from concurrent.futures import ProcessPoolExecutor
@@ -50,38 +51,35 @@ from pathlib import Path
 
 import numpy as np
 
-from nsklab.firmware import VARIABLES
-from nsklab.host.batch.runner import run_batch
-from nsklab.host.core.spec import ExperimentSpec, parameter_names
-from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, ArmParameters, DriveParameters
+from nsklab.firmware import InputError
+from nsklab.host.core.experiment import run_batch, shape_key
+from nsklab.host.core.parameters import EXPERIMENT, PARAMETERS, canonical, checked
+from nsklab.host.core.spec import ExperimentSpec
 from nsklab.traj import LabFileError
 from nsklab.traj.atomic import write_text
 
 RESULT_COLUMNS = ("norm1", "norm2", "max1", "max2", "saturated", "faults", "status")
-BASE_KEYS = {"controller", "traj", "amp", "freq", "cycles", "warmup_cycles", "save_mode", "points", "payload",
-             "payload_at", "friction", "seed", "set"}  # fmt: skip
+BASE_EXTRA = ("set", "stages", "friction_params", "plant_friction")
+"""[base] takes every parameter of the table (rpl run's options, by the same
+names: nsklab.host.core.parameters) and these."""
 DRAWS = ("uniform", "normal", "loguniform", "choice")
 DEFAULT_CHUNK = 1000  # instances in flight: about 190 MB of firmware state
 
 
-class SweepError(ValueError):
+class SweepError(InputError):
     """A sweep spec that cannot be run; the message names the key."""
 
 
 def seed_value(name: str) -> float:
-    """The seed's value of a parameter, for {scale = [...]}: a firmware
-    variable's initial value, or the plant's default."""
-    for v in VARIABLES:
-        if v.name == name and v.count == 1:
-            return float(v.initial)
-    parts = name.split(".")
-    if name.startswith("plant.lugre.") and len(parts) == 4:
-        return float(getattr({"link1": LUGRE_LINK1, "link2": LUGRE_LINK2}[parts[2]], parts[3]))
-    if name.startswith("plant.drive.") and len(parts) == 3:
-        return float(getattr(DriveParameters(), parts[2]))
-    if name.startswith("plant.") and len(parts) == 2 and hasattr(ArmParameters(), parts[1]):
-        return float(getattr(ArmParameters(), parts[1]))
-    raise SweepError(f"{name}: no seed value to scale (scale applies to firmware variables and plant.* parameters)")
+    """The seed's value of a parameter, for {scale = [...]}: its default in
+    the parameter table (a firmware variable's initial value, the plant's)."""
+    try:
+        p = PARAMETERS[canonical(name)]
+    except ValueError as exc:
+        raise SweepError(f"{name}: {exc}") from None
+    if isinstance(p.default, bool) or not isinstance(p.default, (int, float)):
+        raise SweepError(f"{name}: no seed value to scale (scale applies to numeric parameters)")
+    return float(p.default)
 
 
 def _linked(name: str) -> list[str]:
@@ -134,39 +132,104 @@ def load_spec(path) -> dict:
         raise SweepError(f"{path}: not a TOML spec ({' '.join(str(exc).split())})") from None
 
 
-def points_of(spec: dict, where: str = "sweep") -> tuple[ExperimentSpec, list[str], list[tuple]]:
-    """(the base experiment, the axis names, one tuple of values a point)."""
+def _table(section, name: str, where: str) -> dict:
+    if not isinstance(section, dict):
+        raise SweepError(f"{where}: {name} must be a table ([{name}] or {name} = {{...}}), got {section!r}")
+    return section
+
+
+def _scalar_list(name: str, values: list, where: str) -> list:
+    for v in values:
+        if isinstance(v, (list, dict)):
+            raise SweepError(f"{where}: [grid] {name}: the values are numbers or words, not {v!r}")
+    return values
+
+
+def base_of(keys: dict, where: str = "sweep", workdir=".") -> ExperimentSpec:
+    """The [base] table as an ExperimentSpec: rpl run's parameters by their
+    names, `set = {NAME = VALUE}`, `stages = [...]`, and `friction_params`,
+    `plant_friction` (files, as rpl run's options)."""
+    keys = {k.replace("-", "_"): v for k, v in _table(keys, "base", where).items()}
+    extra = {k: keys.pop(k) for k in BASE_EXTRA if k in keys}
+    pairs = []
+    for name, value in keys.items():
+        try:
+            name = canonical(name)
+        except ValueError:
+            raise SweepError(
+                f"{where}: [base] {name} is not a key of rpl run (the parameters of rpl run "
+                "--list-parameters, and set, stages, friction_params, plant_friction)"
+            ) from None
+        pairs.append((name, value))
+    sets = _table(extra.get("set", {}), "base.set", where)
+    stages = extra.get("stages", [])
+    if not isinstance(stages, list) or not all(isinstance(x, str) for x in stages):
+        raise SweepError(f'{where}: [base] stages is a list of declarations, e.g. ["ResolverOffset(link=1, counts=9)"]')
+    try:
+        from nsklab.host.identify.files import firmware_settings, plant_settings, read_lugre
+
+        files = []
+        if "plant_friction" in extra:
+            files += plant_settings(read_lugre(Path(workdir) / str(extra["plant_friction"])))
+        if "friction_params" in extra:
+            files += firmware_settings(read_lugre(Path(workdir) / str(extra["friction_params"])))
+        spec = ExperimentSpec(stages=tuple(stages)).with_settings(pairs + files + list(sets.items()))
+    except (TypeError, ValueError) as exc:
+        raise SweepError(f"{where}: [base]: {' '.join(str(exc).split())}") from None
+    return spec
+
+
+def points_of(spec: dict, where: str = "sweep", workdir=".") -> tuple[ExperimentSpec, list[str], list[tuple]]:
+    """(the base experiment, the axis names, one tuple of values a point);
+    every value checked as the parameter table takes it, before any point runs."""
     unknown = set(spec) - {"base", "grid", "random"}
     if unknown:
         raise SweepError(f"{where}: unknown section(s) {sorted(unknown)}: use [base], [grid], [random]")
-    base_keys = dict(spec.get("base", {}))
-    extra = set(base_keys) - BASE_KEYS
-    if extra:
-        raise SweepError(f"{where}: [base] {sorted(extra)[0]} is not a key of rpl run (use 'set = {{NAME = VALUE}}')")
-    sets = base_keys.pop("set", {})
-    try:
-        base = ExperimentSpec(**{k: v for k, v in base_keys.items()}).with_settings(list(sets.items()))
-    except (TypeError, ValueError) as exc:
-        raise SweepError(f"{where}: [base]: {exc}") from None
-    names = set(n for n, _ in parameter_names())
-    grid = spec.get("grid", {})
-    random = dict(spec.get("random", {}))
+    base = base_of(spec.get("base", {}), where, workdir)
+    grid = _table(spec.get("grid", {}), "grid", where)
+    random = dict(_table(spec.get("random", {}), "random", where))
     n_draws = random.pop("n", 0 if not random else None)
     seed = random.pop("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise SweepError(f"{where}: [random] seed must be a whole number >= 0, got {seed!r}")
     for name in (*[n for key in grid for n in _linked(key)], *random):
-        if name not in names:
-            raise SweepError(f"{where}: {name} is not a parameter (rpl run --list-parameters lists them)")
+        try:
+            canonical(name)
+        except ValueError:
+            raise SweepError(f"{where}: {name} is not a parameter (rpl run --list-parameters lists them)") from None
     axes = list(grid)
-    values = [_axis(name, grid[name]) for name in axes]
+    try:
+        values = [_scalar_list(name, _axis(name, grid[name]), where) for name in axes]
+    except (TypeError, ValueError) as exc:
+        raise SweepError(f"{where}: [grid]: {' '.join(str(exc).split())}") from None
+    for name, vs in zip(axes, values):
+        _check_values(name, vs, where)
     grid_points = list(itertools.product(*values)) if axes else [()]
     if random:
         if not isinstance(n_draws, int) or isinstance(n_draws, bool) or n_draws < 1:
             raise SweepError(f"{where}: [random] needs n, a whole number of draws >= 1")
         rng = np.random.default_rng(seed)
-        draws = list(zip(*[_draw(name, random[name], rng, n_draws) for name in random]))
+        try:
+            columns = [_draw(name, random[name], rng, n_draws) for name in random]
+        except (TypeError, ValueError) as exc:
+            raise SweepError(f"{where}: [random]: {' '.join(str(exc).split())}") from None
+        for name, vs in zip(random, columns):
+            _check_values(name, vs, where)
+        draws = list(zip(*columns))
         axes += list(random)
         grid_points = [g + d for g in grid_points for d in draws]
     return base, axes, grid_points
+
+
+def _check_values(axis: str, values, where: str) -> None:
+    """Each value of an axis as the parameter table takes it (NaN, inf, out of range refused)."""
+    names = _linked(axis)
+    for value in set(v for v in values if not isinstance(v, (list, dict))):
+        for name in names:
+            try:
+                checked(name, seed_value(name) * float(value) if len(names) > 1 else value)
+            except (TypeError, ValueError) as exc:
+                raise SweepError(f"{where}: {axis} = {value!r}: {exc}") from None
 
 
 def spec_of(base: ExperimentSpec, axes: list[str], point: tuple) -> ExperimentSpec:
@@ -181,15 +244,29 @@ def spec_of(base: ExperimentSpec, axes: list[str], point: tuple) -> ExperimentSp
 
 
 def _run_chunk(payload) -> tuple[list[tuple], dict]:
-    """One chunk (in this process, a worker or a Dask worker): its rows, in order."""
-    base, axes, points, workdir = payload
+    """One chunk (in this process, a worker or a Dask worker): its rows, in
+    order; with a records folder, each row's upload set (aaact.c, aaaref.c,
+    the sidecar, the record) in records/row-NNNNN/, replayable with rpl replay."""
+    base, axes, points, workdir, records, rows = payload
     kill_once = os.environ.get("NSKLAB_SWEEP_KILL_ONCE")  # tests: this worker dies the first time, mid-sweep
     if kill_once and not os.path.exists(kill_once):
         with open(kill_once, "w"):
             pass
         os._exit(1)
-    results, timing = run_batch([spec_of(base, axes, p) for p in points], workdir)
-    return [(r.norm1, r.norm2, r.max1, r.max2, r.saturated, r.faults, r.status) for r in results], timing
+    results, timing = run_batch([spec_of(base, axes, p) for p in points], workdir, records=records is not None)
+    if records is not None:
+        from nsklab.host.lab.pc import write_run_files
+
+        for n, result in zip(rows, results):
+            folder = Path(records) / record_folder(n)
+            folder.mkdir(parents=True, exist_ok=True)
+            write_run_files(result, folder / "aaact.c")
+    return [tuple(r.row[c] for c in RESULT_COLUMNS) for r in results], timing
+
+
+def record_folder(row: int) -> str:
+    """The folder of row `row`'s record under DIR/records."""
+    return f"row-{row:05d}"
 
 
 def _chunks(base, axes, points, chunk: int) -> list[list[int]]:
@@ -198,9 +275,7 @@ def _chunks(base, axes, points, chunk: int) -> list[list[int]]:
     by their place in it)."""
     groups: dict = {}
     for i, p in enumerate(points):
-        s = spec_of(base, axes, p)
-        key = (s.traj, s.amp, s.freq, s.points, s.cycles, s.warmup_cycles, tuple(n for n, _ in s.firmware_settings()))
-        groups.setdefault(key, []).append(i)
+        groups.setdefault(shape_key(spec_of(base, axes, p)), []).append(i)
     out = []
     for indices in groups.values():
         out += [indices[at : at + chunk] for at in range(0, len(indices), chunk)]
@@ -286,7 +361,7 @@ def _engine(workers: int, dask: str | None):
 
 
 def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, progress=None, workdir=".",
-              dask: str | None = None, resume: bool = False) -> dict:  # fmt: skip
+              dask: str | None = None, resume: bool = False, records: bool = False) -> dict:  # fmt: skip
     """Run the sweep of `spec_path` into folder `out`; returns the summary."""
     spec = load_spec(spec_path)
     base, axes, points = points_of(spec, os.fspath(spec_path))
@@ -302,7 +377,7 @@ def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, prog
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     chunks = _chunks(base, axes, points, chunk)
-    store = _Chunks(out, _spec_hash(spec, chunk), resume)
+    store = _Chunks(out, _spec_hash(spec, chunk) + ("-records" if records else ""), resume)  # records: rows with files
     rows: list = [None] * len(points)
     started, instance_ticks, finished, reused = time.perf_counter(), 0, 0, 0
     todo = []
@@ -314,7 +389,8 @@ def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, prog
         for i, r in zip(idx, kept[0]):
             rows[i] = r
         finished, reused = finished + len(idx), reused + len(idx)
-    payloads = [(base, axes, [points[i] for i in chunks[n]], os.fspath(workdir)) for n in todo]
+    record_dir = os.fspath(out / "records") if records else None
+    payloads = [(base, axes, [points[i] for i in chunks[n]], os.fspath(workdir), record_dir, chunks[n]) for n in todo]
     run_all, close = _engine(workers, dask)
     try:
         for k, (chunk_rows, timing) in run_all(payloads):
@@ -373,18 +449,25 @@ def show(out, row: int) -> str:
         raise SweepError(f"{out}/sweep.json: its spec no longer gives the sweep's axes {summary['axes']}")
     if not 0 <= row < len(points):
         raise SweepError(f"{out}: row {row} is not in this sweep (0-{len(points) - 1})")
-    spec = spec_of(base, axes, points[row])
-    words = ["rpl", "run", "--controller", str(spec.controller), "--traj", spec.traj, "--amp", repr(spec.amp),
-             "--freq", repr(spec.freq), "--cycles", str(spec.cycles), "--save", str(spec.save_mode),
-             "--friction", spec.friction, "--payload", repr(spec.payload), "--warmup", str(spec.warmup_cycles),
-             "--seed", str(spec.seed), "--no-upload"]  # fmt: skip
-    if spec.payload_at is not None:
-        words += ["--payload-at", repr(spec.payload_at)]
-    if spec.points is not None:
-        words += ["--points", str(spec.points)]
+    return shlex.join(run_command(spec_of(base, axes, points[row])))
+
+
+def run_command(spec: ExperimentSpec) -> list[str]:
+    """The words of the `rpl run` that runs `spec` (every parameter of the
+    table spelled out, shell-safe once shlex-joined)."""
+    words = ["rpl", "run"]
+    for p in EXPERIMENT:
+        value = getattr(spec, p.field)
+        if value is None:
+            if p.name == "speed":
+                words += ["--speed", "max"]
+            continue
+        words += [f"--{p.name.replace('_', '-')}", repr(value) if isinstance(value, float) else str(value)]
     for name, value in spec.settings:
         words += ["--set", f"{name}={value!r}"]
-    return " ".join(words)
+    for text in spec.stages:
+        words += ["--stage", text]
+    return [*words, "--no-upload"]
 
 
 __all__ = ["LabFileError", "SweepError", "load_spec", "points_of", "run_sweep", "show"]

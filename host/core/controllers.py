@@ -8,6 +8,8 @@ experiment spec.
 
 from __future__ import annotations
 
+from nsklab.firmware import InputError
+
 CONTROLLERS = {"PD": 10, "CT": 3, "AC": 4, "ACS": 1, "ACD": 2, "CTL": 8}
 """Names accepted on the command line -> VF_controlflag (CTL: CT + LuGre)."""
 
@@ -20,17 +22,23 @@ KEY_F1, KEY_F10, KEY_F12 = 59, 68, 88
 KEY_INACTIVE, KEY_STAY, KEY_ZERO = 91, 92, 93
 
 
-def controller_flag(name) -> int:
-    """PD, CT, AC, ACS, ACD, CTL or a seed number -> controlflag."""
+def controller_flag(name, raw: bool = True) -> int:
+    """PD, CT, AC, ACS, ACD, CTL or a seed number -> controlflag.  With
+    `raw` False a number must be a control law's flag (a flag servo.c has no
+    law for puts out zero torque: refused, unless asked for raw)."""
     text = str(name).upper()
     if text in CONTROLLERS:
         return CONTROLLERS[text]
     try:
         number = float(name)
     except ValueError:
-        raise ValueError(f"unknown controller {name!r}: use PD, CT, AC, ACS, ACD, CTL or a number") from None
+        raise InputError(f"unknown controller {name!r}: use PD, CT, AC, ACS, ACD, CTL or a number") from None
     if number != number or abs(number) == float("inf") or number != int(number):
-        raise ValueError(f"controller number must be a whole number, got {name!r}")
+        raise InputError(f"controller number must be a whole number, got {name!r}")
+    if not raw and int(number) not in CONTROLLERS.values():
+        laws = ", ".join(f"{n} ({f})" for n, f in CONTROLLERS.items())
+        raise InputError(f"controller {name!r} is no control law of the firmware ({laws}); --raw writes it "
+                         "to VF_controlflag as the DSP would take it")  # fmt: skip
     return int(number)
 
 

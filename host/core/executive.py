@@ -4,9 +4,11 @@ One tick (design.md), at t_n = n Ts:
   1. the resolvers give pos(t_n) = round(q(t_n) / c2r) to the firmware;
   2. control() runs once and leaves u1, u2;
   3. the D/A holds u_n over (t_n, t_n+1]; the plant integrates to t_n+1.
-Host actions (a variable write, Slave_Trigger, a key) are applied between
-ticks, never inside one: they are queued and drained before the next tick,
-each through nsklab.host.core.recording.apply_input.  Two stages sit on the
+The tick is the engine's (nsklab.host.core.engine) at N = 1: the same
+stages, safety rule and recorder as every headless run and sweep.  Host
+actions (a variable write, Slave_Trigger, a key) are applied between ticks,
+never inside one: they are queued and drained before the next tick, each
+through nsklab.host.core.recording.apply_input.  Two stages sit on the
 tick's boundary (nsklab.host.core.stages): `sensor_stages` between the
 resolver counts and the firmware, `actuator_stages` between u and the plant;
 both empty by default.
@@ -24,13 +26,13 @@ from collections import deque
 
 import numpy as np
 
-from nsklab.firmware import TS, AddressError, checked_input
-from nsklab.host.core.recording import SAVE_WIDTHS, HostInput, Recorder, apply_input
-from nsklab.host.core.stages import describe
-from nsklab.plant import NSKArm, PlantError
+from nsklab.firmware import TS, AddressError, InputError, NSKLabError, checked_input
+from nsklab.host.core.engine import ERROR_LIMIT, ArmGroup, Engine, FirmwareGroup
+from nsklab.host.core.recording import HostInput, Recorder, apply_input
+from nsklab.plant import NSKArm
 
 
-class RunStopped(RuntimeError):
+class RunStopped(NSKLabError, RuntimeError):
     """The run was stopped for safety (fault, divergence); the arm is inactive."""
 
 
@@ -53,7 +55,7 @@ class Pacer:
 
     def set_speed(self, speed: float | None) -> None:
         if speed is not None and not (math.isfinite(speed) and self.SLOWEST <= speed <= self.FASTEST):
-            raise ValueError(
+            raise InputError(
                 f"speed must be {self.SLOWEST:g} to {self.FASTEST:g} times real time, or 'max'; got {speed!r}"
             )
         self.speed = speed
@@ -108,7 +110,7 @@ class Executive:
     error beyond `error_limit` while tracking stops the run: zero torque,
     trigger off, RunStopped with the tick and the reason."""
 
-    error_limit = math.pi  # rad: half a turn off the trajectory is a runaway, not tracking
+    error_limit = ERROR_LIMIT  # rad: half a turn off the trajectory is a runaway, not tracking
 
     def __init__(self, firmware, arm: NSKArm | None = None):
         self.fw = firmware
@@ -119,7 +121,8 @@ class Executive:
         self.recorder: Recorder | None = None  # while a session is recorded
         self.sensor_stages: list = []  # stage(tick, pos1, pos2) -> (pos1, pos2), see stages.py
         self.actuator_stages: list = []  # stage(tick, u1, u2) -> (u1, u2)
-        self._faults_seen = firmware.faults
+        self.engine = Engine(FirmwareGroup([firmware]), ArmGroup([self.arm]), [self.sensor_stages],
+                             [self.actuator_stages], [None])  # fmt: skip
         self.report = lambda text: None  # one line about a host input that failed (the runner says it)
         self.history: deque = deque(maxlen=4000)  # (User1, User2) per tick for the strip chart
         self.stopped: str | None = None  # why the last run was stopped for safety
@@ -132,7 +135,7 @@ class Executive:
         them (checked_input): a refused value never reaches the queue."""
         var = self.fw.variable(name)
         if var.count != 1:
-            raise ValueError(f"{name} is a table of {var.count} values: load tables with load_tables()")
+            raise InputError(f"{name} is a table of {var.count} values: load tables with load_tables()")
         self.submit(HostInput.write(name, checked_input(var, value), source))
 
     def submit(self, host_input: HostInput) -> None:
@@ -170,7 +173,7 @@ class Executive:
     def sample_time(seconds: float) -> None:
         """Sample_Time(Ts): the emulated DSP ticks at servo.c's 2 ms only."""
         if abs(seconds - TS) > 1e-12:
-            raise ValueError(f"Sample_Time({seconds:g}): the emulated DSP ticks at {TS:g} s (servo.c's Ts) only")
+            raise InputError(f"Sample_Time({seconds:g}): the emulated DSP ticks at {TS:g} s (servo.c's Ts) only")
 
     def slave_trigger(self, value: float) -> None:
         """Slave_Trigger(x): the executive's Host_Trigger."""
@@ -195,58 +198,28 @@ class Executive:
     def _apply(self, host_input: HostInput) -> None:
         apply_input(self.fw, host_input)
         if self.recorder is not None:
+            if host_input.copy_from is not None:  # recorded as the write it became
+                host_input = HostInput.write(host_input.name, self.fw[host_input.name], host_input.source)
             self.recorder.record_input(self.tick_count, host_input)
 
     # -- the tick ----------------------------------------------------------------
     def tick(self) -> tuple[int, int]:
-        """One 2 ms tick; raises RunStopped (arm made inactive) on a fault,
-        after the tick's bookkeeping: the tick count and the record stay
-        consistent whatever happens."""
+        """One 2 ms tick: the engine's, at N = 1 (nsklab.host.core.engine);
+        raises RunStopped (arm made inactive) on a fault, after the tick's
+        bookkeeping: the tick count and the record stay consistent whatever
+        happens."""
         self._drain()
-        why = None
-        pos1, pos2 = self.arm.counts()
-        if self.sensor_stages:  # none by default: the plain tick pays nothing for them
-            pos1, pos2, why = self._through(self.sensor_stages, "sensor", pos1, pos2)
-        recorder = self.recorder
-        if recorder is not None:
-            recorder.position(pos1, pos2)
-        u1, u2 = self.fw.tick(pos1, pos2)
-        if self.actuator_stages:
-            u1, u2, failed = self._through(self.actuator_stages, "actuator", u1, u2)
-            why = why or failed
-            if recorder is not None:
-                recorder.actuation(u1, u2)
-        if self.fw["Host_Trigger"] == 1.0:  # tracking: a runaway error is a safety stop
-            e1, e2 = self.fw["err1"], self.fw["err2"]
-            if not (abs(e1) <= self.error_limit and abs(e2) <= self.error_limit):
-                why = why or (f"tracking error ({e1:.6g}, {e2:.6g}) rad beyond the safety limit of "
-                              f"{self.error_limit:g} rad (check the trajectory's values)")  # fmt: skip
-        faults = self.fw.faults
-        if faults != self._faults_seen:
-            self._faults_seen = faults
-            why = why or f"firmware fault (VI_faults = {faults}): a non-finite torque was stopped at the D/A"
-        try:
-            self.arm.step(*((0, 0) if why else (u1, u2)))  # a faulty tick holds zero torque
-        except PlantError as exc:
-            why = why or str(exc)
-        self.tick_count += 1
-        self.history.append((self.fw["User1"], self.fw["User2"]))
-        if recorder is not None:
-            recorder.after_tick(self.tick_count, self.fw["k"], SAVE_WIDTHS.get(self.fw["iSave"]))
-        if why:
-            self._make_safe(f"tick {self.tick_count - 1} (t = {(self.tick_count - 1) * TS:.3f} s): {why}")
-        return u1, u2
-
-    def _through(self, stages: list, kind: str, a: int, b: int):
-        """(a, b) through a list of stages; a stage that raises is taken out
-        and named (the run then stops safely)."""
-        for stage in list(stages):
-            try:
-                a, b = stage(self.tick_count, a, b)
-            except Exception as exc:
-                stages.remove(stage)
-                return a, b, f"{kind} stage {describe(stage)} failed and was removed: {exc}"
-        return a, b, None
+        engine = self.engine
+        engine.recorders[0] = self.recorder
+        stopped = engine.tick()
+        self.tick_count = engine.tick_count
+        fw = self.fw
+        self.history.append((fw["User1"], fw["User2"]))
+        if stopped[0]:
+            if not all(np.isfinite(self.arm.q)) or not all(np.isfinite(self.arm.qd)):
+                self.arm.reset()
+            self._stopped(f"tick {self.tick_count - 1} (t = {(self.tick_count - 1) * TS:.3f} s): {engine.why[0]}")
+        return fw["u1"], fw["u2"]
 
     def start_recording(self) -> None:
         """Record from now on: the firmware snapshot, then every tick's inputs."""
@@ -264,12 +237,13 @@ class Executive:
 
     def _make_safe(self, why: str) -> None:
         """Zero torque (controlflag 100), trigger off, and stop the run."""
-        for name, value in (("VF_controlflag", 100.0), ("Host_Trigger", 0.0), ("u1", 0), ("u2", 0)):
-            self.fw[name] = value
-            if self.recorder is not None:  # applied before the next tick, like any host action
-                self.recorder.record_input(self.tick_count, HostInput.write(name, value, "safety"))
+        self.engine.recorders[0] = self.recorder
+        self.engine.make_safe(None)  # the engine's one safety rule, applied before the next tick and recorded
         if not all(np.isfinite(self.arm.q)) or not all(np.isfinite(self.arm.qd)):
             self.arm.reset()
+        self._stopped(why)
+
+    def _stopped(self, why: str) -> None:
         self.stopped = why
         self.stop_tick = self.tick_count - 1
         raise RunStopped(why)

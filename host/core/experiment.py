@@ -1,53 +1,75 @@
-"""One experiment run headless, from an ExperimentSpec: for `rpl run`, the
-report and the sweeps.  Writing the lab files is a separate step after the
-run (nsklab.host.lab.pc.write_run_files); the run itself writes nothing.
+"""Experiments headless, from ExperimentSpecs: `rpl run`, the report, the
+sweeps and the identification benches all run here, on one engine.
+
+:func:`run_batch` compiles each spec to its timeline
+(nsklab.host.core.timeline) and runs N of them in lock step on one
+:class:`~nsklab.host.core.engine.Engine` (one C call ticks all the
+firmwares, one all the arms); :func:`run` is ``run_batch([spec])[0]``.
+There is no second driver: a sweep's row is a run, and its record replays
+like one.  Writing the lab files is a separate step after the run
+(nsklab.host.lab.pc.write_run_files); the run itself writes nothing.
 
 The arm starts at rest at the trajectory's first point (where go_point()
-leaves it); the firmware is reset (controlflag 99), takes the spec's gains
-as read_parameter() writes them (one every 0.1 s; Section 5.2's by default,
-the addresss.c that `rpl init` writes), then the spec's firmware settings,
-holds there, then tracks `cycles` cycles with the chosen controller, saving
-from the first tracking tick in the chosen save mode (iSave is set directly,
-so the seed's "mode 0 until the first cycle end" does not apply).  With
-`warmup_cycles`, that many cycles are tracked first without saving -- as in
-the lab, where F12 at a cycle end started the six saved cycles.  The
-tracking error is the firmware's own err1, err2 [rad] on every tracking
-tick; its 2-norm is sqrt(sum e^2) over all cycles (MATLAB's norm(e)).
+leaves it).  The tracking error is the firmware's own err1, err2 [rad] after
+every tick of the saved window; its 2-norm is sqrt(sum e^2) over those ticks
+(MATLAB's norm(e)), summed in tick order in float64 -- the same bits in a
+single run and in a batch.
 """
 
 from __future__ import annotations
 
+import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from nsklab import traj
-from nsklab.firmware import TS
-from nsklab.host.core.runner import Ticks
-from nsklab.host.core.session import Session
+from nsklab.firmware import TS, InputError
+from nsklab.host.core.engine import Engine, FirmwareGroup
+from nsklab.host.core.executive import Pacer
+from nsklab.host.core.recording import HostInput, Recorder, save_mode_of
 from nsklab.host.core.spec import ExperimentSpec, section_5_2_gains
+from nsklab.host.core.stages import ResolverNoise, declaration, parse_stage
+from nsklab.host.core.timeline import PlantInput, Timeline, compile_spec
 from nsklab.plant import NSKArm
 
 RPL_NPTS = 2000  # Rpl.c's nPts + nStayPts when nothing says a file's points (2000 + 0)
-PROGRESS_TICKS = 5000  # tracking ticks between progress calls (10 s of emulated time)
+PROGRESS_TICKS = 5000  # ticks between progress calls (10 s of emulated time)
 
 ESTIMATES = ("VF_p1", "VF_p2", "VF_p3", "VF_f1", "VF_f2", "VF_g1", "VF_g2", "VF_beta01", "VF_beta11",
              "VF_beta31", "VF_beta02", "VF_beta12", "VF_beta32", "VF_z01", "VF_z11", "VF_z02", "VF_z12")  # fmt: skip
 
-
 KEEP_TICKS = 1_000_000
-"""Per-tick arrays (errors, estimates) are kept for runs of up to this many
-tracking ticks (16 MB of errors); longer runs keep only running sums, so a
-run's memory does not grow with its length."""
+"""Per-tick arrays (errors, estimates) of a single run are kept for up to
+this many tracking ticks (16 MB of errors); the figures never need them."""
+
+
+@dataclass
+class LabInstance:
+    """What an upload needs of one instance after its run: its firmware (in
+    the state the run left it, or froze it at a safety stop), its arm, its
+    record, the trajectory, and what was saved (k, save mode) when tracking
+    ended (Slave_Trigger(0) resets k; TF_output keeps the data)."""
+
+    fw: object
+    arm: NSKArm
+    recorder: Recorder | None
+    points: int
+    trajectory_info: dict
+    impl: str
+    stage_descriptions: dict
+    saved_k: int = 0
+    saved_mode: int | None = None
 
 
 @dataclass
 class RunResult:
-    """What a run gave.  errors: (ticks, 2) rad per tracking tick, None for a
-    run longer than KEEP_TICKS; norm2 and max_abs [rad] cover the tracking
-    ticks that ran (all of them, or those before a stop)."""
+    """One instance's run.  norm2 and max_abs [rad] per link over the saved
+    ticks that ran (all, or those before a stop); errors: (ticks, 2) rad per
+    saved tick when kept (a single run), else None; saturated: D/A values the
+    drives clipped; faults: VI_faults; stop_tick: the tick of a safety stop."""
 
     spec: ExperimentSpec
     controller: int
@@ -55,17 +77,22 @@ class RunResult:
     cycles: int
     points: int
     errors: np.ndarray | None
-    estimates: dict  # name -> (ticks,) of VF_p1.. etc. per tracking tick
+    estimates: dict
     pacing: dict
     wall_s: float
-    session: Session  # the firmware and the record, for the lab files
+    session: LabInstance
     ticks_tracked: int = 0
-    stopped: str | None = None  # why the run was stopped for safety
-    stop_tick: int | None = None  # the executive's tick of the stop
-    interrupted: bool = False  # Ctrl-C (or a progress callback) ended it early
+    stopped: str | None = None
+    stop_tick: int | None = None
+    interrupted: bool = False
     sum_squares: tuple[float, float] = (0.0, 0.0)
     peaks: tuple[float, float] = (0.0, 0.0)
+    saturated: int = 0
+    faults: int = 0
+    ticks: int = 0  # ticks that ran
+    loop_s: float = 0.0  # wall time of the tick loop
     upload: object = None  # nsklab.host.lab.files.Upload once the lab files are written
+    timeline: Timeline | None = field(default=None, repr=False)
 
     @property
     def complete(self) -> bool:
@@ -73,15 +100,25 @@ class RunResult:
 
     @property
     def norm2(self) -> np.ndarray:
-        if self.errors is not None:
-            return np.sqrt((self.errors**2).sum(axis=0))
         return np.sqrt(np.array(self.sum_squares))
 
     @property
     def max_abs(self) -> np.ndarray:
-        if self.errors is not None:
-            return np.abs(self.errors).max(axis=0) if len(self.errors) else np.zeros(2)
         return np.array(self.peaks)
+
+    @property
+    def status(self) -> str:
+        if self.stop_tick is not None:
+            return f"stopped at tick {self.stop_tick}"
+        return "interrupted" if self.interrupted else "ok"
+
+    @property
+    def row(self) -> dict:
+        """A sweep row's figures, at full precision (`rpl run --json`)."""
+        n1, n2 = (math.sqrt(x) for x in self.sum_squares)
+        return {"norm1": n1, "norm2": n2, "max1": float(self.peaks[0]), "max2": float(self.peaks[1]),
+                "saturated": int(self.saturated), "faults": int(self.faults), "status": self.status,
+                "stop_tick": self.stop_tick, "ticks_tracked": int(self.ticks_tracked)}  # fmt: skip
 
 
 def trajectory_rows(spec: ExperimentSpec, workdir=".") -> tuple[np.ndarray, int, dict]:
@@ -97,94 +134,246 @@ def trajectory_rows(spec: ExperimentSpec, workdir=".") -> tuple[np.ndarray, int,
     return rows, points, {"kind": "file", "file": str(path)}
 
 
-def run(spec: ExperimentSpec, workdir=".", stages=None, progress=None) -> RunResult:
-    """Run `spec` headless; `stages` = (sensor, actuator) lists of tick
-    stages (nsklab.host.core.stages); `progress(done, total)` is called
-    between ticks every PROGRESS_TICKS tracking ticks (a KeyboardInterrupt
-    from it, or from Ctrl-C, ends the run between two ticks with the arm
-    made safe and what was saved kept)."""
-    rows, points, description = trajectory_rows(spec, workdir)
+def shape_key(spec: ExperimentSpec) -> tuple:
+    """What decides a timeline's shape, without building it: specs with the
+    same key run in one batch."""
+    gains = None if spec.gains is None else tuple(n for n, _ in spec.gains)
+    return (spec.traj, spec.amp if spec.traj == "sin" else None, spec.freq if spec.traj == "sin" else None,
+            spec.points, spec.cycles, spec.warmup_cycles, spec.hold, spec.payload_at, gains,
+            tuple(n for n, _ in spec.firmware_settings()), spec.impl)  # fmt: skip
+
+
+def stages_of(spec: ExperimentSpec) -> tuple[list, list]:
+    """Fresh (sensor, actuator) stage objects of `spec`: plant.resolver_noise
+    first (the one resolver noise model), then its declared stages."""
+    sensor, actuator = [], []
+    sigma = spec.plant_settings().get("plant.resolver_noise", 0.0)
+    if sigma:
+        sensor.append(ResolverNoise(float(sigma), seed=spec.seed))
+    for text in spec.stages:
+        stage = parse_stage(text)
+        (sensor if stage.kind == "sensor" else actuator).append(stage)
+    return sensor, actuator
+
+
+def _firmware_set(impl: str, n: int):
+    if impl == "c":
+        from nsklab.firmware.batch import FirmwareBatch
+
+        return FirmwareBatch(n)
+    from nsklab.firmware.reference import ReferenceFirmware
+
+    return FirmwareGroup([ReferenceFirmware() for _ in range(n)])
+
+
+def _arm(spec: ExperimentSpec, rows) -> NSKArm:
     arm = NSKArm(**{k: v for k, v in spec.arm_kwargs().items() if v is not None})
     arm.reset(q=(float(rows[0, 0]), float(rows[0, 1])))
-    session = Session(impl=spec.impl, speed=spec.speed, arm=arm)
-    session.trajectory_info = description
-    fw, ex = session.fw, session.ex
+    return arm
+
+
+def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = False, keep: bool = False,
+              interrupted=None) -> tuple[list[RunResult], dict]:  # fmt: skip
+    """Run `specs` in lock step on one engine; returns their results (in
+    order) and the timing (instance-ticks, wall seconds).
+
+    The specs must share a timeline's shape (:func:`shape_key`; a sweep
+    groups its points so).  `stages`: extra (sensor, actuator) stage lists
+    for a single spec (callables); `records`: keep each instance's record
+    (for its upload and replay); `keep`: per-tick errors and, with
+    spec.keep_estimates, the adaptive estimates; `progress(done, total)` every
+    PROGRESS_TICKS ticks; `interrupted()` true ends the run between two ticks,
+    every instance made safe and what was saved kept (so does Ctrl-C)."""
+    specs = list(specs)
+    n = len(specs)
+    if n < 1:
+        raise InputError("a batch needs at least one experiment")
+    if stages is not None and n != 1:
+        raise InputError("stage objects go with one spec; declare a batch's stages in its specs")
+    made: dict = {}  # one trajectory per distinct (traj, amp, freq, points): a sweep's points share them
+    trajectories = []
+    for s in specs:
+        key = (s.traj, s.amp, s.freq, s.points)
+        if key not in made:
+            made[key] = trajectory_rows(s, workdir)
+        trajectories.append(made[key])
+    timelines = []
+    for s, (rows, points, _) in zip(specs, trajectories):
+        gains = section_5_2_gains() if s.gains is None else s.gains
+        timelines.append(compile_spec(s, rows, points, gains))
+    shapes = {t.shape() for t in timelines}
+    if len(shapes) != 1 or len({s.impl for s in specs}) != 1:
+        raise InputError("a batch's experiments must share the timeline's shape (gains, settings, points, cycles, "
+                         "payload step) and the firmware: group them with shape_key()")  # fmt: skip
+    timeline = timelines[0]
+    arms = [_arm(s, t[0]) for s, t in zip(specs, trajectories)]
+    plant = _plant_set(arms)
+    fw = _firmware_set(specs[0].impl, n)
+    per_stage = [stages_of(s) for s in specs]
     if stages is not None:
-        ex.sensor_stages[:], ex.actuator_stages[:] = stages
-    cycles, flag = spec.cycles, spec.controller_flag
-    total = cycles * points
-    keep = total <= KEEP_TICKS
-    errors = np.empty((total, 2)) if keep else None
-    estimates = {name: np.empty(total) for name in ESTIMATES} if spec.keep_estimates and keep else {}
-    gains = section_5_2_gains() if spec.gains is None else spec.gains
-    stats = {"done": 0, "s1": 0.0, "s2": 0.0, "m1": 0.0, "m2": 0.0}
-    if ex.recorder is not None:
-        ex.recorder.close_when_full = True  # the run never empties the buffer: later ticks cannot be uploaded
-
-    def program():
-        yield from session.set_current_ref()
-        ex.put("VF_controlflag", 99.0)  # every adaptive variable to its VVFF_ default
-        yield Ticks(1)
-        if gains:
-            yield from session.apply_parameters(gains, "addresss.c")
-        for name, value in spec.firmware_settings():
-            ex.put(name, value)
-        ex.load_tables(rows)
-        session.points = points
-        ex.put("VI_PTS", points)
-        ex.put("VF_CYCNUM", float(cycles + spec.warmup_cycles))
-        ex.put("VF_controlflag", float(flag))
-        if spec.payload_at is not None:
-            arm.schedule_payload(spec.payload, at=arm.t + TS + spec.payload_at)
-        ex.put("iSave", -1)  # nothing saved during the warm-up cycles
-        ex.put("VF_csaveflag", -1.0)
-        ex.slave_trigger(1.0)
-        yield Ticks(spec.warmup_cycles * points)
-        ex.put("iSave", int(spec.save_mode))  # save from this tick (a cycle start) on
-        ex.put("VF_csaveflag", float(spec.save_mode))
-        ex.put("k", 0)
-        for n in range(total):
-            yield Ticks(1)
-            e1, e2 = fw["err1"], fw["err2"]
-            if keep:
-                errors[n] = e1, e2
-                for name in estimates:
-                    estimates[name][n] = fw[name]
-            else:
-                stats["s1"] += e1 * e1
-                stats["s2"] += e2 * e2
-                stats["m1"], stats["m2"] = max(stats["m1"], abs(e1)), max(stats["m2"], abs(e2))
-            stats["done"] = n + 1
-            if progress is not None and (n + 1) % PROGRESS_TICKS == 0:
-                progress(n + 1, total)
-        session.keep_saved()
-        yield from session.set_current_ref()
-        ex.slave_trigger(0.0)
-        ex.put("VF_controlflag", 10.0)
-        yield Ticks(1)
-
-    start = time.perf_counter()
-    interrupted = False
+        per_stage[0][0].extend(stages[0])
+        per_stage[0][1].extend(stages[1])
+    recorders = None
+    if records:
+        recorders = []
+        for j in range(n):
+            rec = Recorder(fw.snapshot(j), 0)
+            rec.last_k = 0
+            rec.close_when_full = True  # a headless run never empties the buffer: later ticks cannot be uploaded
+            recorders.append(rec)
+    engine = Engine(fw, plant, [p[0] for p in per_stage], [p[1] for p in per_stage], recorders)
+    saved_start, saved_end = timeline.windows["saved"]
+    total = saved_end - saved_start
+    keep = keep and total <= KEEP_TICKS
+    errors = np.empty((n, total, 2)) if keep else None
+    estimates = {name: np.empty((n, total)) for name in ESTIMATES} if keep and specs[0].keep_estimates else {}
+    sums = np.zeros((n, 2))
+    peaks = np.zeros((n, 2))
+    done = np.zeros(n, dtype=np.int64)
+    active = np.ones(n, dtype=bool)
+    stop_tick: list[int | None] = [None] * n
+    stop_why: list[str | None] = [None] * n
+    frozen: dict[int, tuple] = {}  # j -> (snapshot, saturations, faults, k, save flag) at its stop
+    saved_k = np.zeros(n, dtype=np.int64)
+    saved_flag = np.full(n, np.nan)
+    by_tick = timeline.by_tick()
+    pacer = Pacer(specs[0].speed)
+    was_interrupted = False
+    started = time.perf_counter()
+    tick = 0
     try:
-        session.runner.run(program(), "run")
-    except KeyboardInterrupt:  # between two ticks (the program's progress call) or a Ctrl-C
-        interrupted = True
-        session.runner.cancel_program()
-        session.keep_saved()
-        ex.make_safe_quietly("interrupted")
-    wall = time.perf_counter() - start
-    done = stats["done"]
-    if progress is not None and not interrupted:
-        progress(done, total)
-    if keep:
-        errors = errors[:done]
-        estimates = {name: values[:done] for name, values in estimates.items()}
-    result = RunResult(spec, flag, description, cycles, points, errors, estimates, session.runner.pacer.report(),
-                       wall, session, ticks_tracked=done, interrupted=interrupted,
-                       sum_squares=(stats["s1"], stats["s2"]), peaks=(stats["m1"], stats["m2"]))  # fmt: skip
-    if ex.stopped and not interrupted:
-        result.stopped, result.stop_tick = ex.stopped, ex.stop_tick
-    return result
+        for tick in range(timeline.ticks):
+            if tick == saved_end:  # keep_saved(): what was saved, before Slave_Trigger(0) resets k
+                k, flag = fw.get("k"), fw.get("VF_csaveflag")
+                saved_k[active], saved_flag[active] = k[active], flag[active]
+            for index, _ in by_tick.get(tick, ()):
+                _apply(engine, [t.entries[index][1] for t in timelines], active)
+            if interrupted is not None and interrupted():
+                was_interrupted = True
+                break
+            pacer.wait_for_tick(tick)
+            stopped = engine.tick()
+            if saved_start <= tick < saved_end:
+                i = tick - saved_start
+                e = engine.errors
+                ok = active & ~stopped  # the run's figures read err after the tick: not on a stopping one
+                if ok.all():
+                    sums += e * e
+                    np.maximum(peaks, np.abs(e), out=peaks)
+                else:
+                    sums[ok] += e[ok] * e[ok]
+                    peaks[ok] = np.maximum(peaks[ok], np.abs(e[ok]))
+                done[ok] = i + 1
+                if errors is not None:
+                    errors[:, i] = e
+                    for name in estimates:
+                        estimates[name][:, i] = fw.get(name)
+            newly = stopped & active
+            if newly.any():
+                saturations, faults, k, flag = plant.saturations, fw.faults, fw.get("k"), fw.get("VF_csaveflag")
+                for j in np.flatnonzero(newly):
+                    stop_tick[j], stop_why[j] = tick, f"tick {tick} (t = {tick * TS:.3f} s): {engine.why[j]}"
+                    frozen[j] = (fw.snapshot(j), int(saturations[j]), int(faults[j]))
+                    if saved_start <= tick < saved_end:
+                        saved_k[j], saved_flag[j] = k[j], flag[j]
+                    if recorders is not None:
+                        recorders[j].closed = True  # the run of j ends here, its safety writes recorded
+                active &= ~newly
+                if not active.any():
+                    break
+            if progress is not None and (tick + 1) % PROGRESS_TICKS == 0:
+                progress(tick + 1, timeline.ticks)
+    except KeyboardInterrupt:  # Ctrl-C with no handler installed: between two ticks all the same
+        was_interrupted = True
+    if was_interrupted:
+        k, flag = fw.get("k"), fw.get("VF_csaveflag")
+        running = active & (saved_k == 0)
+        saved_k[running], saved_flag[running] = k[running], flag[running]
+        engine.make_safe(active)
+    loop = time.perf_counter() - started
+    ticks_run = engine.tick_count
+    if progress is not None and not was_interrupted:
+        progress(ticks_run, timeline.ticks)
+    arms = plant.sync()
+    saturations, faults = plant.saturations, fw.faults
+    results = []
+    for j, spec in enumerate(specs):
+        rows, points, description = trajectories[j]
+        if j in frozen:
+            snap, sat, flt = frozen[j]
+            instance_fw = _restored(fw, j, snap)
+        else:
+            sat, flt = int(saturations[j]), int(faults[j])
+            instance_fw = fw.instance(j)
+        sensor, actuator = per_stage[j]
+        mode = save_mode_of(instance_fw, float(saved_flag[j])) if saved_k[j] else None
+        instance = LabInstance(instance_fw, arms[j], recorders[j] if recorders else None, points,
+                               dict(description, points=points), spec.impl,
+                               {"sensor": [declaration(s) for s in sensor],
+                                "actuator": [declaration(s) for s in actuator]},
+                               int(saved_k[j]), mode)  # fmt: skip
+        kept = int(done[j])
+        results.append(RunResult(
+            spec, spec.controller_flag, description, spec.cycles, points,
+            errors[j, :kept] if errors is not None else None,
+            {name: values[j, :kept] for name, values in estimates.items()},
+            pacer.report(), loop, instance, ticks_tracked=kept, stopped=stop_why[j], stop_tick=stop_tick[j],
+            interrupted=was_interrupted and stop_tick[j] is None,
+            sum_squares=(float(sums[j, 0]), float(sums[j, 1])), peaks=(float(peaks[j, 0]), float(peaks[j, 1])),
+            saturated=sat, faults=flt, ticks=ticks_run if stop_tick[j] is None else stop_tick[j] + 1, loop_s=loop,
+            timeline=timelines[j] if n == 1 else None,
+        ))  # fmt: skip
+    return results, {"instances": n, "ticks": ticks_run, "instance_ticks": n * ticks_run, "wall_s": loop,
+                     "firmware_s": engine.spent[0], "plant_s": engine.spent[1]}  # fmt: skip
 
 
-__all__ = ["ESTIMATES", "RunResult", "run", "trajectory_rows"]
+def _plant_set(arms):
+    from nsklab.plant.batch import ArmBatch
+
+    return ArmBatch(arms)
+
+
+def _restored(fw, j: int, snapshot: bytes):
+    """Instance j's firmware as it was at its stop."""
+    if isinstance(fw, FirmwareGroup):
+        member = fw.members[j]
+        copy = type(member)()
+        copy.restore(snapshot)
+        return copy
+    from nsklab.firmware import Firmware
+
+    copy = Firmware()
+    copy.restore(snapshot)
+    return copy
+
+
+def _apply(engine: Engine, inputs: list, active: np.ndarray) -> None:
+    """One timeline entry of every instance (the same target, each its own value)."""
+    first = inputs[0]
+    if isinstance(first, PlantInput):
+        for j, what in enumerate(inputs):
+            if active[j]:
+                engine.set_payload(j, what.value)
+        return
+    mask = None if active.all() else active
+    if first.rows is not None:
+        same = all(x.rows is first.rows for x in inputs)
+        rows = first.rows if same else np.stack([x.rows for x in inputs])
+        engine.apply(HostInput(rows=rows, source=first.source), mask=mask)
+    elif first.copy_from is not None:
+        engine.apply(first, mask=mask)
+    else:
+        values = np.array([x.value for x in inputs], dtype=np.float64)
+        engine.apply(first, values=values, mask=mask)
+
+
+def run(spec: ExperimentSpec, workdir=".", stages=None, progress=None, interrupted=None) -> RunResult:
+    """Run `spec` headless: ``run_batch([spec])[0]``, recorded (for the
+    upload) and with its per-tick errors; `stages` = (sensor, actuator)
+    lists of extra tick stages (nsklab.host.core.stages)."""
+    results, _ = run_batch([spec], workdir, progress=progress, stages=stages, records=True, keep=True,
+                           interrupted=interrupted)  # fmt: skip
+    return results[0]
+
+
+__all__ = ["ESTIMATES", "LabInstance", "RunResult", "run", "run_batch", "shape_key", "stages_of", "trajectory_rows"]

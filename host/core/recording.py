@@ -40,10 +40,17 @@ class HostInput:
     value: float | None = None
     rows: np.ndarray | None = None
     source: str = "program"  # program, key, script, safety, playback
+    copy_from: str | None = None  # a copy: name = the firmware's own `copy_from` (set_current_ref's ref = pos)
 
     @classmethod
     def write(cls, name: str, value, source: str = "program") -> HostInput:
         return cls(name=name, value=value, source=source)
+
+    @classmethod
+    def copy(cls, name: str, source_name: str, source: str = "program") -> HostInput:
+        """PutFloat(name, GetFloat(source_name)): the value is the firmware's
+        own when it is applied (recorded as the plain write it became)."""
+        return cls(name=name, copy_from=source_name, source=source)
 
     @classmethod
     def tables(cls, rows, source: str = "program") -> HostInput:
@@ -54,6 +61,8 @@ def apply_input(fw, host_input: HostInput) -> None:
     """The one place a host input reaches a firmware (between ticks)."""
     if host_input.rows is not None:
         load_rows(fw, host_input.rows)
+    elif host_input.copy_from is not None:
+        fw[host_input.name] = float(fw[host_input.copy_from])
     else:
         fw[host_input.name] = host_input.value
 

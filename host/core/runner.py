@@ -16,10 +16,11 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from nsklab.firmware import InputError
 from nsklab.host.core.executive import TS, Executive, Pacer, RunStopped
 
 
-class RPLError(RuntimeError):
+class RPLError(InputError, RuntimeError):
     """An RPL procedure could not go on; the message says what to do."""
 
 

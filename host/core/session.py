@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import threading
 
-from nsklab.firmware import TS, Firmware, FirmwareLike
+from nsklab.firmware import TS, Firmware, FirmwareLike, InputError
 from nsklab.host.core.controllers import (
     FLAG_NAMES,
     KEY_F1,
@@ -26,7 +26,7 @@ from nsklab.host.core.controllers import (
     flag_name,
 )
 from nsklab.host.core.executive import Executive, Pacer
-from nsklab.host.core.recording import save_mode_of
+from nsklab.host.core.recording import HostInput, save_mode_of
 from nsklab.host.core.runner import RPLError, Runner, Ticks, Until, seconds
 from nsklab.plant import NSKArm
 
@@ -39,7 +39,7 @@ def make_firmware(impl: str = "c") -> FirmwareLike:
         from nsklab.firmware.reference import ReferenceFirmware
 
         return ReferenceFirmware()
-    raise ValueError(f"unknown firmware implementation {impl!r}: c or reference")
+    raise InputError(f"unknown firmware implementation {impl!r}: c or reference")
 
 
 class Session:
@@ -64,6 +64,21 @@ class Session:
     def fw(self) -> FirmwareLike:
         return self.ex.fw
 
+    @property
+    def arm(self) -> NSKArm:
+        return self.ex.arm
+
+    @property
+    def recorder(self):
+        return self.ex.recorder
+
+    @property
+    def stage_descriptions(self) -> dict:
+        from nsklab.host.core.stages import declaration
+
+        return {"sensor": [declaration(s) for s in self.ex.sensor_stages],
+                "actuator": [declaration(s) for s in self.ex.actuator_stages]}  # fmt: skip
+
     def say(self, text: str) -> None:
         self.runner.say(text)
 
@@ -80,7 +95,7 @@ class Session:
             return "F12: save trigger (at the cycle end: controller VF_controlflag1, save mode VF_csaveflag1, 7 cycles)"
         if code in (KEY_INACTIVE, KEY_STAY, KEY_ZERO):
             return self.end_run(code)
-        raise ValueError(f"no key with code {code}")
+        raise InputError(f"no key with code {code}")
 
     def keep_saved(self) -> None:
         """Remember how much was saved: Slave_Trigger(0) and the stop modes
@@ -117,8 +132,10 @@ class Session:
         yield seconds(s)
 
     def set_current_ref(self):
-        self.ex.put("ref1", float(self.ex.arm.counts()[0]))
-        self.ex.put("ref2", float(self.ex.arm.counts()[1]))
+        """Rpl.c's set_current_ref(): ref = pos, the counts the DSP saw on its
+        last tick (after the sensor stages), not the arm's true angle."""
+        self.ex.submit(HostInput.copy("ref1", "pos1"))
+        self.ex.submit(HostInput.copy("ref2", "pos2"))
         yield Ticks(0)
 
     def go_point(self, timeout: float = 10.0):

@@ -10,22 +10,22 @@ Names (``rpl run --list-parameters`` prints them all):
     ``plant.drive.<field>`` (t2c_1, tau1_max, ...), and
     ``plant.lugre.link1.<fc|fs|ws|beta0|beta1|beta2>`` (and ``link2``), the
     plant's friction parameters whatever its model takes from them;
-  - the experiment itself: ``controller``, ``traj``, ``payload``,
-    ``friction``, ``cycles``, ``save_mode``.
+  - the experiment itself: the options of `rpl run` by the same names
+    (``controller``, ``traj``, ``amp``, ``cycles``, ``warmup``, ``save`` ...).
+Each is a row of the one parameter table (nsklab.host.core.parameters):
+unit, range, default, doc.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 import numbers
 from dataclasses import dataclass
 
-from nsklab.firmware import VARIABLES, FirmwareError
-from nsklab.firmware._common import checked_value
+from nsklab.firmware import VARIABLES, InputError
 from nsklab.host.core.controllers import controller_flag
-from nsklab.host.core.executive import Pacer
-from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, MODELS, ArmParameters, DriveParameters, LuGreParameters
+from nsklab.host.core.parameters import EXPERIMENT, MAX_CYCLES, PARAMETERS, canonical, checked
+from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, ArmParameters, DriveParameters, LuGreParameters
 
 # Section 5.2's gains and initial estimates, as an addresss.c gives them.
 SECTION_5_2 = {
@@ -43,10 +43,6 @@ _SCALARS = {v.name: v for v in VARIABLES if v.count == 1}
 _ARM_FIELDS = tuple(f.name for f in dataclasses.fields(ArmParameters))
 _DRIVE_FIELDS = tuple(f.name for f in dataclasses.fields(DriveParameters))
 _LUGRE_FIELDS = tuple(f.name for f in dataclasses.fields(LuGreParameters))
-MAX_CYCLES = 2**24  # VF_CYCNUM is a float32: whole numbers are exact up to 2^24
-
-_EXPERIMENT_FIELDS = {"controller", "traj", "payload", "friction", "cycles", "save_mode"}
-_PLANT_SCALARS = {"plant.payload": "payload", "plant.payload_at": "payload_at"}
 
 
 def section_5_2_gains() -> tuple[tuple[str, float], ...]:
@@ -59,56 +55,18 @@ def section_5_2_gains() -> tuple[tuple[str, float], ...]:
 
 
 def parameter_names() -> list[tuple[str, str]]:
-    """Every name `--set` takes, with what it is (default or kind)."""
-    rows = [(name, f"experiment: {what}") for name, what in (
-        ("controller", "PD, CT, AC, ACS, ACD, CTL or a controlflag number"), ("traj", "sin, circle or a traj.tra"),
-        ("payload", "kg at the end effector"), ("friction", "plant friction model: " + ", ".join(MODELS)),
-        ("cycles", "saved cycles"), ("save_mode", "save mode 0-18"))]  # fmt: skip
-    arm, drive = ArmParameters(), DriveParameters()
-    rows += [(f"plant.{n}", f"plant rigid body, default {getattr(arm, n):g}") for n in _ARM_FIELDS]
-    rows += [("plant.payload", "kg, default 0"), ("plant.payload_at", "s into the run, default: from the start")]
-    rows += [("plant.substeps", "integrator sub-steps per tick, default 1"),
-             ("plant.resolver_noise", "counts (standard deviation), default 0")]  # fmt: skip
-    rows += [(f"plant.drive.{n}", f"drive, default {getattr(drive, n):g}") for n in _DRIVE_FIELDS]
-    for link, p in (("link1", LUGRE_LINK1), ("link2", LUGRE_LINK2)):
-        rows += [(f"plant.lugre.{link}.{n}", f"plant friction, default {getattr(p, n):g}") for n in _LUGRE_FIELDS]
-    kinds = {"f": "float32", "i": "int32", "u": "uint32"}
-    rows += [(v.name, f"firmware {kinds[v.kind]}, initial {v.initial:g}") for v in _SCALARS.values()]
-    return rows
+    """Every name `--set` takes, with what it is (the parameter table's doc)."""
+    return [(p.name, f"{p.doc} [{p.unit}], {p.range_text}, default {p.default_text}") for p in PARAMETERS.values()]
 
 
-def _finite(name: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(float(value)):
-        raise ValueError(f"{name} takes a finite number, got {value!r}")
-    return float(value)
+def checked_setting(name: str, value):
+    """`value` as `name` will take it, or an InputError naming both (the
+    parameter table's one check)."""
+    return checked(name, value)
 
 
-def checked_setting(name: str, value) -> float:
-    """`value` as `name` will take it, or a ValueError naming both."""
-    if name in _SCALARS:
-        try:
-            return checked_value(_SCALARS[name], value)
-        except (TypeError, FirmwareError) as exc:
-            raise ValueError(str(exc)) from None
-    if not name.startswith("plant."):
-        from nsklab.firmware._common import unknown_name
-
-        raise ValueError(str(unknown_name(name, [n for n, _ in parameter_names()]).args[0]).replace(
-            "no firmware variable", "no parameter"))  # fmt: skip
-    parts = name.split(".")
-    if name == "plant.substeps":
-        if (isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value)
-                or value != int(value) or not 1 <= value <= 1024):  # fmt: skip
-            raise ValueError(f"plant.substeps takes a whole number from 1 to 1024, got {value!r}")
-        return int(value)
-    known = (
-        (len(parts) == 2 and parts[1] in (*_ARM_FIELDS, "resolver_noise"))
-        or (len(parts) == 3 and parts[1] == "drive" and parts[2] in _DRIVE_FIELDS)
-        or (len(parts) == 4 and parts[1] == "lugre" and parts[2] in ("link1", "link2") and parts[3] in _LUGRE_FIELDS)
-    )
-    if not known:
-        raise ValueError(f"no plant parameter {name!r} (rpl run --list-parameters lists them)")
-    return _finite(name, value)
+def _default(name: str):
+    return PARAMETERS[name].default
 
 
 @dataclass(frozen=True)
@@ -122,58 +80,51 @@ class ExperimentSpec:
     and plant.* parameters (see the module docstring).
     """
 
-    controller: str | int = "ACD"
-    traj: str = "sin"
-    amp: float = 0.8
-    freq: float = 0.2
-    cycles: int = 6
-    warmup_cycles: int = 0
-    save_mode: int = 5
-    points: int | None = None  # VI_PTS of a traj.tra file (None: its traj.tra.json, else Rpl.c's 2000)
-    payload: float = 0.0
-    payload_at: float | None = None
-    friction: str = "lugre"
+    controller: str | int = _default("controller")
+    traj: str = _default("traj")
+    amp: float = _default("amp")
+    freq: float = _default("freq")
+    cycles: int = _default("cycles")
+    warmup_cycles: int = _default("warmup")
+    save_mode: int = _default("save")
+    points: int | None = _default("points")  # VI_PTS of a traj.tra file (None: its traj.tra.json, else Rpl.c's)
+    payload: float = _default("payload")
+    payload_at: float | None = _default("payload_at")  # s from the start of the saved cycles
+    friction: str = _default("friction")
     gains: tuple[tuple[str, float], ...] | None = None
     settings: tuple[tuple[str, float], ...] = ()
-    speed: float | None = None
-    seed: int | None = 0  # the resolver noise generator's seed: the same spec gives the same bits
-    impl: str = "c"
+    speed: float | None = _default("speed")
+    seed: int = _default("seed")  # the resolver noise generator's seed: the same spec gives the same bits
+    impl: str = _default("impl")
     keep_estimates: bool = False
+    hold: float = _default("hold")  # s the arm is held after tracking
+    stages: tuple[str, ...] = ()  # tick stages by declaration (nsklab.host.core.stages.parse_stage)
+    raw_controller: bool = False  # a controlflag number no law has, written as the DSP would take it
 
     def __post_init__(self):
-        controller_flag(self.controller)
-        for name in ("cycles", "warmup_cycles", "save_mode"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-                raise ValueError(f"{name} must be a whole number, got {value!r}")
-        if not (1 <= self.cycles and 0 <= self.warmup_cycles and self.cycles + self.warmup_cycles <= MAX_CYCLES):
-            raise ValueError(
-                f"cycles must be 1 to {MAX_CYCLES} in all (VF_CYCNUM is a float32), warmup_cycles >= 0; "
-                f"got {self.cycles}, {self.warmup_cycles}"
-            )
-        if self.points is not None and (isinstance(self.points, bool) or not isinstance(self.points, numbers.Integral)
-                                        or not 2 <= self.points <= 2503):  # fmt: skip
-            raise ValueError(f"points must be a whole number 2-2503 (the firmware's tables), got {self.points!r}")
-        if not 0 <= self.save_mode <= 18:
-            raise ValueError(f"save mode must be 0-18, got {self.save_mode}")
-        if self.friction not in MODELS:
-            raise ValueError(f"unknown friction model {self.friction!r}; choose one of {', '.join(MODELS)}")
-        _finite("amp", self.amp)
-        _finite("freq", self.freq)
-        if _finite("payload", self.payload) < 0:
-            raise ValueError(f"payload must be >= 0 kg, got {self.payload!r}")
-        if self.payload_at is not None and _finite("payload_at", self.payload_at) < 0:
-            raise ValueError(f"payload_at must be >= 0 s, got {self.payload_at!r}")
-        if self.speed is not None:
-            Pacer(self.speed)  # the executive's bounds: one check
-        if self.impl not in ("c", "reference"):
-            raise ValueError(f"unknown firmware implementation {self.impl!r}: c or reference")
+        for p in EXPERIMENT:
+            value = getattr(self, p.field)
+            if p.kind == "int" and not (value is None and p.optional):
+                if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+                    raise InputError(f"{p.name} must be a whole number, got {value!r}")
+            checked(p.name, value)
+        controller_flag(self.controller, raw=self.raw_controller)
+        if self.cycles + self.warmup_cycles > MAX_CYCLES:
+            raise InputError(f"cycles + warmup must be at most {MAX_CYCLES} (VF_CYCNUM is a float32)")
         for name, value in self.settings:
-            checked_setting(name, value)
+            checked(name, value)
         for name, value in self.gains or ():
             if name not in _SCALARS:
-                raise ValueError(f"gains: no firmware variable {name!r}")
-            checked_setting(name, value)
+                raise InputError(f"gains: no firmware variable {name!r}")
+            checked(name, value)
+        if not isinstance(self.stages, tuple):
+            raise InputError(f"stages is a tuple of declarations, got {self.stages!r}")
+        from nsklab.host.core.stages import parse_stage
+
+        for text in self.stages:
+            parse_stage(text)
+        if self.payload_at is not None or self.payload:
+            self.arm_parameters().with_payload(self.payload)  # a payload the arm can take
 
     # -- building ------------------------------------------------------------------------
     def with_settings(self, pairs) -> ExperimentSpec:
@@ -181,12 +132,12 @@ class ExperimentSpec:
         everything else (checked) into `settings`, later pairs winning."""
         fields, settings = {}, dict(self.settings)
         for name, value in pairs:
-            if name in _EXPERIMENT_FIELDS:
-                fields[name] = value
-            elif name in _PLANT_SCALARS:
-                fields[_PLANT_SCALARS[name]] = _finite(name, value)
+            name = canonical(name)
+            p = PARAMETERS[name]
+            if p.field is not None:
+                fields[p.field] = checked(name, value)
             else:
-                settings[name] = checked_setting(name, value)
+                settings[name] = checked(name, value)
         return dataclasses.replace(self, settings=tuple(settings.items()), **fields)
 
     @property
@@ -198,6 +149,11 @@ class ExperimentSpec:
 
     def plant_settings(self) -> dict[str, float]:
         return {n: v for n, v in self.settings if n.startswith("plant.")}
+
+    def arm_parameters(self) -> ArmParameters:
+        """The rigid body of this experiment (before any payload)."""
+        plant = self.plant_settings()
+        return ArmParameters(**{n: plant[f"plant.{n}"] for n in _ARM_FIELDS if f"plant.{n}" in plant})
 
     def arm_kwargs(self) -> dict:
         """NSKArm(**kwargs) of this experiment (payload_at aside: it is a schedule)."""
@@ -215,6 +171,4 @@ class ExperimentSpec:
             "drive": DriveParameters(**{**dataclasses.asdict(DriveParameters()), **drive}) if drive else None,
             "lugre": tuple(links),
             "payload": self.payload if self.payload_at is None else 0.0,
-            "resolver_noise": float(plant.get("plant.resolver_noise", 0.0)),
-            "seed": self.seed,
         }

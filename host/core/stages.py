@@ -14,16 +14,25 @@ the plant got), so a replay re-applies it; ``describe(stage)`` names a stage
 in the sidecar.
 
 The stages below are the faults and disturbances a sweep or an
-identification run needs; any callable of the same form works.
+identification run needs; any callable of the same form works.  A stage of
+this module is also data: its declaration ``ResolverOffset(link=1,
+counts=1000)`` (its repr, :func:`declaration`) makes it again
+(:func:`parse_stage`), so a spec, a sweep's worker, a sidecar and a replay
+carry stages as text.  The resolver has one noise model, :class:`ResolverNoise`
+(``plant.resolver_noise`` is that stage, first in the sensor list).
 """
 
 from __future__ import annotations
 
+import ast
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from dataclasses import fields as dataclasses_fields
 
 import numpy as np
+
+from nsklab.firmware import InputError
 
 Stage = Callable[[int, int, int], tuple[int, int]]
 
@@ -36,22 +45,24 @@ def describe(stage) -> str:
 
 def _link(link: int) -> int:
     if link not in (1, 2):
-        raise ValueError(f"link must be 1 or 2, got {link!r}")
+        raise InputError(f"link must be 1 or 2, got {link!r}")
     return link
 
 
 @dataclass
 class ResolverNoise:
     """Gaussian noise of `sigma` counts on both resolvers, seeded: the same
-    seed gives the same noise at any pacing."""
+    seed gives the same noise at any pacing.  pos + round(n), n ~ N(0, sigma)
+    a resolver and a tick, drawn (link 1, link 2) from one generator."""
 
+    kind = "sensor"
     sigma: float
     seed: int = 0
     _rng: np.random.Generator = field(init=False, repr=False)
 
     def __post_init__(self):
         if not (math.isfinite(self.sigma) and self.sigma >= 0):
-            raise ValueError(f"ResolverNoise: sigma must be >= 0 counts, got {self.sigma!r}")
+            raise InputError(f"ResolverNoise: sigma must be >= 0 counts, got {self.sigma!r}")
         self._rng = np.random.default_rng(self.seed)
 
     def __call__(self, tick: int, pos1: int, pos2: int) -> tuple[int, int]:
@@ -63,6 +74,7 @@ class ResolverNoise:
 class ResolverOffset:
     """A constant offset of `counts` on one resolver from tick `start` on."""
 
+    kind = "sensor"
     link: int
     counts: int
     start: int = 0
@@ -80,6 +92,7 @@ class ResolverOffset:
 class StuckResolver:
     """One resolver freezes at its value of tick `start` (a lost signal)."""
 
+    kind = "sensor"
     link: int
     start: int = 0
     _held: int | None = field(default=None, init=False, repr=False)
@@ -100,6 +113,7 @@ class DacGain:
     """A drive whose gain is off by `gain` (u -> round(gain u)) on one link,
     from tick `start` on: a mis-scaled D/A or driver."""
 
+    kind = "actuator"
     link: int
     gain: float
     start: int = 0
@@ -107,7 +121,7 @@ class DacGain:
     def __post_init__(self):
         _link(self.link)
         if not math.isfinite(self.gain):
-            raise ValueError(f"DacGain: gain must be finite, got {self.gain!r}")
+            raise InputError(f"DacGain: gain must be finite, got {self.gain!r}")
 
     def __call__(self, tick: int, u1: int, u2: int) -> tuple[int, int]:
         if tick < self.start:
@@ -122,6 +136,7 @@ class DacExcitation:
     """Adds a table of D/A counts, one row (du1, du2) per tick from tick
     `start` on (identification excitation; zero after the table ends)."""
 
+    kind = "actuator"
     table: tuple[tuple[int, int], ...]
     start: int = 0
 
@@ -134,3 +149,54 @@ class DacExcitation:
 
     def __repr__(self) -> str:
         return f"DacExcitation({len(self.table)} ticks from tick {self.start})"
+
+
+DECLARABLE = {cls.__name__: cls for cls in (ResolverNoise, ResolverOffset, StuckResolver, DacGain)}
+"""The stages a declaration can name."""
+MAX_DECLARATION = 1000  # characters
+
+
+def declaration(stage) -> str:
+    """The text that makes `stage` again (its repr: ``ResolverOffset(link=1, counts=1000, start=0)``)."""
+    return repr(stage) if type(stage).__name__ in DECLARABLE else describe(stage)
+
+
+def parse_stage(text: str):
+    """A stage from its declaration ``Name(field=value, ...)``; InputError
+    (one line naming the text) for anything else."""
+    from nsklab.firmware import InputError
+
+    if not isinstance(text, str) or len(text) > MAX_DECLARATION:
+        raise InputError(f"a stage is declared as Name(field=value, ...) in at most {MAX_DECLARATION} characters")
+    try:
+        tree = ast.parse(text.strip(), mode="eval").body
+    except SyntaxError:
+        tree = None
+    if isinstance(tree, ast.Name):
+        tree = ast.Call(func=tree, args=[], keywords=[])
+    if not isinstance(tree, ast.Call) or not isinstance(tree.func, ast.Name) or tree.args:
+        raise InputError(
+            f"stage {text!r}: declare it as Name(field=value, ...), e.g. ResolverOffset(link=1, counts=1000)"
+        )
+    cls = DECLARABLE.get(tree.func.id)
+    if cls is None:
+        raise InputError(f"stage {text!r}: no stage {tree.func.id!r}; the stages are {', '.join(DECLARABLE)}")
+    kwargs = {}
+    for kw in tree.keywords:
+        try:
+            kwargs[kw.arg] = ast.literal_eval(kw.value)
+        except ValueError:
+            raise InputError(f"stage {text!r}: {kw.arg} takes a number") from None
+    fields = {f.name for f in dataclasses_fields(cls) if f.init}
+    unknown = set(kwargs) - fields
+    if unknown or None in kwargs:
+        raise InputError(f"stage {text!r}: {cls.__name__} takes {', '.join(sorted(fields))}")
+    for name, value in kwargs.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise InputError(f"stage {text!r}: {name} takes a finite number, got {value!r}")
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:
+        raise InputError(f"stage {text!r}: {exc}") from None
+    except ValueError as exc:
+        raise InputError(f"stage {text!r}: {exc}") from None

@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from nsklab.firmware import C2R, TS
+from nsklab.firmware import C2R, TS, InputError
 from nsklab.host.identify.lab import savgol
 from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, ArmParameters
 from nsklab.plant.arm import kinetic_gradient, mass_terms
@@ -153,7 +153,7 @@ class _Windows:
         self.a = np.arange(h, n - h - WINDOW_TICKS, STRIDE_TICKS)
         self.b = self.a + WINDOW_TICKS
         if len(self.a) < 10:
-            raise ValueError(f"the log holds {n} records: too short for the windows ({WINDOW_TICKS} ticks)")
+            raise InputError(f"the log holds {n} records: too short for the windows ({WINDOW_TICKS} ticks)")
         cum_tau = np.vstack([np.zeros(2), np.cumsum(tau * TS, axis=0)])  # int_0^t_n tau
         self.impulse = cum_tau[self.b] - cum_tau[self.a]
         self.displacement = q[self.b] - q[self.a]

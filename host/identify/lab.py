@@ -18,14 +18,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nsklab.firmware import C2R, T2C, TS, Firmware
+from nsklab.firmware import C2R, PTS, T2C, TS, Firmware
 from nsklab.host.core.executive import Executive
+from nsklab.host.core.recording import HostInput
 from nsklab.host.core.spec import section_5_2_gains
 from nsklab.host.core.stages import ResolverNoise
-from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, NSKArm
-from nsklab.traj import load_rows
+from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, ArmParameters, NSKArm
 
-NOMINAL_J = (3.4 + 2 * 0.3, 0.4)
+_NOMINAL = ArmParameters()
+NOMINAL_J = (_NOMINAL.p1 + 2 * _NOMINAL.p3, _NOMINAL.p2)
 """kg m^2: each link's own inertia with the other at q2 = 0 (p1 + 2 p3, p2),
 the nominal values the seed's identification divides by."""
 
@@ -117,18 +118,18 @@ def open_loop(ex: Executive, link: int, torque, ticks: int) -> Log:
 def constant_velocity(ex: Executive, link: int, velocity: float, seconds: float) -> Log:
     """The firmware's PD tracking q_d = v t on link `link` (the other at 0) for
     `seconds`, from where the link is; logs counts and the PD's torque."""
-    rows = int(min(2503, round(seconds / TS)))
+    rows = int(min(PTS, round(seconds / TS)))
     start = ex.fw["qq1" if link == 1 else "qq2"] * C2R  # from where the link is
     table = np.zeros((rows, 6), dtype=np.float32)
     table[:, link - 1] = start + velocity * np.arange(rows) * TS
     table[:, link + 1] = velocity
-    load_rows(ex.fw, table)
+    ex.load_tables(table)  # host inputs, recorded, between ticks: no direct firmware writes
     counts = _Counts()
     ex.sensor_stages.append(counts)
-    ex.fw["VI_PTS"] = rows
-    ex.fw["VF_CYCNUM"] = 1.0
-    ex.fw["i"] = 0
-    ex.fw["Host_Trigger"] = 1.0
+    ex.put("VI_PTS", rows)
+    ex.put("VF_CYCNUM", 1.0)
+    ex.put("i", 0)
+    ex.slave_trigger(1.0)
     applied = []
     try:
         for _ in range(rows - 1):
@@ -136,14 +137,14 @@ def constant_velocity(ex: Executive, link: int, velocity: float, seconds: float)
             applied.append(u[link - 1])
     finally:
         ex.sensor_stages.remove(counts)
-        ex.fw["Host_Trigger"] = 0.0
-        ex.fw["ref1"], ex.fw["ref2"] = float(ex.fw["qq1"]), float(ex.fw["qq2"])
+        ex.slave_trigger(0.0)
+        _hold_here(ex)
     c = np.array(counts.counts, dtype=np.float64)
     return Log(link, c[: len(applied), link - 1] * C2R, np.array(applied, dtype=np.float64) / T2C[link - 1],
                c[: len(applied), 2 - link] * C2R)  # fmt: skip
 
 
-NOMINAL_COUPLING = 0.4 + 0.3  # kg m^2: M12 = p2 + p3 cos q2 at q2 = 0, nominal
+NOMINAL_COUPLING = _NOMINAL.p2 + _NOMINAL.p3  # kg m^2: M12 = p2 + p3 cos q2 at q2 = 0, nominal
 
 
 def friction_of(log: Log, window: int = 41) -> tuple[np.ndarray, np.ndarray]:
@@ -198,8 +199,14 @@ def derivatives(q: np.ndarray, window: int = 41, order: int = 3) -> tuple[np.nda
     return out[0], out[1]
 
 
+def _hold_here(ex: Executive) -> None:
+    """set_current_ref(): ref = pos, what the DSP saw (host inputs before the next tick)."""
+    ex.submit(HostInput.copy("ref1", "pos1"))
+    ex.submit(HostInput.copy("ref2", "pos2"))
+
+
 def settle(ex: Executive, seconds: float = 1.5) -> None:
     """Hold both links where they are (PID) until the arm is at rest again."""
-    ex.fw["ref1"], ex.fw["ref2"] = float(ex.fw["qq1"]), float(ex.fw["qq2"])
+    _hold_here(ex)
     for _ in range(int(round(seconds / TS))):
         ex.tick()

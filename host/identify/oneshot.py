@@ -40,11 +40,11 @@ from pathlib import Path
 
 import numpy as np
 
-from nsklab.firmware import TS
+from nsklab.firmware import SAVE_GUARD, SAVE_LAYOUTS, TS, InputError
 from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
 from nsklab.traj import Trajectory, write_tra
 
-POINTS = 2340  # ceil(0x7ff0 / 14): the records save mode 0 holds
+POINTS = -(-SAVE_GUARD // len(SAVE_LAYOUTS[0]))  # ceil(0x7ff0 / 14) = 2340: the records save mode 0 holds
 SWEEP_SECONDS, SWEEP_STOP_SECONDS, SWEEP_FROM, SWEEP_TO = 1.0, 0.15, 0.15, 4.0  # the velocities: times ws
 FAST_VELOCITY = 2.5  # rad/s
 KP_TIMES, KD_TIMES = 4.0, 2.0  # the experiment's gains: Section 5.2's times these
@@ -97,7 +97,7 @@ def run_experiment(out, lugre=None, noise: float = 0.0, seed: int = 0, controlle
     from nsklab.traj.atomic import write_text
 
     if save_mode not in SAVE_MODES:
-        raise ValueError(f"save mode {save_mode}: oneshot saves in mode 0 or 6 (they log err, dq and u)")
+        raise InputError(f"save mode {save_mode}: oneshot saves in mode 0 or 6 (they log err, dq and u)")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     # the lab files of the experiment, as the lab would leave them beside the log: the table, the

@@ -152,6 +152,9 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
             lines.append(f"{'arm':6} {name:>9} {'':>12} {e.value:12.5g} {'+-' + format(e.ci95, '.3g'):>12}{flag}")
             doc["rigid"][name] = {"value": e.value, "ci95": _finite(e.ci95), "unit": "kg m^2",
                                   "identifiable": e.identifiable}  # fmt: skip
+    lines += [f"note: {n}" for n in notes]  # what was read how (aaa.c against the log's columns): said here too
+    if out is None:
+        lines.append("nothing written (give --out DIR for identified.json, identified.md and the figures)")
     table = "\n".join(lines)
     written = []
     if out is not None:
@@ -163,8 +166,8 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
               f"{result.windows} windows of {joint.WINDOW_TICKS} ticks, a Savitzky-Golay filter of "
               f"{result.filter_ticks} ticks (the log's noise: {result.noise_counts:.2f} counts rms about a local "
               "cubic). The intervals are statistical only (the filter's bias is not in them); a parameter whose "
-              f"half-width exceeds {100 * joint.IDENTIFIABLE:g} % of its value is flagged as poorly identifiable.",
-              *(f"- {n}" for n in notes)]  # fmt: skip
+              f"half-width exceeds {100 * joint.IDENTIFIABLE:g} % of its value is flagged as poorly "
+              "identifiable."]  # fmt: skip
         write_text(out / "identified.md", "\n".join(md) + "\n")
         written = ["identified.json", "identified.md", *_oneshot_figures(out, result, links)]
     return table, written

@@ -105,7 +105,8 @@ def breakaway(new_bench, link: int, repeats: int = 1) -> tuple[Estimate, dict]:
 def stribeck_velocity(ex, link: int, fc: float, beta2: float, fs: float) -> tuple[Estimate, dict]:
     velocities = np.geomspace(0.02, 0.6, 10)
     kp, kd = f"VF_kp{link}", f"VF_kd{link}"
-    ex.fw[kp], ex.fw[kd] = ex.fw[kp] * SLOW_STIFFER, ex.fw[kd] * math.sqrt(SLOW_STIFFER)  # no stick-slip
+    ex.put(kp, ex.fw[kp] * SLOW_STIFFER)  # stiffer: no stick-slip (host inputs, recorded)
+    ex.put(kd, ex.fw[kd] * math.sqrt(SLOW_STIFFER))
     steady = []
     for v in velocities:
         for sign in (1.0, -1.0):

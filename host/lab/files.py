@@ -62,6 +62,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nsklab.firmware import OUTPUT_WORDS, SAVE_LAYOUTS, T2C, TS, FirmwareLike, checked_input
+from nsklab.host.core.parameters import SAVE_MODE_RANGE
 from nsklab.host.core.recording import save_mode_of
 from nsklab.traj import LabFileError, parse_tra, read_tra, tra_text, write_tra
 from nsklab.traj.atomic import write_generation, write_text
@@ -423,7 +424,7 @@ def upload(fw, path="aaact.c", reference="aaaref.c", points: int | None = None) 
 def parse_upload(text: str, mode: int, name: str = "aaact.c") -> dict[str, np.ndarray]:
     """Named float64 columns of an aaact.c text saved in `mode`."""
     if mode not in SAVE_MODES:
-        raise LabFileError(f"{name}: save mode {mode} is unknown (0-18)")
+        raise LabFileError(f"{name}: save mode {mode} is unknown ({SAVE_MODE_RANGE})")
     columns = upload_columns(mode)
     rows = []
     for number, line in enumerate(text.splitlines(), start=1):

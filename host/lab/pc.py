@@ -29,12 +29,11 @@ import numpy as np
 from nsklab import traj
 from nsklab.firmware import T2C, Firmware, build_info, write_address_c
 from nsklab.host.core.controllers import FLAG_NAMES
-from nsklab.host.core.experiment import RunResult, run
+from nsklab.host.core.experiment import RPL_NPTS, RunResult, run
 from nsklab.host.core.recording import Recorder
 from nsklab.host.core.runner import seconds
 from nsklab.host.core.session import Session
 from nsklab.host.core.spec import SECTION_5_2, ExperimentSpec
-from nsklab.host.core.stages import describe
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import emulator_version, record_bytes, record_name, sidecar_name
 from nsklab.plant import NSKArm
@@ -78,7 +77,7 @@ class LabPC(Session):
         self.experiment: labfiles.Experiment | None = None
         self.uploads: list[labfiles.Upload] = []
         self.background_uploads = False  # the shell writes uploads off the executive thread
-        self.npts, self.nstay = 2000, 0  # Rpl.c's nPts (2000: the circle's 4 s) and nStayPts
+        self.npts, self.nstay = RPL_NPTS, 0  # Rpl.c's nPts (2000: the circle's 4 s) and nStayPts
 
     def path(self, name) -> Path:
         """`name` in the working folder; a name that leads outside it (an
@@ -191,12 +190,12 @@ class LabPC(Session):
 def sidecar_info(session: Session, data: labfiles.SavedData, name, reference) -> dict:
     """The upload's sidecar: what aaact.c itself cannot say."""
     fw = session.fw
-    arm = session.ex.arm
+    arm = session.arm
     columns = labfiles.upload_columns(data.mode)
     scale = {c: 1.0 for c in columns}
     if data.mode == 0:
         scale.update({"VF_z01/t2c_1": 1 / T2C[0], "VF_z02/t2c_2": 1 / T2C[1]})
-    actions = session.ex.recorder.actions if session.ex.recorder else []
+    actions = session.recorder.actions if session.recorder else []
     flags = sorted({float(fw["VF_controlflag"])} | {float(v) for _, n, v, _ in actions if n == "VF_controlflag"})
     return {
         "upload": os.path.basename(os.fspath(name)),
@@ -216,13 +215,9 @@ def sidecar_info(session: Session, data: labfiles.SavedData, name, reference) ->
             "substeps": arm.substeps,
             "payload_kg": arm.payload,
             "p": [arm.params.p1, arm.params.p2, arm.params.p3],
-            "resolver_noise_counts": arm.resolver_noise,
         },
         "firmware": {"implementation": session.impl, **build_info()},
-        "stages": {
-            "sensor": [describe(stage) for stage in session.ex.sensor_stages],
-            "actuator": [describe(stage) for stage in session.ex.actuator_stages],
-        },
+        "stages": session.stage_descriptions,
         "emulator_version": emulator_version(),
         "record_file": os.path.basename(record_name(name)),
         "record_sha256": None,
@@ -246,7 +241,7 @@ def capture_upload(session: Session, name="aaact.c", reference="aaaref.c") -> Pe
         data = labfiles.capture(fw, session.points, k=session.saved_k, mode=session.saved_mode)
     else:
         data = labfiles.capture(fw, session.points)
-    recorder = session.ex.recorder.frozen() if session.ex.recorder is not None else None
+    recorder = session.recorder.frozen() if session.recorder is not None else None
     return PendingUpload(data, recorder, sidecar_info(session, data, name, reference))
 
 
@@ -367,11 +362,39 @@ def write_run_files(result: RunResult, path="aaact.c", reference=None) -> labfil
     it, the sidecar and the record), as the lab's Upload_Table1() wrote it."""
     reference = Path(path).with_name("aaaref.c") if reference is None else reference
     pending = capture_upload(result.session, os.fspath(path), os.fspath(reference))
+    pending.info["result"] = result.row  # the run's figures at full precision, as rpl run --json gives them
+    pending.info["experiment"] = spec_data(result.spec)
     result.upload = write_or_rescue(pending, path, reference)
     return result.upload
 
 
-def run_in_workdir(workdir, spec: ExperimentSpec, out="aaact.c", upload: bool = True, progress=None) -> RunResult:
+def spec_data(spec: ExperimentSpec) -> dict:
+    """The spec as JSON data (the sidecar's "experiment")."""
+    data = dataclasses.asdict(spec)
+    data["stages"] = list(spec.stages)
+    return data
+
+
+def workdir_spec(workdir, spec: ExperimentSpec) -> ExperimentSpec:
+    """The spec with the working folder's addresss.c as its gains (unless it gives them)."""
+    if spec.gains is None:
+        spec = dataclasses.replace(spec, gains=workdir_gains(workdir))
+    return spec
+
+
+def run_timeline(workdir, spec: ExperimentSpec):
+    """`rpl run --dry-run`: the timeline the run would follow in `workdir` (nothing written)."""
+    from nsklab.host.core.experiment import trajectory_rows
+    from nsklab.host.core.spec import section_5_2_gains
+    from nsklab.host.core.timeline import compile_spec
+
+    spec = workdir_spec(workdir, spec) if Path(workdir, "addresss.c").exists() else spec
+    rows, points, _ = trajectory_rows(spec, workdir)
+    return compile_spec(spec, rows, points, section_5_2_gains() if spec.gains is None else spec.gains)
+
+
+def run_in_workdir(workdir, spec: ExperimentSpec, out="aaact.c", upload: bool = True, progress=None,
+                   interrupted=None) -> RunResult:  # fmt: skip
     """`rpl run`: the working folder's missing lab files written, its
     addresss.c as the gains (unless the spec gives them), the run, then
     (with `upload`) the lab files of the run; `out` is relative to `workdir`."""
@@ -382,9 +405,8 @@ def run_in_workdir(workdir, spec: ExperimentSpec, out="aaact.c", upload: bool = 
         inputs = [] if spec.traj in ("sin", "circle") else [workdir / spec.traj]
         check_upload_target(target, target.with_name("aaaref.c"), inputs)
     init_workdir(workdir)  # writes only the missing lab files
-    if spec.gains is None:
-        spec = dataclasses.replace(spec, gains=workdir_gains(workdir))
-    result = run(spec, workdir, progress=progress)
+    spec = workdir_spec(workdir, spec)
+    result = run(spec, workdir, progress=progress, interrupted=interrupted)
     if upload:
         write_run_files(result, target)
     return result

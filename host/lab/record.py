@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from nsklab.firmware import InputError
 from nsklab.host.core.recording import Recorder
 from nsklab.traj.atomic import write_bytes, write_text
 
@@ -91,7 +92,7 @@ class Record:
     applied: np.ndarray | None = None  # D/A counts after an actuator stage, if one ran
 
 
-class RecordError(ValueError):
+class RecordError(InputError):
     """A record or sidecar that cannot be used; the message says which and why."""
 
 
@@ -127,25 +128,25 @@ def _record_of(z: dict) -> Record:
             raise KeyError(f"it has no {name!r}")
         a = z[name]
         if a.dtype.kind not in kind or a.ndim != ndim or (width is not None and a.shape[1] != width):
-            raise ValueError(f"{name!r} has dtype {a.dtype} and shape {a.shape}")
+            raise InputError(f"{name!r} has dtype {a.dtype} and shape {a.shape}")
         return a
 
     positions = need("positions", "i", 2, 2).astype(np.int32)
     ticks, names = need("action_tick", "i", 1), need("action_name", "U", 1)
     values, sources = need("action_value", "f", 1), need("action_source", "U", 1)
     if not len(ticks) == len(names) == len(values) == len(sources):
-        raise ValueError("its action arrays differ in length")
+        raise InputError("its action arrays differ in length")
     scalars = {v.name: v for v in VARIABLES if v.count == 1}
     for name, value in zip(names.tolist(), values.tolist()):
         if name not in scalars:
-            raise ValueError(f"an action writes {name!r}, which is no firmware scalar")
+            raise InputError(f"an action writes {name!r}, which is no firmware scalar")
         checked_value(scalars[name], value)
     if len(ticks) and (ticks.min() < 0 or ticks.max() > len(positions)):
-        raise ValueError("an action's tick lies outside the record")
+        raise InputError("an action's tick lies outside the record")
     table_ticks, table_rows = need("table_tick", "i", 1), need("table_rows", "i", 1)
     tables = need("tables", "f", 2, 6).astype(np.float32)
     if len(table_ticks) != len(table_rows) or (table_rows < 1).any() or table_rows.sum() != len(tables):
-        raise ValueError("its table loads do not add up")
+        raise InputError("its table loads do not add up")
     loads, at = [], 0
     for tick, n in zip(table_ticks.tolist(), table_rows.tolist()):
         loads.append((tick, tables[at : at + n]))
@@ -154,7 +155,7 @@ def _record_of(z: dict) -> Record:
     saved = need("saved", "f", 2).astype(np.float32)
     record_tick = need("record_tick", "i", 1)
     if len(record_tick) != len(saved):
-        raise ValueError("its saved records and their ticks differ in number")
+        raise InputError("its saved records and their ticks differ in number")
     applied = need("applied", "i", 2, 2).astype(np.int32) if "applied" in z else None
     actions = list(zip(ticks.tolist(), names.tolist(), values.tolist(), sources.tolist()))
     return Record(snapshot.tobytes(), positions, actions, loads, saved, record_tick, applied)

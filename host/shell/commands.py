@@ -9,6 +9,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from nsklab import traj
+from nsklab.firmware import PTS, InputError
 from nsklab.host.core.controllers import FLAG_NAMES, KEY_F12, KEY_INACTIVE, KEY_STAY, KEY_ZERO, controller_flag
 from nsklab.host.core.runner import RPLError, Ticks
 from nsklab.host.core.spec import MAX_CYCLES
@@ -16,7 +17,7 @@ from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.pc import LabPC
 
 
-class CommandError(Exception):
+class CommandError(InputError):
     """A user mistake; the message says what to do."""
 
 
@@ -95,8 +96,8 @@ def cmd_load(session, args):
         if at + 1 >= len(args):
             raise CommandError(f"usage: {usage}")
         points = _number(args[at + 1], "N")
-        if not (points == int(points) and 2 <= points <= 2503):
-            raise CommandError("--points takes a whole number 2-2503 (rows of the firmware's tables)")
+        if not (points == int(points) and 2 <= points <= PTS):
+            raise CommandError(f"--points takes a whole number 2-{PTS} (rows of the firmware's tables)")
         args = args[:at] + args[at + 2 :]
         points = int(points)
     return _program_on_file(session, args, usage, "traj.tra",

@@ -35,7 +35,7 @@ class PlaybackArm:
         self.friction_name = f"playback of {plant.get('friction', '?')}"
         self.substeps = plant.get("substeps", 1)
         self.payload = plant.get("payload_kg", 0.0)
-        self.resolver_noise = 0.0
+        self.saturations = 0
         self.params = type("P", (), {"p1": 0.0, "p2": 0.0, "p3": 0.0})()
         self.t = 0.0
 

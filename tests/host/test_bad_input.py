@@ -54,13 +54,18 @@ def snapshot(folder) -> dict:
         (["--controller", "inf"], "controller number must be a whole number"),
         (["--controller", "nan"], "controller number must be a whole number"),
         (["--freq", "1e-46"], "freq"),
-        (["--amp", "1e39"], "amp1"),
+        (["--amp", "1e39"], "amp must be"),
         (["--speed", "1e-300"], "speed"),
         (["--speed", "inf"], "speed"),
         (["--set", "VF_kp1=1e39"], "VF_kp1"),
         (["--set", "VF_kp1=inf"], "VF_kp1"),
         (["--set", "k=-1"], "k"),
-        (["--save", "40"], "save mode must be 0-18"),
+        (["--save", "40"], "save must be 0 to 18"),
+        (["--set", "VF_kp1=nan"], "VF_kp1"),
+        (["--payload", "1e300"], "payload must be 0 to 100 kg"),
+        (["--set", "plant.lugre.link1.ws=1e-200"], "plant.lugre.link1.ws must be"),
+        (["--stage", "Nope(x=1)"], "no stage 'Nope'"),
+        (["--controller", "42"], "no control law"),
         (["--payload", "-1"], "payload"),
         (["--out", "aaaref.c"], "aaaref.c"),
         (["--out", "traj.tra"], "traj.tra"),
@@ -334,7 +339,8 @@ def test_long_runs_keep_bounded_memory_and_show_progress(tmp_path):
     spec = ExperimentSpec(controller="PD", amp=0.3, freq=1.0, cycles=1_000_000, save_mode=5)
     result = run(spec, tmp_path, progress=progress)
     assert result.interrupted and result.errors is None and np.all(np.isfinite(result.norm2))
-    assert seen[-1][1] == 500_000_000 and 3000 <= result.ticks_tracked < 10_000
+    assert seen[-1][1] == result.timeline.ticks == 500_000_000 + result.timeline.windows["saved"][0] + 1
+    assert 3000 <= result.ticks_tracked < 10_000
     assert result.session.fw["VF_controlflag"] == 100.0  # left safe: zero torque
 
 

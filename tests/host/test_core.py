@@ -47,7 +47,7 @@ def test_set_names_firmware_variables_and_plant_parameters():
     kwargs = spec.arm_kwargs()
     assert kwargs["arm"].p1 == 3.6 and kwargs["lugre"][0].fs == 9.0 and kwargs["lugre"][0].fc == LUGRE_LINK1.fc
     names = {n for n, _ in parameter_names()}
-    assert {"VF_kp1", "plant.p1", "plant.lugre.link2.beta0", "plant.payload", "controller", "friction"} <= names
+    assert {"VF_kp1", "plant.p1", "plant.lugre.link2.beta0", "payload", "controller", "friction"} <= names
 
 
 @pytest.mark.parametrize(
@@ -55,11 +55,13 @@ def test_set_names_firmware_variables_and_plant_parameters():
     [
         ("VF_kp1", 1e39, "out of its range"),
         ("VI_PTS", 2.5, "not a whole number"),
-        ("plant.nope", 1.0, "no plant parameter"),
-        ("plant.lugre.link3.fs", 1.0, "no plant parameter"),
+        ("plant.nope", 1.0, "no parameter 'plant.nope'"),
+        ("plant.lugre.link3.fs", 1.0, "no parameter"),
         ("VF_kpp1", 1.0, "closest: VF_kp1"),
         ("plant.p1", float("inf"), "finite"),
-        ("plant.substeps", 0, "whole number from 1"),
+        ("plant.substeps", 0, "plant.substeps must be 1 to 1024"),
+        ("payload", 1e300, "payload must be 0 to 100 kg"),
+        ("plant.lugre.link1.ws", 1e-200, "ws must be 1e-06 to"),
     ],
 )
 def test_bad_settings_are_refused_with_the_name(name, value, message):
@@ -70,7 +72,7 @@ def test_bad_settings_are_refused_with_the_name(name, value, message):
 def test_a_plant_setting_reaches_the_plant():
     base = run(ExperimentSpec(controller="PD", **SHORT))
     heavier = run(ExperimentSpec(controller="PD", settings=(("plant.p1", 4.5),), **SHORT))
-    assert heavier.session.ex.arm.params.p1 == 4.5
+    assert heavier.session.arm.params.p1 == 4.5
     assert not np.array_equal(base.errors, heavier.errors)
 
 
@@ -131,7 +133,7 @@ def test_actuator_stage_changes_the_plant_and_is_recorded(tmp_path):
 
 def test_no_stages_no_applied_record(tmp_path):
     result = run(ExperimentSpec(controller="PD", **SHORT))
-    assert result.session.ex.recorder.applied is None
+    assert result.session.recorder.applied is None
 
 
 # -- the one replay engine ---------------------------------------------------------------
@@ -158,12 +160,20 @@ def test_playback_applies_every_table_load_of_a_tick(tmp_path):
 
 
 def test_play_loads_tables_sharing_a_tick(tmp_path):
-    result = run(ExperimentSpec(controller="PD", **SHORT))
-    ex = result.session.ex
+    from nsklab.host.lab.pc import capture_upload, write_or_rescue
+
+    session = Session(speed=None)
+    ex = session.ex
+    ex.put("VF_controlflag", 10.0)
+    ex.put("VF_csaveflag", 5.0)
+    ex.put("iSave", 5)
+    ex.put("Host_Trigger", 1.0)
+    ex.tick()
     ex.load_tables(np.full((3, 6), 0.25, np.float32))
     ex.load_tables(np.full((3, 6), 0.5, np.float32))
     ex.tick()
-    write_run_files(result, tmp_path / "aaact.c")
+    session.points = 3
+    write_or_rescue(capture_upload(session, "aaact.c", "aaaref.c"), tmp_path / "aaact.c", tmp_path / "aaaref.c")
     session, program = playback_session(tmp_path / "aaact.c", speed=None)
     session.runner.run(program, "playback")
     assert session.fw.table("TF_q1")[0] == np.float32(0.5)

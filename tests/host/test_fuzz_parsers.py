@@ -131,7 +131,7 @@ def _a_record() -> bytes:
     from nsklab.host.lab.record import record_bytes
 
     result = run(ExperimentSpec(controller="PD", amp=0.3, freq=1.0, cycles=1, save_mode=5))
-    return record_bytes(result.session.ex.recorder.frozen(), np.zeros((3, 2), np.float32))
+    return record_bytes(result.session.recorder.frozen(), np.zeros((3, 2), np.float32))
 
 
 GOOD_RECORD = None

@@ -45,11 +45,11 @@ def test_every_instance_is_bit_equal_to_its_own_arm(substeps):
     assert np.array_equal(batch.saturations, [s.saturations for s in singles]) and not batch.broken.any()
 
 
-def test_noisy_and_velocity_mode_arms_take_the_scalar_path():
-    arms = [NSKArm(resolver_noise=1.0, seed=4), NSKArm(mode="velocity"), NSKArm()]
+def test_static_friction_and_velocity_mode_arms_take_the_scalar_path():
+    arms = [NSKArm(friction="stribeck"), NSKArm(mode="velocity"), NSKArm()]
     batch = ArmBatch(arms)
     assert batch.fast.tolist() == [False, False, True]
-    twin = NSKArm(resolver_noise=1.0, seed=4)
+    twin = NSKArm(friction="stribeck")
     for _ in range(50):
         assert tuple(batch.counts()[0]) == twin.counts()
         batch.step(np.array([[300, 20], [300, 20], [300, 20]]))
