@@ -6,7 +6,8 @@ rpl run --list-parameters                        every name --set takes
 rpl init DIR                                     a working set of lab files
 rpl traj sin A1 F1 A2 F2 -o traj.tra
 rpl traj circle [--r R] [--xc X] [--yc Y] [--tf T] [--elbow up|down] -o traj.tra
-rpl replay LOG [--check|--lab|--play] [--impl c|reference|both]
+rpl replay LOG [--check|--lab|--play] [--impl c|reference|both] [--diff] [--before K] [--json]
+rpl diff A B [--before K] [--json]               two logs or two records: the first divergence
 rpl sweep SPEC.toml --out DIR [--workers K] [--chunk N]; rpl sweep DIR --show ROW
 rpl identify thesis [--link 1|2|both] [--true PARAMS.json] [--noise COUNTS] [--out DIR]
 rpl identify oneshot [--from-log aaact.c] [--true PARAMS.json] [--noise COUNTS] [--rigid-body] [--out DIR]
@@ -209,21 +210,37 @@ def _replay(args) -> str:
     from nsklab.host.analysis import replay
 
     if args.lab:
-        from nsklab.host.analysis.lab_replay import check_lab
+        from nsklab.host.analysis.lab_replay import check_lab, lab_report
 
         impl = "c" if args.impl == "both" else args.impl
-        result = check_lab(args.log, mode=args.save_mode, controller=args.controller, impl=impl)
-        print(result.describe(args.log))
+        result = check_lab(args.log, mode=args.save_mode, controller=args.controller, impl=impl, infer=args.infer)
+        if args.diff or args.json:
+            report = lab_report(result, args.before)
+            print(report.json_text() if args.json else report.text(result.describe(args.log).splitlines()[0]))
+        else:
+            print(result.describe(args.log))
         return EXIT_OK if result.ok else EXIT_DIFFERS
     if args.play:
         from nsklab.host.shell.play import play
 
         return play(args.log, speed=args.speed)
+    if args.diff or args.json:
+        report = replay.record_report(args.log, args.impl, args.before)
+        print(report.json_text() if args.json else report.text(f"{args.log}: replayed from its record"))
+        return EXIT_DIFFERS if report.differs else EXIT_OK
     impl = args.impl
     results = replay.check(args.log, impl)
     text, status = replay.describe(results, args.log)
     print(text)
     return status
+
+
+def _diff(args) -> int:
+    from nsklab.host.analysis.logdiff import diff_logs
+
+    report = diff_logs(args.a, args.b, impl=args.impl, before=args.before)
+    print(report.json_text() if args.json else report.text(f"{args.a} (A) against {args.b} (B)", ("A", "B")))
+    return EXIT_DIFFERS if report.differs else EXIT_OK
 
 
 def _sweep(args) -> str | int:
@@ -306,6 +323,35 @@ def _shell(args) -> str:
     return run_shell(args.workdir, speed=args.speed, impl=args.impl, friction=args.friction)
 
 
+def _controller(text: str) -> int:
+    from nsklab.host.core.controllers import controller_flag
+
+    try:
+        return controller_flag(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _before(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--before takes a number of ticks, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"--before takes a number of ticks >= 0, got {value}")
+    return value
+
+
+def _diff_options(parser, diff_flag: bool = True) -> None:
+    if diff_flag:
+        parser.add_argument("--diff", action="store_true",
+                            help="the first divergence: tick, record, column, both values as text and float32 bits, "
+                            "their ULP distance, and the firmware state of the ticks before it")  # fmt: skip
+    parser.add_argument("--before", type=_before, default=50, metavar="K",
+                        help="ticks of firmware state shown before the first divergence (default 50)")  # fmt: skip
+    parser.add_argument("--json", action="store_true", help="the report as one JSON object")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="rpl",
@@ -380,11 +426,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rp.add_argument(
         "--controller",
-        type=float,
+        type=_controller,
         default=None,
-        help="--lab: the controller that ran (default: aaa.c's ctr beside the log)",
+        help="--lab: the controller that ran, as rpl run takes it (PD, CT, AC, ACS, ACD, CTL or a flag; "
+        "default: aaa.c's ctr beside the log); checked against the log",
     )
+    rp.add_argument("--infer", action="store_true",
+                    help="--lab: when another controller explains the log, judge under it and say so")  # fmt: skip
+    _diff_options(rp)
     rp.set_defaults(run=_replay)
+
+    df = sub.add_parser("diff", help="compare two logs or two records: the first divergence, every column's distance",
+                        description="Compare two uploads: two records (aaact.c with sidecar and record: tick by "
+                        "tick, host inputs, sensor counts, firmware state, outputs) or two aaact.c texts; exit 1 "
+                        "when they differ.")  # fmt: skip
+    df.add_argument("a", help="the first upload (aaact.c)")
+    df.add_argument("b", help="the second upload")
+    df.add_argument("--impl", choices=["c", "reference"], default="c", help="firmware to re-run (default c)")
+    _diff_options(df, diff_flag=False)
+    df.set_defaults(run=_diff)
 
     sw = sub.add_parser("sweep", help="many experiments in lock-step batches: results.csv, sweep.json",
                         description="Run the [base] experiment over the [grid] and the [random] draws of a TOML "

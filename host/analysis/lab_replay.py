@@ -26,14 +26,24 @@ What is found from the files themselves, and how:
     previous table row.
 
 The joint positions are then rebuilt, q = err + q_d rounded to counts, and
-drive a fresh firmware with the folder's parameters.  The errors and the
-velocities follow from the positions alone and must come back to within the
-%g text's six digits; a difference is named by record and time.  The
-outputs and the adaptive estimates depend on the adaptive state when saving
-began, which was not logged: they are reported, not judged.  For the save
-modes that log no errors the positions cannot be rebuilt: the tool says so,
-checks what it can (the format, the record count, where the data ends) and
-does not re-run the firmware.
+drive a fresh firmware with the folder's parameters.  Nothing beside the
+log is trusted:
+  - every column is judged at the precision it was written with
+    (nsklab.host.analysis.precision): a %g value matches when the replayed
+    float32 printed with %g gives the same text; D/A counts are exact;
+  - the torque and the logged estimates are judged where the state that
+    produces them is known: a save that began on a cycle-end tick (F12) is
+    replayed through the firmware's own switch, record 0 under the
+    controller of the cycles before; the estimates start from addresss.c's
+    values (the lab's test() and `rpl run` without warm-up start them there);
+    where that does not explain the log, what is unknown is named and why no
+    later record determines it;
+  - the controller (aaa.c's ctr, or --controller) is proven by the log:
+    when it does not give the torque back, every controller is tried and the
+    one that does is named (exit 1; --infer judges under it).
+For the save modes that log no errors the positions cannot be rebuilt: the
+tool says so, checks what it can (the format, the record count, where the
+data ends) and does not re-run the firmware.
 """
 
 from __future__ import annotations
@@ -46,64 +56,25 @@ from pathlib import Path
 import numpy as np
 
 from nsklab.firmware import C2R, SAVE_GUARD, TS
-from nsklab.host.core.controllers import flag_name
+from nsklab.host.analysis.divergence import (
+    STATE_COLUMNS,
+    ColumnStats,
+    DiffReport,
+    First,
+    capture_state,
+    column_stats,
+    record_time,
+)
+from nsklab.host.analysis.precision import ERROR_MODES, ESTIMATES, lab_class
+from nsklab.host.core.controllers import CONTROLLERS, controller_flag, flag_name
 from nsklab.host.core.recording import HostInput, apply_input
 from nsklab.host.core.session import make_firmware
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import RecordError
-from nsklab.traj.cformat import parse_float32
-
-ERROR_MODES = (0, 5, 6)
-"""The save modes that log err1, err2: the only ones whose positions can be rebuilt."""
-
-TOLERANCES = {"err1": 5e-6, "err2": 5e-6, "dq1": 5e-4, "dq2": 5e-4}
-"""Judged columns and their tolerances: err within the %g text's six digits,
-dq within the same digits of a velocity (rad/s)."""
+from nsklab.traj.cformat import g, parse_float32
 
 FIT_COUNTS = 0.1
 """The first row fits when err + q_d is within this many counts of a whole count."""
-
-
-@dataclass
-class ColumnCheck:
-    max_diff: float
-    tolerance: float | None  # None: reported, not judged
-    first_record: int | None  # the first record over tolerance
-    first_time: float | None
-
-    @property
-    def ok(self) -> bool:
-        return self.tolerance is None or self.first_record is None
-
-
-@dataclass
-class LabResult:
-    mode: int
-    records: int  # in the file
-    compared: int  # from the buffer, compared
-    first_row: int | None
-    replayed: bool
-    columns: dict = field(default_factory=dict)  # column -> ColumnCheck
-    notes: list = field(default_factory=list)
-
-    @property
-    def ok(self) -> bool:
-        return all(c.ok for c in self.columns.values())
-
-    def describe(self, log) -> str:
-        how = (f"{self.compared} records replayed from table row {self.first_row}" if self.replayed
-               else "not replayed")  # fmt: skip
-        lines = [f"{log}: lab log, save mode {self.mode}, {self.records} records, {how}"]
-        for name, c in self.columns.items():
-            if c.tolerance is None:
-                verdict = "reported, not judged (depends on the unlogged adaptive state)"
-            elif c.first_record is None:
-                verdict = f"within {c.tolerance:g}: ok"
-            else:
-                verdict = f"DIFFERS beyond {c.tolerance:g}, first at record {c.first_record} (t = {c.first_time:g} s)"
-            lines.append(f"  {name}: largest difference {c.max_diff:.6g} -- {verdict}")
-        lines += [f"  note: {n}" for n in self.notes]
-        return "\n".join(lines)
 
 
 def _mode_of(log: Path, width: int, mode: int | None, experiment) -> tuple[int, str]:
@@ -231,64 +202,334 @@ def rebuild_positions(log, mode: int | None = None) -> RebuiltLog:
     return rebuilt
 
 
-def check_lab(log, mode: int | None = None, controller: float | None = None, impl: str = "c") -> LabResult:
-    """Verify a lab log that has no record (see the module docstring)."""
-    rebuilt = rebuild_positions(log, mode)
-    log, mode, cols, end, notes = rebuilt.log, rebuilt.mode, rebuilt.columns, rebuilt.end, rebuilt.notes
-    folder, experiment, n = log.parent, rebuilt.experiment, rebuilt.records
-    names = labfiles.upload_columns(mode)[1:]
-    width = len(labfiles.SAVE_MODES[mode])
-    if rebuilt.counts is None:
-        notes.append(
-            f"save mode {mode} logs {', '.join(names)}, not err1, err2: the joint positions cannot be "
-            "rebuilt, so the firmware is not re-run; checked: the format, the records, where the data ends"
-        )
-        return LabResult(mode, n, 0, None, False, {}, notes)  # fmt: skip
-    tables, first_row, counts = rebuilt.tables, rebuilt.first_row, rebuilt.counts
-    points = len(tables)
-    err = np.column_stack([cols["err1"], cols["err2"]])[:end]
-    q_d = tables[:, :2].astype(np.float64)
-    fw = make_firmware(impl)
+# -- the replay and its verdict --------------------------------------------------------------------
+
+ADAPTIVE = {1: ("VF_p1", "VF_p2", "VF_p3", "VF_f1", "VF_f2", "VF_g1", "VF_g2"),
+            4: ("VF_p1", "VF_p2", "VF_p3"),
+            2: ("VF_p1", "VF_p2", "VF_p3", "VF_z01", "VF_z02", "VF_z11", "VF_z12", "VF_beta01", "VF_beta02",
+                "VF_beta11", "VF_beta12", "VF_beta31", "VF_beta32"),
+            8: ("VF_z01", "VF_z02", "VF_z11", "VF_z12", "VF_beta01", "VF_beta02", "VF_beta11", "VF_beta12",
+                "VF_beta31", "VF_beta32")}  # fmt: skip
+"""The estimates and observer states each adaptive control law's torque depends on (servo.c)."""
+
+SLIDING = (1, 2, 3, 4, 8)
+"""The control laws whose reference velocity weighs serr, the integral of err, by VF_lamai (eq. 3.18)."""
+
+FEW = 0.01
+"""A controller explains a log when its torque comes back on all records but
+at most this share (those few are then differences of the log: edits)."""
+
+
+@dataclass
+class Attempt:
+    """One controller tried: which records its torque and estimates miss."""
+
+    flag: int
+    saved: np.ndarray
+    missed: np.ndarray  # record indices (within the judged range) where a controller column differs
+
+    def explains(self, judged: int) -> bool:
+        return len(self.missed) <= FEW * judged
+
+
+@dataclass
+class LabResult:
+    mode: int
+    records: int  # in the file
+    compared: int  # from the buffer, compared
+    first_row: int | None
+    replayed: bool
+    report: DiffReport = field(default_factory=lambda: DiffReport(None))
+    controller: int | None = None  # the controller the report judges under
+    controller_line: str = ""  # the verdict on the controller
+    controller_ok: bool = True
+    notes: list = field(default_factory=list)
+    setup: object = None  # (snapshot, counts, impl): what a --before window re-runs
+
+    @property
+    def columns(self) -> dict:
+        return self.report.columns
+
+    @property
+    def ok(self) -> bool:
+        return self.controller_ok and not self.report.differs
+
+    def describe(self, log) -> str:
+        how = (f"{self.compared} records replayed from table row {self.first_row}" if self.replayed
+               else "not replayed")  # fmt: skip
+        lines = [f"{log}: lab log, save mode {self.mode}, {self.records} records, {how}"]
+        if self.controller_line:
+            lines.append(f"  {self.controller_line}")
+        for name, c in self.columns.items():
+            if not c.judged:
+                lines.append(f"  {name}: not judged -- {c.why}")
+            elif c.differing:
+                lines.append(f"  {name} [{c.cls}]: DIFFERS in {c.differing} records, first at {self._first_of(name)}; "
+                             f"largest distance {c.max_ulp} ULP, {c.max_abs:.6g} absolute")  # fmt: skip
+            else:
+                extra = f" ({c.why})" if c.why else ""
+                lines.append(f"  {name} [{c.cls}]: agrees on every judged record{extra}; largest distance "
+                             f"{c.max_ulp} ULP, {c.max_abs:.6g} absolute")  # fmt: skip
+        lines += [f"  note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+    def _first_of(self, name: str) -> str:
+        record = self.first_differing.get(name)
+        return "?" if record is None else f"record {record} (t = {record_time(record):g} s)"
+
+    first_differing: dict = field(default_factory=dict)  # column -> first differing record
+
+
+def _parameters(folder: Path, fw, notes: list) -> None:
     params = folder / "addresss.c"
     if params.exists():
         labfiles.load_parameters(fw, labfiles.read_addresses(params), "addresss.c")
     else:
         notes.append("no addresss.c beside the log: the firmware's defaults were used")
-    if controller is None and experiment is not None:
-        controller, source = experiment.controller, "aaa.c's ctr"
-    elif controller is None:
-        controller, source = 2.0, "assumed: no aaa.c beside the log and none given (--controller)"
-    else:
-        source = "given"
-    notes.append(f"controller {flag_name(float(controller))} ({source})")
+
+
+def _prepare(rebuilt: RebuiltLog, controller: int, impl: str, notes: list) -> tuple:
+    """A firmware ready to tick record 0, and the first record whose torque
+    it determines (0 or 1).
+
+    A save that began on a cycle-end tick (F12: the first record sits at the
+    table's last row) is replayed through the firmware's own switch: the
+    controller of the cycles before (the parameter file's, PD when that is
+    homing, as test() selects) computes record 0, end_of_cycle() then turns to
+    `controller` and the save mode; the error of the tick before follows from
+    the count before (from the logged dq) and the row before, so record 0's
+    torque is known.  Otherwise the controller and save mode are set directly
+    and the tick before saving began is not in the log: torque from record 1."""
+    cols, counts, tables, mode = rebuilt.columns, rebuilt.counts, rebuilt.tables, rebuilt.mode
+    points, first_row, end = len(tables), rebuilt.first_row, rebuilt.end
+    fw = make_firmware(impl)
+    _parameters(rebuilt.log.parent, fw, notes)
     apply_input(fw, HostInput.tables(tables))
     fw["VI_PTS"] = points
+    fw["Host_Trigger"] = 1.0
+    fw["i"] = first_row
+    fw["k"] = 0
+    err0 = np.array([cols["err1"][0], cols["err2"][0]])
+    q_d = tables[:, :2].astype(np.float64)
+    if "dq1" in cols:  # dq at record 0 is c2r (q0 - q_-1) / Ts: the count before it follows
+        before = counts[0] - np.round(np.array([cols["dq1"][0], cols["dq2"][0]]) * TS / C2R).astype(np.int64)
+    else:  # from the previous table row
+        before = np.round((err0 + q_d[(first_row - 1) % points]) / C2R).astype(np.int64)
+    fw["oldq1"], fw["oldq2"] = float(before[0]), float(before[1])
+    cycle_end = first_row == points - 1 and points > 1
+    if cycle_end:
+        c2r = np.float32(fw["c2r"])
+        for n in (0, 1):  # err of the tick before, as track_row() computed it: c2r * q - q_d
+            fw[f"err{n + 1}"] = float(c2r * np.float32(before[n]) - tables[first_row - 1, n])
+        pre = fw["VF_controlflag"]
+        if pre == 7.0:
+            pre = 10.0  # test(): PD after homing (H2)
+        fw["VF_controlflag"] = pre
+        fw["VF_controlflag1"] = float(controller)
+        fw["VF_csaveflag1"] = float(mode)
+        fw["VF_csaveflag"] = 100.0  # F12
+        fw["VF_CYCNUM"] = 1.0
+        fw["iSave"] = -1
+        return fw, (0 if "dq1" in cols else 1), pre
     fw["VF_CYCNUM"] = float(end // points + 2)
     fw["VF_controlflag"] = float(controller)
     fw["iSave"] = mode
     fw["VF_csaveflag"] = float(mode)
-    fw["Host_Trigger"] = 1.0
-    fw["i"] = first_row
-    fw["k"] = 0
-    if "dq1" in cols:  # dq at record 0 is c2r (q0 - q_-1) / Ts: the count before it follows
-        before = counts[0] - np.round(np.array([cols["dq1"][0], cols["dq2"][0]]) * TS / C2R).astype(np.int64)
-    else:  # from the previous table row
-        before = np.round((err[0] + q_d[(first_row - 1) % points]) / C2R).astype(np.int64)
-    fw["oldq1"], fw["oldq2"] = float(before[0]), float(before[1])
-    fw["olderr1"], fw["olderr2"] = float(err[0, 0]), float(err[0, 1])
-    fw.run(counts.astype(np.int32))
-    saved = fw.table("TF_output")[: end * width].reshape(-1, width)
-    replayed = labfiles.parse_upload(labfiles.upload_text(mode, saved), mode)
-    columns = {}
-    for c in names:
-        a, b = cols[c][:end], replayed[c]
-        delta = np.abs(a - b)
-        tol = TOLERANCES.get(c)
-        bad = np.flatnonzero(delta > tol) if tol is not None else []
-        first = int(bad[0]) if len(bad) else None
-        columns[c] = ColumnCheck(float(delta.max()), tol, first, None if first is None else float(cols["t"][first]))
+    return fw, 1, None
+
+
+def _printed(mode: int, saved: np.ndarray) -> tuple[dict, dict]:
+    """The columns as the upload prints them: float64 of the %g text, and
+    the float32 each one prints."""
+    names = labfiles.upload_columns(mode)[1:]
+    text = labfiles.parse_upload(labfiles.upload_text(mode, saved), mode)
+    values = {}
+    for n, name in enumerate(names):
+        v = saved[:, n]
+        if name == "VF_z01/t2c_1":
+            v = v / labfiles.T2C_F32[0]
+        elif name == "VF_z02/t2c_2":
+            v = v / labfiles.T2C_F32[1]
+        values[name] = v.astype(np.float32)
+    return {c: text[c] for c in names}, values
+
+
+def _misses(mode: int, logged: dict, saved: np.ndarray, columns, start: int) -> np.ndarray:
+    text, _ = _printed(mode, saved)
+    bad = np.zeros(len(saved), bool)
+    for c in columns:
+        bad |= logged[c][: len(saved)] != text[c]
+    bad[:start] = False
+    return np.flatnonzero(bad)
+
+
+def check_lab(log, mode: int | None = None, controller=None, impl: str = "c", infer: bool = False) -> LabResult:
+    """Verify a lab log that has no record (see the module docstring).
+    `controller`: a name or flag (controller_flag), default aaa.c's ctr."""
+    rebuilt = rebuild_positions(log, mode)
+    log, mode, cols, end, notes = rebuilt.log, rebuilt.mode, rebuilt.columns, rebuilt.end, rebuilt.notes
+    experiment, n = rebuilt.experiment, rebuilt.records
+    names = labfiles.upload_columns(mode)[1:]
+    if rebuilt.counts is None:
+        notes.append(
+            f"save mode {mode} logs {', '.join(names)}, not err1, err2: the joint positions cannot be "
+            "rebuilt, so the firmware is not re-run; checked: the format, the records, where the data ends"
+        )
+        report = DiffReport(None, {c: ColumnStats(False, lab_class(mode, c)[0], why=lab_class(mode, c)[1])
+                                   for c in names})  # fmt: skip
+        return LabResult(mode, n, 0, None, False, report, notes=notes)
+    if controller is not None:
+        claimed, source = controller_flag(controller), "given"
+    elif experiment is not None:
+        claimed, source = controller_flag(experiment.controller), "as aaa.c says"
+    else:
+        claimed, source = 2, "assumed: no aaa.c beside the log and none given (--controller)"
+    width = len(labfiles.SAVE_MODES[mode])
+    counts = rebuilt.counts.astype(np.int32)
+    logged = {c: cols[c][:end] for c in names}
+
+    def attempt(flag: int, notes_sink: list):
+        fw, u_from, pre = _prepare(rebuilt, flag, impl, notes_sink)
+        start = fw.snapshot()
+        fw.run(counts)
+        saved = fw.table("TF_output")[: end * width].reshape(-1, width).copy()
+        return saved, u_from, pre, start, fw
+
+    setup_notes: list = []
+    saved, u_from, pre, start, fw = attempt(claimed, setup_notes)
+    notes += setup_notes
+    lamai = (fw["VF_lamai1"], fw["VF_lamai2"])
+    dependent = [c for c in names if c in ("u1", "u2") or c in ESTIMATES]
+    result = LabResult(mode, n, end, rebuilt.first_row, True, notes=notes)
+    judged_as = claimed
+    state_known = True
+    if not dependent:
+        result.controller_line = (f"controller {flag_name(claimed)} ({source}): not checked -- save mode {mode} logs "
+                                  "no torque and no estimate, and err, dq follow from the positions alone")  # fmt: skip
+    else:
+        tried = {claimed: Attempt(claimed, saved, _misses(mode, logged, saved, dependent, u_from))}
+        judged = end - u_from
+        if not tried[claimed].explains(judged) or len(tried[claimed].missed):
+            for flag in dict.fromkeys(CONTROLLERS.values()):
+                if flag not in tried:
+                    other, *_ = attempt(flag, [])
+                    tried[flag] = Attempt(flag, other, _misses(mode, logged, other, dependent, u_from))
+        best = min(tried.values(), key=lambda a: (len(a.missed), a.flag != claimed))
+        said = f"{flag_name(claimed)} {source}" if source == "as aaa.c says" else f"{flag_name(claimed)} ({source})"
+        if tried[claimed].explains(judged) and (len(tried[claimed].missed) <= len(best.missed)):
+            result.controller_line = (f"controller {flag_name(claimed)} (flag {claimed}, {source}): its torque and "
+                                      "estimates come back from the log: proven")  # fmt: skip
+        elif best.explains(judged):
+            line = f"the log is explained by {flag_name(best.flag)} (flag {best.flag}), not by {said}"
+            result.controller_line = line + (" (--infer: judged under it)" if infer else " (--infer judges under it)")
+            result.controller_ok = infer
+            judged_as = best.flag
+            if infer:
+                saved, u_from, pre, start, fw = attempt(best.flag, [])
+        else:
+            adaptive = claimed in ADAPTIVE
+            tried_names = ", ".join(flag_name(f) for f in tried)
+            first_miss = int(tried[claimed].missed[0])
+            if adaptive:
+                state_known = False
+                unknown = ", ".join(ADAPTIVE[claimed])
+                result.controller_line = (
+                    f"controller {flag_name(claimed)} (flag {claimed}, {source}): not proven -- its torque depends on "
+                    f"{unknown} when saving began, which the log does not hold; started from addresss.c's values "
+                    f"(where the lab's test() and `rpl run` without warm-up start them) it does not come back from "
+                    f"record {first_miss} on, and no other controller explains the log (tried {tried_names}): the "
+                    "estimates had adapted before saving began; they integrate the error, so their start never "
+                    "washes out and no later record determines them"
+                )
+            else:
+                result.controller_ok = False
+                result.controller_line = (
+                    f"controller {flag_name(claimed)} (flag {claimed}, {source}): its torque does not come back from "
+                    f"record {first_miss} on, and no controller explains the log (tried {tried_names}): the gains of "
+                    "addresss.c are not the run's?"
+                )
+    result.controller = judged_as
+    if judged_as in SLIDING and any(v != 0 for v in lamai):
+        state_known = False
+        link = 1 if lamai[0] != 0 else 2
+        why_never = (f"{flag_name(judged_as)}'s reference velocity weighs serr{link}, the integral of err since the "
+                     f"firmware started, by VF_lamai{link} = {lamai[link - 1]:g}: serr is not in the log, and an "
+                     "integral's start never washes out")  # fmt: skip
+        result.controller_line = result.controller_line or why_never
+        notes.append(why_never)
+    result.setup = (start, counts, impl)
+    result.report = _judge(mode, logged, saved, u_from, state_known, result, pre, judged_as)
     notes.append(
-        "positions rebuilt as round((err + q_d) / c2r): exact to the %g text's six digits, not to the bit; "
-        "the adaptive state when saving began was not logged: estimates start from the parameter file"
+        "positions rebuilt as round((err + q_d) / c2r): the counts the firmware saw, exact when the text's six "
+        "digits resolve a count; estimates start from addresss.c's values on the firmware's defaults (test() "
+        "resets them with controlflag 99 and loads addresss.c; PD adapts nothing before F12)"
     )
-    return LabResult(mode, n, end, first_row, True, columns, notes)
+    return result
+
+
+def _judge(mode, logged, saved, u_from, state_known, result, pre, controller) -> DiffReport:
+    names = labfiles.upload_columns(mode)[1:]
+    text, printed = _printed(mode, saved)
+    end = len(saved)
+    columns, firsts = {}, []
+    for c in names:
+        cls, condition = lab_class(mode, c)
+        judged = np.ones(end, bool)
+        why = ""
+        if c in ("dq1", "dq2"):
+            judged[:1] = False
+            why = "record 0's dq gives the count before it"
+        elif c in ("u1", "u2") or c in ESTIMATES:
+            if not state_known:
+                columns[c] = ColumnStats(False, cls, why="the controller's state when saving began is not known "
+                                         "(see the controller line)")  # fmt: skip
+                continue
+            judged[:u_from] = False
+            if u_from and c in ("u1", "u2"):
+                why = "record 0's torque needs the error of the tick before saving began, not in the log"
+            elif pre is not None and c in ("u1", "u2"):
+                why = (f"record 0 computed by {flag_name(pre)} before the switch to {flag_name(controller)}, as the "
+                       "firmware does at the cycle end")  # fmt: skip
+        logged32 = logged[c][:end].astype(np.float32)
+        differs = logged[c][:end] != text[c]
+        stats = column_stats(logged32, printed[c], judged, cls, differs)
+        stats.why = why
+        columns[c] = stats
+        bad = np.flatnonzero(differs & judged)
+        if len(bad):
+            r = int(bad[0])
+            result.first_differing[c] = r
+            firsts.append(First(r, r, c, "output" if c in ("u1", "u2") else "firmware variable",
+                                g(logged[c][r]), g(text[c][r]), float(logged32[r]), float(printed[c][r]),
+                                record_time(r)))  # fmt: skip
+    first = min(firsts, key=lambda f: (f.record, names.index(f.column))) if firsts else None
+    return DiffReport(first, columns)
+
+
+def lab_state_window(result: LabResult, tick: int, before: int, extra=()) -> list[dict]:
+    """The replayed firmware's state after each of the `before` ticks before
+    `tick` and after `tick` itself (ticks count records from the first)."""
+    snapshot, counts, impl = result.setup
+    fw = make_firmware(impl)
+    fw.restore(snapshot)
+    start = max(0, tick - before)
+    fw.run(counts[:start])
+    names = list(dict.fromkeys([*STATE_COLUMNS, *extra]))
+    rows = []
+    for t in range(start, min(tick + 1, len(counts))):
+        fw.tick(int(counts[t, 0]), int(counts[t, 1]))
+        rows.append({"tick": t, **capture_state(fw, names)})
+    return rows
+
+
+def lab_report(result: LabResult, before: int = 50) -> DiffReport:
+    """The --diff / --json report of a checked lab log: its columns, the
+    first divergence (ticks count records from the first) and the replayed
+    firmware state of the `before` ticks before it."""
+    report = result.report
+    notes = ([result.controller_line] if result.controller_line else []) + list(result.notes)
+    rows = []
+    if report.first is not None and result.setup is not None:
+        extra = [c for c in labfiles.SAVE_MODES[result.mode] if c not in STATE_COLUMNS]
+        rows = lab_state_window(result, report.first.tick, before, extra)
+    return DiffReport(report.first, report.columns, rows, notes)

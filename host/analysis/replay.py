@@ -19,10 +19,21 @@ from pathlib import Path
 
 import numpy as np
 
-from nsklab.host.core.recording import InputSchedule, replay_inputs
+from nsklab.host.analysis.divergence import (
+    STATE_COLUMNS,
+    DiffReport,
+    First,
+    capture_state,
+    column_stats,
+    exact_text,
+    record_time,
+)
+from nsklab.host.analysis.precision import BITS, TEXT
+from nsklab.host.core.recording import InputSchedule, apply_input, replay_inputs
 from nsklab.host.core.session import make_firmware
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import RecordError, file_sha256, read_record, read_sidecar, record_name, sidecar_name
+from nsklab.traj.cformat import g
 
 
 @dataclass
@@ -92,14 +103,9 @@ def _generation_names(log: Path, info: dict) -> tuple[Path, Path, str]:
     return Path(record_name(log)), log.parent / (str(info.get("reference", "aaaref.c")) + suffix), first
 
 
-def check(log, impl: str = "c") -> list[CheckResult]:
-    """Replay an emulator log and compare; one result per implementation.
-
-    The sidecar holds the sha256 of every file of its set: a record that is
-    not the sidecar's is refused (RecordError); an aaact.c that is not the
-    sidecar's (edited, or left from another upload: a mixed set) is compared
-    all the same and reported as such, not as a firmware difference."""
-    log = Path(log)
+def _load(log: Path):
+    """(sidecar, mode, record, aaact.c's values, column names, notes) of an
+    emulator log, checked as :func:`check` describes."""
     info = read_sidecar(sidecar_name(log))
     mode = int(info["save_mode"])
     if mode not in labfiles.SAVE_MODES:
@@ -126,6 +132,18 @@ def check(log, impl: str = "c") -> list[CheckResult]:
     if len(logged_values) != info["records"]:
         why = "truncated, or from another upload" if notes else "truncated?"
         raise RecordError(f"{log}: {len(logged_values)} records, the sidecar says {info['records']} ({why})")
+    return info, mode, record, logged_values, names, notes
+
+
+def check(log, impl: str = "c") -> list[CheckResult]:
+    """Replay an emulator log and compare; one result per implementation.
+
+    The sidecar holds the sha256 of every file of its set: a record that is
+    not the sidecar's is refused (RecordError); an aaact.c that is not the
+    sidecar's (edited, or left from another upload: a mixed set) is compared
+    all the same and reported as such, not as a firmware difference."""
+    log = Path(log)
+    info, mode, record, logged_values, names, notes = _load(log)
     width = len(labfiles.SAVE_MODES[mode])
     results = []
     for which in ("c", "reference") if impl == "both" else (impl,):
@@ -164,3 +182,88 @@ def describe(results: list[CheckResult], log) -> tuple[str, int]:
                     f"first at record {d.first_record} (tick {d.first_tick})"
                 )
     return "\n".join(lines), status
+
+
+# -- --diff: the first divergence and the state before it ------------------------------------------
+
+OUTPUTS = ("u1", "u2")
+
+
+def input_text(host_inputs) -> str:
+    """The host inputs of one tick, as ``VF_kp1=2040 tables(500)``."""
+    parts = []
+    for h in host_inputs:
+        parts.append(f"tables({len(h.rows)})" if h.rows is not None else f"{h.name}={exact_text(h.value)}")
+    return " ".join(parts)
+
+
+def record_window(record, impl: str, tick: int, before: int, extra=(), other=None, other_names=()) -> list[dict]:
+    """The replayed firmware's state after each of the `before` ticks before
+    `tick` and after `tick` itself, with the host inputs applied before each;
+    `other` (a second record) adds its inputs and its `other_names` values."""
+    names = list(dict.fromkeys([*STATE_COLUMNS, *extra]))
+    sides = [(record, "", names)] + ([(other, "B:", list(other_names))] if other is not None else [])
+    firmwares = []
+    start = max(0, min(tick, len(record.positions)) - before)
+    for rec, _, _ in sides:
+        fw = _make(impl)
+        fw.restore(rec.snapshot)
+        schedule = InputSchedule.of(rec)
+        replay_inputs(fw, rec.positions[:start], schedule)
+        firmwares.append((fw, schedule, rec))
+    rows = []
+    for t in range(start, min(tick + 1, len(record.positions))):
+        row = {"tick": t}
+        for (fw, schedule, rec), (_, prefix, wanted) in zip(firmwares, sides):
+            if t >= len(rec.positions):
+                continue
+            for host_input in schedule.at(t):
+                apply_input(fw, host_input)
+            fw.tick(int(rec.positions[t, 0]), int(rec.positions[t, 1]))
+            row[prefix + "inputs"] = input_text(schedule.at(t)) or "-"
+            row.update({prefix + k: v for k, v in capture_state(fw, wanted).items()})
+        rows.append(row)
+    return rows
+
+
+def record_report(log, impl: str = "c", before: int = 50) -> DiffReport:
+    """`rpl replay --diff` of an emulator log: every saved column bit for bit
+    (0 ULP) and aaact.c's text against the record's values printed again;
+    the first divergence with the firmware state of the `before` ticks
+    before it."""
+    log = Path(log)
+    info, mode, record, logged_values, names, notes = _load(log)
+    impl = "c" if impl == "both" else impl
+    width = len(labfiles.SAVE_MODES[mode])
+    n = info["records"]
+    fw = replay_firmware(record, impl)
+    saved = fw.table("TF_output")[: n * width].reshape(n, width).copy()
+    columns, firsts = {}, []
+    ticks = record.record_tick
+    judged = np.ones(min(n, len(record.saved)), bool)
+    for c, name in enumerate(labfiles.SAVE_MODES[mode]):
+        a, b = record.saved[: len(judged), c], saved[: len(judged), c]
+        stats = column_stats(a, b, judged, BITS)
+        columns[name] = stats
+        if stats.differing:
+            r = int(np.flatnonzero(a.view(np.uint32) != b.view(np.uint32))[0])
+            stage = "output" if name in OUTPUTS else "firmware variable"
+            firsts.append(First(int(ticks[r]), r, name, stage, exact_text(a[r]), exact_text(b[r]), float(a[r]),
+                                float(b[r]), record_time(r)))  # fmt: skip
+    text_values = _text_values(labfiles.upload_text(mode, saved), len(names))
+    for c, name in enumerate(names):
+        a, b = logged_values[:, c], text_values[:, c] if len(text_values) else logged_values[:, c]
+        bad = a != b
+        if bad.any():
+            r = int(np.flatnonzero(bad)[0])
+            key = f"{name} (aaact.c text)"
+            columns[key] = column_stats(a, b, np.ones(len(a), bool), TEXT, bad)
+            if not firsts:
+                firsts.append(First(int(ticks[r]) if r < len(ticks) else -1, r, name, "aaact.c text", g(a[r]),
+                                    g(b[r]), float(a[r]), float(b[r]), record_time(r)))  # fmt: skip
+    first = min(firsts, key=lambda f: (f.record, f.stage == "aaact.c text")) if firsts else None
+    report = DiffReport(first, columns, notes=list(notes))
+    if first is not None and first.tick >= 0 and before >= 0:
+        extra = [c for c in labfiles.SAVE_MODES[mode] if c not in STATE_COLUMNS]
+        report.before = record_window(record, impl, first.tick, before, extra)
+    return report

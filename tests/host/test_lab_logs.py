@@ -150,8 +150,7 @@ def test_an_edited_digit_is_named_by_record_and_time(tmp_path, capsys):
     text[700] = " ".join(fields) + "\n"
     (lab / "aaact.c").write_text("".join(text))
     result = check_lab(lab / "aaact.c")
-    assert not result.ok and result.columns["err1"].first_record == 700
-    assert result.columns["err1"].first_time == pytest.approx(700 * 0.002)
+    assert not result.ok and result.first_differing == {"err1": 700}
     assert main(["replay", "--lab", str(lab / "aaact.c")]) == 1
     assert "first at record 700 (t = 1.4 s)" in capsys.readouterr().out
 
@@ -170,7 +169,8 @@ def test_mode_6_as_the_project_writes_it_replays(tmp_path):
         (tmp_path / name).unlink()
     result = check_lab(tmp_path / "aaact.c")
     assert result.ok and result.mode == 6 and result.first_row == QUICK.points - 1
-    assert result.columns["dq1"].max_diff < 5e-4 and session
+    assert result.columns["dq1"].judged and result.columns["dq1"].differing == 0 and session
+    assert result.columns["VF_p1"].judged and result.columns["u1"].judged and "proven" in result.controller_line
 
 
 def test_the_seeds_empty_mode_6_file_is_one_line(tmp_path, capsys):
@@ -235,7 +235,7 @@ def test_a_log_whose_aaa_c_names_another_save_mode_is_read_by_its_columns(tmp_pa
     for name in ("aaact.c.json", "aaact.c.rec.npz"):
         (tmp_path / name).unlink()
     assert labfiles.read_experiment(tmp_path / "aaa.c").save == 5
-    result = check_lab(tmp_path / "aaact.c", controller=2.0)
+    result = check_lab(tmp_path / "aaact.c", controller="PD")
     assert result.ok and result.mode == 0
     assert any("aaa.c says save 5" in n for n in result.notes)
     labfiles.write_experiment(tmp_path / "aaa.c", labfiles.Experiment(0.5, 0.5, 0.5, 0.5, 2, 1, "aaact.c"))

@@ -113,17 +113,18 @@ def test_lab_log_without_a_record(tmp_path, capsys):
         shutil.copy(tmp_path / name, lab / name)
     result = check_lab(lab / "aaact.c", controller=2)
     assert result.mode == 0 and result.ok and result.first_row == 0  # rpl run saves from row 0
-    assert result.columns["err1"].max_diff < 5e-6 and result.columns["err1"].tolerance == 5e-6
-    assert result.columns["VF_beta01"].tolerance is None  # reported, not judged
-    assert any("adaptive state" in n for n in result.notes)
+    assert result.columns["err1"].differing == 0 and result.columns["err1"].cls == "text"
+    assert result.columns["VF_beta01"].judged and result.columns["u1"].cls == "exact"  # the estimates' start is known
+    assert any("addresss.c's values" in n for n in result.notes)
     assert main(["replay", "--lab", str(lab / "aaact.c"), "--controller", "2"]) == 0
-    assert "reported, not judged" in capsys.readouterr().out
+    assert "controller ACD (flag 2, given): its torque and estimates come back" in capsys.readouterr().out
 
 
 def test_lab_log_of_a_mode_without_errors_is_not_replayed(tmp_path):
     log = make_log(tmp_path, save=7)
     result = check_lab(log, mode=7)
-    assert not result.replayed and not result.columns and any("cannot be rebuilt" in n for n in result.notes)
+    assert not result.replayed and not any(c.judged for c in result.columns.values())
+    assert any("cannot be rebuilt" in n for n in result.notes)
 
 
 def test_play_drives_the_display(tmp_path):

@@ -1,0 +1,251 @@
+"""`rpl diff A B`: two uploads compared, with the report of `rpl replay --diff`.
+
+Two records (each aaact.c with its sidecar and record: the C against the
+reference, two versions of the emulator, two arithmetics) are compared
+tick by tick, in the tick's own order: the firmware state they start from,
+then before each tick the host inputs (every write and table load), the
+resolver counts the firmware got (after the sensor stage), the firmware
+state control() left (every scalar, bit for bit), the outputs (u1, u2, and
+what an actuator stage passed on); then the saved records.  The first
+divergence is named at the first tick and stage where anything differs,
+with A's and B's values, their float32 bits and ULP distance, and both
+firmwares' state over the ticks before it.
+
+Two texts (lab logs, or whenever a side has no record) are compared
+column by column, value for value (the %g text's precision); the state
+before a divergence comes from replaying A as a lab log, when it can be.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from nsklab.firmware import VARIABLES
+from nsklab.host.analysis.divergence import STATE_COLUMNS, DiffReport, First, column_stats, exact_text, record_time
+from nsklab.host.analysis.precision import BITS, EXACT, TEXT
+from nsklab.host.analysis.replay import OUTPUTS, _make, record_window
+from nsklab.host.core.recording import InputSchedule, apply_input
+from nsklab.host.lab import files as labfiles
+from nsklab.host.lab.record import RecordError, file_sha256, read_record, read_sidecar, record_name, sidecar_name
+from nsklab.traj.cformat import g
+
+SCALAR_NAMES = [v.name for v in VARIABLES if v.count == 1]
+"""Scalar word n of a snapshot is SCALAR_NAMES[n] (scalars come first)."""
+_KINDS = {v.name: v.kind for v in VARIABLES}
+
+
+def _has_record(log: Path) -> bool:
+    return Path(sidecar_name(log)).exists() and Path(record_name(log)).exists()
+
+
+def diff_logs(a, b, impl: str = "c", before: int = 50) -> DiffReport:
+    a, b = Path(a), Path(b)
+    for p in (a, b):
+        if not p.exists():
+            raise RecordError(f"{p}: no such file")
+    if _has_record(a) and _has_record(b):
+        return diff_records(a, b, impl, before)
+    return diff_texts(a, b, impl, before)
+
+
+# -- two records ------------------------------------------------------------------------------------
+
+
+def _record_of(log: Path, notes: list, label: str):
+    info = read_sidecar(sidecar_name(log))
+    path = Path(record_name(log))
+    if file_sha256(path) != info["record_sha256"]:
+        notes.append(f"{label}'s record is not the one its sidecar was written with (sha256 differs): edited")
+    return info, read_record(path)
+
+
+def _word_value(words: np.ndarray, n: int):
+    kind = _KINDS[SCALAR_NAMES[n]]
+    w = np.uint32(words[n])
+    if kind == "f":
+        return float(w.view(np.float32))
+    return int(w.view(np.int32)) if kind == "i" else int(w)
+
+
+def _first_word(wa: np.ndarray, wb: np.ndarray) -> int | None:
+    bad = np.flatnonzero(wa != wb)
+    if not len(bad):
+        return None
+    inner = [n for n in bad if SCALAR_NAMES[n] not in OUTPUTS]  # a variable before an output: earlier in the tick
+    return int(inner[0] if inner else bad[0])
+
+
+def _value_first(tick, column, stage, va, vb, record=None) -> First:
+    return First(tick, record, column, stage, exact_text(va), exact_text(vb), float(va), float(vb),
+                 None if record is None else record_time(record))  # fmt: skip
+
+
+def _input_divergence(t: int, ia: list, ib: list) -> First | None:
+    for n in range(max(len(ia), len(ib))):
+        x = ia[n] if n < len(ia) else None
+        y = ib[n] if n < len(ib) else None
+        if x is None or y is None:
+            one = x if x is not None else y
+            name = "tables" if one.rows is not None else one.name
+            va = np.nan if x is None else (x.value if x.rows is None else len(x.rows))
+            vb = np.nan if y is None else (y.value if y.rows is None else len(y.rows))
+            return _value_first(t, name, "host input", va, vb)
+        if (x.rows is None) != (y.rows is None) or (x.rows is None and x.name != y.name):
+            return First(t, None, x.name or "tables", "host input", x.name or "tables", y.name or "tables",
+                         np.nan, np.nan)  # fmt: skip
+        if x.rows is None:
+            fa, fb = np.float32(x.value), np.float32(y.value)
+            if fa.view(np.uint32) != fb.view(np.uint32) or float(x.value) != float(y.value):
+                return _value_first(t, x.name, "host input", x.value, y.value)
+        elif x.rows.shape != y.rows.shape or (x.rows.view(np.uint32) != y.rows.view(np.uint32)).any():
+            if x.rows.shape != y.rows.shape:
+                return _value_first(t, "tables", "host input", len(x.rows), len(y.rows))
+            r, c = np.argwhere(x.rows.view(np.uint32) != y.rows.view(np.uint32))[0]
+            name = ("TF_q1", "TF_q2", "TF_dq1", "TF_dq2", "TF_ddq1", "TF_ddq2")[c] + f"[{r}]"
+            return _value_first(t, name, "host input", x.rows[r, c], y.rows[r, c])
+    return None
+
+
+def _tick_divergence(ra, rb, impl: str) -> tuple[First | None, list]:
+    """The first tick and stage where two records differ (see the module docstring)."""
+    notes = []
+    fa, fb = _make(impl), _make(impl)
+    fa.restore(ra.snapshot)
+    fb.restore(rb.snapshot)
+    wa = np.frombuffer(fa.scalar_bytes(), np.uint32)
+    wb = np.frombuffer(fb.scalar_bytes(), np.uint32)
+    n = _first_word(wa, wb)
+    if n is not None:
+        return _value_first(0, SCALAR_NAMES[n], "initial state", _word_value(wa, n), _word_value(wb, n)), notes
+    if ra.snapshot != rb.snapshot:
+        ta = np.frombuffer(ra.snapshot, np.uint32)
+        tb = np.frombuffer(rb.snapshot, np.uint32)
+        word = int(np.flatnonzero(ta != tb)[0])
+        var = next(v for v in VARIABLES if v.offset <= word < v.offset + v.count)
+        va, vb = ta[word : word + 1].view(np.float32)[0], tb[word : word + 1].view(np.float32)[0]
+        return _value_first(0, f"{var.name}[{word - var.offset}]", "initial state", va, vb), notes
+    sa, sb = InputSchedule.of(ra), InputSchedule.of(rb)
+    pa, pb = ra.positions, rb.positions
+    ticks = min(len(pa), len(pb))
+    if len(pa) != len(pb):
+        notes.append(f"A has {len(pa)} ticks, B {len(pb)}: compared over the first {ticks}")
+    applied = ra.applied is not None and rb.applied is not None
+    for t in range(ticks):
+        ia, ib = sa.at(t), sb.at(t)
+        first = _input_divergence(t, ia, ib)
+        if first is not None:
+            return first, notes
+        for h in ia:
+            apply_input(fa, h)
+        for h in ib:
+            apply_input(fb, h)
+        if pa[t, 0] != pb[t, 0] or pa[t, 1] != pb[t, 1]:
+            c = 0 if pa[t, 0] != pb[t, 0] else 1
+            return _value_first(t, f"pos{c + 1}", "sensor stage", int(pa[t, c]), int(pb[t, c])), notes
+        fa.tick(int(pa[t, 0]), int(pa[t, 1]))
+        fb.tick(int(pb[t, 0]), int(pb[t, 1]))
+        wa = np.frombuffer(fa.scalar_bytes(), np.uint32)
+        wb = np.frombuffer(fb.scalar_bytes(), np.uint32)
+        n = _first_word(wa, wb)
+        if n is not None:
+            name = SCALAR_NAMES[n]
+            stage = "output" if name in OUTPUTS else "firmware variable"
+            return _value_first(t, name, stage, _word_value(wa, n), _word_value(wb, n)), notes
+        if applied and (ra.applied[t] != rb.applied[t]).any():
+            c = 0 if ra.applied[t, 0] != rb.applied[t, 0] else 1
+            return _value_first(t, f"applied u{c + 1}", "output", int(ra.applied[t, c]), int(rb.applied[t, c])), notes
+    return None, notes
+
+
+def diff_records(a: Path, b: Path, impl: str = "c", before: int = 50) -> DiffReport:
+    notes: list = []
+    ia, ra = _record_of(a, notes, "A")
+    ib, rb = _record_of(b, notes, "B")
+    mode_a, mode_b = int(ia["save_mode"]), int(ib["save_mode"])
+    columns, n = {}, 0
+    if mode_a != mode_b:
+        notes.append(f"A saved in mode {mode_a}, B in mode {mode_b}: their records are not compared")
+    else:
+        n = min(len(ra.saved), len(rb.saved))
+        if len(ra.saved) != len(rb.saved):
+            notes.append(f"A saved {len(ra.saved)} records, B {len(rb.saved)}: compared over the first {n}")
+        judged = np.ones(n, bool)
+        for c, name in enumerate(labfiles.SAVE_MODES[mode_a]):
+            columns[name] = column_stats(ra.saved[:n, c], rb.saved[:n, c], judged, BITS)
+    first, more = _tick_divergence(ra, rb, impl)
+    notes += more
+    if first is not None:
+        # the first saved record that differs, when the divergence reaches one
+        differing = [int(np.flatnonzero(ra.saved[:n, c].view(np.uint32) != rb.saved[:n, c].view(np.uint32))[0])
+                     for c in range(ra.saved.shape[1]) if mode_a == mode_b and columns[
+                         labfiles.SAVE_MODES[mode_a][c]].differing]  # fmt: skip
+        first.record = min(differing) if differing else None
+        first.time = None if first.record is None else record_time(first.record)
+        if first.record is None:
+            notes.append("no saved record differs: the divergence does not reach what was saved")
+    report = DiffReport(first, columns, notes=notes)
+    if first is not None and before >= 0:
+        named = [first.column] if first.column in SCALAR_NAMES else []
+        extra = named + [c for c in labfiles.SAVE_MODES[mode_a] if c not in STATE_COLUMNS and c not in named]
+        report.before = record_window(ra, impl, first.tick, before, extra, other=rb, other_names=named)
+    return report
+
+
+# -- two texts --------------------------------------------------------------------------------------
+
+
+def _mode_of_text(log: Path) -> int:
+    if Path(sidecar_name(log)).exists():
+        return int(read_sidecar(sidecar_name(log))["save_mode"])
+    from nsklab.host.analysis.lab_replay import _mode_of
+
+    text = labfiles._read(log)
+    first = next((line.split() for line in text.splitlines() if line.split()), None)
+    if first is None:
+        raise RecordError(f"{log}: empty: no record to compare")
+    folder = log.parent
+    experiment = labfiles.read_experiment(folder / "aaa.c") if (folder / "aaa.c").exists() else None
+    return _mode_of(log, len(first), None, experiment)[0]
+
+
+def diff_texts(a: Path, b: Path, impl: str = "c", before: int = 50) -> DiffReport:
+    mode = _mode_of_text(a)
+    mode_b = _mode_of_text(b)
+    if mode != mode_b:
+        raise RecordError(f"{a} is save mode {mode}, {b} save mode {mode_b}: their columns are not the same")
+    ca, cb = labfiles.read_upload(a, mode), labfiles.read_upload(b, mode)
+    names = labfiles.upload_columns(mode)
+    n = min(len(ca["t"]), len(cb["t"]))
+    notes = ["compared as aaact.c text, value for value (no record on both sides)"]
+    if len(ca["t"]) != len(cb["t"]):
+        notes.append(f"A has {len(ca['t'])} records, B {len(cb['t'])}: compared over the first {n}")
+    columns, firsts = {}, []
+    judged = np.ones(n, bool)
+    for name in names:
+        x, y = ca[name][:n], cb[name][:n]
+        bad = x != y
+        cls = EXACT if name in ("t", "u1", "u2") else TEXT
+        columns[name] = column_stats(x.astype(np.float32), y.astype(np.float32), judged, cls, bad)
+        if bad.any():
+            r = int(np.flatnonzero(bad)[0])
+            firsts.append(First(r, r, name, "aaact.c text", g(x[r]), g(y[r]), float(x[r]), float(y[r]),
+                                record_time(r)))  # fmt: skip
+    first = min(firsts, key=lambda f: (f.record, names.index(f.column))) if firsts else None
+    report = DiffReport(first, columns, notes=notes)
+    if first is not None and before >= 0:
+        from nsklab.host.analysis.lab_replay import check_lab, lab_state_window
+
+        try:
+            result = check_lab(a, mode=mode, impl=impl)
+        except ValueError as exc:
+            report.notes.append(f"no firmware state before it: A cannot be replayed as a lab log ({exc})")
+        else:
+            if result.setup is None:
+                report.notes.append("no firmware state before it: A's save mode logs no errors to rebuild from")
+            else:
+                extra = [c for c in labfiles.SAVE_MODES[mode] if c not in STATE_COLUMNS]
+                report.before = lab_state_window(result, first.tick, before, extra)
+                report.notes.append("the state before it is A's, replayed as a lab log")
+    return report
