@@ -59,8 +59,41 @@ class PlaybackArm:
         pass
 
 
+class Playback:
+    """What a playback played: the record's ticks the firmware ran (counted by
+    the executive from the program's first tick), of `total`; ticks past
+    the record (the firmware goes on live until the shell is left) are not
+    counted as played."""
+
+    def __init__(self, session, total: int):
+        self.session, self.total, self.start = session, total, None
+
+    def begin(self) -> None:
+        self.start = self.session.ex.tick_count
+
+    @property
+    def ticks_since(self) -> int:
+        return 0 if self.start is None else self.session.ex.tick_count - self.start
+
+    @property
+    def played(self) -> int:
+        return min(self.ticks_since, self.total)
+
+    @property
+    def live(self) -> int:
+        return max(0, self.ticks_since - self.total)
+
+    def summary(self, log) -> str:
+        name = Path(log).name
+        if self.played < self.total:
+            return f"played {self.played} of the {self.total} ticks of {name}"
+        live = f", then {self.live} live ticks" if self.live else ""
+        return f"played {self.played} ticks of {name}{live}"
+
+
 def playback_session(log, speed: float | None = 1.0) -> tuple[LabPC, object]:
-    """A session that replays `log`, and the program that feeds it."""
+    """A session that replays `log`, and the program that feeds it; the
+    session's `playback` (a Playback) counts the ticks played."""
     log = Path(log)
     info = read_sidecar(sidecar_name(log))
     record = read_record(record_name(log))  # aaact.c.N.rec.npz for an earlier generation aaact.c.N
@@ -69,13 +102,15 @@ def playback_session(log, speed: float | None = 1.0) -> tuple[LabPC, object]:
     session.fw.restore(record.snapshot)
     session.points = info.get("points")
     schedule = InputSchedule.of(record)
+    playback = session.playback = Playback(session, len(record.positions))
 
     def program():
+        playback.begin()
         for t in range(len(record.positions)):
             for host_input in schedule.at(t):  # the one replay engine: every write and table load of tick t
                 session.ex.submit(dataclasses.replace(host_input, source="playback"))
             yield Ticks(1)
-        session.say(f"end of {log.name}: {len(record.positions)} ticks played")
+        session.say(f"end of {log.name}: {playback.summary(log)}; the firmware goes on live until you leave")
 
     return session, program()
 
@@ -93,4 +128,4 @@ def play(log, speed: float | None = 1.0, input=None, output=None) -> str:
         app.run()
     finally:
         session.runner.stop()
-    return f"played {session.ex.tick_count} ticks of {log}"
+    return session.playback.summary(log)

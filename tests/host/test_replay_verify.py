@@ -253,3 +253,18 @@ def test_text_diff_of_two_lab_logs(seed_log, tmp_path, capsys):
     assert (report["first"]["record"], report["first"]["column"]) == (222, "dq2")
     assert report["columns"]["dq2"]["differing"] == 1 and len(report["before"]) == 2
     assert main(["diff", str(seed_log), str(seed_log)]) == 0
+
+
+def test_play_counts_the_ticks_it_played_the_same_way_twice(tmp_path):
+    from nsklab.host.shell.play import playback_session
+
+    log = make_log(tmp_path)
+    session, program = playback_session(log, speed=None)
+    total = session.playback.total
+    session.runner.run(program, "playback")
+    for _ in range(300):  # the firmware goes on live after the record: not counted as played
+        session.runner.step()
+    end = next(m for m in session.runner.messages if m.startswith("end of aaact.c"))
+    assert f"played {total} ticks of aaact.c" in end
+    assert session.playback.summary(log) == f"played {total} ticks of aaact.c, then {session.playback.live} live ticks"
+    assert session.playback.played == total and session.playback.live >= 300
