@@ -2,7 +2,7 @@
 
 import sys
 
-from bench import batch_bench, firmware_bench, host_bench, identify_bench, plant_bench
+from bench import batch_bench, firmware_bench, host_bench, identify_bench, plant_bench, replay_bench
 
 
 def main() -> None:
@@ -12,6 +12,7 @@ def main() -> None:
         ("host", host_bench.run),
         ("batch", batch_bench.run),
         ("identify", identify_bench.run),
+        ("replay", replay_bench.run),
     ]
     for title, run in sections:
         sys.stdout.write(f"[{title}]\n")
