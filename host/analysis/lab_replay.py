@@ -419,6 +419,8 @@ def check_lab(log, mode: int | None = None, controller=None, impl: str = "c", in
         if tried[claimed].explains(judged) and (len(tried[claimed].missed) <= len(best.missed)):
             result.controller_line = (f"controller {flag_name(claimed)} (flag {claimed}, {source}): its torque and "
                                       "estimates come back from the log: proven")  # fmt: skip
+            if claimed in SLIDING and any(v != 0 for v in lamai):
+                result.controller_line += " (with serr1 = serr2 = 0 when saving began, which the log bears out)"
         elif best.explains(judged):
             line = f"the log is explained by {flag_name(best.flag)} (flag {best.flag}), not by {said}"
             result.controller_line = line + (" (--infer: judged under it)" if infer else " (--infer judges under it)")
@@ -430,7 +432,17 @@ def check_lab(log, mode: int | None = None, controller=None, impl: str = "c", in
             adaptive = claimed in ADAPTIVE
             tried_names = ", ".join(flag_name(f) for f in tried)
             first_miss = int(tried[claimed].missed[0])
-            if adaptive:
+            if claimed in SLIDING and any(v != 0 for v in lamai):
+                state_known = False
+                link = 1 if lamai[0] != 0 else 2
+                result.controller_line = (
+                    f"controller {flag_name(claimed)} (flag {claimed}, {source}): not proven -- its reference "
+                    f"velocity weighs serr{link}, the integral of err since the firmware started, by VF_lamai{link} = "
+                    f"{lamai[link - 1]:g}; serr is not in the log, and an integral's start never washes out, so no "
+                    f"record's torque is determined (it does not come back from record {first_miss} with serr = 0; "
+                    f"no other controller explains the log: tried {tried_names})"
+                )
+            elif adaptive:
                 state_known = False
                 unknown = ", ".join(ADAPTIVE[claimed])
                 result.controller_line = (
@@ -449,14 +461,6 @@ def check_lab(log, mode: int | None = None, controller=None, impl: str = "c", in
                     "addresss.c are not the run's?"
                 )
     result.controller = judged_as
-    if judged_as in SLIDING and any(v != 0 for v in lamai):
-        state_known = False
-        link = 1 if lamai[0] != 0 else 2
-        why_never = (f"{flag_name(judged_as)}'s reference velocity weighs serr{link}, the integral of err since the "
-                     f"firmware started, by VF_lamai{link} = {lamai[link - 1]:g}: serr is not in the log, and an "
-                     "integral's start never washes out")  # fmt: skip
-        result.controller_line = result.controller_line or why_never
-        notes.append(why_never)
     result.setup = (start, counts, impl)
     result.report = _judge(mode, logged, saved, u_from, state_known, result, pre, judged_as)
     notes.append(

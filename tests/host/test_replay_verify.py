@@ -268,3 +268,33 @@ def test_play_counts_the_ticks_it_played_the_same_way_twice(tmp_path):
     assert f"played {total} ticks of aaact.c" in end
     assert session.playback.summary(log) == f"played {total} ticks of aaact.c, then {session.playback.live} live ticks"
     assert session.playback.played == total and session.playback.live >= 300
+
+
+def test_an_integral_term_makes_the_torque_undetermined_and_says_why(tmp_path):
+    """VF_lamai1 != 0: CT's reference velocity weighs serr1, the integral of
+    err since the firmware started, which no log holds."""
+    run_in_workdir(tmp_path, ExperimentSpec(controller="CT", amp=0.5, freq=0.5, cycles=1, save_mode=0,
+                                            warmup_cycles=1, settings=(("VF_lamai1", 0.5),)))  # fmt: skip
+    params = tmp_path / "addresss.c"
+    lines = [line.split(";")[0] + "; 0.5" if "addr_VF_lamai1 " in line else line
+             for line in params.read_text().splitlines()]  # fmt: skip
+    params.write_text("\n".join(lines) + "\n")
+    result = check_lab(tmp_path / "aaact.c", controller="CT")
+    assert "serr1" in result.controller_line and "never washes out" in result.controller_line
+    assert not result.columns["u1"].judged and result.columns["err1"].judged and result.ok
+
+
+def test_record_diff_of_an_edited_aaact_c_names_the_text(tmp_path, capsys):
+    log = make_log(tmp_path)
+    lines = log.read_text().splitlines(keepends=True)
+    fields = lines[321].split()
+    fields[5] = last_digit_changed(fields[5])  # u1
+    lines[321] = " ".join(fields) + "\n"
+    log.write_text("".join(lines))
+    assert main(["replay", str(log), "--diff", "--json", "--before", "2"]) == 1
+    report = json.loads(capsys.readouterr().out)
+    first = report["first"]
+    assert (first["record"], first["column"], first["stage"]) == (321, "u1", "aaact.c text")
+    assert report["columns"]["u1"]["differing"] == 0  # the record's float32 still agree: the text was edited
+    assert report["columns"]["u1 (aaact.c text)"]["differing"] == 1 and len(report["before"]) == 3
+    assert any("sha256 differs" in n for n in report["notes"])
