@@ -71,6 +71,7 @@ from nsklab.host.core.recording import HostInput, apply_input
 from nsklab.host.core.session import make_firmware
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import RecordError
+from nsklab.traj import LabFileError
 from nsklab.traj.cformat import g, parse_float32
 
 FIT_COUNTS = 0.1
@@ -363,13 +364,60 @@ def _misses(mode: int, logged: dict, saved: np.ndarray, columns, start: int) -> 
     return np.flatnonzero(bad)
 
 
+def _whole_counts_a_tick(values: np.ndarray) -> bool:
+    """dq as the firmware logs it, c2r (q - oldq) / Ts: whole counts a tick on every record."""
+    steps = values * TS / C2R
+    return bool(np.any(values != 0.0)) and bool(np.all(np.abs(steps - np.round(steps)) < 0.01))
+
+
+def _proven_mode(log, mode: int | None, infer: bool) -> tuple[RebuiltLog, str, bool]:
+    """The log rebuilt in the save mode its values prove, and (line, ok): a
+    two-value log is save mode 5's when err + q_d gives whole resolver
+    counts from some row of aaaref.c on every record, save mode 1's when its
+    values are whole counts a tick (dq); when that is not the mode aaa.c or
+    --save-mode names, the line says which explains it (ok only with infer)."""
+    log = Path(log)
+    try:
+        rebuilt = rebuild_positions(log, mode)
+    except RecordError as exc:
+        if "no row of aaaref.c" not in str(exc):
+            raise
+        try:
+            cols = labfiles.parse_upload(labfiles._read(log), 5, os.fspath(log))
+        except LabFileError:
+            raise exc from None
+        values = np.column_stack([cols["err1"], cols["err2"]])
+        if not _whole_counts_a_tick(values[: _saved_end(values, 2)[0]]):
+            raise
+        said = "given" if mode is not None else "as aaa.c says"
+        line = ("the log is explained by save mode 1 (dq1 dq2: whole resolver counts a tick), not by save mode 5 "
+                f"{said} (no row of aaaref.c makes err + q_d whole counts)")  # fmt: skip
+        return rebuild_positions(log, 1), line, infer
+    if len(labfiles.SAVE_MODES[rebuilt.mode]) != 2 or rebuilt.mode == 5 or not (log.parent / "aaaref.c").exists():
+        return rebuilt, "", True
+    try:
+        as_errors = rebuild_positions(log, 5)
+    except (RecordError, LabFileError):
+        return rebuilt, "", True
+    said = "given" if mode is not None else "as aaa.c says"
+    line = (f"the log is explained by save mode 5 (err1 err2: err + q_d is whole resolver counts from aaaref.c's "
+            f"row {as_errors.first_row} on every record), not by save mode {rebuilt.mode} {said}")  # fmt: skip
+    return (as_errors, line + " (--infer: judged as it)", True) if infer else (rebuilt, line, False)
+
+
 def check_lab(log, mode: int | None = None, controller=None, impl: str = "c", infer: bool = False) -> LabResult:
     """Verify a lab log that has no record (see the module docstring).
     `controller`: a name or flag (controller_flag), default aaa.c's ctr."""
-    rebuilt = rebuild_positions(log, mode)
+    rebuilt, mode_line, mode_ok = _proven_mode(log, mode, infer)
     log, mode, cols, end, notes = rebuilt.log, rebuilt.mode, rebuilt.columns, rebuilt.end, rebuilt.notes
+    if mode_line:
+        notes.insert(0, mode_line)
     experiment, n = rebuilt.experiment, rebuilt.records
     names = labfiles.upload_columns(mode)[1:]
+    if not mode_ok:
+        report = DiffReport(None, {c: ColumnStats(False, lab_class(mode, c)[0], why="the save mode is not the log's")
+                                   for c in names})  # fmt: skip
+        return LabResult(mode, n, 0, None, False, report, controller_line=mode_line, controller_ok=False, notes=notes)
     if rebuilt.counts is None:
         notes.append(
             f"save mode {mode} logs {', '.join(names)}, not err1, err2: the joint positions cannot be "

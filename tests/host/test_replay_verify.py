@@ -298,3 +298,30 @@ def test_record_diff_of_an_edited_aaact_c_names_the_text(tmp_path, capsys):
     assert report["columns"]["u1"]["differing"] == 0  # the record's float32 still agree: the text was edited
     assert report["columns"]["u1 (aaact.c text)"]["differing"] == 1 and len(report["before"]) == 3
     assert any("sha256 differs" in n for n in report["notes"])
+
+
+def test_the_save_mode_is_proven_by_the_values(tmp_path, capsys):
+    """A two-value log fits save modes 1, 3, 5 and 8-18 by its columns: the
+    values say which (err + q_d whole counts: 5; whole counts a tick: 1)."""
+    assert main(["init", str(tmp_path)]) == 0  # aaa.c: save 5
+    assert main(["run", "--workdir", str(tmp_path), "--controller", "PD", "--save", "1", "--cycles", "1",
+                 "--amp", "0.5", "--freq", "0.5"]) == 0  # fmt: skip
+    capsys.readouterr()
+    log = tmp_path / "aaact.c"
+    assert main(["replay", "--lab", str(log)]) == 1
+    assert "explained by save mode 1 (dq1 dq2: whole resolver counts a tick), not by save mode 5 as aaa.c says" in (
+        capsys.readouterr().out
+    )
+    assert main(["replay", "--lab", str(log), "--infer"]) == 0
+    capsys.readouterr()
+    assert main(["run", "--workdir", str(tmp_path), "--controller", "PD", "--save", "5", "--cycles", "1",
+                 "--amp", "0.5", "--freq", "0.5"]) == 0  # fmt: skip
+    labfiles.write_experiment(tmp_path / "aaa.c", labfiles.Experiment(0.5, 0.5, 0.5, 0.5, 10, 1, "aaact.c"))
+    capsys.readouterr()
+    assert main(["replay", "--lab", str(log)]) == 1
+    assert (
+        "explained by save mode 5 (err1 err2: err + q_d is whole resolver counts from aaaref.c's row 0 on every "
+        "record), not by save mode 1 as aaa.c says" in capsys.readouterr().out
+    )
+    result = check_lab(log, infer=True)
+    assert result.ok and result.mode == 5 and result.replayed and result.columns["err1"].judged
