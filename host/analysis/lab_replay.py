@@ -289,7 +289,7 @@ def _parameters(folder: Path, fw, notes: list) -> None:
         notes.append("no addresss.c beside the log: the firmware's defaults were used")
 
 
-def _prepare(rebuilt: RebuiltLog, controller: int, impl: str, notes: list) -> tuple:
+def _prepare(rebuilt: RebuiltLog, controller: int, impl: str, notes: list, gains: dict | None = None) -> tuple:
     """A firmware ready to tick record 0, and the first record whose torque
     it determines (0 or 1).
 
@@ -305,6 +305,8 @@ def _prepare(rebuilt: RebuiltLog, controller: int, impl: str, notes: list) -> tu
     points, first_row, end = len(tables), rebuilt.first_row, rebuilt.end
     fw = make_firmware(impl)
     _parameters(rebuilt.log.parent, fw, notes)
+    for name, value in (gains or {}).items():
+        fw[name] = value
     apply_input(fw, HostInput.tables(tables))
     fw["VI_PTS"] = points
     fw["Host_Trigger"] = 1.0
@@ -362,6 +364,40 @@ def _misses(mode: int, logged: dict, saved: np.ndarray, columns, start: int) -> 
         bad |= logged[c][: len(saved)] != text[c]
     bad[:start] = False
     return np.flatnonzero(bad)
+
+
+PD_GAINS = (("VF_kp1", "VF_kd1", "err1", "u1", "t2c_1", "VF_tau1max"),
+            ("VF_kp2", "VF_kd2", "err2", "u2", "t2c_2", "VF_tau2max"))  # fmt: skip
+
+
+def _pd_gains(mode: int, logged: dict, u_from: int, fw, misses, judged: int) -> dict | None:
+    """PD's gains that give the logged torque back, when the folder's do not.
+
+    u = trunc(-(kp e + kd edot) t2c) (servo.c, PD) is linear in kp, kd: a
+    least-squares fit over the unsaturated records (e and edot from the
+    logged err, u's truncation interval's middle) gives them to a few
+    digits; each is then written with 3 to 7 significant digits, as a
+    parameter file writes gains, and the one that makes the replay give u
+    back on every record is returned (None: none does, or no u logged)."""
+    if "u1" not in logged or len(logged["u1"]) < 10:
+        return None
+    fit = {}
+    for kp, kd, e, u, t2c, taumax in PD_GAINS:
+        err = logged[e]
+        edot = np.diff(err) / TS
+        counts = logged[u][1:]
+        mid = (counts + 0.5 * np.sign(counts)) / fw[t2c]
+        use = np.abs(counts) < fw[taumax] * fw[t2c] - 1
+        use[: max(0, u_from - 1)] = False
+        if use.sum() < 3:
+            return None
+        (p, d), *_ = np.linalg.lstsq(np.column_stack([err[1:], edot])[use], -mid[use], rcond=None)
+        fit[kp], fit[kd] = float(p), float(d)
+    for digits in range(3, 8):
+        gains = {k: float(f"{v:.{digits}g}") for k, v in fit.items()}
+        if len(misses(gains)) <= FEW * judged:
+            return gains
+    return None
 
 
 def _whole_counts_a_tick(values: np.ndarray) -> bool:
@@ -436,8 +472,8 @@ def check_lab(log, mode: int | None = None, controller=None, impl: str = "c", in
     counts = rebuilt.counts.astype(np.int32)
     logged = {c: cols[c][:end] for c in names}
 
-    def attempt(flag: int, notes_sink: list):
-        fw, u_from, pre = _prepare(rebuilt, flag, impl, notes_sink)
+    def attempt(flag: int, notes_sink: list, gains: dict | None = None):
+        fw, u_from, pre = _prepare(rebuilt, flag, impl, notes_sink, gains)
         start = fw.snapshot()
         fw.run(counts)
         saved = fw.table("TF_output")[: end * width].reshape(-1, width).copy()
@@ -480,7 +516,19 @@ def check_lab(log, mode: int | None = None, controller=None, impl: str = "c", in
             adaptive = claimed in ADAPTIVE
             tried_names = ", ".join(flag_name(f) for f in tried)
             first_miss = int(tried[claimed].missed[0])
-            if claimed in SLIDING and any(v != 0 for v in lamai):
+            gains = _pd_gains(mode, logged, u_from, fw, lambda g: _misses(
+                mode, logged, attempt(10, [], g)[0], dependent, u_from), judged)  # fmt: skip
+            if gains is not None:
+                stated = ", ".join(f"{k} = {v:g}" for k, v in gains.items())
+                folder = ", ".join(f"{fw[k]:g}" for k in gains)
+                result.controller_line = (f"the log is explained by PD (flag 10) with {stated} (addresss.c: {folder}), "
+                                          f"not by {said} with addresss.c's gains")  # fmt: skip
+                result.controller_line += " (--infer: judged under it)" if infer else " (--infer judges under it)"
+                result.controller_ok = infer
+                judged_as = 10
+                if infer:
+                    saved, u_from, pre, start, fw = attempt(10, [], gains)
+            elif claimed in SLIDING and any(v != 0 for v in lamai):
                 state_known = False
                 link = 1 if lamai[0] != 0 else 2
                 result.controller_line = (

@@ -325,3 +325,17 @@ def test_the_save_mode_is_proven_by_the_values(tmp_path, capsys):
     )
     result = check_lab(log, infer=True)
     assert result.ok and result.mode == 5 and result.replayed and result.columns["err1"].judged
+
+
+def test_gains_that_are_not_addresss_c_are_found_and_named(tmp_path, capsys):
+    assert main(["init", str(tmp_path)]) == 0  # addresss.c: VF_kp1 2040, aaa.c: ACD
+    assert main(["run", "--workdir", str(tmp_path), "--controller", "PD", "--save", "0", "--cycles", "1",
+                 "--amp", "0.5", "--freq", "0.5", "--set", "VF_kp1=1500", "--set", "VF_kd2=9.5"]) == 0  # fmt: skip
+    capsys.readouterr()
+    assert main(["replay", "--lab", str(tmp_path / "aaact.c")]) == 1
+    out = capsys.readouterr().out
+    assert (
+        "the log is explained by PD (flag 10) with VF_kp1 = 1500, VF_kd1 = 45.6, VF_kp2 = 72, VF_kd2 = 9.5 "
+        "(addresss.c: 2040, 45.6, 72, 7.6), not by ACD as aaa.c says with addresss.c's gains" in out
+    )
+    assert main(["replay", "--lab", str(tmp_path / "aaact.c"), "--infer"]) == 0
