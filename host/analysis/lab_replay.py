@@ -216,6 +216,11 @@ ADAPTIVE = {1: ("VF_p1", "VF_p2", "VF_p3", "VF_f1", "VF_f2", "VF_g1", "VF_g2"),
 SLIDING = (1, 2, 3, 4, 8)
 """The control laws whose reference velocity weighs serr, the integral of err, by VF_lamai (eq. 3.18)."""
 
+START_RECORDS = 20
+"""An adaptive controller started from the wrong estimates misses the torque
+from its first records on; one that gives it back on this many first
+records had the right start, and a later miss is a difference."""
+
 FEW = 0.01
 """A controller explains a log when its torque comes back on all records but
 at most this share (those few are then differences of the log: edits)."""
@@ -537,6 +542,12 @@ def check_lab(log, mode: int | None = None, controller=None, impl: str = "c", in
                     f"{lamai[link - 1]:g}; serr is not in the log, and an integral's start never washes out, so no "
                     f"record's torque is determined (it does not come back from record {first_miss} with serr = 0; "
                     f"no other controller explains the log: tried {tried_names})"
+                )
+            elif adaptive and first_miss >= u_from + START_RECORDS:
+                result.controller_line = (
+                    f"controller {flag_name(claimed)} (flag {claimed}, {source}): its torque comes back on records "
+                    f"{u_from}-{first_miss - 1} and not from record {first_miss} on: the estimates' start is right "
+                    "(an adapted start shows from the first records), so what follows are differences"
                 )
             elif adaptive:
                 state_known = False

@@ -339,3 +339,34 @@ def test_gains_that_are_not_addresss_c_are_found_and_named(tmp_path, capsys):
         "(addresss.c: 2040, 45.6, 72, 7.6), not by ACD as aaa.c says with addresss.c's gains" in out
     )
     assert main(["replay", "--lab", str(tmp_path / "aaact.c"), "--infer"]) == 0
+
+
+def test_many_edited_torques_of_an_adaptive_log_are_differences_not_an_unknown_start(seed_log):
+    for record in range(1000, 1100):  # 4 % of the records: more than a few edits
+        edit(seed_log, record, "u1")
+    result = check_lab(seed_log)
+    assert not result.ok and "the estimates' start is right" in result.controller_line
+    assert result.columns["u1"].judged and result.columns["u1"].differing == 100
+    assert result.first_differing == {"u1": 1000}
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["diff", "{a}", "{missing}"], "no such file"),
+        (["replay", "--lab", "{a}", "--before", "-1"], "--before takes a number of ticks >= 0"),
+        (["replay", "--lab", "{a}", "--before", "x"], "--before takes a number of ticks"),
+        (["diff", "{a}", "{other_mode}"], "their columns are not the same"),
+    ],
+)
+def test_bad_diff_input_is_one_line(seed_log, tmp_path, capsys, argv, message):
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "aaact.c").write_text("0 1e-05 2e-05\n0.002 1e-05 2e-05\n")
+    labfiles.write_experiment(other / "aaa.c", labfiles.Experiment(0.5, 0.5, 0.5, 0.5, 10, 5, "aaact.c"))
+    names = {"a": seed_log, "missing": tmp_path / "nope.c", "other_mode": other / "aaact.c"}
+    before = {p: p.stat().st_mtime_ns for p in seed_log.parent.iterdir()}
+    assert main([a.format(**names) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert {p: p.stat().st_mtime_ns for p in seed_log.parent.iterdir()} == before
