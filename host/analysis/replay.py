@@ -28,7 +28,7 @@ from nsklab.host.analysis.divergence import (
     exact_text,
     record_time,
 )
-from nsklab.host.analysis.precision import BITS, TEXT
+from nsklab.host.analysis.precision import BITS, TEXT, ulp_distance
 from nsklab.host.core.recording import InputSchedule, apply_input, replay_inputs
 from nsklab.host.core.session import make_firmware
 from nsklab.host.lab import files as labfiles
@@ -42,6 +42,7 @@ class ColumnDiff:
     max_diff: float
     first_record: int
     first_tick: int
+    max_ulp: int = 0  # float32 steps apart, at the worst record
 
 
 @dataclass
@@ -91,7 +92,8 @@ def _column_diffs(columns, a: np.ndarray, b: np.ndarray, ticks: np.ndarray, exac
                 delta = np.abs(x.astype(float) - y.astype(float))
             worst = float(np.nanmax(delta)) if np.isfinite(delta).any() else float("nan")
             tick = int(ticks[first]) if first < len(ticks) else -1
-            diffs.append(ColumnDiff(name, worst, first, tick))
+            ulp = int(ulp_distance(x, y).max()) if n else 0
+            diffs.append(ColumnDiff(name, worst, first, tick, ulp))
     return diffs
 
 
@@ -178,8 +180,8 @@ def describe(results: list[CheckResult], log) -> tuple[str, int]:
         for kind, diffs in (("saved float32 bits", r.bits), ("aaact.c values", r.text)):
             for d in diffs:
                 lines.append(
-                    f"  {kind}: column {d.column}: largest difference {d.max_diff:.6g}, "
-                    f"first at record {d.first_record} (tick {d.first_tick})"
+                    f"  {kind}: column {d.column}: largest difference {d.max_diff:.6g} ({d.max_ulp} ULP), "
+                    f"first at record {d.first_record} (tick {d.first_tick}); --diff shows the state before it"
                 )
     return "\n".join(lines), status
 
