@@ -8,9 +8,13 @@ PD cycle)."""
 
 import json
 import shutil
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from nsklab import traj
 from nsklab.host.analysis.lab_replay import check_lab
@@ -22,7 +26,7 @@ from nsklab.host.lab.pc import run_in_workdir
 from tests.host.test_lab_logs import lab_session, seed_upload
 
 QUICK = traj.sine(0.5, 0.5, 0.5, 0.5)  # 1000 points a cycle
-README = __import__("pathlib").Path(__file__).resolve().parents[2] / "README.md"
+README = Path(__file__).resolve().parents[2] / "README.md"
 
 
 @pytest.fixture(scope="module")
@@ -370,3 +374,17 @@ def test_bad_diff_input_is_one_line(seed_log, tmp_path, capsys, argv, message):
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
     assert {p: p.stat().st_mtime_ns for p in seed_log.parent.iterdir()} == before
+
+
+@settings(max_examples=25, deadline=None)
+@given(column=st.sampled_from(["err1", "err2", "dq1", "dq2", "u1", "u2"]), record=st.integers(0, 2339))
+def test_any_last_digit_change_in_any_record_of_the_buffer_is_named(seed_log_folder, column, record):
+    if column.startswith("dq") and record == 0:
+        record = 1  # record 0's dq gives the count before it (the tolerance table says so)
+    with tempfile.TemporaryDirectory() as tmp:
+        lab = Path(tmp) / "lab"
+        shutil.copytree(seed_log_folder, lab)
+        edit(lab / "aaact.c", record, column)
+        result = check_lab(lab / "aaact.c")
+        assert not result.ok and result.first_differing == {column: record}
+        assert f"first at record {record} (t = {record * 0.002:g} s)" in result.describe("aaact.c")
