@@ -224,6 +224,12 @@ def _replay(args) -> str:
         from nsklab.host.shell.play import play
 
         return play(args.log, speed=args.speed)
+    if (args.diff or args.json) and args.impl == "both":
+        from nsklab.host.analysis.logdiff import diff_implementations
+
+        report = diff_implementations(args.log, args.before)
+        print(report.json_text() if args.json else report.text(f"{args.log}: C (A) against reference (B)", ("A", "B")))
+        return EXIT_DIFFERS if report.differs else EXIT_OK
     if args.diff or args.json:
         report = replay.record_report(args.log, args.impl, args.before)
         print(report.json_text() if args.json else report.text(f"{args.log}: replayed from its record"))
@@ -442,7 +448,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "when they differ.")  # fmt: skip
     df.add_argument("a", help="the first upload (aaact.c)")
     df.add_argument("b", help="the second upload")
-    df.add_argument("--impl", choices=["c", "reference"], default="c", help="firmware to re-run (default c)")
+    df.add_argument("--impl", choices=["c", "reference"], default=None,
+                    help="firmware both are re-run on (default: each record's own, from its sidecar)")  # fmt: skip
     _diff_options(df, diff_flag=False)
     df.set_defaults(run=_diff)
 

@@ -40,14 +40,16 @@ def _has_record(log: Path) -> bool:
     return Path(sidecar_name(log)).exists() and Path(record_name(log)).exists()
 
 
-def diff_logs(a, b, impl: str = "c", before: int = 50) -> DiffReport:
+def diff_logs(a, b, impl: str | None = None, before: int = 50) -> DiffReport:
+    """A against B; `impl`: the firmware both are re-run on (default: each
+    record's own, from its sidecar; c for texts)."""
     a, b = Path(a), Path(b)
     for p in (a, b):
         if not p.exists():
             raise RecordError(f"{p}: no such file")
     if _has_record(a) and _has_record(b):
         return diff_records(a, b, impl, before)
-    return diff_texts(a, b, impl, before)
+    return diff_texts(a, b, impl or "c", before)
 
 
 # -- two records ------------------------------------------------------------------------------------
@@ -108,10 +110,10 @@ def _input_divergence(t: int, ia: list, ib: list) -> First | None:
     return None
 
 
-def _tick_divergence(ra, rb, impl: str) -> tuple[First | None, list]:
+def _tick_divergence(ra, rb, impl_a: str, impl_b: str) -> tuple[First | None, list]:
     """The first tick and stage where two records differ (see the module docstring)."""
     notes = []
-    fa, fb = _make(impl), _make(impl)
+    fa, fb = _make(impl_a), _make(impl_b)
     fa.restore(ra.snapshot)
     fb.restore(rb.snapshot)
     wa = np.frombuffer(fa.scalar_bytes(), np.uint32)
@@ -159,11 +161,48 @@ def _tick_divergence(ra, rb, impl: str) -> tuple[First | None, list]:
     return None, notes
 
 
-def diff_records(a: Path, b: Path, impl: str = "c", before: int = 50) -> DiffReport:
+def _implementation(info: dict) -> str:
+    impl = info.get("firmware", {}).get("implementation", "c") if isinstance(info.get("firmware"), dict) else "c"
+    return impl if impl in ("c", "reference") else "c"
+
+
+def diff_records(a: Path, b: Path, impl: str | None = None, before: int = 50) -> DiffReport:
     notes: list = []
     ia, ra = _record_of(a, notes, "A")
     ib, rb = _record_of(b, notes, "B")
-    mode_a, mode_b = int(ia["save_mode"]), int(ib["save_mode"])
+    impl_a, impl_b = impl or _implementation(ia), impl or _implementation(ib)
+    if impl_a != impl_b:
+        notes.append(f"A re-run on the {impl_a} firmware, B on the {impl_b} (each record's own)")
+    return _compare(ra, rb, int(ia["save_mode"]), int(ib["save_mode"]), impl_a, impl_b, before, notes)
+
+
+def diff_implementations(log, before: int = 50) -> DiffReport:
+    """`rpl replay --diff --impl both`: one record re-run on the C firmware
+    (A) and on the Python reference (B), compared tick by tick."""
+    log = Path(log)
+    notes: list = []
+    info, record = _record_of(log, notes, "the log")
+    if notes:
+        raise RecordError(f"{record_name(log)}: changed since the upload (its sha256 differs from the sidecar's)")
+    from nsklab.host.analysis.replay import replay_firmware
+
+    mode = int(info["save_mode"])
+    width = len(labfiles.SAVE_MODES[mode])
+    n = len(record.saved)
+    sides = [replay_firmware(record, which).table("TF_output")[: n * width].reshape(n, width).copy()
+             for which in ("c", "reference")]  # fmt: skip
+    ra = _replayed(record, sides[0])
+    rb = _replayed(record, sides[1])
+    return _compare(ra, rb, mode, mode, "c", "reference", before, ["A: the C firmware, B: the Python reference"])
+
+
+def _replayed(record, saved):
+    from dataclasses import replace
+
+    return replace(record, saved=saved)
+
+
+def _compare(ra, rb, mode_a, mode_b, impl_a, impl_b, before, notes) -> DiffReport:
     columns, n = {}, 0
     if mode_a != mode_b:
         notes.append(f"A saved in mode {mode_a}, B in mode {mode_b}: their records are not compared")
@@ -174,7 +213,7 @@ def diff_records(a: Path, b: Path, impl: str = "c", before: int = 50) -> DiffRep
         judged = np.ones(n, bool)
         for c, name in enumerate(labfiles.SAVE_MODES[mode_a]):
             columns[name] = column_stats(ra.saved[:n, c], rb.saved[:n, c], judged, BITS)
-    first, more = _tick_divergence(ra, rb, impl)
+    first, more = _tick_divergence(ra, rb, impl_a, impl_b)
     notes += more
     if first is not None:
         # the first saved record that differs, when the divergence reaches one
@@ -189,7 +228,8 @@ def diff_records(a: Path, b: Path, impl: str = "c", before: int = 50) -> DiffRep
     if first is not None and before >= 0:
         named = [first.column] if first.column in SCALAR_NAMES else []
         extra = named + [c for c in labfiles.SAVE_MODES[mode_a] if c not in STATE_COLUMNS and c not in named]
-        report.before = record_window(ra, impl, first.tick, before, extra, other=rb, other_names=named)
+        report.before = record_window(ra, impl_a, first.tick, before, extra, other=rb, other_names=named,
+                                      other_impl=impl_b)  # fmt: skip
     return report
 
 

@@ -199,16 +199,19 @@ def input_text(host_inputs) -> str:
     return " ".join(parts)
 
 
-def record_window(record, impl: str, tick: int, before: int, extra=(), other=None, other_names=()) -> list[dict]:
+def record_window(record, impl: str, tick: int, before: int, extra=(), other=None, other_names=(),
+                  other_impl: str | None = None) -> list[dict]:  # fmt: skip
     """The replayed firmware's state after each of the `before` ticks before
     `tick` and after `tick` itself, with the host inputs applied before each;
     `other` (a second record) adds its inputs and its `other_names` values."""
     names = list(dict.fromkeys([*STATE_COLUMNS, *extra]))
-    sides = [(record, "", names)] + ([(other, "B:", list(other_names))] if other is not None else [])
+    sides = [(record, "", names, impl)]
+    if other is not None:
+        sides.append((other, "B:", list(other_names), other_impl or impl))
     firmwares = []
     start = max(0, min(tick, len(record.positions)) - before)
-    for rec, _, _ in sides:
-        fw = _make(impl)
+    for rec, _, _, which in sides:
+        fw = _make(which)
         fw.restore(rec.snapshot)
         schedule = InputSchedule.of(rec)
         replay_inputs(fw, rec.positions[:start], schedule)
@@ -216,7 +219,7 @@ def record_window(record, impl: str, tick: int, before: int, extra=(), other=Non
     rows = []
     for t in range(start, min(tick + 1, len(record.positions))):
         row = {"tick": t}
-        for (fw, schedule, rec), (_, prefix, wanted) in zip(firmwares, sides):
+        for (fw, schedule, rec), (_, prefix, wanted, _) in zip(firmwares, sides):
             if t >= len(rec.positions):
                 continue
             for host_input in schedule.at(t):

@@ -388,3 +388,13 @@ def test_any_last_digit_change_in_any_record_of_the_buffer_is_named(seed_log_fol
         result = check_lab(lab / "aaact.c")
         assert not result.ok and result.first_differing == {column: record}
         assert f"first at record {record} (t = {record * 0.002:g} s)" in result.describe("aaact.c")
+
+
+def test_diff_of_the_c_against_the_reference_on_one_record(tmp_path, capsys):
+    log = make_log(tmp_path, controller="ACD")
+    assert main(["replay", str(log), "--diff", "--impl", "both", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["first"] is None and all(c["max_ulp"] == 0 for c in report["columns"].values())
+    ref = make_log(tmp_path / "ref", controller="ACD", impl="reference")
+    assert main(["diff", str(log), str(ref), "--json"]) == 0  # each re-run on its own firmware: the same bits
+    assert json.loads(capsys.readouterr().out)["first"] is None
