@@ -9,7 +9,13 @@ disk, value for value.  Any difference -- a firmware change, an edited or
 corrupted file -- is reported per column (largest difference, first differing
 record and the tick that saved it) and makes the exit status non-zero.
 
---lab, for a lab log with no record: nsklab.host.analysis.lab_replay.
+--diff (record_report): the same comparison as one report (divergence.py):
+every saved column's largest distance in ULP, the first divergence with
+both values as text and float32 bits, and the replayed firmware's state over
+the ticks before it, with the host inputs of each tick.
+
+--lab, for a lab log with no record: nsklab.host.analysis.lab_replay;
+two uploads against each other (`rpl diff`): nsklab.host.analysis.logdiff.
 """
 
 from __future__ import annotations
