@@ -56,6 +56,7 @@ from pathlib import Path
 import numpy as np
 
 from nsklab.firmware import C2R, SAVE_GUARD, TS
+from nsklab.host.analysis.controller_proof import Candidates, Verdict, fit_pd_gains, prove_controller
 from nsklab.host.analysis.divergence import (
     STATE_COLUMNS,
     ColumnStats,
@@ -66,7 +67,7 @@ from nsklab.host.analysis.divergence import (
     record_time,
 )
 from nsklab.host.analysis.precision import ERROR_MODES, ESTIMATES, lab_class
-from nsklab.host.core.controllers import CONTROLLERS, controller_flag, flag_name
+from nsklab.host.core.controllers import controller_flag, flag_name
 from nsklab.host.core.recording import HostInput, apply_input
 from nsklab.host.core.session import make_firmware
 from nsklab.host.lab import files as labfiles
@@ -205,38 +206,6 @@ def rebuild_positions(log, mode: int | None = None) -> RebuiltLog:
 
 # -- the replay and its verdict --------------------------------------------------------------------
 
-ADAPTIVE = {1: ("VF_p1", "VF_p2", "VF_p3", "VF_f1", "VF_f2", "VF_g1", "VF_g2"),
-            4: ("VF_p1", "VF_p2", "VF_p3"),
-            2: ("VF_p1", "VF_p2", "VF_p3", "VF_z01", "VF_z02", "VF_z11", "VF_z12", "VF_beta01", "VF_beta02",
-                "VF_beta11", "VF_beta12", "VF_beta31", "VF_beta32"),
-            8: ("VF_z01", "VF_z02", "VF_z11", "VF_z12", "VF_beta01", "VF_beta02", "VF_beta11", "VF_beta12",
-                "VF_beta31", "VF_beta32")}  # fmt: skip
-"""The estimates and observer states each adaptive control law's torque depends on (servo.c)."""
-
-SLIDING = (1, 2, 3, 4, 8)
-"""The control laws whose reference velocity weighs serr, the integral of err, by VF_lamai (eq. 3.18)."""
-
-START_RECORDS = 20
-"""An adaptive controller started from the wrong estimates misses the torque
-from its first records on; one that gives it back on this many first
-records had the right start, and a later miss is a difference."""
-
-FEW = 0.01
-"""A controller explains a log when its torque comes back on all records but
-at most this share (those few are then differences of the log: edits)."""
-
-
-@dataclass
-class Attempt:
-    """One controller tried: which records its torque and estimates miss."""
-
-    flag: int
-    saved: np.ndarray
-    missed: np.ndarray  # record indices (within the judged range) where a controller column differs
-
-    def explains(self, judged: int) -> bool:
-        return len(self.missed) <= FEW * judged
-
 
 @dataclass
 class LabResult:
@@ -371,40 +340,6 @@ def _misses(mode: int, logged: dict, saved: np.ndarray, columns, start: int) -> 
     return np.flatnonzero(bad)
 
 
-PD_GAINS = (("VF_kp1", "VF_kd1", "err1", "u1", "t2c_1", "VF_tau1max"),
-            ("VF_kp2", "VF_kd2", "err2", "u2", "t2c_2", "VF_tau2max"))  # fmt: skip
-
-
-def _pd_gains(mode: int, logged: dict, u_from: int, fw, misses, judged: int) -> dict | None:
-    """PD's gains that give the logged torque back, when the folder's do not.
-
-    u = trunc(-(kp e + kd edot) t2c) (servo.c, PD) is linear in kp, kd: a
-    least-squares fit over the unsaturated records (e and edot from the
-    logged err, u's truncation interval's middle) gives them to a few
-    digits; each is then written with 3 to 7 significant digits, as a
-    parameter file writes gains, and the one that makes the replay give u
-    back on every record is returned (None: none does, or no u logged)."""
-    if "u1" not in logged or len(logged["u1"]) < 10:
-        return None
-    fit = {}
-    for kp, kd, e, u, t2c, taumax in PD_GAINS:
-        err = logged[e]
-        edot = np.diff(err) / TS
-        counts = logged[u][1:]
-        mid = (counts + 0.5 * np.sign(counts)) / fw[t2c]
-        use = np.abs(counts) < fw[taumax] * fw[t2c] - 1
-        use[: max(0, u_from - 1)] = False
-        if use.sum() < 3:
-            return None
-        (p, d), *_ = np.linalg.lstsq(np.column_stack([err[1:], edot])[use], -mid[use], rcond=None)
-        fit[kp], fit[kd] = float(p), float(d)
-    for digits in range(3, 8):
-        gains = {k: float(f"{v:.{digits}g}") for k, v in fit.items()}
-        if len(misses(gains)) <= FEW * judged:
-            return gains
-    return None
-
-
 def _whole_counts_a_tick(values: np.ndarray) -> bool:
     """dq as the firmware logs it, c2r (q - oldq) / Ts: whole counts a tick on every record."""
     steps = values * TS / C2R
@@ -490,83 +425,21 @@ def check_lab(log, mode: int | None = None, controller=None, impl: str = "c", in
     lamai = (fw["VF_lamai1"], fw["VF_lamai2"])
     dependent = [c for c in names if c in ("u1", "u2") or c in ESTIMATES]
     result = LabResult(mode, n, end, rebuilt.first_row, True, notes=notes)
-    judged_as = claimed
-    state_known = True
     if not dependent:
-        result.controller_line = (f"controller {flag_name(claimed)} ({source}): not checked -- save mode {mode} logs "
-                                  "no torque and no estimate, and err, dq follow from the positions alone")  # fmt: skip
+        verdict = Verdict(claimed, f"controller {flag_name(claimed)} ({source}): not checked -- save mode {mode} logs "
+                          "no torque and no estimate, and err, dq follow from the positions alone")  # fmt: skip
     else:
-        tried = {claimed: Attempt(claimed, saved, _misses(mode, logged, saved, dependent, u_from))}
-        judged = end - u_from
-        if not tried[claimed].explains(judged) or len(tried[claimed].missed):
-            for flag in dict.fromkeys(CONTROLLERS.values()):
-                if flag not in tried:
-                    other, *_ = attempt(flag, [])
-                    tried[flag] = Attempt(flag, other, _misses(mode, logged, other, dependent, u_from))
-        best = min(tried.values(), key=lambda a: (len(a.missed), a.flag != claimed))
-        said = f"{flag_name(claimed)} {source}" if source == "as aaa.c says" else f"{flag_name(claimed)} ({source})"
-        if tried[claimed].explains(judged) and (len(tried[claimed].missed) <= len(best.missed)):
-            result.controller_line = (f"controller {flag_name(claimed)} (flag {claimed}, {source}): its torque and "
-                                      "estimates come back from the log: proven")  # fmt: skip
-            if claimed in SLIDING and any(v != 0 for v in lamai):
-                result.controller_line += " (with serr1 = serr2 = 0 when saving began, which the log bears out)"
-        elif best.explains(judged):
-            line = f"the log is explained by {flag_name(best.flag)} (flag {best.flag}), not by {said}"
-            result.controller_line = line + (" (--infer: judged under it)" if infer else " (--infer judges under it)")
-            result.controller_ok = infer
-            judged_as = best.flag
-            if infer:
-                saved, u_from, pre, start, fw = attempt(best.flag, [])
-        else:
-            adaptive = claimed in ADAPTIVE
-            tried_names = ", ".join(flag_name(f) for f in tried)
-            first_miss = int(tried[claimed].missed[0])
-            gains = _pd_gains(mode, logged, u_from, fw, lambda g: _misses(
-                mode, logged, attempt(10, [], g)[0], dependent, u_from), judged)  # fmt: skip
-            if gains is not None:
-                stated = ", ".join(f"{k} = {v:g}" for k, v in gains.items())
-                folder = ", ".join(f"{fw[k]:g}" for k in gains)
-                result.controller_line = (f"the log is explained by PD (flag 10) with {stated} (addresss.c: {folder}), "
-                                          f"not by {said} with addresss.c's gains")  # fmt: skip
-                result.controller_line += " (--infer: judged under it)" if infer else " (--infer judges under it)"
-                result.controller_ok = infer
-                judged_as = 10
-                if infer:
-                    saved, u_from, pre, start, fw = attempt(10, [], gains)
-            elif claimed in SLIDING and any(v != 0 for v in lamai):
-                state_known = False
-                link = 1 if lamai[0] != 0 else 2
-                result.controller_line = (
-                    f"controller {flag_name(claimed)} (flag {claimed}, {source}): not proven -- its reference "
-                    f"velocity weighs serr{link}, the integral of err since the firmware started, by VF_lamai{link} = "
-                    f"{lamai[link - 1]:g}; serr is not in the log, and an integral's start never washes out, so no "
-                    f"record's torque is determined (it does not come back from record {first_miss} with serr = 0; "
-                    f"no other controller explains the log: tried {tried_names})"
-                )
-            elif adaptive and first_miss >= u_from + START_RECORDS:
-                result.controller_line = (
-                    f"controller {flag_name(claimed)} (flag {claimed}, {source}): its torque comes back on records "
-                    f"{u_from}-{first_miss - 1} and not from record {first_miss} on: the estimates' start is right "
-                    "(an adapted start shows from the first records), so what follows are differences"
-                )
-            elif adaptive:
-                state_known = False
-                unknown = ", ".join(ADAPTIVE[claimed])
-                result.controller_line = (
-                    f"controller {flag_name(claimed)} (flag {claimed}, {source}): not proven -- its torque depends on "
-                    f"{unknown} when saving began, which the log does not hold; started from addresss.c's values "
-                    f"(where the lab's test() and `rpl run` without warm-up start them) it does not come back from "
-                    f"record {first_miss} on, and no other controller explains the log (tried {tried_names}): the "
-                    "estimates had adapted before saving began; they integrate the error, so their start never "
-                    "washes out and no later record determines them"
-                )
-            else:
-                result.controller_ok = False
-                result.controller_line = (
-                    f"controller {flag_name(claimed)} (flag {claimed}, {source}): its torque does not come back from "
-                    f"record {first_miss} on, and no controller explains the log (tried {tried_names}): the gains of "
-                    "addresss.c are not the run's?"
-                )
+        verdict = prove_controller(
+            Candidates(claimed, source, lambda flag, gains=None: attempt(flag, [], gains)[0],
+                       lambda out: _misses(mode, logged, out, dependent, u_from), end - u_from, u_from, lamai,
+                       lambda misses: fit_pd_gains(logged, u_from, fw, misses, end - u_from),
+                       {k: fw[k] for k in ("VF_kp1", "VF_kd1", "VF_kp2", "VF_kd2")}),
+            infer,
+        )  # fmt: skip
+    result.controller_line, result.controller_ok = verdict.line, verdict.ok
+    judged_as, state_known = verdict.flag, verdict.state_known
+    if (verdict.flag, verdict.gains) != (claimed, None):
+        saved, u_from, pre, start, fw = attempt(verdict.flag, [], verdict.gains)
     result.controller = judged_as
     result.setup = (start, counts, impl)
     result.report = _judge(mode, logged, saved, u_from, state_known, result, pre, judged_as)
