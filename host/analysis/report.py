@@ -156,7 +156,8 @@ def _figures(results: dict, out: Path) -> list[str]:
             axes[j].plot(tp[: 2 * rp.points], rp.errors[: 2 * rp.points, j], lw=0.8, label=LABELS.get(c, c))
     for j in (0, 1):  # t counts from the first saved tick: the step is 2 s into the saved cycles (the timeline's)
         axes[j].axvline(2.0, color="grey", ls=":")
-        axes[j].set(title=f"link {j + 1}: circle, {PAYLOAD_KG:g} kg payload stepped in at t = 2 s", ylabel="e [rad]")
+        axes[j].set(title=f"link {j + 1}: circle, {PAYLOAD_KG:g} kg payload stepped in at t = 2 s of the saved cycles",
+                    ylabel="e [rad]")  # fmt: skip
         axes[j].legend()
     axes[-1].set_xlabel("t [s]")
     save(fig, "payload_circle.png")
@@ -178,7 +179,7 @@ def report_markdown(results: dict, checks: list[Statement], figures: list[str], 
         "",
         *_table(results, "circle"),
         "",
-        f"## Payload: {PAYLOAD_KG:g} kg stepped in at t = 2 s (circle; the thesis's Figures 3.4, 3.8)",
+        f"## Payload: {PAYLOAD_KG:g} kg stepped in 2 s into the saved cycles (circle; the thesis's Figures 3.4, 3.8)",
         "",
         *_table(results, "circle", PAYLOAD_KG),
         "",

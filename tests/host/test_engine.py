@@ -148,3 +148,27 @@ def test_a_controller_flag_without_a_law_runs_only_when_raw(tmp_path, capsys):
     assert "no control law" in capsys.readouterr().err
     assert main([*args, "--controller", "42", "--raw", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["controller"] == "42"
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        '[random]\nn = 2\nseed = "one"\nVF_kp1 = {uniform = [1, 2]}',
+        '[grid]\nVF_kp1 = [[1, 2], [3]]',
+        'base = 3',
+        '[base]\nset = 5',
+        '[grid]\nVF_kp1 = [1, nan]',
+        '[grid]\nVF_kp1 = {scale = ["x"]}',
+        '[random]\nn = 2\nVF_kp1 = {uniform = ["a", "b"]}',
+        '[base]\ncycles = "six"',
+        '[base]\nstages = "ResolverOffset(link=1, counts=3)"',
+        '[grid]\npayload = [1e300]',
+        '[base]\nwarmup = 1.5',
+    ],
+)
+def test_a_sweep_spec_of_the_wrong_toml_type_is_one_line(tmp_path, text, capsys):
+    (tmp_path / "s.toml").write_text(text + "\n")
+    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rpl: ") and err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "out" / "results.csv").exists()
