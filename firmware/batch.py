@@ -116,6 +116,10 @@ class FirmwareBatch:
         src = self.view(source).astype(np.float64)
         self.set(target, src, mask)
 
+    def instance_scalar(self, j: int, name: str):
+        """Instance j's scalar `name` (a Python number)."""
+        return self.view(name)[j].item()
+
     def instance(self, j: int) -> Firmware:
         """Instance j as a Firmware of its own (a copy of its state now)."""
         fw = Firmware()

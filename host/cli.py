@@ -158,6 +158,8 @@ def _table_options(parser) -> None:
     from nsklab.host.core.parameters import EXPERIMENT
 
     for p in EXPERIMENT:
+        if not p.option:
+            continue
         unit = f" [{p.unit}]" if p.unit else ""
         choices = p.choices if p.kind == "choice" else None
         text = f"{p.doc}{unit}; {p.range_text} (default {p.default_text})"
@@ -191,17 +193,40 @@ class ProgressBar:
             self.stream.flush()
 
 
+def _read_plan(path) -> tuple[str, ...]:
+    """--faults PLAN.toml: [[fault]] tables."""
+    import tomllib
+
+    from nsklab.host.core.faults import parse_plan
+
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.loads(f.read(1 << 20).decode("utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such fault plan") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not a TOML fault plan ({' '.join(str(exc).split())})") from None
+    return parse_plan(data, str(path))
+
+
 def _run(args) -> str | int:
     if args.list_parameters:
         return _list_parameters()
+    if args.list_faults:
+        from nsklab.host.core.faults import table_text
+
+        return table_text()
     import signal
 
     from nsklab.host.core.parameters import EXPERIMENT
     from nsklab.host.core.spec import ExperimentSpec
     from nsklab.host.lab.pc import UploadFailed, run_in_workdir
 
+    plan = list(args.fault)
+    if args.faults:
+        plan = list(_read_plan(args.faults)) + plan
     spec = ExperimentSpec(stages=tuple(args.stage), raw_controller=args.raw).with_settings(
-        [(p.name, getattr(args, p.name)) for p in EXPERIMENT] + list(args.set)
+        [(p.name, getattr(args, p.name)) for p in EXPERIMENT if p.option] + [("faults", tuple(plan))] + list(args.set)
     )
     if args.friction_params or args.plant_friction:
         from nsklab.host.identify.files import firmware_settings, plant_settings, read_lugre
@@ -253,7 +278,12 @@ def run_json(result) -> dict:
     data = {p.name: getattr(spec, p.field) for p in EXPERIMENT}
     data.update({name: value for name, value in spec.settings})
     data["stages"] = list(spec.stages)
+    data["faults"] = list(spec.faults)
     data.update(result.row)
+    if result.fault_norms is not None:
+        data["fault_window_ticks"] = result.fault_norms["window"]
+        data["during_norm1"], data["during_norm2"] = result.fault_norms["during"]
+        data["after_norm1"], data["after_norm2"] = result.fault_norms["after"]
     data["ticks"] = result.ticks
     data["loop_s"] = result.loop_s
     if result.upload is not None:
@@ -470,6 +500,11 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--stage", action="append", default=[], metavar="DECLARATION",
                     help="a tick stage, e.g. 'ResolverOffset(link=1, counts=1000)' or 'DacGain(link=2, gain=0.8)'; "
                     "repeatable (default none)")  # fmt: skip
+    rn.add_argument("--fault", action="append", default=[], metavar="TARGET:KIND[=VALUE][@AT][+FOR]",
+                    help="a fault, e.g. resolver1:stuck@2+0.5, dac2:bias=50@1, motor1:ripple=0.8,36 (AT, FOR in s "
+                    "from the saved cycles' start); repeatable (default none)")  # fmt: skip
+    rn.add_argument("--faults", default=None, metavar="PLAN.toml", help="a fault plan: [[fault]] tables (default none)")
+    rn.add_argument("--list-faults", action="store_true", help="the table of targets x kinds with units, and exit")
     rn.add_argument("--raw", action="store_true",
                     help="take a --controller number no law has (servo.c then puts out zero torque)")  # fmt: skip
     rn.add_argument("--dry-run", action="store_true", help="print the experiment's timeline tick by tick, run nothing")

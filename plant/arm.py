@@ -25,6 +25,7 @@ while the friction needed to hold it is within the model's breakaway torque.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 from dataclasses import dataclass
@@ -196,6 +197,7 @@ class NSKArm:
         self.base = arm or ArmParameters()
         self.drive = drive or DriveParameters()
         self.saturations = 0  # D/A values clipped to the 12-bit range
+        self.torque_hook = None  # (tick, tau1, tau2, q1, q2) -> (tau1, tau2) [N m]: a motor fault (torque mode)
         self._payload_schedule: list[tuple[float, float]] = []
         self.set_payload(payload)
         self.reset()
@@ -271,6 +273,20 @@ class NSKArm:
         self.params = self.base.with_payload(float(mass))
         self.payload = float(mass)
 
+    def scale_friction(self, factor: float) -> None:
+        """Both links' LuGre force levels (fc, fs, beta0, beta1, beta2) times
+        `factor`, from now on; the friction states are kept."""
+        for j, f in enumerate(self.friction):
+            p = getattr(f, "p", None)
+            if p is None:
+                raise InputError(f"scale_friction: the {self.friction_name} model has no LuGre parameters")
+            state = f.state
+            new = friction_models.make(self.friction_name, dataclasses.replace(
+                p, fc=p.fc * factor, fs=p.fs * factor, beta0=p.beta0 * factor, beta1=p.beta1 * factor,
+                beta2=p.beta2 * factor))  # fmt: skip
+            new.set_state(state)
+            self.friction = (new, self.friction[1]) if j == 0 else (self.friction[0], new)
+
     def schedule_payload(self, mass: float, at: float) -> None:
         """Set the payload to `mass` [kg] at emulated time `at` [s] (the
         thesis's payload experiment steps it in at t = 2 s)."""
@@ -321,6 +337,8 @@ class NSKArm:
         if self.mode == "torque":
             tau1 = min(max(u1 / d.t2c_1, -d.tau1_max), d.tau1_max)
             tau2 = min(max(u2 / d.t2c_2, -d.tau2_max), d.tau2_max)
+            if self.torque_hook is not None:  # the amplifier's torque, faulted (nsklab.host.core.faults)
+                tau1, tau2 = self.torque_hook(self.ticks, tau1, tau2, self._q1, self._q2)
             f1 = self.friction[0]
             if self._fast and f1.breakaway == 0.0 and (f1.single_state or not f1.dynamic):
                 self._etdrk4_fast(tau1, tau2, h, self.substeps)

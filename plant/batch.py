@@ -31,7 +31,7 @@ _MODELS = {"none": lib.ARM_NONE, "dahl": lib.ARM_DAHL, "lugre": lib.ARM_LUGRE}
 
 
 def _in_c(arm: NSKArm) -> bool:
-    return arm.friction_name in _MODELS and arm.mode == "torque"
+    return arm.friction_name in _MODELS and arm.mode == "torque" and arm.torque_hook is None
 
 
 class ArmBatch:
@@ -114,6 +114,34 @@ class ArmBatch:
         for j in self._slow_index:
             self.arms[j].step(int(u[j, 0]), int(u[j, 1]))
         self.ticks += 1
+
+    def state_of(self, j: int) -> tuple[float, float, float, float]:
+        """(q1, q2, qd1, qd2) of instance j [rad, rad/s] now."""
+        k = np.flatnonzero(self._fast_index == j)
+        if len(k):
+            x = self._state_words[int(k[0])]
+            return float(x[0]), float(x[1]), float(x[2]), float(x[3])
+        a = self.arms[j]
+        return a._q1, a._q2, a._v1, a._v2
+
+    def scale_friction(self, j: int, factor: float) -> None:
+        """Instance j's LuGre force levels times `factor` from the next step on (NSKArm.scale_friction)."""
+        arm = self.arms[j]
+        k = np.flatnonzero(self._fast_index == j)
+        if len(k):  # the C instance holds the state: give it back to the arm, scale, load the parameters again
+            x = self._state_words[int(k[0])]
+            if arm.friction[0].dynamic:
+                arm.friction[0].x, arm.friction[1].x = float(x[4]), float(x[5])
+        arm.scale_friction(factor)
+        if len(k):
+            p = self._params[int(k[0])]
+            for link, f in enumerate(arm.friction):
+                if isinstance(f, friction_models.LuGre):
+                    lp = f.p
+                    p.fc[link], p.fs[link], p.ws[link], p.beta0[link], p.beta1[link], p.beta2[link] = (
+                        lp.fc, lp.fs, lp.ws, lp.beta0, lp.beta1, lp.beta2)  # fmt: skip
+                elif isinstance(f, friction_models.Dahl):
+                    p.fc[link], p.beta0[link] = f.fc, f.sigma
 
     def set_payload(self, j: int, kg: float) -> None:
         """Instance j's payload [kg] from the next step on (NSKArm.set_payload)."""

@@ -28,7 +28,7 @@ is the same bit for bit.
 
 Writes DIR/results.csv (one row a point: the axis values, then norm1 norm2
 max1 max2 [rad, over the saved cycles that ran], saturated [D/A values the
-drives clipped, as NSKArm.saturations counts them], faults [VI_faults],
+drives clipped, as NSKArm.saturations counts them], VI_faults [the firmware's fault counter],
 status [ok, or the tick of a safety stop]) and DIR/sweep.json (the spec,
 the versions, the seeds, wall time and instance-ticks per second).
 `rpl sweep --show DIR ROW` prints the `rpl run` command of one row.
@@ -58,7 +58,7 @@ from nsklab.host.core.spec import ExperimentSpec
 from nsklab.traj import LabFileError
 from nsklab.traj.atomic import write_text
 
-RESULT_COLUMNS = ("norm1", "norm2", "max1", "max2", "saturated", "faults", "status")
+RESULT_COLUMNS = ("norm1", "norm2", "max1", "max2", "saturated", "VI_faults", "status")
 BASE_EXTRA = ("set", "stages", "friction_params", "plant_friction")
 """[base] takes every parameter of the table (rpl run's options, by the same
 names: nsklab.host.core.parameters) and these."""
@@ -457,6 +457,8 @@ def run_command(spec: ExperimentSpec) -> list[str]:
     table spelled out, shell-safe once shlex-joined)."""
     words = ["rpl", "run"]
     for p in EXPERIMENT:
+        if not p.option:
+            continue
         value = getattr(spec, p.field)
         if value is None:
             if p.name == "speed":
@@ -467,6 +469,8 @@ def run_command(spec: ExperimentSpec) -> list[str]:
         words += ["--set", f"{name}={value!r}"]
     for text in spec.stages:
         words += ["--stage", text]
+    for text in spec.faults:
+        words += ["--fault", text]
     return [*words, "--no-upload"]
 
 

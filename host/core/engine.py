@@ -88,6 +88,12 @@ class FirmwareGroup:
     def snapshot(self, j: int) -> bytes:
         return self.members[j].snapshot()
 
+    def restore(self, j: int, data: bytes) -> None:
+        self.members[j].restore(data)
+
+    def instance_scalar(self, j: int, name: str):
+        return self.members[j][name]
+
     def instance(self, j: int):
         """Instance j as a firmware object (its own state, live)."""
         return self.members[j]
@@ -125,6 +131,13 @@ class ArmGroup:
     def set_payload(self, j: int, kg: float) -> None:
         self.arms[j].set_payload(kg)
 
+    def scale_friction(self, j: int, factor: float) -> None:
+        self.arms[j].scale_friction(factor)
+
+    def state_of(self, j: int) -> tuple[float, float, float, float]:
+        a = self.arms[j]
+        return a._q1, a._q2, a._v1, a._v2
+
     def sync(self):
         return self.arms
 
@@ -136,7 +149,7 @@ class Engine:
     ``stage(tick, a, b) -> (a, b)``; see nsklab.host.core.stages); an empty
     list costs nothing.  `recorders[j]`: a Recorder or None."""
 
-    def __init__(self, firmware, plant, sensor=None, actuator=None, recorders=None):
+    def __init__(self, firmware, plant, sensor=None, actuator=None, recorders=None, faults=None):
         self.fw, self.plant = firmware, plant
         self.n = n = firmware.n
         if plant.n != n:
@@ -155,6 +168,10 @@ class Engine:
         self._sensing = [j for j in range(n) if self.sensor[j]]
         self._actuating = [j for j in range(n) if self.actuator[j]]
         self._recording = [j for j in range(n) if self.recorders[j] is not None]
+        # faults of the tick itself (nsklab.host.core.faults): a sample taken late, a control() not computed
+        self.faults = faults if faults is not None else [None] * n
+        self._jittering = [j for j in range(n) if self.faults[j] is not None and self.faults[j].jitter]
+        self._overrunning = [j for j in range(n) if self.faults[j] is not None and self.faults[j].overrun]
 
     # -- host inputs, between ticks ---------------------------------------------------
     def apply(self, host_input: HostInput, values=None, mask=None) -> None:
@@ -203,6 +220,12 @@ class Engine:
         why: list[str | None] = [None] * n
         counts = plant.counts()
         tick = self.tick_count
+        for j in self._jittering:  # dsp:jitter: the sample taken delta late, counts of q + q_dot delta
+            delta = self.faults[j].jitter_at(tick)
+            if delta:
+                q1, q2, v1, v2 = plant.state_of(j)
+                c2r = plant.arms[j].drive.c2r
+                counts[j] = round((q1 + v1 * delta) / c2r), round((q2 + v2 * delta) / c2r)
         for j in self._sensing:
             a, b, failed = _through(self.sensor[j], "sensor", tick, int(counts[j, 0]), int(counts[j, 1]))
             counts[j] = a, b
@@ -210,9 +233,16 @@ class Engine:
         recorders = self.recorders
         for j in self._recording:
             recorders[j].position(int(counts[j, 0]), int(counts[j, 1]))
+        skipped = [j for j in self._overrunning if tick in self.faults[j].overrun]
+        kept = {j: fw.snapshot(j) for j in skipped}  # dsp:overrun: control() not computed on this tick
         t0 = perf_counter()
         u = np.array(fw.tick(counts), dtype=np.int64)
         self.spent[0] += perf_counter() - t0
+        for j in skipped:
+            fw.restore(j, kept[j])  # the DSP's state as it was: pos not read, outputs held
+            u[j] = fw.instance_scalar(j, "u1"), fw.instance_scalar(j, "u2")
+            if recorders[j] is not None:
+                recorders[j].skip(self.tick_count)
         for j in self._actuating:
             a, b, failed = _through(self.actuator[j], "actuator", tick, int(u[j, 0]), int(u[j, 1]))
             u[j] = a, b

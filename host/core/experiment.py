@@ -29,6 +29,7 @@ from nsklab import traj
 from nsklab.firmware import TS, InputError
 from nsklab.host.core.engine import Engine, FirmwareGroup
 from nsklab.host.core.executive import Pacer
+from nsklab.host.core.faults import lay_out
 from nsklab.host.core.recording import HostInput, Recorder, save_mode_of
 from nsklab.host.core.spec import ExperimentSpec, section_5_2_gains
 from nsklab.host.core.stages import ResolverNoise, declaration, parse_stage
@@ -93,6 +94,7 @@ class RunResult:
     loop_s: float = 0.0  # wall time of the tick loop
     upload: object = None  # nsklab.host.lab.files.Upload once the lab files are written
     timeline: Timeline | None = field(default=None, repr=False)
+    fault_norms: dict | None = None  # the faults' ticks [first, last) and the 2-norms during and after them [rad]
 
     @property
     def complete(self) -> bool:
@@ -117,7 +119,7 @@ class RunResult:
         """A sweep row's figures, at full precision (`rpl run --json`)."""
         n1, n2 = (math.sqrt(x) for x in self.sum_squares)
         return {"norm1": n1, "norm2": n2, "max1": float(self.peaks[0]), "max2": float(self.peaks[1]),
-                "saturated": int(self.saturated), "faults": int(self.faults), "status": self.status,
+                "saturated": int(self.saturated), "VI_faults": int(self.faults), "status": self.status,
                 "stop_tick": self.stop_tick, "ticks_tracked": int(self.ticks_tracked)}  # fmt: skip
 
 
@@ -207,12 +209,25 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
                          "payload step) and the firmware: group them with shape_key()")  # fmt: skip
     timeline = timelines[0]
     arms = [_arm(s, t[0]) for s, t in zip(specs, trajectories)]
-    plant = _plant_set(arms)
-    fw = _firmware_set(specs[0].impl, n)
+    saved_start, saved_end = timeline.windows["saved"]
+    plans = [lay_out(s.faults, s.seed, saved_start, timeline.ticks) for s in specs]
     per_stage = [stages_of(s) for s in specs]
     if stages is not None:
         per_stage[0][0].extend(stages[0])
         per_stage[0][1].extend(stages[1])
+    plant_events: dict[int, list] = {}  # tick -> [(instance, "payload" | "friction", value)]
+    for j, plan in enumerate(plans):
+        if plan is None:
+            continue
+        if plan.sensor is not None:
+            per_stage[j][0].append(plan.sensor)  # after the declared stages: the counts the DSP reads
+        if plan.actuator is not None:
+            per_stage[j][1].insert(0, plan.actuator)  # the D/A words the DSP writes, before the drive's stages
+        arms[j].torque_hook = plan.motor
+        for tick, kind, value in plan.plant_events:
+            plant_events.setdefault(tick, []).append((j, kind, value))
+    plant = _plant_set(arms)
+    fw = _firmware_set(specs[0].impl, n)
     recorders = None
     if records:
         recorders = []
@@ -221,8 +236,7 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
             rec.last_k = 0
             rec.close_when_full = True  # a headless run never empties the buffer: later ticks cannot be uploaded
             recorders.append(rec)
-    engine = Engine(fw, plant, [p[0] for p in per_stage], [p[1] for p in per_stage], recorders)
-    saved_start, saved_end = timeline.windows["saved"]
+    engine = Engine(fw, plant, [p[0] for p in per_stage], [p[1] for p in per_stage], recorders, plans)
     total = saved_end - saved_start
     keep = keep and total <= KEEP_TICKS
     errors = np.empty((n, total, 2)) if keep else None
@@ -237,6 +251,10 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
     saved_k = np.zeros(n, dtype=np.int64)
     saved_flag = np.full(n, np.nan)
     by_tick = timeline.by_tick()
+    host_faulted = [j for j, plan in enumerate(plans) if plan is not None and plan.host]
+    late: dict[int, list] = {}  # tick -> [(instance, input)] of host:late writes
+    windows = [_fault_span(plan) for plan in plans]
+    during, after = np.zeros((n, 2)), np.zeros((n, 2))
     pacer = Pacer(specs[0].speed)
     was_interrupted = False
     started = time.perf_counter()
@@ -246,8 +264,24 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
             if tick == saved_end:  # keep_saved(): what was saved, before Slave_Trigger(0) resets k
                 k, flag = fw.get("k"), fw.get("VF_csaveflag")
                 saved_k[active], saved_flag[active] = k[active], flag[active]
+            for j, kind, value in plant_events.get(tick, ()):  # arm faults, between ticks
+                if active[j]:
+                    engine.set_payload(j, value) if kind == "payload" else plant.scale_friction(j, value)
+            for j, what in late.pop(tick, ()):  # host:late writes due now
+                if active[j]:
+                    _apply_one(engine, j, what)
             for index, _ in by_tick.get(tick, ()):
-                _apply(engine, [t.entries[index][1] for t in timelines], active)
+                inputs = [t.entries[index][1] for t in timelines]
+                mask = active
+                if host_faulted:
+                    mask = active.copy()
+                    for j in host_faulted:
+                        fate, ticks = plans[j].host_fate(tick)
+                        if fate != "keep" and not isinstance(inputs[j], PlantInput):
+                            mask[j] = False
+                            if fate == "late":
+                                late.setdefault(tick + ticks, []).append((j, inputs[j]))
+                _apply(engine, inputs, mask)
             if interrupted is not None and interrupted():
                 was_interrupted = True
                 break
@@ -264,6 +298,9 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
                     sums[ok] += e[ok] * e[ok]
                     peaks[ok] = np.maximum(peaks[ok], np.abs(e[ok]))
                 done[ok] = i + 1
+                for j, span in enumerate(windows):  # the error during the faults and after them
+                    if span is not None and ok[j] and tick >= span[0]:
+                        (during if tick < span[1] else after)[j] += e[j] * e[j]
                 if errors is not None:
                     errors[:, i] = e
                     for name in estimates:
@@ -322,6 +359,8 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
             sum_squares=(float(sums[j, 0]), float(sums[j, 1])), peaks=(float(peaks[j, 0]), float(peaks[j, 1])),
             saturated=sat, faults=flt, ticks=ticks_run if stop_tick[j] is None else stop_tick[j] + 1, loop_s=loop,
             timeline=timelines[j] if n == 1 else None,
+            fault_norms=None if windows[j] is None else {
+                "window": list(windows[j]), "during": np.sqrt(during[j]).tolist(), "after": np.sqrt(after[j]).tolist()},
         ))  # fmt: skip
     return results, {"instances": n, "ticks": ticks_run, "instance_ticks": n * ticks_run, "wall_s": loop,
                      "firmware_s": engine.spent[0], "plant_s": engine.spent[1]}  # fmt: skip
@@ -345,6 +384,25 @@ def _restored(fw, j: int, snapshot: bytes):
     copy = Firmware()
     copy.restore(snapshot)
     return copy
+
+
+def _fault_span(plan) -> tuple[int, int] | None:
+    """[first, last) ticks that cover every fault of a plan."""
+    if plan is None or not plan.windows:
+        return None
+    return min(a for a, _ in plan.windows), max(b for _, b in plan.windows)
+
+
+def _apply_one(engine: Engine, j: int, what) -> None:
+    """One host input to instance j alone (a write a host:late fault delayed)."""
+    mask = np.zeros(engine.n, dtype=bool)
+    mask[j] = True
+    if what.rows is not None:
+        engine.apply(HostInput(rows=what.rows, source=what.source), mask=mask)
+    elif what.copy_from is not None:
+        engine.apply(what, mask=mask)
+    else:
+        engine.apply(what, values=np.full(engine.n, float(what.value)), mask=mask)
 
 
 def _apply(engine: Engine, inputs: list, active: np.ndarray) -> None:

@@ -55,6 +55,7 @@ class Parameter:
     choices: tuple = ()
     field: str | None = None  # the ExperimentSpec field it sets (experiment parameters)
     optional: bool = False  # None is a value (e.g. points: from the file)
+    option: bool = True  # rpl run has an option of its name (faults has --fault and --faults instead)
 
     @property
     def range_text(self) -> str:
@@ -66,6 +67,8 @@ class Parameter:
             return ", ".join(CONTROLLERS) + " or a controlflag number"
         if self.kind == "traj":
             return "sin, circle or a file name"
+        if self.kind == "faults":
+            return "fault texts, ';' between two (rpl run --list-faults)"
         if self.kind in ("f", "i", "u"):
             return {"f": "finite float32", "i": "int32", "u": "uint32"}[self.kind]
         form = (lambda x: str(int(x))) if self.kind == "int" else (lambda x: f"{x:g}")
@@ -75,6 +78,8 @@ class Parameter:
 
     @property
     def default_text(self) -> str:
+        if self.default == ():
+            return "none"
         if self.default is None:
             return {"points": "from the file", "payload_at": "from the start", "speed": "max"}.get(self.name, "none")
         return f"{self.default:g}" if isinstance(self.default, float) else str(self.default)
@@ -146,6 +151,15 @@ def _experiment() -> tuple[Parameter, ...]:
             optional=True,
         ),  # fmt: skip
         Parameter("impl", "", "c", "firmware implementation", "choice", choices=("c", "reference"), field="impl"),
+        Parameter(
+            "faults",
+            "",
+            (),
+            "the fault plan: TARGET:KIND[=VALUE][@AT][+FOR][#SEED] ...",
+            "faults",
+            field="faults",
+            option=False,
+        ),  # fmt: skip
     )
 
 
@@ -247,6 +261,13 @@ def checked(name: str, value):
         if not isinstance(value, str) or not value:
             raise InputError(f"traj takes sin, circle or a traj.tra file name, got {value!r}")
         return value
+    if p.kind == "faults":
+        from nsklab.host.core.faults import parse_fault
+
+        texts = [t for t in value.split(";")] if isinstance(value, str) else list(value)
+        if not all(isinstance(t, str) for t in texts):
+            raise InputError(f"faults takes fault texts, got {value!r}")
+        return tuple(parse_fault(t).text for t in texts if t.strip())
     if p.kind == "choice":
         if value not in p.choices:
             raise InputError(f"{p.name} takes one of {', '.join(p.choices)}, got {value!r}")

@@ -75,7 +75,8 @@ class InputSchedule:
     the two kinds does not change the state; each kind keeps its own order.
     """
 
-    def __init__(self, actions, table_loads):
+    def __init__(self, actions, table_loads, skipped=()):
+        self.skipped = frozenset(int(t) for t in skipped)  # ticks that ran no control() (dsp:overrun)
         self._by_tick: dict[int, list[HostInput]] = {}
         for tick, name, value, source in actions:
             self._by_tick.setdefault(int(tick), []).append(HostInput(name=name, value=value, source=source))
@@ -89,16 +90,18 @@ class InputSchedule:
     @classmethod
     def of(cls, record) -> InputSchedule:
         """The schedule of a Record or a Recorder."""
-        return cls(record.actions, record.table_loads)
+        return cls(record.actions, record.table_loads, getattr(record, "skipped", ()))
 
 
 def replay_inputs(fw, positions, schedule: InputSchedule):
     """Re-run `fw` on recorded resolver counts with the schedule's inputs
     applied before each tick; returns `fw`."""
+    skipped = schedule.skipped
     for t, (p1, p2) in enumerate(np.asarray(positions).tolist()):
         for host_input in schedule.at(t):
             apply_input(fw, host_input)
-        fw.tick(p1, p2)
+        if t not in skipped:
+            fw.tick(p1, p2)
     return fw
 
 
@@ -178,6 +181,7 @@ class Recorder:
     closed: bool = False
     positions: PairLog = None  # resolver counts the firmware saw, one pair a tick
     applied: PairLog | None = None  # D/A counts after the actuator stage, when one is present
+    skipped: list = field(default_factory=list)  # ticks since start whose control() did not run (dsp:overrun)
 
     def __post_init__(self):
         if self.positions is None:
@@ -203,6 +207,11 @@ class Recorder:
             self.table_loads.append((tick - self.start_tick, host_input.rows))
         else:
             self.actions.append((tick - self.start_tick, host_input.name, float(host_input.value), host_input.source))
+
+    def skip(self, tick: int) -> None:
+        """dsp:overrun: the tick at `tick` ran no control(): a replay skips it too."""
+        if not self.closed:
+            self.skipped.append(tick - self.start_tick)
 
     def after_tick(self, tick: int, k: int, width: int | None) -> None:
         """Note which records the tick that just ran saved (k grew)."""
@@ -235,6 +244,7 @@ class Recorder:
             True,
             self.positions.frozen(),
             None if self.applied is None else self.applied.frozen(),
+            list(self.skipped),
         )
 
 

@@ -100,6 +100,7 @@ class ExperimentSpec:
     hold: float = _default("hold")  # s the arm is held after tracking
     stages: tuple[str, ...] = ()  # tick stages by declaration (nsklab.host.core.stages.parse_stage)
     raw_controller: bool = False  # a controlflag number no law has, written as the DSP would take it
+    faults: tuple[str, ...] = ()  # the fault plan, TARGET:KIND[=VALUE][@AT][+FOR][#SEED] (host/core/faults.py)
 
     def __post_init__(self):
         for p in EXPERIMENT:
@@ -123,6 +124,14 @@ class ExperimentSpec:
 
         for text in self.stages:
             parse_stage(text)
+        if not isinstance(self.faults, tuple):
+            raise InputError(f"faults is a tuple of fault texts, got {self.faults!r}")
+        from nsklab.host.core.faults import MAX_FAULTS, parse_fault
+
+        if len(self.faults) > MAX_FAULTS:
+            raise InputError(f"at most {MAX_FAULTS} faults in a plan")
+        for text in self.faults:
+            parse_fault(text)
         if self.payload_at is not None or self.payload:
             self.arm_parameters().with_payload(self.payload)  # a payload the arm can take
 

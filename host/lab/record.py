@@ -77,6 +77,7 @@ def record_bytes(recorder: Recorder, saved: np.ndarray) -> bytes:
         table_rows=np.array([len(r) for _, r in loads], dtype=np.int64),
         tables=np.concatenate([r for _, r in loads]) if loads else np.zeros((0, 6), np.float32),
         **({} if recorder.applied is None else {"applied": recorder.applied.as_array()}),
+        **({"skipped": np.array(recorder.skipped, dtype=np.int64)} if recorder.skipped else {}),
     )
     return buffer.getvalue()
 
@@ -90,6 +91,7 @@ class Record:
     saved: np.ndarray
     record_tick: np.ndarray
     applied: np.ndarray | None = None  # D/A counts after an actuator stage, if one ran
+    skipped: tuple = ()  # ticks whose control() did not run (a dsp:overrun fault)
 
 
 class RecordError(InputError):
@@ -157,8 +159,11 @@ def _record_of(z: dict) -> Record:
     if len(record_tick) != len(saved):
         raise InputError("its saved records and their ticks differ in number")
     applied = need("applied", "i", 2, 2).astype(np.int32) if "applied" in z else None
+    skipped = tuple(need("skipped", "i", 1).tolist()) if "skipped" in z else ()
+    if skipped and (min(skipped) < 0 or max(skipped) >= len(positions)):
+        raise InputError("a skipped tick lies outside the record")
     actions = list(zip(ticks.tolist(), names.tolist(), values.tolist(), sources.tolist()))
-    return Record(snapshot.tobytes(), positions, actions, loads, saved, record_tick, applied)
+    return Record(snapshot.tobytes(), positions, actions, loads, saved, record_tick, applied, skipped)
 
 
 def write_sidecar(path, info: dict) -> None:

@@ -49,7 +49,7 @@ def test_every_sweep_row_is_the_rpl_run_that_show_prints(tmp_path, capsys):
         assert code == (0 if row["status"] == "ok" else 3)
         for column in ("norm1", "norm2", "max1", "max2"):
             assert float(row[column]) == got[column], (n, column)  # exactly: repr in the CSV, full precision
-        assert int(row["saturated"]) == got["saturated"] and int(row["faults"]) == got["faults"]
+        assert int(row["saturated"]) == got["saturated"] and int(row["VI_faults"]) == got["VI_faults"]
         assert row["status"] == got["status"]
         assert got["controller"] == row["controller"] and float(row["payload"]) == got["payload"]
         assert float(row["plant.resolver_noise"]) == got["plant.resolver_noise"]
@@ -154,16 +154,16 @@ def test_a_controller_flag_without_a_law_runs_only_when_raw(tmp_path, capsys):
     "text",
     [
         '[random]\nn = 2\nseed = "one"\nVF_kp1 = {uniform = [1, 2]}',
-        '[grid]\nVF_kp1 = [[1, 2], [3]]',
-        'base = 3',
-        '[base]\nset = 5',
-        '[grid]\nVF_kp1 = [1, nan]',
+        "[grid]\nVF_kp1 = [[1, 2], [3]]",
+        "base = 3",
+        "[base]\nset = 5",
+        "[grid]\nVF_kp1 = [1, nan]",
         '[grid]\nVF_kp1 = {scale = ["x"]}',
         '[random]\nn = 2\nVF_kp1 = {uniform = ["a", "b"]}',
         '[base]\ncycles = "six"',
         '[base]\nstages = "ResolverOffset(link=1, counts=3)"',
-        '[grid]\npayload = [1e300]',
-        '[base]\nwarmup = 1.5',
+        "[grid]\npayload = [1e300]",
+        "[base]\nwarmup = 1.5",
     ],
 )
 def test_a_sweep_spec_of_the_wrong_toml_type_is_one_line(tmp_path, text, capsys):

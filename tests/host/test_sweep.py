@@ -53,7 +53,7 @@ def test_the_csv_is_the_same_whatever_the_chunks_and_engine(tmp_path, capsys):
     assert outs["one"] == outs["chunk1"] == outs["workers"]
     table = rows(tmp_path / "one" / "results.csv")
     assert table[0] == ["row", "controller", "Fc1", "plant.payload", "norm1", "norm2", "max1", "max2", "saturated",
-                        "faults", "status"]  # fmt: skip
+                        "VI_faults", "status"]  # fmt: skip
     capsys.readouterr()
     for row in (1, 6, 7):  # sampled rows: rpl run gives the same figures
         assert main(["sweep", str(tmp_path / "one"), "--show", str(row)]) == 0

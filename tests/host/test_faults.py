@@ -1,0 +1,178 @@
+"""Faults at every stage of the tick: each target x kind acts as the table
+says or is refused in one line; a faulted run replays bit for bit; a sweep's
+faults axis gives each row its `rpl run --fault`."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from nsklab.firmware import InputError
+from nsklab.host.analysis import replay
+from nsklab.host.cli import main
+from nsklab.host.core.experiment import run
+from nsklab.host.core.faults import KINDS, TARGETS, parse_fault, table_text
+from nsklab.host.core.spec import ExperimentSpec
+from nsklab.host.lab.pc import write_run_files
+from nsklab.host.lab.record import read_record
+
+SHORT = ExperimentSpec(controller="PD", amp=0.3, freq=1.0, cycles=1)
+VALUES = {"bias": "50", "drift": "200", "noise": "3", "scale": "0.5", "delay": "5", "intermittent": "0.3",
+          "quantise": "40", "saturate": "100", "ripple": "2,36", "overrun": "3", "jitter": "400", "drop": "1",
+          "late": "30", "payload": "5", "friction": "2"}  # fmt: skip
+MOTOR = {"bias": "2", "drift": "4", "noise": "3", "quantise": "2", "saturate": "2"}  # N m where counts would be tiny
+PAIRS = [(t, k) for t, (_, _, kinds) in TARGETS.items() for k in kinds]
+
+
+def fault_text(target, kind, at="0.2", span="0.4"):
+    value = (MOTOR if target.startswith("motor") and kind in MOTOR else VALUES).get(kind)
+    text = f"{target}:{kind}" + (f"={value}" if value else "")
+    if target == "host":  # the host writes at the windows' starts: a window in the saved cycles holds none
+        return text
+    text += f"@{at}"
+    return text if kind == "overrun" else text + f"+{span}"
+
+
+def with_faults(*texts, spec=SHORT):
+    return spec.with_settings([("faults", texts)])
+
+
+@pytest.fixture(scope="module")
+def clean():
+    return run(SHORT)
+
+
+@pytest.mark.parametrize(("target", "kind"), PAIRS)
+def test_every_pair_acts_and_its_record_replays(target, kind, clean, tmp_path):
+    result = run(with_faults(fault_text(target, kind)))
+    assert result.row != clean.row, f"{target}:{kind} changed nothing"
+    if result.complete and result.session.saved_k:  # a record of the run: the faulted run replays bit for bit
+        write_run_files(result, tmp_path / "aaact.c")
+        assert all(r.identical for r in replay.check(tmp_path / "aaact.c", "c"))
+
+
+@pytest.mark.parametrize("target", list(TARGETS))
+def test_every_other_pair_is_refused_in_one_line(target):
+    for kind in set(KINDS) - set(TARGETS[target][2]):
+        with pytest.raises(InputError, match=f"{target} does not take {kind}"):
+            parse_fault(f"{target}:{kind}=1")
+
+
+def window(result, text):
+    first, last = parse_fault(text).window(result.timeline.windows["saved"][0], result.timeline.ticks)
+    return first, last
+
+
+def test_a_stuck_resolver_keeps_pos_through_its_window():
+    text = "resolver1:stuck@0.2+0.5"
+    result = run(with_faults(text))
+    first, last = window(result, text)
+    pos = result.session.recorder.positions_array()
+    assert last - first == 250 and len(set(pos[first:last, 0].tolist())) == 1
+    assert len(set(pos[last : last + 50, 0].tolist())) > 1  # and lets go after it
+
+
+def test_a_dead_dac_applies_zero_torque_on_its_link():
+    text = "dac2:off@0.2+0.3"
+    result = run(with_faults(text))
+    first, last = window(result, text)
+    applied = result.session.recorder.applied.as_array()
+    assert np.all(applied[first:last, 1] == 0) and np.any(applied[first:last, 0] != 0)
+    assert np.any(applied[last:, 1] != 0)
+
+
+def test_an_overrun_computes_no_control_for_its_ticks_and_holds_u(tmp_path):
+    text = "dsp:overrun=3@0.5"
+    result = run(with_faults(text))
+    first, last = window(result, text)
+    assert result.session.recorder.skipped == [first, first + 1, first + 2] and last == first + 3
+    write_run_files(result, tmp_path / "aaact.c")
+    assert read_record(tmp_path / "aaact.c.rec.npz").skipped == (first, first + 1, first + 2)
+    assert all(r.identical for r in replay.check(tmp_path / "aaact.c", "both"))
+
+
+def test_a_late_host_write_lands_late():
+    gain = [("VF_kp1", 1000.0)]
+    spec = SHORT.with_settings(gain)
+    on_time = run(spec)
+    late = run(with_faults("host:late=40", spec=spec))
+    first = [t for t, name, _, _ in on_time.session.recorder.actions if name == "VF_kp1"]
+    moved = [t for t, name, _, _ in late.session.recorder.actions if name == "VF_kp1"]
+    assert [t + 40 for t in first] == moved
+
+
+def test_motor_ripple_is_a_torque_of_the_link_angle():
+    from nsklab.host.core.faults import lay_out
+
+    plan = lay_out(("motor1:ripple=0.8,36",), 0, 0, 100)
+    tau1, tau2 = plan.motor(5, 1.0, 2.0, 0.1, 0.3)
+    assert tau1 == 1.0 + 0.8 * np.sin(36 * 0.1) and tau2 == 2.0
+
+
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        ("resolver1", "write TARGET:KIND"),
+        ("resolver3:off", "no target 'resolver3'"),
+        ("dac1:wobble", "no kind 'wobble'"),
+        ("dac1:bias", "bias needs a VALUE"),
+        ("dac1:off=3", "off takes no VALUE"),
+        ("dac1:bias=nan", "must be finite"),
+        ("dac1:bias=x", "is not a number"),
+        ("dac1:intermittent=2", "probability from 0 to 1"),
+        ("motor1:ripple=1", "takes A,n"),
+        ("dsp:overrun=3+1", "takes no +FOR"),
+        ("dac1:bias=1@-1", "AT must be"),
+        ("host:late=0.5", "whole number of ticks"),
+        ("arm:payload=1e300", "0 to 100 kg"),
+    ],
+)
+def test_a_bad_fault_string_is_one_line_and_exit_2(text, words, tmp_path, capsys):
+    code = main(["run", "--workdir", str(tmp_path), "--cycles", "1", "--fault", text])
+    err = capsys.readouterr().err
+    assert code == 2 and words in err and err.count("\n") == 1
+    assert list(tmp_path.iterdir()) == []  # refused before anything was written
+
+
+def test_list_faults_prints_every_pair_with_its_unit(capsys):
+    assert main(["run", "--list-faults"]) == 0
+    out = capsys.readouterr().out
+    assert out == table_text() + "\n"
+    for target, kind in PAIRS:
+        assert any(line.split()[:2] == [target, kind] for line in out.splitlines())
+
+
+def test_a_fault_plan_file(tmp_path, capsys):
+    (tmp_path / "plan.toml").write_text(
+        '[[fault]]\ntarget = "resolver1"\nkind = "noise"\nvalue = 2\nat = 0.2\n'
+        'seed = 7\n[[fault]]\ntarget = "motor1"\nkind = "ripple"\nvalue = [0.8, 36]\n'
+    )
+    args = ["run", "--workdir", str(tmp_path), "--cycles", "1", "--amp", "0.3", "--freq", "1", "--no-upload", "--json"]
+    assert main([*args, "--faults", str(tmp_path / "plan.toml")]) == 0
+    planned = json.loads(capsys.readouterr().out)
+    assert planned["faults"] == ["resolver1:noise=2@0.2#7", "motor1:ripple=0.8,36"]
+    assert main([*args, "--fault", "resolver1:noise=2@0.2#7", "--fault", "motor1:ripple=0.8,36"]) == 0
+    assert json.loads(capsys.readouterr().out)["norm1"] == planned["norm1"]
+
+
+def test_a_sweep_faults_axis_gives_each_row_its_rpl_run(tmp_path, capsys):
+    spec = (
+        '[base]\ncontroller = "ACD"\namp = 0.3\nfreq = 1.0\ncycles = 1\n[grid]\n'
+        'faults = ["", "resolver1:stuck@0.2+0.3", "dac2:bias=80@0.1", "motor1:ripple=2,36;dsp:overrun=4@0.5"]\n'
+    )
+    (tmp_path / "s.toml").write_text(spec)
+    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "--workdir", str(tmp_path)]) == 0
+    with open(tmp_path / "out" / "results.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["faults"] for r in rows][:2] == ["", "resolver1:stuck@0.2+0.3"]
+    capsys.readouterr()
+    for row in rows:
+        args = ["run", "--workdir", str(tmp_path), "--controller", "ACD", "--cycles", "1", "--amp", "0.3",
+                "--freq", "1", "--no-upload", "--json"]  # fmt: skip
+        for text in filter(None, row["faults"].split(";")):
+            args += ["--fault", text]
+        main(args)
+        got = json.loads(capsys.readouterr().out)
+        assert float(row["norm1"]) == got["norm1"] and float(row["norm2"]) == got["norm2"]
+        assert row["status"] == got["status"]
