@@ -5,16 +5,19 @@ The procedures are generators (see nsklab.host.core.runner) named as in
 Rpl.c; the ones that read or write the lab's files live in the lab room
 (nsklab.host.lab.pc.LabPC, a Session in a working folder).  Where the seed is
 wrong, the port says so:
-  - go_point() waited with zWait_For(-7.0), which never returns by itself:
-    here it waits until the home error and velocity settle (|e| < 1e-3 rad,
-    |dq| < 0.01 rad/s for 0.2 s) and gives up after 10 s with a message.
+  - go_point()'s zWait_For(-7.0) leaves on `fabs(tmp2)<0.04 && fabs(tmp1)<0.05`,
+    where tmp1, tmp2 are Rpl.c's own scratch floats (`float tmp1,tmp2;`), not
+    read from the DSP: 0 at test()'s go_point, so it leaves at its first pass and
+    the homing is zWait_For(1.0)'s second.  A second go_point in the seed would
+    find aaa.c's controller and save mode in them and never return; here every
+    go_point is the first one (README, H1).
 """
 
 from __future__ import annotations
 
 import threading
 
-from nsklab.firmware import TS, Firmware, FirmwareLike
+from nsklab.firmware import Firmware, FirmwareLike
 from nsklab.host.core.controllers import (
     FLAG_NAMES,
     KEY_F1,
@@ -121,27 +124,17 @@ class Session:
         self.ex.put("ref2", float(self.ex.arm.counts()[1]))
         yield Ticks(0)
 
-    def go_point(self, timeout: float = 10.0):
-        """Home to (VF_q1, VF_q2) with the firmware's mode 7 PID, wait until
-        settled (|e| < 1e-3 rad and |dq| < 0.01 rad/s for 0.2 s), then hold."""
+    def go_point(self):
+        """go_point(): controlflag 7 (servo.c's homing PID to VF_q1, VF_q2),
+        zWait_For(-7.0) -- one pass: its test reads Rpl.c's tmp1, tmp2, both 0
+        here -- then zWait_For(1.0) and set_current_ref().  The DSP goes on
+        homing in mode 7 until a key or a run changes VF_controlflag."""
         self.ex.put("VF_controlflag", 7.0)
-        yield Ticks(1)
-        calm = {"ticks": 0}
-
-        def settled():
-            fw = self.fw
-            ok = max(abs(fw["err1"]), abs(fw["err2"])) < 1e-3 and max(abs(fw["dq1"]), abs(fw["dq2"])) < 0.01
-            calm["ticks"] = calm["ticks"] + 1 if ok else 0
-            return calm["ticks"] >= 100
-
-        yield Until(
-            settled,
-            int(round(timeout / TS)),
-            f"go_point: the arm did not settle at (VF_q1, VF_q2) within {timeout:g} s "
-            f"(check the PD gains VF_kp1/VF_kd1 and VF_tau1max, or press F7 again)",
-        )
+        yield Ticks(1)  # zWait_For(-7.0): fabs(tmp2) < 0.04 && fabs(tmp1) < 0.05 holds at the first pass
         yield seconds(1.0)  # zWait_For(1.0)
         yield from self.set_current_ref()
+        self.say(f"home: e1 {self.fw['err1']:+.4f} rad, e2 {self.fw['err2']:+.4f} rad after 1 s of homing "
+                 "(mode 7 holds (VF_q1, VF_q2) until F1-F10 or a run)")  # fmt: skip
 
     def off_tick(self, work, ticks: int = 50):
         """Run `work()` (file reading, parsing) on a helper thread while the

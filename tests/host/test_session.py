@@ -1,5 +1,5 @@
 """The executive and the RPL procedures: the tick, determinism across
-pacings, test() end to end, go_point's time-out, faults, rpl run and init."""
+pacings, test() end to end, go_point's rule, a second test(), faults, rpl run and init."""
 
 import filecmp
 
@@ -111,13 +111,69 @@ def test_rpl_test_sequence_end_to_end(tmp_path):
     assert np.abs(cols["err1"][N:]).max() < 0.02  # ACD tracks
 
 
-def test_go_point_times_out_with_a_message(tmp_path):
+def test_go_point_follows_the_seeds_rule(tmp_path):
+    """zWait_For(-7.0)'s test reads Rpl.c's tmp1, tmp2 (0): one pass, then
+    zWait_For(1.0); it ends whatever the arm does, and says where it is."""
     session = Session(tmp_path, speed=None)
-    session.fw["VF_kp1"] = 0.0  # no stiffness: it cannot settle at the target
+    session.fw["VF_kp1"] = 0.0  # no stiffness: it cannot reach the target
     session.fw["VF_kd1"] = 0.0
     session.fw["VF_q1"] = 0.5
-    with pytest.raises(RPLError, match="go_point: the arm did not settle .* within 2 s"):
-        session.runner.run(session.go_point(timeout=2.0), "home")
+    session.runner.run(session.go_point(), "home")
+    assert session.ex.tick_count == 1 + 500 and session.fw["VF_controlflag"] == 7.0
+    assert "home: e1 -0.5000 rad" in session.runner.messages[-1]
+
+
+def f2_f12_keyboard(session):
+    """F2 and F12 once in each run, 50 rows into its first cycle."""
+    armed = {"yes": True}
+
+    def keyboard(tick):
+        fw = session.fw
+        if fw["Host_Trigger"] == 0.0:
+            armed["yes"] = True
+        elif fw["i"] > 50 and armed["yes"]:
+            session.press(KEY_F1 + 1)
+            session.press(KEY_F12)
+            armed["yes"] = False
+
+    return keyboard
+
+
+def test_a_second_test_after_home(tmp_path):
+    """test(), then home, then test() with F2 and F12: a second log (the
+    arm sits in stiction after the first run; homing must not wait for it)."""
+    init_workdir(tmp_path)
+    traj.write_tra(tmp_path / "traj.tra", FAST)
+    session = Session(tmp_path, speed=None)
+    session.runner.after_tick.append(f2_f12_keyboard(session))
+    session.runner.run(session.test(), "test")
+    session.runner.run(session.go_point(), "home")
+    session.runner.run(session.test(), "test")
+    assert [u.records for u in session.uploads] == [7 * N + 1, 7 * N + 1]
+    assert (tmp_path / "aaact.c.1").exists() and session.fw["VF_controlflag"] == 2.0
+
+
+@pytest.mark.parametrize("ending", ["stay", "zero", "inactive"])
+def test_home_and_test_after_a_stop(tmp_path, ending):
+    from nsklab.host.core.controllers import KEY_INACTIVE, KEY_STAY, KEY_ZERO
+
+    init_workdir(tmp_path)
+    traj.write_tra(tmp_path / "traj.tra", FAST)
+    session = Session(tmp_path, speed=None)
+
+    def program():
+        yield from session.test()
+
+    session.runner.start_program(program(), "test")
+    while not (session.fw["Host_Trigger"] == 1.0 and session.fw["i"] > 100):  # into the cycle's tracking
+        session.runner.step()
+    session.press({"stay": KEY_STAY, "zero": KEY_ZERO, "inactive": KEY_INACTIVE}[ending])
+    while session.runner.busy:
+        session.runner.step()
+    session.runner.run(session.go_point(), "home")
+    session.runner.after_tick.append(f2_f12_keyboard(session))
+    session.runner.run(session.test(), "test")
+    assert session.uploads[-1].records == 7 * N + 1
 
 
 def test_fault_stops_the_run_with_zero_torque(tmp_path):
