@@ -155,11 +155,25 @@ class Runner:
         self._thread = threading.Thread(target=self._loop, name="executive", daemon=True)
         self._thread.start()
 
+    # At 'max' (and wherever the pacer never sleeps) the tick thread would keep
+    # the GIL: its short C calls drop and retake it before a waiting thread
+    # wakes, and the terminal's thread starves on a quiet machine.  So it
+    # sleeps BREAK every SLICE of ticking: keys and commands are answered
+    # within a fraction of a second, at a cost of BREAK / SLICE in speed.
+    SLICE, BREAK = 0.010, 0.002  # s of wall time
+    FREE_RUNNING = 40.0  # times real time: above it the period (< 50 us) is below a tick's own cost
+
     def _loop(self) -> None:
+        slice_start = time.perf_counter()
         while not self._stop.is_set():
             if self._paused.is_set():
                 time.sleep(0.01)
                 continue
+            speed = self.pacer.speed
+            if speed is None or speed > self.FREE_RUNNING:
+                if time.perf_counter() - slice_start >= self.SLICE:
+                    time.sleep(self.BREAK)
+                    slice_start = time.perf_counter()
             try:
                 self.step()
             except Exception as exc:  # a bug, not a fault: one line, the arm made safe, ticking goes on

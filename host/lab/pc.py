@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import os
 import tempfile
 import threading
@@ -27,8 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from nsklab import traj
-from nsklab.firmware import T2C, Firmware, build_info, write_address_c
-from nsklab.host.core.controllers import FLAG_NAMES
+from nsklab.firmware import T2C, TS, Firmware, build_info, write_address_c
+from nsklab.host.core.controllers import FLAG_NAMES, flag_name
 from nsklab.host.core.experiment import RunResult, run
 from nsklab.host.core.recording import Recorder
 from nsklab.host.core.runner import seconds
@@ -79,6 +80,7 @@ class LabPC(Session):
         self.uploads: list[labfiles.Upload] = []
         self.background_uploads = False  # the shell writes uploads off the executive thread
         self.npts, self.nstay = 2000, 0  # Rpl.c's nPts (2000: the circle's 4 s) and nStayPts
+        self.uploaded: dict[str, tuple] = {}  # file -> ((mode, sha256 of the records), t [s]) of its last upload
 
     def path(self, name) -> Path:
         """`name` in the working folder; a name that leads outside it (an
@@ -150,8 +152,9 @@ class LabPC(Session):
             self.say("controlflag was still 7 (home) after the parameters: PD (10) selected; F1-F10 choose another")
         yield from self.read_data_from_file()
         yield from self.read_traj_from_file()
-        yield from self.track(cycles=None)
         name = self.experiment.saveto if self.experiment else "aaact.c"
+        self.say(self.save_window(name))
+        yield from self.track(cycles=None)
         if labfiles.save_mode_of(self.fw) is None:
             # no F12: Rpl.c's RPL() calls Upload_Table1() all the same, which writes
             # an empty aaact.c (no branch for the save flag) and the whole aaaref.c
@@ -163,13 +166,37 @@ class LabPC(Session):
             return
         self.upload(name, background=self.background_uploads)
 
+    def save_window(self, name: str) -> str:
+        """When F12 must come in test()'s run (which starts at the next tick):
+        before the last PD cycle's end, whose cycle end switches to aaa.c's
+        controller and save mode for 7 cycles (servo.c's end_of_cycle)."""
+        cycles = self.fw["VF_CYCNUM"] if self.fw["VF_CYCNUM"] >= 1 else 1  # as track() counts them
+        start = self.ex.tick_count
+        last = math.floor((start + cycles * self.points - 2) * TS * 10) / 10  # s, the last safe tenth
+        e = self.experiment
+        then = (
+            f"controller {flag_name(e.controller)}, save mode {e.save:g}" if e else "aaa.c's controller and save mode"
+        )
+        return (f"test: {cycles:g} cycles of {self.points} points under {flag_name(self.fw['VF_controlflag'])} from "
+                f"t = {start * TS:.1f} s -- press F12 before t = {last:.1f} s to record 7 cycles into {name} ({then} "
+                f"from the next cycle end; F2 switches to ACD at once); test() then uploads by itself")  # fmt: skip
+
     # -- files ----------------------------------------------------------------------------
     def upload(self, name="aaact.c", reference="aaaref.c", background: bool = False):
         """Upload_Table1(): what was saved to `name`, the table to `reference`.
         The data is copied at once; with `background` the files are formatted
-        and written on another thread, so that the ticks are not held up."""
+        and written on another thread, so that the ticks are not held up.
+        The same save to the same file again writes nothing (test() uploads
+        by itself; a manual 'upload' after it would only add a generation)."""
         check_upload_target(self.path(name), self.path(reference))  # before anything is copied or moved
         pending = capture_upload(self, name, reference)
+        fingerprint = (pending.data.mode, hashlib.sha256(pending.data.records.tobytes()).hexdigest())
+        earlier = self.uploaded.get(os.fspath(name))
+        if earlier is not None and earlier[0] == fingerprint:
+            self.say(f"{name} already holds this save (uploaded at t = {earlier[1]:.1f} s); nothing was saved since "
+                     "-- F12 during a run saves again, 'upload OTHER.c' writes it under another name")  # fmt: skip
+            return None
+        self.uploaded[os.fspath(name)] = (fingerprint, self.ex.time)
 
         def write():
             try:

@@ -252,6 +252,13 @@ def prepare_workdir(workdir) -> str:
     return f"{workdir}: lab files {' '.join(present)}" + (f"; missing {' '.join(missing)}" if missing else "")
 
 
+def uploads_line(session: LabPC) -> str:
+    """The files the session uploaded, each named once (how many generations)."""
+    names = [os.path.basename(u.path) for u in session.uploads]
+    counts = {n: names.count(n) for n in names}
+    return ", ".join(n if c == 1 else f"{n} ({c} generations)" for n, c in counts.items()) or "nothing uploaded"
+
+
 def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction: str = "lugre",
               autostart: bool = True, input=None, output=None) -> str:  # fmt: skip
     """Run the interactive shell; returns a closing line."""
@@ -267,8 +274,7 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
     state.add("The robot is running under PD control. 'help' lists the commands; F-keys pick controllers.")
     if autostart and all((Path(workdir) / n).exists() for n in LAB_FILES[1:]):
         session.ex.put("VF_CYCNUM", 3.0)
-        state.add("test: homing, loading addresss.c, aaa.c, traj.tra, then 3 cycles under PD -- "
-                  "press F2 (ACD) and F12 (save) to record 7 cycles into aaact.c")  # fmt: skip
+        state.add("test: homing, loading addresss.c, aaa.c, traj.tra, then 3 cycles under PD, the upload")
         session.runner.start_program(session.test(), "test")
     gc.collect()
     gc.freeze()  # the objects made so far stay out of the collector's way: shorter pauses while ticking
@@ -278,6 +284,6 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
     finally:
         session.runner.stop()
     rep = session.runner.pacer.report()
-    uploads = ", ".join(os.path.basename(u.path) for u in session.uploads) or "nothing uploaded"
+    uploads = uploads_line(session)
     return (f"bye: {session.ex.time:.1f} s emulated, {rep['late']} of {rep['ticks']} ticks late by more than a "
             f"tick (worst {rep['worst_ms']:.1f} ms); {uploads}")  # fmt: skip

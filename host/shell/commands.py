@@ -128,7 +128,12 @@ def cmd_run(session, args):
             raise CommandError(f"cycles must be a whole number from 1 to {MAX_CYCLES} (VF_CYCNUM is a float32)")
     if session.points is None:
         raise CommandError("no trajectory loaded: use 'sin', 'circle' or 'load' first")
-    return _start(session, session.track(None if cycles is None else int(cycles)), "run")
+
+    def run():
+        yield from session.track(None if cycles is None else int(cycles))
+        session.say(f"run: done at t = {session.ex.time:.1f} s, holding; 'upload' writes what was saved")
+
+    return _start(session, run(), "run")
 
 
 def cmd_save(session, args):
@@ -285,7 +290,13 @@ COMMANDS: dict[str, Command] = {
         Command(
             "exp", "exp [aaa.c]", "read the experiment file: controller and save mode for F12", cmd_exp, files=True
         ),
-        Command("test", "test", "the lab's whole session: home, params, exp, load, run, upload", cmd_test),
+        Command(
+            "test",
+            "test",
+            "the lab's whole session: home, params, exp, load, run, then the upload by itself (Rpl.c's RPL())\n"
+            "  it says when F12 must come: before the last PD cycle's end (VF_CYCNUM, 1 if 0)",
+            cmd_test,
+        ),
         Command("run", "run [cycles]", "track the loaded trajectory (keys work), then hold", cmd_run),
         Command("save", "save", "the save trigger (F12)", cmd_save),
         Command(

@@ -283,3 +283,72 @@ def test_velocity_mode_switch():
     assert ex.arm.mode == "velocity"
     ex.torque_mode_on()
     assert ex.arm.mode == "torque"
+
+
+def test_the_tick_loop_yields_at_max_speed(monkeypatch):
+    """At 'max' the tick thread sleeps a BREAK every SLICE of ticking (on a
+    clock that moves 1 ms a look), so the terminal's thread gets the GIL."""
+    from nsklab.host.core import runner as runner_module
+
+    class Clock:
+        now, sleeps = 0.0, []
+
+        def perf_counter(self):
+            self.now += 1e-3
+            return self.now
+
+        def sleep(self, s):
+            self.sleeps.append(s)
+
+    clock = Clock()
+    monkeypatch.setattr(runner_module, "time", clock)
+    runner = Runner(Executive(Firmware(), NSKArm()), Pacer(None))
+
+    def stop_after(tick):
+        if tick >= 200:
+            runner._stop.set()
+
+    runner.after_tick.append(stop_after)
+    runner._loop()
+    assert runner.ex.tick_count == 200
+    assert len(clock.sleeps) >= 200 // 11 and set(clock.sleeps) == {Runner.BREAK}
+
+
+@pytest.mark.parametrize("late", [0.0, 0.2])
+def test_test_says_when_f12_must_come(tmp_path, late):
+    """F12 at the time test() names records 7 cycles; 0.2 s later, nothing."""
+    import re
+
+    init_workdir(tmp_path)
+    traj.write_tra(tmp_path / "traj.tra", FAST)
+    session = Session(tmp_path, speed=None)
+    deadline = {}
+
+    def keyboard(tick):
+        said = [m for m in session.runner.messages if "press F12 before" in m]
+        if said and "t" not in deadline:
+            deadline["t"] = float(re.search(r"press F12 before t = ([\d.]+) s", said[0]).group(1))
+        if "t" in deadline and session.ex.time >= deadline["t"] + late and not deadline.get("pressed"):
+            session.press(KEY_F12)
+            deadline["pressed"] = True
+
+    session.runner.after_tick.append(keyboard)
+    session.runner.run(session.test(), "test")
+    assert "1 cycles of 500 points under PD" in next(m for m in session.runner.messages if "press F12" in m)
+    assert session.uploads[0].records == (0 if late else 7 * N + 1)
+
+
+def test_upload_after_test_writes_no_second_generation(tmp_path):
+    from nsklab.host.shell import uploads_line
+    from nsklab.host.shell.commands import execute
+
+    init_workdir(tmp_path)
+    traj.write_tra(tmp_path / "traj.tra", FAST)
+    session = Session(tmp_path, speed=None)
+    session.runner.after_tick.append(f2_f12_keyboard(session))
+    session.runner.run(session.test(), "test")
+    execute(session, "upload")
+    assert "aaact.c already holds this save" in session.runner.messages[-1]
+    assert not (tmp_path / "aaact.c.1").exists() and uploads_line(session) == "aaact.c"
+    execute(session, "upload other.c")  # another name: written
+    assert uploads_line(session) == "aaact.c, other.c"
