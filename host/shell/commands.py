@@ -268,6 +268,19 @@ def cmd_quit(session, args):
     raise Quit()
 
 
+STATUS_HELP = """  The status line, e.g.  4 88[p1: 1.8089 p2: 0.4971 p3: 0.5438 e1: 1.7775 e2:1.8453] | ACD | trigger 1 | ...
+  is what Rpl.c's zWait_For() printed, then the emulator's own fields:
+    4         VF_CYCNUM: the cycles left in this run (F12's cycle end sets 7)
+    88        the last key's code, Rpl.c's $command: F1-F10 59-68, F12 88, Alt-I/S/Z 91/92/93
+    p1 p2 p3  VF_p1 VF_p2 VF_p3: the rigid-body parameters the adaptive laws estimate
+    e1 e2     VF_abs_err1, VF_abs_err2: the sum of |err| over the last finished cycle's ticks [rad]
+              (divide by the points per cycle for the mean |error|)
+    ACD       the controller (VF_controlflag);  trigger: Host_Trigger (1 while tracking)
+    t         emulated time [s];  1x / max: the pacing;  late: ticks more than a tick behind
+    test      the procedure running (test, run, home, an upload ...)
+  The chart above: 'User1 * / User2 +', the firmware's two display channels, picked by
+  'display N' (VF_display): 0 err1, err2 x 50 [rad]; 1 torques u/t2c [N m]; 10 p1, p2; 17 q1d, q2d."""
+
 KEY_HELP = (
     "keys: F1 ACS  F2 ACD  F3 CT  F4 AC  F7 home  F8 CT+LuGre  F10 PD  (F1-F10: VF_controlflag 1-10)  "
     "F12 save trigger;  Alt-I inactive  Alt-S stay  Alt-Z zero  Ctrl-C inactive during a run  Ctrl-D quit"
@@ -310,11 +323,16 @@ COMMANDS: dict[str, Command] = {
         Command("set", "set NAME VALUE", "write a firmware variable (between ticks)", cmd_set, variables=True),
         Command("get", "get NAME...", "read firmware variables", cmd_get, variables=True),
         Command("watch", "watch NAME...", "show variables in the status line", cmd_watch, variables=True),
-        Command("display", "display N", "pick the firmware's display mode for the chart", cmd_display),
+        Command(
+            "display",
+            "display N",
+            "pick the firmware's display mode for the chart (User1 *, User2 +; 'help status' lists some)",
+            cmd_display,
+        ),
         Command("speed", "speed X|max", "pacing: X times real time or as fast as possible", cmd_speed),
         Command("pause", "pause", "stop emulated time", cmd_pause),
         Command("resume", "resume", "restart emulated time", cmd_resume),
-        Command("status", "status", "one line of the session's state", cmd_status),
+        Command("status", "status", "one line of the session's state\n" + STATUS_HELP, cmd_status),
         Command("help", "help [CMD]", "this list, or one command", cmd_help),
         Command("quit", "quit", "leave the shell (Ctrl-D)", cmd_quit),
     ]
