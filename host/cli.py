@@ -1,6 +1,7 @@
 """`rpl`: the lab PC's program from the command line.
 
-rpl shell [--workdir DIR] [--speed X|max] [--impl c|reference]    the interactive lab PC
+rpl shell [--workdir DIR] [--speed X|max] [--impl c|reference] [--record FILE]    the interactive lab PC
+rpl shell --script FILE [--workdir DIR] [--update] [--record FILE]    a session script, no terminal
 rpl run --controller ACD --traj sin --cycles 6 --save 5 --out aaact.c [--set NAME=VALUE]    headless
 rpl run --list-parameters                        every name --set takes
 rpl init DIR                                     a working set of lab files
@@ -300,10 +301,17 @@ def _report(args) -> str:
     return run_report(args.out, cycles=args.cycles)
 
 
-def _shell(args) -> str:
+def _shell(args) -> str | int:
+    if args.script is not None:
+        from nsklab.host.shell.headless import run_script
+
+        return run_script(args.script, args.workdir, update=args.update, record=args.record, impl=args.impl,
+                          friction=args.friction)  # fmt: skip
+    if args.update:
+        raise ValueError("--update rewrites a script's expects: give it with --script FILE")
     from nsklab.host.shell import run_shell
 
-    return run_shell(args.workdir, speed=args.speed, impl=args.impl, friction=args.friction)
+    return run_shell(args.workdir, speed=args.speed, impl=args.impl, friction=args.friction, record=args.record)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -322,6 +330,13 @@ def build_parser() -> argparse.ArgumentParser:
     sh.add_argument("--speed", type=_speed, default=1.0, help="times real time, or 'max' (default 1)")
     sh.add_argument("--impl", choices=["c", "reference"], default="c", help="firmware implementation (default c)")
     sh.add_argument("--friction", default="lugre", help="plant friction model (default lugre)")
+    sh.add_argument("--script", metavar="FILE", help="run a session script with no terminal, as fast as possible "
+                    "(exit 0 every expect holds, 1 the first that fails, 2 a bad script)")  # fmt: skip
+    sh.add_argument(
+        "--record", metavar="FILE", help="write the session as a script (typed lines, keys, waits in ticks)"
+    )
+    sh.add_argument("--update", action="store_true", help="with --script: rewrite the numbers of its == and records "
+                    "expects from this run")  # fmt: skip
     sh.set_defaults(run=_shell)
 
     rn = sub.add_parser(

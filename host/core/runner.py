@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -61,6 +62,7 @@ class Runner:
         self.on_message: Callable[[str], None] | None = None
         self.error: str | None = None
         self.after_tick: list[Callable[[int], None]] = []  # hooks: scripted keys, recorders
+        self._between: deque[Callable[[], None]] = deque()  # the shell's lines and keys, for the next boundary
         self._lock = threading.Lock()
         executive.report = self.say
 
@@ -121,10 +123,27 @@ class Runner:
         self.say(self.error)
 
     # -- ticking ----------------------------------------------------------------------
+    def call_between_ticks(self, action: Callable[[], None]) -> None:
+        """Run `action` on the ticking thread at the next tick boundary, before
+        the program advances: a typed line or a key takes effect at a tick
+        that is known, so a recorded session replays to the bit."""
+        self._between.append(action)
+
+    def _run_between(self) -> None:
+        while self._between:
+            action = self._between.popleft()
+            try:
+                action()
+            except Exception as exc:  # the tick never dies
+                self.say(f"internal error in a typed line or key: {type(exc).__name__}: {exc}")
+
     def step(self, until_done: bool = False) -> None:
-        """Program between ticks, then one paced tick (none with `until_done`
-        once the program has ended: a headless run ticks only as long as its
-        program waits)."""
+        """The shell's lines and keys, the program between ticks, then one
+        paced tick (none with `until_done` once the program has ended: a
+        headless run ticks only as long as its program waits)."""
+        self._run_between()
+        if self._stop.is_set():  # 'quit' at this boundary: not one tick more
+            return
         self._advance_program()
         if until_done and self.program is None:
             return
@@ -167,6 +186,7 @@ class Runner:
         slice_start = time.perf_counter()
         while not self._stop.is_set():
             if self._paused.is_set():
+                self._run_between()
                 time.sleep(0.01)
                 continue
             speed = self.pacer.speed
@@ -183,7 +203,7 @@ class Runner:
 
     def stop(self) -> None:
         self._stop.set()
-        if self._thread is not None:
+        if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=2)
 
     def pause(self) -> None:

@@ -16,6 +16,7 @@ import gc
 import os
 import sys
 import threading
+import time
 from collections import deque
 from pathlib import Path
 
@@ -32,10 +33,12 @@ from prompt_toolkit.layout.dimension import Dimension
 from prompt_toolkit.layout.processors import BeforeInput
 from prompt_toolkit.styles import Style
 
-from nsklab.host.core.controllers import KEY_F1, KEY_F12, KEY_INACTIVE, KEY_STAY, KEY_ZERO
 from nsklab.host.lab.pc import LabPC, init_workdir
 from nsklab.host.shell import chart
-from nsklab.host.shell.commands import COMMANDS, KEY_HELP, CommandError, Quit, execute
+from nsklab.host.shell.actions import press_key, type_line
+from nsklab.host.shell.commands import COMMANDS, KEY_HELP
+from nsklab.host.shell.script import SessionRecorder
+from nsklab.traj.atomic import write_text
 
 LAB_FILES = ("address.c", "addresss.c", "aaa.c", "traj.tra")
 LOG_LINES = 200  # messages the shell keeps in view; the window scrolls to the newest
@@ -137,33 +140,49 @@ class ShellState:
         return out
 
 
-def make_key_bindings(state: ShellState, app_exit) -> KeyBindings:
-    """F1-F10, F12, Alt-I/S/Z, Ctrl-C, Ctrl-D."""
+def at_boundary(session: LabPC, action) -> None:
+    """Run `action` at the next tick boundary on the ticking thread (at once
+    when no thread ticks): a line or a key takes effect at a known tick."""
+    thread = session.runner._thread
+    if thread is not None and thread.is_alive():
+        session.runner.call_between_ticks(action)
+    else:
+        action()
+
+
+def make_key_bindings(state: ShellState, app_exit, recorder: SessionRecorder | None = None) -> KeyBindings:
+    """F1-F10, F12, Alt-I/S/Z, Ctrl-C, Ctrl-D; each key at a tick boundary."""
     kb = KeyBindings()
     session = state.session
 
-    def press(code):
+    def key(name):
+        def at_tick():
+            if recorder is not None:
+                recorder.key(session.ex.tick_count, name)
+            press_key(session, name, state.add)
+
+        at_boundary(session, at_tick)
+
+    def press(name):
         def handler(event):
-            state.add(session.press(code))
+            key(name)
 
         return handler
 
     for n in range(1, 11):
-        kb.add(f"f{n}")(press(KEY_F1 + n - 1))
-    kb.add("f12")(press(KEY_F12))
-    kb.add("escape", "i")(press(KEY_INACTIVE))
-    kb.add("escape", "s")(press(KEY_STAY))
-    kb.add("escape", "z")(press(KEY_ZERO))
+        kb.add(f"f{n}")(press(f"F{n}"))
+    kb.add("f12")(press("F12"))
+    kb.add("escape", "i")(press("Alt-I"))
+    kb.add("escape", "s")(press("Alt-S"))
+    kb.add("escape", "z")(press("Alt-Z"))
 
     @kb.add("c-c")
     def _(event):
         buffer = event.app.current_buffer
-        if session.runner.busy or session.fw["Host_Trigger"] == 1.0:
-            state.add("Ctrl-C: " + session.press(KEY_INACTIVE))
-        elif buffer.text:
-            buffer.reset()
+        if buffer.text and not (session.runner.busy or session.fw["Host_Trigger"] == 1.0):
+            buffer.reset()  # the terminal's own: nothing reaches the session
         else:
-            state.add("(Ctrl-D or 'quit' leaves the shell)")
+            key("Ctrl-C")
 
     @kb.add("c-d")
     def _(event):
@@ -173,27 +192,36 @@ def make_key_bindings(state: ShellState, app_exit) -> KeyBindings:
     return kb
 
 
-def build_app(session: LabPC, input=None, output=None, chart_height: int = 12) -> Application:
-    """The shell's Application on `session` (input/output for tests)."""
+def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
+              recorder: SessionRecorder | None = None) -> Application:  # fmt: skip
+    """The shell's Application on `session` (input/output for tests); with
+    `recorder`, every typed line and key is noted at its tick."""
     state = ShellState(session)
 
     def leave(app):
-        session.runner.stop()
-        app.exit(result="bye")
+        def exit_app():
+            if app.is_running and not (app.future is not None and app.future.done()):
+                app.exit(result="bye")
+
+        def at_tick():  # the session ends at this boundary: not one tick more
+            session.runner.stop()
+            if app.is_running:
+                app.loop.call_soon_threadsafe(exit_app)
+
+        at_boundary(session, at_tick)
 
     def accept(buffer: Buffer) -> bool:
         line = buffer.text.strip()
         if not line:
             return False
-        state.add(f"rpl> {line}", "class:prompt")
-        try:
-            text = execute(session, line)
-            if text:
-                state.add(text)
-        except CommandError as exc:
-            state.add(str(exc), "class:log.error")
-        except Quit:
-            leave(app)
+
+        def at_tick():
+            if recorder is not None and line.split()[0] != "quit":
+                recorder.typed(session.ex.tick_count, line)
+            if type_line(session, line, state.add):
+                leave(app)
+
+        at_boundary(session, at_tick)
         return False
 
     history = FileHistory(str(session.workdir / ".rpl_history"))
@@ -229,7 +257,7 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12) -
     )
     app = Application(
         layout=Layout(body, focused_element=buffer),
-        key_bindings=make_key_bindings(state, leave),
+        key_bindings=make_key_bindings(state, leave, recorder),
         style=STYLE,
         full_screen=True,
         refresh_interval=0.2,
@@ -259,23 +287,30 @@ def uploads_line(session: LabPC) -> str:
     return ", ".join(n if c == 1 else f"{n} ({c} generations)" for n, c in counts.items()) or "nothing uploaded"
 
 
+def start_session(session: LabPC, workdir, intro: str, say, autostart: bool = True) -> None:
+    """What the shell says and starts at tick 0: the same for the terminal
+    and a script, so that a recorded session replays from the same state."""
+    say(intro)
+    say("The robot is running under PD control. 'help' lists the commands; F-keys pick controllers.")
+    if autostart and all((Path(workdir) / n).exists() for n in LAB_FILES[1:]):
+        session.ex.put("VF_CYCNUM", 3.0)
+        say("test: homing, loading addresss.c, aaa.c, traj.tra, then 3 cycles under PD, the upload")
+        session.runner.start_program(session.test(), "test")
+
+
 def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction: str = "lugre",
-              autostart: bool = True, input=None, output=None) -> str:  # fmt: skip
-    """Run the interactive shell; returns a closing line."""
+              autostart: bool = True, input=None, output=None, record=None) -> str:  # fmt: skip
+    """Run the interactive shell; returns a closing line.  With `record`, the
+    session is written there as a script (nsklab.host.shell.script)."""
     # the executive thread must get the GIL back within a fraction of a tick
     # while the screen is drawn (the default switch interval is 5 ms)
     sys.setswitchinterval(0.0002)
     intro = prepare_workdir(workdir)
     session = LabPC(workdir, impl=impl, speed=speed, friction=friction)
     session.background_uploads = True
-    app = build_app(session, input=input, output=output)
-    state = app.shell_state
-    state.add(intro)
-    state.add("The robot is running under PD control. 'help' lists the commands; F-keys pick controllers.")
-    if autostart and all((Path(workdir) / n).exists() for n in LAB_FILES[1:]):
-        session.ex.put("VF_CYCNUM", 3.0)
-        state.add("test: homing, loading addresss.c, aaa.c, traj.tra, then 3 cycles under PD, the upload")
-        session.runner.start_program(session.test(), "test")
+    recorder = SessionRecorder() if record is not None else None
+    app = build_app(session, input=input, output=output, recorder=recorder)
+    start_session(session, workdir, intro, app.shell_state.add, autostart)
     gc.collect()
     gc.freeze()  # the objects made so far stay out of the collector's way: shorter pauses while ticking
     session.runner.start()
@@ -283,7 +318,13 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
         app.run()
     finally:
         session.runner.stop()
+        if recorder is not None:
+            header = (f"rpl shell session recorded {time.strftime('%Y-%m-%d %H:%M')} in {workdir} (impl {impl}, "
+                      f"friction {friction})\nreplay: rpl shell --script FILE --workdir DIR, DIR as this one was "
+                      "at the start (an empty folder gets the default lab files)")  # fmt: skip
+            write_text(record, recorder.text(session.ex.tick_count, header))
     rep = session.runner.pacer.report()
     uploads = uploads_line(session)
+    recorded = f"; session recorded in {record}" if record is not None else ""
     return (f"bye: {session.ex.time:.1f} s emulated, {rep['late']} of {rep['ticks']} ticks late by more than a "
-            f"tick (worst {rep['worst_ms']:.1f} ms); {uploads}")  # fmt: skip
+            f"tick (worst {rep['worst_ms']:.1f} ms); {uploads}{recorded}")  # fmt: skip

@@ -268,7 +268,7 @@ def cmd_quit(session, args):
     raise Quit()
 
 
-STATUS_HELP = """  The status line, e.g.  4 88[p1: 1.8089 p2: 0.4971 p3: 0.5438 e1: 1.7775 e2:1.8453] | ACD | trigger 1 | ...
+STATUS_HELP = """  The status line, e.g.  4 88[p1: 1.8089 p2: 0.4971 p3: 0.5438 e1: 1.7775 e2:1.8453] | ACD | ...
   is what Rpl.c's zWait_For() printed, then the emulator's own fields:
     4         VF_CYCNUM: the cycles left in this run (F12's cycle end sets 7)
     88        the last key's code, Rpl.c's $command: F1-F10 59-68, F12 88, Alt-I/S/Z 91/92/93

@@ -1,0 +1,147 @@
+"""`rpl shell --script FILE`: a keyboard session run with no terminal, as
+fast as the machine goes, printing what the shell would show.
+
+Each typed line and key is applied at a tick boundary, exactly where the
+shell's ticking thread applies the live ones (Runner.call_between_ticks), so
+the same inputs at the same ticks give the same lab files, byte for byte, as
+a session typed at the terminal.  Emulated time moves by the script's waits
+only: `speed`, `pause` and `resume` are answered as in the shell and change
+nothing here.
+
+Exit status: 0 every expect holds; 1 at the first that does not (the run
+stops there, the line named) or a 'wait until idle' that never ends; the
+CLI gives 2 for a script that cannot be read (ScriptError, with its line).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from nsklab.firmware import Firmware
+from nsklab.host.core.executive import Pacer
+from nsklab.host.lab.pc import LabPC
+from nsklab.host.shell import prepare_workdir, start_session, uploads_line
+from nsklab.host.shell.actions import press_key, type_line
+from nsklab.host.shell.script import (
+    IDLE_LIMIT_TICKS,
+    Expect,
+    ExpectFile,
+    Key,
+    SessionRecorder,
+    Type,
+    Wait,
+    WaitIdle,
+    count_records,
+    holds,
+    number_text,
+    read_script,
+)
+from nsklab.traj.atomic import write_text
+
+
+class Unpaced(Pacer):
+    """A pacer that never waits: `speed X` is remembered and shown, and the
+    script still runs as fast as possible."""
+
+    def wait_for_tick(self, tick: int) -> None:
+        return
+
+
+def run_script(path, workdir=".", update: bool = False, record=None, impl: str = "c", friction: str = "lugre",
+               out=None) -> int:  # fmt: skip
+    """Run the script at `path` in `workdir`; returns the exit status (0, 1).
+    With `update`, the numbers of `==` and `records` expects are rewritten
+    from this run (the other comparisons are bounds: kept, and checked); with
+    `record`, the session is written there as a script (waits in ticks).
+    Raises ScriptError (exit 2) before anything runs for a bad script."""
+    out = out or sys.stdout
+    source = str(path)
+    actions = read_script(path, Firmware())
+    intro = prepare_workdir(workdir)
+    session = LabPC(workdir, impl=impl, speed=None, friction=friction)
+    session.runner.pacer = Unpaced(None)
+
+    def say(text, style: str = "") -> None:
+        for line in str(text).splitlines() or [""]:
+            out.write(line + "\n")
+
+    session.runner.on_message = say
+    start_session(session, workdir, intro, say)
+    recorder = SessionRecorder() if record is not None else None
+    step = session.runner.step
+    updates: dict[int, tuple[tuple[int, int], str]] = {}
+    failed: list[str] = []
+    expects = 0
+    for action in actions:
+        where = f"{source}:{action.line}"
+        if isinstance(action, Type):
+            if recorder is not None and action.command.split()[0] != "quit":
+                recorder.typed(session.ex.tick_count, action.command)
+            if type_line(session, action.command, say):
+                say(f"{where}: quit: the script ends here")
+                break
+        elif isinstance(action, Key):
+            if recorder is not None:
+                recorder.key(session.ex.tick_count, action.name)
+            press_key(session, action.name, say)
+        elif isinstance(action, Wait):
+            for _ in range(action.ticks):
+                step()
+        elif isinstance(action, WaitIdle):
+            waited = 0
+            while session.runner.busy:
+                if waited >= IDLE_LIMIT_TICKS:
+                    say(f"{where}: {action.text}: '{session.runner.program_name}' still running after "
+                        f"{IDLE_LIMIT_TICKS} ticks ({IDLE_LIMIT_TICKS * 0.002:g} s emulated)")  # fmt: skip
+                    return 1
+                step()
+                waited += 1
+        else:
+            expects += 1
+            verdict, value = check(session, action)
+            if update and (action.op == "==" if isinstance(action, Expect) else value is not None):
+                updates[action.line] = (action.span, number_text(value, getattr(action, "integer", True)))
+                verdict = True
+            shown = "no such file" if value is None else number_text(value, getattr(action, "integer", True))
+            if verdict:
+                say(f"{where}: {action.text}: holds ({shown})")
+            else:
+                say(f"{where}: {action.text}: FAILS, it is {shown}")
+                failed.append(where)
+                if not update:
+                    return 1
+    end = session.ex.tick_count
+    if recorder is not None:
+        header = (f"rpl shell session recorded {time.strftime('%Y-%m-%d %H:%M')} from {source} (impl {impl}, "
+                  f"friction {friction})")  # fmt: skip
+        write_text(record, recorder.text(end, header))
+    if update:
+        write_updates(path, updates)
+        say(f"{source}: {len(updates)} expect numbers rewritten from this run")
+    verdict = f"{expects - len(failed)} of {expects} expects hold" if failed else f"all {expects} expects hold"
+    say(f"{source}: {verdict}; {end} ticks ({end * 0.002:.3f} s emulated); {uploads_line(session)}")
+    return 1 if failed else 0
+
+
+def check(session: LabPC, action) -> tuple[bool, object]:
+    """(holds, the value found) for an expect; the value of a missing file is None."""
+    if isinstance(action, ExpectFile):
+        target = session.path(action.file)
+        if not target.is_file():
+            return False, None
+        found = count_records(target)
+        return found == action.records, found
+    assert isinstance(action, Expect)
+    value = session.fw[action.name]
+    return holds(action, value), value
+
+
+def write_updates(path, updates: dict[int, tuple[tuple[int, int], str]]) -> None:
+    """Rewrite the numbers at their spans, line by line, atomically."""
+    lines = Path(path).read_text(encoding="utf-8").splitlines(keepends=True)
+    for number, ((start, end), text) in updates.items():
+        raw = lines[number - 1]
+        lines[number - 1] = raw[:start] + text + raw[end:]
+    write_text(path, "".join(lines))

@@ -1,0 +1,262 @@
+"""A keyboard session as a script: one action a line, `#` comments, the lab's
+key names, emulated time.
+
+    type LINE                  a shell command line, as typed at rpl>
+    key NAME                   F1-F10, F12, Alt-I, Alt-S, Alt-Z, Ctrl-C
+    wait N s                   N seconds of emulated time (rounded to ticks of 2 ms)
+    wait N ticks               N ticks
+    wait until idle            until the running procedure (test, run, home, ...) has ended
+    expect NAME OP NUMBER      a firmware variable, OP one of == != < <= > >=
+    expect file NAME records N an uploaded log in the working folder and its record count
+
+A float variable is compared as the firmware stores it (the number rounded to
+float32), an integer one exactly.  Every mistake is one ScriptError naming
+the file and the line (`session.rpl:7: ...`); nothing is run then.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from nsklab.firmware import TS
+from nsklab.host.core.controllers import KEY_F1, KEY_F12, KEY_INACTIVE, KEY_STAY, KEY_ZERO
+
+KEYS: dict[str, int | None] = {
+    **{f"F{n}": KEY_F1 + n - 1 for n in range(1, 11)},
+    "F12": KEY_F12,
+    "Alt-I": KEY_INACTIVE,
+    "Alt-S": KEY_STAY,
+    "Alt-Z": KEY_ZERO,
+    "Ctrl-C": None,  # the shell decides: inactive during a run, else a hint
+}
+"""The lab's key names and the seed's $command codes (Ctrl-C: see the shell)."""
+
+OPS = {
+    "==": lambda a, b: a == b,
+    "!=": lambda a, b: a != b,
+    "<": lambda a, b: a < b,
+    "<=": lambda a, b: a <= b,
+    ">": lambda a, b: a > b,
+    ">=": lambda a, b: a >= b,
+}
+MAX_WAIT_TICKS = 10**8  # 55 hours of emulated time: more is a typo
+IDLE_LIMIT_TICKS = 300_000  # 600 s: 'wait until idle' gives up after it (exit 1)
+
+
+class ScriptError(ValueError):
+    """A script that cannot be read; the message names the file and line."""
+
+
+@dataclass(frozen=True)
+class Action:
+    line: int  # 1-based line number in the script
+    text: str  # the line as written (comments and blanks stripped)
+
+
+@dataclass(frozen=True)
+class Type(Action):
+    command: str
+
+
+@dataclass(frozen=True)
+class Key(Action):
+    name: str  # canonical: one of KEYS
+
+
+@dataclass(frozen=True)
+class Wait(Action):
+    ticks: int
+
+
+@dataclass(frozen=True)
+class WaitIdle(Action):
+    pass
+
+
+@dataclass(frozen=True)
+class Expect(Action):
+    name: str
+    op: str
+    number: float
+    integer: bool  # compared exactly (an int variable), else in float32
+    span: tuple[int, int]  # where the number is in the raw line (for --update)
+
+
+@dataclass(frozen=True)
+class ExpectFile(Action):
+    file: str
+    records: int
+    span: tuple[int, int]
+
+
+_KEY_BY_LOWER = {k.lower(): k for k in KEYS}
+_EXPECT = re.compile(r"^expect\s+(\S+)\s*(==|!=|<=|>=|<|>)\s*(\S+)\s*$")
+_EXPECT_FILE = re.compile(r"^expect\s+file\s+(\S+)\s+records\s+(\S+)\s*$")
+
+
+def _strip_comment(raw: str) -> str:
+    return raw.split("#", 1)[0].strip()
+
+
+def _finite(text: str, what: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"{what} must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise ValueError(f"{what} must be finite, got {text!r}")
+    return value
+
+
+def parse_line(raw: str, line: int, firmware=None) -> Action | None:
+    """One line of a script (None for a blank or comment line); raises
+    ValueError saying what is wrong.  With `firmware`, expect names are
+    checked against its variable table."""
+    text = _strip_comment(raw)
+    if not text:
+        return None
+    word, _, rest = text.partition(" ")
+    rest = rest.strip()
+    if word == "type":
+        if not rest:
+            raise ValueError("type needs a command line: type sin 0.8 0.2 0.8 0.2")
+        return Type(line, text, " ".join(rest.split()))
+    if word == "key":
+        name = _KEY_BY_LOWER.get(rest.lower())
+        if name is None:
+            raise ValueError(f"no key {rest!r}: {', '.join(KEYS)}")
+        return Key(line, text, name)
+    if word == "wait":
+        return _parse_wait(line, text, rest)
+    if word == "expect":
+        return _parse_expect(line, raw, text, firmware)
+    raise ValueError(f"unknown action {word!r}: type, key, wait, expect (one a line, # comments)")
+
+
+def _parse_wait(line: int, text: str, rest: str) -> Action:
+    words = rest.split()
+    if words == ["until", "idle"]:
+        return WaitIdle(line, text)
+    if len(words) != 2 or words[1] not in ("s", "ticks"):
+        raise ValueError("wait N s, wait N ticks or wait until idle")
+    value = _finite(words[0], "N")
+    if value < 0:
+        raise ValueError(f"N must not be negative, got {words[0]!r}")
+    if words[1] == "ticks":
+        if value != int(value):
+            raise ValueError(f"ticks are whole, got {words[0]!r}")
+        ticks = int(value)
+    else:
+        ticks = int(round(value / TS))
+    if ticks > MAX_WAIT_TICKS:
+        raise ValueError(f"a wait of {ticks} ticks is more than {MAX_WAIT_TICKS} ({MAX_WAIT_TICKS * TS:g} s)")
+    return Wait(line, text, ticks)
+
+
+def _parse_expect(line: int, raw: str, text: str, firmware) -> Action:
+    body = raw.split("#", 1)[0]
+    m = _EXPECT_FILE.match(text)
+    if m:
+        count = _finite(m.group(2), "N")
+        if count < 0 or count != int(count):
+            raise ValueError(f"records N is a whole number >= 0, got {m.group(2)!r}")
+        start = body.rindex(m.group(2))
+        return ExpectFile(line, text, m.group(1), int(count), (start, start + len(m.group(2))))
+    m = _EXPECT.match(text)
+    if not m:
+        raise ValueError("expect NAME OP NUMBER (OP one of == != < <= > >=) or expect file NAME records N")
+    name, op, number_text = m.groups()
+    number = _finite(number_text, "NUMBER")
+    integer = False
+    if firmware is not None:
+        var = firmware.variable(name)  # KeyError names the closest
+        if var.count != 1:
+            raise ValueError(f"{name} is a table of {var.count} values: expect takes a scalar")
+        integer = var.kind != "f"
+        if not integer and not math.isfinite(np.float32(number)):
+            raise ValueError(f"{name} is a float32: {number_text} is out of its range")
+    start = body.rindex(number_text)
+    return Expect(line, text, name, op, number, integer, (start, start + len(number_text)))
+
+
+def parse_script(text: str, source: str = "script", firmware=None) -> list[Action]:
+    """Every action of a script, in order; ScriptError at the first bad line."""
+    actions = []
+    for n, raw in enumerate(text.splitlines(), start=1):
+        try:
+            action = parse_line(raw, n, firmware)
+        except (ValueError, KeyError) as exc:
+            message = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+            raise ScriptError(f"{source}:{n}: {message}") from None
+        if action is not None:
+            actions.append(action)
+    return actions
+
+
+def read_script(path, firmware=None) -> list[Action]:
+    """parse_script of a file; ScriptError when it cannot be read."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise ScriptError(f"{path}: cannot be read ({reason})") from None
+    return parse_script(text, str(path), firmware)
+
+
+def holds(expect: Expect, value) -> bool:
+    """Whether the firmware's `value` satisfies `expect`, compared as stored."""
+    if expect.integer:
+        return OPS[expect.op](int(value), expect.number)
+    return bool(OPS[expect.op](np.float32(value), np.float32(expect.number)))
+
+
+def number_text(value, integer: bool) -> str:
+    """A firmware value as an expect line writes it: the shortest text that
+    reads back to the same float32 (or the int)."""
+    if integer:
+        return str(int(value))
+    text = str(np.float32(value))
+    return text[:-2] if text.endswith(".0") else text
+
+
+def count_records(path) -> int:
+    """The records of an uploaded log: its non-empty lines."""
+    with open(path, encoding="utf-8") as f:
+        return sum(1 for line in f if line.strip())
+
+
+def format_wait(ticks: int) -> str:
+    return f"wait {ticks} ticks"
+
+
+class SessionRecorder:
+    """A session written as a script: each typed line and key at the tick
+    boundary where it took effect, the ticks between them as waits."""
+
+    def __init__(self, start_tick: int = 0):
+        self.lines: list[str] = []
+        self.last_tick = start_tick
+
+    def _wait_until(self, tick: int) -> None:
+        if tick > self.last_tick:
+            self.lines.append(format_wait(tick - self.last_tick))
+            self.last_tick = tick
+
+    def typed(self, tick: int, command: str) -> None:
+        self._wait_until(tick)
+        self.lines.append(f"type {' '.join(command.split())}")
+
+    def key(self, tick: int, name: str) -> None:
+        self._wait_until(tick)
+        self.lines.append(f"key {name}")
+
+    def text(self, end_tick: int, header: str = "") -> str:
+        """The script, with a last wait up to `end_tick` (the session's end)."""
+        self._wait_until(end_tick)
+        head = [f"# {line}" for line in header.splitlines()]
+        return "\n".join([*head, *self.lines, f"# end at tick {end_tick} ({end_tick * TS:.3f} s emulated)"]) + "\n"
