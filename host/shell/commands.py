@@ -163,6 +163,16 @@ def _ending(code):
     return run
 
 
+def cmd_payload(session, args):
+    _args(args, 1, 1, "payload KG")
+    mass = _number(args[0], "KG")
+    if not 0.0 <= mass <= 50.0:
+        raise CommandError(f"payload must be 0 to 50 kg, got {args[0]}")
+    session.ex.arm.set_payload(mass)  # typed lines run between ticks: from the next tick
+    p = session.ex.arm.params
+    return f"payload {mass:g} kg at the end effector (arm p1 p2 p3 = {p.p1:.4f} {p.p2:.4f} {p.p3:.4f})"
+
+
 def cmd_controller(session, args):
     _args(args, 1, 1, "controller NAME|N   (PD CT AC ACS ACD CTL, or the seed's number)")
     try:
@@ -319,6 +329,7 @@ COMMANDS: dict[str, Command] = {
         Command("stay", "stay", "end the run: zero torque, hold reference here (Rpl.c's key 92)", _ending(KEY_STAY)),
         Command("zero", "zero", "end the run: zero torque, hold reference 0 (Rpl.c's key 93)", _ending(KEY_ZERO)),
         Command("inactive", "inactive", "end the run, zero torque", _ending(KEY_INACTIVE)),
+        Command("payload", "payload KG", "the arm grips a payload at the end effector (Figures 3.4, 3.8)", cmd_payload),
         Command("controller", "controller NAME|N", "select PD CT AC ACS ACD CTL or a seed number", cmd_controller),
         Command("set", "set NAME VALUE", "write a firmware variable (between ticks)", cmd_set, variables=True),
         Command("get", "get NAME...", "read firmware variables", cmd_get, variables=True),

@@ -178,7 +178,7 @@ def _parse_expect(line: int, raw: str, text: str, firmware) -> Action:
         if var.count != 1:
             raise ValueError(f"{name} is a table of {var.count} values: expect takes a scalar")
         integer = var.kind != "f"
-        if not integer and not math.isfinite(np.float32(number)):
+        if not integer and abs(number) > float(np.finfo(np.float32).max):
             raise ValueError(f"{name} is a float32: {number_text} is out of its range")
     start = body.rindex(number_text)
     return Expect(line, text, name, op, number, integer, (start, start + len(number_text)))
