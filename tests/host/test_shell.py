@@ -135,3 +135,76 @@ def test_real_shell_in_a_pseudo_terminal(tmp_path):
     finally:
         child.close(force=True)
     assert (tmp_path / "aaact.c").stat().st_size > 0 and (tmp_path / "aaaref.c").exists()
+
+
+def spawn_shell(*args, timeout=60):
+    return pexpect.spawn(sys.executable, ["-m", "nsklab.host.cli", "shell", *args], dimensions=(40, 140),
+                         encoding="utf-8", timeout=timeout)  # fmt: skip
+
+
+@pytest.mark.slow
+def test_at_max_speed_every_key_and_command_is_answered(tmp_path):
+    """`speed max`, then sin, F2, F12, run 2, upload each get their answer
+    (a generous bound: 10 s each) and the status line's time keeps moving."""
+    child = spawn_shell("--workdir", str(tmp_path), timeout=10)
+    try:
+        child.expect("press F12 before", timeout=60)
+        child.send("speed max\r")
+        child.expect("speed max")
+        child.expect("nothing was saved")  # test() at max: no F12 came
+        times = []
+        for _ in range(2):
+            for _ in range(3):  # the status line keeps redrawing its numbers
+                child.expect("\x1b\\[0;7m\\d")
+            child.send("status\r")
+            child.expect(r"t = (\d+\.\d+) s, controller")
+            times.append(float(child.match.group(1)))
+            time.sleep(0.5)
+        assert times[1] > times[0] + 0.5  # emulated time runs faster than real time
+        for send, answer in [("sin 0.3 1 0.3 1\r", "sine: 500 points"), ("", "500 points per cycle"),
+                             (F2, "controller ACD"), (F12, "save trigger"), ("run 2\r", "run started"),
+                             ("", "done at t = ")]:  # fmt: skip
+            if send:
+                child.send(send)
+            assert child.expect([answer, pexpect.TIMEOUT]) == 0, f"no answer {answer!r} to {send!r}"
+        child.send("upload\r")  # its answer is drawn over an older line's letters: look at the file
+        deadline = time.monotonic() + 10
+        while not (tmp_path / "aaact.c.1").exists() and time.monotonic() < deadline:
+            child.expect([pexpect.TIMEOUT], timeout=0.1)
+        assert (tmp_path / "aaact.c.1").exists() and (tmp_path / "aaact.c").stat().st_size > 0
+        child.send("\x04")
+        child.expect(pexpect.EOF)
+    finally:
+        child.close(force=True)
+
+
+@pytest.mark.slow
+def test_a_session_typed_in_a_terminal_replays_to_the_byte(tmp_path):
+    """Typed in a real terminal and recorded with --record, then run with
+    --script in a fresh folder: aaact.c and aaaref.c byte for byte."""
+    from nsklab.host.shell.headless import run_script
+
+    live, headless, script = tmp_path / "live", tmp_path / "headless", tmp_path / "typed.rpl"
+    child = spawn_shell("--workdir", str(live), "--speed", "10", "--record", str(script))
+    try:
+        child.expect("press F12 before")
+        child.send("get VF_kp1\r")
+        child.expect("VF_kp1 = 2040")
+        child.send(F2)
+        child.expect("controller ACD")
+        child.send(F12)
+        child.expect("save trigger")
+        child.expect(r"uploaded \d+ records of save mode 5 to aaact.c")
+        child.send("display 1\r")
+        child.expect("display mode 1")
+        child.send("\x04")
+        child.expect(pexpect.EOF)
+    finally:
+        child.close(force=True)
+    text = script.read_text()
+    assert "key F2" in text and "key F12" in text and "type get VF_kp1" in text
+    import io
+
+    assert run_script(script, headless, out=io.StringIO()) == 0
+    for name in ("aaact.c", "aaaref.c"):
+        assert (live / name).read_bytes() == (headless / name).read_bytes(), name
