@@ -202,9 +202,11 @@ class Runner:
                 self.say(f"internal error, arm inactive (zero torque): {type(exc).__name__}: {exc}")
 
     def stop(self) -> None:
+        """Stop ticking; the lines and keys still queued run at this last boundary."""
         self._stop.set()
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=2)
+            self._run_between()
 
     def pause(self) -> None:
         self._paused.set()

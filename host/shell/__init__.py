@@ -198,28 +198,28 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
     `recorder`, every typed line and key is noted at its tick."""
     state = ShellState(session)
 
-    def leave(app):
-        def exit_app():
-            if app.is_running and not (app.future is not None and app.future.done()):
-                app.exit(result="bye")
-
-        def at_tick():  # the session ends at this boundary: not one tick more
-            session.runner.stop()
-            if app.is_running:
-                app.loop.call_soon_threadsafe(exit_app)
-
-        at_boundary(session, at_tick)
+    def leave(app, typed: str = ""):
+        """End the session here: ticking stops (what was typed before runs
+        at the last boundary, the recording ends there), then the app."""
+        session.runner.stop()
+        if typed:
+            state.add(f"rpl> {typed}", "class:prompt")
+        if app.is_running and not (app.future is not None and app.future.done()):
+            app.exit(result="bye")
 
     def accept(buffer: Buffer) -> bool:
         line = buffer.text.strip()
         if not line:
             return False
+        if line.split()[0] == "quit":  # at once: piped input may end right after it
+            leave(app, line)
+            return False
 
         def at_tick():
             if recorder is not None and line.split()[0] != "quit":
                 recorder.typed(session.ex.tick_count, line)
-            if type_line(session, line, state.add):
-                leave(app)
+            if type_line(session, line, state.add):  # not reached: quit is handled at once
+                app.loop.call_soon_threadsafe(leave, app)
 
         at_boundary(session, at_tick)
         return False

@@ -208,3 +208,16 @@ def test_a_session_typed_in_a_terminal_replays_to_the_byte(tmp_path):
     assert run_script(script, headless, out=io.StringIO()) == 0
     for name in ("aaact.c", "aaaref.c"):
         assert (live / name).read_bytes() == (headless / name).read_bytes(), name
+
+
+def test_lines_typed_before_quit_all_run(session):
+    """Piped input may end right after 'quit': the lines before it still run
+    (at the last tick boundary), then the shell leaves."""
+    with create_pipe_input() as pipe:
+        app = build_app(session, input=pipe, output=DummyOutput())
+        session.runner.start()
+        pipe.send_text("set VF_kp1 1000\rstatus\rquit\r")
+        assert app.run() == "bye"
+    log = [line for _, line in app.shell_state.log]
+    assert session.fw["VF_kp1"] == 1000.0 or "VF_kp1 = 1000 (from the next tick)" in log
+    assert any(line.startswith("t = ") for line in log) and log[-1] == "rpl> quit"
