@@ -144,7 +144,8 @@ def cmd_save(session, args):
 def cmd_upload(session, args):
     _args(args, 0, 1, "upload [file]")
     try:
-        up = session.upload(args[0] if args else (session.experiment.saveto if session.experiment else "aaact.c"))
+        name = args[0] if args else (session.experiment.saveto if session.experiment else "aaact.c")
+        up = session.upload(name, background=session.background_uploads)  # typed lines run on the ticking thread
     except labfiles.LabFileError as exc:
         raise CommandError(str(exc)) from None
     return None if up else ""
