@@ -302,6 +302,12 @@ def _report(args) -> str:
 
 
 def _shell(args) -> str | int:
+    if args.record is not None:  # refused before the session, not lost at its end
+        from pathlib import Path
+
+        folder = Path(args.record).resolve().parent
+        if not folder.is_dir() or Path(args.record).is_dir():
+            raise ValueError(f"--record {args.record}: give a file in a folder that exists")
     if args.script is not None:
         from nsklab.host.shell.headless import run_script
 

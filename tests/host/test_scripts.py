@@ -205,3 +205,19 @@ def test_a_session_recorded_and_rerun_gives_the_same_files_and_messages(tmp_path
     assert one[-1].split(": ", 1)[1] == two[-1].split(": ", 1)[1]  # the summary, but for the script's name
     assert lab_files(base / "one") == lab_files(base / "two")
     records_equal(base / "one", base / "two")
+
+
+def test_record_into_a_missing_folder_is_refused_before_the_session(tmp_path, capsys):
+    script = tmp_path / "s.rpl"
+    script.write_text("wait 1 ticks\n")
+    args = [
+        "shell",
+        "--script",
+        str(script),
+        "--workdir",
+        str(tmp_path / "lab"),
+        "--record",
+        str(tmp_path / "no/r.rpl"),
+    ]
+    assert main(args) == 2
+    assert "--record" in capsys.readouterr().err and not (tmp_path / "lab").exists()
