@@ -190,6 +190,7 @@ session_actions = st.lists(
 )
 
 
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(session_actions)
 def test_a_session_recorded_and_rerun_gives_the_same_files_and_messages(tmp_path_factory, actions):
