@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -62,6 +63,7 @@ class Runner:
         self.on_message: Callable[[str], None] | None = None
         self.error: str | None = None
         self.after_tick: list[Callable[[int], None]] = []  # hooks: scripted keys, recorders
+        self._between: deque[Callable[[], None]] = deque()  # the shell's lines and keys, for the next boundary
         self._lock = threading.Lock()
         executive.report = self.say
 
@@ -122,10 +124,27 @@ class Runner:
         self.say(self.error)
 
     # -- ticking ----------------------------------------------------------------------
+    def call_between_ticks(self, action: Callable[[], None]) -> None:
+        """Run `action` on the ticking thread at the next tick boundary, before
+        the program advances: a typed line or a key takes effect at a tick
+        that is known, so a recorded session replays to the bit."""
+        self._between.append(action)
+
+    def _run_between(self) -> None:
+        while self._between:
+            action = self._between.popleft()
+            try:
+                action()
+            except Exception as exc:  # the tick never dies
+                self.say(f"internal error in a typed line or key: {type(exc).__name__}: {exc}")
+
     def step(self, until_done: bool = False) -> None:
-        """Program between ticks, then one paced tick (none with `until_done`
-        once the program has ended: a headless run ticks only as long as its
-        program waits)."""
+        """The shell's lines and keys, the program between ticks, then one
+        paced tick (none with `until_done` once the program has ended: a
+        headless run ticks only as long as its program waits)."""
+        self._run_between()
+        if self._stop.is_set():  # 'quit' at this boundary: not one tick more
+            return
         self._advance_program()
         if until_done and self.program is None:
             return
@@ -156,11 +175,26 @@ class Runner:
         self._thread = threading.Thread(target=self._loop, name="executive", daemon=True)
         self._thread.start()
 
+    # At 'max' (and wherever the pacer never sleeps) the tick thread would keep
+    # the GIL: its short C calls drop and retake it before a waiting thread
+    # wakes, and the terminal's thread starves on a quiet machine.  So it
+    # sleeps BREAK every SLICE of ticking: keys and commands are answered
+    # within a fraction of a second, at a cost of BREAK / SLICE in speed.
+    SLICE, BREAK = 0.010, 0.002  # s of wall time
+    FREE_RUNNING = 40.0  # times real time: above it the period (< 50 us) is below a tick's own cost
+
     def _loop(self) -> None:
+        slice_start = time.perf_counter()
         while not self._stop.is_set():
             if self._paused.is_set():
+                self._run_between()
                 time.sleep(0.01)
                 continue
+            speed = self.pacer.speed
+            if speed is None or speed > self.FREE_RUNNING:
+                if time.perf_counter() - slice_start >= self.SLICE:
+                    time.sleep(self.BREAK)
+                    slice_start = time.perf_counter()
             try:
                 self.step()
             except Exception as exc:  # a bug, not a fault: one line, the arm made safe, ticking goes on
@@ -169,9 +203,11 @@ class Runner:
                 self.say(f"internal error, arm inactive (zero torque): {type(exc).__name__}: {exc}")
 
     def stop(self) -> None:
+        """Stop ticking; the lines and keys still queued run at this last boundary."""
         self._stop.set()
-        if self._thread is not None:
+        if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=2)
+            self._run_between()
 
     def pause(self) -> None:
         self._paused.set()

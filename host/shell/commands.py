@@ -129,7 +129,12 @@ def cmd_run(session, args):
             raise CommandError(f"cycles must be a whole number from 1 to {MAX_CYCLES} (VF_CYCNUM is a float32)")
     if session.points is None:
         raise CommandError("no trajectory loaded: use 'sin', 'circle' or 'load' first")
-    return _start(session, session.track(None if cycles is None else int(cycles)), "run")
+
+    def run():
+        yield from session.track(None if cycles is None else int(cycles))
+        session.say(f"run: done at t = {session.ex.time:.1f} s, holding; 'upload' writes what was saved")
+
+    return _start(session, run(), "run")
 
 
 def cmd_save(session, args):
@@ -140,7 +145,8 @@ def cmd_save(session, args):
 def cmd_upload(session, args):
     _args(args, 0, 1, "upload [file]")
     try:
-        up = session.upload(args[0] if args else (session.experiment.saveto if session.experiment else "aaact.c"))
+        name = args[0] if args else (session.experiment.saveto if session.experiment else "aaact.c")
+        up = session.upload(name, background=session.background_uploads)  # typed lines run on the ticking thread
     except labfiles.LabFileError as exc:
         raise CommandError(str(exc)) from None
     return None if up else ""
@@ -157,6 +163,16 @@ def _ending(code):
         return session.end_run(code)
 
     return run
+
+
+def cmd_payload(session, args):
+    _args(args, 1, 1, "payload KG")
+    mass = _number(args[0], "KG")
+    if not 0.0 <= mass <= 50.0:
+        raise CommandError(f"payload must be 0 to 50 kg, got {args[0]}")
+    session.ex.arm.set_payload(mass)  # typed lines run between ticks: from the next tick
+    p = session.ex.arm.params
+    return f"payload {mass:g} kg at the end effector (arm p1 p2 p3 = {p.p1:.4f} {p.p2:.4f} {p.p3:.4f})"
 
 
 def cmd_controller(session, args):
@@ -264,6 +280,19 @@ def cmd_quit(session, args):
     raise Quit()
 
 
+STATUS_HELP = """  The status line, e.g.  4 88[p1: 1.8089 p2: 0.4971 p3: 0.5438 e1: 1.7775 e2:1.8453] | ACD | ...
+  is what Rpl.c's zWait_For() printed, then the emulator's own fields:
+    4         VF_CYCNUM: the cycles left in this run (F12's cycle end sets 7)
+    88        the last key's code, Rpl.c's $command: F1-F10 59-68, F12 88, Alt-I/S/Z 91/92/93
+    p1 p2 p3  VF_p1 VF_p2 VF_p3: the rigid-body parameters the adaptive laws estimate
+    e1 e2     VF_abs_err1, VF_abs_err2: the sum of |err| over the last finished cycle's ticks [rad]
+              (divide by the points per cycle for the mean |error|)
+    ACD       the controller (VF_controlflag);  trigger: Host_Trigger (1 while tracking)
+    t         emulated time [s];  1x / max: the pacing;  late: ticks more than a tick behind
+    test      the procedure running (test, run, home, an upload ...)
+  The chart above: 'User1 * / User2 +', the firmware's two display channels, picked by
+  'display N' (VF_display): 0 err1, err2 x 50 [rad]; 1 torques u/t2c [N m]; 10 p1, p2; 17 q1d, q2d."""
+
 KEY_HELP = (
     "keys: F1 ACS  F2 ACD  F3 CT  F4 AC  F7 home  F8 CT+LuGre  F10 PD  (F1-F10: VF_controlflag 1-10)  "
     "F12 save trigger;  Alt-I inactive  Alt-S stay  Alt-Z zero  Ctrl-C inactive during a run  Ctrl-D quit"
@@ -286,7 +315,13 @@ COMMANDS: dict[str, Command] = {
         Command(
             "exp", "exp [aaa.c]", "read the experiment file: controller and save mode for F12", cmd_exp, files=True
         ),
-        Command("test", "test", "the lab's whole session: home, params, exp, load, run, upload", cmd_test),
+        Command(
+            "test",
+            "test",
+            "the lab's whole session: home, params, exp, load, run, then the upload by itself (Rpl.c's RPL())\n"
+            "  it says when F12 must come: before the last PD cycle's end (VF_CYCNUM, 1 if 0)",
+            cmd_test,
+        ),
         Command("run", "run [cycles]", "track the loaded trajectory (keys work), then hold", cmd_run),
         Command("save", "save", "the save trigger (F12)", cmd_save),
         Command(
@@ -296,15 +331,21 @@ COMMANDS: dict[str, Command] = {
         Command("stay", "stay", "end the run: zero torque, hold reference here (Rpl.c's key 92)", _ending(KEY_STAY)),
         Command("zero", "zero", "end the run: zero torque, hold reference 0 (Rpl.c's key 93)", _ending(KEY_ZERO)),
         Command("inactive", "inactive", "end the run, zero torque", _ending(KEY_INACTIVE)),
+        Command("payload", "payload KG", "the arm grips a payload at the end effector (Figures 3.4, 3.8)", cmd_payload),
         Command("controller", "controller NAME|N", "select PD CT AC ACS ACD CTL or a seed number", cmd_controller),
         Command("set", "set NAME VALUE", "write a firmware variable (between ticks)", cmd_set, variables=True),
         Command("get", "get NAME...", "read firmware variables", cmd_get, variables=True),
         Command("watch", "watch NAME...", "show variables in the status line", cmd_watch, variables=True),
-        Command("display", "display N", "pick the firmware's display mode for the chart", cmd_display),
+        Command(
+            "display",
+            "display N",
+            "pick the firmware's display mode for the chart (User1 *, User2 +; 'help status' lists some)",
+            cmd_display,
+        ),
         Command("speed", "speed X|max", "pacing: X times real time or as fast as possible", cmd_speed),
         Command("pause", "pause", "stop emulated time", cmd_pause),
         Command("resume", "resume", "restart emulated time", cmd_resume),
-        Command("status", "status", "one line of the session's state", cmd_status),
+        Command("status", "status", "one line of the session's state\n" + STATUS_HELP, cmd_status),
         Command("help", "help [CMD]", "this list, or one command", cmd_help),
         Command("quit", "quit", "leave the shell (Ctrl-D)", cmd_quit),
     ]

@@ -1,5 +1,5 @@
 """The executive and the RPL procedures: the tick, determinism across
-pacings, test() end to end, go_point's time-out, faults, rpl run and init."""
+pacings, test() end to end, go_point's rule, a second test(), faults, rpl run and init."""
 
 import filecmp
 
@@ -111,13 +111,69 @@ def test_rpl_test_sequence_end_to_end(tmp_path):
     assert np.abs(cols["err1"][N:]).max() < 0.02  # ACD tracks
 
 
-def test_go_point_times_out_with_a_message(tmp_path):
+def test_go_point_follows_the_seeds_rule(tmp_path):
+    """zWait_For(-7.0)'s test reads Rpl.c's tmp1, tmp2 (0): one pass, then
+    zWait_For(1.0); it ends whatever the arm does, and says where it is."""
     session = Session(tmp_path, speed=None)
-    session.fw["VF_kp1"] = 0.0  # no stiffness: it cannot settle at the target
+    session.fw["VF_kp1"] = 0.0  # no stiffness: it cannot reach the target
     session.fw["VF_kd1"] = 0.0
     session.fw["VF_q1"] = 0.5
-    with pytest.raises(RPLError, match="go_point: the arm did not settle .* within 2 s"):
-        session.runner.run(session.go_point(timeout=2.0), "home")
+    session.runner.run(session.go_point(), "home")
+    assert session.ex.tick_count == 1 + 500 and session.fw["VF_controlflag"] == 7.0
+    assert "home: e1 -0.5000 rad" in session.runner.messages[-1]
+
+
+def f2_f12_keyboard(session):
+    """F2 and F12 once in each run, 50 rows into its first cycle."""
+    armed = {"yes": True}
+
+    def keyboard(tick):
+        fw = session.fw
+        if fw["Host_Trigger"] == 0.0:
+            armed["yes"] = True
+        elif fw["i"] > 50 and armed["yes"]:
+            session.press(KEY_F1 + 1)
+            session.press(KEY_F12)
+            armed["yes"] = False
+
+    return keyboard
+
+
+def test_a_second_test_after_home(tmp_path):
+    """test(), then home, then test() with F2 and F12: a second log (the
+    arm sits in stiction after the first run; homing must not wait for it)."""
+    init_workdir(tmp_path)
+    traj.write_tra(tmp_path / "traj.tra", FAST)
+    session = Session(tmp_path, speed=None)
+    session.runner.after_tick.append(f2_f12_keyboard(session))
+    session.runner.run(session.test(), "test")
+    session.runner.run(session.go_point(), "home")
+    session.runner.run(session.test(), "test")
+    assert [u.records for u in session.uploads] == [7 * N + 1, 7 * N + 1]
+    assert (tmp_path / "aaact.c.1").exists() and session.fw["VF_controlflag"] == 2.0
+
+
+@pytest.mark.parametrize("ending", ["stay", "zero", "inactive"])
+def test_home_and_test_after_a_stop(tmp_path, ending):
+    from nsklab.host.core.controllers import KEY_INACTIVE, KEY_STAY, KEY_ZERO
+
+    init_workdir(tmp_path)
+    traj.write_tra(tmp_path / "traj.tra", FAST)
+    session = Session(tmp_path, speed=None)
+
+    def program():
+        yield from session.test()
+
+    session.runner.start_program(program(), "test")
+    while not (session.fw["Host_Trigger"] == 1.0 and session.fw["i"] > 100):  # into the cycle's tracking
+        session.runner.step()
+    session.press({"stay": KEY_STAY, "zero": KEY_ZERO, "inactive": KEY_INACTIVE}[ending])
+    while session.runner.busy:
+        session.runner.step()
+    session.runner.run(session.go_point(), "home")
+    session.runner.after_tick.append(f2_f12_keyboard(session))
+    session.runner.run(session.test(), "test")
+    assert session.uploads[-1].records == 7 * N + 1
 
 
 def test_fault_stops_the_run_with_zero_torque(tmp_path):
@@ -227,3 +283,72 @@ def test_velocity_mode_switch():
     assert ex.arm.mode == "velocity"
     ex.torque_mode_on()
     assert ex.arm.mode == "torque"
+
+
+def test_the_tick_loop_yields_at_max_speed(monkeypatch):
+    """At 'max' the tick thread sleeps a BREAK every SLICE of ticking (on a
+    clock that moves 1 ms a look), so the terminal's thread gets the GIL."""
+    from nsklab.host.core import runner as runner_module
+
+    class Clock:
+        now, sleeps = 0.0, []
+
+        def perf_counter(self):
+            self.now += 1e-3
+            return self.now
+
+        def sleep(self, s):
+            self.sleeps.append(s)
+
+    clock = Clock()
+    monkeypatch.setattr(runner_module, "time", clock)
+    runner = Runner(Executive(Firmware(), NSKArm()), Pacer(None))
+
+    def stop_after(tick):
+        if tick >= 200:
+            runner._stop.set()
+
+    runner.after_tick.append(stop_after)
+    runner._loop()
+    assert runner.ex.tick_count == 200
+    assert len(clock.sleeps) >= 200 // 11 and set(clock.sleeps) == {Runner.BREAK}
+
+
+@pytest.mark.parametrize("late", [0.0, 0.2])
+def test_test_says_when_f12_must_come(tmp_path, late):
+    """F12 at the time test() names records 7 cycles; 0.2 s later, nothing."""
+    import re
+
+    init_workdir(tmp_path)
+    traj.write_tra(tmp_path / "traj.tra", FAST)
+    session = Session(tmp_path, speed=None)
+    deadline = {}
+
+    def keyboard(tick):
+        said = [m for m in session.runner.messages if "press F12 before" in m]
+        if said and "t" not in deadline:
+            deadline["t"] = float(re.search(r"press F12 before t = ([\d.]+) s", said[0]).group(1))
+        if "t" in deadline and session.ex.time >= deadline["t"] + late and not deadline.get("pressed"):
+            session.press(KEY_F12)
+            deadline["pressed"] = True
+
+    session.runner.after_tick.append(keyboard)
+    session.runner.run(session.test(), "test")
+    assert "1 cycles of 500 points under PD" in next(m for m in session.runner.messages if "press F12" in m)
+    assert session.uploads[0].records == (0 if late else 7 * N + 1)
+
+
+def test_upload_after_test_writes_no_second_generation(tmp_path):
+    from nsklab.host.shell import uploads_line
+    from nsklab.host.shell.commands import execute
+
+    init_workdir(tmp_path)
+    traj.write_tra(tmp_path / "traj.tra", FAST)
+    session = Session(tmp_path, speed=None)
+    session.runner.after_tick.append(f2_f12_keyboard(session))
+    session.runner.run(session.test(), "test")
+    execute(session, "upload")
+    assert "aaact.c already holds this save" in session.runner.messages[-1]
+    assert not (tmp_path / "aaact.c.1").exists() and uploads_line(session) == "aaact.c"
+    execute(session, "upload other.c")  # another name: written
+    assert uploads_line(session) == "aaact.c, other.c"
