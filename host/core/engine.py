@@ -217,6 +217,9 @@ class Engine:
             self._sensing = [0] if self.sensor[0] else []
             self._actuating = [0] if self.actuator[0] else []
             self._recording = [0] if self.recorders[0] is not None else []
+            plan = self.faults[0]
+            self._jittering = [0] if plan is not None and plan.jitter else []
+            self._overrunning = [0] if plan is not None and plan.overrun else []
         why: list[str | None] = [None] * n
         counts = plant.counts()
         tick = self.tick_count

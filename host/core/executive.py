@@ -121,6 +121,10 @@ class Executive:
         self.recorder: Recorder | None = None  # while a session is recorded
         self.sensor_stages: list = []  # stage(tick, pos1, pos2) -> (pos1, pos2), see stages.py
         self.actuator_stages: list = []  # stage(tick, u1, u2) -> (u1, u2)
+        self.fault_texts: list[str] = []  # the faults injected (shell: fault, faults)
+        self._fault_plans: list = []
+        self._plant_events: list = []
+        self._late: list = []  # (tick, host input) of writes a host:late fault holds back
         self.engine = Engine(FirmwareGroup([firmware]), ArmGroup([self.arm]), [self.sensor_stages],
                              [self.actuator_stages], [None])  # fmt: skip
         self.report = lambda text: None  # one line about a host input that failed (the runner says it)
@@ -186,9 +190,64 @@ class Executive:
     def velocity_mode_on(self) -> None:
         self.arm.mode = "velocity"
 
+    # -- faults (nsklab.host.core.faults), live ----------------------------------------
+    def add_fault(self, text: str, seed: int = 0) -> str:
+        """Inject a fault from now on (its @AT counts from now); returns its text."""
+        from nsklab.host.core.faults import InstanceFaults, MotorFaults, lay_out, parse_fault
+
+        fault = parse_fault(text)
+        plan = lay_out((fault.text,), seed + len(self.fault_texts), self.tick_count, 2**62)
+        if plan.sensor is not None:
+            self.sensor_stages.append(plan.sensor)
+        if plan.actuator is not None:
+            self.actuator_stages.insert(0, plan.actuator)
+        self._fault_plans.append(plan)
+        combined = InstanceFaults()
+        motors = []
+        for p in self._fault_plans:
+            combined.overrun |= p.overrun
+            combined.jitter += p.jitter
+            combined.host += p.host
+            combined.plant_events += p.plant_events
+            motors += p.motor.faults if p.motor is not None else []
+        self.engine.faults[0] = combined
+        self.arm.torque_hook = MotorFaults(motors) if motors else None
+        self._plant_events = sorted(combined.plant_events)
+        self.fault_texts.append(fault.text)
+        return fault.text
+
+    def clear_faults(self) -> int:
+        """Take every fault out; returns how many there were."""
+        from nsklab.host.core.faults import ActuatorFaults, SensorFaults
+
+        n = len(self.fault_texts)
+        self.sensor_stages[:] = [s for s in self.sensor_stages if not isinstance(s, SensorFaults)]
+        self.actuator_stages[:] = [s for s in self.actuator_stages if not isinstance(s, ActuatorFaults)]
+        self._fault_plans, self.fault_texts, self._plant_events = [], [], []
+        self.engine.faults[0] = None
+        self.arm.torque_hook = None
+        return n
+
     def _drain(self) -> None:
         with self._lock:
             actions, self._queue = list(self._queue), deque()
+        while self._plant_events and self._plant_events[0][0] <= self.tick_count:  # arm faults due now
+            _, kind, value = self._plant_events.pop(0)
+            self.arm.set_payload(value) if kind == "payload" else self.arm.scale_friction(value)
+        plan = self.engine.faults[0]
+        if plan is not None and plan.host:
+            kept = []
+            for host_input in actions:  # host:drop, host:late act on the host's writes, not on the safety rule's
+                fate, ticks = plan.host_fate(self.tick_count)
+                if fate == "late":
+                    self._late.append((self.tick_count + ticks, host_input))
+                elif fate == "keep":
+                    kept.append(host_input)
+            actions = kept
+        if self._late:
+            due = [x for t, x in self._late if t <= self.tick_count]
+            self._late = [(t, x) for t, x in self._late if t > self.tick_count]
+            actions = due + actions
         for host_input in actions:
             try:
                 self._apply(host_input)

@@ -175,6 +175,21 @@ def cmd_payload(session, args):
     return f"payload {mass:g} kg at the end effector (arm p1 p2 p3 = {p.p1:.4f} {p.p2:.4f} {p.p3:.4f})"
 
 
+def cmd_fault(session, args):
+    _args(args, 1, 1, "fault TARGET:KIND[=VALUE][@AT][+FOR][#SEED]   (AT, FOR in s from now; rpl run --list-faults)")
+    text = session.ex.add_fault(args[0], seed=0)  # typed lines run between ticks: from the next tick
+    return f"fault {text} injected (from now; 'faults' lists them, 'faults clear' takes them out)"
+
+
+def cmd_faults(session, args):
+    _args(args, 0, 1, "faults [clear]")
+    if args:
+        if args[0] != "clear":
+            raise CommandError("usage: faults [clear]")
+        return f"{session.ex.clear_faults()} faults taken out"
+    return "faults: " + (", ".join(session.ex.fault_texts) or "none")
+
+
 def cmd_controller(session, args):
     _args(args, 1, 1, "controller NAME|N   (PD CT AC ACS ACD CTL, or the seed's number)")
     try:
@@ -332,6 +347,13 @@ COMMANDS: dict[str, Command] = {
         Command("zero", "zero", "end the run: zero torque, hold reference 0 (Rpl.c's key 93)", _ending(KEY_ZERO)),
         Command("inactive", "inactive", "end the run, zero torque", _ending(KEY_INACTIVE)),
         Command("payload", "payload KG", "the arm grips a payload at the end effector (Figures 3.4, 3.8)", cmd_payload),
+        Command(
+            "fault",
+            "fault TARGET:KIND[=VALUE][@AT][+FOR]",
+            "inject a fault from now, e.g. resolver1:stuck@2+0.5 (rpl run --list-faults)",
+            cmd_fault,
+        ),
+        Command("faults", "faults [clear]", "list the injected faults, or take them all out", cmd_faults),
         Command("controller", "controller NAME|N", "select PD CT AC ACS ACD CTL or a seed number", cmd_controller),
         Command("set", "set NAME VALUE", "write a firmware variable (between ticks)", cmd_set, variables=True),
         Command("get", "get NAME...", "read firmware variables", cmd_get, variables=True),

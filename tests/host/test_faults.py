@@ -176,3 +176,34 @@ def test_a_sweep_faults_axis_gives_each_row_its_rpl_run(tmp_path, capsys):
         got = json.loads(capsys.readouterr().out)
         assert float(row["norm1"]) == got["norm1"] and float(row["norm2"]) == got["norm2"]
         assert row["status"] == got["status"]
+
+
+def test_the_shell_injects_lists_and_clears_faults(tmp_path):
+    from nsklab.host.lab.pc import LabPC
+    from nsklab.host.shell.commands import CommandError, execute
+
+    session = LabPC(tmp_path, speed=None)
+    session.ex.put("VF_controlflag", 10.0)
+    assert "injected" in execute(session, "fault resolver1:stuck")
+    assert "injected" in execute(session, "fault host:late=5")
+    assert execute(session, "faults") == "faults: resolver1:stuck, host:late=5"
+    with pytest.raises(CommandError):
+        execute(session, "faults nope")
+    with pytest.raises(InputError, match="does not take"):
+        execute(session, "fault dsp:bias=3")
+    session.ex.arm.reset(q=(0.01, 0.0))
+    for _ in range(3):
+        session.ex.tick()
+    first = session.fw["pos1"]
+    session.ex.arm.reset(q=(0.02, 0.0))
+    session.ex.tick()
+    assert session.fw["pos1"] == first  # stuck
+    session.ex.put("VF_kp1", 123.0)
+    session.ex.tick()
+    assert session.fw["VF_kp1"] != 123.0  # 5 ticks late
+    for _ in range(5):
+        session.ex.tick()
+    assert session.fw["VF_kp1"] == 123.0
+    assert execute(session, "faults clear") == "2 faults taken out" and session.ex.sensor_stages == []
+    session.ex.tick()
+    assert session.fw["pos1"] != first
