@@ -18,6 +18,6 @@ packages = [f"nsklab.{name}" for name in find_packages(include=[*ROOMS, *(f"{roo
 setup(
     packages=packages,
     package_dir={f"nsklab.{room}": room for room in ROOMS},
-    package_data={"nsklab.firmware": ["*.h", "*.c"], "nsklab.plant": ["*.h", "*.c"]},
+    package_data={"nsklab.firmware": ["*.h", "*.c", "laws/*.h", "laws/*.c"], "nsklab.plant": ["*.h", "*.c"]},
     cffi_modules=["firmware/_build.py:ffibuilder", "plant/_build.py:ffibuilder"],
 )

@@ -13,6 +13,7 @@ word addresses and kinds come from the C's own table (firmware/servo_vars.h).
 
 from __future__ import annotations
 
+import glob
 import hashlib
 import importlib.util
 import os
@@ -23,6 +24,7 @@ from nsklab.firmware._common import (
     AddressError,
     FirmwareError,
     FirmwareLike,
+    Law,
     Variable,
     address_c_text,
     checked_count,
@@ -112,6 +114,30 @@ SAVE_LAYOUTS = _read_save_layouts()
 """savedata()'s values of each save mode, in order, from the C's own table."""
 
 
+def _read_laws() -> tuple[Law, ...]:
+    laws = []
+    for index in range(lib.servo_law_count()):
+        row = lib.servo_law_at(index)
+        owns = tuple((_BY_OFFSET[row.owns[n].offset], float(row.owns[n].reset)) for n in range(row.n_owns))
+        laws.append(
+            Law(
+                flag=int(row.flag),
+                name=ffi.string(row.name).decode(),
+                key=ffi.string(row.key).decode(),
+                title=ffi.string(row.title).decode(),
+                from_seed=bool(row.from_seed),
+                owns=owns,
+                display_modes=tuple(int(row.display_modes[n]) for n in range(row.n_display_modes)),
+                save_modes=tuple(int(row.save_modes[n]) for n in range(row.n_save_modes)),
+            )
+        )
+    return tuple(laws)
+
+
+LAWS = _read_laws()
+"""The control laws, from the C's own table (firmware/laws/law_table.c), in its order."""
+
+
 def _check(status: int, address: int) -> None:
     """The one place a C status code becomes a Python exception."""
     if status == lib.SERVO_OK:
@@ -127,7 +153,8 @@ def build_info() -> dict:
 
     here = os.path.dirname(os.path.abspath(__file__))
     digest = hashlib.sha256()
-    for name in ("servo.c", "servo.h", "servo_vars.h"):
+    laws = sorted(os.path.relpath(p, here) for p in glob.glob(os.path.join(here, "laws", "*.[ch]")))
+    for name in ("servo.c", "servo.h", "servo_vars.h", *laws):
         path = os.path.join(here, name)
         if os.path.exists(path):
             with open(path, "rb") as f:
@@ -302,6 +329,8 @@ __all__ = [
     "Firmware",
     "FirmwareError",
     "FirmwareLike",
+    "LAWS",
+    "Law",
     "OUTPUT_WORDS",
     "PTS",
     "SAVE_GUARD",

@@ -4,6 +4,7 @@ Run by setuptools through ``cffi_modules`` (``pip install .``), or by hand:
 ``python firmware/_build.py [--sanitize] [--outdir DIR]``.
 """
 
+import glob
 import os
 import sys
 
@@ -43,12 +44,13 @@ def make_ffibuilder(sanitize=False, relative_sources=True):
     with open(os.path.join(HERE, "servo_cdef.h")) as cdef:
         ffibuilder.cdef(cdef.read())
     extra = SANITIZE_FLAGS if sanitize else []
-    source = os.path.join(HERE, "servo.c")
+    # servo.c and the control laws, one file each (laws/law_*.c, laws/law_table.c)
+    sources = [os.path.join(HERE, "servo.c"), *sorted(glob.glob(os.path.join(HERE, "laws", "*.c")))]
     ffibuilder.set_source(
         "nsklab.firmware._servo",
         '#include "servo.h"',
         # cffi's own compile() changes directory, setuptools wants relative paths
-        sources=[_relative(source) if relative_sources else source],
+        sources=[_relative(source) if relative_sources else source for source in sources],
         include_dirs=[HERE],
         extra_compile_args=COMPILE_FLAGS + extra,
         extra_link_args=extra,

@@ -51,6 +51,27 @@ class Variable:
     address: int
 
 
+@dataclass(frozen=True)
+class Law:
+    """One control law of the firmware's law table (firmware/laws/law_table.c).
+
+    ``flag`` is the VF_controlflag that selects it, ``key`` the lab PC's key
+    (F<flag>), ``from_seed`` whether the seed's servo.c has it; ``owns``
+    names the variables it adapts or observes with the value controlflag 99
+    restores; ``display_modes`` / ``save_modes`` are the VF_display and
+    VF_csaveflag1 values that show its state.
+    """
+
+    flag: int
+    name: str
+    key: str
+    title: str
+    from_seed: bool
+    owns: tuple[tuple[str, float], ...]
+    display_modes: tuple[int, ...]
+    save_modes: tuple[int, ...]
+
+
 @runtime_checkable
 class FirmwareLike(Protocol):
     """What the host needs of a firmware: the C one (:class:`Firmware`) and the

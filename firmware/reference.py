@@ -21,6 +21,7 @@ import numpy as np
 
 from nsklab.firmware._common import (
     AddressError,
+    Law,
     Variable,
     address_c_text,
     checked_count,
@@ -35,22 +36,6 @@ OUTPUT_WORDS = 0x8000
 SAVE_GUARD = 0x7FF0
 BASE_ADDRESS = 0x00030000  # word address of the first variable
 USER_DATA_WORDS = 8
-
-# The seed's VVFF_ defaults (restored by controlflag 99), as the seed writes them.
-VVFF = {
-    "VF_lamap2": 15.0, "VF_lamai2": 0.01, "VF_Fv2": 25.0,
-    "VF_beta32": 0, "VF_beta02": 0, "VF_beta12": 0,
-    "VF_gamma02": 5.0, "VF_gamma12": 5.0, "VF_gamma32": 5.0,
-    "VF_z02": 0.0, "VF_z12": 0.0,
-    "VF_lamap1": 15.0, "VF_lamai1": 0.01, "VF_Fv1": 100.0,
-    "VF_beta31": 0, "VF_beta01": 0, "VF_beta11": 0,
-    "VF_gamma01": 5.0, "VF_gamma11": 5.0, "VF_gamma31": 5.0,
-    "VF_z01": 0.0, "VF_z11": 0.0,
-    "VF_p1": 1.7, "VF_p2": 0.5, "VF_p3": 0.5,
-    "VF_f1": 0.0, "VF_f2": 0.0, "VF_g1": 0.0, "VF_g2": 0.0,
-    "VF_gAmmap1": 1.0, "VF_gAmmap2": 0.2, "VF_gAmmap3": 0.2,
-    "VF_gAmmaf1": 1, "VF_gAmmaf2": 1, "VF_gAmmag1": 1, "VF_gAmmag2": 1,
-}  # fmt: skip
 
 # The word layout: kind, name, count or initial value, in address order.
 # Executive variables first, then servo.c's scalars in declaration order, the
@@ -355,9 +340,10 @@ class ReferenceFirmware:
             self._stop(F(s.pos1), F(s.pos2))
         elif cf == 97:  # zero
             self._stop(F(0), F(0))
-        elif cf == 99:
-            for name, value in VVFF.items():
-                setattr(s, name, F(value))
+        elif cf == 99:  # every variable a law owns back to its default
+            for law in LAWS:
+                for name, value in law.owns:
+                    setattr(s, name, F(value))
             s.VF_controlflag = F(0)
         elif cf == 7:
             self._home()
@@ -471,52 +457,10 @@ class ReferenceFirmware:
         s.s2 = F(math.sin(float(s.qq2 * s.c2r)))
         s.tmp2 = F(100.0)
 
-        cf = s.controlflag
-        if cf == 10:  # PD
-            s.tau1 = -(s.kp1 * s.err1 + s.kd1 * s.derr1)
-            s.tau2 = -(s.kp2 * s.err2 + s.kd2 * s.derr2)
-        elif cf == 1:  # ACS
-            self._common()
-            self._adapt()
-            s.tau1 = (s.Yp11 * s.VF_p1 + s.Yp12 * s.VF_p2 + s.Yp13 * s.VF_p3) - s.VF_Fv1 * s.rate_fv * s.ev1
-            if s.dq1r > 0:
-                s.tau1 = s.tau1 + (s.VF_f1 * s.dq1r + s.VF_g1)
-            else:
-                s.tau1 = s.tau1 + (s.VF_f1 * s.dq1r - s.VF_g1)
-            s.tau2 = (s.Yp22 * s.VF_p2 + s.Yp23 * s.VF_p3) - s.VF_Fv2 * s.rate_fv * s.ev2
-            if s.dq2r > 0:
-                s.tau2 = s.tau2 + (s.VF_f2 * s.dq2r + s.VF_g2)
-            else:
-                s.tau2 = s.tau2 + (s.VF_f2 * s.dq2r - s.VF_g2)
-        elif cf == 4:  # AC
-            self._common()
-            self._adapt()
-            s.tau1 = (s.Yp11 * s.VF_p1 + s.Yp12 * s.VF_p2 + s.Yp13 * s.VF_p3) - s.VF_Fv1 * s.rate_fv * s.ev1
-            s.tau2 = (s.Yp22 * s.VF_p2 + s.Yp23 * s.VF_p3) - s.VF_Fv2 * s.rate_fv * s.ev2
-        elif cf == 2:  # ACD
-            self._common()
-            self._lugre()
-            self._adapt()
-            s.tau1 = (s.Yp11 * s.VF_p1 + s.Yp12 * s.VF_p2 + s.Yp13 * s.VF_p3) - s.VF_Fv1 * s.rate_fv * s.ev1
-            s.tau1 = s.tau1 + s.VF_beta31 * s.dq1 + s.VF_beta01 * s.VF_z01 - s.varphi1 * s.VF_beta11 * s.VF_z11
-            s.tau2 = (s.Yp22 * s.VF_p2 + s.Yp23 * s.VF_p3) - s.VF_Fv2 * s.rate_fv * s.ev2
-            s.tau2 = s.tau2 + s.VF_beta32 * s.dq2 + s.VF_beta02 * s.VF_z02 - s.varphi2 * s.VF_beta12 * s.VF_z12
-        elif cf == 8:  # CT + LuGre
-            self._common()
-            self._lugre()
-            s.tau2 = (
-                s.Yp22 * s.p2 + s.Yp23 * s.p3 - s.VF_Fv2 * s.ev2 + s.VF_beta32 * s.dq2
-                + s.VF_beta02 * s.VF_z02 - s.varphi2 * s.VF_beta12 * s.VF_z12
-            )  # fmt: skip
-            s.tau1 = (
-                s.ddq1r * s.p1 + s.ddq2r * s.p2 + s.Yp13 * s.p3 - s.VF_Fv1 * s.ev1
-                + s.VF_beta31 * s.dq1 + s.VF_beta01 * s.VF_z01 - s.varphi1 * s.VF_beta11 * s.VF_z11
-            )  # fmt: skip
-        elif cf == 3:  # CT
-            self._common()
-            s.tau2 = s.Yp22 * s.p2 + s.Yp23 * s.p3 - s.VF_Fv2 * s.ev2
-            s.tau1 = s.ddq1r * s.p1 + s.ddq2r * s.p2 + s.Yp13 * s.p3 - s.VF_Fv1 * s.ev1
-        else:
+        torque = _TORQUES.get(s.controlflag)
+        if torque is not None:
+            torque(s)
+        else:  # a flag no law has: zero torque
             s.tau1 = F(0.0)
             s.tau2 = F(0.0)
 
@@ -554,67 +498,6 @@ class ReferenceFirmware:
             s.i = -1
         else:
             s.i = _wrap32(s.VI_PTS + 10)
-
-    def _common(self) -> None:
-        """Common_part()."""
-        s = self._s
-        s.dq1r = s.dq1d - s.rate_fv * (s.VF_lamap1 * s.err1 + s.VF_lamai1 * s.serr1)
-        s.dq2r = s.dq2d - s.rate_fv * (s.VF_lamap2 * s.err2 + s.VF_lamai2 * s.serr2)
-        s.ddq1r = s.ddq1d - s.rate_fv * (s.VF_lamap1 * s.derr1 + s.VF_lamai1 * s.err1)
-        s.ddq2r = s.ddq2d - s.rate_fv * (s.VF_lamap2 * s.derr2 + s.VF_lamai2 * s.err2)
-        s.ev1 = s.dq1 - s.dq1r
-        s.ev2 = s.dq2 - s.dq2r
-        # 2.0 is a double literal: c2*(2.0*ddq1r+ddq2r) is double, the rest float
-        float_part = (s.dq2 * s.dq1r + (s.dq1 + s.dq2) * s.dq2r) * s.s2
-        s.Yp13 = F(float(s.c2) * (2.0 * float(s.ddq1r) + float(s.ddq2r)) - float(float_part))
-        s.Yp11 = s.ddq1r
-        s.Yp12 = s.ddq2r
-        s.Yp21 = F(0)
-        s.Yp22 = s.ddq1r + s.ddq2r
-        s.Yp23 = s.c2 * s.ddq1r + s.s2 * s.dq1 * s.dq1r
-
-    def _lugre(self) -> None:
-        """LuGre_part()."""
-        s = self._s
-        g1 = float(s.Fc1) + float(s.Fs1 - s.Fc1) * math.exp(float(-s.dq1 * s.dq1 * s.inv_vs1))
-        s.varphi1 = F(abs(float(s.dq1)) / g1) if g1 != 0.0 else _float_div(abs(float(s.dq1)), g1)
-        s.VF_z01 = s.VF_z01 + (s.dq1 - s.varphi1 * s.VF_z01 - s.ev1) * s.Ts
-        s.VF_z11 = s.VF_z11 + (s.dq1 - s.varphi1 * (s.VF_z11 - s.ev1)) * s.Ts
-        s.VF_beta01 = s.VF_beta01 - (s.VF_gamma01 * s.ev1 * s.VF_z01) * s.Ts
-        s.VF_beta11 = s.VF_beta11 + (s.VF_gamma11 * s.ev1 * s.varphi1 * s.VF_z11) * s.Ts
-        s.VF_beta31 = s.VF_beta31 - (s.VF_gamma31 * s.ev1 * s.dq1r) * s.Ts
-
-        g2 = float(s.Fc2) + float(s.Fs2 - s.Fc2) * math.exp(float(-s.dq2 * s.dq2 * s.inv_vs2))
-        s.varphi2 = F(abs(float(s.dq2)) / g2) if g2 != 0.0 else _float_div(abs(float(s.dq2)), g2)
-        s.VF_z02 = s.VF_z02 + (s.dq2 - s.varphi2 * s.VF_z02 - s.ev2) * s.Ts
-        s.VF_z12 = s.VF_z12 + (s.dq2 - s.varphi2 * (s.VF_z12 - s.ev2)) * s.Ts
-        s.VF_beta02 = s.VF_beta02 - (s.VF_gamma02 * s.ev2 * s.VF_z02) * s.Ts
-        s.VF_beta12 = s.VF_beta12 + (s.VF_gamma12 * s.ev2 * s.varphi2 * s.VF_z12) * s.Ts
-        s.VF_beta32 = s.VF_beta32 - (s.VF_gamma32 * s.ev2 * s.dq2r) * s.Ts
-
-    def _adapt(self) -> None:
-        """adaptive_part()."""
-        s = self._s
-        s.tmp3 = s.VF_gAmmap1 * s.Yp11 * s.ev1 * s.Ts
-        s.VF_p1 = s.VF_p1 - s.tmp3
-        s.tmp3 = s.VF_gAmmap2 * (s.Yp12 * s.ev1 + s.Yp22 * s.ev2) * s.Ts
-        s.VF_p2 = s.VF_p2 - s.tmp3
-        s.tmp3 = s.VF_gAmmap3 * (s.Yp13 * s.ev1 + s.Yp23 * s.ev2) * s.Ts
-        s.VF_p3 = s.VF_p3 - s.tmp3
-        s.tmp3 = s.VF_gAmmaf1 * s.dq1r * s.ev1 * s.Ts
-        s.VF_f1 = s.VF_f1 - s.tmp3
-        s.tmp3 = s.VF_gAmmaf2 * s.dq2r * s.ev2 * s.Ts
-        s.VF_f2 = s.VF_f2 - s.tmp3
-        if s.dq1r > 0:
-            s.tmp3 = s.VF_gAmmag1 * s.ev1 * s.Ts
-        else:
-            s.tmp3 = -s.VF_gAmmag1 * s.ev1 * s.Ts
-        s.VF_g1 = s.VF_g1 - s.tmp3
-        if s.dq2r > 0:
-            s.tmp3 = s.VF_gAmmag2 * s.ev2 * s.Ts
-        else:
-            s.tmp3 = -s.VF_gAmmag2 * s.ev2 * s.Ts
-        s.VF_g2 = s.VF_g2 - s.tmp3
 
     def _savedata(self) -> None:
         """savedata(): the values of save mode iSave appended at k."""
@@ -743,6 +626,67 @@ class ReferenceFirmware:
         return int(self._s.VI_faults)
 
 
+def common_part(s) -> None:
+    """Common_part(): eq. 3.18 and the regressor Y, eq. 3.12."""
+    s.dq1r = s.dq1d - s.rate_fv * (s.VF_lamap1 * s.err1 + s.VF_lamai1 * s.serr1)
+    s.dq2r = s.dq2d - s.rate_fv * (s.VF_lamap2 * s.err2 + s.VF_lamai2 * s.serr2)
+    s.ddq1r = s.ddq1d - s.rate_fv * (s.VF_lamap1 * s.derr1 + s.VF_lamai1 * s.err1)
+    s.ddq2r = s.ddq2d - s.rate_fv * (s.VF_lamap2 * s.derr2 + s.VF_lamai2 * s.err2)
+    s.ev1 = s.dq1 - s.dq1r
+    s.ev2 = s.dq2 - s.dq2r
+    # 2.0 is a double literal: c2*(2.0*ddq1r+ddq2r) is double, the rest float
+    float_part = (s.dq2 * s.dq1r + (s.dq1 + s.dq2) * s.dq2r) * s.s2
+    s.Yp13 = F(float(s.c2) * (2.0 * float(s.ddq1r) + float(s.ddq2r)) - float(float_part))
+    s.Yp11 = s.ddq1r
+    s.Yp12 = s.ddq2r
+    s.Yp21 = F(0)
+    s.Yp22 = s.ddq1r + s.ddq2r
+    s.Yp23 = s.c2 * s.ddq1r + s.s2 * s.dq1 * s.dq1r
+
+
+def lugre_part(s) -> None:
+    """LuGre_part(): eq. 3.36-3.37, the dual observer and beta adaptation."""
+    g1 = float(s.Fc1) + float(s.Fs1 - s.Fc1) * math.exp(float(-s.dq1 * s.dq1 * s.inv_vs1))
+    s.varphi1 = F(abs(float(s.dq1)) / g1) if g1 != 0.0 else _float_div(abs(float(s.dq1)), g1)
+    s.VF_z01 = s.VF_z01 + (s.dq1 - s.varphi1 * s.VF_z01 - s.ev1) * s.Ts
+    s.VF_z11 = s.VF_z11 + (s.dq1 - s.varphi1 * (s.VF_z11 - s.ev1)) * s.Ts
+    s.VF_beta01 = s.VF_beta01 - (s.VF_gamma01 * s.ev1 * s.VF_z01) * s.Ts
+    s.VF_beta11 = s.VF_beta11 + (s.VF_gamma11 * s.ev1 * s.varphi1 * s.VF_z11) * s.Ts
+    s.VF_beta31 = s.VF_beta31 - (s.VF_gamma31 * s.ev1 * s.dq1r) * s.Ts
+
+    g2 = float(s.Fc2) + float(s.Fs2 - s.Fc2) * math.exp(float(-s.dq2 * s.dq2 * s.inv_vs2))
+    s.varphi2 = F(abs(float(s.dq2)) / g2) if g2 != 0.0 else _float_div(abs(float(s.dq2)), g2)
+    s.VF_z02 = s.VF_z02 + (s.dq2 - s.varphi2 * s.VF_z02 - s.ev2) * s.Ts
+    s.VF_z12 = s.VF_z12 + (s.dq2 - s.varphi2 * (s.VF_z12 - s.ev2)) * s.Ts
+    s.VF_beta02 = s.VF_beta02 - (s.VF_gamma02 * s.ev2 * s.VF_z02) * s.Ts
+    s.VF_beta12 = s.VF_beta12 + (s.VF_gamma12 * s.ev2 * s.varphi2 * s.VF_z12) * s.Ts
+    s.VF_beta32 = s.VF_beta32 - (s.VF_gamma32 * s.ev2 * s.dq2r) * s.Ts
+
+
+def adaptive_part(s) -> None:
+    """adaptive_part(): eq. 3.31-3.32, gradient adaptation of p, f, g."""
+    s.tmp3 = s.VF_gAmmap1 * s.Yp11 * s.ev1 * s.Ts
+    s.VF_p1 = s.VF_p1 - s.tmp3
+    s.tmp3 = s.VF_gAmmap2 * (s.Yp12 * s.ev1 + s.Yp22 * s.ev2) * s.Ts
+    s.VF_p2 = s.VF_p2 - s.tmp3
+    s.tmp3 = s.VF_gAmmap3 * (s.Yp13 * s.ev1 + s.Yp23 * s.ev2) * s.Ts
+    s.VF_p3 = s.VF_p3 - s.tmp3
+    s.tmp3 = s.VF_gAmmaf1 * s.dq1r * s.ev1 * s.Ts
+    s.VF_f1 = s.VF_f1 - s.tmp3
+    s.tmp3 = s.VF_gAmmaf2 * s.dq2r * s.ev2 * s.Ts
+    s.VF_f2 = s.VF_f2 - s.tmp3
+    if s.dq1r > 0:
+        s.tmp3 = s.VF_gAmmag1 * s.ev1 * s.Ts
+    else:
+        s.tmp3 = -s.VF_gAmmag1 * s.ev1 * s.Ts
+    s.VF_g1 = s.VF_g1 - s.tmp3
+    if s.dq2r > 0:
+        s.tmp3 = s.VF_gAmmag2 * s.ev2 * s.Ts
+    else:
+        s.tmp3 = -s.VF_gAmmag2 * s.ev2 * s.Ts
+    s.VF_g2 = s.VF_g2 - s.tmp3
+
+
 def _float_div(num: float, den: float):
     """num / den in double with C's IEEE result for den == 0 (Python raises)."""
     if math.isnan(num) or num == 0.0:
@@ -786,6 +730,109 @@ DISPLAY_CHANNELS = {
     15: ("VF_f1", "VF_g1"), 16: ("VF_f2", "VF_g2"),
     17: ("q1d", "q2d"), 18: ("dq1d", "dq2d"), 19: ("ddq1d", "ddq2d"),
 }  # fmt: skip
+
+
+# -- the control laws: one function per law, and the table ---------------------
+# Written from the seed's control() branches; each leaves tau1, tau2 [N m].
+
+
+def law_pd(s) -> None:
+    """PD, eq. 3.1: tau = -(Kp e + Kd edot)."""
+    s.tau1 = -(s.kp1 * s.err1 + s.kd1 * s.derr1)
+    s.tau2 = -(s.kp2 * s.err2 + s.kd2 * s.derr2)
+
+
+def law_acs(s) -> None:
+    """ACS, eq. 3.28: tau = Y p_hat - Kv s + f_hat qdot_r + g_hat sgn(qdot_r)."""
+    common_part(s)
+    adaptive_part(s)
+    s.tau1 = (s.Yp11 * s.VF_p1 + s.Yp12 * s.VF_p2 + s.Yp13 * s.VF_p3) - s.VF_Fv1 * s.rate_fv * s.ev1
+    if s.dq1r > 0:
+        s.tau1 = s.tau1 + (s.VF_f1 * s.dq1r + s.VF_g1)
+    else:
+        s.tau1 = s.tau1 + (s.VF_f1 * s.dq1r - s.VF_g1)
+    s.tau2 = (s.Yp22 * s.VF_p2 + s.Yp23 * s.VF_p3) - s.VF_Fv2 * s.rate_fv * s.ev2
+    if s.dq2r > 0:
+        s.tau2 = s.tau2 + (s.VF_f2 * s.dq2r + s.VF_g2)
+    else:
+        s.tau2 = s.tau2 + (s.VF_f2 * s.dq2r - s.VF_g2)
+
+
+def law_ac(s) -> None:
+    """AC, eq. 3.19: tau = Y p_hat - Kv s."""
+    common_part(s)
+    adaptive_part(s)
+    s.tau1 = (s.Yp11 * s.VF_p1 + s.Yp12 * s.VF_p2 + s.Yp13 * s.VF_p3) - s.VF_Fv1 * s.rate_fv * s.ev1
+    s.tau2 = (s.Yp22 * s.VF_p2 + s.Yp23 * s.VF_p3) - s.VF_Fv2 * s.rate_fv * s.ev2
+
+
+def law_acd(s) -> None:
+    """ACD, eq. 3.35: AC + beta3 qdot + beta0 z0_hat - varphi beta1 z1_hat."""
+    common_part(s)
+    lugre_part(s)
+    adaptive_part(s)
+    s.tau1 = (s.Yp11 * s.VF_p1 + s.Yp12 * s.VF_p2 + s.Yp13 * s.VF_p3) - s.VF_Fv1 * s.rate_fv * s.ev1
+    s.tau1 = s.tau1 + s.VF_beta31 * s.dq1 + s.VF_beta01 * s.VF_z01 - s.varphi1 * s.VF_beta11 * s.VF_z11
+    s.tau2 = (s.Yp22 * s.VF_p2 + s.Yp23 * s.VF_p3) - s.VF_Fv2 * s.rate_fv * s.ev2
+    s.tau2 = s.tau2 + s.VF_beta32 * s.dq2 + s.VF_beta02 * s.VF_z02 - s.varphi2 * s.VF_beta12 * s.VF_z12
+
+
+def law_ctl(s) -> None:
+    """CT + LuGre: nominal p1..p3 and ACD's friction compensation."""
+    common_part(s)
+    lugre_part(s)
+    s.tau2 = (
+        s.Yp22 * s.p2 + s.Yp23 * s.p3 - s.VF_Fv2 * s.ev2 + s.VF_beta32 * s.dq2
+        + s.VF_beta02 * s.VF_z02 - s.varphi2 * s.VF_beta12 * s.VF_z12
+    )  # fmt: skip
+    s.tau1 = (
+        s.ddq1r * s.p1 + s.ddq2r * s.p2 + s.Yp13 * s.p3 - s.VF_Fv1 * s.ev1
+        + s.VF_beta31 * s.dq1 + s.VF_beta01 * s.VF_z01 - s.varphi1 * s.VF_beta11 * s.VF_z11
+    )  # fmt: skip
+
+
+def law_ct(s) -> None:
+    """CT, eq. 3.8 as the seed codes it: tau = Y(nominal p) - Kv s."""
+    common_part(s)
+    s.tau2 = s.Yp22 * s.p2 + s.Yp23 * s.p3 - s.VF_Fv2 * s.ev2
+    s.tau1 = s.ddq1r * s.p1 + s.ddq2r * s.p2 + s.Yp13 * s.p3 - s.VF_Fv1 * s.ev1
+
+
+# The variables each law owns and the seed's VVFF_ defaults controlflag 99 restores.
+def _sliding(n):
+    return ((f"VF_lamap{n}", 15.0), (f"VF_lamai{n}", 0.01), (f"VF_Fv{n}", {1: 100.0, 2: 25.0}[n]))
+
+
+_P_HAT = (("VF_p1", 1.7), ("VF_p2", 0.5), ("VF_p3", 0.5),
+          ("VF_gAmmap1", 1.0), ("VF_gAmmap2", 0.2), ("VF_gAmmap3", 0.2))  # fmt: skip
+_FG_HAT = (("VF_f1", 0.0), ("VF_f2", 0.0), ("VF_g1", 0.0), ("VF_g2", 0.0),
+           ("VF_gAmmaf1", 1), ("VF_gAmmaf2", 1), ("VF_gAmmag1", 1), ("VF_gAmmag2", 1))  # fmt: skip
+
+
+def _lugre(n):
+    return ((f"VF_beta0{n}", 0), (f"VF_beta1{n}", 0), (f"VF_beta3{n}", 0),
+            (f"VF_gamma0{n}", 5.0), (f"VF_gamma1{n}", 5.0), (f"VF_gamma3{n}", 5.0),
+            (f"VF_z0{n}", 0.0), (f"VF_z1{n}", 0.0))  # fmt: skip
+
+
+_SLIDING = _sliding(1) + _sliding(2)
+
+LAW_TABLE = (
+    (Law(10, "PD", "F10", "PD control", True, (), (0, 1), (5, 1)), law_pd),
+    (Law(3, "CT", "F3", "computed torque", True, _SLIDING, (0, 1), (5, 1)), law_ct),
+    (Law(4, "AC", "F4", "adaptive control", True, _SLIDING + _P_HAT + _FG_HAT, (10, 11, 12), (6, 7, 15, 16)), law_ac),
+    (Law(1, "ACS", "F1", "adaptive control + static friction compensation", True, _SLIDING + _P_HAT + _FG_HAT,
+         (10, 11, 12, 13, 14, 15, 16), (6, 7, 8, 9, 10, 11, 15, 16)), law_acs),
+    (Law(2, "ACD", "F2", "adaptive control + LuGre dynamic friction compensation", True,
+         _SLIDING + _P_HAT + _FG_HAT + _lugre(1) + _lugre(2),
+         (2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12), (0, 2, 4, 7, 12, 13, 14, 15, 16, 17, 18)), law_acd),
+    (Law(8, "CTL", "F8", "computed torque + LuGre compensation", True, _SLIDING + _lugre(1) + _lugre(2),
+         (2, 3, 4, 5, 6, 7, 8, 9), (0, 2, 4, 12, 13, 14, 17, 18)), law_ctl),
+)  # fmt: skip
+"""The reference's law table: (row, torque function), in the C table's order."""
+
+LAWS = tuple(law for law, _ in LAW_TABLE)
+_TORQUES = {law.flag: torque for law, torque in LAW_TABLE}
 
 
 def address_c() -> str:

@@ -30,6 +30,7 @@
  * finite inputs with 0 <= i and VI_PTS <= PTS.
  */
 #include "servo.h"
+#include "laws/laws.h"
 
 #include <float.h>
 #include <math.h>
@@ -141,103 +142,6 @@ void servo_init(servo_state *s)
 }
 
 /* ------------------------------------------------------------------ */
-/* the control-law parts of the seed                                   */
-
-/* Common_part(): reference velocity/acceleration and regressor.
- *   qdot_r  = qdot_d  - Lp e     - Li int(e)        (eq. 3.18, PI sliding)
- *   qddot_r = qddot_d - Lp edot  - Li e
- *   s       = qdot - qdot_r                          (ev)
- *   Y(q, qdot, qdot_r, qddot_r), eq. 3.12, row 1: [qddr1, qddr2, Yp13]
- *                                     row 2: [0, qddr1+qddr2, Yp23] */
-static void common_part(servo_state *s)
-{
-    s->dq1r = s->dq1d - s->rate_fv * (s->VF_lamap1 * s->err1 + s->VF_lamai1 * s->serr1);
-    s->dq2r = s->dq2d - s->rate_fv * (s->VF_lamap2 * s->err2 + s->VF_lamai2 * s->serr2);
-
-    s->ddq1r = s->ddq1d - s->rate_fv * (s->VF_lamap1 * s->derr1 + s->VF_lamai1 * s->err1);
-    s->ddq2r = s->ddq2d - s->rate_fv * (s->VF_lamap2 * s->derr2 + s->VF_lamai2 * s->err2);
-
-    s->ev1 = s->dq1 - s->dq1r;
-    s->ev2 = s->dq2 - s->dq2r;
-
-    /* Yp13 = c2*(2*qddr1 + qddr2) - (qd2*qdr1 + (qd1+qd2)*qdr2)*s2
-     * double: 2.0 is a double literal, so the first product is double;
-     * the second term is all float, promoted for the subtraction. */
-    s->Yp13 = (float)((double)s->c2 * (2.0 * (double)s->ddq1r + (double)s->ddq2r)
-                      - (double)((s->dq2 * s->dq1r + (s->dq1 + s->dq2) * s->dq2r) * s->s2));
-    s->Yp11 = s->ddq1r;
-    s->Yp12 = s->ddq2r;
-
-    s->Yp21 = 0;
-    s->Yp22 = s->ddq1r + s->ddq2r;
-    s->Yp23 = s->c2 * s->ddq1r + s->s2 * s->dq1 * s->dq1r;
-}
-
-/* LuGre_part(): dual observer of the bristle state and friction-parameter
- * adaptation, eq. 3.36-3.37 discretised by forward Euler at Ts:
- *   g(v)    = Fc + (Fs - Fc) exp(-(v/vs)^2)            (eq. 2.18)
- *   varphi  = |v| / g(v)
- *   z0     += (v - varphi z0 - s) Ts
- *   z1     += (v - varphi (z1 - s)) Ts
- *   beta0  -= gamma0 s z0 Ts;  beta1 += gamma1 s varphi z1 Ts;
- *   beta3  -= gamma3 s qdot_r Ts */
-static void lugre_part(servo_state *s)
-{
-    /* double: fabs and exp are double; -dq*dq*inv_vs is float. */
-    s->varphi1 = (float)(fabs((double)s->dq1)
-                         / ((double)s->Fc1 + (double)(s->Fs1 - s->Fc1)
-                                                 * exp((double)(-s->dq1 * s->dq1 * s->inv_vs1))));
-    s->VF_z01 = s->VF_z01 + (s->dq1 - s->varphi1 * s->VF_z01 - s->ev1) * s->Ts;
-    s->VF_z11 = s->VF_z11 + (s->dq1 - s->varphi1 * (s->VF_z11 - s->ev1)) * s->Ts;
-    s->VF_beta01 = s->VF_beta01 - (s->VF_gamma01 * s->ev1 * s->VF_z01) * s->Ts;
-    s->VF_beta11 = s->VF_beta11 + (s->VF_gamma11 * s->ev1 * s->varphi1 * s->VF_z11) * s->Ts;
-    s->VF_beta31 = s->VF_beta31 - (s->VF_gamma31 * s->ev1 * s->dq1r) * s->Ts;
-
-    s->varphi2 = (float)(fabs((double)s->dq2)
-                         / ((double)s->Fc2 + (double)(s->Fs2 - s->Fc2)
-                                                 * exp((double)(-s->dq2 * s->dq2 * s->inv_vs2))));
-    s->VF_z02 = s->VF_z02 + (s->dq2 - s->varphi2 * s->VF_z02 - s->ev2) * s->Ts;
-    s->VF_z12 = s->VF_z12 + (s->dq2 - s->varphi2 * (s->VF_z12 - s->ev2)) * s->Ts;
-    s->VF_beta02 = s->VF_beta02 - (s->VF_gamma02 * s->ev2 * s->VF_z02) * s->Ts;
-    s->VF_beta12 = s->VF_beta12 + (s->VF_gamma12 * s->ev2 * s->varphi2 * s->VF_z12) * s->Ts;
-    s->VF_beta32 = s->VF_beta32 - (s->VF_gamma32 * s->ev2 * s->dq2r) * s->Ts;
-}
-
-/* adaptive_part(): gradient adaptation, eq. 3.31-3.32 by forward Euler:
- *   p_hat  -= Gamma_p Y^T s Ts
- *   f_hat  -= gamma_f qdot_r s Ts                 (viscous, ACS)
- *   g_hat  -= gamma_g sgn(qdot_r) s Ts            (Coulomb, ACS) */
-static void adaptive_part(servo_state *s)
-{
-    s->tmp3 = s->VF_gAmmap1 * s->Yp11 * s->ev1 * s->Ts;
-    s->VF_p1 = s->VF_p1 - s->tmp3;
-
-    s->tmp3 = s->VF_gAmmap2 * (s->Yp12 * s->ev1 + s->Yp22 * s->ev2) * s->Ts;
-    s->VF_p2 = s->VF_p2 - s->tmp3;
-
-    s->tmp3 = s->VF_gAmmap3 * (s->Yp13 * s->ev1 + s->Yp23 * s->ev2) * s->Ts;
-    s->VF_p3 = s->VF_p3 - s->tmp3;
-
-    s->tmp3 = s->VF_gAmmaf1 * s->dq1r * s->ev1 * s->Ts;
-    s->VF_f1 = s->VF_f1 - s->tmp3;
-
-    s->tmp3 = s->VF_gAmmaf2 * s->dq2r * s->ev2 * s->Ts;
-    s->VF_f2 = s->VF_f2 - s->tmp3;
-
-    if (s->dq1r > 0)
-        s->tmp3 = s->VF_gAmmag1 * s->ev1 * s->Ts;
-    else
-        s->tmp3 = -s->VF_gAmmag1 * s->ev1 * s->Ts;
-    s->VF_g1 = s->VF_g1 - s->tmp3;
-
-    if (s->dq2r > 0)
-        s->tmp3 = s->VF_gAmmag2 * s->ev2 * s->Ts;
-    else
-        s->tmp3 = -s->VF_gAmmag2 * s->ev2 * s->Ts;
-    s->VF_g2 = s->VF_g2 - s->tmp3;
-}
-
-/* ------------------------------------------------------------------ */
 /* the branches of control()                                           */
 
 /* controlflag 100 / 98 / 97: zero output, run ended, hold reference set. */
@@ -252,50 +156,20 @@ static void stop_and_set_hold(servo_state *s, float hold1, float hold2)
     s->Host_Trigger = 0.0f;
 }
 
-/* controlflag 99: every adaptive variable back to its VVFF_ default, then
+/* controlflag 99: every variable a law owns back to its default (the seed's
+ * VVFF_ constants for the seed's laws; the table lists them), then
  * controlflag 0.  The outputs u1, u2 are left as they were (the seed's
  * `goto m1` skips them). */
 static void restore_adaptive_defaults(servo_state *s)
 {
-    s->VF_lamap2 = (float)VVFF_lamap2;
-    s->VF_lamai2 = (float)VVFF_lamai2;
-    s->VF_Fv2 = (float)VVFF_Fv2;
-    s->VF_beta32 = (float)VVFF_beta32;
-    s->VF_beta02 = (float)VVFF_beta02;
-    s->VF_beta12 = (float)VVFF_beta12;
-    s->VF_gamma02 = (float)VVFF_gamma02;
-    s->VF_gamma12 = (float)VVFF_gamma12;
-    s->VF_gamma32 = (float)VVFF_gamma32;
-    s->VF_z02 = (float)VVFF_z02;
-    s->VF_z12 = (float)VVFF_z12;
-
-    s->VF_lamap1 = (float)VVFF_lamap1;
-    s->VF_lamai1 = (float)VVFF_lamai1;
-    s->VF_Fv1 = (float)VVFF_Fv1;
-    s->VF_beta31 = (float)VVFF_beta31;
-    s->VF_beta01 = (float)VVFF_beta01;
-    s->VF_beta11 = (float)VVFF_beta11;
-    s->VF_gamma01 = (float)VVFF_gamma01;
-    s->VF_gamma11 = (float)VVFF_gamma11;
-    s->VF_gamma31 = (float)VVFF_gamma31;
-    s->VF_z01 = (float)VVFF_z01;
-    s->VF_z11 = (float)VVFF_z11;
-
-    s->VF_p1 = (float)VVFF_p1;
-    s->VF_p2 = (float)VVFF_p2;
-    s->VF_p3 = (float)VVFF_p3;
-    s->VF_f1 = (float)VVFF_f1;
-    s->VF_f2 = (float)VVFF_f2;
-    s->VF_g1 = (float)VVFF_g1;
-    s->VF_g2 = (float)VVFF_g2;
-    s->VF_gAmmap1 = (float)VVFF_gAmmap1;
-    s->VF_gAmmap2 = (float)VVFF_gAmmap2;
-    s->VF_gAmmap3 = (float)VVFF_gAmmap3;
-    s->VF_gAmmaf1 = (float)VVFF_gAmmaf1;
-    s->VF_gAmmaf2 = (float)VVFF_gAmmaf2;
-    s->VF_gAmmag1 = (float)VVFF_gAmmag1;
-    s->VF_gAmmag2 = (float)VVFF_gAmmag2;
-
+    unsigned char *words = (unsigned char *)s;
+    for (int n = 0; n < servo_law_count(); n++) {
+        const servo_law *law = servo_law_at(n);
+        for (uint32_t v = 0; v < law->n_owns; v++) {
+            float value = (float)law->owns[v].reset;
+            memcpy(words + 4u * law->owns[v].offset, &value, 4);
+        }
+    }
     s->VF_controlflag = 0;
 }
 
@@ -362,66 +236,16 @@ static void hold_with_pid(servo_state *s, float hold1, float hold2)
     s->u2 = negated_truncation(s, s->tmp2 * s->t2c_2);
 }
 
-/* The torque of the tracking controller selected by controlflag. */
+/* The torque of the tracking controller selected by controlflag: the law of
+ * that flag in the table, zero torque for a flag no law has. */
 static void tracking_torque(servo_state *s)
 {
-    switch (s->controlflag) {
-    case 10: /* PD: tau = -(Kp e + Kd edot) */
-        s->tau1 = -(s->kp1 * s->err1 + s->kd1 * s->derr1);
-        s->tau2 = -(s->kp2 * s->err2 + s->kd2 * s->derr2);
-        break;
-    case 1: /* ACS, eq. 3.30: tau = Y p_hat - Kv s + f_hat qdot_r + g_hat sgn(qdot_r) */
-        common_part(s);
-        adaptive_part(s);
-        s->tau1 = (s->Yp11 * s->VF_p1 + s->Yp12 * s->VF_p2 + s->Yp13 * s->VF_p3)
-                  - s->VF_Fv1 * s->rate_fv * s->ev1;
-        if (s->dq1r > 0)
-            s->tau1 += s->VF_f1 * s->dq1r + s->VF_g1;
-        else
-            s->tau1 += s->VF_f1 * s->dq1r - s->VF_g1;
-        s->tau2 = (s->Yp22 * s->VF_p2 + s->Yp23 * s->VF_p3) - s->VF_Fv2 * s->rate_fv * s->ev2;
-        if (s->dq2r > 0)
-            s->tau2 += s->VF_f2 * s->dq2r + s->VF_g2;
-        else
-            s->tau2 += s->VF_f2 * s->dq2r - s->VF_g2;
-        break;
-    case 4: /* AC, eq. 3.19: tau = Y p_hat - Kv s */
-        common_part(s);
-        adaptive_part(s);
-        s->tau1 = (s->Yp11 * s->VF_p1 + s->Yp12 * s->VF_p2 + s->Yp13 * s->VF_p3)
-                  - s->VF_Fv1 * s->rate_fv * s->ev1;
-        s->tau2 = (s->Yp22 * s->VF_p2 + s->Yp23 * s->VF_p3) - s->VF_Fv2 * s->rate_fv * s->ev2;
-        break;
-    case 2: /* ACD, eq. 3.35: AC + beta3 qdot + beta0 z0_hat - varphi beta1 z1_hat */
-        common_part(s);
-        lugre_part(s);
-        adaptive_part(s);
-        s->tau1 = (s->Yp11 * s->VF_p1 + s->Yp12 * s->VF_p2 + s->Yp13 * s->VF_p3)
-                  - s->VF_Fv1 * s->rate_fv * s->ev1;
-        s->tau1 = s->tau1 + s->VF_beta31 * s->dq1 + s->VF_beta01 * s->VF_z01
-                  - s->varphi1 * s->VF_beta11 * s->VF_z11;
-        s->tau2 = (s->Yp22 * s->VF_p2 + s->Yp23 * s->VF_p3) - s->VF_Fv2 * s->rate_fv * s->ev2;
-        s->tau2 = s->tau2 + s->VF_beta32 * s->dq2 + s->VF_beta02 * s->VF_z02
-                  - s->varphi2 * s->VF_beta12 * s->VF_z12;
-        break;
-    case 8: /* CT with nominal p1..p3 + LuGre compensation */
-        common_part(s);
-        lugre_part(s);
-        s->tau2 = s->Yp22 * s->p2 + s->Yp23 * s->p3 - s->VF_Fv2 * s->ev2 + s->VF_beta32 * s->dq2
-                  + s->VF_beta02 * s->VF_z02 - s->varphi2 * s->VF_beta12 * s->VF_z12;
-        s->tau1 = s->ddq1r * s->p1 + s->ddq2r * s->p2 + s->Yp13 * s->p3 - s->VF_Fv1 * s->ev1
-                  + s->VF_beta31 * s->dq1 + s->VF_beta01 * s->VF_z01
-                  - s->varphi1 * s->VF_beta11 * s->VF_z11;
-        break;
-    case 3: /* CT, eq. 3.8 as the seed codes it: tau = Y(nominal p) - Kv s */
-        common_part(s);
-        s->tau2 = s->Yp22 * s->p2 + s->Yp23 * s->p3 - s->VF_Fv2 * s->ev2;
-        s->tau1 = s->ddq1r * s->p1 + s->ddq2r * s->p2 + s->Yp13 * s->p3 - s->VF_Fv1 * s->ev1;
-        break;
-    default:
+    const servo_law *law = servo_law_of_flag(s->controlflag);
+    if (law != NULL) {
+        law->torque(s);
+    } else {
         s->tau1 = 0.0f;
         s->tau2 = 0.0f;
-        break;
     }
 }
 

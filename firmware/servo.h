@@ -95,6 +95,28 @@ typedef struct servo_var {
     double initial;    /* initial value of every element          */
 } servo_var;
 
+/* A variable a control law adapts or observes, and its controlflag-99 default. */
+typedef struct servo_law_var {
+    uint32_t offset; /* word offset from SERVO_BASE_ADDRESS */
+    double reset;    /* the value controlflag 99 writes (rounded to float) */
+} servo_law_var;
+
+/* One row of the table of control laws (laws/law_table.c). */
+typedef struct servo_law {
+    int32_t flag;       /* VF_controlflag                                   */
+    const char *name;   /* PD, CT, ... : the host's controller name          */
+    const char *key;    /* the lab PC's key: F<flag> (key code = flag + 58)  */
+    const char *title;
+    int32_t from_seed;  /* 1: the seed's servo.c has it (the seed oracle runs it) */
+    void (*torque)(servo_state *s); /* tau1, tau2 of one tracking tick    */
+    const servo_law_var *owns;
+    uint32_t n_owns;
+    const int32_t *display_modes; /* VF_display values that show its state */
+    uint32_t n_display_modes;
+    const int32_t *save_modes;    /* VF_csaveflag1 values that save its state */
+    uint32_t n_save_modes;
+} servo_law;
+
 void servo_init(servo_state *s);
 void servo_init_control(servo_state *s);
 void servo_control(servo_state *s);
@@ -112,5 +134,7 @@ int servo_peek(const servo_state *s, uint32_t address, double *value);
 int servo_poke(servo_state *s, uint32_t address, double value);
 int servo_save_width(int mode);            /* words per record, -1: saves nothing */
 int servo_save_word(int mode, int index);  /* word offset of value `index`, or -1 */
+int servo_law_count(void);
+const servo_law *servo_law_at(int index);  /* NULL outside 0..count-1 */
 
 #endif

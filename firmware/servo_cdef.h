@@ -32,6 +32,26 @@ typedef struct servo_var {
     double initial;
 } servo_var;
 
+typedef struct servo_law_var {
+    uint32_t offset;
+    double reset;
+} servo_law_var;
+
+typedef struct servo_law {
+    int32_t flag;
+    const char *name;
+    const char *key;
+    const char *title;
+    int32_t from_seed;
+    void (*torque)(servo_state *s);
+    const servo_law_var *owns;
+    uint32_t n_owns;
+    const int32_t *display_modes;
+    uint32_t n_display_modes;
+    const int32_t *save_modes;
+    uint32_t n_save_modes;
+} servo_law;
+
 void servo_init(servo_state *s);
 void servo_init_control(servo_state *s);
 void servo_control(servo_state *s);
@@ -49,3 +69,5 @@ int servo_peek(const servo_state *s, uint32_t address, double *value);
 int servo_poke(servo_state *s, uint32_t address, double value);
 int servo_save_width(int mode);
 int servo_save_word(int mode, int index);
+int servo_law_count(void);
+const servo_law *servo_law_at(int index);

@@ -5,10 +5,14 @@ what the seed's code does."""
 import numpy as np
 import pytest
 
-from nsklab.firmware import Firmware
+from nsklab.firmware import LAWS, Firmware
 from tests.firmware.lockstep import C2R, following_positions, sine_tables
 
-TRACKING_FLAGS = {10: "PD", 4: "AC", 1: "ACS", 2: "ACD", 3: "CT", 8: "CT+LuGre", 0: "none", 5: "unassigned"}
+UNASSIGNED = [flag for flag in (0, 5, 6, 9, 42) if flag not in {law.flag for law in LAWS}]
+SEED_LAWS = [law for law in LAWS if law.from_seed]
+NEW_LAWS = [law for law in LAWS if not law.from_seed]
+# every law of the seed and two flags no law has, against the seed's own servo.c
+TRACKING_FLAGS = {law.flag: law.name for law in SEED_LAWS} | {flag: f"unassigned-{flag}" for flag in UNASSIGNED[:2]}
 
 
 def start_tracking(ls, flag, pts=600, cycles=3):
@@ -33,7 +37,15 @@ def test_tracking_controller_matches_seed(trio, flag):
     assert (fw["r1"], fw["r2"]) != (fw["qq1"], fw["qq2"])  # the arm moved on since: r is the held point
 
 
-@pytest.mark.parametrize("flag", [0, 5, 42, 6, 9])
+@pytest.mark.parametrize("law", NEW_LAWS, ids=[law.name for law in NEW_LAWS])
+def test_new_law_c_matches_reference(pair, law):
+    """A law the seed lacks: the C and the reference, bit for bit."""
+    start_tracking(pair, law.flag, pts=600, cycles=3)
+    pair.run(following_positions(2000, rows=600, seed=law.flag))
+    assert pair.leader["VF_CYCNUM"] == 0.0
+
+
+@pytest.mark.parametrize("flag", UNASSIGNED)
 def test_unassigned_flag_gives_zero_torque_while_tracking(flag):
     fw = Firmware()
     fw.table("TF_q1")[:] = 0.5
@@ -128,9 +140,18 @@ def test_host_trigger_off_holds_at_ref(trio):
 def test_mode_switches_mid_run(trio):
     start_tracking(trio, 10, pts=500, cycles=4)
     pos = following_positions(2400, rows=500, seed=7)
-    for n, flag in enumerate([10, 4, 1, 2, 3, 8, 10, 2]):
+    flags = [law.flag for law in SEED_LAWS]
+    for n, flag in enumerate(flags + flags[:2]):
         trio.set("VF_controlflag", flag)
         trio.run(pos[n * 300 : (n + 1) * 300])
+
+
+def test_every_law_switched_mid_run_c_against_reference(pair):
+    start_tracking(pair, 10, pts=500, cycles=4)
+    pos = following_positions(300 * (len(LAWS) + 1), rows=500, seed=8)
+    for n, law in enumerate([*LAWS, LAWS[0]]):
+        pair.set("VF_controlflag", law.flag)
+        pair.run(pos[n * 300 : (n + 1) * 300])
 
 
 def test_cycle_end_publishes_abs_errors(trio):

@@ -7,25 +7,36 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from nsklab.firmware import Firmware
+from nsklab.firmware import LAWS, Firmware
 from nsklab.firmware.reference import ReferenceFirmware
 from tests.firmware import seed_oracle
 from tests.firmware.lockstep import Follower, Lockstep, following_positions, sine_tables
 
-FLAGS = [10, 4, 1, 2, 3, 8, 7, 100, 98, 97, 99, 0, 5]
+SEED_LAW_FLAGS = [law.flag for law in LAWS if law.from_seed]
+EXECUTIVE_FLAGS = [7, 100, 98, 97, 99]  # home, inactive, stay, zero, reset
+UNASSIGNED = [flag for flag in (0, 5, 6, 9) if flag not in {law.flag for law in LAWS}][:2]
+FLAGS = SEED_LAW_FLAGS + EXECUTIVE_FLAGS + UNASSIGNED  # what the seed's servo.c can run
+ALL_FLAGS = [law.flag for law in LAWS] + EXECUTIVE_FLAGS + UNASSIGNED
 
-action = st.one_of(
-    st.tuples(st.just("VF_controlflag"), st.sampled_from(FLAGS)),
-    st.tuples(st.just("Host_Trigger"), st.sampled_from([0.0, 1.0, 1.0, 1.0])),
-    st.tuples(st.just("F12"), st.tuples(st.sampled_from(FLAGS[:6]), st.integers(0, 20))),
-    st.tuples(st.just("VI_PTS"), st.integers(1, 2503)),
-    st.tuples(st.just("VF_CYCNUM"), st.integers(-1, 3)),
-    st.tuples(st.just("VF_display"), st.integers(0, 21)),
-    st.tuples(st.sampled_from(["VF_q1", "VF_q2"]), st.floats(-1.5, 1.5)),
-    st.tuples(st.sampled_from(["VF_kp1", "VF_kd2", "VF_gAmmap1", "VF_gamma02", "VF_lamai1", "ki2"]), st.floats(0, 50)),
-    st.tuples(st.sampled_from(["VF_tau1max", "VF_tau2max"]), st.floats(0, 300)),
-)
-segment = st.tuples(st.integers(1, 120), action)
+
+def actions(flags, laws):
+    return st.one_of(
+        st.tuples(st.just("VF_controlflag"), st.sampled_from(flags)),
+        st.tuples(st.just("Host_Trigger"), st.sampled_from([0.0, 1.0, 1.0, 1.0])),
+        st.tuples(st.just("F12"), st.tuples(st.sampled_from(laws), st.integers(0, 21))),
+        st.tuples(st.just("VI_PTS"), st.integers(1, 2503)),
+        st.tuples(st.just("VF_CYCNUM"), st.integers(-1, 3)),
+        st.tuples(st.just("VF_display"), st.integers(0, 25)),
+        st.tuples(st.sampled_from(["VF_q1", "VF_q2"]), st.floats(-1.5, 1.5)),
+        st.tuples(
+            st.sampled_from(["VF_kp1", "VF_kd2", "VF_gAmmap1", "VF_gamma02", "VF_lamai1", "ki2"]), st.floats(0, 50)
+        ),
+        st.tuples(st.sampled_from(["VF_tau1max", "VF_tau2max"]), st.floats(0, 300)),
+    )
+
+
+segment = st.tuples(st.integers(1, 120), actions(FLAGS, SEED_LAW_FLAGS))
+every_law_segment = st.tuples(st.integers(1, 120), actions(ALL_FLAGS, [law.flag for law in LAWS]))
 walk = st.tuples(st.integers(0, 2**31 - 1), st.sampled_from([0.5, 5.0, 80.0]))
 
 
@@ -64,6 +75,25 @@ def test_random_host_sessions_match_seed(seed, segments, noise):
         at += n
 
 
+@settings(max_examples=25, deadline=None)
+@given(segments=st.lists(every_law_segment, min_size=1, max_size=12), noise=walk)
+def test_random_host_sessions_every_law_c_against_reference(segments, noise):
+    """The same sessions over every law of the table, the seed's and the
+    emulator's own, C against reference (every scalar and TF_output)."""
+    ls = Lockstep(Firmware(), ReferenceFirmware())
+    ls.load(sine_tables())
+    ls.set("VI_PTS", 200)
+    ls.set("VF_CYCNUM", 2)
+    ls.set("Host_Trigger", 1.0)
+    rng_seed, step = noise
+    pos = following_positions(sum(n for n, _ in segments), rows=200, seed=rng_seed % 1000, noise_counts=step)
+    at = 0
+    for n, act in segments:
+        apply(ls, act)
+        ls.run(pos[at : at + n])
+        at += n
+
+
 @pytest.mark.slow
 def test_hundred_thousand_ticks_c_against_reference():
     """10^5 ticks through every tracking controller, save triggers, cycle
@@ -74,7 +104,8 @@ def test_hundred_thousand_ticks_c_against_reference():
     ls.set("VI_PTS", 2500)
     ls.set("VF_CYCNUM", 40)
     ls.set("Host_Trigger", 1.0)
-    plan = [(10, 0), (4, 7), (1, 6), (2, 0), (3, 5), (8, 2), (2, 17), (7, 0), (10, 18), (2, 4)]
+    laws = [(law.flag, law.save_modes[n % len(law.save_modes)]) for n, law in enumerate(LAWS)]
+    plan = (laws + [(7, 0)] + laws)[:10]
     pos = following_positions(100_000, rows=2500, seed=11)
     block = 10_000
     for n, (flag, save_mode) in enumerate(plan):
