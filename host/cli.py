@@ -3,6 +3,7 @@
 rpl shell [--workdir DIR] [--speed X|max] [--impl c|reference]    the interactive lab PC
 rpl run --controller ACD --traj sin --cycles 6 --save 5 --out aaact.c [--set NAME=VALUE]    headless
 rpl run --list-parameters                        every name --set takes
+rpl run --list-controllers                       the firmware's control laws (name, flag, key)
 rpl init DIR                                     a working set of lab files
 rpl traj sin A1 F1 A2 F2 -o traj.tra
 rpl traj circle [--r R] [--xc X] [--yc Y] [--tf T] [--elbow up|down] -o traj.tra
@@ -134,6 +135,10 @@ class ProgressBar:
 def _run(args) -> str | int:
     if args.list_parameters:
         return _list_parameters()
+    if args.list_controllers:
+        from nsklab.host.core.controllers import controller_list
+
+        return controller_list().rstrip("\n")
     import signal
 
     from nsklab.host.core.controllers import FLAG_NAMES
@@ -330,7 +335,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="The lab's experiment without a terminal: the arm at rest at the trajectory's first point, "
         "the working folder's addresss.c, saving from the first tick, upload.",
     )
-    rn.add_argument("--controller", default="ACD", help="PD, CT, AC, ACS, ACD, CTL (CT + LuGre) or a seed number")
+    rn.add_argument("--controller", default="ACD", help="a law of --list-controllers (PD, ACD, ...) or a seed number")
     rn.add_argument("--traj", default="sin", help="sin, circle, or a traj.tra file (default sin)")
     rn.add_argument("--points", type=int, default=None,
                     help="VI_PTS of a traj.tra file (default: its traj.tra.json, else Rpl.c's nPts, 2000)")  # fmt: skip
@@ -351,6 +356,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="any parameter: a firmware variable (VF_kp1=2040) or the plant's (plant.p1=3.6, "
                     "plant.lugre.link1.fs=9); repeatable; --list-parameters lists the names")  # fmt: skip
     rn.add_argument("--list-parameters", action="store_true", help="list every name --set takes, and exit")
+    rn.add_argument("--list-controllers", action="store_true", help="list the firmware's control laws, and exit")
     rn.add_argument("--no-upload", action="store_true", help="run only: write no lab files")
     rn.add_argument("--friction-params", default=None, metavar="PARAMS.json",
                     help="identified LuGre parameters into the firmware's Fc, Fs, inv_vs of both links")  # fmt: skip

@@ -19,12 +19,16 @@ from pathlib import Path
 import numpy as np
 
 from nsklab.firmware import TS
+from nsklab.host.core.controllers import CONTROLLERS as LAW_FLAGS
+from nsklab.host.core.controllers import SHOWN_AS
 from nsklab.host.core.experiment import RunResult, run
 from nsklab.host.core.spec import ExperimentSpec
 from nsklab.traj.atomic import write_text
 
-CONTROLLERS = ("PD", "CT", "AC", "ACS", "ACD", "CTL")
-LABELS = {"CTL": "CT+LuGre"}
+THESIS_CONTROLLERS = ("PD", "CT", "AC", "ACS", "ACD", "CTL")  # the statements of Sections 5.6 and 6.1 name these
+CONTROLLERS = THESIS_CONTROLLERS + tuple(name for name in LAW_FLAGS if name not in THESIS_CONTROLLERS)
+"""Every law of the firmware's table: the thesis's five (and CT + LuGre) first, then the emulator's own."""
+LABELS = SHOWN_AS
 PAYLOAD_KG = 5.0  # assumed: the thesis does not give the payload's mass
 
 

@@ -2,18 +2,40 @@
 
 servo.c picks its control law by VF_controlflag; the lab PC's F-keys wrote
 that flag ($command - 58), F12 the save trigger, and three Windows keys the
-stop modes.  One table here serves the shell, `rpl run`, the report and the
-experiment spec.
+stop modes.  The laws come from the firmware's own table
+(firmware/laws/law_table.c, read as nsklab.firmware.LAWS); the shell, `rpl
+run`, the report and the experiment spec read them here.
 """
 
 from __future__ import annotations
 
-CONTROLLERS = {"PD": 10, "CT": 3, "AC": 4, "ACS": 1, "ACD": 2, "CTL": 8}
-"""Names accepted on the command line -> VF_controlflag (CTL: CT + LuGre)."""
+from nsklab.firmware import LAWS
 
-FLAG_NAMES = {10: "PD", 3: "CT", 4: "AC", 1: "ACS", 2: "ACD", 8: "CT+LuGre", 7: "home", 100: "inactive",
-              98: "stay", 97: "zero", 99: "reset", 0: "no controller"}  # fmt: skip
+SHOWN_AS = {"CTL": "CT+LuGre"}
+"""How a few laws are printed (the thesis's name) where the command line's name is short."""
+
+CONTROLLERS = {law.name: law.flag for law in LAWS}
+"""Names accepted on the command line -> VF_controlflag, in the firmware table's order."""
+
+FLAG_NAMES = {law.flag: SHOWN_AS.get(law.name, law.name) for law in LAWS} | {
+    7: "home", 100: "inactive", 98: "stay", 97: "zero", 99: "reset", 0: "no controller"}  # fmt: skip
 """VF_controlflag -> what servo.c does with it."""
+
+KEYS = {law.key: law.name for law in LAWS}
+"""The lab PC's F-key of each law (F<flag>) -> its name."""
+
+
+def controller_list() -> str:
+    """`rpl run --list-controllers`: one line per law of the firmware's table."""
+    rows = [f"{'name':<5} {'flag':>4}  {'key':<4} {'seed':<4}  title"]
+    for law in LAWS:
+        rows.append(f"{law.name:<5} {law.flag:>4}  {law.key:<4} {'yes' if law.from_seed else 'no':<4}  {law.title}")
+    return "\n".join(rows) + "\n"
+
+
+def _names() -> str:
+    return ", ".join(CONTROLLERS)
+
 
 # the seed's $command codes
 KEY_F1, KEY_F10, KEY_F12 = 59, 68, 88
@@ -21,14 +43,14 @@ KEY_INACTIVE, KEY_STAY, KEY_ZERO = 91, 92, 93
 
 
 def controller_flag(name) -> int:
-    """PD, CT, AC, ACS, ACD, CTL or a seed number -> controlflag."""
+    """A law's name (PD, CT, AC, ACS, ACD, CTL, ...) or a seed number -> controlflag."""
     text = str(name).upper()
     if text in CONTROLLERS:
         return CONTROLLERS[text]
     try:
         number = float(name)
     except ValueError:
-        raise ValueError(f"unknown controller {name!r}: use PD, CT, AC, ACS, ACD, CTL or a number") from None
+        raise ValueError(f"unknown controller {name!r}: use {_names()} or a number") from None
     if number != number or abs(number) == float("inf") or number != int(number):
         raise ValueError(f"controller number must be a whole number, got {name!r}")
     return int(number)

@@ -9,7 +9,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from nsklab import traj
-from nsklab.host.core.controllers import FLAG_NAMES, KEY_F12, KEY_INACTIVE, KEY_STAY, KEY_ZERO, controller_flag
+from nsklab.host.core.controllers import (
+    CONTROLLERS,
+    FLAG_NAMES,
+    KEY_F12,
+    KEY_INACTIVE,
+    KEY_STAY,
+    KEY_ZERO,
+    controller_flag,
+)
 from nsklab.host.core.runner import RPLError, Ticks
 from nsklab.host.core.spec import MAX_CYCLES
 from nsklab.host.lab import files as labfiles
@@ -159,7 +167,7 @@ def _ending(code):
 
 
 def cmd_controller(session, args):
-    _args(args, 1, 1, "controller NAME|N   (PD CT AC ACS ACD CTL, or the seed's number)")
+    _args(args, 1, 1, f"controller NAME|N   ({' '.join(CONTROLLERS)}, or the seed's number)")
     try:
         flag = controller_flag(args[0])
     except ValueError as exc:
@@ -263,8 +271,14 @@ def cmd_quit(session, args):
     raise Quit()
 
 
+def _key_line() -> str:
+    """F<flag> of every law in the firmware's table, and F7 (home), in key order."""
+    keys = {flag: FLAG_NAMES[flag] for flag in CONTROLLERS.values()} | {7: FLAG_NAMES[7]}
+    return "  ".join(f"F{flag} {keys[flag]}" for flag in sorted(keys))
+
+
 KEY_HELP = (
-    "keys: F1 ACS  F2 ACD  F3 CT  F4 AC  F7 home  F8 CT+LuGre  F10 PD  (F1-F10: VF_controlflag 1-10)  "
+    f"keys: {_key_line()}  (F1-F10: VF_controlflag 1-10)  "
     "F12 save trigger;  Alt-I inactive  Alt-S stay  Alt-Z zero  Ctrl-C inactive during a run  Ctrl-D quit"
 )
 
@@ -295,7 +309,7 @@ COMMANDS: dict[str, Command] = {
         Command("stay", "stay", "end the run: zero torque, hold reference here (Rpl.c's key 92)", _ending(KEY_STAY)),
         Command("zero", "zero", "end the run: zero torque, hold reference 0 (Rpl.c's key 93)", _ending(KEY_ZERO)),
         Command("inactive", "inactive", "end the run, zero torque", _ending(KEY_INACTIVE)),
-        Command("controller", "controller NAME|N", "select PD CT AC ACS ACD CTL or a seed number", cmd_controller),
+        Command("controller", "controller NAME|N", f"select {' '.join(CONTROLLERS)} or a seed number", cmd_controller),
         Command("set", "set NAME VALUE", "write a firmware variable (between ticks)", cmd_set, variables=True),
         Command("get", "get NAME...", "read firmware variables", cmd_get, variables=True),
         Command("watch", "watch NAME...", "show variables in the status line", cmd_watch, variables=True),
