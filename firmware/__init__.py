@@ -63,6 +63,8 @@ SAVE_GUARD = int(lib.SERVO_SAVE_GUARD)
 """savedata() runs only while k < SAVE_GUARD (0x7ff0)."""
 BASE_ADDRESS = int(lib.SERVO_BASE_ADDRESS)
 """Word address of the first firmware variable."""
+DISPLAY_MODES = int(lib.SERVO_DISPLAY_MODES)
+"""display()'s modes are 0 .. DISPLAY_MODES - 1 (any other VF_display leaves User1, User2)."""
 
 _KINDS = {0: "f", 1: "i", 2: "u"}
 _STATUS = {lib.SERVO_E_NO_VARIABLE: "no firmware variable at address", lib.SERVO_E_BAD_VALUE: "value not representable"}
@@ -89,7 +91,23 @@ VARIABLES = _read_table()
 """Every host-visible variable, in word-address order."""
 
 _BY_NAME = {v.name: v for v in VARIABLES}
-_N_SCALARS = sum(1 for v in VARIABLES if v.count == 1)
+
+
+def _scalar_runs() -> tuple[tuple[int, int], ...]:
+    """(first byte, end byte) of each run of consecutive scalar words: the
+    seed's scalars before the arrays, the emulator's own laws' after them."""
+    runs: list[list[int]] = []
+    for v in VARIABLES:
+        if v.count != 1:
+            continue
+        if runs and runs[-1][1] == 4 * v.offset:
+            runs[-1][1] += 4
+        else:
+            runs.append([4 * v.offset, 4 * v.offset + 4])
+    return tuple((a, b) for a, b in runs)
+
+
+_SCALAR_RUNS = _scalar_runs()
 _BY_OFFSET = {v.offset: v.name for v in VARIABLES if v.count == 1}
 
 TS = _BY_NAME["Ts"].initial
@@ -305,9 +323,12 @@ class Firmware:
         return bytes(ffi.buffer(self._state))
 
     def scalar_bytes(self) -> bytes:
-        """The scalar words of :meth:`snapshot` (everything before the first
-        array): cheap enough to compare after every tick."""
-        return bytes(ffi.buffer(self._state, 4 * _N_SCALARS))
+        """The scalar words of :meth:`snapshot`, in address order (the arrays
+        left out): cheap enough to compare after every tick."""
+        if len(_SCALAR_RUNS) == 1:
+            return bytes(ffi.buffer(self._state, _SCALAR_RUNS[0][1]))
+        buffer = ffi.buffer(self._state)
+        return b"".join(buffer[a:b] for a, b in _SCALAR_RUNS)
 
     def restore(self, data: bytes) -> None:
         """Load a :meth:`snapshot` (of this or the reference implementation)."""
@@ -326,6 +347,7 @@ __all__ = [
     "AddressError",
     "BASE_ADDRESS",
     "C2R",
+    "DISPLAY_MODES",
     "Firmware",
     "FirmwareError",
     "FirmwareLike",

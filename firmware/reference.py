@@ -229,14 +229,15 @@ _WORDS = VARIABLES[-1].offset + VARIABLES[-1].count
 _SCALARS = [v for v in VARIABLES if v.count == 1]
 _ARRAYS = [v for v in VARIABLES if v.count != 1]
 _N_SCALARS = len(_SCALARS)
-assert all(v.offset == n for n, v in enumerate(_SCALARS)), "scalars come first"
-assert all(a.offset + a.count == b.offset for a, b in zip(_ARRAYS, _ARRAYS[1:]))
+assert all(a.offset + a.count == b.offset for a, b in zip(VARIABLES, VARIABLES[1:])), "no gaps"
+# scalar_bytes() packs the scalars in address order: the seed's (before the
+# arrays), then those appended after them for the emulator's own laws.
 _F_NAMES = [v.name for v in _SCALARS if v.kind == "f"]
 _I_NAMES = [v.name for v in _SCALARS if v.kind == "i"]
 _U_NAMES = [v.name for v in _SCALARS if v.kind == "u"]
-_F_OFFSETS = np.array([v.offset for v in _SCALARS if v.kind == "f"])
-_I_OFFSETS = np.array([v.offset for v in _SCALARS if v.kind == "i"])
-_U_OFFSETS = np.array([v.offset for v in _SCALARS if v.kind == "u"])
+_F_OFFSETS = np.array([n for n, v in enumerate(_SCALARS) if v.kind == "f"])
+_I_OFFSETS = np.array([n for n, v in enumerate(_SCALARS) if v.kind == "i"])
+_U_OFFSETS = np.array([n for n, v in enumerate(_SCALARS) if v.kind == "u"])
 
 
 def _wrap32(n: int) -> int:
@@ -589,8 +590,8 @@ class ReferenceFirmware:
             setattr(self._s, var.name, F(x) if var.kind == "f" else x)
 
     def scalar_bytes(self) -> bytes:
-        """The scalar words of :meth:`snapshot` (everything before the first
-        array): cheap enough to compare after every tick."""
+        """The scalar words of :meth:`snapshot`, in address order (the arrays
+        left out): cheap enough to compare after every tick."""
         s = self._s
         words = np.empty(_N_SCALARS, dtype=np.uint32)
         words.view(np.float32)[_F_OFFSETS] = [getattr(s, n) for n in _F_NAMES]
@@ -601,8 +602,8 @@ class ReferenceFirmware:
     def snapshot(self) -> bytes:
         """The whole state as bytes, in the same word layout as the C's."""
         s = self._s
-        parts = [np.frombuffer(self.scalar_bytes(), dtype="<u4")]
-        parts += [getattr(s, var.name).view(np.uint32) for var in _ARRAYS]
+        scalars = iter(np.frombuffer(self.scalar_bytes(), dtype="<u4"))
+        parts = [getattr(s, var.name).view(np.uint32) if var.count != 1 else [next(scalars)] for var in VARIABLES]
         return np.concatenate(parts).astype("<u4").tobytes()
 
     def restore(self, data: bytes) -> None:
@@ -718,6 +719,9 @@ SAVE_LAYOUTS = {
     17: ("VF_z01", "VF_z11"),
     18: ("VF_z02", "VF_z12"),
 }  # fmt: skip
+
+DISPLAY_MODES = 20
+"""display()'s modes 0 .. DISPLAY_MODES - 1."""
 
 # display(): the channels of display modes 2-19 (0 and 1 compute theirs).
 DISPLAY_CHANNELS = {

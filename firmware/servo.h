@@ -21,6 +21,7 @@
 #define SERVO_USER_DATA_WORDS 8        /* executive's User_Data[]: our size */
 #define SERVO_BASE_ADDRESS 0x00030000u /* word address of the first variable */
 #define SERVO_SAVE_MODES 19            /* savedata()'s modes 0..18          */
+#define SERVO_DISPLAY_MODES 20         /* display()'s modes 0..19           */
 
 /* The seed's VVFF_ defaults, restored by controlflag 99. */
 #define VVFF_lamap2 15.0

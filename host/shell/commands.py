@@ -9,6 +9,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from nsklab import traj
+from nsklab.firmware import DISPLAY_MODES
 from nsklab.host.core.controllers import (
     CONTROLLERS,
     FLAG_NAMES,
@@ -219,10 +220,11 @@ def cmd_watch(session, args):
 
 
 def cmd_display(session, args):
-    _args(args, 1, 1, "display N   (0-19: the firmware's display modes)")
+    last = DISPLAY_MODES - 1
+    _args(args, 1, 1, f"display N   (0-{last}: the firmware's display modes)")
     mode = _number(args[0], "N")
-    if mode != int(mode) or not 0 <= mode <= 19:
-        raise CommandError("display mode must be a whole number 0-19")
+    if mode != int(mode) or not 0 <= mode <= last:
+        raise CommandError(f"display mode must be a whole number 0-{last}")
     session.ex.put("VF_display", mode)
     return f"display mode {int(mode)}"
 

@@ -11,6 +11,7 @@ import pytest
 from prompt_toolkit.input import create_pipe_input
 from prompt_toolkit.output import DummyOutput
 
+from nsklab.firmware import DISPLAY_MODES
 from nsklab.host.lab.pc import LabPC as Session
 from nsklab.host.lab.pc import init_workdir
 from nsklab.host.shell import build_app, chart, prepare_workdir, toolbar_text
@@ -75,7 +76,7 @@ def test_typed_commands_and_errors_are_one_line(session):
     "line, message",
     [
         ("run", "no trajectory loaded"),
-        ("display 25", "display mode must be a whole number 0-19"),
+        ("display 25", f"display mode must be a whole number 0-{DISPLAY_MODES - 1}"),
         ("speed -2", "speed must be positive"),
         ("set VI_PTS 2.5", "integer variable"),
         ("set TF_q1 1", "is a table"),
