@@ -19,8 +19,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 SEED_DIR = os.path.join(os.path.dirname(HERE), "seed")
 
 # Variables the emulator has and the seed does not: the fault counter and the
-# variables of the laws the seed lacks (any other unknown name fails the build).
-EMULATOR_ONLY = {"VI_faults"} | {name for law in LAWS if not law.from_seed for name, _ in law.owns}
+# variables only the laws the seed lacks own (any other unknown name fails the build).
+_SEED_LAWS_OWN = {name for law in LAWS if law.from_seed for name, _ in law.owns}
+EMULATOR_ONLY = {"VI_faults"} | {name for law in LAWS if not law.from_seed for name, _ in law.owns} - _SEED_LAWS_OWN
 # Variables the emulator computes differently on purpose (firmware/README.md, F1).
 FIXED_IN_EMULATOR = {"ddq1", "ddq2", "olddq1", "olddq2"}
 

@@ -217,7 +217,8 @@ def test_constants_come_from_the_c_and_match_the_reference():
     assert firmware.DISPLAY_MODES == reference.DISPLAY_MODES
     assert set(reference.DISPLAY_CHANNELS) | {0, 1} == set(range(reference.DISPLAY_MODES))
     assert (firmware.TS, firmware.C2R, firmware.T2C, firmware.V2C) == (0.002, 0.00004091, (8.3551, 51.75), 204.8)
-    assert lib.servo_save_width(-1) == lib.servo_save_width(19) == -1 and lib.servo_save_word(5, 2) == -1
+    assert lib.servo_save_width(-1) == lib.servo_save_width(lib.SERVO_SAVE_MODES) == -1
+    assert lib.servo_save_word(5, 2) == -1
 
 
 def test_both_implementations_are_firmware_like():

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from nsklab.firmware import LAWS, Firmware
+from nsklab.firmware import DISPLAY_MODES, LAWS, SAVE_LAYOUTS, Firmware
 from nsklab.firmware.reference import ReferenceFirmware
 from tests.firmware import seed_oracle
 from tests.firmware.lockstep import Follower, Lockstep, following_positions, sine_tables
@@ -19,14 +19,14 @@ FLAGS = SEED_LAW_FLAGS + EXECUTIVE_FLAGS + UNASSIGNED  # what the seed's servo.c
 ALL_FLAGS = [law.flag for law in LAWS] + EXECUTIVE_FLAGS + UNASSIGNED
 
 
-def actions(flags, laws):
+def actions(flags, laws, displays, saves):
     return st.one_of(
         st.tuples(st.just("VF_controlflag"), st.sampled_from(flags)),
         st.tuples(st.just("Host_Trigger"), st.sampled_from([0.0, 1.0, 1.0, 1.0])),
-        st.tuples(st.just("F12"), st.tuples(st.sampled_from(laws), st.integers(0, 21))),
+        st.tuples(st.just("F12"), st.tuples(st.sampled_from(laws), saves)),
         st.tuples(st.just("VI_PTS"), st.integers(1, 2503)),
         st.tuples(st.just("VF_CYCNUM"), st.integers(-1, 3)),
-        st.tuples(st.just("VF_display"), st.integers(0, 25)),
+        st.tuples(st.just("VF_display"), displays),
         st.tuples(st.sampled_from(["VF_q1", "VF_q2"]), st.floats(-1.5, 1.5)),
         st.tuples(
             st.sampled_from(["VF_kp1", "VF_kd2", "VF_gAmmap1", "VF_gamma02", "VF_lamai1", "ki2"]), st.floats(0, 50)
@@ -35,8 +35,20 @@ def actions(flags, laws):
     )
 
 
-segment = st.tuples(st.integers(1, 120), actions(FLAGS, SEED_LAW_FLAGS))
-every_law_segment = st.tuples(st.integers(1, 120), actions(ALL_FLAGS, [law.flag for law in LAWS]))
+# the seed's display modes are 0-19 and its save modes 0-18; the modes above
+# show the emulator's own laws' state
+SEED_DISPLAYS = st.one_of(st.integers(0, 19), st.integers(DISPLAY_MODES, DISPLAY_MODES + 2))
+SEED_SAVES = st.one_of(st.integers(0, 18), st.integers(len(SAVE_LAYOUTS), len(SAVE_LAYOUTS) + 2))
+segment = st.tuples(st.integers(1, 120), actions(FLAGS, SEED_LAW_FLAGS, SEED_DISPLAYS, SEED_SAVES))
+every_law_segment = st.tuples(
+    st.integers(1, 120),
+    actions(
+        ALL_FLAGS,
+        [law.flag for law in LAWS],
+        st.integers(0, DISPLAY_MODES + 1),
+        st.integers(0, len(SAVE_LAYOUTS) + 1),
+    ),
+)
 walk = st.tuples(st.integers(0, 2**31 - 1), st.sampled_from([0.5, 5.0, 80.0]))
 
 

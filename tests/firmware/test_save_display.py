@@ -1,14 +1,20 @@
-"""Every save mode (0-18) and display mode (0-19), the full buffer, the
-saving quirks of the seed -- C, reference and seed's servo.c in lockstep."""
+"""Every save mode (the seed's 0-18) and display mode (the seed's 0-19), the
+full buffer, the saving quirks of the seed -- C, reference and seed's servo.c
+in lockstep; the modes of the emulator's own laws C against reference."""
 
 import numpy as np
 import pytest
 
-from nsklab.firmware import Firmware
+from nsklab.firmware import DISPLAY_MODES, LAWS, Firmware
 from nsklab.firmware.reference import DISPLAY_CHANNELS, SAVE_LAYOUTS
 from tests.firmware.lockstep import Follower, Lockstep, following_positions, sine_tables
 
 GUARD = 0x7FF0
+SEED_SAVE_MODES = list(range(19))
+SEED_DISPLAY_MODES = list(range(20))
+# (law, save mode) and (law, display mode) of the laws the seed lacks, where the seed has no such mode
+NEW_SAVES = [(law, m) for law in LAWS if not law.from_seed for m in law.save_modes if m not in SEED_SAVE_MODES]
+NEW_DISPLAYS = [(law, m) for law in LAWS if not law.from_seed for m in law.display_modes if m not in SEED_DISPLAY_MODES]
 
 
 def start_saving(ls, save_mode, controller=2, pts=300):
@@ -24,7 +30,27 @@ def start_saving(ls, save_mode, controller=2, pts=300):
     ls.set("Host_Trigger", 1.0)
 
 
-@pytest.mark.parametrize("mode", list(range(19)) + [19, 99])
+@pytest.mark.parametrize("law, mode", NEW_SAVES, ids=[f"{law.name}-{m}" for law, m in NEW_SAVES])
+def test_own_law_save_mode_c_matches_reference(pair, law, mode):
+    start_saving(pair, mode, controller=law.flag)
+    pts = 300
+    pair.run(following_positions(pts * 8 + 20, rows=pts, seed=mode))
+    assert pair.leader["k"] == len(SAVE_LAYOUTS[mode]) * (1 + 7 * pts)
+
+
+@pytest.mark.parametrize("law, mode", NEW_DISPLAYS, ids=[f"{law.name}-{m}" for law, m in NEW_DISPLAYS])
+def test_own_law_display_mode_c_matches_reference(pair, law, mode):
+    pair.load(sine_tables())
+    pair.set("VI_PTS", 400)
+    pair.set("VF_controlflag", law.flag)
+    pair.set("VF_display", mode)
+    pair.set("Host_Trigger", 1.0)
+    pair.run(following_positions(300, rows=400, seed=mode))
+    a, b = DISPLAY_CHANNELS[mode]
+    assert (pair.leader["User1"], pair.leader["User2"]) == (pair.leader[a], pair.leader[b])
+
+
+@pytest.mark.parametrize("mode", SEED_SAVE_MODES + [len(SAVE_LAYOUTS), 99])
 def test_save_mode_matches_seed(trio, mode):
     if mode == 3:  # F1: the seed's ddq1/ddq2 are stale; compare TF_output C vs reference only
         trio.followers[1].output = False
@@ -81,7 +107,7 @@ def test_full_buffer_stops_at_guard(trio):
         trio.compare_output(follower.fw)
 
 
-@pytest.mark.parametrize("mode", list(range(21)))
+@pytest.mark.parametrize("mode", SEED_DISPLAY_MODES + [DISPLAY_MODES])
 def test_display_mode_matches_seed(trio, mode):
     trio.load(sine_tables())
     trio.set("VI_PTS", 400)
@@ -104,7 +130,7 @@ def test_unknown_display_mode_leaves_channels():
     fw = Firmware()
     fw["VF_display"] = 10
     fw.tick(0, 0)
-    fw["VF_display"] = 20
+    fw["VF_display"] = DISPLAY_MODES
     fw["VF_p1"] = 9.0
     fw.tick(0, 0)
     assert fw["User1"] == np.float32(1.7)
