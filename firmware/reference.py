@@ -37,6 +37,23 @@ SAVE_GUARD = 0x7FF0
 BASE_ADDRESS = 0x00030000  # word address of the first variable
 USER_DATA_WORDS = 8
 
+# ACD6's variables of link n (after the arrays: no word of the seed's map moves);
+# the initial values are ACD6_WS0 and the ACD6_G* gains of servo.h.
+_ACD6_LAYOUT = """f VF_b0hat{n} 0
+f VF_b1hat{n} 0
+f VF_b2hat{n} 0
+f VF_Fchat{n} 0
+f VF_Fshat{n} 0
+f VF_wshat{n} 0.5
+f VF_what{n} 0
+f VF_fhat{n} 0
+f VF_gb0{n} 1e7
+f VF_gb1{n} 1.0
+f VF_gb2{n} 20.0
+f VF_gFc{n} 20.0
+f VF_gFs{n} 20.0
+f VF_gws{n} 0.01"""
+
 # The word layout: kind, name, count or initial value, in address order.
 # Executive variables first, then servo.c's scalars in declaration order, the
 # emulator's fault counter, then the arrays (count given as "[n]").
@@ -207,6 +224,8 @@ f TF_dq2 [{PTS}]
 f TF_ddq1 [{PTS}]
 f TF_ddq2 [{PTS}]
 f TF_output [{OUTPUT_WORDS}]
+{_ACD6_LAYOUT.format(n=1)}
+{_ACD6_LAYOUT.format(n=2)}
 """
 
 
@@ -718,12 +737,14 @@ SAVE_LAYOUTS = {
     16: ("VF_p2", "VF_p3"),
     17: ("VF_z01", "VF_z11"),
     18: ("VF_z02", "VF_z12"),
+    19: ("VF_b0hat1", "VF_b1hat1", "VF_b2hat1", "VF_Fchat1", "VF_Fshat1", "VF_wshat1",
+         "VF_b0hat2", "VF_b1hat2", "VF_b2hat2", "VF_Fchat2", "VF_Fshat2", "VF_wshat2"),  # ACD6
 }  # fmt: skip
 
-DISPLAY_MODES = 20
+DISPLAY_MODES = 24
 """display()'s modes 0 .. DISPLAY_MODES - 1."""
 
-# display(): the channels of display modes 2-19 (0 and 1 compute theirs).
+# display(): the channels of display modes 2-23 (0 and 1 compute theirs).
 DISPLAY_CHANNELS = {
     2: ("VF_z02", "VF_z12"), 3: ("VF_z01", "VF_z11"),
     4: ("VF_beta02", "VF_beta12"), 5: ("VF_beta02", "VF_beta32"),
@@ -733,6 +754,8 @@ DISPLAY_CHANNELS = {
     13: ("VF_f1", "VF_f2"), 14: ("VF_g1", "VF_g2"),
     15: ("VF_f1", "VF_g1"), 16: ("VF_f2", "VF_g2"),
     17: ("q1d", "q2d"), 18: ("dq1d", "dq2d"), 19: ("ddq1d", "ddq2d"),
+    20: ("VF_Fchat1", "VF_Fshat1"), 21: ("VF_Fchat2", "VF_Fshat2"),  # ACD6
+    22: ("VF_fhat1", "VF_fhat2"), 23: ("VF_b0hat1", "VF_b0hat2"),
 }  # fmt: skip
 
 
@@ -802,6 +825,80 @@ def law_ct(s) -> None:
     s.tau1 = s.ddq1r * s.p1 + s.ddq2r * s.p2 + s.Yp13 * s.p3 - s.VF_Fv1 * s.ev1
 
 
+# ACD6's projection boxes (lo, hi) of link 1 and 2, and of p1, p2, p3 (law_acd6.c).
+_ACD6_BOXES = (
+    {"b0": (0.0, 20000.0), "b1": (0.0, 400.0), "b2": (0.0, 10.0),
+     "fc": (0.0, 10.0), "fs": (0.0, 40.0), "ws": (0.01, 1.0)},
+    {"b0": (0.0, 20000.0), "b1": (0.0, 60.0), "b2": (0.0, 2.0),
+     "fc": (0.0, 4.0), "fs": (0.0, 8.0), "ws": (0.01, 1.0)},
+)  # fmt: skip
+_ACD6_BOXES = tuple({k: (F(lo), F(hi)) for k, (lo, hi) in b.items()} for b in _ACD6_BOXES)
+_P_BOXES = ((F(0.5), F(10.0)), (F(0.05), F(3.0)), (F(0.0), F(3.0)))
+_G_MIN = F(0.01)
+
+
+def _project(x, box):
+    """min(max(x, lo), hi) as the C writes it (NaN passes)."""
+    lo, hi = box
+    x = hi if x > hi else x
+    return lo if x < lo else x
+
+
+def _acd6_link(s, n: int, v, ev) -> None:
+    """ACD6's observer, update laws and projection of link n (eq. A6.2-A6.11)."""
+    box = _ACD6_BOXES[n - 1]
+    b0, b1, b2 = getattr(s, f"VF_b0hat{n}"), getattr(s, f"VF_b1hat{n}"), getattr(s, f"VF_b2hat{n}")
+    fc, fs, ws = getattr(s, f"VF_Fchat{n}"), getattr(s, f"VF_Fshat{n}"), getattr(s, f"VF_wshat{n}")
+    sv = F(1.0) if v > 0 else F(-1.0) if v < 0 else F(0.0)
+    av = -v if v < 0 else v
+    r = v / ws
+    E = F(math.exp(float(-r * r)))  # double exp of a float product
+    g = fc + (fs - fc) * E
+    gm = _G_MIN if g < _G_MIN else g
+    wss = g * sv
+    a = b0 * av / gm
+    decay = F(math.exp(float(-a * s.Ts)))  # double exp of a float product
+    wold = getattr(s, f"VF_what{n}")
+    w = wold + (wss - wold) * (F(1.0) - decay)
+    zdot = v - av * w / gm
+    phi_b0 = (wss - wold) * decay * s.Ts * av / gm
+    phi_fc = (F(1.0) - E) * sv
+    phi_fs = E * sv
+    ws3 = ws * ws * ws
+    phi_ws = (fs - fc) * E * (F(2.0) * v * v / ws3) * sv
+    Ts = s.Ts
+    b0 = _project(b0 - getattr(s, f"VF_gb0{n}") * phi_b0 * ev * Ts, box["b0"])
+    b1 = _project(b1 - getattr(s, f"VF_gb1{n}") * zdot * ev * Ts, box["b1"])
+    b2 = _project(b2 - getattr(s, f"VF_gb2{n}") * v * ev * Ts, box["b2"])
+    fc_new = _project(fc - getattr(s, f"VF_gFc{n}") * phi_fc * ev * Ts, box["fc"])
+    fs_new = _project(fs - getattr(s, f"VF_gFs{n}") * phi_fs * ev * Ts, box["fs"])
+    ws = _project(ws - getattr(s, f"VF_gws{n}") * phi_ws * ev * Ts, box["ws"])
+    setattr(s, f"VF_what{n}", w)
+    setattr(s, f"VF_b0hat{n}", b0)
+    setattr(s, f"VF_b1hat{n}", b1)
+    setattr(s, f"VF_b2hat{n}", b2)
+    setattr(s, f"VF_Fchat{n}", fc_new)
+    setattr(s, f"VF_Fshat{n}", fs_new)
+    setattr(s, f"VF_wshat{n}", ws)
+    setattr(s, f"VF_fhat{n}", w + b1 * zdot + b2 * v)
+
+
+def law_acd6(s) -> None:
+    """ACD6, eq. A6.1: tau = Y p_hat - Kv s + F_hat, all six LuGre parameters
+    of each link estimated on line, every estimate projected into its box."""
+    common_part(s)
+    adaptive_part(s)
+    s.VF_p1 = _project(s.VF_p1, _P_BOXES[0])
+    s.VF_p2 = _project(s.VF_p2, _P_BOXES[1])
+    s.VF_p3 = _project(s.VF_p3, _P_BOXES[2])
+    _acd6_link(s, 1, s.dq1, s.ev1)
+    _acd6_link(s, 2, s.dq2, s.ev2)
+    s.tau1 = (s.Yp11 * s.VF_p1 + s.Yp12 * s.VF_p2 + s.Yp13 * s.VF_p3) - s.VF_Fv1 * s.rate_fv * s.ev1
+    s.tau1 = s.tau1 + s.VF_fhat1
+    s.tau2 = (s.Yp22 * s.VF_p2 + s.Yp23 * s.VF_p3) - s.VF_Fv2 * s.rate_fv * s.ev2
+    s.tau2 = s.tau2 + s.VF_fhat2
+
+
 # The variables each law owns and the seed's VVFF_ defaults controlflag 99 restores.
 def _sliding(n):
     return ((f"VF_lamap{n}", 15.0), (f"VF_lamai{n}", 0.01), (f"VF_Fv{n}", {1: 100.0, 2: 25.0}[n]))
@@ -819,6 +916,13 @@ def _lugre(n):
             (f"VF_z0{n}", 0.0), (f"VF_z1{n}", 0.0))  # fmt: skip
 
 
+def _acd6(n):
+    return ((f"VF_b0hat{n}", 0), (f"VF_b1hat{n}", 0), (f"VF_b2hat{n}", 0), (f"VF_Fchat{n}", 0),
+            (f"VF_Fshat{n}", 0), (f"VF_wshat{n}", 0.5), (f"VF_what{n}", 0), (f"VF_fhat{n}", 0),
+            (f"VF_gb0{n}", 1e7), (f"VF_gb1{n}", 1.0), (f"VF_gb2{n}", 20.0),
+            (f"VF_gFc{n}", 20.0), (f"VF_gFs{n}", 20.0), (f"VF_gws{n}", 0.01))  # fmt: skip
+
+
 _SLIDING = _sliding(1) + _sliding(2)
 
 LAW_TABLE = (
@@ -832,6 +936,8 @@ LAW_TABLE = (
          (2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12), (0, 2, 4, 7, 12, 13, 14, 15, 16, 17, 18)), law_acd),
     (Law(8, "CTL", "F8", "computed torque + LuGre compensation", True, _SLIDING + _lugre(1) + _lugre(2),
          (2, 3, 4, 5, 6, 7, 8, 9), (0, 2, 4, 12, 13, 14, 17, 18)), law_ctl),
+    (Law(5, "ACD6", "F5", "adaptive control + LuGre compensation, all six parameters on line", False,
+         _SLIDING + _P_HAT + _FG_HAT + _acd6(1) + _acd6(2), (20, 21, 22, 23, 10, 11, 12), (19, 7, 5)), law_acd6),
 )  # fmt: skip
 """The reference's law table: (row, torque function), in the C table's order."""
 

@@ -268,6 +268,8 @@ typedef struct {
 #define SAVE_I_(name) {(uint16_t)(offsetof(servo_state, name) / 4u), 1u}
 #define SAVE_MODE_(...) {(save_slot[]){__VA_ARGS__}, sizeof((save_slot[]){__VA_ARGS__}) / sizeof(save_slot)}
 
+_Static_assert(sizeof(servo_state) / 4u <= 0xFFFFu, "save slots hold word offsets in 16 bits");
+
 typedef struct {
     const save_slot *slots;
     size_t width;
@@ -297,6 +299,10 @@ static const save_layout SAVE_LAYOUTS[SERVO_SAVE_MODES] = {
     /* 16 */ SAVE_MODE_(SAVE_F_(VF_p2), SAVE_F_(VF_p3)),
     /* 17 */ SAVE_MODE_(SAVE_F_(VF_z01), SAVE_F_(VF_z11)),
     /* 18 */ SAVE_MODE_(SAVE_F_(VF_z02), SAVE_F_(VF_z12)),
+    /* 19: ACD6's twelve estimates */
+    SAVE_MODE_(SAVE_F_(VF_b0hat1), SAVE_F_(VF_b1hat1), SAVE_F_(VF_b2hat1), SAVE_F_(VF_Fchat1), SAVE_F_(VF_Fshat1),
+               SAVE_F_(VF_wshat1), SAVE_F_(VF_b0hat2), SAVE_F_(VF_b1hat2), SAVE_F_(VF_b2hat2), SAVE_F_(VF_Fchat2),
+               SAVE_F_(VF_Fshat2), SAVE_F_(VF_wshat2)),
 };
 
 #undef SAVE_F_
@@ -360,6 +366,10 @@ static void display(servo_state *s)
     case 17: s->User1 = s->q1d; s->User2 = s->q2d; break;
     case 18: s->User1 = s->dq1d; s->User2 = s->dq2d; break;
     case 19: s->User1 = s->ddq1d; s->User2 = s->ddq2d; break;
+    case 20: s->User1 = s->VF_Fchat1; s->User2 = s->VF_Fshat1; break; /* ACD6 */
+    case 21: s->User1 = s->VF_Fchat2; s->User2 = s->VF_Fshat2; break;
+    case 22: s->User1 = s->VF_fhat1; s->User2 = s->VF_fhat2; break;
+    case 23: s->User1 = s->VF_b0hat1; s->User2 = s->VF_b0hat2; break;
     default: break;
     }
 }

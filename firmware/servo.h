@@ -20,8 +20,8 @@
 #define SERVO_SAVE_GUARD 0x7ff0u       /* savedata() only while k < 0x7ff0  */
 #define SERVO_USER_DATA_WORDS 8        /* executive's User_Data[]: our size */
 #define SERVO_BASE_ADDRESS 0x00030000u /* word address of the first variable */
-#define SERVO_SAVE_MODES 19            /* savedata()'s modes 0..18          */
-#define SERVO_DISPLAY_MODES 20         /* display()'s modes 0..19           */
+#define SERVO_SAVE_MODES 20            /* savedata()'s modes 0..19          */
+#define SERVO_DISPLAY_MODES 24         /* display()'s modes 0..23           */
 
 /* The seed's VVFF_ defaults, restored by controlflag 99. */
 #define VVFF_lamap2 15.0
@@ -60,6 +60,16 @@
 #define VVFF_gAmmaf2 1
 #define VVFF_gAmmag1 1
 #define VVFF_gAmmag2 1
+
+/* ACD6's initial values and controlflag-99 defaults (laws/law_acd6.c):
+ * every friction force estimate starts at 0; ws_hat, a divisor, at 0.5 rad/s. */
+#define ACD6_WS0 0.5
+#define ACD6_GB0 1e7
+#define ACD6_GB1 1.0
+#define ACD6_GB2 20.0
+#define ACD6_GFC 20.0
+#define ACD6_GFS 20.0
+#define ACD6_GWS 0.01
 
 #include "servo_vars.h"
 

@@ -20,6 +20,8 @@
  *     `addr_ft = 0x00030126` in Rpl.c);
  *   - the executive's variables come first, then the seed's scalars in their
  *     declaration order, then the emulator's fault counter, then the arrays;
+ *   - the emulator's own laws' variables come after the arrays, appended in
+ *     the order the laws were added, so no word of the seed's map moves;
  *   - `k` (the seed's `unsigned long`, 32 bits on the TMS320C30) is uint32_t;
  *     pos1/pos2 (resolver counts) and u1/u2 (D/A counts) are int32_t;
  *     ref1/ref2, Host_Trigger, User1/User2 and User_Data are float.
@@ -115,4 +117,18 @@
     ARRAY(F, TF_q1, SERVO_PTS) ARRAY(F, TF_q2, SERVO_PTS)                   \
     ARRAY(F, TF_dq1, SERVO_PTS) ARRAY(F, TF_dq2, SERVO_PTS)                 \
     ARRAY(F, TF_ddq1, SERVO_PTS) ARRAY(F, TF_ddq2, SERVO_PTS)               \
-    ARRAY(F, TF_output, SERVO_OUTPUT_WORDS)
+    ARRAY(F, TF_output, SERVO_OUTPUT_WORDS)                                 \
+    /* ACD6 (laws/law_acd6.c): six LuGre estimates, observer, gains */      \
+    ACD6_LINK_VARIABLES(SCALAR, 1) ACD6_LINK_VARIABLES(SCALAR, 2)
+
+/* ACD6's variables of link n: estimates of beta0 [N m/rad], beta1 [N m s/rad],
+ * beta2 [N m s/rad], Fc, Fs [N m], ws [rad/s]; the bristle force w [N m] and
+ * the friction estimate [N m]; the six adaptation gains. */
+#define ACD6_LINK_VARIABLES(SCALAR, n)                                       \
+    SCALAR(F, VF_b0hat##n, 0) SCALAR(F, VF_b1hat##n, 0)                     \
+    SCALAR(F, VF_b2hat##n, 0) SCALAR(F, VF_Fchat##n, 0)                     \
+    SCALAR(F, VF_Fshat##n, 0) SCALAR(F, VF_wshat##n, ACD6_WS0)              \
+    SCALAR(F, VF_what##n, 0) SCALAR(F, VF_fhat##n, 0)                       \
+    SCALAR(F, VF_gb0##n, ACD6_GB0) SCALAR(F, VF_gb1##n, ACD6_GB1)           \
+    SCALAR(F, VF_gb2##n, ACD6_GB2) SCALAR(F, VF_gFc##n, ACD6_GFC)           \
+    SCALAR(F, VF_gFs##n, ACD6_GFS) SCALAR(F, VF_gws##n, ACD6_GWS)

@@ -35,6 +35,13 @@
         OWN_(VF_gamma0##n, VVFF_gamma0##n), OWN_(VF_gamma1##n, VVFF_gamma1##n),                          \
         OWN_(VF_gamma3##n, VVFF_gamma3##n), OWN_(VF_z0##n, VVFF_z0##n), OWN_(VF_z1##n, VVFF_z1##n)
 
+/* ACD6's estimates, observer and gains of one link (law_acd6.c) */
+#define ACD6_(n)                                                                                           \
+    OWN_(VF_b0hat##n, 0), OWN_(VF_b1hat##n, 0), OWN_(VF_b2hat##n, 0), OWN_(VF_Fchat##n, 0),                \
+        OWN_(VF_Fshat##n, 0), OWN_(VF_wshat##n, ACD6_WS0), OWN_(VF_what##n, 0), OWN_(VF_fhat##n, 0),       \
+        OWN_(VF_gb0##n, ACD6_GB0), OWN_(VF_gb1##n, ACD6_GB1), OWN_(VF_gb2##n, ACD6_GB2),                   \
+        OWN_(VF_gFc##n, ACD6_GFC), OWN_(VF_gFs##n, ACD6_GFS), OWN_(VF_gws##n, ACD6_GWS)
+
 static const servo_law LAWS[] = {
     {10, "PD", "F10", "PD control", 1, law_pd, NO_VARS_, MODES_(0, 1), MODES_(5, 1)},
     {3, "CT", "F3", "computed torque", 1, law_ct, OWNS_(SLIDING_(1), SLIDING_(2)), MODES_(0, 1), MODES_(5, 1)},
@@ -49,6 +56,9 @@ static const servo_law LAWS[] = {
     {8, "CTL", "F8", "computed torque + LuGre compensation", 1, law_ctl,
      OWNS_(SLIDING_(1), SLIDING_(2), LUGRE_(1), LUGRE_(2)), MODES_(2, 3, 4, 5, 6, 7, 8, 9),
      MODES_(0, 2, 4, 12, 13, 14, 17, 18)},
+    {5, "ACD6", "F5", "adaptive control + LuGre compensation, all six parameters on line", 0, law_acd6,
+     OWNS_(SLIDING_(1), SLIDING_(2), P_HAT_, FG_HAT_, ACD6_(1), ACD6_(2)), MODES_(20, 21, 22, 23, 10, 11, 12),
+     MODES_(19, 7, 5)},
 };
 
 #define N_LAWS ((int)(sizeof LAWS / sizeof LAWS[0]))

@@ -26,6 +26,7 @@ void law_acd(servo_state *s);  /* flag 2,  eq. 3.35 */
 void law_ct(servo_state *s);   /* flag 3,  eq. 3.8  */
 void law_ac(servo_state *s);   /* flag 4,  eq. 3.19 */
 void law_ctl(servo_state *s);  /* flag 8,  CT + LuGre */
+void law_acd6(servo_state *s); /* flag 5,  ACD6: all six LuGre parameters on line */
 
 /* The law of controlflag `flag`, or NULL (zero torque while tracking). */
 const servo_law *servo_law_of_flag(int32_t flag);
