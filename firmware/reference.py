@@ -47,12 +47,12 @@ f VF_Fshat{n} 0
 f VF_wshat{n} 0.5
 f VF_what{n} 0
 f VF_fhat{n} 0
-f VF_gb0{n} 1e7
-f VF_gb1{n} 1.0
-f VF_gb2{n} 20.0
-f VF_gFc{n} 20.0
-f VF_gFs{n} 20.0
-f VF_gws{n} 0.01"""
+f VF_gb0{n} 1e8
+f VF_gb1{n} 100.0
+f VF_gb2{n} 50.0
+f VF_gFc{n} 100.0
+f VF_gFs{n} 100.0
+f VF_gws{n} 2.0"""
 
 # The word layout: kind, name, count or initial value, in address order.
 # Executive variables first, then servo.c's scalars in declaration order, the
@@ -826,14 +826,14 @@ def law_ct(s) -> None:
 
 
 # ACD6's projection boxes (lo, hi) of link 1 and 2, and of p1, p2, p3 (law_acd6.c).
-_ACD6_BOXES = (
+ACD6_BOXES = (
     {"b0": (0.0, 20000.0), "b1": (0.0, 400.0), "b2": (0.0, 10.0),
      "fc": (0.0, 10.0), "fs": (0.0, 40.0), "ws": (0.01, 1.0)},
     {"b0": (0.0, 20000.0), "b1": (0.0, 60.0), "b2": (0.0, 2.0),
      "fc": (0.0, 4.0), "fs": (0.0, 8.0), "ws": (0.01, 1.0)},
 )  # fmt: skip
-_ACD6_BOXES = tuple({k: (F(lo), F(hi)) for k, (lo, hi) in b.items()} for b in _ACD6_BOXES)
-_P_BOXES = ((F(0.5), F(10.0)), (F(0.05), F(3.0)), (F(0.0), F(3.0)))
+ACD6_BOXES = tuple({k: (F(lo), F(hi)) for k, (lo, hi) in b.items()} for b in ACD6_BOXES)
+ACD6_P_BOXES = ((F(0.5), F(10.0)), (F(0.05), F(3.0)), (F(0.0), F(3.0)))
 _G_MIN = F(0.01)
 
 
@@ -846,7 +846,7 @@ def _project(x, box):
 
 def _acd6_link(s, n: int, v, ev) -> None:
     """ACD6's observer, update laws and projection of link n (eq. A6.2-A6.11)."""
-    box = _ACD6_BOXES[n - 1]
+    box = ACD6_BOXES[n - 1]
     b0, b1, b2 = getattr(s, f"VF_b0hat{n}"), getattr(s, f"VF_b1hat{n}"), getattr(s, f"VF_b2hat{n}")
     fc, fs, ws = getattr(s, f"VF_Fchat{n}"), getattr(s, f"VF_Fshat{n}"), getattr(s, f"VF_wshat{n}")
     sv = F(1.0) if v > 0 else F(-1.0) if v < 0 else F(0.0)
@@ -888,9 +888,9 @@ def law_acd6(s) -> None:
     of each link estimated on line, every estimate projected into its box."""
     common_part(s)
     adaptive_part(s)
-    s.VF_p1 = _project(s.VF_p1, _P_BOXES[0])
-    s.VF_p2 = _project(s.VF_p2, _P_BOXES[1])
-    s.VF_p3 = _project(s.VF_p3, _P_BOXES[2])
+    s.VF_p1 = _project(s.VF_p1, ACD6_P_BOXES[0])
+    s.VF_p2 = _project(s.VF_p2, ACD6_P_BOXES[1])
+    s.VF_p3 = _project(s.VF_p3, ACD6_P_BOXES[2])
     _acd6_link(s, 1, s.dq1, s.ev1)
     _acd6_link(s, 2, s.dq2, s.ev2)
     s.tau1 = (s.Yp11 * s.VF_p1 + s.Yp12 * s.VF_p2 + s.Yp13 * s.VF_p3) - s.VF_Fv1 * s.rate_fv * s.ev1
@@ -919,8 +919,8 @@ def _lugre(n):
 def _acd6(n):
     return ((f"VF_b0hat{n}", 0), (f"VF_b1hat{n}", 0), (f"VF_b2hat{n}", 0), (f"VF_Fchat{n}", 0),
             (f"VF_Fshat{n}", 0), (f"VF_wshat{n}", 0.5), (f"VF_what{n}", 0), (f"VF_fhat{n}", 0),
-            (f"VF_gb0{n}", 1e7), (f"VF_gb1{n}", 1.0), (f"VF_gb2{n}", 20.0),
-            (f"VF_gFc{n}", 20.0), (f"VF_gFs{n}", 20.0), (f"VF_gws{n}", 0.01))  # fmt: skip
+            (f"VF_gb0{n}", 1e8), (f"VF_gb1{n}", 100.0), (f"VF_gb2{n}", 50.0),
+            (f"VF_gFc{n}", 100.0), (f"VF_gFs{n}", 100.0), (f"VF_gws{n}", 2.0))  # fmt: skip
 
 
 _SLIDING = _sliding(1) + _sliding(2)

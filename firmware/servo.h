@@ -64,12 +64,12 @@
 /* ACD6's initial values and controlflag-99 defaults (laws/law_acd6.c):
  * every friction force estimate starts at 0; ws_hat, a divisor, at 0.5 rad/s. */
 #define ACD6_WS0 0.5
-#define ACD6_GB0 1e7
-#define ACD6_GB1 1.0
-#define ACD6_GB2 20.0
-#define ACD6_GFC 20.0
-#define ACD6_GFS 20.0
-#define ACD6_GWS 0.01
+#define ACD6_GB0 1e8
+#define ACD6_GB1 100.0
+#define ACD6_GB2 50.0
+#define ACD6_GFC 100.0
+#define ACD6_GFS 100.0
+#define ACD6_GWS 2.0
 
 #include "servo_vars.h"
 

@@ -113,7 +113,8 @@ def _mode_of(log: Path, width: int, mode: int | None, experiment) -> tuple[int, 
     if experiment is not None:
         save = experiment.save
         if not (save == int(save) and int(save) in labfiles.SAVE_MODES):
-            raise RecordError(f"{log.parent / 'aaa.c'}: save {save:g} is no save mode (0-18): give --save-mode")
+            last = len(labfiles.SAVE_MODES) - 1
+            raise RecordError(f"{log.parent / 'aaa.c'}: save {save:g} is no save mode (0-{last}): give --save-mode")
         if int(save) in fits or len(fits) != 1:
             return int(save), "from aaa.c"
         # aaa.c is the folder's, not necessarily the log's (`rpl run --save N` leaves it as it is): the

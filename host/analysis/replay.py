@@ -103,7 +103,7 @@ def check(log, impl: str = "c") -> list[CheckResult]:
     info = read_sidecar(sidecar_name(log))
     mode = int(info["save_mode"])
     if mode not in labfiles.SAVE_MODES:
-        raise RecordError(f"{sidecar_name(log)}: save mode {mode} is unknown (0-18)")
+        raise RecordError(f"{sidecar_name(log)}: save mode {mode} is unknown (0-{len(labfiles.SAVE_MODES) - 1})")
     record_path, reference_path, first = _generation_names(log, info)
     if not record_path.exists():
         raise RecordError(f"{record_path}: the record file is missing (it sits next to the upload)")

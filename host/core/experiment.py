@@ -35,6 +35,8 @@ PROGRESS_TICKS = 5000  # tracking ticks between progress calls (10 s of emulated
 
 ESTIMATES = ("VF_p1", "VF_p2", "VF_p3", "VF_f1", "VF_f2", "VF_g1", "VF_g2", "VF_beta01", "VF_beta11",
              "VF_beta31", "VF_beta02", "VF_beta12", "VF_beta32", "VF_z01", "VF_z11", "VF_z02", "VF_z12")  # fmt: skip
+ESTIMATES += tuple(f"VF_{name}{link}" for link in (1, 2)
+                   for name in ("b0hat", "b1hat", "b2hat", "Fchat", "Fshat", "wshat"))  # ACD6's  # fmt: skip
 
 
 KEEP_TICKS = 1_000_000

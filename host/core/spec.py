@@ -21,7 +21,7 @@ import math
 import numbers
 from dataclasses import dataclass
 
-from nsklab.firmware import VARIABLES, FirmwareError
+from nsklab.firmware import SAVE_LAYOUTS, VARIABLES, FirmwareError
 from nsklab.firmware._common import checked_value
 from nsklab.host.core.controllers import controller_flag
 from nsklab.host.core.executive import Pacer
@@ -63,7 +63,7 @@ def parameter_names() -> list[tuple[str, str]]:
     rows = [(name, f"experiment: {what}") for name, what in (
         ("controller", "PD, CT, AC, ACS, ACD, CTL or a controlflag number"), ("traj", "sin, circle or a traj.tra"),
         ("payload", "kg at the end effector"), ("friction", "plant friction model: " + ", ".join(MODELS)),
-        ("cycles", "saved cycles"), ("save_mode", "save mode 0-18"))]  # fmt: skip
+        ("cycles", "saved cycles"), ("save_mode", f"save mode 0-{len(SAVE_LAYOUTS) - 1}"))]  # fmt: skip
     arm, drive = ArmParameters(), DriveParameters()
     rows += [(f"plant.{n}", f"plant rigid body, default {getattr(arm, n):g}") for n in _ARM_FIELDS]
     rows += [("plant.payload", "kg, default 0"), ("plant.payload_at", "s into the run, default: from the start")]
@@ -154,8 +154,8 @@ class ExperimentSpec:
         if self.points is not None and (isinstance(self.points, bool) or not isinstance(self.points, numbers.Integral)
                                         or not 2 <= self.points <= 2503):  # fmt: skip
             raise ValueError(f"points must be a whole number 2-2503 (the firmware's tables), got {self.points!r}")
-        if not 0 <= self.save_mode <= 18:
-            raise ValueError(f"save mode must be 0-18, got {self.save_mode}")
+        if self.save_mode not in SAVE_LAYOUTS:
+            raise ValueError(f"save mode must be 0-{len(SAVE_LAYOUTS) - 1}, got {self.save_mode}")
         if self.friction not in MODELS:
             raise ValueError(f"unknown friction model {self.friction!r}; choose one of {', '.join(MODELS)}")
         _finite("amp", self.amp)

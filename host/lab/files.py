@@ -423,7 +423,7 @@ def upload(fw, path="aaact.c", reference="aaaref.c", points: int | None = None) 
 def parse_upload(text: str, mode: int, name: str = "aaact.c") -> dict[str, np.ndarray]:
     """Named float64 columns of an aaact.c text saved in `mode`."""
     if mode not in SAVE_MODES:
-        raise LabFileError(f"{name}: save mode {mode} is unknown (0-18)")
+        raise LabFileError(f"{name}: save mode {mode} is unknown (0-{len(SAVE_MODES) - 1})")
     columns = upload_columns(mode)
     rows = []
     for number, line in enumerate(text.splitlines(), start=1):

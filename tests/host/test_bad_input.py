@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from nsklab import traj
+from nsklab.firmware import SAVE_LAYOUTS
 from nsklab.host.analysis import replay
 from nsklab.host.core.experiment import run
 from nsklab.host.core.spec import ExperimentSpec
@@ -60,7 +61,7 @@ def snapshot(folder) -> dict:
         (["--set", "VF_kp1=1e39"], "VF_kp1"),
         (["--set", "VF_kp1=inf"], "VF_kp1"),
         (["--set", "k=-1"], "k"),
-        (["--save", "40"], "save mode must be 0-18"),
+        (["--save", "40"], f"save mode must be 0-{len(SAVE_LAYOUTS) - 1}"),
         (["--payload", "-1"], "payload"),
         (["--out", "aaaref.c"], "aaaref.c"),
         (["--out", "traj.tra"], "traj.tra"),
