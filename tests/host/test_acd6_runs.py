@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from nsklab.firmware.reference import ACD6_BOXES
+from nsklab.host.cli import main  # imported before capsys: cli's ProgressBar binds sys.stderr at import
 from nsklab.host.core.experiment import run
 from nsklab.host.core.spec import ExperimentSpec
 from nsklab.plant.params import LUGRE_LINK1, LUGRE_LINK2
@@ -56,8 +57,6 @@ def test_payload_where_acd_runs_away_acd6_holds():
 
 
 def test_acd6_upload_replays_bit_identical_in_both_implementations(tmp_path, capsys):
-    from nsklab.host.cli import main
-
     assert main(["init", str(tmp_path)]) == 0
     assert main(["run", "--workdir", str(tmp_path), "--controller", "ACD6", "--cycles", "1", "--save", "19"]) == 0
     assert "records of save mode 19" in capsys.readouterr().out
