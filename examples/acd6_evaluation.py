@@ -95,7 +95,7 @@ def estimates(path: str = "examples/acd6_estimates.png") -> None:
     print(f"wrote {path}")
 
 
-def _long_run(controller: str, cycles: int, names: list[str]):
+def _long_run(controller: str, cycles: int, names: list[str], settings=()):
     """(result, CPU seconds, name -> values sampled every 10 s) of a long run."""
     seen = {name: [] for name in names}
     sessions = []
@@ -112,7 +112,7 @@ def _long_run(controller: str, cycles: int, names: list[str]):
     experiment.Session = capturing
     try:
         start = time.process_time()
-        spec = ExperimentSpec(controller=controller, traj="sin", cycles=cycles, save_mode=5)
+        spec = ExperimentSpec(controller=controller, traj="sin", cycles=cycles, save_mode=5).with_settings(settings)
         result = experiment.run(spec, progress=sample)
         return result, time.process_time() - start, {name: np.array(v) for name, v in seen.items()}
     finally:

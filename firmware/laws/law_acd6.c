@@ -37,11 +37,11 @@ typedef struct {
 } acd6_boxes;
 
 static const acd6_boxes BOXES[2] = {
-    {{0.0f, 20000.0f}, {0.0f, 400.0f}, {0.0f, 10.0f}, {0.0f, 10.0f}, {0.0f, 40.0f}, {0.01f, 1.0f}},
-    {{0.0f, 20000.0f}, {0.0f, 60.0f}, {0.0f, 2.0f}, {0.0f, 4.0f}, {0.0f, 8.0f}, {0.01f, 1.0f}},
+    {{0.0f, 20000.0f}, {0.0f, 400.0f}, {0.0f, 10.0f}, {0.0f, 10.0f}, {0.0f, 40.0f}, {0.04f, 1.0f}},
+    {{0.0f, 20000.0f}, {0.0f, 60.0f}, {0.0f, 2.0f}, {0.0f, 4.0f}, {0.0f, 8.0f}, {0.04f, 1.0f}},
 };
 
-static const box P_BOXES[3] = {{0.5f, 10.0f}, {0.05f, 3.0f}, {0.0f, 3.0f}}; /* p1, p2, p3 [kg m^2] */
+static const box P_BOXES[3] = {{0.5f, 10.0f}, {0.05f, 3.0f}, {0.1f, 3.0f}}; /* p1, p2, p3 [kg m^2] */
 
 /* One link's variables. */
 typedef struct {
