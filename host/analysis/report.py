@@ -1,10 +1,11 @@
 """`rpl report`: the thesis's experiment matrix on the emulator.
 
-Controllers PD, CT, AC, ACS, ACD and CT + LuGre on the sine (0.8 rad, 0.2 Hz,
+Controllers PD, CT, AC, ACS, ACD and CT + LuGre, and every law of the
+firmware's table the seed lacks (ACD6), on the sine (0.8 rad, 0.2 Hz,
 both joints) and on the circle of Section 5.1, Section 5.2's gains and initial
 estimates, six saved cycles each after one unsaved cycle (as in the lab, where
 F12 at a cycle end started saving); and the payload experiment of Figures 3.4
-and 3.8 (PD and ACS on the circle, a payload stepped in at t = 2 s).  Writes
+and 3.8 (PD, ACS, ACD and the new laws on the circle, a payload stepped in at t = 2 s).  Writes
 report.md (the table, and the seed's statements checked against it) and the
 figures into a folder.
 """
@@ -28,6 +29,8 @@ from nsklab.traj.atomic import write_text
 THESIS_CONTROLLERS = ("PD", "CT", "AC", "ACS", "ACD", "CTL")  # the statements of Sections 5.6 and 6.1 name these
 CONTROLLERS = THESIS_CONTROLLERS + tuple(name for name in LAW_FLAGS if name not in THESIS_CONTROLLERS)
 """Every law of the firmware's table: the thesis's five (and CT + LuGre) first, then the emulator's own."""
+NEW_LAWS = CONTROLLERS[len(THESIS_CONTROLLERS) :]
+"""The emulator's own laws (ACD6): beside the thesis's in every experiment, the payload one too."""
 LABELS = SHOWN_AS
 PAYLOAD_KG = 5.0  # assumed: the thesis does not give the payload's mass
 
@@ -43,11 +46,11 @@ class Statement:
 def _runs(cycles: int, progress) -> dict:
     results = {}
     plan = [(c, t, None) for t in ("sin", "circle") for c in CONTROLLERS]
-    plan += [(c, "circle", PAYLOAD_KG) for c in ("PD", "ACS", "ACD")]
+    plan += [(c, "circle", PAYLOAD_KG) for c in ("PD", "ACS", "ACD", *NEW_LAWS)]
     for n, (controller, trajectory, payload) in enumerate(plan):
         kwargs = dict(payload=payload, payload_at=2.0) if payload else {}
         spec = ExperimentSpec(controller=controller, traj=trajectory, cycles=cycles, save_mode=5, warmup_cycles=1,
-                              keep_estimates=controller in ("AC", "ACS", "ACD"), **kwargs)  # fmt: skip
+                              keep_estimates=controller in ("AC", "ACS", "ACD", *NEW_LAWS), **kwargs)  # fmt: skip
         results[(controller, trajectory, payload)] = run(spec)
         progress(n + 1, len(plan), f"{LABELS.get(controller, controller)} on the {trajectory}"
                  + (f" with {payload:g} kg" if payload else ""))  # fmt: skip
@@ -149,7 +152,7 @@ def _figures(results: dict, out: Path) -> list[str]:
     axes[-1].set_xlabel("t [s]")
     save(fig, "estimates_acd_sin.png")
     fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)  # Figures 3.4, 3.8: payload at t = 2 s
-    for c in ("PD", "ACS", "ACD"):
+    for c in ("PD", "ACS", "ACD", *NEW_LAWS):
         rp = results[(c, "circle", PAYLOAD_KG)]
         tp = np.arange(len(rp.errors)) * TS
         for j in (0, 1):
@@ -167,7 +170,8 @@ def report_markdown(results: dict, checks: list[Statement], figures: list[str], 
     lines = [
         "# The thesis's experiments on the emulator",
         "",
-        f"Six controllers, Section 5.2's gains and initial estimates, {cycles} saved cycles after one unsaved cycle, "
+        f"The thesis's six controllers and the emulator's own ({', '.join(NEW_LAWS) or 'none'}), "
+        f"Section 5.2's gains and initial estimates, {cycles} saved cycles after one unsaved cycle, "
         "LuGre plant with Section 5.4's values.  2-norm: sqrt(sum e^2) over the saved cycles (2 ms samples).",
         "",
         "## Sine, 0.8 rad at 0.2 Hz on both joints",
