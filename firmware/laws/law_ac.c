@@ -1,4 +1,5 @@
-/* law_ac.c -- model-based adaptive control (AC, controlflag 4, F4), eq. 3.19:
+/* law_ac.c -- model-based adaptive control (AC, controlflag 4, F4), eq. 3.3
+ * with the update law 3.19:
  *   tau = Y p_hat - Kv s,  p_hat' = -Gamma Y^T s */
 #include "laws.h"
 

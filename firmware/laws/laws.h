@@ -23,8 +23,8 @@ void adaptive_part(servo_state *s); /* eq. 3.31-3.32: gradient adaptation of p, 
 void law_pd(servo_state *s);   /* flag 10, eq. 3.1  */
 void law_acs(servo_state *s);  /* flag 1,  eq. 3.28 (servo.c: 3.30) */
 void law_acd(servo_state *s);  /* flag 2,  eq. 3.35 */
-void law_ct(servo_state *s);   /* flag 3,  eq. 3.8  */
-void law_ac(servo_state *s);   /* flag 4,  eq. 3.19 */
+void law_ct(servo_state *s);   /* flag 3,  eq. 3.22 (servo.c: 3.8) */
+void law_ac(servo_state *s);   /* flag 4,  eq. 3.3, update 3.19 */
 void law_ctl(servo_state *s);  /* flag 8,  CT + LuGre */
 void law_acd6(servo_state *s); /* flag 5,  ACD6: all six LuGre parameters on line */
 
