@@ -40,3 +40,22 @@ def test_rpl_run_list_controllers(capsys):
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].split()[:3] == ["name", "flag", "key"]
     assert [line.split()[:3] for line in lines[1:]] == [[law.name, str(law.flag), law.key] for law in LAWS]
+
+
+@pytest.mark.parametrize("law", LAWS, ids=[law.name for law in LAWS])
+def test_each_laws_key_selects_it_in_the_shell_session(tmp_path, law):
+    from nsklab.host.core.controllers import KEY_F1
+    from nsklab.host.core.runner import Ticks
+    from nsklab.host.lab.pc import LabPC, init_workdir
+
+    init_workdir(tmp_path)
+    session = LabPC(tmp_path, speed=None)
+    said = []
+
+    def program():
+        said.append(session.press(KEY_F1 + law.flag - 1))
+        yield Ticks(1)
+
+    session.runner.run(program(), "keys")
+    assert said == [f"{law.key}: controller {FLAG_NAMES[law.flag]}"]
+    assert session.fw["VF_controlflag"] == law.flag and session.fw["controlflag"] == law.flag
