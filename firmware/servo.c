@@ -5,7 +5,9 @@
  * display, Common_part, LuGre_part, adaptive_part).  One call of
  * servo_control() is one 2 ms interrupt of the TMS320C30: the executive has
  * put the resolver counts into pos1/pos2, the routine leaves D/A counts in
- * u1/u2 and the two real-time plot channels in User1/User2.
+ * u1/u2 and the two real-time plot channels in User1/User2.  The control
+ * laws themselves (the seed's `switch` on controlflag) are in laws/, one
+ * file per law, dispatched through the table of laws/law_table.c.
  *
  * Arithmetic is the seed's, operation for operation: every variable is an
  * IEEE single `float`, and wherever the seed mixes in a double (a double
