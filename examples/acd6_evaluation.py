@@ -5,6 +5,8 @@ python examples/acd6_evaluation.py table      2-norms on the thesis's sine, 6 cy
                                               nominal, scaled and random LuGre plants, and payloads
 python examples/acd6_evaluation.py estimates  examples/acd6_estimates.png: ACD6's twelve estimates
                                               against the plant's values over the 6 cycles
+python examples/acd6_evaluation.py slow       examples/acd6_estimates_slow.png: the same on a 0.1 rad sine,
+                                              |qdot| <= 0.13 rad/s: through the Stribeck region
 python examples/acd6_evaluation.py hour       720 cycles of the 5 s sine (one emulated hour): the
                                               range of every estimate, sampled every 10 s
 
@@ -71,13 +73,14 @@ def table() -> None:
         print(f"| {name} | {_cell(acd)} | {_cell(acd6)} | {ratio[0]:.2f} / {ratio[1]:.2f} |")
 
 
-def estimates(path: str = "examples/acd6_estimates.png") -> None:
+def estimates(path: str = "examples/acd6_estimates.png", amp: float = 0.8) -> None:
+    """ACD6's twelve estimates against the nominal plant's over 6 cycles of the sine of amplitude `amp` [rad]."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    result = run("ACD6", {}, keep_estimates=True)
+    result = run("ACD6", {}, keep_estimates=True, amp=amp)
     t = np.arange(result.ticks_tracked) * experiment.TS
     fig, axes = plt.subplots(6, 2, figsize=(10, 12), sharex=True)
     for j, n in enumerate((1, 2)):
@@ -89,7 +92,7 @@ def estimates(path: str = "examples/acd6_estimates.png") -> None:
     axes[0, 0].legend(loc="lower right", fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
-    fig.suptitle("ACD6 on the thesis's sine, nominal plant: the six LuGre estimates of each link from zero")
+    fig.suptitle(f"ACD6 on the {amp:g} rad, 0.2 Hz sine, nominal plant: the six LuGre estimates of each link from zero")
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     print(f"wrote {path}")
@@ -133,4 +136,9 @@ def hour(cycles: int = 720) -> None:
 
 
 if __name__ == "__main__":
-    {"table": table, "estimates": estimates, "hour": hour}[sys.argv[1] if len(sys.argv) > 1 else "table"]()
+
+    def slow():
+        estimates("examples/acd6_estimates_slow.png", amp=0.1)
+
+    commands = {"table": table, "estimates": estimates, "slow": slow, "hour": hour}
+    commands[sys.argv[1] if len(sys.argv) > 1 else "table"]()
