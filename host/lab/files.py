@@ -85,6 +85,9 @@ UNITS = {
     "VF_p1": "kg m^2", "VF_p2": "kg m^2", "VF_p3": "kg m^2",
     "VF_f1": "N m s/rad", "VF_f2": "N m s/rad", "VF_g1": "N m", "VF_g2": "N m", "t": "s",
 }  # fmt: skip
+UNITS |= {f"VF_{name}{n}": unit for n in (1, 2) for name, unit in (  # ACD6's estimates (save mode 19)
+    ("b0hat", "N m/rad"), ("b1hat", "N m s/rad"), ("b2hat", "N m s/rad"), ("Fchat", "N m"), ("Fshat", "N m"),
+    ("wshat", "rad/s"))}  # fmt: skip
 
 
 def upload_columns(mode: int) -> tuple[str, ...]:

@@ -4,23 +4,24 @@ instance's bits are those of a separate Firmware given the same inputs."""
 import numpy as np
 import pytest
 
-from nsklab.firmware import Firmware
+from nsklab.firmware import LAWS, Firmware
 from nsklab.firmware.batch import FirmwareBatch
 from tests.firmware.lockstep import following_positions, sine_tables
 
 
 def test_each_instance_equals_its_own_firmware():
-    n, ticks = 7, 1500
+    """One instance per law of the table (and one more ACD), each saving in a mode of its own law."""
+    n, ticks = len(LAWS) + 1, 1500
     rng = np.random.default_rng(5)
     batch = FirmwareBatch(n)
     singles = [Firmware() for _ in range(n)]
     tables = sine_tables()
     rows = np.column_stack([tables[k] for k in ("TF_q1", "TF_q2", "TF_dq1", "TF_dq2", "TF_ddq1", "TF_ddq2")])
     batch.load_rows(rows)
-    flags = np.array([10, 2, 1, 3, 4, 8, 2], dtype=float)
+    flags = np.array([law.flag for law in LAWS] + [2], dtype=float)
     kp = rng.uniform(500, 3000, n)
     batch["VF_controlflag"], batch["VF_kp1"], batch["VI_PTS"], batch["Host_Trigger"] = flags, kp, 600, 1.0
-    batch["iSave"] = np.array([5, 0, 6, 7, 1, 17, 18])
+    batch["iSave"] = np.array([law.save_modes[-1] for law in LAWS] + [0])
     for j, fw in enumerate(singles):
         for name in ("TF_q1", "TF_q2", "TF_dq1", "TF_dq2", "TF_ddq1", "TF_ddq2"):
             fw.table(name)[:] = tables[name]
