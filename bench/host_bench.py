@@ -14,9 +14,17 @@ from nsklab.host.lab.pc import run_in_workdir
 
 
 def headless() -> dict[str, float]:
+    from bench.firmware_bench import seed_loop_ns
+
     with tempfile.TemporaryDirectory() as tmp:
-        best = min(run_in_workdir(tmp, ExperimentSpec(controller="ACD", cycles=6)).wall_s for _ in range(3))
-    return {"rpl run: 6-cycle ACD sine, 15 000 ticks [s]": best}
+        results = [run_in_workdir(tmp, ExperimentSpec(controller="ACD", cycles=6)) for _ in range(3)]
+    best = min(results, key=lambda r: r.loop_s)
+    per_tick = best.loop_s / best.ticks
+    return {
+        "rpl run: 6-cycle ACD sine, 15 000 ticks, the tick loop [s]": best.loop_s,
+        "rpl run: loop_s / ticks [us]": per_tick * 1e6,
+        "rpl run: loop_s / ticks [x seed loop]": per_tick * 1e9 / seed_loop_ns(),
+    }
 
 
 def realtime(seconds: float = 60.0) -> dict[str, float]:

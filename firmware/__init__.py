@@ -13,6 +13,7 @@ word addresses and kinds come from the C's own table (firmware/servo_vars.h).
 
 from __future__ import annotations
 
+import glob
 import hashlib
 import importlib.util
 import os
@@ -24,6 +25,7 @@ from nsklab.firmware._common import (
     FirmwareError,
     FirmwareLike,
     InputError,
+    Law,
     NSKLabError,
     Variable,
     address_c_text,
@@ -63,6 +65,8 @@ SAVE_GUARD = int(lib.SERVO_SAVE_GUARD)
 """savedata() runs only while k < SAVE_GUARD (0x7ff0)."""
 BASE_ADDRESS = int(lib.SERVO_BASE_ADDRESS)
 """Word address of the first firmware variable."""
+DISPLAY_MODES = int(lib.SERVO_DISPLAY_MODES)
+"""display()'s modes are 0 .. DISPLAY_MODES - 1 (any other VF_display leaves User1, User2)."""
 
 _KINDS = {0: "f", 1: "i", 2: "u"}
 _STATUS = {lib.SERVO_E_NO_VARIABLE: "no firmware variable at address", lib.SERVO_E_BAD_VALUE: "value not representable"}
@@ -89,7 +93,23 @@ VARIABLES = _read_table()
 """Every host-visible variable, in word-address order."""
 
 _BY_NAME = {v.name: v for v in VARIABLES}
-_N_SCALARS = sum(1 for v in VARIABLES if v.count == 1)
+
+
+def _scalar_runs() -> tuple[tuple[int, int], ...]:
+    """(first byte, end byte) of each run of consecutive scalar words: the
+    seed's scalars before the arrays, the emulator's own laws' after them."""
+    runs: list[list[int]] = []
+    for v in VARIABLES:
+        if v.count != 1:
+            continue
+        if runs and runs[-1][1] == 4 * v.offset:
+            runs[-1][1] += 4
+        else:
+            runs.append([4 * v.offset, 4 * v.offset + 4])
+    return tuple((a, b) for a, b in runs)
+
+
+_SCALAR_RUNS = _scalar_runs()
 _BY_OFFSET = {v.offset: v.name for v in VARIABLES if v.count == 1}
 
 TS = _BY_NAME["Ts"].initial
@@ -116,6 +136,30 @@ SAVE_LAYOUTS = _read_save_layouts()
 """savedata()'s values of each save mode, in order, from the C's own table."""
 
 
+def _read_laws() -> tuple[Law, ...]:
+    laws = []
+    for index in range(lib.servo_law_count()):
+        row = lib.servo_law_at(index)
+        owns = tuple((_BY_OFFSET[row.owns[n].offset], float(row.owns[n].reset)) for n in range(row.n_owns))
+        laws.append(
+            Law(
+                flag=int(row.flag),
+                name=ffi.string(row.name).decode(),
+                key=ffi.string(row.key).decode(),
+                title=ffi.string(row.title).decode(),
+                from_seed=bool(row.from_seed),
+                owns=owns,
+                display_modes=tuple(int(row.display_modes[n]) for n in range(row.n_display_modes)),
+                save_modes=tuple(int(row.save_modes[n]) for n in range(row.n_save_modes)),
+            )
+        )
+    return tuple(laws)
+
+
+LAWS = _read_laws()
+"""The control laws, from the C's own table (firmware/laws/law_table.c), in its order."""
+
+
 def _check(status: int, address: int) -> None:
     """The one place a C status code becomes a Python exception."""
     if status == lib.SERVO_OK:
@@ -131,7 +175,8 @@ def build_info() -> dict:
 
     here = os.path.dirname(os.path.abspath(__file__))
     digest = hashlib.sha256()
-    for name in ("servo.c", "servo.h", "servo_vars.h"):
+    laws = sorted(os.path.relpath(p, here) for p in glob.glob(os.path.join(here, "laws", "*.[ch]")))
+    for name in ("servo.c", "servo.h", "servo_vars.h", *laws):
         path = os.path.join(here, name)
         if os.path.exists(path):
             with open(path, "rb") as f:
@@ -282,9 +327,12 @@ class Firmware:
         return bytes(ffi.buffer(self._state))
 
     def scalar_bytes(self) -> bytes:
-        """The scalar words of :meth:`snapshot` (everything before the first
-        array): cheap enough to compare after every tick."""
-        return bytes(ffi.buffer(self._state, 4 * _N_SCALARS))
+        """The scalar words of :meth:`snapshot`, in address order (the arrays
+        left out): cheap enough to compare after every tick."""
+        if len(_SCALAR_RUNS) == 1:
+            return bytes(ffi.buffer(self._state, _SCALAR_RUNS[0][1]))
+        buffer = ffi.buffer(self._state)
+        return b"".join(buffer[a:b] for a, b in _SCALAR_RUNS)
 
     def restore(self, data: bytes) -> None:
         """Load a :meth:`snapshot` (of this or the reference implementation)."""
@@ -303,12 +351,15 @@ __all__ = [
     "AddressError",
     "BASE_ADDRESS",
     "C2R",
+    "DISPLAY_MODES",
     "Firmware",
     "FirmwareError",
     "LINK_LENGTHS",
     "InputError",
     "NSKLabError",
     "FirmwareLike",
+    "LAWS",
+    "Law",
     "OUTPUT_WORDS",
     "PTS",
     "SAVE_GUARD",

@@ -22,6 +22,7 @@ import numpy as np
 from nsklab.firmware._common import (
     AddressError,
     InputError,
+    Law,
     Variable,
     address_c_text,
     checked_count,
@@ -37,21 +38,22 @@ SAVE_GUARD = 0x7FF0
 BASE_ADDRESS = 0x00030000  # word address of the first variable
 USER_DATA_WORDS = 8
 
-# The seed's VVFF_ defaults (restored by controlflag 99), as the seed writes them.
-VVFF = {
-    "VF_lamap2": 15.0, "VF_lamai2": 0.01, "VF_Fv2": 25.0,
-    "VF_beta32": 0, "VF_beta02": 0, "VF_beta12": 0,
-    "VF_gamma02": 5.0, "VF_gamma12": 5.0, "VF_gamma32": 5.0,
-    "VF_z02": 0.0, "VF_z12": 0.0,
-    "VF_lamap1": 15.0, "VF_lamai1": 0.01, "VF_Fv1": 100.0,
-    "VF_beta31": 0, "VF_beta01": 0, "VF_beta11": 0,
-    "VF_gamma01": 5.0, "VF_gamma11": 5.0, "VF_gamma31": 5.0,
-    "VF_z01": 0.0, "VF_z11": 0.0,
-    "VF_p1": 1.7, "VF_p2": 0.5, "VF_p3": 0.5,
-    "VF_f1": 0.0, "VF_f2": 0.0, "VF_g1": 0.0, "VF_g2": 0.0,
-    "VF_gAmmap1": 1.0, "VF_gAmmap2": 0.2, "VF_gAmmap3": 0.2,
-    "VF_gAmmaf1": 1, "VF_gAmmaf2": 1, "VF_gAmmag1": 1, "VF_gAmmag2": 1,
-}  # fmt: skip
+# ACD6's variables of link n (after the arrays: no word of the seed's map moves);
+# the initial values are ACD6_WS0 and the ACD6_G* gains of servo.h.
+_ACD6_LAYOUT = """f VF_b0hat{n} 0
+f VF_b1hat{n} 0
+f VF_b2hat{n} 0
+f VF_Fchat{n} 0
+f VF_Fshat{n} 0
+f VF_wshat{n} 0.5
+f VF_what{n} 0
+f VF_fhat{n} 0
+f VF_gb0{n} 1e8
+f VF_gb1{n} 100.0
+f VF_gb2{n} 50.0
+f VF_gFc{n} 100.0
+f VF_gFs{n} 100.0
+f VF_gws{n} 2.0"""
 
 # The word layout: kind, name, count or initial value, in address order.
 # Executive variables first, then servo.c's scalars in declaration order, the
@@ -223,6 +225,8 @@ f TF_dq2 [{PTS}]
 f TF_ddq1 [{PTS}]
 f TF_ddq2 [{PTS}]
 f TF_output [{OUTPUT_WORDS}]
+{_ACD6_LAYOUT.format(n=1)}
+{_ACD6_LAYOUT.format(n=2)}
 """
 
 
@@ -245,14 +249,15 @@ _WORDS = VARIABLES[-1].offset + VARIABLES[-1].count
 _SCALARS = [v for v in VARIABLES if v.count == 1]
 _ARRAYS = [v for v in VARIABLES if v.count != 1]
 _N_SCALARS = len(_SCALARS)
-assert all(v.offset == n for n, v in enumerate(_SCALARS)), "scalars come first"
-assert all(a.offset + a.count == b.offset for a, b in zip(_ARRAYS, _ARRAYS[1:]))
+assert all(a.offset + a.count == b.offset for a, b in zip(VARIABLES, VARIABLES[1:])), "no gaps"
+# scalar_bytes() packs the scalars in address order: the seed's (before the
+# arrays), then those appended after them for the emulator's own laws.
 _F_NAMES = [v.name for v in _SCALARS if v.kind == "f"]
 _I_NAMES = [v.name for v in _SCALARS if v.kind == "i"]
 _U_NAMES = [v.name for v in _SCALARS if v.kind == "u"]
-_F_OFFSETS = np.array([v.offset for v in _SCALARS if v.kind == "f"])
-_I_OFFSETS = np.array([v.offset for v in _SCALARS if v.kind == "i"])
-_U_OFFSETS = np.array([v.offset for v in _SCALARS if v.kind == "u"])
+_F_OFFSETS = np.array([n for n, v in enumerate(_SCALARS) if v.kind == "f"])
+_I_OFFSETS = np.array([n for n, v in enumerate(_SCALARS) if v.kind == "i"])
+_U_OFFSETS = np.array([n for n, v in enumerate(_SCALARS) if v.kind == "u"])
 
 
 def _wrap32(n: int) -> int:
@@ -356,9 +361,10 @@ class ReferenceFirmware:
             self._stop(F(s.pos1), F(s.pos2))
         elif cf == 97:  # zero
             self._stop(F(0), F(0))
-        elif cf == 99:
-            for name, value in VVFF.items():
-                setattr(s, name, F(value))
+        elif cf == 99:  # every variable a law owns back to its default
+            for law in LAWS:
+                for name, value in law.owns:
+                    setattr(s, name, F(value))
             s.VF_controlflag = F(0)
         elif cf == 7:
             self._home()
@@ -472,52 +478,10 @@ class ReferenceFirmware:
         s.s2 = F(math.sin(float(s.qq2 * s.c2r)))
         s.tmp2 = F(100.0)
 
-        cf = s.controlflag
-        if cf == 10:  # PD
-            s.tau1 = -(s.kp1 * s.err1 + s.kd1 * s.derr1)
-            s.tau2 = -(s.kp2 * s.err2 + s.kd2 * s.derr2)
-        elif cf == 1:  # ACS
-            self._common()
-            self._adapt()
-            s.tau1 = (s.Yp11 * s.VF_p1 + s.Yp12 * s.VF_p2 + s.Yp13 * s.VF_p3) - s.VF_Fv1 * s.rate_fv * s.ev1
-            if s.dq1r > 0:
-                s.tau1 = s.tau1 + (s.VF_f1 * s.dq1r + s.VF_g1)
-            else:
-                s.tau1 = s.tau1 + (s.VF_f1 * s.dq1r - s.VF_g1)
-            s.tau2 = (s.Yp22 * s.VF_p2 + s.Yp23 * s.VF_p3) - s.VF_Fv2 * s.rate_fv * s.ev2
-            if s.dq2r > 0:
-                s.tau2 = s.tau2 + (s.VF_f2 * s.dq2r + s.VF_g2)
-            else:
-                s.tau2 = s.tau2 + (s.VF_f2 * s.dq2r - s.VF_g2)
-        elif cf == 4:  # AC
-            self._common()
-            self._adapt()
-            s.tau1 = (s.Yp11 * s.VF_p1 + s.Yp12 * s.VF_p2 + s.Yp13 * s.VF_p3) - s.VF_Fv1 * s.rate_fv * s.ev1
-            s.tau2 = (s.Yp22 * s.VF_p2 + s.Yp23 * s.VF_p3) - s.VF_Fv2 * s.rate_fv * s.ev2
-        elif cf == 2:  # ACD
-            self._common()
-            self._lugre()
-            self._adapt()
-            s.tau1 = (s.Yp11 * s.VF_p1 + s.Yp12 * s.VF_p2 + s.Yp13 * s.VF_p3) - s.VF_Fv1 * s.rate_fv * s.ev1
-            s.tau1 = s.tau1 + s.VF_beta31 * s.dq1 + s.VF_beta01 * s.VF_z01 - s.varphi1 * s.VF_beta11 * s.VF_z11
-            s.tau2 = (s.Yp22 * s.VF_p2 + s.Yp23 * s.VF_p3) - s.VF_Fv2 * s.rate_fv * s.ev2
-            s.tau2 = s.tau2 + s.VF_beta32 * s.dq2 + s.VF_beta02 * s.VF_z02 - s.varphi2 * s.VF_beta12 * s.VF_z12
-        elif cf == 8:  # CT + LuGre
-            self._common()
-            self._lugre()
-            s.tau2 = (
-                s.Yp22 * s.p2 + s.Yp23 * s.p3 - s.VF_Fv2 * s.ev2 + s.VF_beta32 * s.dq2
-                + s.VF_beta02 * s.VF_z02 - s.varphi2 * s.VF_beta12 * s.VF_z12
-            )  # fmt: skip
-            s.tau1 = (
-                s.ddq1r * s.p1 + s.ddq2r * s.p2 + s.Yp13 * s.p3 - s.VF_Fv1 * s.ev1
-                + s.VF_beta31 * s.dq1 + s.VF_beta01 * s.VF_z01 - s.varphi1 * s.VF_beta11 * s.VF_z11
-            )  # fmt: skip
-        elif cf == 3:  # CT
-            self._common()
-            s.tau2 = s.Yp22 * s.p2 + s.Yp23 * s.p3 - s.VF_Fv2 * s.ev2
-            s.tau1 = s.ddq1r * s.p1 + s.ddq2r * s.p2 + s.Yp13 * s.p3 - s.VF_Fv1 * s.ev1
-        else:
+        torque = _TORQUES.get(s.controlflag)
+        if torque is not None:
+            torque(s)
+        else:  # a flag no law has: zero torque
             s.tau1 = F(0.0)
             s.tau2 = F(0.0)
 
@@ -555,67 +519,6 @@ class ReferenceFirmware:
             s.i = -1
         else:
             s.i = _wrap32(s.VI_PTS + 10)
-
-    def _common(self) -> None:
-        """Common_part()."""
-        s = self._s
-        s.dq1r = s.dq1d - s.rate_fv * (s.VF_lamap1 * s.err1 + s.VF_lamai1 * s.serr1)
-        s.dq2r = s.dq2d - s.rate_fv * (s.VF_lamap2 * s.err2 + s.VF_lamai2 * s.serr2)
-        s.ddq1r = s.ddq1d - s.rate_fv * (s.VF_lamap1 * s.derr1 + s.VF_lamai1 * s.err1)
-        s.ddq2r = s.ddq2d - s.rate_fv * (s.VF_lamap2 * s.derr2 + s.VF_lamai2 * s.err2)
-        s.ev1 = s.dq1 - s.dq1r
-        s.ev2 = s.dq2 - s.dq2r
-        # 2.0 is a double literal: c2*(2.0*ddq1r+ddq2r) is double, the rest float
-        float_part = (s.dq2 * s.dq1r + (s.dq1 + s.dq2) * s.dq2r) * s.s2
-        s.Yp13 = F(float(s.c2) * (2.0 * float(s.ddq1r) + float(s.ddq2r)) - float(float_part))
-        s.Yp11 = s.ddq1r
-        s.Yp12 = s.ddq2r
-        s.Yp21 = F(0)
-        s.Yp22 = s.ddq1r + s.ddq2r
-        s.Yp23 = s.c2 * s.ddq1r + s.s2 * s.dq1 * s.dq1r
-
-    def _lugre(self) -> None:
-        """LuGre_part()."""
-        s = self._s
-        g1 = float(s.Fc1) + float(s.Fs1 - s.Fc1) * math.exp(float(-s.dq1 * s.dq1 * s.inv_vs1))
-        s.varphi1 = F(abs(float(s.dq1)) / g1) if g1 != 0.0 else _float_div(abs(float(s.dq1)), g1)
-        s.VF_z01 = s.VF_z01 + (s.dq1 - s.varphi1 * s.VF_z01 - s.ev1) * s.Ts
-        s.VF_z11 = s.VF_z11 + (s.dq1 - s.varphi1 * (s.VF_z11 - s.ev1)) * s.Ts
-        s.VF_beta01 = s.VF_beta01 - (s.VF_gamma01 * s.ev1 * s.VF_z01) * s.Ts
-        s.VF_beta11 = s.VF_beta11 + (s.VF_gamma11 * s.ev1 * s.varphi1 * s.VF_z11) * s.Ts
-        s.VF_beta31 = s.VF_beta31 - (s.VF_gamma31 * s.ev1 * s.dq1r) * s.Ts
-
-        g2 = float(s.Fc2) + float(s.Fs2 - s.Fc2) * math.exp(float(-s.dq2 * s.dq2 * s.inv_vs2))
-        s.varphi2 = F(abs(float(s.dq2)) / g2) if g2 != 0.0 else _float_div(abs(float(s.dq2)), g2)
-        s.VF_z02 = s.VF_z02 + (s.dq2 - s.varphi2 * s.VF_z02 - s.ev2) * s.Ts
-        s.VF_z12 = s.VF_z12 + (s.dq2 - s.varphi2 * (s.VF_z12 - s.ev2)) * s.Ts
-        s.VF_beta02 = s.VF_beta02 - (s.VF_gamma02 * s.ev2 * s.VF_z02) * s.Ts
-        s.VF_beta12 = s.VF_beta12 + (s.VF_gamma12 * s.ev2 * s.varphi2 * s.VF_z12) * s.Ts
-        s.VF_beta32 = s.VF_beta32 - (s.VF_gamma32 * s.ev2 * s.dq2r) * s.Ts
-
-    def _adapt(self) -> None:
-        """adaptive_part()."""
-        s = self._s
-        s.tmp3 = s.VF_gAmmap1 * s.Yp11 * s.ev1 * s.Ts
-        s.VF_p1 = s.VF_p1 - s.tmp3
-        s.tmp3 = s.VF_gAmmap2 * (s.Yp12 * s.ev1 + s.Yp22 * s.ev2) * s.Ts
-        s.VF_p2 = s.VF_p2 - s.tmp3
-        s.tmp3 = s.VF_gAmmap3 * (s.Yp13 * s.ev1 + s.Yp23 * s.ev2) * s.Ts
-        s.VF_p3 = s.VF_p3 - s.tmp3
-        s.tmp3 = s.VF_gAmmaf1 * s.dq1r * s.ev1 * s.Ts
-        s.VF_f1 = s.VF_f1 - s.tmp3
-        s.tmp3 = s.VF_gAmmaf2 * s.dq2r * s.ev2 * s.Ts
-        s.VF_f2 = s.VF_f2 - s.tmp3
-        if s.dq1r > 0:
-            s.tmp3 = s.VF_gAmmag1 * s.ev1 * s.Ts
-        else:
-            s.tmp3 = -s.VF_gAmmag1 * s.ev1 * s.Ts
-        s.VF_g1 = s.VF_g1 - s.tmp3
-        if s.dq2r > 0:
-            s.tmp3 = s.VF_gAmmag2 * s.ev2 * s.Ts
-        else:
-            s.tmp3 = -s.VF_gAmmag2 * s.ev2 * s.Ts
-        s.VF_g2 = s.VF_g2 - s.tmp3
 
     def _savedata(self) -> None:
         """savedata(): the values of save mode iSave appended at k."""
@@ -707,8 +610,8 @@ class ReferenceFirmware:
             setattr(self._s, var.name, F(x) if var.kind == "f" else x)
 
     def scalar_bytes(self) -> bytes:
-        """The scalar words of :meth:`snapshot` (everything before the first
-        array): cheap enough to compare after every tick."""
+        """The scalar words of :meth:`snapshot`, in address order (the arrays
+        left out): cheap enough to compare after every tick."""
         s = self._s
         words = np.empty(_N_SCALARS, dtype=np.uint32)
         words.view(np.float32)[_F_OFFSETS] = [getattr(s, n) for n in _F_NAMES]
@@ -719,8 +622,8 @@ class ReferenceFirmware:
     def snapshot(self) -> bytes:
         """The whole state as bytes, in the same word layout as the C's."""
         s = self._s
-        parts = [np.frombuffer(self.scalar_bytes(), dtype="<u4")]
-        parts += [getattr(s, var.name).view(np.uint32) for var in _ARRAYS]
+        scalars = iter(np.frombuffer(self.scalar_bytes(), dtype="<u4"))
+        parts = [getattr(s, var.name).view(np.uint32) if var.count != 1 else [next(scalars)] for var in VARIABLES]
         return np.concatenate(parts).astype("<u4").tobytes()
 
     def restore(self, data: bytes) -> None:
@@ -742,6 +645,67 @@ class ReferenceFirmware:
     @property
     def faults(self) -> int:
         return int(self._s.VI_faults)
+
+
+def common_part(s) -> None:
+    """Common_part(): eq. 3.18 and the regressor Y, eq. 3.12."""
+    s.dq1r = s.dq1d - s.rate_fv * (s.VF_lamap1 * s.err1 + s.VF_lamai1 * s.serr1)
+    s.dq2r = s.dq2d - s.rate_fv * (s.VF_lamap2 * s.err2 + s.VF_lamai2 * s.serr2)
+    s.ddq1r = s.ddq1d - s.rate_fv * (s.VF_lamap1 * s.derr1 + s.VF_lamai1 * s.err1)
+    s.ddq2r = s.ddq2d - s.rate_fv * (s.VF_lamap2 * s.derr2 + s.VF_lamai2 * s.err2)
+    s.ev1 = s.dq1 - s.dq1r
+    s.ev2 = s.dq2 - s.dq2r
+    # 2.0 is a double literal: c2*(2.0*ddq1r+ddq2r) is double, the rest float
+    float_part = (s.dq2 * s.dq1r + (s.dq1 + s.dq2) * s.dq2r) * s.s2
+    s.Yp13 = F(float(s.c2) * (2.0 * float(s.ddq1r) + float(s.ddq2r)) - float(float_part))
+    s.Yp11 = s.ddq1r
+    s.Yp12 = s.ddq2r
+    s.Yp21 = F(0)
+    s.Yp22 = s.ddq1r + s.ddq2r
+    s.Yp23 = s.c2 * s.ddq1r + s.s2 * s.dq1 * s.dq1r
+
+
+def lugre_part(s) -> None:
+    """LuGre_part(): eq. 3.36-3.37, the dual observer and beta adaptation."""
+    g1 = float(s.Fc1) + float(s.Fs1 - s.Fc1) * math.exp(float(-s.dq1 * s.dq1 * s.inv_vs1))
+    s.varphi1 = F(abs(float(s.dq1)) / g1) if g1 != 0.0 else _float_div(abs(float(s.dq1)), g1)
+    s.VF_z01 = s.VF_z01 + (s.dq1 - s.varphi1 * s.VF_z01 - s.ev1) * s.Ts
+    s.VF_z11 = s.VF_z11 + (s.dq1 - s.varphi1 * (s.VF_z11 - s.ev1)) * s.Ts
+    s.VF_beta01 = s.VF_beta01 - (s.VF_gamma01 * s.ev1 * s.VF_z01) * s.Ts
+    s.VF_beta11 = s.VF_beta11 + (s.VF_gamma11 * s.ev1 * s.varphi1 * s.VF_z11) * s.Ts
+    s.VF_beta31 = s.VF_beta31 - (s.VF_gamma31 * s.ev1 * s.dq1r) * s.Ts
+
+    g2 = float(s.Fc2) + float(s.Fs2 - s.Fc2) * math.exp(float(-s.dq2 * s.dq2 * s.inv_vs2))
+    s.varphi2 = F(abs(float(s.dq2)) / g2) if g2 != 0.0 else _float_div(abs(float(s.dq2)), g2)
+    s.VF_z02 = s.VF_z02 + (s.dq2 - s.varphi2 * s.VF_z02 - s.ev2) * s.Ts
+    s.VF_z12 = s.VF_z12 + (s.dq2 - s.varphi2 * (s.VF_z12 - s.ev2)) * s.Ts
+    s.VF_beta02 = s.VF_beta02 - (s.VF_gamma02 * s.ev2 * s.VF_z02) * s.Ts
+    s.VF_beta12 = s.VF_beta12 + (s.VF_gamma12 * s.ev2 * s.varphi2 * s.VF_z12) * s.Ts
+    s.VF_beta32 = s.VF_beta32 - (s.VF_gamma32 * s.ev2 * s.dq2r) * s.Ts
+
+
+def adaptive_part(s) -> None:
+    """adaptive_part(): eq. 3.31-3.32, gradient adaptation of p, f, g."""
+    s.tmp3 = s.VF_gAmmap1 * s.Yp11 * s.ev1 * s.Ts
+    s.VF_p1 = s.VF_p1 - s.tmp3
+    s.tmp3 = s.VF_gAmmap2 * (s.Yp12 * s.ev1 + s.Yp22 * s.ev2) * s.Ts
+    s.VF_p2 = s.VF_p2 - s.tmp3
+    s.tmp3 = s.VF_gAmmap3 * (s.Yp13 * s.ev1 + s.Yp23 * s.ev2) * s.Ts
+    s.VF_p3 = s.VF_p3 - s.tmp3
+    s.tmp3 = s.VF_gAmmaf1 * s.dq1r * s.ev1 * s.Ts
+    s.VF_f1 = s.VF_f1 - s.tmp3
+    s.tmp3 = s.VF_gAmmaf2 * s.dq2r * s.ev2 * s.Ts
+    s.VF_f2 = s.VF_f2 - s.tmp3
+    if s.dq1r > 0:
+        s.tmp3 = s.VF_gAmmag1 * s.ev1 * s.Ts
+    else:
+        s.tmp3 = -s.VF_gAmmag1 * s.ev1 * s.Ts
+    s.VF_g1 = s.VF_g1 - s.tmp3
+    if s.dq2r > 0:
+        s.tmp3 = s.VF_gAmmag2 * s.ev2 * s.Ts
+    else:
+        s.tmp3 = -s.VF_gAmmag2 * s.ev2 * s.Ts
+    s.VF_g2 = s.VF_g2 - s.tmp3
 
 
 def _float_div(num: float, den: float):
@@ -774,9 +738,14 @@ SAVE_LAYOUTS = {
     16: ("VF_p2", "VF_p3"),
     17: ("VF_z01", "VF_z11"),
     18: ("VF_z02", "VF_z12"),
+    19: ("VF_b0hat1", "VF_b1hat1", "VF_b2hat1", "VF_Fchat1", "VF_Fshat1", "VF_wshat1",
+         "VF_b0hat2", "VF_b1hat2", "VF_b2hat2", "VF_Fchat2", "VF_Fshat2", "VF_wshat2"),  # ACD6
 }  # fmt: skip
 
-# display(): the channels of display modes 2-19 (0 and 1 compute theirs).
+DISPLAY_MODES = 24
+"""display()'s modes 0 .. DISPLAY_MODES - 1."""
+
+# display(): the channels of display modes 2-23 (0 and 1 compute theirs).
 DISPLAY_CHANNELS = {
     2: ("VF_z02", "VF_z12"), 3: ("VF_z01", "VF_z11"),
     4: ("VF_beta02", "VF_beta12"), 5: ("VF_beta02", "VF_beta32"),
@@ -786,7 +755,195 @@ DISPLAY_CHANNELS = {
     13: ("VF_f1", "VF_f2"), 14: ("VF_g1", "VF_g2"),
     15: ("VF_f1", "VF_g1"), 16: ("VF_f2", "VF_g2"),
     17: ("q1d", "q2d"), 18: ("dq1d", "dq2d"), 19: ("ddq1d", "ddq2d"),
+    20: ("VF_Fchat1", "VF_Fshat1"), 21: ("VF_Fchat2", "VF_Fshat2"),  # ACD6
+    22: ("VF_fhat1", "VF_fhat2"), 23: ("VF_b0hat1", "VF_b0hat2"),
 }  # fmt: skip
+
+
+# -- the control laws: one function per law, and the table ---------------------
+# Written from the seed's control() branches; each leaves tau1, tau2 [N m].
+
+
+def law_pd(s) -> None:
+    """PD, eq. 3.1: tau = -(Kp e + Kd edot)."""
+    s.tau1 = -(s.kp1 * s.err1 + s.kd1 * s.derr1)
+    s.tau2 = -(s.kp2 * s.err2 + s.kd2 * s.derr2)
+
+
+def law_acs(s) -> None:
+    """ACS, eq. 3.28: tau = Y p_hat - Kv s + f_hat qdot_r + g_hat sgn(qdot_r)."""
+    common_part(s)
+    adaptive_part(s)
+    s.tau1 = (s.Yp11 * s.VF_p1 + s.Yp12 * s.VF_p2 + s.Yp13 * s.VF_p3) - s.VF_Fv1 * s.rate_fv * s.ev1
+    if s.dq1r > 0:
+        s.tau1 = s.tau1 + (s.VF_f1 * s.dq1r + s.VF_g1)
+    else:
+        s.tau1 = s.tau1 + (s.VF_f1 * s.dq1r - s.VF_g1)
+    s.tau2 = (s.Yp22 * s.VF_p2 + s.Yp23 * s.VF_p3) - s.VF_Fv2 * s.rate_fv * s.ev2
+    if s.dq2r > 0:
+        s.tau2 = s.tau2 + (s.VF_f2 * s.dq2r + s.VF_g2)
+    else:
+        s.tau2 = s.tau2 + (s.VF_f2 * s.dq2r - s.VF_g2)
+
+
+def law_ac(s) -> None:
+    """AC, eq. 3.19: tau = Y p_hat - Kv s."""
+    common_part(s)
+    adaptive_part(s)
+    s.tau1 = (s.Yp11 * s.VF_p1 + s.Yp12 * s.VF_p2 + s.Yp13 * s.VF_p3) - s.VF_Fv1 * s.rate_fv * s.ev1
+    s.tau2 = (s.Yp22 * s.VF_p2 + s.Yp23 * s.VF_p3) - s.VF_Fv2 * s.rate_fv * s.ev2
+
+
+def law_acd(s) -> None:
+    """ACD, eq. 3.35: AC + beta3 qdot + beta0 z0_hat - varphi beta1 z1_hat."""
+    common_part(s)
+    lugre_part(s)
+    adaptive_part(s)
+    s.tau1 = (s.Yp11 * s.VF_p1 + s.Yp12 * s.VF_p2 + s.Yp13 * s.VF_p3) - s.VF_Fv1 * s.rate_fv * s.ev1
+    s.tau1 = s.tau1 + s.VF_beta31 * s.dq1 + s.VF_beta01 * s.VF_z01 - s.varphi1 * s.VF_beta11 * s.VF_z11
+    s.tau2 = (s.Yp22 * s.VF_p2 + s.Yp23 * s.VF_p3) - s.VF_Fv2 * s.rate_fv * s.ev2
+    s.tau2 = s.tau2 + s.VF_beta32 * s.dq2 + s.VF_beta02 * s.VF_z02 - s.varphi2 * s.VF_beta12 * s.VF_z12
+
+
+def law_ctl(s) -> None:
+    """CT + LuGre: nominal p1..p3 and ACD's friction compensation."""
+    common_part(s)
+    lugre_part(s)
+    s.tau2 = (
+        s.Yp22 * s.p2 + s.Yp23 * s.p3 - s.VF_Fv2 * s.ev2 + s.VF_beta32 * s.dq2
+        + s.VF_beta02 * s.VF_z02 - s.varphi2 * s.VF_beta12 * s.VF_z12
+    )  # fmt: skip
+    s.tau1 = (
+        s.ddq1r * s.p1 + s.ddq2r * s.p2 + s.Yp13 * s.p3 - s.VF_Fv1 * s.ev1
+        + s.VF_beta31 * s.dq1 + s.VF_beta01 * s.VF_z01 - s.varphi1 * s.VF_beta11 * s.VF_z11
+    )  # fmt: skip
+
+
+def law_ct(s) -> None:
+    """CT, eq. 3.8 as the seed codes it: tau = Y(nominal p) - Kv s."""
+    common_part(s)
+    s.tau2 = s.Yp22 * s.p2 + s.Yp23 * s.p3 - s.VF_Fv2 * s.ev2
+    s.tau1 = s.ddq1r * s.p1 + s.ddq2r * s.p2 + s.Yp13 * s.p3 - s.VF_Fv1 * s.ev1
+
+
+# ACD6's projection boxes (lo, hi) of link 1 and 2, and of p1, p2, p3 (law_acd6.c).
+ACD6_BOXES = (
+    {"b0": (0.0, 20000.0), "b1": (0.0, 400.0), "b2": (0.0, 10.0),
+     "fc": (0.0, 10.0), "fs": (0.0, 40.0), "ws": (0.04, 1.0)},
+    {"b0": (0.0, 20000.0), "b1": (0.0, 60.0), "b2": (0.0, 2.0),
+     "fc": (0.0, 4.0), "fs": (0.0, 8.0), "ws": (0.04, 1.0)},
+)  # fmt: skip
+ACD6_BOXES = tuple({k: (F(lo), F(hi)) for k, (lo, hi) in b.items()} for b in ACD6_BOXES)
+ACD6_P_BOXES = ((F(0.5), F(10.0)), (F(0.05), F(3.0)), (F(0.1), F(3.0)))
+_G_MIN = F(0.01)
+
+
+def _project(x, box):
+    """min(max(x, lo), hi) as the C writes it (NaN passes)."""
+    lo, hi = box
+    x = hi if x > hi else x
+    return lo if x < lo else x
+
+
+def _acd6_link(s, n: int, v, ev) -> None:
+    """ACD6's observer, update laws and projection of link n (eq. A6.2-A6.11)."""
+    box = ACD6_BOXES[n - 1]
+    b0, b1, b2 = getattr(s, f"VF_b0hat{n}"), getattr(s, f"VF_b1hat{n}"), getattr(s, f"VF_b2hat{n}")
+    fc, fs, ws = getattr(s, f"VF_Fchat{n}"), getattr(s, f"VF_Fshat{n}"), getattr(s, f"VF_wshat{n}")
+    sv = F(1.0) if v > 0 else F(-1.0) if v < 0 else F(0.0)
+    av = -v if v < 0 else v
+    r = v / ws
+    E = F(math.exp(float(-r * r)))  # double exp of a float product
+    g = fc + (fs - fc) * E
+    gm = _G_MIN if g < _G_MIN else g
+    wss = g * sv
+    a = b0 * av / gm
+    decay = F(math.exp(float(-a * s.Ts)))  # double exp of a float product
+    wold = getattr(s, f"VF_what{n}")
+    w = wold + (wss - wold) * (F(1.0) - decay)
+    zdot = v - av * w / gm
+    phi_b0 = (wss - wold) * decay * s.Ts * av / gm
+    phi_fc = (F(1.0) - E) * sv
+    phi_fs = E * sv
+    ws3 = ws * ws * ws
+    phi_ws = (fs - fc) * E * (F(2.0) * v * v / ws3) * sv
+    Ts = s.Ts
+    b0 = _project(b0 - getattr(s, f"VF_gb0{n}") * phi_b0 * ev * Ts, box["b0"])
+    b1 = _project(b1 - getattr(s, f"VF_gb1{n}") * zdot * ev * Ts, box["b1"])
+    b2 = _project(b2 - getattr(s, f"VF_gb2{n}") * v * ev * Ts, box["b2"])
+    fc_new = _project(fc - getattr(s, f"VF_gFc{n}") * phi_fc * ev * Ts, box["fc"])
+    fs_new = _project(fs - getattr(s, f"VF_gFs{n}") * phi_fs * ev * Ts, box["fs"])
+    ws = _project(ws - getattr(s, f"VF_gws{n}") * phi_ws * ev * Ts, box["ws"])
+    setattr(s, f"VF_what{n}", w)
+    setattr(s, f"VF_b0hat{n}", b0)
+    setattr(s, f"VF_b1hat{n}", b1)
+    setattr(s, f"VF_b2hat{n}", b2)
+    setattr(s, f"VF_Fchat{n}", fc_new)
+    setattr(s, f"VF_Fshat{n}", fs_new)
+    setattr(s, f"VF_wshat{n}", ws)
+    setattr(s, f"VF_fhat{n}", w + b1 * zdot + b2 * v)
+
+
+def law_acd6(s) -> None:
+    """ACD6, eq. A6.1: tau = Y p_hat - Kv s + F_hat, all six LuGre parameters
+    of each link estimated on line, every estimate projected into its box."""
+    common_part(s)
+    adaptive_part(s)
+    s.VF_p1 = _project(s.VF_p1, ACD6_P_BOXES[0])
+    s.VF_p2 = _project(s.VF_p2, ACD6_P_BOXES[1])
+    s.VF_p3 = _project(s.VF_p3, ACD6_P_BOXES[2])
+    _acd6_link(s, 1, s.dq1, s.ev1)
+    _acd6_link(s, 2, s.dq2, s.ev2)
+    s.tau1 = (s.Yp11 * s.VF_p1 + s.Yp12 * s.VF_p2 + s.Yp13 * s.VF_p3) - s.VF_Fv1 * s.rate_fv * s.ev1
+    s.tau1 = s.tau1 + s.VF_fhat1
+    s.tau2 = (s.Yp22 * s.VF_p2 + s.Yp23 * s.VF_p3) - s.VF_Fv2 * s.rate_fv * s.ev2
+    s.tau2 = s.tau2 + s.VF_fhat2
+
+
+# The variables each law owns and the seed's VVFF_ defaults controlflag 99 restores.
+def _sliding(n):
+    return ((f"VF_lamap{n}", 15.0), (f"VF_lamai{n}", 0.01), (f"VF_Fv{n}", {1: 100.0, 2: 25.0}[n]))
+
+
+_P_HAT = (("VF_p1", 1.7), ("VF_p2", 0.5), ("VF_p3", 0.5),
+          ("VF_gAmmap1", 1.0), ("VF_gAmmap2", 0.2), ("VF_gAmmap3", 0.2))  # fmt: skip
+_FG_HAT = (("VF_f1", 0.0), ("VF_f2", 0.0), ("VF_g1", 0.0), ("VF_g2", 0.0),
+           ("VF_gAmmaf1", 1), ("VF_gAmmaf2", 1), ("VF_gAmmag1", 1), ("VF_gAmmag2", 1))  # fmt: skip
+
+
+def _lugre(n):
+    return ((f"VF_beta0{n}", 0), (f"VF_beta1{n}", 0), (f"VF_beta3{n}", 0),
+            (f"VF_gamma0{n}", 5.0), (f"VF_gamma1{n}", 5.0), (f"VF_gamma3{n}", 5.0),
+            (f"VF_z0{n}", 0.0), (f"VF_z1{n}", 0.0))  # fmt: skip
+
+
+def _acd6(n):
+    return ((f"VF_b0hat{n}", 0), (f"VF_b1hat{n}", 0), (f"VF_b2hat{n}", 0), (f"VF_Fchat{n}", 0),
+            (f"VF_Fshat{n}", 0), (f"VF_wshat{n}", 0.5), (f"VF_what{n}", 0), (f"VF_fhat{n}", 0),
+            (f"VF_gb0{n}", 1e8), (f"VF_gb1{n}", 100.0), (f"VF_gb2{n}", 50.0),
+            (f"VF_gFc{n}", 100.0), (f"VF_gFs{n}", 100.0), (f"VF_gws{n}", 2.0))  # fmt: skip
+
+
+_SLIDING = _sliding(1) + _sliding(2)
+
+LAW_TABLE = (
+    (Law(10, "PD", "F10", "PD control", True, (), (0, 1), (5, 1)), law_pd),
+    (Law(3, "CT", "F3", "computed torque", True, _SLIDING, (0, 1), (5, 1)), law_ct),
+    (Law(4, "AC", "F4", "adaptive control", True, _SLIDING + _P_HAT + _FG_HAT, (10, 11, 12), (6, 7, 15, 16)), law_ac),
+    (Law(1, "ACS", "F1", "adaptive control + static friction compensation", True, _SLIDING + _P_HAT + _FG_HAT,
+         (10, 11, 12, 13, 14, 15, 16), (6, 7, 8, 9, 10, 11, 15, 16)), law_acs),
+    (Law(2, "ACD", "F2", "adaptive control + LuGre dynamic friction compensation", True,
+         _SLIDING + _P_HAT + _FG_HAT + _lugre(1) + _lugre(2),
+         (2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12), (0, 2, 4, 7, 12, 13, 14, 15, 16, 17, 18)), law_acd),
+    (Law(8, "CTL", "F8", "computed torque + LuGre compensation", True, _SLIDING + _lugre(1) + _lugre(2),
+         (2, 3, 4, 5, 6, 7, 8, 9), (0, 2, 4, 12, 13, 14, 17, 18)), law_ctl),
+    (Law(5, "ACD6", "F5", "adaptive control + LuGre compensation, all six parameters on line", False,
+         _SLIDING + _P_HAT + _FG_HAT + _acd6(1) + _acd6(2), (20, 21, 22, 23, 10, 11, 12), (19, 7, 5)), law_acd6),
+)  # fmt: skip
+"""The reference's law table: (row, torque function), in the C table's order."""
+
+LAWS = tuple(law for law, _ in LAW_TABLE)
+_TORQUES = {law.flag: torque for law, torque in LAW_TABLE}
 
 
 def address_c() -> str:

@@ -20,7 +20,8 @@
 #define SERVO_SAVE_GUARD 0x7ff0u       /* savedata() only while k < 0x7ff0  */
 #define SERVO_USER_DATA_WORDS 8        /* executive's User_Data[]: our size */
 #define SERVO_BASE_ADDRESS 0x00030000u /* word address of the first variable */
-#define SERVO_SAVE_MODES 19            /* savedata()'s modes 0..18          */
+#define SERVO_SAVE_MODES 20            /* savedata()'s modes 0..19          */
+#define SERVO_DISPLAY_MODES 24         /* display()'s modes 0..23           */
 
 /* The seed's VVFF_ defaults, restored by controlflag 99. */
 #define VVFF_lamap2 15.0
@@ -60,6 +61,16 @@
 #define VVFF_gAmmag1 1
 #define VVFF_gAmmag2 1
 
+/* ACD6's initial values and controlflag-99 defaults (laws/law_acd6.c):
+ * every friction force estimate starts at 0; ws_hat, a divisor, at 0.5 rad/s. */
+#define ACD6_WS0 0.5
+#define ACD6_GB0 1e8
+#define ACD6_GB1 100.0
+#define ACD6_GB2 50.0
+#define ACD6_GFC 100.0
+#define ACD6_GFS 100.0
+#define ACD6_GWS 2.0
+
 #include "servo_vars.h"
 
 typedef float servo_F;
@@ -95,6 +106,28 @@ typedef struct servo_var {
     double initial;    /* initial value of every element          */
 } servo_var;
 
+/* A variable a control law adapts or observes, and its controlflag-99 default. */
+typedef struct servo_law_var {
+    uint32_t offset; /* word offset from SERVO_BASE_ADDRESS */
+    double reset;    /* the value controlflag 99 writes (rounded to float) */
+} servo_law_var;
+
+/* One row of the table of control laws (laws/law_table.c). */
+typedef struct servo_law {
+    int32_t flag;       /* VF_controlflag                                   */
+    const char *name;   /* PD, CT, ... : the host's controller name          */
+    const char *key;    /* the lab PC's key: F<flag> (key code = flag + 58)  */
+    const char *title;
+    int32_t from_seed;  /* 1: the seed's servo.c has it (the seed oracle runs it) */
+    void (*torque)(servo_state *s); /* tau1, tau2 of one tracking tick    */
+    const servo_law_var *owns;
+    uint32_t n_owns;
+    const int32_t *display_modes; /* VF_display values that show its state */
+    uint32_t n_display_modes;
+    const int32_t *save_modes;    /* VF_csaveflag1 values that save its state */
+    uint32_t n_save_modes;
+} servo_law;
+
 void servo_init(servo_state *s);
 void servo_init_control(servo_state *s);
 void servo_control(servo_state *s);
@@ -112,5 +145,7 @@ int servo_peek(const servo_state *s, uint32_t address, double *value);
 int servo_poke(servo_state *s, uint32_t address, double value);
 int servo_save_width(int mode);            /* words per record, -1: saves nothing */
 int servo_save_word(int mode, int index);  /* word offset of value `index`, or -1 */
+int servo_law_count(void);
+const servo_law *servo_law_at(int index);  /* NULL outside 0..count-1 */
 
 #endif

@@ -4,6 +4,7 @@ rpl shell [--workdir DIR] [--speed X|max] [--impl c|reference] [--record FILE]  
 rpl shell --script FILE [--workdir DIR] [--update] [--record FILE]    a session script, no terminal
 rpl run --controller ACD --traj sin --cycles 6 --save 5 --out aaact.c [--set NAME=VALUE]    headless
 rpl run --list-parameters                        every name --set takes
+rpl run --list-controllers                       the firmware's control laws (name, flag, key)
 rpl init DIR                                     a working set of lab files
 rpl traj sin A1 F1 A2 F2 -o traj.tra
 rpl traj circle [--r R] [--xc X] [--yc Y] [--tf T] [--elbow up|down] -o traj.tra
@@ -172,9 +173,9 @@ class ProgressBar:
     """`rpl run`'s progress on a terminal (standard error): ticks done,
     ticks per second and the time left; nothing when it is not a terminal."""
 
-    def __init__(self, stream=sys.stderr):
-        self.stream = stream
-        self.shown = stream.isatty()
+    def __init__(self, stream=None):
+        self.stream = sys.stderr if stream is None else stream  # at call time: a test may have swapped it
+        self.shown = self.stream.isatty()
         self.start = time.perf_counter()
 
     def __call__(self, done: int, total: int) -> None:
@@ -217,6 +218,10 @@ def _run(args) -> str | int:
         from nsklab.host.core.faults import table_text
 
         return table_text()
+    if args.list_controllers:
+        from nsklab.host.core.controllers import controller_list
+
+        return controller_list().rstrip("\n")
     import signal
 
     from nsklab.host.core.parameters import EXPERIMENT
@@ -536,6 +541,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "plant.lugre.link1.fs=9); repeatable; --list-parameters lists the names")  # fmt: skip
     rn.add_argument("--list-parameters", action="store_true",
                     help="list every parameter (--set names, these options): unit, range, default")  # fmt: skip
+    rn.add_argument("--list-controllers", action="store_true", help="list the firmware's control laws, and exit")
     rn.add_argument("--no-upload", action="store_true", help="run only: write no lab files")
     rn.add_argument("--friction-params", default=None, metavar="PARAMS.json",
                     help="identified LuGre parameters into the firmware's Fc, Fs, inv_vs of both links")  # fmt: skip

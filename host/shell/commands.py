@@ -9,8 +9,16 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from nsklab import traj
-from nsklab.firmware import PTS, InputError
-from nsklab.host.core.controllers import FLAG_NAMES, KEY_F12, KEY_INACTIVE, KEY_STAY, KEY_ZERO, controller_flag
+from nsklab.firmware import DISPLAY_MODES, PTS, InputError
+from nsklab.host.core.controllers import (
+    CONTROLLERS,
+    FLAG_NAMES,
+    KEY_F12,
+    KEY_INACTIVE,
+    KEY_STAY,
+    KEY_ZERO,
+    controller_flag,
+)
 from nsklab.host.core.runner import RPLError, Ticks
 from nsklab.host.core.spec import MAX_CYCLES
 from nsklab.host.lab import files as labfiles
@@ -191,7 +199,7 @@ def cmd_faults(session, args):
 
 
 def cmd_controller(session, args):
-    _args(args, 1, 1, "controller NAME|N   (PD CT AC ACS ACD CTL, or the seed's number)")
+    _args(args, 1, 1, f"controller NAME|N   ({' '.join(CONTROLLERS)}, or the seed's number)")
     try:
         flag = controller_flag(args[0])
     except ValueError as exc:
@@ -243,10 +251,11 @@ def cmd_watch(session, args):
 
 
 def cmd_display(session, args):
-    _args(args, 1, 1, "display N   (0-19: the firmware's display modes)")
+    last = DISPLAY_MODES - 1
+    _args(args, 1, 1, f"display N   (0-{last}: the firmware's display modes)")
     mode = _number(args[0], "N")
-    if mode != int(mode) or not 0 <= mode <= 19:
-        raise CommandError("display mode must be a whole number 0-19")
+    if mode != int(mode) or not 0 <= mode <= last:
+        raise CommandError(f"display mode must be a whole number 0-{last}")
     session.ex.put("VF_display", mode)
     return f"display mode {int(mode)}"
 
@@ -308,8 +317,15 @@ STATUS_HELP = """  The status line, e.g.  4 88[p1: 1.8089 p2: 0.4971 p3: 0.5438 
   The chart above: 'User1 * / User2 +', the firmware's two display channels, picked by
   'display N' (VF_display): 0 err1, err2 x 50 [rad]; 1 torques u/t2c [N m]; 10 p1, p2; 17 q1d, q2d."""
 
+
+def _key_line() -> str:
+    """F<flag> of every law in the firmware's table, and F7 (home), in key order."""
+    keys = {flag: FLAG_NAMES[flag] for flag in CONTROLLERS.values()} | {7: FLAG_NAMES[7]}
+    return "  ".join(f"F{flag} {keys[flag]}" for flag in sorted(keys))
+
+
 KEY_HELP = (
-    "keys: F1 ACS  F2 ACD  F3 CT  F4 AC  F7 home  F8 CT+LuGre  F10 PD  (F1-F10: VF_controlflag 1-10)  "
+    f"keys: {_key_line()}  (F1-F10: VF_controlflag 1-10)  "
     "F12 save trigger;  Alt-I inactive  Alt-S stay  Alt-Z zero  Ctrl-C inactive during a run  Ctrl-D quit"
 )
 
@@ -354,7 +370,7 @@ COMMANDS: dict[str, Command] = {
             cmd_fault,
         ),
         Command("faults", "faults [clear]", "list the injected faults, or take them all out", cmd_faults),
-        Command("controller", "controller NAME|N", "select PD CT AC ACS ACD CTL or a seed number", cmd_controller),
+        Command("controller", "controller NAME|N", f"select {' '.join(CONTROLLERS)} or a seed number", cmd_controller),
         Command("set", "set NAME VALUE", "write a firmware variable (between ticks)", cmd_set, variables=True),
         Command("get", "get NAME...", "read firmware variables", cmd_get, variables=True),
         Command("watch", "watch NAME...", "show variables in the status line", cmd_watch, variables=True),

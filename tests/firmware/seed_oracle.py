@@ -13,13 +13,15 @@ import sys
 import numpy as np
 from cffi import FFI
 
-from nsklab.firmware import VARIABLES
+from nsklab.firmware import LAWS, VARIABLES
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SEED_DIR = os.path.join(os.path.dirname(HERE), "seed")
 
-# Variables the emulator has and the seed does not.
-EMULATOR_ONLY = {"VI_faults"}
+# Variables the emulator has and the seed does not: the fault counter and the
+# variables only the laws the seed lacks own (any other unknown name fails the build).
+_SEED_LAWS_OWN = {name for law in LAWS if law.from_seed for name, _ in law.owns}
+EMULATOR_ONLY = {"VI_faults"} | {name for law in LAWS if not law.from_seed for name, _ in law.owns} - _SEED_LAWS_OWN
 # Variables the emulator computes differently on purpose (firmware/README.md, F1).
 FIXED_IN_EMULATOR = {"ddq1", "ddq2", "olddq1", "olddq2"}
 
