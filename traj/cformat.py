@@ -10,9 +10,37 @@ double-rounding ties exactly.
 
 from __future__ import annotations
 
+import re
 from fractions import Fraction
 
 import numpy as np
+
+_C_DECIMAL = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+_C_NONFINITE = re.compile(r"[+-]?(?:inf|infinity|nan)", re.IGNORECASE)
+_C_PREFIX = re.compile(r"[ \t\n\v\f\r]*[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+
+
+def c_number(text: str) -> float | None:
+    """The double that C's atof() / sscanf("%f") reads from the whole token
+    `text`, or None when C would not read all of it as one number.
+
+    C's decimal form only: ASCII digits, an optional sign, point and
+    exponent (``2040``, ``-.5``, ``1e-3``, ``3.``).  Python's float() also
+    takes ``1_000``, Arabic-Indic ``\u0663``, fullwidth ``\uff15`` and
+    surrounding blanks; to C those are not numbers (atof reads 1, 0, 0).
+    ``inf`` and ``nan`` (C99's strtod) come back as such, for the caller's
+    finiteness check to name; hexadecimal floats (C99 only, not the lab
+    PC's C) are not numbers."""
+    if _C_DECIMAL.fullmatch(text) or _C_NONFINITE.fullmatch(text):
+        return float(text)
+    return None
+
+
+def c_prefix(text: str) -> float:
+    """What atof() makes of `text`: the number its longest decimal prefix
+    spells (after C's blanks), 0 when there is none."""
+    match = _C_PREFIX.match(text)
+    return float(match.group(0)) if match else 0.0
 
 
 def g(x) -> str:

@@ -22,24 +22,26 @@ import os
 import numpy as np
 
 from nsklab.firmware._common import as_float32
+from nsklab.traj import safefile
 from nsklab.traj.atomic import write_generation
-from nsklab.traj.cformat import g, parse_float32
+from nsklab.traj.cformat import c_number, g, parse_float32
 from nsklab.traj.generators import FILE_ROWS, FIRMWARE_ROWS, Trajectory
+from nsklab.traj.safefile import LabFileError, TooLarge
 
 TABLES = ("TF_q1", "TF_q2", "TF_dq1", "TF_dq2", "TF_ddq1", "TF_ddq2")
-
-
-class LabFileError(ValueError):
-    """A lab file that cannot be read; the message names the file and line."""
+LINE_BYTES = 512  # a row of six numbers: "%g" writes at most 79 bytes; room for long hand-written digits
+TRA_BYTES = FIRMWARE_ROWS * LINE_BYTES  # the most a traj.tra holds (the firmware's PTS rows): read no further
+NOTE_BYTES = 64 * safefile.KIB  # traj.tra.json: the points of a cycle and what generated them
 
 
 def finite_number(text: str, where: str, label: str = "") -> float:
-    """float(text), or a LabFileError naming `where` (``file:line``)."""
+    """The number C's atof() reads from the whole token `text`
+    (cformat.c_number: ``1_000``, ``\u0663``, ``\uff15`` are none), finite,
+    or a LabFileError naming `where` (``file:line``)."""
     named = f"{label} = " if label else ""
-    try:
-        value = float(text)
-    except ValueError:
-        raise LabFileError(f"{where}: {named}{text!r} is not a number") from None
+    value = c_number(text)
+    if value is None:
+        raise LabFileError(f"{where}: {named}{text!r} is not a number (as C's atof() reads it)")
     if not math.isfinite(value):
         raise LabFileError(f"{where}: {named}{text} is not a finite number")
     return value
@@ -87,14 +89,13 @@ def points_beside(path) -> int | None:
     """VI_PTS as the emulator's traj.tra.json beside `path` gives it (None
     when there is none: a traj.tra from elsewhere)."""
     note = points_name(path)
-    try:
-        with open(note, encoding="utf-8") as f:
-            info = json.load(f)
-    except FileNotFoundError:
+    if not os.path.lexists(note):
         return None
-    except (OSError, ValueError) as exc:
-        raise LabFileError(f"{note}: not a readable note of the cycle's points ({type(exc).__name__}); "
-                           "delete it, or give the points") from None  # fmt: skip
+    try:
+        info = safefile.read_json(note, NOTE_BYTES, 4, what="a note of the cycle's points")
+    except LabFileError as exc:
+        raise LabFileError(f"{exc} -- not a readable note of the cycle's points; delete it, or give the "
+                           "points") from None  # fmt: skip
     points = info.get("points") if isinstance(info, dict) else None
     if isinstance(points, bool) or not isinstance(points, int) or not 2 <= points <= FIRMWARE_ROWS:
         raise LabFileError(f"{note}: 'points' must be a whole number 2-{FIRMWARE_ROWS}; delete it, or give the points")
@@ -121,16 +122,19 @@ def parse_tra(text: str, name: str = "traj.tra") -> np.ndarray:
     return parse_float32(texts).reshape(rows, 6)
 
 
-def read_tra(path) -> np.ndarray:
-    """(n, 6) float32 rows of the traj.tra at `path`."""
+def read_tra(path, folder=None) -> np.ndarray:
+    """(n, 6) float32 rows of the traj.tra at `path` (a regular file, in
+    `folder` when given).  Reads at most TRA_BYTES: a longer file is refused
+    at the row past FILE_ROWS, or by its size, without reading the rest."""
+    name = os.fspath(path)
     try:
-        with open(path) as f:
-            text = f.read()
-    except FileNotFoundError:
-        raise LabFileError(f"{path}: no such file") from None
-    except UnicodeDecodeError:
-        raise LabFileError(f"{path}: not a text file") from None
-    return parse_tra(text, os.fspath(path))
+        text = safefile.read_text(path, TRA_BYTES, folder, f"a traj.tra ({FILE_ROWS} rows)")
+    except TooLarge as exc:
+        whole = safefile.whole_lines(exc.text)
+        if whole.strip():
+            parse_tra(whole, name)  # the row past FILE_ROWS, or a bad row, names its line
+        raise
+    return parse_tra(text, name)
 
 
 def load_rows(fw, rows: np.ndarray) -> int:

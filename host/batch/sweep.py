@@ -54,7 +54,7 @@ from nsklab.firmware import VARIABLES
 from nsklab.host.batch.runner import run_batch
 from nsklab.host.core.spec import ExperimentSpec, parameter_names
 from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, ArmParameters, DriveParameters
-from nsklab.traj import LabFileError
+from nsklab.traj import LabFileError, safefile
 from nsklab.traj.atomic import write_text
 
 RESULT_COLUMNS = ("norm1", "norm2", "max1", "max2", "saturated", "faults", "status")
@@ -124,14 +124,19 @@ def _draw(name: str, how: dict, rng: np.random.Generator, n: int) -> list:
     return [args[int(k)] for k in rng.integers(0, len(args), n)]
 
 
+SPEC_BYTES = safefile.MIB  # a spec is a few lines; its [grid] lists a few thousand values at most
+
+
 def load_spec(path) -> dict:
+    """The TOML spec at `path`: a regular file of at most SPEC_BYTES."""
     try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise SweepError(f"{path}: no such file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        return tomllib.loads(safefile.read_text(path, SPEC_BYTES, what="a sweep spec"))
+    except LabFileError as exc:
+        raise SweepError(str(exc)) from None
+    except tomllib.TOMLDecodeError as exc:
         raise SweepError(f"{path}: not a TOML spec ({' '.join(str(exc).split())})") from None
+    except RecursionError:
+        raise SweepError(f"{path}: not a TOML spec (nested too deep)") from None
 
 
 def points_of(spec: dict, where: str = "sweep") -> tuple[ExperimentSpec, list[str], list[tuple]]:

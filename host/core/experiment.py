@@ -92,7 +92,7 @@ def trajectory_rows(spec: ExperimentSpec, workdir=".") -> tuple[np.ndarray, int,
         t = traj.sine(spec.amp, spec.freq, spec.amp, spec.freq) if spec.traj == "sin" else traj.circle()
         return traj.as_loaded(t), t.points, t.params  # the bits a traj.tra of it would give
     path = Path(spec.traj) if Path(spec.traj).is_absolute() else Path(workdir) / spec.traj
-    rows = traj.read_tra(path)
+    rows = traj.read_tra(path, None if Path(spec.traj).is_absolute() else workdir)  # a relative name stays in it
     points = spec.points or traj.points_beside(path) or RPL_NPTS  # the lab PC's rule, as LabPC's
     return rows, points, {"kind": "file", "file": str(path)}
 

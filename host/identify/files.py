@@ -14,15 +14,15 @@ friction constants (Fc, Fs, inv_vs = 1/ws^2 of each link).
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 
 from nsklab.host.identify.lab import NOMINAL_J
 from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, LuGreParameters
-from nsklab.traj import LabFileError
+from nsklab.traj import LabFileError, safefile
 
 NAMES = tuple(f.name for f in dataclasses.fields(LuGreParameters))
 KEYS = ("link1", "link2", "method", "experiment", "noise_counts", "diagnostics", "rigid")  # what identified.json has
+PARAMS_BYTES, PARAMS_DEPTH = safefile.MIB, 8  # identified.json: a few kB, its diagnostics 4 deep
 
 
 def _value(where: str, x) -> float:
@@ -35,13 +35,7 @@ def _value(where: str, x) -> float:
 
 def read_lugre(path) -> tuple[LuGreParameters, LuGreParameters]:
     """The two links' LuGre parameters of a friction-parameter file."""
-    try:
-        with open(path, encoding="utf-8") as f:
-            data = json.load(f)
-    except FileNotFoundError:
-        raise LabFileError(f"{path}: no such file") from None
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise LabFileError(f"{path}: not JSON ({type(exc).__name__})") from None
+    data = safefile.read_json(path, PARAMS_BYTES, PARAMS_DEPTH, what="a friction-parameter file")
     if not isinstance(data, dict) or not set(data) <= set(KEYS):
         raise LabFileError(f"{path}: keys link1 and link2 (and {', '.join(KEYS[2:])}) are expected")
     out = []

@@ -61,16 +61,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nsklab.firmware import OUTPUT_WORDS, SAVE_LAYOUTS, T2C, TS, FirmwareLike, checked_input
+from nsklab.firmware import OUTPUT_WORDS, PTS, SAVE_LAYOUTS, T2C, TS, VARIABLES, FirmwareLike, checked_input
 from nsklab.host.core.recording import save_mode_of
-from nsklab.traj import LabFileError, parse_tra, read_tra, tra_text, write_tra
+from nsklab.traj import LabFileError, parse_tra, read_tra, safefile, tra_text, write_tra
 from nsklab.traj.atomic import write_generation, write_text
-from nsklab.traj.cformat import g, parse_float32
-from nsklab.traj.tra import finite_float32, finite_number
+from nsklab.traj.cformat import c_number, c_prefix, g, parse_float32
+from nsklab.traj.tra import LINE_BYTES, finite_float32, finite_number
 
 T2C_F32 = tuple(np.float32(x) for x in T2C)  # t2c_1, t2c_2 as the firmware stores them
 
 SAVE_MODES: dict[int, tuple[str, ...]] = SAVE_LAYOUTS
+
+# What each file holds at most (read no further): aaa.c a line; an address map a declaration a word
+# of the firmware, with room for comments; aaact.c the records TF_output holds; aaaref.c a row a table row.
+EXPERIMENT_BYTES = 64 * safefile.KIB
+ADDRESS_BYTES = len(VARIABLES) * 2 * safefile.KIB
+UPLOAD_BYTES = OUTPUT_WORDS * 2 * LINE_BYTES
+REFERENCE_BYTES = PTS * LINE_BYTES
 """savedata()'s values of each save mode, in order: the C's own table."""
 
 INPUT_NAMES = ("traj.tra", "aaa.c", "addresss.c", "address.c", "aaaref.c")
@@ -143,8 +150,8 @@ def parse_experiment(text: str, name: str = "aaa.c") -> Experiment:
     return Experiment(amp1, freq1, amp2, freq2, ctr, save, saveto)
 
 
-def read_experiment(path) -> Experiment:
-    return parse_experiment(_read(path), os.fspath(path))
+def read_experiment(path, folder=None) -> Experiment:
+    return parse_experiment(_read(path, EXPERIMENT_BYTES, "an aaa.c (one line)", folder), os.fspath(path))
 
 
 def experiment_text(e: Experiment) -> str:
@@ -174,9 +181,15 @@ class _Scanner:
 
     def __init__(self, text: str):
         self.text, self.pos = text, 0
+        self._counted, self._lines = 0, 1  # newlines before _counted: line() counts on from the last call
 
     def line(self) -> int:
-        return self.text.count("\n", 0, self.pos) + 1
+        if self.pos < self._counted:
+            self._lines -= self.text.count("\n", self.pos, self._counted)
+        else:
+            self._lines += self.text.count("\n", self._counted, self.pos)
+        self._counted = self.pos
+        return self._lines
 
     def _skip_space(self):
         while self.pos < len(self.text) and self.text[self.pos].isspace():
@@ -240,27 +253,22 @@ def parse_addresses(text: str, name: str = "addresss.c") -> list[AddressEntry]:
     return entries
 
 
-_C_FLOAT_PREFIX = re.compile(r"[ \t]*[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
-
-
 def _parameter_value(token: str, where: str, label: str) -> float:
     """A parameter value as read_parameter()'s atof() reads it, where that is
     what its writer meant: a number, or a number with trailing ';'s
     (``2040;``).  Anything else atof() would read only in part (``1,5`` as
     1, ``12abc`` as 12) is refused, saying what atof() would make of it."""
     text = token.rstrip(";") or token
-    try:
-        float(text)
-    except ValueError:
-        prefix = _C_FLOAT_PREFIX.match(text)
-        seed = float(prefix.group(0)) if prefix else 0.0
+    if c_number(text) is None:
+        seed = c_prefix(text)
         raise LabFileError(f"{where}: {label} = {token!r} is not a number (Rpl.c's atof() would read {seed:g}; "
                            "write it with a decimal point, e.g. 1.5)") from None  # fmt: skip
     return finite_number(text, where, label)
 
 
-def read_addresses(path) -> list[AddressEntry]:
-    return parse_addresses(_read(path), os.fspath(path))
+def read_addresses(path, folder=None) -> list[AddressEntry]:
+    what = f"an address map ({len(VARIABLES)} declarations)"
+    return parse_addresses(_read(path, ADDRESS_BYTES, what, folder), os.fspath(path))
 
 
 def parameter_text(fw, values: dict[str, float]) -> str:
@@ -441,8 +449,10 @@ def parse_upload(text: str, mode: int, name: str = "aaact.c") -> dict[str, np.nd
     return {c: data[:, n] for n, c in enumerate(columns)}
 
 
-def read_upload(path, mode: int) -> dict[str, np.ndarray]:
-    return parse_upload(_read(path), mode, os.fspath(path))
+def read_upload(path, mode: int, folder=None) -> dict[str, np.ndarray]:
+    what = f"an aaact.c ({OUTPUT_WORDS} records at most)"
+    return parse_upload(_read(path, UPLOAD_BYTES, what, folder, lambda t: parse_upload(t, mode, os.fspath(path))),
+                        mode, os.fspath(path))  # fmt: skip
 
 
 def parse_reference(text: str, name: str = "aaaref.c") -> dict[str, np.ndarray]:
@@ -454,6 +464,8 @@ def parse_reference(text: str, name: str = "aaaref.c") -> dict[str, np.ndarray]:
             continue
         if len(fields) != 7:
             raise LabFileError(f"{name}:{number}: {len(fields)} columns, need 7 ({' '.join(columns)})")
+        if len(rows) >= PTS:
+            raise LabFileError(f"{name}:{number}: more rows than the firmware's tables hold ({PTS})")
         rows.append([finite_number(field, f"{name}:{number}") for field in fields])
     if not rows:
         raise LabFileError(f"{name}: no rows (the reference table holds one row per point of the cycle)")
@@ -461,20 +473,24 @@ def parse_reference(text: str, name: str = "aaaref.c") -> dict[str, np.ndarray]:
     return {c: data[:, n] for n, c in enumerate(columns)}
 
 
-def read_reference(path) -> dict[str, np.ndarray]:
-    return parse_reference(_read(path), os.fspath(path))
+def read_reference(path, folder=None) -> dict[str, np.ndarray]:
+    what = f"an aaaref.c ({PTS} rows at most)"
+    return parse_reference(_read(path, REFERENCE_BYTES, what, folder, lambda t: parse_reference(t, os.fspath(path))),
+                           os.fspath(path))  # fmt: skip
 
 
-def _read(path) -> str:
+def _read(path, limit: int = UPLOAD_BYTES, what: str = f"an aaact.c ({OUTPUT_WORDS} records at most)", folder=None,
+          parse_rows=None) -> str:  # fmt: skip
+    """The text of a lab file: a regular file (in `folder` when given), at
+    most `limit` bytes.  Past the bound, `parse_rows` of the whole lines read
+    names the row that goes too far, if one does; else the size is named."""
     try:
-        with open(path) as f:
-            return f.read()
-    except FileNotFoundError:
-        raise LabFileError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise LabFileError(f"{path}: is a folder, not a file") from None
-    except UnicodeDecodeError:
-        raise LabFileError(f"{path}: not a text file") from None
+        return safefile.read_text(path, limit, folder, what)
+    except safefile.TooLarge as exc:
+        whole = safefile.whole_lines(exc.text)
+        if parse_rows is not None and whole.strip():
+            parse_rows(whole)
+        raise
 
 
 __all__ = [

@@ -93,12 +93,12 @@ class LabPC(Session):
     # -- RPL procedures with files (generators) ---------------------------------------------
     def read_parameter(self, name="addresss.c"):
         """Load the parameter file: each value written, then 0.1 s (as the seed)."""
-        entries = yield from self.off_tick(lambda: labfiles.read_addresses(self.path(name)))
+        entries = yield from self.off_tick(lambda: labfiles.read_addresses(self.path(name), self.workdir))
         writes = labfiles.check_parameters(self.fw, entries, name)
         yield from self.apply_parameters(writes, name)
 
     def read_data_from_file(self, name="aaa.c"):
-        e = yield from self.off_tick(lambda: labfiles.read_experiment(self.path(name)))
+        e = yield from self.off_tick(lambda: labfiles.read_experiment(self.path(name), self.workdir))
         self.experiment = e
         self.ex.put("VF_controlflag1", e.controller)
         self.ex.put("VF_csaveflag1", e.save)
@@ -114,7 +114,7 @@ class LabPC(Session):
         nPts + nStayPts (Rpl.c: nPts = 2000, the circle's 4 s, until a
         Download_sin() sets it; nStayPts = 0)."""
         path = self.path(name)
-        rows, noted = yield from self.off_tick(lambda: (traj.read_tra(path), traj.points_beside(path)))
+        rows, noted = yield from self.off_tick(lambda: (traj.read_tra(path, self.workdir), traj.points_beside(path)))
         if points is not None:
             source = "given"
         elif noted is not None:
@@ -359,7 +359,7 @@ def workdir_gains(workdir) -> tuple[tuple[str, float], ...] | None:
     path = Path(workdir) / "addresss.c"
     if not path.exists():
         return None
-    return tuple(labfiles.check_parameters(Firmware(), labfiles.read_addresses(path), "addresss.c"))
+    return tuple(labfiles.check_parameters(Firmware(), labfiles.read_addresses(path, workdir), "addresss.c"))
 
 
 def write_run_files(result: RunResult, path="aaact.c", reference=None) -> labfiles.Upload:

@@ -23,14 +23,20 @@ import hashlib
 import io
 import json
 import os
+import zipfile
 from dataclasses import dataclass
 from importlib import metadata
-from pathlib import Path
 
 import numpy as np
 
 from nsklab.host.core.recording import Recorder
+from nsklab.traj import safefile
 from nsklab.traj.atomic import write_bytes, write_text
+
+SIDECAR_BYTES, SIDECAR_DEPTH = safefile.MIB, 16  # a few kB: the run's description, the set's hashes
+RECORD_BYTES = safefile.GIB  # compressed; a day of shell ticks is about 0.7 GB unpacked
+RECORD_UNPACKED_BYTES = 4 * safefile.GIB  # the arrays, unpacked: refused before any is read (a zip bomb)
+SET_FILE_BYTES = RECORD_BYTES  # any file of an upload set, hashed
 
 
 def emulator_version() -> str:
@@ -95,16 +101,32 @@ class RecordError(ValueError):
     """A record or sidecar that cannot be used; the message says which and why."""
 
 
-def read_record(path) -> Record:
+def read_record(path, folder=None) -> Record:
     """The record at `path`, checked: every array of the right kind and
     shape, every action a firmware scalar with a value it can hold.  Any
     other file raises RecordError with one line (a zip that is not one, a
     truncated or altered archive, a record of another build)."""
     try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {name: z[name] for name in z.files}
-    except FileNotFoundError:
-        raise RecordError(f"{path}: the record file is missing (it sits next to the upload)") from None
+        fd = safefile.open_regular(path, folder)
+    except safefile.LabFileError as exc:
+        if not os.path.lexists(path):
+            raise RecordError(f"{path}: the record file is missing (it sits next to the upload)") from None
+        raise RecordError(str(exc)) from None
+    try:
+        with os.fdopen(fd, "rb") as f:
+            size = os.fstat(f.fileno()).st_size
+            if size > RECORD_BYTES:
+                raise RecordError(f"{path}: {size} bytes, larger than a record ({RECORD_BYTES} bytes at most)")
+            if zipfile.is_zipfile(f):
+                unpacked = sum(i.file_size for i in zipfile.ZipFile(f).infolist())
+                if unpacked > RECORD_UNPACKED_BYTES:
+                    raise RecordError(f"{path}: its arrays unpack to {unpacked} bytes, more than a record holds "
+                                      f"({RECORD_UNPACKED_BYTES}); not read")  # fmt: skip
+            f.seek(0)
+            with np.load(f, allow_pickle=False) as z:
+                arrays = {name: z[name] for name in z.files}
+    except RecordError:
+        raise
     except Exception as exc:  # BadZipFile, zlib.error, EOFError, ValueError, OSError: all "not a record"
         raise RecordError(f"{path}: not a readable record ({type(exc).__name__}: {_first_line(exc)})") from None
     try:
@@ -169,17 +191,17 @@ _OPTIONAL_TYPES = {"upload": str, "reference": str, "sha256": dict, "points": (i
 
 
 def read_sidecar(path) -> dict:
-    """The sidecar at `path`, checked: a JSON object with the keys a replay
-    needs, each of its type; anything else is a RecordError (one line)."""
-    try:
-        with open(path, encoding="utf-8") as f:
-            info = json.load(f)
-    except FileNotFoundError:
+    """The sidecar at `path`, checked: a regular file of at most
+    SIDECAR_BYTES, a JSON object with the keys a replay needs, each of its
+    type, its file names (record, upload, reference) names beside it;
+    anything else is a RecordError (one line)."""
+    if not os.path.lexists(path):
         raise RecordError(f"{path}: no sidecar (an emulator upload writes one; for a lab log use --lab)") from None
-    except json.JSONDecodeError as exc:
-        raise RecordError(f"{path}: the sidecar is not valid JSON (line {exc.lineno})") from None
-    except (OSError, UnicodeDecodeError, RecursionError) as exc:
-        raise RecordError(f"{path}: not a readable sidecar ({type(exc).__name__})") from None
+    try:
+        info = safefile.read_json(path, SIDECAR_BYTES, SIDECAR_DEPTH, os.path.dirname(os.path.abspath(path)),
+                                  "a sidecar")  # fmt: skip
+    except safefile.LabFileError as exc:
+        raise RecordError(f"{exc} (the sidecar)") from None
     if not isinstance(info, dict):
         raise RecordError(f"{path}: the sidecar is not a JSON object")
     for key, kind in _SIDECAR_TYPES.items():
@@ -192,10 +214,17 @@ def read_sidecar(path) -> dict:
             raise RecordError(f"{path}: the sidecar's '{key}' has the wrong type")
     if info["records"] < 0 or not all(isinstance(v, str) for v in info.get("sha256", {}).values()):
         raise RecordError(f"{path}: the sidecar's record count or hashes are malformed")
-    if os.path.basename(info["record_file"]) != info["record_file"]:
-        raise RecordError(f"{path}: the sidecar's record_file must be a file name beside it")
+    for key in ("record_file", "upload", "reference"):
+        name = info.get(key, "-")
+        if os.path.basename(name) != name or name in ("", ".", ".."):
+            raise RecordError(f"{path}: the sidecar's {key} {name!r} must be a file name beside it")
     return info
 
 
-def file_sha256(path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+def file_sha256(path, folder=None) -> str:
+    """The sha256 of a file of an upload set: a regular file (in `folder`
+    when given), read in pieces, at most SET_FILE_BYTES."""
+    try:
+        return safefile.sha256_of(path, SET_FILE_BYTES, folder, "a file of an upload set")
+    except safefile.LabFileError as exc:
+        raise RecordError(str(exc)) from None

@@ -1,0 +1,235 @@
+"""Dependable at the edges, round two: the file system and the file formats.
+
+Every path the program opens is a regular file, inside the folder it
+belongs to, read no further than its format's bound; special files are
+refused by name and never waited on.  The CLI through a subprocess (with a
+timeout: a hang fails the test), the shell's procedures on a live session.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+from nsklab.host.lab import files as labfiles
+from nsklab.host.lab.pc import LabPC, init_workdir
+from nsklab.host.shell.commands import execute
+from nsklab.traj import LabFileError, read_tra, safefile
+from nsklab.traj.generators import FILE_ROWS
+
+EXIT_REFUSED, EXIT_DIFFERS = 2, 1
+SHORT = ["--cycles", "1", "--freq", "1", "--amp", "0.3"]
+ROW = "0 0 1.00531 1.00531 -0 -0 \n"
+
+
+def rpl(*args, cwd, timeout=120):
+    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=timeout)  # fmt: skip
+    return done.returncode, done.stdout, done.stderr
+
+
+def one_line(err: str) -> str:
+    assert "Traceback" not in err, err
+    lines = [line for line in err.splitlines() if not line.startswith("\r")]
+    assert len(lines) == 1 and lines[0].startswith("rpl: "), err
+    return lines[0]
+
+
+def snapshot(folder) -> dict:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file() and not p.is_symlink()}
+
+
+# -- special files: refused by name, never waited on -----------------------------------------
+
+
+def test_a_fifo_named_as_a_trajectory_is_refused_headless(tmp_path):
+    init_workdir(tmp_path)
+    os.mkfifo(tmp_path / "fifo.tra")
+    before = snapshot(tmp_path)
+    code, out, err = rpl("run", "--workdir", str(tmp_path), "--traj", "fifo.tra", *SHORT, cwd=tmp_path, timeout=60)
+    assert code == EXIT_REFUSED, (out, err)
+    assert "fifo.tra" in one_line(err) and "FIFO" in err
+    assert snapshot(tmp_path) == before
+
+
+def test_a_fifo_loaded_in_the_shell_is_refused_and_the_dsp_keeps_ticking(tmp_path):
+    init_workdir(tmp_path)
+    os.mkfifo(tmp_path / "fifo.tra")
+    session = LabPC(tmp_path, speed=50.0)
+    session.runner.start()
+    try:
+        execute(session, "load fifo.tra")
+        deadline = time.time() + 10
+        while session.runner.busy and time.time() < deadline:
+            time.sleep(0.05)
+        assert not session.runner.busy
+        assert (
+            session.runner.error is not None and "fifo.tra" in session.runner.error and "FIFO" in session.runner.error
+        )
+        t0 = session.ex.tick_count
+        time.sleep(0.3)
+        assert session.ex.tick_count > t0
+    finally:
+        session.runner.stop()
+
+
+@pytest.mark.parametrize("flag", ["--plant-friction", "--friction-params"])
+def test_a_device_as_the_friction_parameters_is_refused_at_once(tmp_path, flag):
+    code, out, err = rpl("run", "--workdir", str(tmp_path), flag, "/dev/zero", *SHORT, cwd=tmp_path, timeout=60)
+    assert code == EXIT_REFUSED, (out, err)
+    assert "/dev/zero" in one_line(err) and "device" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "reader",
+    [
+        lambda p: read_tra(p),
+        lambda p: labfiles.read_experiment(p),
+        lambda p: labfiles.read_addresses(p),
+        lambda p: labfiles.read_upload(p, 5),
+        lambda p: labfiles.read_reference(p),
+    ],
+)
+@pytest.mark.parametrize("special", ["fifo", "folder", "device"])
+def test_every_lab_file_reader_refuses_special_files_by_name(tmp_path, reader, special):
+    path = tmp_path / "x"
+    if special == "fifo":
+        os.mkfifo(path)
+    elif special == "folder":
+        path.mkdir()
+    else:
+        path = "/dev/zero"
+    with pytest.raises(LabFileError, match={"fifo": "FIFO", "folder": "folder", "device": "device"}[special]):
+        reader(path)
+
+
+# -- bounds: reading stops past what the format holds ----------------------------------------
+
+
+def test_a_traj_tra_past_the_bound_is_refused_at_its_row_without_reading_the_rest(tmp_path):
+    path = tmp_path / "big.tra"
+    rows = 4 * safefile.MIB // len(ROW)  # ~1.6e5 rows: well past TRA_BYTES
+    path.write_text(ROW * rows)
+    read = []
+    real_read = safefile.read_bytes
+
+    def spy(p, limit, folder=None, what="the file"):
+        read.append(limit)
+        return real_read(p, limit, folder, what)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(safefile, "read_bytes", spy)
+        with pytest.raises(LabFileError, match=f"big.tra:{FILE_ROWS + 1}: more than {FILE_ROWS} rows"):
+            read_tra(path)
+    assert read and read[0] < path.stat().st_size
+
+
+def test_a_traj_tra_of_one_endless_line_is_refused_by_its_size(tmp_path):
+    path = tmp_path / "line.tra"
+    path.write_text("0 " * safefile.MIB)
+    with pytest.raises(LabFileError, match="larger than .* more than a traj.tra"):
+        read_tra(path)
+
+
+def test_an_aaaref_c_holds_at_most_the_firmwares_rows(tmp_path):
+    from nsklab.firmware import PTS
+
+    path = tmp_path / "aaaref.c"
+    path.write_text("0 0 0 0 0 0 0\n" * (PTS + 1))
+    with pytest.raises(LabFileError, match=f"aaaref.c:{PTS + 1}: more rows than the firmware's tables hold"):
+        labfiles.read_reference(path)
+
+
+def test_an_addresss_c_of_many_declarations_names_the_right_line(tmp_path):
+    """The line numbers are counted on, not recounted from the start (10^5
+    declarations took 118 s): the last of 10^4 is named by its own line."""
+    lines = ["unsigned long addr_VF_kp1 = 0x0003002C; 2040\n"] * 10_000
+    lines.append("unsigned long addr_VF_kp1 = 0x0003002C; 1,5\n")
+    text = "".join(lines)
+    with pytest.raises(LabFileError, match="addresss.c:10001: addr_VF_kp1 = '1,5'"):
+        labfiles.parse_addresses(text, "addresss.c")
+    entries = labfiles.parse_addresses(text.replace("1,5", "7"), "addresss.c")
+    assert [e.line for e in entries] == list(range(1, 10_002))
+
+
+def test_deeply_nested_friction_parameters_are_one_line(tmp_path):
+    (tmp_path / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
+    code, out, err = rpl("run", "--workdir", str(tmp_path), "--plant-friction", "deep.json", *SHORT, cwd=tmp_path)
+    assert code == EXIT_REFUSED and "deep.json" in one_line(err) and "nested" in err
+
+
+def test_a_sweep_spec_that_is_a_fifo_or_too_large_is_refused(tmp_path):
+    os.mkfifo(tmp_path / "fifo.toml")
+    code, _, err = rpl("sweep", "fifo.toml", "--out", "out", cwd=tmp_path, timeout=60)
+    assert code == EXIT_REFUSED and "FIFO" in one_line(err)
+    (tmp_path / "big.toml").write_text("# x\n" * safefile.MIB)
+    code, _, err = rpl("sweep", "big.toml", "--out", "out", cwd=tmp_path)
+    assert code == EXIT_REFUSED and "big.toml" in one_line(err) and "larger than" in err
+    (tmp_path / "deep.toml").write_text("x = " + "[" * 50_000 + "]" * 50_000 + "\n")
+    code, _, err = rpl("sweep", "deep.toml", "--out", "out", cwd=tmp_path)
+    assert code == EXIT_REFUSED and "deep.toml" in one_line(err)
+    assert not (tmp_path / "out").exists()
+
+
+# -- confinement: files named by other files stay beside them ---------------------------------
+
+
+@pytest.fixture(scope="module")
+def uploaded(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("uploaded")
+    code, out, err = rpl("run", "--workdir", str(folder), *SHORT, cwd=folder)
+    assert code == 0, err
+    return folder
+
+
+def copy_set(src, dst):
+    dst.mkdir()
+    for p in src.iterdir():
+        if p.is_file():
+            (dst / p.name).write_bytes(p.read_bytes())
+    return dst
+
+
+@pytest.mark.parametrize("reference", ["../../etc/hostname", "/dev/zero", "..", ""])
+def test_the_sidecar_cannot_name_a_reference_outside_the_logs_folder(uploaded, tmp_path, reference):
+    folder = copy_set(uploaded, tmp_path / "set")
+    sidecar = folder / "aaact.c.json"
+    info = json.loads(sidecar.read_text())
+    info["reference"] = reference
+    sidecar.write_text(json.dumps(info))
+    code, out, err = rpl("replay", "aaact.c", cwd=folder, timeout=60)
+    assert code == EXIT_REFUSED, (out, err)
+    assert "reference" in one_line(err) and "beside it" in err
+
+
+def test_a_reference_table_that_is_a_symlink_to_a_device_is_refused(uploaded, tmp_path):
+    folder = copy_set(uploaded, tmp_path / "set")
+    (folder / "aaaref.c").unlink()
+    (folder / "aaaref.c").symlink_to("/dev/zero")
+    code, out, err = rpl("replay", "aaact.c", cwd=folder, timeout=60)
+    assert code == EXIT_REFUSED, (out, err)
+    assert "aaaref.c" in one_line(err)
+
+
+def test_a_trajectory_named_relative_to_the_working_folder_stays_in_it(tmp_path):
+    work = tmp_path / "work"
+    init_workdir(work)
+    (tmp_path / "outside.tra").write_text(ROW * 10)
+    (work / "link.tra").symlink_to(tmp_path / "outside.tra")
+    for name in ("../outside.tra", "link.tra"):
+        code, out, err = rpl("run", "--workdir", str(work), "--traj", name, *SHORT, cwd=work)
+        assert code == EXIT_REFUSED, (out, err)
+        assert "leads outside" in one_line(err)
+
+
+def test_the_record_is_read_only_when_regular(uploaded, tmp_path):
+    folder = copy_set(uploaded, tmp_path / "set")
+    (folder / "aaact.c.rec.npz").unlink()
+    os.mkfifo(folder / "aaact.c.rec.npz")
+    code, out, err = rpl("replay", "aaact.c", cwd=folder, timeout=60)
+    assert code == EXIT_REFUSED, (out, err)
+    assert "FIFO" in one_line(err)

@@ -1,0 +1,188 @@
+"""Opening the files a person or another file names, the one way: a regular
+file only (a FIFO, a device, a socket or a folder is refused by name, and
+never waited on), inside the folder it belongs to when there is one (no
+``..`` or symlink out of it), and never more bytes than its format holds
+(reading stops one byte past the bound).
+
+Every reader of the project opens through here: traj.tra and its note
+(nsklab.traj.tra), the lab files (nsklab.host.lab.files), the sidecar and
+the record (nsklab.host.lab.record), the friction-parameter JSON
+(nsklab.host.identify.files), the sweep spec (nsklab.host.batch.sweep).
+A refusal is a LabFileError: one line naming the file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import stat
+
+KIB, MIB, GIB = 1 << 10, 1 << 20, 1 << 30
+
+
+class LabFileError(ValueError):
+    """A lab file that cannot be read; the message names the file and line."""
+
+
+class TooLarge(LabFileError):
+    """A file past its format's bound; `text` holds the part read (the
+    bound's bytes), for a reader that can say which row went too far."""
+
+    def __init__(self, message: str, text: str = ""):
+        super().__init__(message)
+        self.text = text
+
+
+_KINDS = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))  # fmt: skip
+
+
+def _kind(mode: int) -> str:
+    for test, name in _KINDS:
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def _size_text(n: int) -> str:
+    for unit, size in (("GiB", GIB), ("MiB", MIB), ("KiB", KIB)):
+        if n >= size:
+            return f"{n / size:g} {unit}"
+    return f"{n} bytes"
+
+
+def inside(path, folder) -> bool:
+    """Whether `path`, every symlink and ``..`` followed, lies in `folder`."""
+    real, root = os.path.realpath(path), os.path.realpath(folder)
+    return real == root or real.startswith(root.rstrip(os.sep) + os.sep)
+
+
+def check_inside(path, folder, what: str = "files") -> None:
+    """LabFileError unless `path` lies in `folder` once resolved."""
+    if folder is not None and not inside(path, folder):
+        raise LabFileError(f"{os.fspath(path)}: leads outside {os.fspath(folder)} (through '..', an absolute path "
+                           f"or a symlink); {what} are read and written inside it")  # fmt: skip
+
+
+def open_regular(path, folder=None) -> int:
+    """A read-only descriptor of the regular file `path` (in `folder`, when
+    given), or a LabFileError naming it.  Opened without blocking: a FIFO is
+    refused at once, never waited on."""
+    name = os.fspath(path)
+    check_inside(name, folder)
+    try:
+        fd = os.open(name, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise LabFileError(f"{name}: no such file") from None
+    except IsADirectoryError:
+        raise LabFileError(f"{name}: is a folder, not a file") from None
+    except PermissionError:
+        raise LabFileError(f"{name}: cannot be read (permission denied)") from None
+    except OSError as exc:
+        raise LabFileError(f"{name}: cannot be opened ({exc.strerror or type(exc).__name__})") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise LabFileError(f"{name}: is {_kind(info.st_mode)}, not a regular file; name a file")
+        if folder is not None:  # the file opened is the one checked (no symlink swapped in meanwhile)
+            real = os.stat(os.path.realpath(name))
+            if (real.st_dev, real.st_ino) != (info.st_dev, info.st_ino):
+                raise LabFileError(f"{name}: changed while it was opened; try again")
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd
+
+
+def read_bytes(path, limit: int, folder=None, what: str = "the file") -> bytes:
+    """The bytes of the regular file `path`, at most `limit` of them: a
+    longer file is a TooLarge naming `what` its format holds (read no
+    further than one byte past the bound)."""
+    fd = open_regular(path, folder)
+    with os.fdopen(fd, "rb") as f:
+        try:
+            data = f.read(limit + 1)
+        except OSError as exc:
+            raise LabFileError(f"{os.fspath(path)}: cannot be read ({exc.strerror or type(exc).__name__})") from None
+    if len(data) > limit:
+        raise TooLarge(f"{os.fspath(path)}: larger than {_size_text(limit)}, more than {what} holds; not read further",
+                       data[:limit].decode("utf-8", errors="replace"))  # fmt: skip
+    return data
+
+
+def read_text(path, limit: int, folder=None, what: str = "the file") -> str:
+    """read_bytes as UTF-8 text, with universal newlines (``\\r\\n`` and
+    ``\\r`` read as ``\\n``, as open() in text mode reads them)."""
+    data = read_bytes(path, limit, folder, what)
+    try:
+        return data.decode("utf-8").replace("\r\n", "\n").replace("\r", "\n")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        byte = data[exc.start]
+        raise LabFileError(f"{os.fspath(path)}:{line}: not a text file (byte 0x{byte:02x} is not UTF-8)") from None
+
+
+def whole_lines(text: str) -> str:
+    """`text` up to its last newline: what a bounded read holds whole."""
+    cut = text.rfind("\n")
+    return text[: cut + 1] if cut >= 0 else ""
+
+
+_STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
+
+
+def json_depth(text: str) -> int:
+    """The deepest nesting of arrays and objects in a JSON text."""
+    depth = deepest = 0
+    for char in _STRING.sub('""', text):
+        if char in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif char in "]}":
+            depth -= 1
+    return deepest
+
+
+def read_json(path, limit: int, max_depth: int, folder=None, what: str = "the file"):
+    """The JSON value of `path`, bounded in size and in nesting depth; a
+    LabFileError naming the file (and the line) otherwise."""
+    text = read_text(path, limit, folder, what)
+    name = os.fspath(path)
+    depth = json_depth(text)
+    if depth > max_depth:
+        raise LabFileError(f"{name}: nested {depth} deep; {what} nests at most {max_depth} deep")
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise LabFileError(f"{name}:{exc.lineno}: not valid JSON ({exc.msg})") from None
+    except RecursionError:
+        raise LabFileError(f"{name}: nested too deep for {what}") from None
+
+
+def sha256_of(path, limit: int, folder=None, what: str = "the file") -> str:
+    """The sha256 of the regular file `path`, read in pieces, at most `limit` bytes."""
+    fd = open_regular(path, folder)
+    digest, total = hashlib.sha256(), 0
+    with os.fdopen(fd, "rb") as f:
+        while piece := f.read(MIB):
+            total += len(piece)
+            if total > limit:
+                raise TooLarge(f"{os.fspath(path)}: larger than {_size_text(limit)}, more than {what} holds")
+            digest.update(piece)
+    return digest.hexdigest()
+
+
+def check_folder_for_writing(folder, inside_of=None) -> None:
+    """Before writing into `folder`: it is a real folder, not a symlink (nor
+    leads through one out of `inside_of`); a LabFileError otherwise.  Files
+    are never written or deleted through a link."""
+    name = os.fspath(folder)
+    if os.path.islink(name):
+        raise LabFileError(f"{name}: is a symlink; the program writes and deletes only in a real folder "
+                           "(remove the link)")  # fmt: skip
+    if inside_of is not None:
+        check_inside(name, inside_of, "its files")
+    if os.path.exists(name) and not os.path.isdir(name):
+        raise LabFileError(f"{name}: exists and is not a folder")
