@@ -43,6 +43,7 @@ import itertools
 import json
 import math
 import os
+import sys
 import time
 import tomllib
 from concurrent.futures import ProcessPoolExecutor
@@ -212,18 +213,81 @@ def _chunks(base, axes, points, chunk: int) -> list[list[int]]:
     return out
 
 
-def _spec_hash(spec: dict, chunk: int) -> str:
-    text = json.dumps({"spec": spec, "chunk": chunk}, sort_keys=True, default=str)
+FILE_KEYS = ("traj", "friction_params", "plant_friction")  # spec keys whose values name files (relative to workdir)
+FILE_BYTES = safefile.GIB  # a file a spec names, hashed in pieces
+
+
+def _named_files(spec, workdir) -> dict[str, str]:
+    """The sha256 of every file the spec names (traj files and the
+    traj.tra.json beside them, friction parameters), by name; "missing"
+    for one that is not there (the run itself refuses it)."""
+    from nsklab.traj.tra import points_name
+
+    names: set[str] = set()
+
+    def walk(node, key=None):
+        if isinstance(node, dict):
+            for k, v in node.items():
+                walk(v, key if k in (*DRAWS, "scale") else k)
+        elif isinstance(node, list):
+            for v in node:
+                walk(v, key)
+        elif isinstance(node, str) and key in FILE_KEYS and not (key == "traj" and node in ("sin", "circle")):
+            names.add(node)
+
+    walk(spec)
+    digests = {}
+    for name in sorted(names):
+        path = Path(name) if Path(name).is_absolute() else Path(workdir) / name
+        for member, where in ((name, path), (points_name(name), Path(points_name(path)))):
+            if os.path.lexists(where):
+                try:
+                    digests[member] = safefile.sha256_of(where, FILE_BYTES, what="a file a sweep names")
+                except LabFileError as exc:
+                    raise SweepError(f"{exc} (named by the sweep spec)") from None
+            elif member == name:
+                digests[member] = "missing"
+    return digests
+
+
+def _spec_hash(spec: dict, chunk: int, workdir=".") -> str:
+    """The key of a sweep's chunks: the spec, the chunk size, the sha256 of
+    every file the spec names, and the emulator's version and firmware
+    source: a chunk of any other is not this sweep's."""
+    from nsklab.firmware import build_info
+    from nsklab.host.lab.record import emulator_version
+
+    text = json.dumps({"spec": spec, "chunk": chunk, "files": _named_files(spec, workdir),
+                       "emulator": emulator_version(), "firmware": build_info()["source_sha256"]},
+                      sort_keys=True, default=str)  # fmt: skip
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _chunk_digest(key: str, rows, timing) -> str:
+    return hashlib.sha256(json.dumps({"key": key, "rows": rows, "timing": timing}, sort_keys=True).encode()).hexdigest()
 
 
 class _Chunks:
     """DIR/chunks/NNNNN.json: a finished chunk's rows, written atomically as
-    it finishes (Ctrl-C or a lost worker keeps it), read back by --resume."""
+    it finishes (Ctrl-C or a lost worker keeps it), with the sweep's key and
+    the sha256 of its own content, read back by --resume only when both
+    match: a truncated, edited or foreign chunk is recomputed, and said so
+    (`stale`).  A chunks folder that is a symlink, or holds one, is refused:
+    nothing is deleted or written through a link."""
 
     def __init__(self, out: Path, key: str, resume: bool):
         self.folder = out / "chunks"
         self.key = key
+        self.stale: list[str] = []
+        try:
+            safefile.check_folder_for_writing(self.folder)
+        except LabFileError as exc:
+            raise SweepError(str(exc)) from None
+        if self.folder.exists():
+            links = sorted(p.name for p in self.folder.iterdir() if p.is_symlink())
+            if links:
+                raise SweepError(f"{self.folder / links[0]}: is a symlink; a sweep's chunks are its own files "
+                                 "(remove the link, or give another --out)")  # fmt: skip
         if not resume and self.folder.exists():
             for old in self.folder.glob("*.json"):
                 old.unlink()
@@ -233,16 +297,41 @@ class _Chunks:
         return self.folder / f"{n:05d}.json"
 
     def done(self, n: int, size: int):
+        path = self.path(n)
+        if not os.path.lexists(path):
+            return None
         try:
-            data = json.loads(self.path(n).read_text())
-        except (FileNotFoundError, ValueError):
+            data = safefile.read_json(path, 64 * safefile.KIB + 512 * size, 4, self.folder, "a chunk file")
+        except LabFileError:
+            self.stale.append(f"{path.name} unreadable or truncated")
             return None
-        if not isinstance(data, dict) or data.get("key") != self.key or len(data.get("rows", [])) != size:
+        if not isinstance(data, dict) or set(data) != {"key", "rows", "timing", "sha256"}:
+            self.stale.append(f"{path.name} not a chunk file")
             return None
-        return [tuple(r) for r in data["rows"]], data["timing"]
+        if data["sha256"] != _chunk_digest(data["key"], data["rows"], data["timing"]):
+            self.stale.append(f"{path.name} edited or truncated (its sha256 differs)")
+            return None
+        if data["key"] != self.key:
+            self.stale.append(f"{path.name} from another spec, emulator or version of a file it names")
+            return None
+        rows = data["rows"]
+        if not isinstance(rows, list) or len(rows) != size or not all(
+                isinstance(r, list) and len(r) == len(RESULT_COLUMNS) for r in rows):  # fmt: skip
+            self.stale.append(f"{path.name} holds {len(rows) if isinstance(rows, list) else 'no'} rows, not {size}")
+            return None
+        return [tuple(r) for r in rows], data["timing"]
 
     def write(self, n: int, rows, timing) -> None:
-        write_text(self.path(n), json.dumps({"key": self.key, "rows": rows, "timing": timing}) + "\n")
+        rows = [list(r) for r in rows]
+        digest = _chunk_digest(self.key, rows, timing)
+        write_text(self.path(n), json.dumps({"key": self.key, "rows": rows, "timing": timing, "sha256": digest}) + "\n")
+
+    def report(self) -> str | None:
+        """One line on the chunks --resume did not trust, or None."""
+        if not self.stale:
+            return None
+        shown = "; ".join(self.stale[:3]) + (f"; and {len(self.stale) - 3} more" if len(self.stale) > 3 else "")
+        return f"rpl sweep: --resume recomputes {len(self.stale)} chunk(s) of {self.folder}: {shown}"
 
 
 def _engine(workers: int, dask: str | None):
@@ -307,7 +396,7 @@ def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, prog
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     chunks = _chunks(base, axes, points, chunk)
-    store = _Chunks(out, _spec_hash(spec, chunk), resume)
+    store = _Chunks(out, _spec_hash(spec, chunk, workdir), resume)
     rows: list = [None] * len(points)
     started, instance_ticks, finished, reused = time.perf_counter(), 0, 0, 0
     todo = []
@@ -319,6 +408,8 @@ def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, prog
         for i, r in zip(idx, kept[0]):
             rows[i] = r
         finished, reused = finished + len(idx), reused + len(idx)
+    if store.report():
+        sys.stderr.write(store.report() + "\n")
     payloads = [(base, axes, [points[i] for i in chunks[n]], os.fspath(workdir)) for n in todo]
     run_all, close = _engine(workers, dask)
     try:

@@ -1,0 +1,120 @@
+"""Dependable at the edges, round two: a sweep's resume knows what it
+resumes, and its limits are said up front.
+
+A chunk is keyed on the spec, the sha256 of every file the spec names and
+the emulator version, and carries its own sha256: a truncated, edited or
+foreign chunk is recomputed and said so in one line, never reused and never
+a traceback.  DIR/chunks is never a symlink, nor holds one.
+"""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from nsklab import traj
+from nsklab.host.batch.sweep import SweepError, run_sweep
+
+SPEC = """
+[base]
+traj = "my.tra"
+cycles = 1
+[grid]
+controller = ["ACD", "PD", "ACS"]
+"""
+
+
+def rpl(*args, cwd, timeout=120):
+    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=timeout)  # fmt: skip
+    return done.returncode, done.stdout, done.stderr
+
+
+def one_line(err: str) -> str:
+    assert "Traceback" not in err, err
+    lines = [line for line in err.splitlines() if not line.startswith("\r")]
+    assert len(lines) == 1 and lines[0].startswith("rpl"), err
+    return lines[0]
+
+
+@pytest.fixture
+def work(tmp_path):
+    traj.write_tra(tmp_path / "my.tra", traj.sine(0.3, 1.0, 0.3, 1.0))
+    (tmp_path / "s.toml").write_text(SPEC)
+    return tmp_path
+
+
+def sweep(work, name, **kwargs):
+    return run_sweep(work / "s.toml", work / name, chunk=1, workdir=work, **kwargs)
+
+
+def csv_of(work, name) -> bytes:
+    return (work / name / "results.csv").read_bytes()
+
+
+def test_resume_after_the_named_traj_file_changed_recomputes_every_chunk(work, capsys):
+    sweep(work, "out")
+    old = csv_of(work, "out")
+    traj.write_tra(work / "my.tra", traj.sine(0.5, 0.5, 0.5, 0.5))  # the spec's text is the same
+    capsys.readouterr()
+    again = sweep(work, "out", resume=True)
+    assert again["resumed_points"] == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "recomputes 3 chunk(s)" in err and "version of a file it names" in err
+    sweep(work, "fresh")
+    assert csv_of(work, "out") == csv_of(work, "fresh") != old
+
+
+@pytest.mark.parametrize("damage", ["edit", "truncate", "garbage", "empty"])
+def test_a_damaged_chunk_is_recomputed_and_said_so(work, capsys, damage):
+    sweep(work, "out")
+    full = csv_of(work, "out")
+    chunk = work / "out" / "chunks" / "00001.json"
+    text = chunk.read_text()
+    if damage == "edit":  # a number changed in place: the JSON is still valid
+        data = json.loads(text)
+        data["rows"][0][0] = data["rows"][0][0] * 2 + 1
+        chunk.write_text(json.dumps(data))
+    elif damage == "truncate":
+        chunk.write_text(text[: len(text) // 2])
+    elif damage == "garbage":
+        chunk.write_bytes(b"\xff\xfe" * 10)
+    else:
+        chunk.write_text("")
+    (work / "out" / "results.csv").unlink()
+    capsys.readouterr()
+    again = sweep(work, "out", resume=True)
+    err = capsys.readouterr().err
+    assert again["resumed_points"] == 2
+    assert err.count("\n") == 1 and "recomputes 1 chunk(s)" in err and "00001.json" in err
+    assert csv_of(work, "out") == full
+
+
+def test_a_chunks_folder_that_is_a_symlink_is_refused_and_its_target_untouched(work):
+    elsewhere = work / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "precious.json").write_text("{}")
+    (work / "out").mkdir()
+    (work / "out" / "chunks").symlink_to(elsewhere)
+    for resume in ([], ["--resume"]):
+        code, out, err = rpl("sweep", "s.toml", "--out", "out", *resume, cwd=work)
+        assert code == 2, (out, err)
+        assert "chunks" in one_line(err) and "symlink" in err
+    assert sorted(os.listdir(elsewhere)) == ["precious.json"]
+    assert (elsewhere / "precious.json").read_text() == "{}"
+
+
+def test_a_chunk_entry_that_is_a_symlink_is_refused(work):
+    sweep(work, "out")
+    outside = work / "outside.json"
+    outside.write_text("{}")
+    chunk = work / "out" / "chunks" / "00000.json"
+    chunk.unlink()
+    chunk.symlink_to(outside)
+    with pytest.raises(SweepError, match="00000.json: is a symlink"):
+        sweep(work, "out", resume=True)
+    with pytest.raises(SweepError, match="00000.json: is a symlink"):
+        sweep(work, "out")
+    assert outside.read_text() == "{}" and chunk.is_symlink()
