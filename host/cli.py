@@ -244,7 +244,7 @@ def _sweep(args) -> str | int:
             sys.stderr.flush()
 
     summary = sweep.run_sweep(args.spec, args.out, workers=args.workers, chunk=args.chunk, progress=progress,
-                              workdir=args.workdir, dask=args.dask, resume=args.resume)  # fmt: skip
+                              workdir=args.workdir, dask=args.dask, resume=args.resume, yes=args.yes)  # fmt: skip
     if shown:
         sys.stderr.write("\r" + " " * 80 + "\r")
     rate, resumed = summary["instance_ticks_per_s"], summary["resumed_points"]
@@ -398,6 +398,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--dask", default=None, metavar="ADDRESS",
                     help="send the chunks to a Dask scheduler at ADDRESS, or 'local' for a LocalCluster")  # fmt: skip
     sw.add_argument("--resume", action="store_true", help="run only the chunks DIR/chunks does not hold yet")
+    sw.add_argument("--yes", action="store_true", help="run a sweep of more than 10^6 points (refused without it)")
     sw.set_defaults(run=_sweep)
 
     idp = sub.add_parser("identify", help="identify the LuGre friction parameters (emulated arm or a lab log)",

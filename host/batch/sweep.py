@@ -379,10 +379,52 @@ def _engine(workers: int, dask: str | None):
     return run_all, lambda: None
 
 
+POINT_LIMIT = 10**6  # more points run only with --yes (hours on a small machine)
+POINT_MEMORY_LIMIT = 10**7  # never more: every point is built in memory first (a few hundred bytes each)
+
+
+def count_points(spec: dict) -> int:
+    """The number of points of `spec` from its grid's list lengths and its
+    [random] n, before any point is built (a value of the wrong kind counts
+    as 1: points_of names it)."""
+    grid, random = spec.get("grid", {}), spec.get("random", {})
+    count = 1
+    for value in grid.values() if isinstance(grid, dict) else ():
+        values = value.get("scale") if isinstance(value, dict) else value
+        count *= len(values) if isinstance(values, list) else 1
+    if isinstance(random, dict) and set(random) - {"n", "seed"}:
+        n = random.get("n")
+        count *= n if isinstance(n, int) and not isinstance(n, bool) and n > 0 else 1
+    return count
+
+
+def check_size(spec: dict, where: str, yes: bool) -> int:
+    """The point count, or a SweepError above the limits (POINT_LIMIT
+    without `yes`, POINT_MEMORY_LIMIT ever), before anything is built."""
+    count = count_points(spec)
+    if count > POINT_MEMORY_LIMIT:
+        raise SweepError(f"{where}: {count:,} points; a sweep holds at most {POINT_MEMORY_LIMIT:,} (its points are "
+                         "built in memory first): split it, or lower [random] n")  # fmt: skip
+    if count > POINT_LIMIT and not yes:
+        raise SweepError(f"{where}: {count:,} points, more than {POINT_LIMIT:,}; give --yes to run them all")
+    return count
+
+
+def capped_workers(workers: int) -> int:
+    """`workers`, at most the processors this machine has (said on stderr when capped)."""
+    cpus = os.cpu_count() or 1
+    if workers > cpus:
+        sys.stderr.write(f"rpl sweep: --workers {workers} capped at {cpus}, the processors this machine has\n")
+        return cpus
+    return workers
+
+
 def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, progress=None, workdir=".",
-              dask: str | None = None, resume: bool = False) -> dict:  # fmt: skip
-    """Run the sweep of `spec_path` into folder `out`; returns the summary."""
+              dask: str | None = None, resume: bool = False, yes: bool = False) -> dict:  # fmt: skip
+    """Run the sweep of `spec_path` into folder `out`; returns the summary.
+    Above POINT_LIMIT points only with `yes`."""
     spec = load_spec(spec_path)
+    check_size(spec, os.fspath(spec_path), yes)
     base, axes, points = points_of(spec, os.fspath(spec_path))
     for p in points[:1] + points[-1:]:
         try:
@@ -393,6 +435,7 @@ def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, prog
         raise SweepError(f"--chunk must be a whole number >= 1, got {chunk!r}")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise SweepError(f"--workers must be a whole number >= 1, got {workers!r}")
+    workers = capped_workers(workers)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     chunks = _chunks(base, axes, points, chunk)
@@ -411,6 +454,7 @@ def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, prog
     if store.report():
         sys.stderr.write(store.report() + "\n")
     payloads = [(base, axes, [points[i] for i in chunks[n]], os.fspath(workdir)) for n in todo]
+    workers = min(workers, max(1, len(payloads)))  # never more processes than chunks to run
     run_all, close = _engine(workers, dask)
     try:
         for k, (chunk_rows, timing) in run_all(payloads):

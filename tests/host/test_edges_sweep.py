@@ -118,3 +118,59 @@ def test_a_chunk_entry_that_is_a_symlink_is_refused(work):
     with pytest.raises(SweepError, match="00000.json: is a symlink"):
         sweep(work, "out")
     assert outside.read_text() == "{}" and chunk.is_symlink()
+
+
+# -- limits said up front ------------------------------------------------------------------------
+
+
+def test_workers_are_capped_at_the_processors_and_the_chunks(work):
+    code, out, err = rpl("sweep", "s.toml", "--out", "out", "--workers", "10000", "--chunk", "2", cwd=work)
+    assert code == 0, err
+    cpus = os.cpu_count() or 1
+    assert f"--workers 10000 capped at {cpus}" in err and err.count("\n") == 1
+    used = min(cpus, 2)  # 3 points in chunks of 2: two chunks
+    assert (f"{used} local workers" if used > 1 else "in-process") in out
+
+
+def limited_memory():
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))
+
+
+@pytest.mark.parametrize(
+    ("spec", "message"),
+    [
+        ("[random]\nn = 1000000000\nseed = 1\n'plant.payload' = {uniform = [0, 5]}\n", "1,000,000,000 points"),
+        (
+            "[grid]\n"
+            + "".join(f"'VF_kp{j}' = [{', '.join(['1'] * 1000)}]\n" for j in (1, 2))
+            + "'VF_kd1' = {scale = ["
+            + ", ".join(["1"] * 1000)
+            + "]}\n",
+            "1,000,000,000 points",
+        ),  # fmt: skip
+    ],
+)
+def test_a_sweep_too_large_for_memory_is_refused_before_any_point_is_built(work, spec, message):
+    (work / "big.toml").write_text(spec)
+    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", "sweep", "big.toml", "--out", "out", "--yes"],
+                          cwd=work, capture_output=True, text=True, timeout=120, preexec_fn=limited_memory)  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    assert message in one_line(done.stderr) and "split it" in done.stderr
+    assert not (work / "out").exists()
+
+
+def test_more_than_a_million_points_need_yes(work):
+    from nsklab.host.batch.sweep import POINT_LIMIT, check_size
+
+    spec = (
+        "[grid]\n'VF_kp1' = [" + ", ".join(["1"] * 1001) + "]\n'VF_kp2' = {scale = [" + ", ".join(["1"] * 1000) + "]}\n"
+    )
+    (work / "big.toml").write_text(spec)
+    code, out, err = rpl("sweep", "big.toml", "--out", "out", cwd=work)
+    assert code == 2 and "1,001,000 points, more than 1,000,000; give --yes" in one_line(err)
+    assert not (work / "out").exists()
+    import tomllib
+
+    assert check_size(tomllib.loads(spec), "big.toml", yes=True) == 1_001_000 > POINT_LIMIT
