@@ -340,7 +340,11 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--warmup", type=int, default=0, help="cycles tracked first without saving (default 0)")
     rn.add_argument("--seed", type=int, default=0, help="seed of the resolver noise, plant.resolver_noise (default 0)")
     rn.add_argument("--save", type=int, default=5, help="save mode 0-18 (default 5: err1, err2)")
-    rn.add_argument("--out", default="aaact.c", help="upload file (default aaact.c; aaaref.c beside it)")
+    rn.add_argument(
+        "--out",
+        default="aaact.c",
+        help="upload file (default aaact.c, its table aaaref.c; NAME.aaaref.c for another NAME)",
+    )
     rn.add_argument("--payload", type=float, default=0.0, help="payload at the end effector [kg] (default 0)")
     rn.add_argument("--payload-at", type=float, default=None, help="step the payload in at this time [s] of the run")
     rn.add_argument("--friction", default="lugre", help="plant friction model (default lugre)")

@@ -215,7 +215,7 @@ def rebuild_positions(log, mode: int | None = None) -> RebuiltLog:
         return rebuilt
     if end == 0:
         raise RecordError(f"{log}: every record is zero: nothing the DSP saved to replay")
-    ref = labfiles.read_reference(folder / "aaaref.c")
+    ref = labfiles.read_reference(labfiles.reference_of(log))  # the set's own table (aaaref.c for aaact.c)
     tables = parse_float32([repr(float(v)) for v in np.column_stack(
         [ref[c] for c in ("q1", "q2", "dq1", "dq2", "ddq1", "ddq2")]).ravel()]).reshape(-1, 6)  # fmt: skip
     points = len(tables)

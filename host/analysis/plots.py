@@ -56,7 +56,7 @@ def load_log(log, mode: int | None = None) -> tuple[int, dict, dict | None]:
                 ) from None
             mode = candidates[0]
     columns = labfiles.read_upload(log, mode)
-    ref_path = log.parent / "aaaref.c"
+    ref_path = Path(labfiles.reference_of(log))
     reference = labfiles.read_reference(ref_path) if ref_path.exists() else None
     return mode, columns, reference
 

@@ -149,9 +149,8 @@ def describe(results: list[CheckResult], log) -> tuple[str, int]:
     """The report and the exit status (0 only if every check is identical)."""
     lines, status = [], 0
     for r in results:
-        if r.identical:
+        if r.identical and not r.mixed:  # a mixed set is exit 1, as the README says
             lines.append(f"{log}: {r.implementation} firmware: {r.records} records over {r.ticks} ticks, bit-identical")
-            lines += [f"  note: {note} (its values are the upload's)" for note in r.notes]
             continue
         status = 1
         verdict = "MIXED SET OR EDITED FILE" if r.mixed and not r.bits else "DIFFERS"

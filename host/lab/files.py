@@ -50,7 +50,10 @@ aaact.c -- the uploaded buffer (Upload_Table1())
 
 aaaref.c -- the reference table
     ``t q1 q2 dq1 dq2 ddq1 ddq2`` for each of the cycle's rows (VI_PTS, the
-    seed's nPts + nStayPts), C's %g.
+    seed's nPts + nStayPts), C's %g.  Beside aaact.c it is aaaref.c, as the
+    seed writes it; an upload under another name NAME gets its own
+    ``NAME.aaaref.c`` (reference_name), so that every upload set is
+    self-contained: a later upload never changes an earlier set's table.
 """
 
 from __future__ import annotations
@@ -405,6 +408,42 @@ def capture(fw, points: int | None = None, k: int | None = None, mode: int | Non
     return SavedData(mode, saved_records(fw, k, mode), tables, points)
 
 
+def reference_name(upload) -> str:
+    """The reference table of the upload set `upload`: aaaref.c beside
+    aaact.c (Upload_Table1()'s fixed pairing, kept byte for byte), and beside
+    any other upload NAME its own ``NAME.aaaref.c``: a later upload under
+    another name never replaces this set's table (the seed's fixed aaaref.c
+    would)."""
+    name = os.path.basename(os.fspath(upload))
+    return "aaaref.c" if name.lower() == "aaact.c" else f"{name}.aaaref.c"
+
+
+def reference_path(upload):
+    """reference_name(upload), in the upload's folder."""
+    return os.path.join(os.path.dirname(os.fspath(upload)), reference_name(upload))
+
+
+def reference_of(log):
+    """The reference table that goes with the log `log`: the one its sidecar
+    names (in that generation: aaact.c.2 -> aaaref.c.2), else the set's own
+    ``NAME.aaaref.c``, else the lab's aaaref.c beside it."""
+    from nsklab.host.lab.record import RecordError, read_sidecar, sidecar_name
+
+    log = os.fspath(log)
+    folder, name = os.path.dirname(log), os.path.basename(log)
+    if os.path.lexists(sidecar_name(log)):
+        try:
+            info = read_sidecar(sidecar_name(log))
+        except RecordError:
+            info = None
+        if info is not None and "reference" in info:
+            first = info.get("upload", name)
+            suffix = name[len(first) :] if name.startswith(first) else ""
+            return os.path.join(folder, info["reference"] + suffix)
+    own = os.path.join(folder, reference_name(name))
+    return own if os.path.lexists(own) else os.path.join(folder, "aaaref.c")
+
+
 def upload_members(data: SavedData, path, reference) -> list[tuple]:
     """The lab files of an upload as write_generation() members: aaact.c and
     aaaref.c, each with its name in generation n (aaact.c.n, aaaref.c.n)."""
@@ -415,14 +454,16 @@ def upload_members(data: SavedData, path, reference) -> list[tuple]:
     ]
 
 
-def write_upload(data: SavedData, path="aaact.c", reference="aaaref.c") -> Upload:
-    """Write captured data: `path` and `reference` as one generation (the
-    earlier pair kept together as aaact.c.N, aaaref.c.N)."""
+def write_upload(data: SavedData, path="aaact.c", reference=None) -> Upload:
+    """Write captured data: `path` and `reference` (by default
+    reference_path(path)) as one generation (the earlier pair kept together
+    as aaact.c.N, aaaref.c.N)."""
+    reference = reference_path(path) if reference is None else reference
     backups = write_generation(upload_members(data, path, reference))
     return Upload(data.mode, len(data.records), os.fspath(path), os.fspath(reference), tuple(backups))
 
 
-def upload(fw, path="aaact.c", reference="aaaref.c", points: int | None = None) -> Upload:
+def upload(fw, path="aaact.c", reference=None, points: int | None = None) -> Upload:
     """Upload_Table1(): what was saved to `path` and the reference table to
     `reference` (both atomically, earlier files kept as backups)."""
     return write_upload(capture(fw, points), path, reference)

@@ -155,19 +155,22 @@ class LabPC(Session):
         if labfiles.save_mode_of(self.fw) is None:
             # no F12: Rpl.c's RPL() calls Upload_Table1() all the same, which writes
             # an empty aaact.c (no branch for the save flag) and the whole aaaref.c
+            reference = labfiles.reference_name(name)
             up = labfiles.write_upload(labfiles.capture(self.fw, self.points, empty=True), self.path(name),
-                                       self.path("aaaref.c"))  # fmt: skip
+                                       self.path(reference))  # fmt: skip
             self.uploads.append(up)
-            self.say(f"nothing was saved (no F12): {name} written empty and aaaref.c with the table, as "
+            self.say(f"nothing was saved (no F12): {name} written empty and {reference} with the table, as "
                      "Rpl.c's Upload_Table1() does")  # fmt: skip
             return
         self.upload(name, background=self.background_uploads)
 
     # -- files ----------------------------------------------------------------------------
-    def upload(self, name="aaact.c", reference="aaaref.c", background: bool = False):
-        """Upload_Table1(): what was saved to `name`, the table to `reference`.
-        The data is copied at once; with `background` the files are formatted
+    def upload(self, name="aaact.c", reference=None, background: bool = False):
+        """Upload_Table1(): what was saved to `name`, the table to `reference`
+        (by default aaaref.c beside aaact.c, NAME.aaaref.c beside any other
+        NAME: labfiles.reference_name).  The data is copied at once; with `background` the files are formatted
         and written on another thread, so that the ticks are not held up."""
+        reference = labfiles.reference_name(name) if reference is None else reference
         check_upload_target(self.path(name), self.path(reference))  # before anything is copied or moved
         pending = capture_upload(self, name, reference)
 
@@ -283,6 +286,9 @@ def check_upload_target(path, reference, inputs=()) -> None:
             raise labfiles.LabFileError(
                 f"{p}: is an input of this session ({p.name}); the upload would overwrite it -- choose another name"
             )
+    if paths["upload"].name.lower() == "aaaref.c":
+        raise labfiles.LabFileError(f"{paths['upload']}: is the reference table of aaact.c's set; the upload would "
+                                    "overwrite it -- choose another name")  # fmt: skip
     if paths["upload"].resolve() == paths["reference"].resolve():
         raise labfiles.LabFileError(
             f"{paths['upload']}: is the upload's own reference table; the upload would overwrite it -- "
@@ -365,7 +371,7 @@ def workdir_gains(workdir) -> tuple[tuple[str, float], ...] | None:
 def write_run_files(result: RunResult, path="aaact.c", reference=None) -> labfiles.Upload:
     """The optional step after a run: its upload (aaact.c, aaaref.c beside
     it, the sidecar and the record), as the lab's Upload_Table1() wrote it."""
-    reference = Path(path).with_name("aaaref.c") if reference is None else reference
+    reference = labfiles.reference_path(path) if reference is None else reference
     pending = capture_upload(result.session, os.fspath(path), os.fspath(reference))
     result.upload = write_or_rescue(pending, path, reference)
     return result.upload
@@ -380,7 +386,7 @@ def run_in_workdir(workdir, spec: ExperimentSpec, out="aaact.c", upload: bool = 
     target = Path(out) if Path(out).is_absolute() else workdir / out
     if upload:  # refused before anything runs or is written
         inputs = [] if spec.traj in ("sin", "circle") else [workdir / spec.traj]
-        check_upload_target(target, target.with_name("aaaref.c"), inputs)
+        check_upload_target(target, labfiles.reference_path(target), inputs)
     init_workdir(workdir)  # writes only the missing lab files
     if spec.gains is None:
         spec = dataclasses.replace(spec, gains=workdir_gains(workdir))

@@ -28,7 +28,7 @@ def test_run_writes_no_file(tmp_path, monkeypatch):
     assert os.listdir(tmp_path) == []
     assert result.errors.shape == (500, 2) and result.upload is None
     up = write_run_files(result, tmp_path / "x.c")  # the optional step after the run
-    assert up.records == 500 and sorted(os.listdir(tmp_path)) == ["aaaref.c", "x.c", "x.c.json", "x.c.rec.npz"]
+    assert up.records == 500 and sorted(os.listdir(tmp_path)) == ["x.c", "x.c.aaaref.c", "x.c.json", "x.c.rec.npz"]
 
 
 def test_default_gains_are_those_rpl_init_writes(tmp_path):

@@ -233,3 +233,42 @@ def test_the_record_is_read_only_when_regular(uploaded, tmp_path):
     code, out, err = rpl("replay", "aaact.c", cwd=folder, timeout=60)
     assert code == EXIT_REFUSED, (out, err)
     assert "FIFO" in one_line(err)
+
+
+# -- an upload set is self-contained --------------------------------------------------------------
+
+
+def test_a_later_upload_under_another_name_leaves_the_earlier_set_intact(tmp_path):
+    init_workdir(tmp_path)
+    code, _, err = rpl("run", "--workdir", str(tmp_path), *SHORT, "--out", "first.c", cwd=tmp_path)
+    assert code == 0, err
+    first = {n: (tmp_path / n).read_bytes() for n in ("first.c", "first.c.aaaref.c", "first.c.json", "first.c.rec.npz")}
+    assert json.loads(first["first.c.json"])["reference"] == "first.c.aaaref.c"
+    assert not (tmp_path / "aaaref.c").exists()  # the lab's aaact.c -> aaaref.c pairing is aaact.c's alone
+    code, _, err = rpl("run", "--workdir", str(tmp_path), "--cycles", "1", "--traj", "circle", "--out", "second.c",
+                       cwd=tmp_path)  # fmt: skip
+    assert code == 0, err
+    assert {n: (tmp_path / n).read_bytes() for n in first} == first
+    for args in (["first.c"], ["--lab", "first.c"], ["second.c"]):
+        code, out, err = rpl("replay", *args, cwd=tmp_path)
+        assert code == 0, (args, out, err)
+        assert "MIXED" not in out
+
+
+def test_the_default_upload_keeps_the_labs_pairing(tmp_path):
+    code, _, err = rpl("run", "--workdir", str(tmp_path), *SHORT, cwd=tmp_path)
+    assert code == 0, err
+    assert json.loads((tmp_path / "aaact.c.json").read_text())["reference"] == "aaaref.c"
+    assert (tmp_path / "aaaref.c").exists() and not list(tmp_path.glob("*.aaaref.c"))
+    assert labfiles.reference_of(tmp_path / "aaact.c") == os.path.join(tmp_path, "aaaref.c")
+
+
+def test_replay_of_a_set_whose_reference_table_is_foreign_exits_1(uploaded, tmp_path):
+    folder = copy_set(uploaded, tmp_path / "set")
+    other = tmp_path / "other"
+    code, _, err = rpl("run", "--workdir", str(other), "--cycles", "1", "--traj", "circle", cwd=tmp_path)
+    assert code == 0, err
+    (folder / "aaaref.c").write_bytes((other / "aaaref.c").read_bytes())
+    code, out, err = rpl("replay", "aaact.c", cwd=folder)
+    assert code == EXIT_DIFFERS, (out, err)
+    assert "MIXED SET" in out and "aaaref.c is not the reference table of this upload" in out

@@ -170,7 +170,7 @@ def test_rpl_run_cli(tmp_path, capsys):
                  "--cycles", "1", "--out", "x.c"]) == 0  # fmt: skip
     out = capsys.readouterr().out
     assert "ACD on sin: 1 cycles of 500 points" in out and "2-norm" in out
-    assert (tmp_path / "x.c").exists() and (tmp_path / "aaaref.c").exists()
+    assert (tmp_path / "x.c").exists() and (tmp_path / "x.c.aaaref.c").exists()  # its own table: a set of its own
     assert main(["run", "--workdir", str(tmp_path), "--controller", "warp"]) == 2
     assert "unknown controller 'warp'" in capsys.readouterr().err
 
