@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import io
 import json
 import os
 import tempfile
@@ -38,7 +39,7 @@ from nsklab.host.core.stages import describe
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import emulator_version, record_bytes, record_name, sidecar_name
 from nsklab.plant import NSKArm
-from nsklab.traj.atomic import write_generation, write_text
+from nsklab.traj.atomic import write_bytes, write_generation, write_text
 
 
 def init_workdir(folder, overwrite: bool = False) -> list[str]:
@@ -327,35 +328,59 @@ class UploadFailed(OSError):
         self.rescue = rescue
 
 
+class RescueFailed(OSError):
+    """Neither the upload nor its rescue file could be written anywhere: the
+    run's data is lost; the message says what was lost and why."""
+
+
+def _lost(pending: PendingUpload) -> str:
+    data = pending.data
+    ticks = f" and the record of {pending.recorder.ticks()} ticks" if pending.recorder is not None else ""
+    saved = f"{len(data.records)} records of save mode {data.mode}" if data.mode >= 0 else "no saved records"
+    return f"{saved}, the reference table ({data.points} rows){ticks}"
+
+
 def rescue_upload(pending: PendingUpload, folder) -> str:
     """Keep an upload that could not be written: one .npz with the saved
     records (`saved`, `mode`), the reference table (`tables`, `points`) and
     the record's arrays, in `folder` or, failing that, the system's
-    temporary folder.  Returns its name."""
+    temporary folder: written to a temporary name, fsynced, then renamed,
+    so that no partial file of any name is left.  Returns its name; raises
+    RescueFailed (what was lost, and why) when it can be written nowhere."""
     stamp = time.strftime("%Y%m%d-%H%M%S")
     data = pending.data
     arrays = {"saved": data.records, "mode": np.int64(data.mode), "points": np.int64(data.points),
               "tables": np.stack(data.tables)}  # fmt: skip
     if pending.recorder is not None:
         arrays["record"] = np.frombuffer(record_bytes(pending.recorder, pending.data.records), np.uint8)
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    failures = []
     for place in (Path(folder), Path(tempfile.gettempdir())):
-        target = place / f"rpl-rescue-{stamp}-{os.getpid()}.npz"
+        n = 0
+        while (target := place / f"rpl-rescue-{stamp}-{os.getpid()}{f'-{n}' if n else ''}.npz").exists():
+            n += 1  # never over an earlier rescue
         try:
-            with open(target, "wb") as f:
-                np.savez(f, **arrays)
+            write_bytes(target, buffer.getvalue())  # temporary file, fsync, rename; removed on failure
             return os.fspath(target)
-        except OSError:
-            continue
-    raise OSError("the rescue file could not be written either (working folder and temporary folder)")
+        except OSError as exc:
+            failures.append(f"{place}: {exc.strerror or exc}")
+    raise RescueFailed(f"the run's data is lost ({_lost(pending)}): no rescue file could be written "
+                       f"({'; '.join(failures)})")  # fmt: skip
 
 
 def write_or_rescue(pending: PendingUpload, path, reference) -> labfiles.Upload:
-    """write_upload_set, or UploadFailed naming the rescue file."""
+    """write_upload_set, or UploadFailed naming the rescue file, or
+    RescueFailed when the rescue cannot be written either."""
     try:
         return write_upload_set(pending, path, reference)
     except OSError as exc:
-        rescue = rescue_upload(pending, Path(path).parent)
-        raise UploadFailed(f"upload to {path} failed ({exc.strerror or exc}); the run's data is kept in {rescue}",
+        why = exc.strerror or exc
+        try:
+            rescue = rescue_upload(pending, Path(path).parent)
+        except RescueFailed as lost:
+            raise RescueFailed(f"upload to {path} failed ({why}); {lost}") from None
+        raise UploadFailed(f"upload to {path} failed ({why}); the run's data is kept in {rescue}",
                            rescue) from None  # fmt: skip
 
 

@@ -272,3 +272,82 @@ def test_replay_of_a_set_whose_reference_table_is_foreign_exits_1(uploaded, tmp_
     code, out, err = rpl("replay", "aaact.c", cwd=folder)
     assert code == EXIT_DIFFERS, (out, err)
     assert "MIXED SET" in out and "aaaref.c is not the reference table of this upload" in out
+
+
+# -- rescue never loses a run silently --------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def pending_upload():
+    from nsklab.host.core.experiment import run
+    from nsklab.host.core.spec import ExperimentSpec
+    from nsklab.host.lab.pc import capture_upload
+
+    result = run(ExperimentSpec(controller="PD", amp=0.3, freq=1.0, cycles=1))
+    return capture_upload(result.session, "aaact.c", "aaaref.c")
+
+
+def full_disk_in(*folders):
+    """os.fsync failing with ENOSPC for files in `folders` (a disk full there)."""
+    real = os.fsync
+
+    def fsync(fd):
+        where = os.readlink(f"/proc/self/fd/{fd}")
+        if any(where.startswith(os.fspath(f)) for f in folders):
+            raise OSError(28, "No space left on device")
+        return real(fd)
+
+    return fsync
+
+
+def test_a_rescue_on_a_full_disk_leaves_no_partial_file_and_goes_to_the_temporary_folder(
+    tmp_path, monkeypatch, pending_upload
+):
+    import tempfile
+
+    import numpy as np
+
+    from nsklab.host.lab import pc
+
+    work, temp = tmp_path / "work", tmp_path / "temp"
+    work.mkdir()
+    temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", os.fspath(temp))
+    monkeypatch.setattr(os, "fsync", full_disk_in(work))
+    with pytest.raises(pc.UploadFailed, match="No space left on device") as failed:
+        pc.write_or_rescue(pending_upload, work / "aaact.c", work / "aaaref.c")
+    assert os.listdir(work) == []  # not the upload's files, not a truncated rescue, no temporary file
+    assert os.path.dirname(failed.value.rescue) == os.fspath(temp) and os.listdir(temp) == [
+        os.path.basename(failed.value.rescue)
+    ]
+    with np.load(failed.value.rescue) as z:
+        assert z["saved"].shape == (500, 2) and int(z["mode"]) == 5
+
+
+def test_when_nothing_can_be_written_the_loss_is_its_own_error_saying_what_was_lost(
+    tmp_path, monkeypatch, pending_upload
+):
+    import tempfile
+
+    from nsklab.host.lab import pc
+
+    work, temp = tmp_path / "work", tmp_path / "temp"
+    work.mkdir()
+    temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", os.fspath(temp))
+    monkeypatch.setattr(os, "fsync", full_disk_in(work, temp))
+    with pytest.raises(pc.RescueFailed) as lost:
+        pc.write_or_rescue(pending_upload, work / "aaact.c", work / "aaaref.c")
+    message = str(lost.value)
+    assert "\n" not in message and not isinstance(lost.value, pc.UploadFailed)
+    assert "upload to" in message and "lost" in message and "500 records of save mode 5" in message
+    assert os.fspath(work) in message and os.fspath(temp) in message
+    assert os.listdir(work) == [] and os.listdir(temp) == []
+
+
+def test_two_rescues_in_the_same_second_are_two_files(tmp_path, monkeypatch, pending_upload):
+    from nsklab.host.lab import pc
+
+    monkeypatch.setattr(pc.time, "strftime", lambda fmt: "20261216-000000")
+    first, second = pc.rescue_upload(pending_upload, tmp_path), pc.rescue_upload(pending_upload, tmp_path)
+    assert first != second and sorted(os.listdir(tmp_path)) == sorted(os.path.basename(p) for p in (first, second))
