@@ -7,6 +7,7 @@ Nothing here knows the variable layout: each implementation has its own.
 from __future__ import annotations
 
 import difflib
+import errno
 import math
 import numbers
 import os
@@ -164,26 +165,57 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)  # read once, at import: new files get the mode the user's umask gives
 
 
+class WriteFailed(OSError):
+    """A file that could not be written: the message names it and says why
+    in the project's words (``errno`` and ``strerror`` are the system's)."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else super().__str__()
+
+
+_WHY = {errno.EROFS: "the folder is read-only", errno.EACCES: "the folder is not writable",
+        errno.EPERM: "the folder is not writable", errno.ENOSPC: "the disk is full",
+        errno.EDQUOT: "the disk quota is used up", errno.ENOENT: "its folder does not exist",
+        errno.EISDIR: "it is a folder", errno.ENOTDIR: "a part of its path is not a folder"}  # fmt: skip
+
+
+def write_failed(path, exc: OSError) -> WriteFailed:
+    """The WriteFailed of `exc`, naming `path`."""
+    if isinstance(exc, WriteFailed):
+        return exc
+    why = _WHY.get(exc.errno, exc.strerror or type(exc).__name__)
+    failed = WriteFailed(f"{os.fspath(path)}: cannot be written: {why} ({exc.strerror or exc})")
+    failed.errno, failed.strerror = exc.errno, exc.strerror
+    return failed
+
+
 def stage_file(path, data: bytes | str) -> str:
     """Write `data` (text as UTF-8, newlines untouched) to a new temporary
     file beside `path`, fsynced, with the mode the umask gives; returns its
-    name.  os.replace(tmp, path) then puts it in place atomically."""
+    name.  os.replace(tmp, path) then puts it in place atomically.  A
+    failure (a read-only folder, a full disk) leaves no file and raises
+    WriteFailed naming `path`."""
     if isinstance(data, str):
         data = data.encode("utf-8")
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".", suffix=".tmp")
+    except OSError as exc:
+        raise write_failed(path, exc) from None
     try:
         os.fchmod(fd, 0o666 & ~_UMASK)
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        if isinstance(exc, OSError):
+            raise write_failed(path, exc) from None
         raise
     return tmp
 
@@ -197,6 +229,8 @@ def write_atomically(path, data: bytes | str) -> None:
     tmp = stage_file(path, data)
     try:
         os.replace(tmp, os.fspath(path))
-    except BaseException:
+    except BaseException as exc:
         os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise write_failed(path, exc) from None
         raise

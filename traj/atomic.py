@@ -5,8 +5,28 @@ files together, as one numbered generation."""
 from __future__ import annotations
 
 import os
+import stat
 
-from nsklab.firmware._common import stage_file, write_atomically  # the one writer (firmware imports no other package)
+from nsklab.firmware._common import stage_file, write_atomically, write_failed  # the one writer
+from nsklab.traj.safefile import LabFileError
+
+
+def _rename(source, target) -> None:
+    try:
+        os.replace(source, os.fspath(target))
+    except OSError as exc:
+        raise write_failed(target, exc) from None
+
+
+def make_folder(path) -> None:
+    """mkdir -p `path`, or WriteFailed naming it in the project's words (a
+    read-only parent, a file of that name)."""
+    try:
+        os.makedirs(os.fspath(path), exist_ok=True)
+    except FileExistsError:
+        raise LabFileError(f"{os.fspath(path)}: exists and is not a folder") from None
+    except OSError as exc:
+        raise write_failed(path, exc) from None
 
 
 def write_text(path, text: str) -> None:
@@ -27,20 +47,24 @@ def write_generation(members) -> list[str]:
     renamed to the first generation n free for all of them, and the new
     files are renamed into place in the order given.  Returns the backups'
     names."""
+    for path, _, _ in members:  # only a file is kept as a backup: a folder, a FIFO, a device is never moved
+        if os.path.lexists(path) and not (os.path.islink(path) or stat.S_ISREG(os.lstat(path).st_mode)):
+            kind = "a folder" if os.path.isdir(path) else "not a regular file"
+            raise LabFileError(f"{os.fspath(path)}: is {kind}; give a file name (it is never moved or replaced)")
     staged = []
     try:
         for path, data, _ in members:
             staged.append(stage_file(path, data))
         n = 1
-        while any(os.path.exists(backup(n)) for _, _, backup in members):
+        while any(os.path.lexists(backup(n)) for _, _, backup in members):
             n += 1
         backups = []
         for path, _, backup in members:
-            if os.path.exists(path):
-                os.replace(path, backup(n))
+            if os.path.lexists(path):
+                _rename(path, backup(n))
                 backups.append(backup(n))
         for (path, _, _), tmp in zip(members, list(staged)):
-            os.replace(tmp, os.fspath(path))
+            _rename(tmp, path)
             staged.remove(tmp)
         return backups
     finally:

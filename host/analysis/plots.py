@@ -16,6 +16,7 @@ import numpy as np
 
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import RecordError, read_sidecar, sidecar_name
+from nsklab.traj.atomic import make_folder
 
 GROUPS = {  # figure name -> (title, y label, columns)
     "p": ("estimated parameters p_hat", "kg m^2", ("VF_p1", "VF_p2", "VF_p3")),
@@ -67,7 +68,7 @@ def plot_log(log, out=None, mode: int | None = None, show: bool = False) -> list
     mode, cols, ref = load_log(log, mode)
     plt = _pyplot(show)
     out = Path(out) if out else log.parent
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     t = cols["t"]
     written = []
 

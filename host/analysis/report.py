@@ -21,7 +21,7 @@ import numpy as np
 from nsklab.firmware import TS
 from nsklab.host.core.experiment import RunResult, run
 from nsklab.host.core.spec import ExperimentSpec
-from nsklab.traj.atomic import write_text
+from nsklab.traj.atomic import make_folder, write_text
 
 CONTROLLERS = ("PD", "CT", "AC", "ACS", "ACD", "CTL")
 LABELS = {"CTL": "CT+LuGre"}
@@ -197,7 +197,7 @@ def report_markdown(results: dict, checks: list[Statement], figures: list[str], 
 def make_report(out="report", cycles: int = 6, progress=None) -> tuple[Path, list[Statement], dict]:
     start = time.perf_counter()
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     results = _runs(cycles, progress or (lambda *a: None))
     checks = statements(results)
     figures = _figures(results, out)

@@ -56,7 +56,7 @@ from nsklab.host.batch.runner import run_batch
 from nsklab.host.core.spec import ExperimentSpec, parameter_names
 from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, ArmParameters, DriveParameters
 from nsklab.traj import LabFileError, safefile
-from nsklab.traj.atomic import write_text
+from nsklab.traj.atomic import make_folder, write_text
 
 RESULT_COLUMNS = ("norm1", "norm2", "max1", "max2", "saturated", "faults", "status")
 BASE_KEYS = {"controller", "traj", "amp", "freq", "cycles", "warmup_cycles", "save_mode", "points", "payload",
@@ -291,7 +291,7 @@ class _Chunks:
         if not resume and self.folder.exists():
             for old in self.folder.glob("*.json"):
                 old.unlink()
-        self.folder.mkdir(parents=True, exist_ok=True)
+        make_folder(self.folder)
 
     def path(self, n: int) -> Path:
         return self.folder / f"{n:05d}.json"
@@ -437,7 +437,7 @@ def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, prog
         raise SweepError(f"--workers must be a whole number >= 1, got {workers!r}")
     workers = capped_workers(workers)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     chunks = _chunks(base, axes, points, chunk)
     store = _Chunks(out, _spec_hash(spec, chunk, workdir), resume)
     rows: list = [None] * len(points)

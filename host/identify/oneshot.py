@@ -94,12 +94,12 @@ def run_experiment(out, lugre=None, noise: float = 0.0, seed: int = 0, controlle
     from nsklab.host.identify.files import plant_settings
     from nsklab.host.lab import files as labfiles
     from nsklab.host.lab.pc import run_in_workdir
-    from nsklab.traj.atomic import write_text
+    from nsklab.traj.atomic import make_folder, write_text
 
     if save_mode not in SAVE_MODES:
         raise ValueError(f"save mode {save_mode}: oneshot saves in mode 0 or 6 (they log err, dq and u)")
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     # the lab files of the experiment, as the lab would leave them beside the log: the table, the
     # experiment (no sine: its amplitudes 0), the gains
     write_tra(out / "traj.tra", design())

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from nsklab.host.identify.thesis import SEED, identify_link
-from nsklab.traj.atomic import write_text
+from nsklab.traj.atomic import make_folder, write_text
 
 UNITS = {"fc": "N m", "fs": "N m", "ws": "rad/s", "beta0": "N m/rad", "beta1": "N m s/rad", "beta2": "N m s/rad"}
 
@@ -41,7 +41,7 @@ def identify(links, lugre, noise: float = 0.0, out=None, true_given: bool = Fals
     written = []
     if out is not None:
         out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
+        make_folder(out)
         ident = {
             k: ({n: v for n, v in d.items() if n != "beta1"} if k.startswith("link") else d) for k, d in doc.items()
         }
@@ -156,7 +156,7 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
     written = []
     if out is not None:
         out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
+        make_folder(out)
         write_text(out / "identified.json", json.dumps(doc, indent=2) + "\n")
         md = ["# Friction identification in one experiment (rpl identify oneshot)", "", f"Experiment: {experiment}.",
               "", "```", table, "```", "",

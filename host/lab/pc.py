@@ -39,7 +39,7 @@ from nsklab.host.core.stages import describe
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import emulator_version, record_bytes, record_name, sidecar_name
 from nsklab.plant import NSKArm
-from nsklab.traj.atomic import write_bytes, write_generation, write_text
+from nsklab.traj.atomic import make_folder, write_bytes, write_generation, write_text
 
 
 def init_workdir(folder, overwrite: bool = False) -> list[str]:
@@ -48,7 +48,7 @@ def init_workdir(folder, overwrite: bool = False) -> list[str]:
     5, traj.tra with the thesis's sine).  Existing files are kept unless
     `overwrite`; returns the files written."""
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    make_folder(folder)
     written = []
 
     def want(name):
@@ -407,7 +407,7 @@ def run_in_workdir(workdir, spec: ExperimentSpec, out="aaact.c", upload: bool = 
     addresss.c as the gains (unless the spec gives them), the run, then
     (with `upload`) the lab files of the run; `out` is relative to `workdir`."""
     workdir = Path(workdir)
-    workdir.mkdir(parents=True, exist_ok=True)  # a new working folder, as `rpl init` makes it
+    make_folder(workdir)  # a new working folder, as `rpl init` makes it
     target = Path(out) if Path(out).is_absolute() else workdir / out
     if upload:  # refused before anything runs or is written
         inputs = [] if spec.traj in ("sin", "circle") else [workdir / spec.traj]

@@ -351,3 +351,65 @@ def test_two_rescues_in_the_same_second_are_two_files(tmp_path, monkeypatch, pen
     monkeypatch.setattr(pc.time, "strftime", lambda fmt: "20261216-000000")
     first, second = pc.rescue_upload(pending_upload, tmp_path), pc.rescue_upload(pending_upload, tmp_path)
     assert first != second and sorted(os.listdir(tmp_path)) == sorted(os.path.basename(p) for p in (first, second))
+
+
+# -- output paths: a folder is never renamed; a read-only folder is one line -------------------------
+
+
+@pytest.mark.parametrize("kind", [["sin", "0.8", "0.2", "0.8", "0.2"], ["circle"]])
+def test_rpl_traj_onto_an_existing_folder_is_refused_and_the_folder_kept(tmp_path, kind):
+    (tmp_path / "DIR").mkdir()
+    (tmp_path / "DIR" / "keep.txt").write_text("mine")
+    code, out, err = rpl("traj", *kind, "-o", "DIR", cwd=tmp_path)
+    assert code == EXIT_REFUSED, (out, err)
+    assert "DIR: is a folder" in one_line(err)
+    assert sorted(os.listdir(tmp_path)) == ["DIR"] and (tmp_path / "DIR" / "keep.txt").read_text() == "mine"
+
+
+def read_only(monkeypatch, folder):
+    """A read-only file system at `folder`: creating a file or folder there fails with EROFS
+    (root ignores chmod, so the test makes the system calls fail as a read-only mount does)."""
+    import errno
+    import tempfile
+
+    real_mkstemp, real_mkdir = tempfile.mkstemp, os.mkdir
+
+    def under(path):
+        return os.path.abspath(os.fspath(path)).startswith(os.fspath(folder))
+
+    def mkstemp(*args, dir=None, **kwargs):
+        if dir is not None and under(dir):
+            raise OSError(errno.EROFS, "Read-only file system", os.fspath(dir))
+        return real_mkstemp(*args, dir=dir, **kwargs)
+
+    def mkdir(path, *args, **kwargs):
+        if under(path):
+            raise OSError(errno.EROFS, "Read-only file system", os.fspath(path))
+        return real_mkdir(path, *args, **kwargs)
+
+    monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+    monkeypatch.setattr(os, "mkdir", mkdir)
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["run", "--workdir", "{ro}", *SHORT],
+        ["init", "{ro}"],
+        ["traj", "sin", "0.8", "0.2", "0.8", "0.2", "-o", "{ro}/traj.tra"],
+        ["sweep", "{spec}", "--out", "{ro}/out"],
+    ],
+)
+def test_a_read_only_working_folder_is_one_line_and_exit_2(tmp_path, monkeypatch, capsys, command):
+    from nsklab.host.cli import main
+
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    spec = tmp_path / "s.toml"
+    spec.write_text("[base]\ncycles = 1\n")
+    read_only(monkeypatch, ro)
+    args = [a.format(ro=ro, spec=spec) for a in command]
+    assert main(args) == EXIT_REFUSED
+    line = one_line(capsys.readouterr().err)
+    assert os.fspath(ro) in line and "read-only" in line and "Errno" not in line
+    assert os.listdir(ro) == []
