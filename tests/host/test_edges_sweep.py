@@ -13,6 +13,8 @@ import subprocess
 import sys
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from nsklab import traj
 from nsklab.host.batch.sweep import SweepError, run_sweep
@@ -174,3 +176,26 @@ def test_more_than_a_million_points_need_yes(work):
     import tomllib
 
     assert check_size(tomllib.loads(spec), "big.toml", yes=True) == 1_001_000 > POINT_LIMIT
+
+
+# -- a chunk file is reused only as it was written ------------------------------------------------
+
+ROWS = [[0.125, 0.5, 0.01, 0.02, 0, 0, "ok"], [1.5e-3, 2.25, 0.3, 0.4, 3, 1, 5814]]
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.data())
+def test_a_chunk_file_changed_in_any_byte_is_never_reused_with_other_rows(tmp_path, data):
+    from nsklab.host.batch.sweep import _Chunks
+
+    store = _Chunks(tmp_path, "key", resume=True)
+    store.write(0, ROWS, {"instance_ticks": 10})
+    raw = bytearray(store.path(0).read_bytes())
+    edits = data.draw(st.lists(st.tuples(st.integers(0, len(raw) - 1), st.integers(0, 255)), min_size=1, max_size=4))
+    for at, byte in edits:
+        raw[at] = byte
+    cut = data.draw(st.integers(1, len(raw)))
+    store.path(0).write_bytes(bytes(raw[:cut]))
+    kept = store.done(0, len(ROWS))
+    assert kept is None or ([list(r) for r in kept[0]], kept[1]) == (ROWS, {"instance_ticks": 10})
+    assert kept is not None or len(store.stale) == 1
