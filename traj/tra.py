@@ -85,14 +85,15 @@ def write_tra(path, traj: Trajectory) -> list[str]:
     ])  # fmt: skip
 
 
-def points_beside(path) -> int | None:
+def points_beside(path, folder=None) -> int | None:
     """VI_PTS as the emulator's traj.tra.json beside `path` gives it (None
-    when there is none: a traj.tra from elsewhere)."""
+    when there is none: a traj.tra from elsewhere); a regular file, in
+    `folder` when given."""
     note = points_name(path)
     if not os.path.lexists(note):
         return None
     try:
-        info = safefile.read_json(note, NOTE_BYTES, 4, what="a note of the cycle's points")
+        info = safefile.read_json(note, NOTE_BYTES, 4, folder, "a note of the cycle's points")
     except LabFileError as exc:
         raise LabFileError(f"{exc} -- not a readable note of the cycle's points; delete it, or give the "
                            "points") from None  # fmt: skip

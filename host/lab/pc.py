@@ -115,7 +115,9 @@ class LabPC(Session):
         nPts + nStayPts (Rpl.c: nPts = 2000, the circle's 4 s, until a
         Download_sin() sets it; nStayPts = 0)."""
         path = self.path(name)
-        rows, noted = yield from self.off_tick(lambda: (traj.read_tra(path, self.workdir), traj.points_beside(path)))
+        rows, noted = yield from self.off_tick(
+            lambda: (traj.read_tra(path, self.workdir), traj.points_beside(path, self.workdir))
+        )
         if points is not None:
             source = "given"
         elif noted is not None:

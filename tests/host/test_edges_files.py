@@ -413,3 +413,16 @@ def test_a_read_only_working_folder_is_one_line_and_exit_2(tmp_path, monkeypatch
     line = one_line(capsys.readouterr().err)
     assert os.fspath(ro) in line and "read-only" in line and "Errno" not in line
     assert os.listdir(ro) == []
+
+
+def test_the_shell_reads_no_note_through_a_symlink_out_of_the_working_folder(tmp_path):
+    work = tmp_path / "work"
+    init_workdir(work)
+    (tmp_path / "elsewhere.json").write_text('{"points": 100}')
+    (work / "traj.tra.json").unlink()
+    (work / "traj.tra.json").symlink_to(tmp_path / "elsewhere.json")
+    session = LabPC(work, speed=None)
+    from nsklab.host.core.runner import RPLError
+
+    with pytest.raises(RPLError, match="traj.tra.json: leads outside"):
+        session.runner.run(session.read_traj_from_file("traj.tra"), "load")
