@@ -158,7 +158,7 @@ class LabPC(Session):
         if labfiles.save_mode_of(self.fw) is None:
             # no F12: Rpl.c's RPL() calls Upload_Table1() all the same, which writes
             # an empty aaact.c (no branch for the save flag) and the whole aaaref.c
-            reference = labfiles.reference_name(name)
+            reference = labfiles.reference_path(name)
             up = labfiles.write_upload(labfiles.capture(self.fw, self.points, empty=True), self.path(name),
                                        self.path(reference))  # fmt: skip
             self.uploads.append(up)
@@ -173,7 +173,7 @@ class LabPC(Session):
         (by default aaaref.c beside aaact.c, NAME.aaaref.c beside any other
         NAME: labfiles.reference_name).  The data is copied at once; with `background` the files are formatted
         and written on another thread, so that the ticks are not held up."""
-        reference = labfiles.reference_name(name) if reference is None else reference
+        reference = labfiles.reference_path(name) if reference is None else reference
         check_upload_target(self.path(name), self.path(reference))  # before anything is copied or moved
         pending = capture_upload(self, name, reference)
 

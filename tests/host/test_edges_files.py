@@ -426,3 +426,26 @@ def test_the_shell_reads_no_note_through_a_symlink_out_of_the_working_folder(tmp
 
     with pytest.raises(RPLError, match="traj.tra.json: leads outside"):
         session.runner.run(session.read_traj_from_file("traj.tra"), "load")
+
+
+def test_in_the_shell_upload_first_another_trajectory_upload_second_keeps_first_whole(tmp_path):
+    """The shell's way: upload first.c, load another trajectory, upload
+    second.c (and one into a subfolder): each set keeps its own table."""
+    from nsklab import traj
+    from nsklab.host.analysis import replay
+    from tests.host.test_session import scripted_session
+
+    session, _ = scripted_session(tmp_path, None)
+    session.upload("first.c")
+    first = {n: (tmp_path / n).read_bytes() for n in ("first.c", "first.c.aaaref.c", "first.c.json", "first.c.rec.npz")}
+    traj.write_tra(tmp_path / "other.tra", traj.sine(0.2, 0.5, 0.2, 0.5))
+    session.runner.run(session.read_traj_from_file("other.tra"), "load")
+    (tmp_path / "sub").mkdir()
+    session.upload("second.c")
+    session.upload("sub/third.c")
+    assert {n: (tmp_path / n).read_bytes() for n in first} == first
+    assert (tmp_path / "second.c.aaaref.c").read_bytes() != first["first.c.aaaref.c"]
+    assert (tmp_path / "sub" / "third.c.aaaref.c").exists() and not (tmp_path / "third.c.aaaref.c").exists()
+    for log in ("first.c", "second.c", "sub/third.c"):
+        results = replay.check(tmp_path / log, "c")
+        assert all(r.identical and not r.mixed for r in results), log
