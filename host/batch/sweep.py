@@ -504,10 +504,14 @@ def results_csv(axes, points, rows) -> str:
 def show(out, row: int) -> str:
     """The `rpl run` command that reproduces row `row` of DIR/results.csv."""
     out = Path(out)
-    try:
-        summary = json.loads((out / "sweep.json").read_text())
-    except FileNotFoundError:
+    if not os.path.lexists(out / "sweep.json"):
         raise SweepError(f"{out}: no sweep.json: run rpl sweep SPEC.toml --out {out} first") from None
+    try:  # a regular file, bounded: the spec and the run's figures
+        summary = safefile.read_json(out / "sweep.json", 8 * SPEC_BYTES, 64, out, "a sweep's sweep.json")
+    except LabFileError as exc:
+        raise SweepError(str(exc)) from None
+    if not isinstance(summary, dict) or not isinstance(summary.get("spec"), dict):
+        raise SweepError(f"{out}/sweep.json: not a sweep's summary (no 'spec' table); run the sweep again")
     base, axes, points = points_of(summary["spec"], os.fspath(out / "sweep.json"))
     if axes != summary.get("axes", axes):
         raise SweepError(f"{out}/sweep.json: its spec no longer gives the sweep's axes {summary['axes']}")

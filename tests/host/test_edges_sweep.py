@@ -199,3 +199,17 @@ def test_a_chunk_file_changed_in_any_byte_is_never_reused_with_other_rows(tmp_pa
     kept = store.done(0, len(ROWS))
     assert kept is None or ([list(r) for r in kept[0]], kept[1]) == (ROWS, {"instance_ticks": 10})
     assert kept is not None or len(store.stale) == 1
+
+
+@pytest.mark.parametrize("damage", ["fifo", "not a summary", "huge"])
+def test_show_reads_only_a_regular_bounded_sweep_json(work, damage):
+    out = work / "out"
+    out.mkdir()
+    if damage == "fifo":
+        os.mkfifo(out / "sweep.json")
+    elif damage == "not a summary":
+        (out / "sweep.json").write_text("[1, 2]")
+    else:
+        (out / "sweep.json").write_text('{"spec": {}, "x": "' + "a" * (9 << 20) + '"}')
+    code, _, err = rpl("sweep", "out", "--show", "0", cwd=work, timeout=60)
+    assert code == 2 and "sweep.json" in one_line(err)
