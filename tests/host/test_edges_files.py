@@ -14,6 +14,7 @@ import time
 
 import pytest
 
+from nsklab.host.cli import main  # imported at collection: its ProgressBar binds sys.stderr once
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.pc import LabPC, init_workdir
 from nsklab.host.shell.commands import execute
@@ -401,8 +402,6 @@ def read_only(monkeypatch, folder):
     ],
 )
 def test_a_read_only_working_folder_is_one_line_and_exit_2(tmp_path, monkeypatch, capsys, command):
-    from nsklab.host.cli import main
-
     ro = tmp_path / "ro"
     ro.mkdir()
     spec = tmp_path / "s.toml"
@@ -449,3 +448,14 @@ def test_in_the_shell_upload_first_another_trajectory_upload_second_keeps_first_
     for log in ("first.c", "second.c", "sub/third.c"):
         results = replay.check(tmp_path / log, "c")
         assert all(r.identical and not r.mixed for r in results), log
+
+
+@pytest.mark.parametrize("name", ["fifo.c", "fifo.c.json", "fifo.c.aaaref.c"])
+def test_an_upload_onto_a_fifo_is_refused_before_the_run(tmp_path, name):
+    init_workdir(tmp_path)
+    os.mkfifo(tmp_path / name)
+    before = snapshot(tmp_path)
+    code, out, err = rpl("run", "--workdir", str(tmp_path), *SHORT, "--out", "fifo.c", cwd=tmp_path, timeout=60)
+    assert code == EXIT_REFUSED, (out, err)
+    assert name in one_line(err) and "not a regular file" in err and out == ""
+    assert snapshot(tmp_path) == before and (tmp_path / name).exists()
