@@ -19,10 +19,12 @@ import os
 import re
 import stat
 
+from nsklab.firmware import InputError
+
 KIB, MIB, GIB = 1 << 10, 1 << 20, 1 << 30
 
 
-class LabFileError(ValueError):
+class LabFileError(InputError):
     """A lab file that cannot be read; the message names the file and line."""
 
 

@@ -9,7 +9,13 @@ disk, value for value.  Any difference -- a firmware change, an edited or
 corrupted file -- is reported per column (largest difference, first differing
 record and the tick that saved it) and makes the exit status non-zero.
 
---lab, for a lab log with no record: nsklab.host.analysis.lab_replay.
+--diff (record_report): the same comparison as one report (divergence.py):
+every saved column's largest distance in ULP, the first divergence with
+both values as text and float32 bits, and the replayed firmware's state over
+the ticks before it, with the host inputs of each tick.
+
+--lab, for a lab log with no record: nsklab.host.analysis.lab_replay;
+two uploads against each other (`rpl diff`): nsklab.host.analysis.logdiff.
 """
 
 from __future__ import annotations
@@ -19,10 +25,23 @@ from pathlib import Path
 
 import numpy as np
 
-from nsklab.host.core.recording import InputSchedule, replay_inputs
+from nsklab.firmware import InputError
+from nsklab.host.analysis.divergence import (
+    STATE_COLUMNS,
+    DiffReport,
+    First,
+    capture_state,
+    column_stats,
+    exact_text,
+    record_time,
+)
+from nsklab.host.analysis.precision import BITS, TEXT, ulp_distance
+from nsklab.host.core.parameters import SAVE_MODE_RANGE
+from nsklab.host.core.recording import InputSchedule, apply_input, replay_inputs
 from nsklab.host.core.session import make_firmware
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import RecordError, file_sha256, read_record, read_sidecar, record_name, sidecar_name
+from nsklab.traj.cformat import g
 
 
 @dataclass
@@ -31,6 +50,7 @@ class ColumnDiff:
     max_diff: float
     first_record: int
     first_tick: int
+    max_ulp: int = 0  # float32 steps apart, at the worst record
 
 
 @dataclass
@@ -55,7 +75,7 @@ def _make(impl: str):
     try:
         return make_firmware(impl)
     except ValueError:
-        raise ValueError(f"unknown implementation {impl!r}: c, reference or both") from None
+        raise InputError(f"unknown implementation {impl!r}: c, reference or both") from None
 
 
 def replay_firmware(record, impl: str = "c"):
@@ -80,7 +100,8 @@ def _column_diffs(columns, a: np.ndarray, b: np.ndarray, ticks: np.ndarray, exac
                 delta = np.abs(x.astype(float) - y.astype(float))
             worst = float(np.nanmax(delta)) if np.isfinite(delta).any() else float("nan")
             tick = int(ticks[first]) if first < len(ticks) else -1
-            diffs.append(ColumnDiff(name, worst, first, tick))
+            ulp = int(ulp_distance(x, y).max()) if n else 0
+            diffs.append(ColumnDiff(name, worst, first, tick, ulp))
     return diffs
 
 
@@ -92,18 +113,13 @@ def _generation_names(log: Path, info: dict) -> tuple[Path, Path, str]:
     return Path(record_name(log)), log.parent / (str(info.get("reference", "aaaref.c")) + suffix), first
 
 
-def check(log, impl: str = "c") -> list[CheckResult]:
-    """Replay an emulator log and compare; one result per implementation.
-
-    The sidecar holds the sha256 of every file of its set: a record that is
-    not the sidecar's is refused (RecordError); an aaact.c that is not the
-    sidecar's (edited, or left from another upload: a mixed set) is compared
-    all the same and reported as such, not as a firmware difference."""
-    log = Path(log)
+def _load(log: Path):
+    """(sidecar, mode, record, aaact.c's values, column names, notes) of an
+    emulator log, checked as :func:`check` describes."""
     info = read_sidecar(sidecar_name(log))
     mode = int(info["save_mode"])
     if mode not in labfiles.SAVE_MODES:
-        raise RecordError(f"{sidecar_name(log)}: save mode {mode} is unknown (0-18)")
+        raise RecordError(f"{sidecar_name(log)}: save mode {mode} is unknown ({SAVE_MODE_RANGE})")
     record_path, reference_path, first = _generation_names(log, info)
     if not record_path.exists():
         raise RecordError(f"{record_path}: the record file is missing (it sits next to the upload)")
@@ -126,6 +142,18 @@ def check(log, impl: str = "c") -> list[CheckResult]:
     if len(logged_values) != info["records"]:
         why = "truncated, or from another upload" if notes else "truncated?"
         raise RecordError(f"{log}: {len(logged_values)} records, the sidecar says {info['records']} ({why})")
+    return info, mode, record, logged_values, names, notes
+
+
+def check(log, impl: str = "c") -> list[CheckResult]:
+    """Replay an emulator log and compare; one result per implementation.
+
+    The sidecar holds the sha256 of every file of its set: a record that is
+    not the sidecar's is refused (RecordError); an aaact.c that is not the
+    sidecar's (edited, or left from another upload: a mixed set) is compared
+    all the same and reported as such, not as a firmware difference."""
+    log = Path(log)
+    info, mode, record, logged_values, names, notes = _load(log)
     width = len(labfiles.SAVE_MODES[mode])
     results = []
     for which in ("c", "reference") if impl == "both" else (impl,):
@@ -159,7 +187,95 @@ def describe(results: list[CheckResult], log) -> tuple[str, int]:
         for kind, diffs in (("saved float32 bits", r.bits), ("aaact.c values", r.text)):
             for d in diffs:
                 lines.append(
-                    f"  {kind}: column {d.column}: largest difference {d.max_diff:.6g}, "
-                    f"first at record {d.first_record} (tick {d.first_tick})"
+                    f"  {kind}: column {d.column}: largest difference {d.max_diff:.6g} ({d.max_ulp} ULP), "
+                    f"first at record {d.first_record} (tick {d.first_tick}); --diff shows the state before it"
                 )
     return "\n".join(lines), status
+
+
+# -- --diff: the first divergence and the state before it ------------------------------------------
+
+OUTPUTS = ("u1", "u2")
+
+
+def input_text(host_inputs) -> str:
+    """The host inputs of one tick, as ``VF_kp1=2040 tables(500)``."""
+    parts = []
+    for h in host_inputs:
+        parts.append(f"tables({len(h.rows)})" if h.rows is not None else f"{h.name}={exact_text(h.value)}")
+    return " ".join(parts)
+
+
+def record_window(record, impl: str, tick: int, before: int, extra=(), other=None, other_names=(),
+                  other_impl: str | None = None) -> list[dict]:  # fmt: skip
+    """The replayed firmware's state after each of the `before` ticks before
+    `tick` and after `tick` itself, with the host inputs applied before each;
+    `other` (a second record) adds its inputs and its `other_names` values."""
+    names = list(dict.fromkeys([*STATE_COLUMNS, *extra]))
+    sides = [(record, "", names, impl)]
+    if other is not None:
+        sides.append((other, "B:", list(other_names), other_impl or impl))
+    firmwares = []
+    start = max(0, min(tick, len(record.positions)) - before)
+    for rec, _, _, which in sides:
+        fw = _make(which)
+        fw.restore(rec.snapshot)
+        schedule = InputSchedule.of(rec)
+        replay_inputs(fw, rec.positions[:start], schedule)
+        firmwares.append((fw, schedule, rec))
+    rows = []
+    for t in range(start, min(tick + 1, len(record.positions))):
+        row = {"tick": t}
+        for (fw, schedule, rec), (_, prefix, wanted, _) in zip(firmwares, sides):
+            if t >= len(rec.positions):
+                continue
+            for host_input in schedule.at(t):
+                apply_input(fw, host_input)
+            fw.tick(int(rec.positions[t, 0]), int(rec.positions[t, 1]))
+            row[prefix + "inputs"] = input_text(schedule.at(t)) or "-"
+            row.update({prefix + k: v for k, v in capture_state(fw, wanted).items()})
+        rows.append(row)
+    return rows
+
+
+def record_report(log, impl: str = "c", before: int = 50) -> DiffReport:
+    """`rpl replay --diff` of an emulator log: every saved column bit for bit
+    (0 ULP) and aaact.c's text against the record's values printed again;
+    the first divergence with the firmware state of the `before` ticks
+    before it."""
+    log = Path(log)
+    info, mode, record, logged_values, names, notes = _load(log)
+    impl = "c" if impl == "both" else impl
+    width = len(labfiles.SAVE_MODES[mode])
+    n = info["records"]
+    fw = replay_firmware(record, impl)
+    saved = fw.table("TF_output")[: n * width].reshape(n, width).copy()
+    columns, firsts = {}, []
+    ticks = record.record_tick
+    judged = np.ones(min(n, len(record.saved)), bool)
+    for c, name in enumerate(labfiles.SAVE_MODES[mode]):
+        a, b = record.saved[: len(judged), c], saved[: len(judged), c]
+        stats = column_stats(a, b, judged, BITS)
+        columns[name] = stats
+        if stats.differing:
+            r = int(np.flatnonzero(a.view(np.uint32) != b.view(np.uint32))[0])
+            stage = "output" if name in OUTPUTS else "firmware variable"
+            firsts.append(First(int(ticks[r]), r, name, stage, exact_text(a[r]), exact_text(b[r]), float(a[r]),
+                                float(b[r]), record_time(r)))  # fmt: skip
+    text_values = _text_values(labfiles.upload_text(mode, saved), len(names))
+    for c, name in enumerate(names):
+        a, b = logged_values[:, c], text_values[:, c] if len(text_values) else logged_values[:, c]
+        bad = a != b
+        if bad.any():
+            r = int(np.flatnonzero(bad)[0])
+            key = f"{name} (aaact.c text)"
+            columns[key] = column_stats(a, b, np.ones(len(a), bool), TEXT, bad)
+            if not firsts:
+                firsts.append(First(int(ticks[r]) if r < len(ticks) else -1, r, name, "aaact.c text", g(a[r]),
+                                    g(b[r]), float(a[r]), float(b[r]), record_time(r)))  # fmt: skip
+    first = min(firsts, key=lambda f: (f.record, f.stage == "aaact.c text")) if firsts else None
+    report = DiffReport(first, columns, notes=list(notes))
+    if first is not None and first.tick >= 0 and before >= 0:
+        extra = [c for c in labfiles.SAVE_MODES[mode] if c not in STATE_COLUMNS]
+        report.before = record_window(record, impl, first.tick, before, extra)
+    return report
