@@ -501,7 +501,7 @@ def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, prog
     Above POINT_LIMIT points only with `yes`."""
     spec = load_spec(spec_path)
     check_size(spec, os.fspath(spec_path), yes)
-    base, axes, points = points_of(spec, os.fspath(spec_path))
+    base, axes, points = points_of(spec, os.fspath(spec_path), workdir)  # its files are in workdir, as traj files
     for p in points[:1] + points[-1:]:
         try:
             spec_of(base, axes, p)

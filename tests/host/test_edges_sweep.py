@@ -213,3 +213,15 @@ def test_show_reads_only_a_regular_bounded_sweep_json(work, damage):
         (out / "sweep.json").write_text('{"spec": {}, "x": "' + "a" * (9 << 20) + '"}')
     code, _, err = rpl("sweep", "out", "--show", "0", cwd=work, timeout=60)
     assert code == 2 and "sweep.json" in one_line(err)
+
+
+def test_resume_after_the_named_friction_parameters_changed_recomputes(work, capsys):
+    (work / "f.json").write_text('{"link1": {"fc": 1.857}}')
+    (work / "s.toml").write_text(SPEC.replace("[base]\n", '[base]\nplant_friction = "f.json"\n'))
+    sweep(work, "out")
+    (work / "f.json").write_text('{"link1": {"fc": 2.5}}')
+    capsys.readouterr()
+    again = sweep(work, "out", resume=True)
+    assert again["resumed_points"] == 0 and "recomputes 3 chunk(s)" in capsys.readouterr().err
+    sweep(work, "fresh")
+    assert csv_of(work, "out") == csv_of(work, "fresh")
