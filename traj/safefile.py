@@ -75,7 +75,7 @@ def open_regular(path, folder=None) -> int:
     name = os.fspath(path)
     check_inside(name, folder)
     try:
-        fd = os.open(name, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+        fd = os.open(name, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
     except FileNotFoundError:
         raise LabFileError(f"{name}: no such file") from None
     except IsADirectoryError:
