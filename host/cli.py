@@ -20,7 +20,8 @@ Exit status: 0 done; 1 replay found a difference or a mixed set; 2 refused
 (bad input, one line naming the source; nothing ran or was written); 3 a
 run stopped for safety (what was saved is kept); 4 an upload that could not
 be written (its data kept in the rescue file named); 5 a file could not be
-written or read (disk full, I/O error); 70 an internal error (a bug: one
+written or read (disk full, I/O error); 6 neither an upload nor its rescue
+could be written (the message says what was lost); 70 an internal error (a bug: one
 line, the traceback in the file it names); 130 interrupted.
 """
 
@@ -43,11 +44,12 @@ EXIT_REFUSED = 2  # bad input, refused before anything ran or was written
 EXIT_SAFETY = 3  # rpl run: stopped for safety (arm inactive); what was saved is kept
 EXIT_RESCUED = 4  # the upload could not be written; the data is in the rescue file named
 EXIT_IO = 5  # a file could not be written or read (disk full, I/O error): the message names it
+EXIT_LOST = 6  # rpl run: neither the upload nor its rescue could be written; the message says what was lost
 EXIT_INTERNAL = 70  # an internal error (a bug): one line, the traceback in a file it names
 EXIT_INTERRUPTED = 130  # Ctrl-C; what was saved is kept
 
 _REFUSED_ERRNOS = {errno.ENOENT, errno.EISDIR, errno.ENOTDIR, errno.EACCES, errno.EPERM, errno.ENAMETOOLONG,
-                   errno.ELOOP, errno.EEXIST}  # fmt: skip
+                   errno.ELOOP, errno.EEXIST, errno.EROFS}  # fmt: skip
 
 
 def _internal_error_file(folder) -> str:
@@ -226,7 +228,7 @@ def _run(args) -> str | int:
 
     from nsklab.host.core.parameters import EXPERIMENT
     from nsklab.host.core.spec import ExperimentSpec
-    from nsklab.host.lab.pc import UploadFailed, run_in_workdir
+    from nsklab.host.lab.pc import RescueFailed, UploadFailed, run_in_workdir
 
     plan = list(args.fault)
     if args.faults:
@@ -256,6 +258,9 @@ def _run(args) -> str | int:
     except UploadFailed as exc:
         sys.stderr.write(f"rpl: {exc}\n")
         return EXIT_RESCUED
+    except RescueFailed as exc:  # nothing could be written anywhere: its own status, the message says what was lost
+        sys.stderr.write(f"rpl: {_one_line(exc)}\n")
+        return EXIT_LOST
     finally:
         signal.signal(signal.SIGINT, previous)
         bar.close()
@@ -385,7 +390,7 @@ def _sweep(args) -> str | int:
 
     summary = sweep.run_sweep(args.spec, args.out, workers=args.workers, chunk=args.chunk, progress=progress,
                               workdir=args.workdir, dask=args.dask, resume=args.resume,
-                              records=args.records)  # fmt: skip
+                              records=args.records, yes=args.yes)  # fmt: skip
     if shown:
         sys.stderr.write("\r" + " " * 80 + "\r")
     rate, resumed = summary["instance_ticks_per_s"], summary["resumed_points"]
@@ -521,7 +526,8 @@ def build_parser() -> argparse.ArgumentParser:
         "the working folder's addresss.c, saving from the first tick, upload.",
     )
     _table_options(rn)
-    rn.add_argument("--out", default="aaact.c", help="upload file (default aaact.c; aaaref.c beside it)")
+    rn.add_argument("--out", default="aaact.c",
+                    help="upload file (default aaact.c, table aaaref.c; NAME.aaaref.c beside another)")  # fmt: skip
     rn.add_argument("--workdir", default=".", help="working folder (default .; missing lab files are written)")
     rn.add_argument("--stage", action="append", default=[], metavar="DECLARATION",
                     help="a tick stage, e.g. 'ResolverOffset(link=1, counts=1000)' or 'DacGain(link=2, gain=0.8)'; "
@@ -609,6 +615,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="each row's upload set and record in DIR/records/row-NNNNN/ (rpl replay checks it)",
     )
+    sw.add_argument("--yes", action="store_true", help="run a sweep of more than 10^6 points (refused without it)")
     sw.set_defaults(run=_sweep)
 
     idp = sub.add_parser("identify", help="identify the LuGre friction parameters (emulated arm or a lab log)",

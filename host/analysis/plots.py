@@ -16,6 +16,7 @@ import numpy as np
 
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import RecordError, read_sidecar, sidecar_name
+from nsklab.traj.atomic import make_folder
 
 GROUPS = {  # figure name -> (title, y label, columns)
     "p": ("estimated parameters p_hat", "kg m^2", ("VF_p1", "VF_p2", "VF_p3")),
@@ -56,7 +57,7 @@ def load_log(log, mode: int | None = None) -> tuple[int, dict, dict | None]:
                 ) from None
             mode = candidates[0]
     columns = labfiles.read_upload(log, mode)
-    ref_path = log.parent / "aaaref.c"
+    ref_path = Path(labfiles.reference_of(log))
     reference = labfiles.read_reference(ref_path) if ref_path.exists() else None
     return mode, columns, reference
 
@@ -67,7 +68,7 @@ def plot_log(log, out=None, mode: int | None = None, show: bool = False) -> list
     mode, cols, ref = load_log(log, mode)
     plt = _pyplot(show)
     out = Path(out) if out else log.parent
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     t = cols["t"]
     written = []
 

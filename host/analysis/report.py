@@ -25,7 +25,7 @@ from nsklab.host.core.controllers import CONTROLLERS as LAW_FLAGS
 from nsklab.host.core.controllers import SHOWN_AS
 from nsklab.host.core.experiment import RunResult, run
 from nsklab.host.core.spec import ExperimentSpec
-from nsklab.traj.atomic import write_text
+from nsklab.traj.atomic import make_folder, write_text
 
 THESIS_CONTROLLERS = ("PD", "CT", "AC", "ACS", "ACD", "CTL")  # the statements of Sections 5.6 and 6.1 name these
 CONTROLLERS = THESIS_CONTROLLERS + tuple(name for name in LAW_FLAGS if name not in THESIS_CONTROLLERS)
@@ -210,7 +210,7 @@ def report_markdown(results: dict, checks: list[Statement], figures: list[str], 
 def make_report(out="report", cycles: int = 6, progress=None) -> tuple[Path, list[Statement], dict]:
     start = time.perf_counter()
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     results = _runs(cycles, progress or (lambda *a: None))
     checks = statements(results)
     figures = _figures(results, out)

@@ -44,6 +44,7 @@ import json
 import math
 import os
 import shlex
+import sys
 import time
 import tomllib
 from concurrent.futures import ProcessPoolExecutor
@@ -55,8 +56,8 @@ from nsklab.firmware import InputError
 from nsklab.host.core.experiment import run_batch, shape_key
 from nsklab.host.core.parameters import EXPERIMENT, PARAMETERS, canonical, checked
 from nsklab.host.core.spec import ExperimentSpec
-from nsklab.traj import LabFileError
-from nsklab.traj.atomic import write_text
+from nsklab.traj import LabFileError, safefile
+from nsklab.traj.atomic import make_folder, write_text
 
 RESULT_COLUMNS = ("norm1", "norm2", "max1", "max2", "saturated", "VI_faults", "status")
 BASE_EXTRA = ("set", "stages", "friction_params", "plant_friction")
@@ -122,14 +123,19 @@ def _draw(name: str, how: dict, rng: np.random.Generator, n: int) -> list:
     return [args[int(k)] for k in rng.integers(0, len(args), n)]
 
 
+SPEC_BYTES = safefile.MIB  # a spec is a few lines; its [grid] lists a few thousand values at most
+
+
 def load_spec(path) -> dict:
+    """The TOML spec at `path`: a regular file of at most SPEC_BYTES."""
     try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise SweepError(f"{path}: no such file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        return tomllib.loads(safefile.read_text(path, SPEC_BYTES, what="a sweep spec"))
+    except LabFileError as exc:
+        raise SweepError(str(exc)) from None
+    except tomllib.TOMLDecodeError as exc:
         raise SweepError(f"{path}: not a TOML spec ({' '.join(str(exc).split())})") from None
+    except RecursionError:
+        raise SweepError(f"{path}: not a TOML spec (nested too deep)") from None
 
 
 def _table(section, name: str, where: str) -> dict:
@@ -282,37 +288,125 @@ def _chunks(base, axes, points, chunk: int) -> list[list[int]]:
     return out
 
 
-def _spec_hash(spec: dict, chunk: int) -> str:
-    text = json.dumps({"spec": spec, "chunk": chunk}, sort_keys=True, default=str)
+FILE_KEYS = ("traj", "friction_params", "plant_friction")  # spec keys whose values name files (relative to workdir)
+FILE_BYTES = safefile.GIB  # a file a spec names, hashed in pieces
+
+
+def _named_files(spec, workdir) -> dict[str, str]:
+    """The sha256 of every file the spec names (traj files and the
+    traj.tra.json beside them, friction parameters), by name; "missing"
+    for one that is not there (the run itself refuses it)."""
+    from nsklab.traj.tra import points_name
+
+    names: set[str] = set()
+
+    def walk(node, key=None):
+        if isinstance(node, dict):
+            for k, v in node.items():
+                walk(v, key if k in (*DRAWS, "scale") else k)
+        elif isinstance(node, list):
+            for v in node:
+                walk(v, key)
+        elif isinstance(node, str) and key in FILE_KEYS and not (key == "traj" and node in ("sin", "circle")):
+            names.add(node)
+
+    walk(spec)
+    digests = {}
+    for name in sorted(names):
+        path = Path(name) if Path(name).is_absolute() else Path(workdir) / name
+        for member, where in ((name, path), (points_name(name), Path(points_name(path)))):
+            if os.path.lexists(where):
+                try:
+                    digests[member] = safefile.sha256_of(where, FILE_BYTES, what="a file a sweep names")
+                except LabFileError as exc:
+                    raise SweepError(f"{exc} (named by the sweep spec)") from None
+            elif member == name:
+                digests[member] = "missing"
+    return digests
+
+
+def _spec_hash(spec: dict, chunk: int, workdir=".") -> str:
+    """The key of a sweep's chunks: the spec, the chunk size, the sha256 of
+    every file the spec names, and the emulator's version and firmware
+    source: a chunk of any other is not this sweep's."""
+    from nsklab.firmware import build_info
+    from nsklab.host.lab.record import emulator_version
+
+    text = json.dumps({"spec": spec, "chunk": chunk, "files": _named_files(spec, workdir),
+                       "emulator": emulator_version(), "firmware": build_info()["source_sha256"]},
+                      sort_keys=True, default=str)  # fmt: skip
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _chunk_digest(key: str, rows, timing) -> str:
+    return hashlib.sha256(json.dumps({"key": key, "rows": rows, "timing": timing}, sort_keys=True).encode()).hexdigest()
 
 
 class _Chunks:
     """DIR/chunks/NNNNN.json: a finished chunk's rows, written atomically as
-    it finishes (Ctrl-C or a lost worker keeps it), read back by --resume."""
+    it finishes (Ctrl-C or a lost worker keeps it), with the sweep's key and
+    the sha256 of its own content, read back by --resume only when both
+    match: a truncated, edited or foreign chunk is recomputed, and said so
+    (`stale`).  A chunks folder that is a symlink, or holds one, is refused:
+    nothing is deleted or written through a link."""
 
     def __init__(self, out: Path, key: str, resume: bool):
         self.folder = out / "chunks"
         self.key = key
+        self.stale: list[str] = []
+        try:
+            safefile.check_folder_for_writing(self.folder)
+        except LabFileError as exc:
+            raise SweepError(str(exc)) from None
+        if self.folder.exists():
+            links = sorted(p.name for p in self.folder.iterdir() if p.is_symlink())
+            if links:
+                raise SweepError(f"{self.folder / links[0]}: is a symlink; a sweep's chunks are its own files "
+                                 "(remove the link, or give another --out)")  # fmt: skip
         if not resume and self.folder.exists():
             for old in self.folder.glob("*.json"):
                 old.unlink()
-        self.folder.mkdir(parents=True, exist_ok=True)
+        make_folder(self.folder)
 
     def path(self, n: int) -> Path:
         return self.folder / f"{n:05d}.json"
 
     def done(self, n: int, size: int):
+        path = self.path(n)
+        if not os.path.lexists(path):
+            return None
         try:
-            data = json.loads(self.path(n).read_text())
-        except (FileNotFoundError, ValueError):
+            data = safefile.read_json(path, 64 * safefile.KIB + 512 * size, 4, self.folder, "a chunk file")
+        except LabFileError:
+            self.stale.append(f"{path.name} unreadable or truncated")
             return None
-        if not isinstance(data, dict) or data.get("key") != self.key or len(data.get("rows", [])) != size:
+        if not isinstance(data, dict) or set(data) != {"key", "rows", "timing", "sha256"}:
+            self.stale.append(f"{path.name} not a chunk file")
             return None
-        return [tuple(r) for r in data["rows"]], data["timing"]
+        if data["sha256"] != _chunk_digest(data["key"], data["rows"], data["timing"]):
+            self.stale.append(f"{path.name} edited or truncated (its sha256 differs)")
+            return None
+        if data["key"] != self.key:
+            self.stale.append(f"{path.name} from another spec, emulator or version of a file it names")
+            return None
+        rows = data["rows"]
+        if not isinstance(rows, list) or len(rows) != size or not all(
+                isinstance(r, list) and len(r) == len(RESULT_COLUMNS) for r in rows):  # fmt: skip
+            self.stale.append(f"{path.name} holds {len(rows) if isinstance(rows, list) else 'no'} rows, not {size}")
+            return None
+        return [tuple(r) for r in rows], data["timing"]
 
     def write(self, n: int, rows, timing) -> None:
-        write_text(self.path(n), json.dumps({"key": self.key, "rows": rows, "timing": timing}) + "\n")
+        rows = [list(r) for r in rows]
+        digest = _chunk_digest(self.key, rows, timing)
+        write_text(self.path(n), json.dumps({"key": self.key, "rows": rows, "timing": timing, "sha256": digest}) + "\n")
+
+    def report(self) -> str | None:
+        """One line on the chunks --resume did not trust, or None."""
+        if not self.stale:
+            return None
+        shown = "; ".join(self.stale[:3]) + (f"; and {len(self.stale) - 3} more" if len(self.stale) > 3 else "")
+        return f"rpl sweep: --resume recomputes {len(self.stale)} chunk(s) of {self.folder}: {shown}"
 
 
 def _engine(workers: int, dask: str | None):
@@ -360,11 +454,54 @@ def _engine(workers: int, dask: str | None):
     return run_all, lambda: None
 
 
+POINT_LIMIT = 10**6  # more points run only with --yes (hours on a small machine)
+POINT_MEMORY_LIMIT = 10**7  # never more: every point is built in memory first (a few hundred bytes each)
+
+
+def count_points(spec: dict) -> int:
+    """The number of points of `spec` from its grid's list lengths and its
+    [random] n, before any point is built (a value of the wrong kind counts
+    as 1: points_of names it)."""
+    grid, random = spec.get("grid", {}), spec.get("random", {})
+    count = 1
+    for value in grid.values() if isinstance(grid, dict) else ():
+        values = value.get("scale") if isinstance(value, dict) else value
+        count *= len(values) if isinstance(values, list) else 1
+    if isinstance(random, dict) and set(random) - {"n", "seed"}:
+        n = random.get("n")
+        count *= n if isinstance(n, int) and not isinstance(n, bool) and n > 0 else 1
+    return count
+
+
+def check_size(spec: dict, where: str, yes: bool) -> int:
+    """The point count, or a SweepError above the limits (POINT_LIMIT
+    without `yes`, POINT_MEMORY_LIMIT ever), before anything is built."""
+    count = count_points(spec)
+    if count > POINT_MEMORY_LIMIT:
+        raise SweepError(f"{where}: {count:,} points; a sweep holds at most {POINT_MEMORY_LIMIT:,} (its points are "
+                         "built in memory first): split it, or lower [random] n")  # fmt: skip
+    if count > POINT_LIMIT and not yes:
+        raise SweepError(f"{where}: {count:,} points, more than {POINT_LIMIT:,}; give --yes to run them all")
+    return count
+
+
+def capped_workers(workers: int) -> int:
+    """`workers`, at most the processors this machine has (said on stderr when capped)."""
+    cpus = os.cpu_count() or 1
+    if workers > cpus:
+        sys.stderr.write(f"rpl sweep: --workers {workers} capped at {cpus}, the processors this machine has\n")
+        return cpus
+    return workers
+
+
 def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, progress=None, workdir=".",
-              dask: str | None = None, resume: bool = False, records: bool = False) -> dict:  # fmt: skip
-    """Run the sweep of `spec_path` into folder `out`; returns the summary."""
+              dask: str | None = None, resume: bool = False, records: bool = False,
+              yes: bool = False) -> dict:  # fmt: skip
+    """Run the sweep of `spec_path` into folder `out`; returns the summary.
+    Above POINT_LIMIT points only with `yes`."""
     spec = load_spec(spec_path)
-    base, axes, points = points_of(spec, os.fspath(spec_path))
+    check_size(spec, os.fspath(spec_path), yes)
+    base, axes, points = points_of(spec, os.fspath(spec_path), workdir)  # its files are in workdir, as traj files
     for p in points[:1] + points[-1:]:
         try:
             spec_of(base, axes, p)
@@ -374,10 +511,12 @@ def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, prog
         raise SweepError(f"--chunk must be a whole number >= 1, got {chunk!r}")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise SweepError(f"--workers must be a whole number >= 1, got {workers!r}")
+    workers = capped_workers(workers)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     chunks = _chunks(base, axes, points, chunk)
-    store = _Chunks(out, _spec_hash(spec, chunk) + ("-records" if records else ""), resume)  # records: rows with files
+    key = _spec_hash(spec, chunk, workdir) + ("-records" if records else "")  # records: rows with files
+    store = _Chunks(out, key, resume)
     rows: list = [None] * len(points)
     started, instance_ticks, finished, reused = time.perf_counter(), 0, 0, 0
     todo = []
@@ -389,8 +528,11 @@ def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, prog
         for i, r in zip(idx, kept[0]):
             rows[i] = r
         finished, reused = finished + len(idx), reused + len(idx)
+    if store.report():
+        sys.stderr.write(store.report() + "\n")
     record_dir = os.fspath(out / "records") if records else None
     payloads = [(base, axes, [points[i] for i in chunks[n]], os.fspath(workdir), record_dir, chunks[n]) for n in todo]
+    workers = min(workers, max(1, len(payloads)))  # never more processes than chunks to run
     run_all, close = _engine(workers, dask)
     try:
         for k, (chunk_rows, timing) in run_all(payloads):
@@ -440,10 +582,14 @@ def results_csv(axes, points, rows) -> str:
 def show(out, row: int) -> str:
     """The `rpl run` command that reproduces row `row` of DIR/results.csv."""
     out = Path(out)
-    try:
-        summary = json.loads((out / "sweep.json").read_text())
-    except FileNotFoundError:
+    if not os.path.lexists(out / "sweep.json"):
         raise SweepError(f"{out}: no sweep.json: run rpl sweep SPEC.toml --out {out} first") from None
+    try:  # a regular file, bounded: the spec and the run's figures
+        summary = safefile.read_json(out / "sweep.json", 8 * SPEC_BYTES, 64, out, "a sweep's sweep.json")
+    except LabFileError as exc:
+        raise SweepError(str(exc)) from None
+    if not isinstance(summary, dict) or not isinstance(summary.get("spec"), dict):
+        raise SweepError(f"{out}/sweep.json: not a sweep's summary (no 'spec' table); run the sweep again")
     base, axes, points = points_of(summary["spec"], os.fspath(out / "sweep.json"))
     if axes != summary.get("axes", axes):
         raise SweepError(f"{out}/sweep.json: its spec no longer gives the sweep's axes {summary['axes']}")

@@ -50,7 +50,10 @@ aaact.c -- the uploaded buffer (Upload_Table1())
 
 aaaref.c -- the reference table
     ``t q1 q2 dq1 dq2 ddq1 ddq2`` for each of the cycle's rows (VI_PTS, the
-    seed's nPts + nStayPts), C's %g.
+    seed's nPts + nStayPts), C's %g.  Beside aaact.c it is aaaref.c, as the
+    seed writes it; an upload under another name NAME gets its own
+    ``NAME.aaaref.c`` (reference_name), so that every upload set is
+    self-contained: a later upload never changes an earlier set's table.
 """
 
 from __future__ import annotations
@@ -61,17 +64,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nsklab.firmware import OUTPUT_WORDS, SAVE_LAYOUTS, T2C, TS, FirmwareLike, checked_input
+from nsklab.firmware import OUTPUT_WORDS, PTS, SAVE_LAYOUTS, T2C, TS, VARIABLES, FirmwareLike, checked_input
 from nsklab.host.core.parameters import SAVE_MODE_RANGE
 from nsklab.host.core.recording import save_mode_of
-from nsklab.traj import LabFileError, parse_tra, read_tra, tra_text, write_tra
+from nsklab.traj import LabFileError, parse_tra, read_tra, safefile, tra_text, write_tra
 from nsklab.traj.atomic import write_generation, write_text
-from nsklab.traj.cformat import g, parse_float32
-from nsklab.traj.tra import finite_float32, finite_number
+from nsklab.traj.cformat import c_number, c_prefix, g, parse_float32
+from nsklab.traj.tra import LINE_BYTES, finite_float32, finite_number
 
 T2C_F32 = tuple(np.float32(x) for x in T2C)  # t2c_1, t2c_2 as the firmware stores them
 
 SAVE_MODES: dict[int, tuple[str, ...]] = SAVE_LAYOUTS
+
+# What each file holds at most (read no further): aaa.c a line; an address map a declaration a word
+# of the firmware, with room for comments; aaact.c the records TF_output holds; aaaref.c a row a table row.
+EXPERIMENT_BYTES = 64 * safefile.KIB
+ADDRESS_BYTES = len(VARIABLES) * 2 * safefile.KIB
+UPLOAD_BYTES = OUTPUT_WORDS * 2 * LINE_BYTES
+REFERENCE_BYTES = PTS * LINE_BYTES
 """savedata()'s values of each save mode, in order: the C's own table."""
 
 INPUT_NAMES = ("traj.tra", "aaa.c", "addresss.c", "address.c", "aaaref.c")
@@ -147,8 +157,8 @@ def parse_experiment(text: str, name: str = "aaa.c") -> Experiment:
     return Experiment(amp1, freq1, amp2, freq2, ctr, save, saveto)
 
 
-def read_experiment(path) -> Experiment:
-    return parse_experiment(_read(path), os.fspath(path))
+def read_experiment(path, folder=None) -> Experiment:
+    return parse_experiment(_read(path, EXPERIMENT_BYTES, "an aaa.c (one line)", folder), os.fspath(path))
 
 
 def experiment_text(e: Experiment) -> str:
@@ -178,9 +188,15 @@ class _Scanner:
 
     def __init__(self, text: str):
         self.text, self.pos = text, 0
+        self._counted, self._lines = 0, 1  # newlines before _counted: line() counts on from the last call
 
     def line(self) -> int:
-        return self.text.count("\n", 0, self.pos) + 1
+        if self.pos < self._counted:
+            self._lines -= self.text.count("\n", self.pos, self._counted)
+        else:
+            self._lines += self.text.count("\n", self._counted, self.pos)
+        self._counted = self.pos
+        return self._lines
 
     def _skip_space(self):
         while self.pos < len(self.text) and self.text[self.pos].isspace():
@@ -244,27 +260,22 @@ def parse_addresses(text: str, name: str = "addresss.c") -> list[AddressEntry]:
     return entries
 
 
-_C_FLOAT_PREFIX = re.compile(r"[ \t]*[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
-
-
 def _parameter_value(token: str, where: str, label: str) -> float:
     """A parameter value as read_parameter()'s atof() reads it, where that is
     what its writer meant: a number, or a number with trailing ';'s
     (``2040;``).  Anything else atof() would read only in part (``1,5`` as
     1, ``12abc`` as 12) is refused, saying what atof() would make of it."""
     text = token.rstrip(";") or token
-    try:
-        float(text)
-    except ValueError:
-        prefix = _C_FLOAT_PREFIX.match(text)
-        seed = float(prefix.group(0)) if prefix else 0.0
+    if c_number(text) is None:
+        seed = c_prefix(text)
         raise LabFileError(f"{where}: {label} = {token!r} is not a number (Rpl.c's atof() would read {seed:g}; "
                            "write it with a decimal point, e.g. 1.5)") from None  # fmt: skip
     return finite_number(text, where, label)
 
 
-def read_addresses(path) -> list[AddressEntry]:
-    return parse_addresses(_read(path), os.fspath(path))
+def read_addresses(path, folder=None) -> list[AddressEntry]:
+    what = f"an address map ({len(VARIABLES)} declarations)"
+    return parse_addresses(_read(path, ADDRESS_BYTES, what, folder), os.fspath(path))
 
 
 def parameter_text(fw, values: dict[str, float]) -> str:
@@ -401,6 +412,42 @@ def capture(fw, points: int | None = None, k: int | None = None, mode: int | Non
     return SavedData(mode, saved_records(fw, k, mode), tables, points)
 
 
+def reference_name(upload) -> str:
+    """The reference table of the upload set `upload`: aaaref.c beside
+    aaact.c (Upload_Table1()'s fixed pairing, kept byte for byte), and beside
+    any other upload NAME its own ``NAME.aaaref.c``: a later upload under
+    another name never replaces this set's table (the seed's fixed aaaref.c
+    would)."""
+    name = os.path.basename(os.fspath(upload))
+    return "aaaref.c" if name.lower() == "aaact.c" else f"{name}.aaaref.c"
+
+
+def reference_path(upload):
+    """reference_name(upload), in the upload's folder."""
+    return os.path.join(os.path.dirname(os.fspath(upload)), reference_name(upload))
+
+
+def reference_of(log):
+    """The reference table that goes with the log `log`: the one its sidecar
+    names (in that generation: aaact.c.2 -> aaaref.c.2), else the set's own
+    ``NAME.aaaref.c``, else the lab's aaaref.c beside it."""
+    from nsklab.host.lab.record import RecordError, read_sidecar, sidecar_name
+
+    log = os.fspath(log)
+    folder, name = os.path.dirname(log), os.path.basename(log)
+    if os.path.lexists(sidecar_name(log)):
+        try:
+            info = read_sidecar(sidecar_name(log))
+        except RecordError:
+            info = None
+        if info is not None and "reference" in info:
+            first = info.get("upload", name)
+            suffix = name[len(first) :] if name.startswith(first) else ""
+            return os.path.join(folder, info["reference"] + suffix)
+    own = os.path.join(folder, reference_name(name))
+    return own if os.path.lexists(own) else os.path.join(folder, "aaaref.c")
+
+
 def upload_members(data: SavedData, path, reference) -> list[tuple]:
     """The lab files of an upload as write_generation() members: aaact.c and
     aaaref.c, each with its name in generation n (aaact.c.n, aaaref.c.n)."""
@@ -411,14 +458,16 @@ def upload_members(data: SavedData, path, reference) -> list[tuple]:
     ]
 
 
-def write_upload(data: SavedData, path="aaact.c", reference="aaaref.c") -> Upload:
-    """Write captured data: `path` and `reference` as one generation (the
-    earlier pair kept together as aaact.c.N, aaaref.c.N)."""
+def write_upload(data: SavedData, path="aaact.c", reference=None) -> Upload:
+    """Write captured data: `path` and `reference` (by default
+    reference_path(path)) as one generation (the earlier pair kept together
+    as aaact.c.N, aaaref.c.N)."""
+    reference = reference_path(path) if reference is None else reference
     backups = write_generation(upload_members(data, path, reference))
     return Upload(data.mode, len(data.records), os.fspath(path), os.fspath(reference), tuple(backups))
 
 
-def upload(fw, path="aaact.c", reference="aaaref.c", points: int | None = None) -> Upload:
+def upload(fw, path="aaact.c", reference=None, points: int | None = None) -> Upload:
     """Upload_Table1(): what was saved to `path` and the reference table to
     `reference` (both atomically, earlier files kept as backups)."""
     return write_upload(capture(fw, points), path, reference)
@@ -445,8 +494,10 @@ def parse_upload(text: str, mode: int, name: str = "aaact.c") -> dict[str, np.nd
     return {c: data[:, n] for n, c in enumerate(columns)}
 
 
-def read_upload(path, mode: int) -> dict[str, np.ndarray]:
-    return parse_upload(_read(path), mode, os.fspath(path))
+def read_upload(path, mode: int, folder=None) -> dict[str, np.ndarray]:
+    what = f"an aaact.c ({OUTPUT_WORDS} records at most)"
+    return parse_upload(_read(path, UPLOAD_BYTES, what, folder, lambda t: parse_upload(t, mode, os.fspath(path))),
+                        mode, os.fspath(path))  # fmt: skip
 
 
 def parse_reference(text: str, name: str = "aaaref.c") -> dict[str, np.ndarray]:
@@ -458,6 +509,8 @@ def parse_reference(text: str, name: str = "aaaref.c") -> dict[str, np.ndarray]:
             continue
         if len(fields) != 7:
             raise LabFileError(f"{name}:{number}: {len(fields)} columns, need 7 ({' '.join(columns)})")
+        if len(rows) >= PTS:
+            raise LabFileError(f"{name}:{number}: more rows than the firmware's tables hold ({PTS})")
         rows.append([finite_number(field, f"{name}:{number}") for field in fields])
     if not rows:
         raise LabFileError(f"{name}: no rows (the reference table holds one row per point of the cycle)")
@@ -465,20 +518,24 @@ def parse_reference(text: str, name: str = "aaaref.c") -> dict[str, np.ndarray]:
     return {c: data[:, n] for n, c in enumerate(columns)}
 
 
-def read_reference(path) -> dict[str, np.ndarray]:
-    return parse_reference(_read(path), os.fspath(path))
+def read_reference(path, folder=None) -> dict[str, np.ndarray]:
+    what = f"an aaaref.c ({PTS} rows at most)"
+    return parse_reference(_read(path, REFERENCE_BYTES, what, folder, lambda t: parse_reference(t, os.fspath(path))),
+                           os.fspath(path))  # fmt: skip
 
 
-def _read(path) -> str:
+def _read(path, limit: int = UPLOAD_BYTES, what: str = f"an aaact.c ({OUTPUT_WORDS} records at most)", folder=None,
+          parse_rows=None) -> str:  # fmt: skip
+    """The text of a lab file: a regular file (in `folder` when given), at
+    most `limit` bytes.  Past the bound, `parse_rows` of the whole lines read
+    names the row that goes too far, if one does; else the size is named."""
     try:
-        with open(path) as f:
-            return f.read()
-    except FileNotFoundError:
-        raise LabFileError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise LabFileError(f"{path}: is a folder, not a file") from None
-    except UnicodeDecodeError:
-        raise LabFileError(f"{path}: not a text file") from None
+        return safefile.read_text(path, limit, folder, what)
+    except safefile.TooLarge as exc:
+        whole = safefile.whole_lines(exc.text)
+        if parse_rows is not None and whole.strip():
+            parse_rows(whole)
+        raise
 
 
 __all__ = [

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import io
 import json
 import math
 import os
@@ -38,7 +39,7 @@ from nsklab.host.core.spec import SECTION_5_2, ExperimentSpec
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import emulator_version, record_bytes, record_name, sidecar_name
 from nsklab.plant import NSKArm
-from nsklab.traj.atomic import write_generation, write_text
+from nsklab.traj.atomic import make_folder, write_bytes, write_generation, write_text
 
 
 def init_workdir(folder, overwrite: bool = False) -> list[str]:
@@ -47,7 +48,7 @@ def init_workdir(folder, overwrite: bool = False) -> list[str]:
     5, traj.tra with the thesis's sine).  Existing files are kept unless
     `overwrite`; returns the files written."""
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    make_folder(folder)
     written = []
 
     def want(name):
@@ -94,12 +95,12 @@ class LabPC(Session):
     # -- RPL procedures with files (generators) ---------------------------------------------
     def read_parameter(self, name="addresss.c"):
         """Load the parameter file: each value written, then 0.1 s (as the seed)."""
-        entries = yield from self.off_tick(lambda: labfiles.read_addresses(self.path(name)))
+        entries = yield from self.off_tick(lambda: labfiles.read_addresses(self.path(name), self.workdir))
         writes = labfiles.check_parameters(self.fw, entries, name)
         yield from self.apply_parameters(writes, name)
 
     def read_data_from_file(self, name="aaa.c"):
-        e = yield from self.off_tick(lambda: labfiles.read_experiment(self.path(name)))
+        e = yield from self.off_tick(lambda: labfiles.read_experiment(self.path(name), self.workdir))
         self.experiment = e
         self.ex.put("VF_controlflag1", e.controller)
         self.ex.put("VF_csaveflag1", e.save)
@@ -115,7 +116,9 @@ class LabPC(Session):
         nPts + nStayPts (Rpl.c: nPts = 2000, the circle's 4 s, until a
         Download_sin() sets it; nStayPts = 0)."""
         path = self.path(name)
-        rows, noted = yield from self.off_tick(lambda: (traj.read_tra(path), traj.points_beside(path)))
+        rows, noted = yield from self.off_tick(
+            lambda: (traj.read_tra(path, self.workdir), traj.points_beside(path, self.workdir))
+        )
         if points is not None:
             source = "given"
         elif noted is not None:
@@ -157,10 +160,11 @@ class LabPC(Session):
         if labfiles.save_mode_of(self.fw) is None:
             # no F12: Rpl.c's RPL() calls Upload_Table1() all the same, which writes
             # an empty aaact.c (no branch for the save flag) and the whole aaaref.c
+            reference = labfiles.reference_path(name)
             up = labfiles.write_upload(labfiles.capture(self.fw, self.points, empty=True), self.path(name),
-                                       self.path("aaaref.c"))  # fmt: skip
+                                       self.path(reference))  # fmt: skip
             self.uploads.append(up)
-            self.say(f"nothing was saved (no F12): {name} written empty and aaaref.c with the table, as "
+            self.say(f"nothing was saved (no F12): {name} written empty and {reference} with the table, as "
                      "Rpl.c's Upload_Table1() does")  # fmt: skip
             return
         self.upload(name, background=self.background_uploads)
@@ -181,12 +185,15 @@ class LabPC(Session):
                 f"from the next cycle end; F2 switches to ACD at once); test() then uploads by itself")  # fmt: skip
 
     # -- files ----------------------------------------------------------------------------
-    def upload(self, name="aaact.c", reference="aaaref.c", background: bool = False):
-        """Upload_Table1(): what was saved to `name`, the table to `reference`.
-        The data is copied at once; with `background` the files are formatted
-        and written on another thread, so that the ticks are not held up.
-        The same save to the same file again writes nothing (test() uploads
-        by itself; a manual 'upload' after it would only add a generation)."""
+    def upload(self, name="aaact.c", reference=None, background: bool = False):
+        """Upload_Table1(): what was saved to `name`, the table to `reference`
+        (by default aaaref.c beside aaact.c, NAME.aaaref.c beside any other
+        NAME: labfiles.reference_name).  The data is copied at once; with
+        `background` the files are formatted and written on another thread, so
+        that the ticks are not held up.  The same save to the same file again
+        writes nothing (test() uploads by itself; a manual 'upload' after it
+        would only add a generation)."""
+        reference = labfiles.reference_path(name) if reference is None else reference
         check_upload_target(self.path(name), self.path(reference))  # before anything is copied or moved
         pending = capture_upload(self, name, reference)
         fingerprint = (pending.data.mode, hashlib.sha256(pending.data.records.tobytes()).hexdigest())
@@ -301,10 +308,15 @@ def check_upload_target(path, reference, inputs=()) -> None:
             raise labfiles.LabFileError(f"{p}: the folder {p.parent} cannot be written (choose another --out)")
         if p.is_dir():
             raise labfiles.LabFileError(f"{p}: is a folder; the upload needs a file name (e.g. aaact.c)")
+        if p.exists() and not p.is_symlink() and not p.is_file():
+            raise labfiles.LabFileError(f"{p}: is not a regular file (a FIFO, a device); the upload needs a file name")
         if p.resolve() in protected:
             raise labfiles.LabFileError(
                 f"{p}: is an input of this session ({p.name}); the upload would overwrite it -- choose another name"
             )
+    if paths["upload"].name.lower() == "aaaref.c":
+        raise labfiles.LabFileError(f"{paths['upload']}: is the reference table of aaact.c's set; the upload would "
+                                    "overwrite it -- choose another name")  # fmt: skip
     if paths["upload"].resolve() == paths["reference"].resolve():
         raise labfiles.LabFileError(
             f"{paths['upload']}: is the upload's own reference table; the upload would overwrite it -- "
@@ -343,35 +355,59 @@ class UploadFailed(OSError):
         self.rescue = rescue
 
 
+class RescueFailed(OSError):
+    """Neither the upload nor its rescue file could be written anywhere: the
+    run's data is lost; the message says what was lost and why."""
+
+
+def _lost(pending: PendingUpload) -> str:
+    data = pending.data
+    ticks = f" and the record of {pending.recorder.ticks()} ticks" if pending.recorder is not None else ""
+    saved = f"{len(data.records)} records of save mode {data.mode}" if data.mode >= 0 else "no saved records"
+    return f"{saved}, the reference table ({data.points} rows){ticks}"
+
+
 def rescue_upload(pending: PendingUpload, folder) -> str:
     """Keep an upload that could not be written: one .npz with the saved
     records (`saved`, `mode`), the reference table (`tables`, `points`) and
     the record's arrays, in `folder` or, failing that, the system's
-    temporary folder.  Returns its name."""
+    temporary folder: written to a temporary name, fsynced, then renamed,
+    so that no partial file of any name is left.  Returns its name; raises
+    RescueFailed (what was lost, and why) when it can be written nowhere."""
     stamp = time.strftime("%Y%m%d-%H%M%S")
     data = pending.data
     arrays = {"saved": data.records, "mode": np.int64(data.mode), "points": np.int64(data.points),
               "tables": np.stack(data.tables)}  # fmt: skip
     if pending.recorder is not None:
         arrays["record"] = np.frombuffer(record_bytes(pending.recorder, pending.data.records), np.uint8)
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    failures = []
     for place in (Path(folder), Path(tempfile.gettempdir())):
-        target = place / f"rpl-rescue-{stamp}-{os.getpid()}.npz"
+        n = 0
+        while (target := place / f"rpl-rescue-{stamp}-{os.getpid()}{f'-{n}' if n else ''}.npz").exists():
+            n += 1  # never over an earlier rescue
         try:
-            with open(target, "wb") as f:
-                np.savez(f, **arrays)
+            write_bytes(target, buffer.getvalue())  # temporary file, fsync, rename; removed on failure
             return os.fspath(target)
-        except OSError:
-            continue
-    raise OSError("the rescue file could not be written either (working folder and temporary folder)")
+        except OSError as exc:
+            failures.append(f"{place}: {exc.strerror or exc}")
+    raise RescueFailed(f"the run's data is lost ({_lost(pending)}): no rescue file could be written "
+                       f"({'; '.join(failures)})")  # fmt: skip
 
 
 def write_or_rescue(pending: PendingUpload, path, reference) -> labfiles.Upload:
-    """write_upload_set, or UploadFailed naming the rescue file."""
+    """write_upload_set, or UploadFailed naming the rescue file, or
+    RescueFailed when the rescue cannot be written either."""
     try:
         return write_upload_set(pending, path, reference)
     except OSError as exc:
-        rescue = rescue_upload(pending, Path(path).parent)
-        raise UploadFailed(f"upload to {path} failed ({exc.strerror or exc}); the run's data is kept in {rescue}",
+        why = exc.strerror or exc
+        try:
+            rescue = rescue_upload(pending, Path(path).parent)
+        except RescueFailed as lost:
+            raise RescueFailed(f"upload to {path} failed ({why}); {lost}") from None
+        raise UploadFailed(f"upload to {path} failed ({why}); the run's data is kept in {rescue}",
                            rescue) from None  # fmt: skip
 
 
@@ -381,13 +417,13 @@ def workdir_gains(workdir) -> tuple[tuple[str, float], ...] | None:
     path = Path(workdir) / "addresss.c"
     if not path.exists():
         return None
-    return tuple(labfiles.check_parameters(Firmware(), labfiles.read_addresses(path), "addresss.c"))
+    return tuple(labfiles.check_parameters(Firmware(), labfiles.read_addresses(path, workdir), "addresss.c"))
 
 
 def write_run_files(result: RunResult, path="aaact.c", reference=None) -> labfiles.Upload:
     """The optional step after a run: its upload (aaact.c, aaaref.c beside
     it, the sidecar and the record), as the lab's Upload_Table1() wrote it."""
-    reference = Path(path).with_name("aaaref.c") if reference is None else reference
+    reference = labfiles.reference_path(path) if reference is None else reference
     pending = capture_upload(result.session, os.fspath(path), os.fspath(reference))
     pending.info["result"] = result.row  # the run's figures at full precision, as rpl run --json gives them
     pending.info["experiment"] = spec_data(result.spec)
@@ -426,11 +462,11 @@ def run_in_workdir(workdir, spec: ExperimentSpec, out="aaact.c", upload: bool = 
     addresss.c as the gains (unless the spec gives them), the run, then
     (with `upload`) the lab files of the run; `out` is relative to `workdir`."""
     workdir = Path(workdir)
-    workdir.mkdir(parents=True, exist_ok=True)  # a new working folder, as `rpl init` makes it
+    make_folder(workdir)  # a new working folder, as `rpl init` makes it
     target = Path(out) if Path(out).is_absolute() else workdir / out
     if upload:  # refused before anything runs or is written
         inputs = [] if spec.traj in ("sin", "circle") else [workdir / spec.traj]
-        check_upload_target(target, target.with_name("aaaref.c"), inputs)
+        check_upload_target(target, labfiles.reference_path(target), inputs)
     init_workdir(workdir)  # writes only the missing lab files
     spec = workdir_spec(workdir, spec)
     result = run(spec, workdir, progress=progress, interrupted=interrupted)

@@ -172,3 +172,16 @@ def test_a_sweep_spec_of_the_wrong_toml_type_is_one_line(tmp_path, text, capsys)
     err = capsys.readouterr().err
     assert err.startswith("rpl: ") and err.count("\n") == 1 and "Traceback" not in err
     assert not (tmp_path / "out" / "results.csv").exists()
+
+
+def test_a_run_whose_upload_and_rescue_both_fail_has_its_own_status(tmp_path, monkeypatch, capsys):
+    import nsklab.host.lab.pc as pc
+    from nsklab.host.cli import EXIT_LOST
+
+    def nowhere(pending, path, reference):
+        raise pc.RescueFailed("upload to aaact.c failed and no rescue could be written: 500 records lost")
+
+    monkeypatch.setattr(pc, "write_or_rescue", nowhere)
+    code = main(["run", "--workdir", str(tmp_path), "--cycles", "1", "--amp", "0.1", "--freq", "1"])
+    err = capsys.readouterr().err
+    assert code == EXIT_LOST != 2 and "lost" in err and err.count("\n") == 1
