@@ -133,7 +133,8 @@ def _tick_divergence(ra, rb, impl_a: str, impl_b: str) -> tuple[First | None, li
     ticks = min(len(pa), len(pb))
     if len(pa) != len(pb):
         notes.append(f"A has {len(pa)} ticks, B {len(pb)}: compared over the first {ticks}")
-    applied = ra.applied is not None and rb.applied is not None
+    applied = ra.applied is not None or rb.applied is not None  # a side without one gave the plant its firmware's u
+    skip_a, skip_b = sa.skipped, sb.skipped
     for t in range(ticks):
         ia, ib = sa.at(t), sb.at(t)
         first = _input_divergence(t, ia, ib)
@@ -146,8 +147,13 @@ def _tick_divergence(ra, rb, impl_a: str, impl_b: str) -> tuple[First | None, li
         if pa[t, 0] != pb[t, 0] or pa[t, 1] != pb[t, 1]:
             c = 0 if pa[t, 0] != pb[t, 0] else 1
             return _value_first(t, f"pos{c + 1}", "sensor stage", int(pa[t, c]), int(pb[t, c])), notes
-        fa.tick(int(pa[t, 0]), int(pa[t, 1]))
-        fb.tick(int(pb[t, 0]), int(pb[t, 1]))
+        if (t in skip_a) != (t in skip_b):  # a dsp:overrun: one side's control() did not run on this tick
+            return _value_first(t, "control() ran", "dsp tick (overrun)", int(t not in skip_a),
+                                int(t not in skip_b)), notes  # fmt: skip
+        if t not in skip_a:
+            fa.tick(int(pa[t, 0]), int(pa[t, 1]))
+        if t not in skip_b:
+            fb.tick(int(pb[t, 0]), int(pb[t, 1]))
         wa = np.frombuffer(fa.scalar_bytes(), np.uint32)
         wb = np.frombuffer(fb.scalar_bytes(), np.uint32)
         n = _first_word(wa, wb)
@@ -155,9 +161,12 @@ def _tick_divergence(ra, rb, impl_a: str, impl_b: str) -> tuple[First | None, li
             name = SCALAR_NAMES[n]
             stage = "output" if name in OUTPUTS else "firmware variable"
             return _value_first(t, name, stage, _word_value(wa, n), _word_value(wb, n)), notes
-        if applied and (ra.applied[t] != rb.applied[t]).any():
-            c = 0 if ra.applied[t, 0] != rb.applied[t, 0] else 1
-            return _value_first(t, f"applied u{c + 1}", "output", int(ra.applied[t, c]), int(rb.applied[t, c])), notes
+        if applied:  # the D/A words the plant got: after an actuator stage (a D/A fault), else the firmware's u
+            ua = ra.applied[t] if ra.applied is not None else (fa["u1"], fa["u2"])
+            ub = rb.applied[t] if rb.applied is not None else (fb["u1"], fb["u2"])
+            if ua[0] != ub[0] or ua[1] != ub[1]:
+                c = 0 if ua[0] != ub[0] else 1
+                return _value_first(t, f"applied u{c + 1}", "actuator stage (D/A)", int(ua[c]), int(ub[c])), notes
     return None, notes
 
 
@@ -173,7 +182,32 @@ def diff_records(a: Path, b: Path, impl: str | None = None, before: int = 50) ->
     impl_a, impl_b = impl or _implementation(ia), impl or _implementation(ib)
     if impl_a != impl_b:
         notes.append(f"A re-run on the {impl_a} firmware, B on the {impl_b} (each record's own)")
-    return _compare(ra, rb, int(ia["save_mode"]), int(ib["save_mode"]), impl_a, impl_b, before, notes)
+    report = _compare(ra, rb, int(ia["save_mode"]), int(ib["save_mode"]), impl_a, impl_b, before, notes)
+    if report.first is not None:
+        for label, info in (("A", ia), ("B", ib)):
+            active = _faults_by(info, report.first.tick)
+            if active:
+                notes.append(f"{label}'s faults begun by tick {report.first.tick}: {', '.join(active)} (a motor "
+                             "or arm fault shows in a record where it reaches the resolvers)")  # fmt: skip
+    return report
+
+
+def _faults_by(info: dict, tick: int) -> list[str]:
+    """The faults of a run (its sidecar's experiment) that had begun by `tick`."""
+    experiment, windows = info.get("experiment"), info.get("windows")
+    if not isinstance(experiment, dict) or not isinstance(windows, dict) or "saved" not in windows:
+        return []
+    from nsklab.host.core.faults import parse_fault
+
+    out = []
+    for text in experiment.get("faults", []) or []:
+        try:
+            first, _ = parse_fault(str(text)).window(int(windows["saved"][0]), 2**62)
+        except (ValueError, TypeError, IndexError):
+            continue
+        if first <= tick:
+            out.append(f"{text} (from tick {first})")
+    return out
 
 
 def diff_implementations(log, before: int = 50) -> DiffReport:

@@ -427,6 +427,8 @@ def write_run_files(result: RunResult, path="aaact.c", reference=None) -> labfil
     pending = capture_upload(result.session, os.fspath(path), os.fspath(reference))
     pending.info["result"] = result.row  # the run's figures at full precision, as rpl run --json gives them
     pending.info["experiment"] = spec_data(result.spec)
+    if result.timeline is not None:
+        pending.info["windows"] = {name: list(w) for name, w in result.timeline.windows.items()}  # ticks [start, end)
     result.upload = write_or_rescue(pending, path, reference)
     return result.upload
 

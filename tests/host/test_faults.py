@@ -207,3 +207,27 @@ def test_the_shell_injects_lists_and_clears_faults(tmp_path):
     assert execute(session, "faults clear") == "2 faults taken out" and session.ex.sensor_stages == []
     session.ex.tick()
     assert session.fw["pos1"] != first
+
+
+@pytest.mark.parametrize(
+    ("text", "column", "stage"),
+    [
+        ("resolver1:bias=20@0.5", "pos1", "sensor stage"),
+        ("dac1:bias=30@0.5", "applied u1", "actuator stage (D/A)"),
+        ("dsp:overrun=3@0.5", "control() ran", "dsp tick (overrun)"),
+        ("host:late=5", "VF_controlflag", "host input"),
+        ("motor1:bias=3@0.5", "pos1", "sensor stage"),
+    ],
+)
+def test_rpl_diff_shows_the_faults_stage_where_the_divergence_starts(text, column, stage, tmp_path, capsys):
+    args = ["run", "--cycles", "1", "--amp", "0.3", "--freq", "1", "--controller", "PD"]
+    assert main([*args, "--workdir", str(tmp_path / "clean")]) == 0
+    assert main([*args, "--workdir", str(tmp_path / "faulted"), "--fault", text]) == 0
+    capsys.readouterr()
+    assert main(["diff", str(tmp_path / "clean" / "aaact.c"), str(tmp_path / "faulted" / "aaact.c"), "--json"]) == 1
+    report = json.loads(capsys.readouterr().out)
+    first = report["first"]
+    assert (first["column"], first["stage"]) == (column, stage)
+    start = parse_fault(text).window(1301, 10**9)[0]
+    assert first["tick"] == start or (stage == "sensor stage" and text.startswith("motor") and first["tick"] > start)
+    assert any(text in note for note in report["notes"])  # the faulted side's fault, named
