@@ -10,7 +10,7 @@ rpl traj sin A1 F1 A2 F2 -o traj.tra
 rpl traj circle [--r R] [--xc X] [--yc Y] [--tf T] [--elbow up|down] -o traj.tra
 rpl replay LOG [--check|--lab|--play] [--impl c|reference|both] [--diff] [--before K] [--json]
 rpl diff A B [--before K] [--json]               two logs or two records: the first divergence
-rpl sweep SPEC.toml --out DIR [--workers K] [--chunk N]; rpl sweep DIR --show ROW
+rpl sweep SPEC.toml --out DIR [--workers K] [--chunk N] (every core by default); rpl sweep DIR --show ROW
 rpl identify thesis [--link 1|2|both] [--true PARAMS.json] [--noise COUNTS] [--out DIR]
 rpl identify oneshot [--from-log aaact.c] [--true PARAMS.json] [--noise COUNTS] [--rigid-body] [--out DIR]
 rpl plot LOG [--out DIR] [--show]
@@ -604,8 +604,15 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("spec", help="the sweep's TOML spec (with --show: the sweep's folder)")
     sw.add_argument("--out", default=None, help="folder for results.csv and sweep.json (required)")
     sw.add_argument("--show", type=int, default=None, metavar="ROW", help="print the rpl run command of ROW")
-    sw.add_argument("--workers", type=int, default=1, help="local processes (default 1: in this process)")
-    sw.add_argument("--chunk", type=int, default=1000, help="instances a batch at most (default 1000: about 190 MB)")
+    sw.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help=f"local processes (default: every core, {os.cpu_count() or 1} here; 1: in this process)",
+    )
+    sw.add_argument("--chunk", type=int, default=None,
+                    help="instances a batch at most (default: the points split evenly over the workers, at most 1000, "
+                    "about 190 MB)")  # fmt: skip
     sw.add_argument("--workdir", default=".", help="where traj.tra files of the spec are (default .)")
     sw.add_argument("--dask", default=None, metavar="ADDRESS",
                     help="send the chunks to a Dask scheduler at ADDRESS, or 'local' for a LocalCluster")  # fmt: skip

@@ -494,11 +494,20 @@ def capped_workers(workers: int) -> int:
     return workers
 
 
-def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, progress=None, workdir=".",
+def balanced_chunk(points: int, workers: int) -> int:
+    """The chunk size that gives every worker work: the points split evenly
+    over the workers, at most DEFAULT_CHUNK (memory), at least one."""
+    return max(1, min(DEFAULT_CHUNK, -(-points // max(1, workers))))
+
+
+def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = None, progress=None, workdir=".",
               dask: str | None = None, resume: bool = False, records: bool = False,
               yes: bool = False) -> dict:  # fmt: skip
     """Run the sweep of `spec_path` into folder `out`; returns the summary.
-    Above POINT_LIMIT points only with `yes`."""
+    Above POINT_LIMIT points only with `yes`.  `workers` None: every core
+    of this machine (1: in this process); `chunk` None: the points split so
+    that every worker has work (balanced_chunk).  The CSV is the same bit for
+    bit whatever the workers and the chunks."""
     spec = load_spec(spec_path)
     check_size(spec, os.fspath(spec_path), yes)
     base, axes, points = points_of(spec, os.fspath(spec_path), workdir)  # its files are in workdir, as traj files
@@ -507,11 +516,15 @@ def run_sweep(spec_path, out, workers: int = 1, chunk: int = DEFAULT_CHUNK, prog
             spec_of(base, axes, p)
         except ValueError as exc:
             raise SweepError(f"{spec_path}: a point is not an experiment: {exc}") from None
-    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
-        raise SweepError(f"--chunk must be a whole number >= 1, got {chunk!r}")
+    if workers is None:
+        workers = os.cpu_count() or 1  # every core by default
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise SweepError(f"--workers must be a whole number >= 1, got {workers!r}")
     workers = capped_workers(workers)
+    if chunk is None:
+        chunk = balanced_chunk(len(points), workers)
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
+        raise SweepError(f"--chunk must be a whole number >= 1, got {chunk!r}")
     out = Path(out)
     make_folder(out)
     chunks = _chunks(base, axes, points, chunk)

@@ -147,3 +147,18 @@ def test_dask_local_cluster_and_a_killed_worker_give_the_same_csv(tmp_path, monk
     here = (tmp_path / "here" / "results.csv").read_bytes()
     assert (tmp_path / "dask" / "results.csv").read_bytes() == here
     assert (tmp_path / "killed-worker" / "results.csv").read_bytes() == here
+
+
+def test_every_core_by_default_and_every_worker_has_work(tmp_path):
+    import os
+
+    from nsklab.host.batch.sweep import balanced_chunk, run_sweep
+
+    (tmp_path / "s.toml").write_text('[base]\namp = 0.3\nfreq = 1.0\ncycles = 1\n[grid]\ncontroller = ["PD", "CT", "AC"]\n')
+    summary = run_sweep(tmp_path / "s.toml", tmp_path / "out")
+    cores = os.cpu_count() or 1
+    chunk = balanced_chunk(3, cores)
+    assert summary["chunk"] == chunk and summary["chunks"] == -(-3 // chunk)
+    used = min(cores, summary["chunks"])
+    assert summary["engine"] == (f"{used} local workers" if used > 1 else "in-process")
+    assert balanced_chunk(4000, 2) == 1000 and balanced_chunk(900, 2) == 450 and balanced_chunk(1, 8) == 1
