@@ -4,6 +4,7 @@ reference's tick."""
 
 from __future__ import annotations
 
+import glob
 import os
 import re
 import shutil
@@ -23,12 +24,15 @@ SEED_FLAGS = ["-std=gnu89", "-O2", "-ffp-contract=off", "-fno-fast-math", "-w"]
 
 
 def _build_loop(tmp, firmware_source, firmware_flags, loop_source) -> str:
-    """A C timing loop; the firmware source is compiled with its own flags,
-    the loop with the firmware's pinned flags."""
+    """A C timing loop; the firmware source (a file, or a list: servo.c and
+    its laws) is compiled with its own flags, the loop with the firmware's
+    pinned flags."""
     exe = os.path.join(tmp, "loop")
     includes = ["-I", os.path.join(ROOT, "firmware"), "-I", os.path.join(ROOT, "bench", "c")]
     objects = []
-    for n, (source, flags) in enumerate([(firmware_source, firmware_flags), (loop_source, COMPILE_FLAGS)]):
+    sources = [firmware_source] if isinstance(firmware_source, str) else list(firmware_source)
+    units = [(source, firmware_flags) for source in sources] + [(loop_source, COMPILE_FLAGS)]
+    for n, (source, flags) in enumerate(units):
         objects.append(os.path.join(tmp, f"{n}.o"))
         subprocess.run(["gcc", *flags, *includes, "-c", source, "-o", objects[-1]], check=True)
     subprocess.run(["gcc", *objects, "-o", exe, "-lm"], check=True)
@@ -114,7 +118,8 @@ def _best(fn, repeats=5):
 
 def run() -> dict[str, float]:
     loops = os.path.join(ROOT, "bench", "c")
-    firmware_c = os.path.join(ROOT, "firmware", "servo.c")
+    firmware_c = [os.path.join(ROOT, "firmware", "servo.c"),
+                  *sorted(glob.glob(os.path.join(ROOT, "firmware", "laws", "*.c")))]  # fmt: skip
     seed_c = os.path.join(ROOT, "tests", "seed", "servo_seed.c")
     figures = _c_loops(
         {

@@ -172,6 +172,11 @@ class Engine:
         self.faults = faults if faults is not None else [None] * n
         self._jittering = [j for j in range(n) if self.faults[j] is not None and self.faults[j].jitter]
         self._overrunning = [j for j in range(n) if self.faults[j] is not None and self.faults[j].overrun]
+        # One instance of separate objects (the shell, a single run): the same tick on Python scalars, where
+        # numpy's cost per call would be most of the tick (tests hold it bit-equal to the batch's).
+        self._single = n == 1 and isinstance(firmware, FirmwareGroup) and isinstance(plant, ArmGroup)
+        self.last_e = (0.0, 0.0)  # err1, err2 [rad] after the last tick, of instance 0
+        self._no, self._yes = np.zeros(1, dtype=bool), np.ones(1, dtype=bool)
 
     # -- host inputs, between ticks ---------------------------------------------------
     def apply(self, host_input: HostInput, values=None, mask=None) -> None:
@@ -212,6 +217,8 @@ class Engine:
         """One 2 ms tick of every instance; returns the (N,) mask of the
         instances the safety rule stopped on it (made safe already; the
         reasons in `self.why`)."""
+        if self._single:
+            return self._tick_one()
         n, fw, plant = self.n, self.fw, self.plant
         if not self._fixed:
             self._sensing = [0] if self.sensor[0] else []
@@ -289,6 +296,71 @@ class Engine:
         if stop.any():
             self.make_safe(stop)
         return stop
+
+    def _tick_one(self) -> np.ndarray:
+        """tick() of one instance, step for step (see tick())."""
+        fw, arm = self.fw.members[0], self.plant.arms[0]
+        tick = self.tick_count
+        plan = self.faults[0]
+        a, b = arm.counts()
+        why = None
+        if plan is not None and plan.jitter:  # dsp:jitter
+            delta = plan.jitter_at(tick)
+            if delta:
+                c2r = arm.drive.c2r
+                a, b = round((arm._q1 + arm._v1 * delta) / c2r), round((arm._q2 + arm._v2 * delta) / c2r)
+        if self.sensor[0]:
+            a, b, why = _through(self.sensor[0], "sensor", tick, a, b)
+        rec = self.recorders[0]
+        if rec is not None:
+            rec.position(a, b)
+        skipped = plan is not None and tick in plan.overrun
+        kept = fw.snapshot() if skipped else None  # dsp:overrun
+        t0 = perf_counter()
+        u1, u2 = fw.tick(a, b)
+        self.spent[0] += perf_counter() - t0
+        if skipped:
+            fw.restore(kept)
+            u1, u2 = fw["u1"], fw["u2"]
+            if rec is not None:
+                rec.skip(tick)
+        if self.actuator[0]:
+            u1, u2, failed = _through(self.actuator[0], "actuator", tick, u1, u2)
+            why = why or failed
+            if rec is not None:
+                rec.actuation(u1, u2)
+        e1, e2 = float(fw["err1"]), float(fw["err2"])
+        self.last_e = (e1, e2)
+        self.errors[0, 0], self.errors[0, 1] = e1, e2
+        if why is None and fw["Host_Trigger"] == 1.0 and not (abs(e1) <= ERROR_LIMIT and abs(e2) <= ERROR_LIMIT):
+            why = (f"tracking error ({e1:.6g}, {e2:.6g}) rad beyond the safety limit of "
+                   f"{ERROR_LIMIT:g} rad (check the trajectory's values)")  # fmt: skip
+        faults = fw.faults
+        if faults != self._faults_seen[0]:
+            self._faults_seen[0] = faults
+            if why is None:
+                why = f"firmware fault (VI_faults = {faults}): a non-finite torque was stopped at the D/A"
+        stopped = why is not None
+        if stopped:
+            u1 = u2 = 0  # a faulty tick holds zero torque
+        t0 = perf_counter()
+        try:
+            arm.step(u1, u2)
+            self.plant._broken[0] = False
+        except PlantError as exc:
+            self.plant._broken[0] = True
+            self.plant.errors[0] = str(exc)
+            if not stopped:
+                why, stopped = str(exc), True
+        self.spent[1] += perf_counter() - t0
+        self.tick_count += 1
+        if rec is not None:
+            rec.after_tick(self.tick_count, fw["k"], SAVE_WIDTHS.get(fw["iSave"]))
+        self.why = [why]
+        if stopped:
+            self.make_safe(None)
+            return self._yes
+        return self._no
 
     def make_safe(self, mask) -> None:
         """The safety rule's writes to the instances in `mask`, before the next tick."""

@@ -27,7 +27,7 @@ import numpy as np
 
 from nsklab import traj
 from nsklab.firmware import TS, InputError
-from nsklab.host.core.engine import Engine, FirmwareGroup
+from nsklab.host.core.engine import ArmGroup, Engine, FirmwareGroup
 from nsklab.host.core.executive import Pacer
 from nsklab.host.core.faults import lay_out
 from nsklab.host.core.recording import HostInput, Recorder, save_mode_of
@@ -161,6 +161,10 @@ def stages_of(spec: ExperimentSpec) -> tuple[list, list]:
 
 
 def _firmware_set(impl: str, n: int):
+    if impl == "c" and n == 1:  # one instance: its own Firmware (the engine's scalar tick), the batch's bits
+        from nsklab.firmware import Firmware
+
+        return FirmwareGroup([Firmware()])
     if impl == "c":
         from nsklab.firmware.batch import FirmwareBatch
 
@@ -258,6 +262,8 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
     windows = [_fault_span(plan) for plan in plans]
     during, after = np.zeros((n, 2)), np.zeros((n, 2))
     pacer = Pacer(specs[0].speed)
+    single = engine._single
+    s1 = s2 = m1 = m2 = 0.0  # the single instance's sums and peaks (float64, in tick order)
     was_interrupted = False
     started = time.perf_counter()
     tick = 0
@@ -289,7 +295,22 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
                 break
             pacer.wait_for_tick(tick)
             stopped = engine.tick()
-            if saved_start <= tick < saved_end:
+            if single and saved_start <= tick < saved_end:  # one instance: Python floats, the same sums
+                i = tick - saved_start
+                if not stopped[0]:
+                    e1, e2 = engine.last_e
+                    s1 += e1 * e1
+                    s2 += e2 * e2
+                    m1, m2 = max(m1, abs(e1)), max(m2, abs(e2))
+                    done[0] = i + 1
+                    span = windows[0]
+                    if span is not None and tick >= span[0]:
+                        (during if tick < span[1] else after)[0] += (e1 * e1, e2 * e2)
+                if errors is not None:
+                    errors[0, i] = engine.last_e
+                    for name in estimates:
+                        estimates[name][0, i] = fw.members[0][name]
+            elif saved_start <= tick < saved_end:
                 i = tick - saved_start
                 e = engine.errors
                 ok = active & ~stopped  # the run's figures read err after the tick: not on a stopping one
@@ -307,8 +328,8 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
                     errors[:, i] = e
                     for name in estimates:
                         estimates[name][:, i] = fw.get(name)
-            newly = stopped & active
-            if newly.any():
+            newly = None if stopped is engine._no else stopped & active  # one instance, running: nothing to do
+            if newly is not None and newly.any():
                 saturations, faults, k, flag = plant.saturations, fw.faults, fw.get("k"), fw.get("VF_csaveflag")
                 for j in np.flatnonzero(newly):
                     stop_tick[j], stop_why[j] = tick, f"tick {tick} (t = {tick * TS:.3f} s): {engine.why[j]}"
@@ -330,6 +351,8 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
         saved_k[running], saved_flag[running] = k[running], flag[running]
         engine.make_safe(active)
     loop = time.perf_counter() - started
+    if single:
+        sums[0], peaks[0] = (s1, s2), (m1, m2)
     ticks_run = engine.tick_count
     if progress is not None and not was_interrupted:
         progress(ticks_run, timeline.ticks)
@@ -369,6 +392,8 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
 
 
 def _plant_set(arms):
+    if len(arms) == 1:  # one instance: its own NSKArm (the engine's scalar tick), bit-equal to ArmBatch's
+        return ArmGroup(arms)
     from nsklab.plant.batch import ArmBatch
 
     return ArmBatch(arms)

@@ -162,9 +162,13 @@ def test_at_max_speed_every_key_and_command_is_answered(tmp_path):
             times.append(float(child.match.group(1)))
             time.sleep(0.5)
         assert times[1] > times[0] + 0.5  # emulated time runs faster than real time
-        for send, answer in [("sin 0.3 1 0.3 1\r", "sine: 500 points"), ("", "500 points per cycle"),
-                             (F2, "controller ACD"), (F12, "save trigger"), ("run 2\r", "run started"),
-                             ("", "done at t = ")]:  # fmt: skip
+        for send, answer in [
+            ("sin 0.3 1 0.3 1\r", "sine: 500 points"),
+            ("", "500 points per cycle"),
+            (F2, "controller ACD"),
+            (F12, "save trigger"),
+            ("run 2\r", "done at t = "),
+        ]:  # fmt: skip  (at max, 'run started' may be drawn over)
             if send:
                 child.send(send)
             assert child.expect([answer, pexpect.TIMEOUT]) == 0, f"no answer {answer!r} to {send!r}"

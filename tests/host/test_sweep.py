@@ -154,7 +154,9 @@ def test_every_core_by_default_and_every_worker_has_work(tmp_path):
 
     from nsklab.host.batch.sweep import balanced_chunk, run_sweep
 
-    (tmp_path / "s.toml").write_text('[base]\namp = 0.3\nfreq = 1.0\ncycles = 1\n[grid]\ncontroller = ["PD", "CT", "AC"]\n')
+    (tmp_path / "s.toml").write_text(
+        '[base]\namp = 0.3\nfreq = 1.0\ncycles = 1\n[grid]\ncontroller = ["PD", "CT", "AC"]\n'
+    )
     summary = run_sweep(tmp_path / "s.toml", tmp_path / "out")
     cores = os.cpu_count() or 1
     chunk = balanced_chunk(3, cores)
