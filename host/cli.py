@@ -197,19 +197,24 @@ class ProgressBar:
             self.stream.flush()
 
 
-def _read_plan(path) -> tuple[str, ...]:
-    """--faults PLAN.toml: [[fault]] tables."""
+def _read_plan(path, workdir=".") -> tuple[str, ...]:
+    """--faults PLAN.toml: [[fault]] tables, a regular file of at most 1 MiB
+    in the working folder (a relative name is the working folder's)."""
     import tomllib
 
     from nsklab.host.core.faults import parse_plan
+    from nsklab.traj import safefile
 
+    where = path if os.path.isabs(path) else os.path.join(workdir, path)
     try:
-        with open(path, "rb") as f:
-            data = tomllib.loads(f.read(1 << 20).decode("utf-8"))
+        text = safefile.read_text(where, 1 << 20, folder=workdir, what="a fault plan")
+        data = tomllib.loads(text)
     except FileNotFoundError:
         raise InputError(f"{path}: no such fault plan") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+    except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not a TOML fault plan ({' '.join(str(exc).split())})") from None
+    except OSError as exc:
+        raise InputError(f"{path}: the fault plan cannot be read ({exc.strerror or type(exc).__name__})") from None
     return parse_plan(data, str(path))
 
 
@@ -232,7 +237,7 @@ def _run(args) -> str | int:
 
     plan = list(args.fault)
     if args.faults:
-        plan = list(_read_plan(args.faults)) + plan
+        plan = list(_read_plan(args.faults, args.workdir)) + plan
     spec = ExperimentSpec(stages=tuple(args.stage), raw_controller=args.raw).with_settings(
         [(p.name, getattr(args, p.name)) for p in EXPERIMENT if p.option] + [("faults", tuple(plan))] + list(args.set)
     )
@@ -242,10 +247,13 @@ def _run(args) -> str | int:
         pairs = plant_settings(read_lugre(args.plant_friction)) if args.plant_friction else []
         pairs += firmware_settings(read_lugre(args.friction_params)) if args.friction_params else []
         spec = spec.with_settings(pairs + list(args.set))  # --set still has the last word
-    if args.dry_run:
-        from nsklab.host.lab.pc import run_timeline
+    from nsklab.host.core.faults import check_windows
+    from nsklab.host.lab.pc import run_timeline
 
-        return run_timeline(args.workdir, spec).text()
+    timeline = run_timeline(args.workdir, spec)  # before anything is written: the faults' windows checked on it
+    check_windows(spec.faults, timeline.windows["saved"][0], timeline.ticks)
+    if args.dry_run:
+        return timeline.text()
     bar, interrupt = ProgressBar(), {"asked": False}
 
     def on_sigint(signum, frame):
@@ -309,7 +317,7 @@ def _run_text(result, args) -> str:
         f"{result.upload.records} records of save mode {result.upload.mode} in {result.upload.path} "
         f"(table in {result.upload.reference})"
         if result.upload is not None
-        else "no lab files written (--no-upload)"
+        else ("no lab files written (--no-upload)" if args.no_upload else "no lab files written: nothing was saved")
     )
     ran = f"{result.cycles} cycles of {result.points} points"
     if not result.complete:
@@ -450,9 +458,20 @@ def _shell(args) -> str | int:
     if args.record is not None:  # refused before the session, not lost at its end
         from pathlib import Path
 
-        folder = Path(args.record).resolve().parent
-        if not folder.is_dir() or Path(args.record).is_dir():
+        from nsklab.host.lab.pc import INPUT_FILES
+
+        record = Path(args.record)
+        folder = record.resolve().parent
+        if not folder.is_dir() or record.is_dir():
             raise InputError(f"--record {args.record}: give a file in a folder that exists")
+        if record.is_symlink() or (record.exists() and not record.is_file()):
+            raise InputError(f"--record {args.record}: is a symlink or a special file; name a new or regular file")
+        inputs = {(Path(args.workdir) / name).resolve() for name in INPUT_FILES}
+        if args.script is not None:
+            inputs.add(Path(args.script).resolve())
+        if record.resolve() in inputs:
+            raise InputError(f"--record {args.record}: is an input of this session (the script or a lab file); "
+                             "the recording would overwrite it -- choose another name")  # fmt: skip
     if args.script is not None:
         from nsklab.host.shell.headless import run_script
 

@@ -88,6 +88,20 @@ def _etd_coefficients(rate: float, h: float) -> tuple[float, float, float, float
 # -- the rigid body, each term written once (eq. 4.12-4.14) -----------------------------
 
 
+COUNT_MIN, COUNT_MAX = -(2**31), 2**31 - 1  # the resolver counts' 32-bit register
+
+
+def _register(x: float) -> int:
+    """round(x) within the counts' register (NaN: 0)."""
+    if x != x:
+        return 0
+    if x >= COUNT_MAX:
+        return COUNT_MAX
+    if x <= COUNT_MIN:
+        return COUNT_MIN
+    return round(x)
+
+
 def mass_terms(p1: float, p2: float, p3: float, c: float) -> tuple[float, float]:
     """M(q) of eq. 4.14 at cos(q2) = c: (M11, M12); M22 = p2.
     M11 = p1 + 2 p3 cos q2, M12 = M21 = p2 + p3 cos q2 [kg m^2]."""
@@ -263,9 +277,10 @@ class NSKArm:
         return np.array([self._v1, self._v2])
 
     def counts(self) -> tuple[int, int]:
-        """Resolver counts round(q / c2r)."""
+        """Resolver counts round(q / c2r), within the 32-bit register that
+        holds them (an arm that ran away saturates it, never overflows it)."""
         c2r = self.drive.c2r
-        return round(self._q1 / c2r), round(self._q2 / c2r)
+        return _register(self._q1 / c2r), _register(self._q2 / c2r)
 
     # -- payload -------------------------------------------------------------
     def set_payload(self, mass: float) -> None:

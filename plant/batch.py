@@ -92,7 +92,9 @@ class ArmBatch:
         if len(self._fast_index):
             q = self._state_words[: len(self._fast_index), 0:2]
             c2r = self._uniform_c2r if self._uniform_c2r is not None else self._c2r[self._fast_index, None]
-            out[self._fast_index] = np.rint(q / c2r)  # Python's round(): half to even, as rint
+            with np.errstate(invalid="ignore"):
+                x = np.nan_to_num(np.rint(q / c2r), nan=0.0)  # Python's round(): half to even, as rint
+            out[self._fast_index] = np.clip(x, -(2.0**31), 2.0**31 - 1)  # the counts' 32-bit register
         for j in self._slow_index:
             out[j] = self.arms[j].counts()
         return out

@@ -53,7 +53,7 @@ from pathlib import Path
 import numpy as np
 
 from nsklab.firmware import InputError
-from nsklab.host.core.experiment import run_batch, shape_key
+from nsklab.host.core.experiment import run_batch, shape_key, trajectory_rows
 from nsklab.host.core.parameters import EXPERIMENT, PARAMETERS, canonical, checked
 from nsklab.host.core.spec import ExperimentSpec
 from nsklab.traj import LabFileError, safefile
@@ -244,6 +244,8 @@ def spec_of(base: ExperimentSpec, axes: list[str], point: tuple) -> ExperimentSp
         names = _linked(axis)
         if len(names) > 1:  # the factor times each name's seed value
             pairs += [(name, seed_value(name) * float(value)) for name in names]
+        elif axis == "faults":  # an axis of faults adds to [base]'s, it does not replace them
+            pairs.append(("faults", tuple(base.faults) + tuple(checked("faults", value))))
         else:
             pairs.append((axis, value))
     return base.with_settings(pairs)
@@ -265,7 +267,9 @@ def _run_chunk(payload) -> tuple[list[tuple], dict]:
 
         for n, result in zip(rows, results):
             folder = Path(records) / record_folder(n)
-            folder.mkdir(parents=True, exist_ok=True)
+            for place in (Path(records), folder):  # never written through a symlink, never outside DIR/records
+                safefile.check_folder_for_writing(place, inside_of=Path(records).parent)
+                make_folder(place)
             write_run_files(result, folder / "aaact.c")
     return [tuple(r.row[c] for c in RESULT_COLUMNS) for r in results], timing
 
@@ -525,6 +529,12 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
         chunk = balanced_chunk(len(points), workers)
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise SweepError(f"--chunk must be a whole number >= 1, got {chunk!r}")
+    seen = set()
+    for p in points[:1] + points[-1:]:  # each trajectory file read before DIR is made: a refusal writes nothing
+        s = spec_of(base, axes, p)
+        if (s.traj, s.points) not in seen:
+            seen.add((s.traj, s.points))
+            trajectory_rows(s, workdir)
     out = Path(out)
     make_folder(out)
     chunks = _chunks(base, axes, points, chunk)
@@ -544,6 +554,8 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
     if store.report():
         sys.stderr.write(store.report() + "\n")
     record_dir = os.fspath(out / "records") if records else None
+    if record_dir is not None:
+        safefile.check_folder_for_writing(record_dir, inside_of=out)  # not a symlink out of DIR
     payloads = [(base, axes, [points[i] for i in chunks[n]], os.fspath(workdir), record_dir, chunks[n]) for n in todo]
     workers = min(workers, max(1, len(payloads)))  # never more processes than chunks to run
     run_all, close = _engine(workers, dask)

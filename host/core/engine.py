@@ -368,13 +368,21 @@ class Engine:
             self.apply(HostInput.write(name, value, "safety"), mask=mask)
 
 
+def _word(x) -> int:
+    """int(x) within a 32-bit register (a stage's huge value saturates it)."""
+    x = float(x) if not isinstance(x, int) else x
+    if x != x:
+        raise ValueError("a stage gave NaN")
+    return int(min(max(x, -(2**31)), 2**31 - 1))
+
+
 def _through(stages: list, kind: str, tick: int, a: int, b: int):
     """(a, b) through a list of stages; a stage that raises is taken out and
     named (the run then stops safely)."""
     for stage in list(stages):
         try:
             a, b = stage(tick, a, b)
-            a, b = int(a), int(b)
+            a, b = _word(a), _word(b)  # a count or a D/A word is a 32-bit register
         except Exception as exc:  # a stage is a person's code or data: the tick never dies
             stages.remove(stage)
             return a, b, f"{kind} stage {describe(stage)} failed and was removed: {exc}"

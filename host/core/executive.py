@@ -233,7 +233,10 @@ class Executive:
             actions, self._queue = list(self._queue), deque()
         while self._plant_events and self._plant_events[0][0] <= self.tick_count:  # arm faults due now
             _, kind, value = self._plant_events.pop(0)
-            self.arm.set_payload(value) if kind == "payload" else self.arm.scale_friction(value)
+            try:
+                self.arm.set_payload(value) if kind == "payload" else self.arm.scale_friction(value)
+            except Exception as exc:  # the tick never dies: the fault ends itself
+                self.report(f"fault arm:{kind}={value:g} not applied: {exc}")
         plan = self.engine.faults[0]
         if plan is not None and plan.host:
             kept = []

@@ -29,7 +29,7 @@ from nsklab import traj
 from nsklab.firmware import TS, InputError
 from nsklab.host.core.engine import ArmGroup, Engine, FirmwareGroup
 from nsklab.host.core.executive import Pacer
-from nsklab.host.core.faults import lay_out
+from nsklab.host.core.faults import check_windows, lay_out
 from nsklab.host.core.recording import HostInput, Recorder, save_mode_of
 from nsklab.host.core.spec import ExperimentSpec, section_5_2_gains
 from nsklab.host.core.stages import ResolverNoise, declaration, parse_stage
@@ -216,6 +216,8 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
     timeline = timelines[0]
     arms = [_arm(s, t[0]) for s, t in zip(specs, trajectories)]
     saved_start, saved_end = timeline.windows["saved"]
+    for s in specs:
+        check_windows(s.faults, saved_start, timeline.ticks)
     plans = [lay_out(s.faults, s.seed, saved_start, timeline.ticks) for s in specs]
     per_stage = [stages_of(s) for s in specs]
     if stages is not None:

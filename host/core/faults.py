@@ -79,8 +79,15 @@ NEEDS_VALUE = {"bias", "drift", "noise", "scale", "delay", "intermittent", "quan
 NO_VALUE = {"off", "stuck", "garbage"}
 MAX_DELAY = 1000  # ticks: a delay line this long is 2 s
 MAX_FAULTS = 64  # faults in one plan
-_PATTERN = re.compile(r"^(?P<target>[a-z0-9]+):(?P<kind>[a-z]+)(=(?P<value>[^@+#]+))?(@(?P<at>[^+#]+))?"
-                      r"(\+(?P<for>[^#]+))?(#(?P<seed>\d+))?$")  # fmt: skip
+_NUMBER_CHARS = r"(?:[^@+#]|(?<=[eE])\+)+"  # a '+' after e or E is an exponent's, not FOR's
+_PATTERN = re.compile(rf"^(?P<target>[a-z0-9]+):(?P<kind>[a-z]+)(=(?P<value>{_NUMBER_CHARS}))?"
+                      rf"(@(?P<at>{_NUMBER_CHARS}))?(\+(?P<for>[^#]+))?(#(?P<seed>\d+))?$")  # fmt: skip
+
+
+def _num(x: float) -> str:
+    """The shortest text that reads back to the same double ("36", "0.8", "1e+300")."""
+    text = repr(float(x))
+    return text[:-2] if text.endswith(".0") else text
 
 
 def table_text() -> str:
@@ -114,11 +121,11 @@ class Fault:
     def text(self) -> str:
         out = f"{self.target}:{self.kind}"
         if self.value:
-            out += "=" + ",".join(f"{v:g}" for v in self.value)
+            out += "=" + ",".join(_num(v) for v in self.value)
         if self.at is not None:
-            out += f"@{self.at:g}"
+            out += f"@{_num(self.at)}"
         if self.span is not None:
-            out += f"+{self.span:g}"
+            out += f"+{_num(self.span)}"
         if self.seed is not None:
             out += f"#{self.seed}"
         return out
@@ -132,7 +139,12 @@ class Fault:
         return first, min(last, end)
 
 
+_C_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$", re.ASCII)
+
+
 def _number(text: str, what: str, spec: str) -> float:
+    if not _C_NUMBER.match(text):  # as C's strtod reads a number: no 1_000, no other scripts' digits
+        raise InputError(f"fault {spec!r}: {what} {text!r} is not a number")
     try:
         x = float(text)
     except ValueError:
@@ -188,8 +200,8 @@ def _check_values(spec: str, kind: str, v: tuple) -> None:
             raise InputError(f"fault {spec!r}: {kind} {what}")
 
     if kind == "ripple":
-        need(len(v) == 2 and v[0] >= 0 and 0 < v[1] <= 1e4, "takes A,n: amplitude A >= 0 N m and n > 0 periods "
-             "per revolution (e.g. ripple=0.8,36)")  # fmt: skip
+        need(len(v) == 2 and 0 <= v[0] <= 1e4 and 0 < v[1] <= 1e4, "takes A,n: amplitude A from 0 to 1e4 N m and "
+             "n from 0 (not included) to 1e4 periods per revolution (e.g. ripple=0.8,36)")  # fmt: skip
         return
     need(len(v) <= 1, "takes one VALUE")
     if not v:
@@ -200,13 +212,13 @@ def _check_values(spec: str, kind: str, v: tuple) -> None:
     elif kind in ("intermittent", "drop"):
         need(0 <= x <= 1, "takes a probability from 0 to 1")
     elif kind in ("noise", "jitter"):
-        need(0 <= x <= 1e6, "takes a standard deviation >= 0")
+        need(0 <= x <= 1e6, "takes a standard deviation from 0 to 1e6")
     elif kind in ("quantise", "saturate"):
         need(0 < x <= 1e9, "takes a step or limit > 0")
     elif kind == "payload":
         need(0 <= x <= 100, "takes 0 to 100 kg")
     elif kind == "friction":
-        need(0 <= x <= 100, "takes a factor from 0 to 100")
+        need(0 < x <= 100, "takes a factor more than 0 and at most 100")
     else:
         need(abs(x) <= 1e9, "takes |VALUE| <= 1e9")
 
@@ -379,6 +391,17 @@ class InstanceFaults:
                 else:
                     return "late", int(value)
         return "keep", 0
+
+
+def check_windows(texts, saved_start: int, end: int) -> None:
+    """Every fault of a plan begins before its run ends (a fault that never
+    acts is refused, never accepted and ignored)."""
+    for text in texts:
+        f = parse_fault(text)
+        first, _ = f.window(saved_start, end)
+        if first >= end:
+            raise InputError(f"fault {text!r}: it would begin at t = {first * TS:.3f} s, after the run's last tick "
+                             f"({(end - 1) * TS:.3f} s): AT counts from the saved cycles' start")  # fmt: skip
 
 
 def lay_out(texts, seed: int, saved_start: int, end: int) -> InstanceFaults | None:

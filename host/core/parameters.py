@@ -264,6 +264,8 @@ def checked(name: str, value):
     if p.kind == "faults":
         from nsklab.host.core.faults import parse_fault
 
+        if not isinstance(value, (str, tuple, list)):
+            raise InputError(f"faults takes fault texts (';' between two), got {value!r}")
         texts = [t for t in value.split(";")] if isinstance(value, str) else list(value)
         if not all(isinstance(t, str) for t in texts):
             raise InputError(f"faults takes fault texts, got {value!r}")

@@ -27,7 +27,7 @@ from __future__ import annotations
 import ast
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field
 from dataclasses import fields as dataclasses_fields
 
 import numpy as np
@@ -191,9 +191,23 @@ def parse_stage(text: str):
     unknown = set(kwargs) - fields
     if unknown or None in kwargs:
         raise InputError(f"stage {text!r}: {cls.__name__} takes {', '.join(sorted(fields))}")
+    names = [kw.arg for kw in tree.keywords]
+    if len(set(names)) != len(names):
+        raise InputError(f"stage {text!r}: a field is given twice")
     for name, value in kwargs.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise InputError(f"stage {text!r}: {name} takes a finite number, got {value!r}")
+        if name in ("link", "start", "seed") and value != int(value):
+            raise InputError(f"stage {text!r}: {name} takes a whole number, got {value!r}")
+        limit = {"start": 2.0**40, "seed": 2.0**63 - 1}.get(name, 1e9)
+        low = 0 if name in ("start", "seed", "sigma") else -limit
+        if not low <= value <= limit:
+            raise InputError(f"stage {text!r}: {name} must be {low:g} to {limit:g}, got {value!r}")
+        if name in ("link", "start", "seed", "counts"):
+            kwargs[name] = int(value)
+    missing = {f.name for f in dataclasses_fields(cls) if f.init and f.default is MISSING} - set(kwargs)
+    if missing:
+        raise InputError(f"stage {text!r}: {cls.__name__} needs {', '.join(sorted(missing))}")
     try:
         return cls(**kwargs)
     except TypeError as exc:

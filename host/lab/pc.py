@@ -472,6 +472,7 @@ def run_in_workdir(workdir, spec: ExperimentSpec, out="aaact.c", upload: bool = 
     init_workdir(workdir)  # writes only the missing lab files
     spec = workdir_spec(workdir, spec)
     result = run(spec, workdir, progress=progress, interrupted=interrupted)
-    if upload:
+    saved = result.session.saved_k or result.session.fw["k"]
+    if upload and (saved or not result.interrupted):  # Ctrl-C before anything was saved: nothing to upload
         write_run_files(result, target)
     return result

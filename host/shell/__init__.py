@@ -25,7 +25,7 @@ from prompt_toolkit.buffer import Buffer
 from prompt_toolkit.completion import Completer, Completion, PathCompleter
 from prompt_toolkit.data_structures import Point
 from prompt_toolkit.document import Document
-from prompt_toolkit.history import FileHistory
+from prompt_toolkit.history import FileHistory, InMemoryHistory
 from prompt_toolkit.key_binding import KeyBindings
 from prompt_toolkit.layout import HSplit, Layout, Window
 from prompt_toolkit.layout.controls import BufferControl, FormattedTextControl
@@ -224,7 +224,7 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
         at_boundary(session, at_tick)
         return False
 
-    history = FileHistory(str(session.workdir / ".rpl_history"))
+    history = _history(session.workdir)
     buffer = Buffer(completer=ShellCompleter(session), history=history, accept_handler=accept, multiline=False,
                     complete_while_typing=False)  # fmt: skip
 
@@ -298,6 +298,22 @@ def start_session(session: LabPC, workdir, intro: str, say, autostart: bool = Tr
         session.runner.start_program(session.test(), "test")
 
 
+def _history(workdir):
+    """The typed lines' history: .rpl_history in the working folder, a regular
+    file or none yet; a symlink, a FIFO or a device there is left alone and the
+    history kept in memory only (nothing is read or written outside the folder)."""
+    path = Path(workdir) / ".rpl_history"
+    try:
+        info = os.lstat(path)
+    except FileNotFoundError:
+        return FileHistory(str(path))
+    except OSError:
+        return InMemoryHistory()
+    import stat
+
+    return FileHistory(str(path)) if stat.S_ISREG(info.st_mode) else InMemoryHistory()
+
+
 def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction: str = "lugre",
               autostart: bool = True, input=None, output=None, record=None) -> str:  # fmt: skip
     """Run the interactive shell; returns a closing line.  With `record`, the
@@ -316,6 +332,8 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
     session.runner.start()
     try:
         app.run()
+    except EOFError:  # piped input that ends without 'quit': the session ends as with Ctrl-D
+        pass
     finally:
         session.runner.stop()
         if recorder is not None:

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import sys
 import time
-from pathlib import Path
 
 from nsklab.firmware import Firmware
 from nsklab.host.core.executive import Pacer
@@ -140,7 +139,10 @@ def check(session: LabPC, action) -> tuple[bool, object]:
 
 def write_updates(path, updates: dict[int, tuple[tuple[int, int], str]]) -> None:
     """Rewrite the numbers at their spans, line by line, atomically."""
-    lines = Path(path).read_text(encoding="utf-8").splitlines(keepends=True)
+    from nsklab.host.shell.script import MAX_SCRIPT_BYTES
+    from nsklab.traj import safefile
+
+    lines = safefile.read_text(path, MAX_SCRIPT_BYTES, what="a session script").splitlines(keepends=True)
     for number, ((start, end), text) in updates.items():
         raw = lines[number - 1]
         lines[number - 1] = raw[:start] + text + raw[end:]

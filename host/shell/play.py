@@ -126,6 +126,8 @@ def play(log, speed: float | None = 1.0, input=None, output=None) -> str:
     session.runner.start()
     try:
         app.run()
+    except EOFError:  # input that ends: the playback ends as with Ctrl-D
+        pass
     finally:
         session.runner.stop()
     return session.playback.summary(log)

@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -198,13 +197,20 @@ def parse_script(text: str, source: str = "script", firmware=None) -> list[Actio
     return actions
 
 
+MAX_SCRIPT_BYTES = 1 << 20  # 1 MiB: some 30 000 lines of a session
+
+
 def read_script(path, firmware=None) -> list[Action]:
-    """parse_script of a file; ScriptError when it cannot be read."""
+    """parse_script of a file (a regular file of at most MAX_SCRIPT_BYTES);
+    ScriptError when it cannot be read."""
+    from nsklab.traj import safefile
+
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
-        raise ScriptError(f"{path}: cannot be read ({reason})") from None
+        text = safefile.read_text(path, MAX_SCRIPT_BYTES, what="a session script")
+    except InputError as exc:
+        raise ScriptError(str(exc)) from None
+    except OSError as exc:
+        raise ScriptError(f"{path}: cannot be read ({exc.strerror or type(exc).__name__})") from None
     return parse_script(text, str(path), firmware)
 
 

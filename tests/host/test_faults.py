@@ -118,7 +118,10 @@ def test_motor_ripple_is_a_torque_of_the_link_angle():
         ("dac1:wobble", "no kind 'wobble'"),
         ("dac1:bias", "bias needs a VALUE"),
         ("dac1:off=3", "off takes no VALUE"),
-        ("dac1:bias=nan", "must be finite"),
+        ("dac1:bias=nan", "is not a number"),
+        ("dac1:bias=1_0", "is not a number"),
+        ("arm:friction=0", "more than 0"),
+        ("resolver1:stuck@100", "after the run's last tick"),
         ("dac1:bias=x", "is not a number"),
         ("dac1:intermittent=2", "probability from 0 to 1"),
         ("motor1:ripple=1", "takes A,n"),
@@ -231,3 +234,74 @@ def test_rpl_diff_shows_the_faults_stage_where_the_divergence_starts(text, colum
     start = parse_fault(text).window(1301, 10**9)[0]
     assert first["tick"] == start or (stage == "sensor stage" and text.startswith("motor") and first["tick"] > start)
     assert any(text in note for note in report["notes"])  # the faulted side's fault, named
+
+
+def test_probe_cases_of_the_new_surfaces(tmp_path, capsys):
+    """Cases a hostile probe found: each now one line and the right status, nothing written or read outside."""
+    import os
+
+    work = tmp_path / "w"
+    work.mkdir()
+    os.mkfifo(work / "f.rpl")
+    os.mkfifo(work / "p.toml")
+    outside = tmp_path / "elsewhere"
+    outside.mkdir()
+    (outside / "plan.toml").write_text('[[fault]]\ntarget = "dac1"\nkind = "off"\n')
+    cases = [
+        (["shell", "--script", str(work / "f.rpl"), "--workdir", str(work / "lab")], 2, "FIFO"),
+        (["shell", "--script", "/dev/zero", "--workdir", str(work / "lab")], 2, "not a regular file"),
+        (["run", "--workdir", str(work), "--faults", "p.toml"], 2, "FIFO"),
+        (["run", "--workdir", str(work), "--faults", "../elsewhere/plan.toml"], 2, "leads outside"),
+        (["run", "--workdir", str(work), "--fault", "arm:friction=0"], 2, "more than 0"),
+        (["run", "--workdir", str(work), "--fault", "dac1:bias=1e+3@100"], 2, "after the run's last tick"),
+    ]
+    for args, status, words in cases:
+        assert main(args) == status, args
+        err = capsys.readouterr().err
+        assert words in err and err.count("\n") == 1, (args, err)
+    assert sorted(p.name for p in work.iterdir()) == ["f.rpl", "p.toml"]  # nothing written
+
+
+def test_huge_stage_values_are_refused_and_a_runaway_saturates_the_counts(tmp_path, capsys):
+    args = ["run", "--workdir", str(tmp_path), "--cycles", "1", "--amp", "0.3", "--freq", "1", "--no-upload"]
+    for stage in ("DacGain(link=2, gain=1e300)", "ResolverOffset(link=1)", "ResolverNoise(sigma=1, seed=-1)"):
+        assert main([*args, "--stage", stage]) == 2
+        assert capsys.readouterr().err.count("\n") == 1
+    assert main([*args, "--fault", "arm:friction=100"]) == 3  # the arm runs away: a safety stop, not a traceback
+    assert "stopped for safety" in capsys.readouterr().err
+
+
+def test_a_faults_axis_adds_to_the_base_faults(tmp_path):
+    from nsklab.host.batch.sweep import points_of, spec_of
+
+    base, axes, points = points_of({"base": {"faults": ["dac2:bias=50@0.2"]}, "grid": {"faults": ["", "dac1:off"]}})
+    assert [spec_of(base, axes, p).faults for p in points] == [("dac2:bias=50@0.2",),
+                                                               ("dac2:bias=50@0.2", "dac1:off")]  # fmt: skip
+
+
+def test_shell_edges_of_the_probe(tmp_path):
+    """Piped input that ends without quit is a normal end (not exit 70); a
+    symlinked history file is never written through; --record never
+    overwrites the script or a lab file; sweep records never go through a symlink."""
+    import os
+    import subprocess
+    import sys
+
+    work = tmp_path / "w"
+    work.mkdir()
+    outside = tmp_path / "elsewhere"
+    outside.mkdir()
+    os.symlink(outside / "hist", work / ".rpl_history")
+    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", "shell", "--speed", "max", "--workdir", str(work)],
+                          input="get VF_kp1\n", capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert not (outside / "hist").exists()
+    (work / "s.rpl").write_text("wait 2 ticks\n")
+    for target in (work / "s.rpl", work / "addresss.c"):
+        assert main(["shell", "--script", str(work / "s.rpl"), "--workdir", str(work), "--record", str(target)]) == 2
+    assert (work / "s.rpl").read_text() == "wait 2 ticks\n"
+    (tmp_path / "s.toml").write_text("[base]\namp = 0.3\nfreq = 1.0\ncycles = 1\n")
+    (tmp_path / "out").mkdir()
+    os.symlink(outside, tmp_path / "out" / "records")
+    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "--records"]) == 2
+    assert list(outside.iterdir()) == []

@@ -94,7 +94,7 @@ def test_bad_script_is_refused_with_its_line(line, message, tmp_path, capsys):
 
 def test_unreadable_script_exit_2(tmp_path, capsys):
     assert main(["shell", "--script", str(tmp_path / "none.rpl"), "--workdir", str(tmp_path / "lab")]) == 2
-    assert "none.rpl: cannot be read" in capsys.readouterr().err
+    assert "none.rpl: no such file" in capsys.readouterr().err
     assert main(["shell", "--update"]) == 2
 
 
