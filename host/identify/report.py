@@ -203,6 +203,7 @@ def _oneshot_figures(out: Path, result, links) -> list[str]:
         ax[0].plot(d["v"], d["f_data"], ".", ms=2, label="log: (int tau - dP) / T")
         ax[0].plot(d["v"], d["f_model"], ".", ms=1, color="r", label="LuGre, identified")
         ax[0].set_xscale("symlog", linthresh=e["ws"].value)
+        ax[0].tick_params(axis="x", labelrotation=45, labelsize=7)  # symlog's labels crowd near zero
         ax[0].set(xlabel="window's mean velocity [rad/s]", ylabel="mean friction [N m]",
                   title=f"link {link}: friction against velocity")  # fmt: skip
         ax[0].legend(fontsize=7)
