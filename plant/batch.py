@@ -68,6 +68,16 @@ class ArmBatch:
         p.dac_min, p.dac_max = d.dac_min, d.dac_max
         p.model = _MODELS[arm.friction_name]
         p.substeps = arm.substeps
+        self._load_friction(k, arm)
+        s.q1, s.q2, s.v1, s.v2 = arm._q1, arm._q2, arm._v1, arm._v2
+        s.z1 = arm.friction[0].x if arm.friction[0].dynamic else 0.0
+        s.z2 = arm.friction[1].x if arm.friction[1].dynamic else 0.0
+        s.tau1, s.tau2 = arm.tau
+        s.saturations, s.bad = arm.saturations, 0
+
+    def _load_friction(self, k: int, arm: NSKArm) -> None:
+        """Each link's friction parameters of `arm` into C instance k."""
+        p = self._params[k]
         for j, f in enumerate(arm.friction):
             if isinstance(f, friction_models.LuGre):
                 lp = f.p
@@ -75,11 +85,6 @@ class ArmBatch:
                     lp.fc, lp.fs, lp.ws, lp.beta0, lp.beta1, lp.beta2)  # fmt: skip
             elif isinstance(f, friction_models.Dahl):
                 p.fc[j], p.beta0[j], p.beta1[j] = f.fc, f.sigma, 0.0
-        s.q1, s.q2, s.v1, s.v2 = arm._q1, arm._q2, arm._v1, arm._v2
-        s.z1 = arm.friction[0].x if arm.friction[0].dynamic else 0.0
-        s.z2 = arm.friction[1].x if arm.friction[1].dynamic else 0.0
-        s.tau1, s.tau2 = arm.tau
-        s.saturations, s.bad = arm.saturations, 0
 
     def _load_params(self, k: int, arm: NSKArm) -> None:
         p = self._params[k]
@@ -136,14 +141,7 @@ class ArmBatch:
                 arm.friction[0].x, arm.friction[1].x = float(x[4]), float(x[5])
         arm.scale_friction(factor)
         if len(k):
-            p = self._params[int(k[0])]
-            for link, f in enumerate(arm.friction):
-                if isinstance(f, friction_models.LuGre):
-                    lp = f.p
-                    p.fc[link], p.fs[link], p.ws[link], p.beta0[link], p.beta1[link], p.beta2[link] = (
-                        lp.fc, lp.fs, lp.ws, lp.beta0, lp.beta1, lp.beta2)  # fmt: skip
-                elif isinstance(f, friction_models.Dahl):
-                    p.fc[link], p.beta0[link] = f.fc, f.sigma
+            self._load_friction(int(k[0]), arm)
 
     def set_payload(self, j: int, kg: float) -> None:
         """Instance j's payload [kg] from the next step on (NSKArm.set_payload)."""

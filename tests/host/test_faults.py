@@ -305,3 +305,14 @@ def test_shell_edges_of_the_probe(tmp_path):
     os.symlink(outside, tmp_path / "out" / "records")
     assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "--records"]) == 2
     assert list(outside.iterdir()) == []
+
+
+@pytest.mark.parametrize("text", ["arm:friction=2@0.3", "arm:payload=5@0.3", "motor1:ripple=2,36@0.2",
+                                  "dsp:jitter=300@0.2", "host:late=7", "dac2:delay=4@0.2"])  # fmt: skip
+def test_a_batch_of_faulted_runs_is_its_single_runs(text):
+    from nsklab.host.core.experiment import run_batch
+
+    spec = with_faults(text)
+    single = run(spec)
+    batch, _ = run_batch([spec, SHORT, spec])
+    assert batch[0].row == batch[2].row == single.row and batch[1].row != single.row
