@@ -48,8 +48,21 @@ def diff_logs(a, b, impl: str | None = None, before: int = 50) -> DiffReport:
         if not p.exists():
             raise RecordError(f"{p}: no such file")
     if _has_record(a) and _has_record(b):
-        return diff_records(a, b, impl, before)
+        edited = [label for label, p in (("A", a), ("B", b)) if not _text_is_its_sidecars(p)]
+        if not edited:
+            return diff_records(a, b, impl, before)
+        report = diff_texts(a, b, impl or "c", before)  # an edited text: the records cannot speak for it
+        report.notes.insert(0, f"{' and '.join(edited)}'s aaact.c is not the text its sidecar was written with "
+                               "(sha256 differs): the texts are compared, value by value")  # fmt: skip
+        return report
     return diff_texts(a, b, impl or "c", before)
+
+
+def _text_is_its_sidecars(log: Path) -> bool:
+    """Whether an upload's text is the one its sidecar hashed (a sidecar without the hash: yes)."""
+    info = read_sidecar(sidecar_name(log))
+    want = info.get("sha256", {}).get(log.name) if isinstance(info.get("sha256"), dict) else None
+    return want is None or file_sha256(log) == want
 
 
 # -- two records ------------------------------------------------------------------------------------

@@ -185,3 +185,21 @@ def test_a_run_whose_upload_and_rescue_both_fail_has_its_own_status(tmp_path, mo
     code = main(["run", "--workdir", str(tmp_path), "--cycles", "1", "--amp", "0.1", "--freq", "1"])
     err = capsys.readouterr().err
     assert code == EXIT_LOST != 2 and "lost" in err and err.count("\n") == 1
+
+
+def test_rpl_diff_sees_an_edited_text_beside_its_record(tmp_path, capsys):
+    import shutil
+
+    args = ["run", "--cycles", "1", "--amp", "0.3", "--freq", "1"]
+    assert main([*args, "--workdir", str(tmp_path / "a")]) == 0
+    shutil.copytree(tmp_path / "a", tmp_path / "b")
+    lines = (tmp_path / "b" / "aaact.c").read_text().splitlines(keepends=True)
+    words = lines[100].split()
+    words[1] = "0.5"
+    lines[100] = " ".join(words) + "\n"
+    (tmp_path / "b" / "aaact.c").write_text("".join(lines))
+    capsys.readouterr()
+    assert main(["diff", str(tmp_path / "a" / "aaact.c"), str(tmp_path / "b" / "aaact.c"), "--json"]) == 1
+    report = json.loads(capsys.readouterr().out)
+    assert report["first"]["record"] == 100 and report["first"]["column"] == "err1"
+    assert any("not the text its sidecar" in note for note in report["notes"])
