@@ -235,9 +235,10 @@ def _run(args) -> str | int:
     from nsklab.host.core.spec import ExperimentSpec
     from nsklab.host.lab.pc import RescueFailed, UploadFailed, run_in_workdir
 
-    plan = list(args.fault)
-    if args.faults:
-        plan = list(_read_plan(args.faults, args.workdir)) + plan
+    plan = []
+    for path in args.faults:  # each plan file, in order, then the --fault texts
+        plan += list(_read_plan(path, args.workdir))
+    plan += list(args.fault)
     spec = ExperimentSpec(stages=tuple(args.stage), raw_controller=args.raw).with_settings(
         [(p.name, getattr(args, p.name)) for p in EXPERIMENT if p.option] + [("faults", tuple(plan))] + list(args.set)
     )
@@ -253,7 +254,11 @@ def _run(args) -> str | int:
     timeline = run_timeline(args.workdir, spec)  # before anything is written: the faults' windows checked on it
     check_windows(spec.faults, timeline.windows["saved"][0], timeline.ticks)
     if args.dry_run:
-        return timeline.text()
+        if args.json:
+            return json.dumps({"windows": timeline.windows, "ticks": timeline.ticks, "stages": list(spec.stages),
+                               "faults": list(spec.faults), "inputs": timeline.rows()})  # fmt: skip
+        head = [f"stage: {t}" for t in spec.stages] + [f"fault: {t}" for t in spec.faults]
+        return "\n".join([*head, timeline.text()])
     bar, interrupt = ProgressBar(), {"asked": False}
 
     def on_sigint(signum, frame):
@@ -554,7 +559,8 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--fault", action="append", default=[], metavar="TARGET:KIND[=VALUE][@AT][+FOR]",
                     help="a fault, e.g. resolver1:stuck@2+0.5, dac2:bias=50@1, motor1:ripple=0.8,36 (AT, FOR in s "
                     "from the saved cycles' start); repeatable (default none)")  # fmt: skip
-    rn.add_argument("--faults", default=None, metavar="PLAN.toml", help="a fault plan: [[fault]] tables (default none)")
+    rn.add_argument("--faults", action="append", default=[], metavar="PLAN.toml",
+                    help="a fault plan: [[fault]] tables; repeatable (default none)")  # fmt: skip
     rn.add_argument("--list-faults", action="store_true", help="the table of targets x kinds with units, and exit")
     rn.add_argument("--raw", action="store_true",
                     help="take a --controller number no law has (servo.c then puts out zero torque)")  # fmt: skip

@@ -74,6 +74,10 @@ class Timeline:
                 return name
         return "after"
 
+    def rows(self) -> list[list]:
+        """[tick, window, input] of every entry (`rpl run --dry-run --json`)."""
+        return [[tick, self.window_of(tick), _describe(what)] for tick, what in self.entries]
+
     def text(self) -> str:
         """`rpl run --dry-run`: every input with its tick, time and window."""
         lines = [f"{'tick':>8} {'t [s]':>9}  {'window':<8} input"]

@@ -316,3 +316,18 @@ def test_a_batch_of_faulted_runs_is_its_single_runs(text):
     single = run(spec)
     batch, _ = run_batch([spec, SHORT, spec])
     assert batch[0].row == batch[2].row == single.row and batch[1].row != single.row
+
+
+def test_plans_add_up_and_the_dry_run_shows_faults_and_stages(tmp_path, capsys):
+    (tmp_path / "a.toml").write_text('[[fault]]\ntarget = "dac1"\nkind = "off"\nat = 1\n')
+    (tmp_path / "b.toml").write_text('[[fault]]\ntarget = "resolver2"\nkind = "bias"\nvalue = 3\n')
+    args = ["run", "--workdir", str(tmp_path), "--dry-run", "--faults", "a.toml", "--faults", "b.toml",
+            "--fault", "host:late=2", "--stage", "DacGain(link=1, gain=0.9)"]  # fmt: skip
+    assert main([*args, "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["faults"] == ["dac1:off@1", "resolver2:bias=3", "host:late=2"]
+    assert data["stages"] == ["DacGain(link=1, gain=0.9)"] and data["windows"]["saved"][1] == data["ticks"] - 1
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    assert "fault: dac1:off@1" in text and "stage: DacGain(link=1, gain=0.9)" in text
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.toml", "b.toml"]
