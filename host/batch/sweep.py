@@ -167,6 +167,16 @@ def base_of(keys: dict, where: str = "sweep", workdir=".") -> ExperimentSpec:
                 "--list-parameters, and set, stages, friction_params, plant_friction)"
             ) from None
         pairs.append((name, value))
+    for key in ("traj", *FILE_KEYS[1:]):  # a file a spec names is in --workdir: no absolute path, no '..'
+        name = keys.get(key) if key == "traj" else extra.get(key)
+        if (
+            isinstance(name, str)
+            and name not in ("sin", "circle")
+            and (os.path.isabs(name) or ".." in Path(name).parts)
+        ):
+            raise SweepError(
+                f"{where}: [base] {key} = {name!r}: name a file inside --workdir (no absolute path, no '..')"
+            )
     sets = _table(extra.get("set", {}), "base.set", where)
     stages = extra.get("stages", [])
     if not isinstance(stages, list) or not all(isinstance(x, str) for x in stages):

@@ -203,3 +203,10 @@ def test_rpl_diff_sees_an_edited_text_beside_its_record(tmp_path, capsys):
     report = json.loads(capsys.readouterr().out)
     assert report["first"]["record"] == 100 and report["first"]["column"] == "err1"
     assert any("not the text its sidecar" in note for note in report["notes"])
+
+
+@pytest.mark.parametrize("line", ['traj = "/etc/hostname"', 'traj = "../t.tra"', 'friction_params = "../p.json"'])
+def test_a_sweep_spec_names_files_only_inside_the_workdir(tmp_path, line, capsys):
+    (tmp_path / "s.toml").write_text(f"[base]\n{line}\ncycles = 1\n")
+    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "--workdir", str(tmp_path)]) == 2
+    assert "inside --workdir" in capsys.readouterr().err and not (tmp_path / "out").exists()
