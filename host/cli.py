@@ -493,7 +493,7 @@ def _controller(text: str) -> int:
     from nsklab.host.core.controllers import controller_flag
 
     try:
-        return controller_flag(text)
+        return controller_flag(text, raw=False)  # a replay judges a law's log: a flag no law has is refused
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 

@@ -58,7 +58,7 @@ def controller_flag(name, raw: bool = True) -> int:
         raise InputError(f"controller number must be a whole number, got {name!r}")
     if not raw and int(number) not in CONTROLLERS.values():
         laws = ", ".join(f"{n} ({f})" for n, f in CONTROLLERS.items())
-        raise InputError(f"controller {name!r} is no control law of the firmware ({laws}); --raw writes it "
+        raise InputError(f"controller {name!r} is no control law of the firmware ({laws}); rpl run --raw writes it "
                          "to VF_controlflag as the DSP would take it")  # fmt: skip
     return int(number)
 
