@@ -266,8 +266,9 @@ def _run(args) -> str | int:
 
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
+        plans = [p if os.path.isabs(p) else os.path.join(args.workdir, p) for p in args.faults]
         result = run_in_workdir(args.workdir, spec, out=args.out, upload=not args.no_upload, progress=bar,
-                                interrupted=lambda: interrupt["asked"])  # fmt: skip
+                                interrupted=lambda: interrupt["asked"], inputs=plans)  # fmt: skip
     except UploadFailed as exc:
         sys.stderr.write(f"rpl: {exc}\n")
         return EXIT_RESCUED
@@ -471,6 +472,9 @@ def _shell(args) -> str | int:
             raise InputError(f"--record {args.record}: give a file in a folder that exists")
         if record.is_symlink() or (record.exists() and not record.is_file()):
             raise InputError(f"--record {args.record}: is a symlink or a special file; name a new or regular file")
+        if record.exists() and record.suffix in (".c", ".tra", ".json", ".npz", ".toml"):
+            raise InputError(f"--record {args.record}: is a lab file, an upload's or a plan; the recording would "
+                             "replace it -- name a new file (e.g. session.rpl)")  # fmt: skip
         inputs = {(Path(args.workdir) / name).resolve() for name in INPUT_FILES}
         if args.script is not None:
             inputs.add(Path(args.script).resolve())

@@ -508,6 +508,34 @@ def capped_workers(workers: int) -> int:
     return workers
 
 
+def _precheck(base, axes, points, chunks, workdir, where: str) -> None:
+    """Each row's timeline-bound values (a payload step, stages' starts, the
+    faults' windows) checked against its timeline before anything is written
+    or deleted: a refusal names the spec and the row."""
+    from nsklab.host.core.faults import check_windows
+    from nsklab.host.core.spec import section_5_2_gains
+    from nsklab.host.core.stages import parse_stage
+    from nsklab.host.core.timeline import compile_spec
+
+    for idx in chunks:
+        first = spec_of(base, axes, points[idx[0]])
+        rows, npts, _ = trajectory_rows(first, workdir)
+        try:
+            timeline = compile_spec(first, rows, npts, section_5_2_gains() if first.gains is None else first.gains)
+        except ValueError as exc:
+            raise SweepError(f"{where}: row {idx[0]}: {exc}") from None
+        saved, end = timeline.windows["saved"][0], timeline.ticks
+        for i in idx:
+            s = spec_of(base, axes, points[i])
+            try:
+                check_windows(s.faults, saved, end)
+                for text in s.stages:
+                    if getattr(parse_stage(text), "start", 0) >= end:
+                        raise SweepError(f"stage {text!r} would start after the run's last tick ({end - 1})")
+            except ValueError as exc:
+                raise SweepError(f"{where}: row {i}: {exc}") from None
+
+
 def balanced_chunk(points: int, workers: int) -> int:
     """The chunk size that gives every worker work: the points split evenly
     over the workers, at most DEFAULT_CHUNK (memory), at least one."""
@@ -545,9 +573,10 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
         if (s.traj, s.points) not in seen:
             seen.add((s.traj, s.points))
             trajectory_rows(s, workdir)
+    chunks = _chunks(base, axes, points, chunk)
+    _precheck(base, axes, points, chunks, workdir, os.fspath(spec_path))  # every row, before DIR is touched
     out = Path(out)
     make_folder(out)
-    chunks = _chunks(base, axes, points, chunk)
     key = _spec_hash(spec, chunk, workdir) + ("-records" if records else "")  # records: rows with files
     store = _Chunks(out, key, resume)
     rows: list = [None] * len(points)

@@ -56,6 +56,8 @@ def controller_flag(name, raw: bool = True) -> int:
         raise InputError(f"unknown controller {name!r}: use {_names()} or a number") from None
     if number != number or abs(number) == float("inf") or number != int(number):
         raise InputError(f"controller number must be a whole number, got {name!r}")
+    if abs(number) >= 2**24:  # VF_controlflag is a float32: beyond 2^24 the flag is not the number given
+        raise InputError(f"controller number {name!r} is beyond 2^24: VF_controlflag (a float32) cannot hold it")
     if not raw and int(number) not in CONTROLLERS.values():
         laws = ", ".join(f"{n} ({f})" for n, f in CONTROLLERS.items())
         raise InputError(f"controller {name!r} is no control law of the firmware ({laws}); rpl run --raw writes it "

@@ -218,6 +218,11 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
     saved_start, saved_end = timeline.windows["saved"]
     for s in specs:
         check_windows(s.faults, saved_start, timeline.ticks)
+        for text in s.stages:
+            start = getattr(parse_stage(text), "start", 0)
+            if start >= timeline.ticks:
+                raise InputError(f"stage {text!r}: start tick {start} is after the run's last tick "
+                                 f"({timeline.ticks - 1}): it would never act")  # fmt: skip
     plans = [lay_out(s.faults, s.seed, saved_start, timeline.ticks) for s in specs]
     per_stage = [stages_of(s) for s in specs]
     if stages is not None:

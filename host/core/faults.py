@@ -236,6 +236,14 @@ def parse_plan(data: dict, where: str) -> tuple[str, ...]:
     for n, f in enumerate(faults, 1):
         if not isinstance(f, dict) or set(f) - {"target", "kind", "value", "at", "for", "seed"}:
             raise InputError(f"{where}: fault {n}: keys are target, kind, value, at, for, seed")
+        for key, pattern in (("target", r"[a-z0-9]+"), ("kind", r"[a-z]+")):
+            if not isinstance(f.get(key), str) or not re.fullmatch(pattern, f[key]):
+                raise InputError(f"{where}: fault {n}: {key} is a word, got {f.get(key)!r}")
+        for key in ("value", "at", "for", "seed"):
+            v = f.get(key)
+            items = v if key == "value" and isinstance(v, list) else [v]
+            if v is not None and not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in items):
+                raise InputError(f"{where}: fault {n}: {key} takes numbers, got {v!r}")
         text = f"{f.get('target', '')}:{f.get('kind', '')}"
         value = f.get("value")
         if value is not None:

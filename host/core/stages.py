@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import ast
 import math
+import re
 from collections.abc import Callable
 from dataclasses import MISSING, dataclass, field
 from dataclasses import fields as dataclasses_fields
@@ -151,6 +152,7 @@ class DacExcitation:
         return f"DacExcitation({len(self.table)} ticks from tick {self.start})"
 
 
+_C_DECIMAL = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$", re.ASCII)
 DECLARABLE = {cls.__name__: cls for cls in (ResolverNoise, ResolverOffset, StuckResolver, DacGain)}
 """The stages a declaration can name."""
 MAX_DECLARATION = 1000  # characters
@@ -183,6 +185,9 @@ def parse_stage(text: str):
         raise InputError(f"stage {text!r}: no stage {tree.func.id!r}; the stages are {', '.join(DECLARABLE)}")
     kwargs = {}
     for kw in tree.keywords:
+        source = ast.get_source_segment(text.strip(), kw.value) or ""
+        if not _C_DECIMAL.match(source.replace(" ", "")):
+            raise InputError(f"stage {text!r}: {kw.arg} takes a decimal number (as C reads it), got {source!r}")
         try:
             kwargs[kw.arg] = ast.literal_eval(kw.value)
         except ValueError:

@@ -152,8 +152,12 @@ def compile_spec(spec, rows: np.ndarray, points: int, gains) -> Timeline:
     hold = saved + spec.cycles * points
     if spec.payload_at is not None:
         at = payload_tick(saved, spec.payload_at)
-        if at < hold:
-            entries.append((at, PlantInput("payload", float(spec.payload))))
+        if at >= hold:  # a step that never comes is refused, not ignored
+            from nsklab.firmware import InputError
+
+            raise InputError(f"payload_at {spec.payload_at:g} s is after the saved cycles end "
+                             f"({(hold - saved) * TS:g} s): it would never step in")  # fmt: skip
+        entries.append((at, PlantInput("payload", float(spec.payload))))
     entries.append((hold, HostInput.copy("ref1", "pos1")))
     entries.append((hold, HostInput.copy("ref2", "pos2")))
     put(hold, "Host_Trigger", 0.0)

@@ -279,7 +279,7 @@ def capture_upload(session: Session, name="aaact.c", reference="aaaref.c") -> Pe
     return PendingUpload(data, recorder, sidecar_info(session, data, name, reference))
 
 
-INPUT_FILES = ("traj.tra", "aaa.c", "addresss.c", "address.c")
+INPUT_FILES = ("traj.tra", "traj.tra.json", "aaa.c", "addresss.c", "address.c")
 """The lab files a session reads: an upload never replaces one of them."""
 
 
@@ -459,7 +459,7 @@ def run_timeline(workdir, spec: ExperimentSpec):
 
 
 def run_in_workdir(workdir, spec: ExperimentSpec, out="aaact.c", upload: bool = True, progress=None,
-                   interrupted=None) -> RunResult:  # fmt: skip
+                   interrupted=None, inputs=()) -> RunResult:  # fmt: skip
     """`rpl run`: the working folder's missing lab files written, its
     addresss.c as the gains (unless the spec gives them), the run, then
     (with `upload`) the lab files of the run; `out` is relative to `workdir`."""
@@ -467,8 +467,9 @@ def run_in_workdir(workdir, spec: ExperimentSpec, out="aaact.c", upload: bool = 
     make_folder(workdir)  # a new working folder, as `rpl init` makes it
     target = Path(out) if Path(out).is_absolute() else workdir / out
     if upload:  # refused before anything runs or is written
-        inputs = [] if spec.traj in ("sin", "circle") else [workdir / spec.traj]
-        check_upload_target(target, labfiles.reference_path(target), inputs)
+        files = [] if spec.traj in ("sin", "circle") else [workdir / spec.traj]
+        files += [Path(traj.tra.points_name(f)) for f in files] + [Path(f) for f in inputs]  # its note, the plans
+        check_upload_target(target, labfiles.reference_path(target), files)
     init_workdir(workdir)  # writes only the missing lab files
     spec = workdir_spec(workdir, spec)
     result = run(spec, workdir, progress=progress, interrupted=interrupted)

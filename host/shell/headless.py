@@ -116,7 +116,9 @@ def run_script(path, workdir=".", update: bool = False, record=None, impl: str =
         header = (f"rpl shell session recorded {time.strftime('%Y-%m-%d %H:%M')} from {source} (impl {impl}, "
                   f"friction {friction})")  # fmt: skip
         write_text(record, recorder.text(end, header))
-    if update:
+    if update and failed:  # a bound that fails is the script's verdict: nothing is rewritten from a failed run
+        say(f"{source}: not rewritten: {len(failed)} expect bounds fail (--update rewrites only a run that passes)")
+    elif update:
         write_updates(path, updates)
         say(f"{source}: {len(updates)} expect numbers rewritten from this run")
     verdict = f"{expects - len(failed)} of {expects} expects hold" if failed else f"all {expects} expects hold"

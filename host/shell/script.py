@@ -98,8 +98,18 @@ _EXPECT = re.compile(r"^expect\s+(\S+)\s*(==|!=|<=|>=|<|>)\s*(\S+)\s*$")
 _EXPECT_FILE = re.compile(r"^expect\s+file\s+(\S+)\s+records\s+(\S+)\s*$")
 
 
+_COMMENT = re.compile(r"(^|\s)#")
+
+
+def _without_comment(raw: str) -> str:
+    """`raw` up to its comment: a '#' at the line's start or after a blank
+    (a fault's #SEED, typed in a line, is no comment)."""
+    m = _COMMENT.search(raw)
+    return raw if m is None else raw[: m.start()]
+
+
 def _strip_comment(raw: str) -> str:
-    return raw.split("#", 1)[0].strip()
+    return _without_comment(raw).strip()
 
 
 def _finite(text: str, what: str) -> float:
@@ -158,7 +168,7 @@ def _parse_wait(line: int, text: str, rest: str) -> Action:
 
 
 def _parse_expect(line: int, raw: str, text: str, firmware) -> Action:
-    body = raw.split("#", 1)[0]
+    body = _without_comment(raw)
     m = _EXPECT_FILE.match(text)
     if m:
         count = _finite(m.group(2), "N")

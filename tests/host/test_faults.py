@@ -331,3 +331,42 @@ def test_plans_add_up_and_the_dry_run_shows_faults_and_stages(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "fault: dac1:off@1" in text and "stage: DacGain(link=1, gain=0.9)" in text
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.toml", "b.toml"]
+
+
+def test_second_probe_cases(tmp_path, capsys):
+    """A refused sweep leaves an earlier sweep's folder as it was; an upload
+    never replaces the plan or the traj.tra note it read; --record never
+    replaces an upload; a script's '#SEED' is no comment; plan fields are
+    typed; a stage or payload step after the run's end is refused."""
+    from nsklab.host.shell.script import parse_script
+
+    (tmp_path / "s1.toml").write_text("[base]\namp = 0.3\nfreq = 1.0\ncycles = 1\n")
+    assert main(["sweep", str(tmp_path / "s1.toml"), "--out", str(tmp_path / "o1"), "--workers", "1"]) == 0
+    before = sorted((p.name, p.stat().st_size) for p in (tmp_path / "o1").rglob("*"))
+    (tmp_path / "t2.toml").write_text(
+        '[base]\namp = 0.3\nfreq = 1.0\ncycles = 1\n[grid]\nfaults = ["resolver1:stuck@100"]\n'
+    )
+    assert main(["sweep", str(tmp_path / "t2.toml"), "--out", str(tmp_path / "o1")]) == 2
+    assert "t2.toml: row 0" in capsys.readouterr().err
+    assert sorted((p.name, p.stat().st_size) for p in (tmp_path / "o1").rglob("*")) == before
+    work = tmp_path / "w"
+    work.mkdir()
+    (work / "plan.toml").write_text('[[fault]]\ntarget = "dac1"\nkind = "off"\nat = 0.2\n')
+    run_args = ["run", "--workdir", str(work), "--cycles", "1", "--amp", "0.3", "--freq", "1"]
+    assert main([*run_args, "--faults", "plan.toml", "--out", "plan.toml"]) == 2
+    assert main([*run_args, "--out", "traj.tra.json"]) == 2
+    assert (work / "plan.toml").read_text().startswith("[[fault]]")
+    assert main(run_args) == 0
+    (work / "s.rpl").write_text("wait 2 ticks\n")
+    assert (
+        main(["shell", "--script", str(work / "s.rpl"), "--workdir", str(work), "--record", str(work / "aaact.c")]) == 2
+    )
+    actions = parse_script("type fault resolver1:noise=3#5  # a comment\n", "x.rpl")
+    assert actions[0].text.endswith("resolver1:noise=3#5")
+    (work / "bad.toml").write_text('[[fault]]\ntarget = "arm"\nkind = "payload=3"\n')
+    assert main([*run_args, "--faults", "bad.toml", "--no-upload"]) == 2
+    assert main([*run_args, "--no-upload", "--stage", "StuckResolver(link=2, start=99999999)"]) == 2
+    assert main([*run_args, "--no-upload", "--payload", "5", "--payload-at", "100"]) == 2
+    assert main([*run_args, "--no-upload", "--stage", "DacGain(link=1, gain=0x10)"]) == 2
+    assert main([*run_args, "--no-upload", "--controller", "2147483647", "--raw"]) == 2
+    capsys.readouterr()
