@@ -338,7 +338,8 @@ class NSKArm:
         try:
             tau1, tau2 = self._integrate(u1, u2)
         except (ValueError, OverflowError, ZeroDivisionError) as exc:  # math domain errors of an exploded state
-            raise PlantError(f"plant state became non-finite at t = {self.t:.3f} s (u = {u1}, {u2}): {exc}") from None
+            raise PlantError(f"plant state became non-finite at t = {self.t:.3f} s (u = {u1}, {u2}): the "
+                             f"integration overflowed ({type(exc).__name__})") from None  # fmt: skip
         self.tau = (tau1, tau2)
         self.ticks += 1
         self.t = self.ticks * TS

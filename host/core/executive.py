@@ -193,9 +193,11 @@ class Executive:
     # -- faults (nsklab.host.core.faults), live ----------------------------------------
     def add_fault(self, text: str, seed: int = 0) -> str:
         """Inject a fault from now on (its @AT counts from now); returns its text."""
-        from nsklab.host.core.faults import InstanceFaults, MotorFaults, lay_out, parse_fault
+        from nsklab.host.core.faults import MAX_FAULTS, InstanceFaults, MotorFaults, lay_out, parse_fault
 
         fault = parse_fault(text)
+        if len(self.fault_texts) >= MAX_FAULTS:
+            raise InputError(f"at most {MAX_FAULTS} faults at once ('faults clear' takes them out)")
         plan = lay_out((fault.text,), seed + len(self.fault_texts), self.tick_count, 2**62)
         if plan.sensor is not None:
             self.sensor_stages.append(plan.sensor)

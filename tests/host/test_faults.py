@@ -370,3 +370,23 @@ def test_second_probe_cases(tmp_path, capsys):
     assert main([*run_args, "--no-upload", "--stage", "DacGain(link=1, gain=0x10)"]) == 2
     assert main([*run_args, "--no-upload", "--controller", "2147483647", "--raw"]) == 2
     capsys.readouterr()
+
+
+def test_the_shell_takes_at_most_max_faults(tmp_path):
+    from nsklab.host.core.faults import MAX_FAULTS
+    from nsklab.host.lab.pc import LabPC
+    from nsklab.host.shell.commands import execute
+
+    session = LabPC(tmp_path, speed=None)
+    for _ in range(MAX_FAULTS):
+        execute(session, "fault resolver1:bias=1")
+    with pytest.raises(InputError, match=f"at most {MAX_FAULTS} faults"):
+        execute(session, "fault resolver1:bias=1")
+    assert execute(session, "faults clear") == f"{MAX_FAULTS} faults taken out"
+
+
+def test_an_overflowing_plant_is_a_safety_stop_in_the_projects_words(tmp_path, capsys):
+    args = ["run", "--workdir", str(tmp_path), "--cycles", "1", "--amp", "0.3", "--freq", "1", "--no-upload"]
+    assert main([*args, "--fault", "motor1:bias=1e9"]) == 3
+    err = capsys.readouterr().err
+    assert "stopped for safety" in err and "Numerical result" not in err and "math domain" not in err
