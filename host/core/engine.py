@@ -32,8 +32,7 @@ from time import perf_counter
 
 import numpy as np
 
-from nsklab.firmware import SAVE_LAYOUTS
-from nsklab.host.core.recording import HostInput, Recorder
+from nsklab.host.core.recording import SAVE_WIDTHS, HostInput, Recorder
 from nsklab.host.core.stages import describe
 from nsklab.plant import PlantError
 from nsklab.traj import load_rows
@@ -41,7 +40,6 @@ from nsklab.traj import load_rows
 ERROR_LIMIT = math.pi
 """rad: a tracking error beyond half a turn while tracking is a runaway, not tracking."""
 
-SAVE_WIDTHS = {mode: len(names) for mode, names in SAVE_LAYOUTS.items()}
 _F32_ONE = np.float32(1.0)
 SAFE_WRITES = (("VF_controlflag", 100.0), ("Host_Trigger", 0.0), ("u1", 0), ("u2", 0))
 """The safety rule's writes: zero torque (servo.c's stop branch), trigger off."""
@@ -195,9 +193,6 @@ class Engine:
             return
         if host_input.copy_from is not None:
             fw.copy_scalar(host_input.name, host_input.copy_from, mask)
-            values = None
-            if any(r is not None for r in self.recorders):
-                values = fw.get(host_input.name)
         else:
             values = host_input.value if values is None else values
             fw.set(host_input.name, values, mask)

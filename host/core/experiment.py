@@ -260,13 +260,14 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
     active = np.ones(n, dtype=bool)
     stop_tick: list[int | None] = [None] * n
     stop_why: list[str | None] = [None] * n
-    frozen: dict[int, tuple] = {}  # j -> (snapshot, saturations, faults, k, save flag) at its stop
+    frozen: dict[int, tuple] = {}  # j -> (firmware snapshot, saturations, VI_faults) at its stop
     saved_k = np.zeros(n, dtype=np.int64)
     saved_flag = np.full(n, np.nan)
     by_tick = timeline.by_tick()
     host_faulted = [j for j, plan in enumerate(plans) if plan is not None and plan.host]
     late: dict[int, list] = {}  # tick -> [(instance, input)] of host:late writes
     windows = [_fault_span(plan) for plan in plans]
+    faulted = [(j, span) for j, span in enumerate(windows) if span is not None]  # only these cost a loop a tick
     during, after = np.zeros((n, 2)), np.zeros((n, 2))
     pacer = Pacer(specs[0].speed)
     single = engine._single
@@ -328,8 +329,8 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
                     sums[ok] += e[ok] * e[ok]
                     peaks[ok] = np.maximum(peaks[ok], np.abs(e[ok]))
                 done[ok] = i + 1
-                for j, span in enumerate(windows):  # the error during the faults and after them
-                    if span is not None and ok[j] and tick >= span[0]:
+                for j, span in faulted:  # the error during the faults and after them
+                    if ok[j] and tick >= span[0]:
                         (during if tick < span[1] else after)[j] += e[j] * e[j]
                 if errors is not None:
                     errors[:, i] = e
