@@ -118,6 +118,7 @@ class ShellState:
         self.session = session
         self.log: deque[tuple[str, str]] = deque(maxlen=200)
         self._lock = threading.Lock()
+        self._shown: int | None = None  # lines in the last log_text
         session.runner.on_message = self.add
 
     def add(self, text: str, style: str = "") -> None:
@@ -126,18 +127,20 @@ class ShellState:
                 self.log.append((style, line))
 
     def cursor_line(self, height: int = 200) -> int:
-        """The last line of log_text(height): the message window keeps its
-        (hidden) cursor there, so the newest message is always in view."""
+        """The last line of the text log_text last returned (of log_text(height)
+        before any): the message window keeps its (hidden) cursor there, so the
+        newest message is in view.  prompt-toolkit asks for the text and then
+        for the cursor; a message added between the two (the ticking thread
+        writes them) must not put the cursor below the text it drew."""
         with self._lock:
-            return max(0, min(len(self.log), height) - 1)
+            shown = self._shown if self._shown is not None else min(len(self.log), height)
+            return max(0, shown - 1)
 
     def log_text(self, height: int) -> list[tuple[str, str]]:
         with self._lock:
             lines = list(self.log)[-height:]
-        out = []
-        for style, line in lines:
-            out.append((style, line + "\n"))
-        return out
+            self._shown = len(lines)
+        return [(style, line + "\n") for style, line in lines]
 
 
 def at_boundary(session: LabPC, action) -> None:

@@ -314,6 +314,21 @@ def test_shell_messages_scroll_to_the_newest(live):
     assert state.cursor_line() == len(state.log_text(200)) - 1
 
 
+def test_a_message_between_the_text_and_the_cursor_keeps_the_cursor_on_the_text(live):
+    """prompt-toolkit draws the log's text, then asks for its cursor; the ticking
+    thread may add a message between the two (a CI run crashed with IndexError)."""
+    from nsklab.host.shell import ShellState
+
+    state = ShellState(live)
+    state.add("first")
+    drawn = state.log_text(200)
+    state.add("second")
+    state.add("third")
+    assert state.cursor_line(200) == len(drawn) - 1 == 0
+    drawn = state.log_text(200)
+    assert state.cursor_line(200) == len(drawn) - 1 == 2
+
+
 def test_the_shell_record_stays_bounded_in_memory(tmp_path):
     from nsklab.host.core.recording import Recorder
 
