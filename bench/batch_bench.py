@@ -9,6 +9,7 @@ import tempfile
 import numpy as np
 
 from bench.firmware_bench import seed_loop_ns
+from nsklab.firmware import ffi
 from nsklab.firmware.batch import FirmwareBatch
 from nsklab.host.batch.sweep import run_sweep
 from nsklab.host.core.experiment import run_batch
@@ -19,7 +20,7 @@ def lockstep(n: int = 2000) -> dict[str, float]:
     specs = [ExperimentSpec(controller="ACD", cycles=1).with_settings([("Fc1", float(f))])
              for f in np.linspace(0.9, 3.7, n)]  # fmt: skip
     seed = seed_loop_ns()  # the yardstick, measured in the same run
-    _, timing = run_batch(specs)
+    _, timing = run_batch(specs, keep_saved=False)  # as a sweep without records: no save buffers
     per = 1e9 / timing["instance_ticks"]
     whole = timing["wall_s"] * per
     return {
@@ -44,7 +45,15 @@ def two_workers(n: int = 4000) -> dict[str, float]:
 
 
 def firmware_only(n: int = 10000) -> dict[str, float]:
-    return {"memory per instance: servo_state [kB]": FirmwareBatch(n).bytes_per_instance / 1024}
+    """Firmware state per instance of a batch of n that loaded one trajectory:
+    the compact cores, the shared table set once, the save buffers kept."""
+    rows = np.zeros((2503, 6), dtype=np.float32)
+    figures = {"memory per instance: one servo_state [kB]": ffi.sizeof("servo_state") / 1024}
+    for keep, what in ((False, "not saving"), (True, "saving")):
+        batch = FirmwareBatch(n, keep_saved=keep)
+        batch.load_rows(rows)
+        figures[f"memory per instance: batch of {n}, {what}, tables shared [kB]"] = batch.bytes_per_instance / 1024
+    return figures
 
 
 def run() -> dict[str, float]:

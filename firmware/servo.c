@@ -42,7 +42,7 @@
 /* helpers                                                             */
 
 /* The seed's (int)x, defined for every x (F2). */
-static int32_t truncate_to_int(servo_state *s, float x)
+static int32_t truncate_to_int(servo_core *s, float x)
 {
     if (x >= -2147483648.0f && x < 2147483648.0f)
         return (int32_t)x;
@@ -51,7 +51,7 @@ static int32_t truncate_to_int(servo_state *s, float x)
 }
 
 /* The seed's -(int)x; -(INT32_MIN) would overflow, so it is a fault too. */
-static int32_t negated_truncation(servo_state *s, float x)
+static int32_t negated_truncation(servo_core *s, float x)
 {
     int32_t v = truncate_to_int(s, x);
     if (v == INT32_MIN) {
@@ -103,8 +103,77 @@ static const servo_var VARIABLES[] = {
 _Static_assert(sizeof(servo_state) % 4 == 0, "servo_state must be whole words");
 _Static_assert(sizeof(float) == 4, "float must be IEEE single");
 
+/* ------------------------------------------------------------------ */
+/* servo_core: servo_state without its big arrays                       */
+
+/* Map words [0, HEAD_WORDS) are core words [0, HEAD_WORDS); map words
+ * [TAIL_START, TAIL_START + TAIL_WORDS) follow them in the core. */
+#define HEAD_WORDS (offsetof(servo_state, TF_q1) / 4u)
+#define TAIL_START (offsetof(servo_state, TF_output) / 4u + SERVO_OUTPUT_WORDS)
+#define TAIL_WORDS (sizeof(servo_state) / 4u - TAIL_START)
+#define CORE_WORDS (HEAD_WORDS + TAIL_WORDS)
+#define CORE_WORD_OF_(offset) ((offset) < HEAD_WORDS ? (offset) : (offset) - TAIL_START + HEAD_WORDS)
+
+/* Every variable of the core sits where the map's word says (checked per name). */
+#define SERVO_CHECK_SCALAR_(kind, name, init)                                                \
+    _Static_assert(offsetof(servo_core, name) / 4u == CORE_WORD_OF_(offsetof(servo_state, name) / 4u), \
+                   "servo_core's " #name " is not at its map word");
+#define SERVO_CHECK_ARRAY_(kind, name, count) SERVO_CHECK_SCALAR_(kind, name, 0)
+SERVO_CORE_HEAD(SERVO_CHECK_SCALAR_, SERVO_CHECK_ARRAY_)
+SERVO_CORE_TAIL(SERVO_CHECK_SCALAR_)
+#undef SERVO_CHECK_SCALAR_
+#undef SERVO_CHECK_ARRAY_
+_Static_assert(offsetof(servo_state, TF_q2) == offsetof(servo_state, TF_q1) + 4u * SERVO_PTS &&
+                   offsetof(servo_state, TF_ddq2) == offsetof(servo_state, TF_q1) + 20u * SERVO_PTS &&
+                   offsetof(servo_state, TF_output) == offsetof(servo_state, TF_q1) + 4u * SERVO_TABLE_WORDS,
+               "the six tables are consecutive, then TF_output");
+_Static_assert(offsetof(servo_core, TF_q1) >= 4u * CORE_WORDS, "the pointers come after the variables");
+
+static const float ZERO_TABLES[SERVO_TABLE_WORDS] = {0.0f}; /* the tables of a core nothing was loaded into */
+
+size_t servo_core_words(void) { return CORE_WORDS; }
+
+int servo_core_word(uint32_t offset)
+{
+    if (offset < HEAD_WORDS || (offset >= TAIL_START && offset < TAIL_START + TAIL_WORDS))
+        return (int)CORE_WORD_OF_(offset);
+    return -1;
+}
+
+void servo_core_bind(servo_core *c, const float *tables, float *output)
+{
+    if (tables == NULL)
+        tables = ZERO_TABLES;
+    c->TF_q1 = tables;
+    c->TF_q2 = tables + SERVO_PTS;
+    c->TF_dq1 = tables + 2 * SERVO_PTS;
+    c->TF_dq2 = tables + 3 * SERVO_PTS;
+    c->TF_ddq1 = tables + 4 * SERVO_PTS;
+    c->TF_ddq2 = tables + 5 * SERVO_PTS;
+    c->TF_output = output;
+}
+
+void servo_core_load(servo_core *c, const servo_state *s)
+{
+    memcpy(c, s, 4u * HEAD_WORDS);
+    memcpy((unsigned char *)c + 4u * HEAD_WORDS, (const unsigned char *)s + 4u * TAIL_START, 4u * TAIL_WORDS);
+}
+
+void servo_core_store(const servo_core *c, servo_state *s)
+{
+    memcpy(s, c, 4u * HEAD_WORDS);
+    memcpy((unsigned char *)s + 4u * TAIL_START, (const unsigned char *)c + 4u * HEAD_WORDS, 4u * TAIL_WORDS);
+}
+
+/* A core of servo_state `s`, bound to its own arrays. */
+static void core_of_state(servo_core *c, servo_state *s)
+{
+    servo_core_load(c, s);
+    servo_core_bind(c, s->TF_q1, s->TF_output);
+}
+
 /* init_control() of the seed. */
-void servo_init_control(servo_state *s)
+static void init_control(servo_core *s)
 {
     s->i = 0;
     s->k = 0;
@@ -118,16 +187,26 @@ void servo_init_control(servo_state *s)
     s->serr2 = 0;
 }
 
-/* Static initial values of every variable (the seed's initialisers, each a
- * double constant rounded once to the variable's kind), then init_control(). */
-void servo_init(servo_state *s)
+void servo_init_control(servo_state *s)
 {
-    unsigned char *words = (unsigned char *)s;
-    memset(s, 0, sizeof *s);
+    servo_core c;
+    core_of_state(&c, s);
+    init_control(&c);
+    servo_core_store(&c, s);
+}
+
+/* The seed's initialisers (each a double constant rounded once to the
+ * variable's kind) into the words of a servo_state (core == 0) or of a
+ * servo_core (core == 1, the big arrays left out: they start at zero). */
+static void initial_values(unsigned char *words, int core)
+{
     for (int v = 0; v < N_VARIABLES; v++) {
         const servo_var *var = &VARIABLES[v];
         for (uint32_t e = 0; e < var->count; e++) {
-            unsigned char *word = words + 4u * (var->offset + e);
+            int at = core ? servo_core_word(var->offset + e) : (int)(var->offset + e);
+            if (at < 0)
+                break; /* a big array */
+            unsigned char *word = words + 4u * (uint32_t)at;
             if (var->kind == SERVO_KIND_F) {
                 float f = (float)var->initial;
                 memcpy(word, &f, 4);
@@ -140,14 +219,29 @@ void servo_init(servo_state *s)
             }
         }
     }
+}
+
+/* Static initial values of every variable, then init_control(). */
+void servo_init(servo_state *s)
+{
+    memset(s, 0, sizeof *s);
+    initial_values((unsigned char *)s, 0);
     servo_init_control(s);
+}
+
+void servo_core_init(servo_core *c)
+{
+    memset(c, 0, sizeof *c);
+    initial_values((unsigned char *)c, 1);
+    servo_core_bind(c, NULL, NULL);
+    init_control(c);
 }
 
 /* ------------------------------------------------------------------ */
 /* the branches of control()                                           */
 
 /* controlflag 100 / 98 / 97: zero output, run ended, hold reference set. */
-static void stop_and_set_hold(servo_state *s, float hold1, float hold2)
+static void stop_and_set_hold(servo_core *s, float hold1, float hold2)
 {
     s->i = 0;
     s->k = 0;
@@ -162,14 +256,14 @@ static void stop_and_set_hold(servo_state *s, float hold1, float hold2)
  * VVFF_ constants for the seed's laws; the table lists them), then
  * controlflag 0.  The outputs u1, u2 are left as they were (the seed's
  * `goto m1` skips them). */
-static void restore_adaptive_defaults(servo_state *s)
+static void restore_adaptive_defaults(servo_core *s)
 {
     unsigned char *words = (unsigned char *)s;
     for (int n = 0; n < servo_law_count(); n++) {
         const servo_law *law = servo_law_at(n);
         for (uint32_t v = 0; v < law->n_owns; v++) {
             float value = (float)law->owns[v].reset;
-            memcpy(words + 4u * law->owns[v].offset, &value, 4);
+            memcpy(words + 4u * CORE_WORD_OF_(law->owns[v].offset), &value, 4); /* a scalar: in the core */
         }
     }
     s->VF_controlflag = 0;
@@ -177,7 +271,7 @@ static void restore_adaptive_defaults(servo_state *s)
 
 /* controlflag 7: go to (VF_q1, VF_q2) with PID.
  *   e = c2r*q - q_target;  tau = kp e + kd edot + ki int(e);  u = -(int)(tau t2c) */
-static void go_to_point(servo_state *s)
+static void go_to_point(servo_core *s)
 {
     s->olderr1 = s->err1;
     s->olderr2 = s->err2;
@@ -215,7 +309,7 @@ static void go_to_point(servo_state *s)
 /* Hold at (hold1, hold2) counts with PID: the trigger-off branch (at
  * ref1, ref2) and the after-the-cycles branch (at r1, r2).
  *   e = c2r*(q - hold);  tau = kp e + kd edot + ki int(e);  u = -(int)(tau t2c) */
-static void hold_with_pid(servo_state *s, float hold1, float hold2)
+static void hold_with_pid(servo_core *s, float hold1, float hold2)
 {
     s->olderr1 = s->err1;
     s->olderr2 = s->err2;
@@ -240,7 +334,7 @@ static void hold_with_pid(servo_state *s, float hold1, float hold2)
 
 /* The torque of the tracking controller selected by controlflag: the law of
  * that flag in the table, zero torque for a flag no law has. */
-static void tracking_torque(servo_state *s)
+static void tracking_torque(servo_core *s)
 {
     const servo_law *law = servo_law_of_flag(s->controlflag);
     if (law != NULL) {
@@ -252,9 +346,10 @@ static void tracking_torque(servo_state *s)
 }
 
 /* savedata(): append the values of save mode iSave to TF_output at k. */
-static void save(servo_state *s, float value)
+static void save(servo_core *s, float value)
 {
-    s->TF_output[s->k] = value;
+    if (s->TF_output != NULL) /* a batch instance that keeps nothing still counts k */
+        s->TF_output[s->k] = value;
     s->k++;
 }
 
@@ -263,11 +358,12 @@ static void save(servo_state *s, float value)
  * so the upload, its readers and the sidecar name the columns from here. */
 typedef struct {
     uint16_t offset; /* word offset in servo_state */
+    uint16_t core;   /* word offset in servo_core */
     uint8_t is_int;  /* u1, u2: (float) of an int32 word, as the seed's save((float)u1) */
 } save_slot;
 
-#define SAVE_F_(name) {(uint16_t)(offsetof(servo_state, name) / 4u), 0u}
-#define SAVE_I_(name) {(uint16_t)(offsetof(servo_state, name) / 4u), 1u}
+#define SAVE_F_(name) {(uint16_t)(offsetof(servo_state, name) / 4u), (uint16_t)(offsetof(servo_core, name) / 4u), 0u}
+#define SAVE_I_(name) {(uint16_t)(offsetof(servo_state, name) / 4u), (uint16_t)(offsetof(servo_core, name) / 4u), 1u}
 #define SAVE_MODE_(...) {(save_slot[]){__VA_ARGS__}, sizeof((save_slot[]){__VA_ARGS__}) / sizeof(save_slot)}
 
 _Static_assert(sizeof(servo_state) / 4u <= 0xFFFFu, "save slots hold word offsets in 16 bits");
@@ -311,7 +407,7 @@ static const save_layout SAVE_LAYOUTS[SERVO_SAVE_MODES] = {
 #undef SAVE_I_
 #undef SAVE_MODE_
 
-static void savedata(servo_state *s)
+static void savedata(servo_core *s)
 {
     if (s->iSave < 0 || s->iSave >= SERVO_SAVE_MODES)
         return; /* the seed's switch has no case for it: nothing saved */
@@ -322,10 +418,10 @@ static void savedata(servo_state *s)
         float value;
         if (slot->is_int) {
             int32_t word;
-            memcpy(&word, words + 4u * slot->offset, 4);
+            memcpy(&word, words + 4u * slot->core, 4);
             value = (float)word;
         } else {
-            memcpy(&value, words + 4u * slot->offset, 4);
+            memcpy(&value, words + 4u * slot->core, 4);
         }
         save(s, value);
     }
@@ -344,7 +440,7 @@ int servo_save_word(int mode, int index)
 }
 
 /* display(): the two real-time plot channels of display mode VF_display. */
-static void display(servo_state *s)
+static void display(servo_core *s)
 {
     s->iDisplay = truncate_to_int(s, s->VF_display);
     switch (s->iDisplay) {
@@ -379,7 +475,7 @@ static void display(servo_state *s)
 /* The end of one pass over the table (i == VI_PTS-1): latch the hold point,
  * count the cycle, publish the cycle's |e| sums, and on the save trigger
  * (VF_csaveflag == 100) switch to the saved controller and save mode. */
-static void end_of_cycle(servo_state *s)
+static void end_of_cycle(servo_core *s)
 {
     s->r1 = s->qq1;
     s->r2 = s->qq2;
@@ -407,7 +503,7 @@ static void end_of_cycle(servo_state *s)
 }
 
 /* One tick along the trajectory table (Host_Trigger == 1, i < pts). */
-static void track_row(servo_state *s)
+static void track_row(servo_core *s)
 {
     int32_t row = s->i < 0 ? 0 : (s->i >= SERVO_PTS ? SERVO_PTS - 1 : s->i); /* F3 */
 
@@ -467,7 +563,7 @@ static void track_row(servo_state *s)
 }
 
 /* control(): one 2 ms interrupt. */
-void servo_control(servo_state *s)
+static void control(servo_core *s)
 {
     s->qq1 = (float)s->pos1;
     s->qq2 = (float)s->pos2;
@@ -512,6 +608,14 @@ void servo_control(servo_state *s)
     display(s);
 }
 
+void servo_control(servo_state *s)
+{
+    servo_core c;
+    core_of_state(&c, s);
+    control(&c);
+    servo_core_store(&c, s);
+}
+
 void servo_tick(servo_state *s, int32_t pos1, int32_t pos2)
 {
     s->pos1 = pos1;
@@ -522,56 +626,33 @@ void servo_tick(servo_state *s, int32_t pos1, int32_t pos2)
 /* n ticks: pos[2t], pos[2t+1] in, u[2t], u[2t+1] out. */
 void servo_run(servo_state *s, const int32_t *pos, int32_t *u, size_t n)
 {
+    servo_core c;
+    core_of_state(&c, s);
     for (size_t t = 0; t < n; t++) {
-        servo_tick(s, pos[2 * t], pos[2 * t + 1]);
-        u[2 * t] = s->u1;
-        u[2 * t + 1] = s->u2;
+        c.pos1 = pos[2 * t];
+        c.pos2 = pos[2 * t + 1];
+        control(&c);
+        u[2 * t] = c.u1;
+        u[2 * t + 1] = c.u2;
     }
+    servo_core_store(&c, s);
 }
 
-/* A batch: n instances in one array, one tick each, in one call (the
- * sweeps' path): pos[2j], pos[2j+1] in, u[2j], u[2j+1] out for instance j.
- * Each instance's bits are those of servo_tick() on it alone. */
-/* Ask for a later instance's scalars while this one runs: each state is
- * 187 kB (its tables and save buffer), so without it every instance starts
- * with cache and TLB misses.  A hint only: no value changes. */
-static void prefetch_scalars(const servo_state *s)
-{
-    const char *p = (const char *)s;
-    for (size_t at = 0; at < offsetof(servo_state, User_Data) + 64u; at += 64u)
-        __builtin_prefetch(p + at, 1, 3);
-}
-
-/* ... and, once its scalars are in, the table rows and the save slot it will use. */
-static void prefetch_rows(const servo_state *s)
-{
-    int32_t row = s->i < 0 ? 0 : (s->i >= SERVO_PTS ? SERVO_PTS - 1 : s->i);
-    __builtin_prefetch(&s->TF_q1[row], 0, 3);
-    __builtin_prefetch(&s->TF_q2[row], 0, 3);
-    __builtin_prefetch(&s->TF_dq1[row], 0, 3);
-    __builtin_prefetch(&s->TF_dq2[row], 0, 3);
-    __builtin_prefetch(&s->TF_ddq1[row], 0, 3);
-    __builtin_prefetch(&s->TF_ddq2[row], 0, 3);
-    __builtin_prefetch(&s->TF_output[s->k < SERVO_OUTPUT_WORDS ? s->k : 0], 1, 3);
-}
-
-void servo_tick_batch(servo_state *states, size_t n, const int32_t *pos, int32_t *u)
+/* A batch: n cores in one array, one tick each, in one call (the sweeps'
+ * path): pos[2j], pos[2j+1] in, u[2j], u[2j+1] out for instance j.  Each
+ * instance's bits are those of servo_tick() on a servo_state of its own:
+ * the same control() on the same variables, its tables and buffer reached
+ * through its pointers. */
+void servo_tick_cores(servo_core *cores, size_t n, const int32_t *pos, int32_t *u)
 {
     for (size_t j = 0; j < n; j++) {
-        if (j + 2 < n)
-            prefetch_scalars(&states[j + 2]);
-        if (j + 1 < n)
-            prefetch_rows(&states[j + 1]);
-        servo_tick(&states[j], pos[2 * j], pos[2 * j + 1]);
-        u[2 * j] = states[j].u1;
-        u[2 * j + 1] = states[j].u2;
+        servo_core *c = &cores[j];
+        c->pos1 = pos[2 * j];
+        c->pos2 = pos[2 * j + 1];
+        control(c);
+        u[2 * j] = c->u1;
+        u[2 * j + 1] = c->u2;
     }
-}
-
-void servo_init_batch(servo_state *states, size_t n)
-{
-    for (size_t j = 0; j < n; j++)
-        servo_init(&states[j]);
 }
 
 /* ------------------------------------------------------------------ */

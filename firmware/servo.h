@@ -87,6 +87,29 @@ typedef struct servo_state {
 #undef SERVO_MEMBER_ARRAY
 } servo_state;
 
+/* The control code's view of one instance: every variable of servo_state
+ * except the big arrays, in servo_state's order (the head words at the same
+ * offsets, the tail words right after them), then pointers to the trajectory
+ * tables and the save buffer, which live elsewhere.  servo_control() runs on
+ * a servo_core bound to a servo_state's own arrays; a batch (servo_tick_cores)
+ * keeps an array of cores, ~1 kB each, bound to shared tables and, where the
+ * experiment saves, to a buffer of its own.  TF_output NULL: savedata() counts
+ * k as ever and stores nothing.  The tables are never NULL (servo_core_init
+ * binds zero tables). */
+typedef struct servo_core {
+#define SERVO_MEMBER_SCALAR(kind, name, init) servo_##kind name;
+#define SERVO_MEMBER_ARRAY(kind, name, count) servo_##kind name[count];
+    SERVO_CORE_HEAD(SERVO_MEMBER_SCALAR, SERVO_MEMBER_ARRAY)
+    SERVO_CORE_TAIL(SERVO_MEMBER_SCALAR)
+#undef SERVO_MEMBER_SCALAR
+#undef SERVO_MEMBER_ARRAY
+    const servo_F *TF_q1, *TF_q2, *TF_dq1, *TF_dq2, *TF_ddq1, *TF_ddq2; /* SERVO_PTS each */
+    servo_F *TF_output; /* SERVO_OUTPUT_WORDS, or NULL */
+} servo_core;
+
+/* Words of one table set (TF_q1 ... TF_ddq2 in the map's order, consecutive). */
+#define SERVO_TABLE_WORDS (6 * SERVO_PTS)
+
 /* Kinds of a variable in the table. */
 enum { SERVO_KIND_F = 0, SERVO_KIND_I = 1, SERVO_KIND_U = 2 };
 
@@ -119,7 +142,7 @@ typedef struct servo_law {
     const char *key;    /* the lab PC's key: F<flag> (key code = flag + 58)  */
     const char *title;
     int32_t from_seed;  /* 1: the seed's servo.c has it (the seed oracle runs it) */
-    void (*torque)(servo_state *s); /* tau1, tau2 of one tracking tick    */
+    void (*torque)(servo_core *s);  /* tau1, tau2 of one tracking tick    */
     const servo_law_var *owns;
     uint32_t n_owns;
     const int32_t *display_modes; /* VF_display values that show its state */
@@ -133,8 +156,15 @@ void servo_init_control(servo_state *s);
 void servo_control(servo_state *s);
 void servo_tick(servo_state *s, int32_t pos1, int32_t pos2);
 void servo_run(servo_state *s, const int32_t *pos, int32_t *u, size_t n);
-void servo_tick_batch(servo_state *states, size_t n, const int32_t *pos, int32_t *u);
-void servo_init_batch(servo_state *states, size_t n);
+
+/* Batch instances (servo_core): */
+size_t servo_core_words(void);                    /* words of the variables in a core  */
+int servo_core_word(uint32_t offset);             /* core word of map word `offset`, -1: a big array's */
+void servo_core_init(servo_core *c);              /* servo_init()'s values; zero tables, no buffer */
+void servo_core_bind(servo_core *c, const float *tables, float *output); /* tables: SERVO_TABLE_WORDS or NULL */
+void servo_core_load(servo_core *c, const servo_state *s);  /* the variables (not the arrays) of s */
+void servo_core_store(const servo_core *c, servo_state *s); /* ... and back */
+void servo_tick_cores(servo_core *cores, size_t n, const int32_t *pos, int32_t *u);
 
 size_t servo_words(void);
 int servo_var_count(void);

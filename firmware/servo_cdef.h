@@ -25,6 +25,12 @@ typedef struct servo_state {
     ...;
 } servo_state;
 
+typedef struct servo_core {
+    ...;
+} servo_core;
+
+#define SERVO_TABLE_WORDS ...
+
 typedef struct servo_var {
     const char *name;
     int kind;
@@ -44,7 +50,7 @@ typedef struct servo_law {
     const char *key;
     const char *title;
     int32_t from_seed;
-    void (*torque)(servo_state *s);
+    void (*torque)(servo_core *s);
     const servo_law_var *owns;
     uint32_t n_owns;
     const int32_t *display_modes;
@@ -58,8 +64,13 @@ void servo_init_control(servo_state *s);
 void servo_control(servo_state *s);
 void servo_tick(servo_state *s, int32_t pos1, int32_t pos2);
 void servo_run(servo_state *s, const int32_t *pos, int32_t *u, size_t n);
-void servo_tick_batch(servo_state *states, size_t n, const int32_t *pos, int32_t *u);
-void servo_init_batch(servo_state *states, size_t n);
+size_t servo_core_words(void);
+int servo_core_word(uint32_t offset);
+void servo_core_init(servo_core *c);
+void servo_core_bind(servo_core *c, const float *tables, float *output);
+void servo_core_load(servo_core *c, const servo_state *s);
+void servo_core_store(const servo_core *c, servo_state *s);
+void servo_tick_cores(servo_core *cores, size_t n, const int32_t *pos, int32_t *u);
 
 size_t servo_words(void);
 int servo_var_count(void);

@@ -27,7 +27,13 @@
  *     ref1/ref2, Host_Trigger, User1/User2 and User_Data are float.
  */
 
-#define SERVO_VARIABLES(SCALAR, ARRAY)                                       \
+#define SERVO_VARIABLES(SCALAR, ARRAY) \
+    SERVO_CORE_HEAD(SCALAR, ARRAY) SERVO_BIG_ARRAYS(ARRAY) SERVO_CORE_TAIL(SCALAR)
+
+/* The words before the big arrays: the executive's, the seed's scalars, the
+ * fault counter and the two small arrays.  With SERVO_CORE_TAIL they are a
+ * batch instance's own state (servo_core, servo.h); the big arrays are not. */
+#define SERVO_CORE_HEAD(SCALAR, ARRAY)                                       \
     /* run-time executive (cntrl.h on the lab's DSP board) */               \
     SCALAR(I, pos1, 0) SCALAR(I, pos2, 0)                                   \
     SCALAR(I, u1, 0) SCALAR(I, u2, 0)                                       \
@@ -113,11 +119,19 @@
     SCALAR(I, VI_faults, 0)                                                 \
     /* arrays */                                                            \
     ARRAY(F, User_Data, SERVO_USER_DATA_WORDS)                              \
-    ARRAY(F, ft_data, 3)                                                    \
+    ARRAY(F, ft_data, 3)
+
+/* The trajectory tables (read-only while tracking; a batch shares them
+ * between the instances that load the same rows) and the save buffer (a
+ * batch keeps one only where the experiment saves). */
+#define SERVO_BIG_ARRAYS(ARRAY)                                              \
     ARRAY(F, TF_q1, SERVO_PTS) ARRAY(F, TF_q2, SERVO_PTS)                   \
     ARRAY(F, TF_dq1, SERVO_PTS) ARRAY(F, TF_dq2, SERVO_PTS)                 \
     ARRAY(F, TF_ddq1, SERVO_PTS) ARRAY(F, TF_ddq2, SERVO_PTS)               \
-    ARRAY(F, TF_output, SERVO_OUTPUT_WORDS)                                 \
+    ARRAY(F, TF_output, SERVO_OUTPUT_WORDS)
+
+/* The emulator's own laws' variables, after the arrays (no seed address moves). */
+#define SERVO_CORE_TAIL(SCALAR)                                              \
     /* ACD6 (laws/law_acd6.c): six LuGre estimates, observer, gains */      \
     ACD6_LINK_VARIABLES(SCALAR, 1) ACD6_LINK_VARIABLES(SCALAR, 2)
 

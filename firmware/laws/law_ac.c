@@ -3,7 +3,7 @@
  *   tau = Y p_hat - Kv s,  p_hat' = -Gamma Y^T s */
 #include "laws.h"
 
-void law_ac(servo_state *s)
+void law_ac(servo_core *s)
 {
     common_part(s);
     adaptive_part(s);

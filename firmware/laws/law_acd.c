@@ -4,7 +4,7 @@
  * with Fc, Fs, ws fixed (identified off line, Section 5.4). */
 #include "laws.h"
 
-void law_acd(servo_state *s)
+void law_acd(servo_core *s)
 {
     common_part(s);
     lugre_part(s);

@@ -63,7 +63,7 @@ static float sgn(float v)
 }
 
 /* Observer, update laws and projection of one link; leaves *L.fhat. */
-static void acd6_link_step(servo_state *s, const acd6_link *L, const acd6_boxes *B, float v, float ev)
+static void acd6_link_step(servo_core *s, const acd6_link *L, const acd6_boxes *B, float v, float ev)
 {
     float sv = sgn(v);
     float av = (v < 0) ? -v : v;
@@ -97,7 +97,7 @@ static void acd6_link_step(servo_state *s, const acd6_link *L, const acd6_boxes 
     *L->fhat = *L->w + *L->b1 * zdot + *L->b2 * v;
 }
 
-void law_acd6(servo_state *s)
+void law_acd6(servo_core *s)
 {
     const acd6_link link1 = {&s->VF_b0hat1, &s->VF_b1hat1, &s->VF_b2hat1, &s->VF_Fchat1, &s->VF_Fshat1,
                              &s->VF_wshat1, &s->VF_what1,  &s->VF_fhat1,  &s->VF_gb01,   &s->VF_gb11,

@@ -3,7 +3,7 @@
  *   tau = Y p_hat - Kv s + f_hat qdot_r + g_hat sgn(qdot_r) */
 #include "laws.h"
 
-void law_acs(servo_state *s)
+void law_acs(servo_core *s)
 {
     common_part(s);
     adaptive_part(s);

@@ -2,7 +2,7 @@
  * codes it: tau = Y(nominal p) - Kv s */
 #include "laws.h"
 
-void law_ct(servo_state *s)
+void law_ct(servo_core *s)
 {
     common_part(s);
     s->tau2 = s->Yp22 * s->p2 + s->Yp23 * s->p3 - s->VF_Fv2 * s->ev2;

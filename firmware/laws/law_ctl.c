@@ -2,7 +2,7 @@
  * compensation of ACD (CT+LuGre, controlflag 8, F8). */
 #include "laws.h"
 
-void law_ctl(servo_state *s)
+void law_ctl(servo_core *s)
 {
     common_part(s);
     lugre_part(s);

@@ -13,7 +13,7 @@
  *   s       = qdot - qdot_r                          (ev)
  *   Y(q, qdot, qdot_r, qddot_r), eq. 3.12, row 1: [qddr1, qddr2, Yp13]
  *                                     row 2: [0, qddr1+qddr2, Yp23] */
-void common_part(servo_state *s)
+void common_part(servo_core *s)
 {
     s->dq1r = s->dq1d - s->rate_fv * (s->VF_lamap1 * s->err1 + s->VF_lamai1 * s->serr1);
     s->dq2r = s->dq2d - s->rate_fv * (s->VF_lamap2 * s->err2 + s->VF_lamai2 * s->serr2);
@@ -45,7 +45,7 @@ void common_part(servo_state *s)
  *   z1     += (v - varphi (z1 - s)) Ts
  *   beta0  -= gamma0 s z0 Ts;  beta1 += gamma1 s varphi z1 Ts;
  *   beta3  -= gamma3 s qdot_r Ts */
-void lugre_part(servo_state *s)
+void lugre_part(servo_core *s)
 {
     /* double: fabs and exp are double; -dq*dq*inv_vs is float. */
     s->varphi1 = (float)(fabs((double)s->dq1)
@@ -71,7 +71,7 @@ void lugre_part(servo_state *s)
  *   p_hat  -= Gamma_p Y^T s Ts
  *   f_hat  -= gamma_f qdot_r s Ts                 (viscous, ACS)
  *   g_hat  -= gamma_g sgn(qdot_r) s Ts            (Coulomb, ACS) */
-void adaptive_part(servo_state *s)
+void adaptive_part(servo_core *s)
 {
     s->tmp3 = s->VF_gAmmap1 * s->Yp11 * s->ev1 * s->Ts;
     s->VF_p1 = s->VF_p1 - s->tmp3;

@@ -271,7 +271,8 @@ def _run_chunk(payload) -> tuple[list[tuple], dict]:
         with open(kill_once, "w"):
             pass
         os._exit(1)
-    results, timing = run_batch([spec_of(base, axes, p) for p in points], workdir, records=records is not None)
+    files = records is not None  # a row without files reads nothing saved: no save buffers then
+    results, timing = run_batch([spec_of(base, axes, p) for p in points], workdir, records=files, keep_saved=files)
     if records is not None:
         from nsklab.host.lab.pc import write_run_files
 

@@ -160,7 +160,7 @@ def stages_of(spec: ExperimentSpec) -> tuple[list, list]:
     return sensor, actuator
 
 
-def _firmware_set(impl: str, n: int):
+def _firmware_set(impl: str, n: int, keep_saved: bool = True):
     if impl == "c" and n == 1:  # one instance: its own Firmware (the engine's scalar tick), the batch's bits
         from nsklab.firmware import Firmware
 
@@ -168,7 +168,7 @@ def _firmware_set(impl: str, n: int):
     if impl == "c":
         from nsklab.firmware.batch import FirmwareBatch
 
-        return FirmwareBatch(n)
+        return FirmwareBatch(n, keep_saved)
     from nsklab.firmware.reference import ReferenceFirmware
 
     return FirmwareGroup([ReferenceFirmware() for _ in range(n)])
@@ -181,7 +181,7 @@ def _arm(spec: ExperimentSpec, rows) -> NSKArm:
 
 
 def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = False, keep: bool = False,
-              interrupted=None) -> tuple[list[RunResult], dict]:  # fmt: skip
+              interrupted=None, keep_saved: bool = True) -> tuple[list[RunResult], dict]:  # fmt: skip
     """Run `specs` in lock step on one engine; returns their results (in
     order) and the timing (instance-ticks, wall seconds).
 
@@ -191,11 +191,16 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
     (for its upload and replay); `keep`: per-tick errors and, with
     spec.keep_estimates, the adaptive estimates; `progress(done, total)` every
     PROGRESS_TICKS ticks; `interrupted()` true ends the run between two ticks,
-    every instance made safe and what was saved kept (so does Ctrl-C)."""
+    every instance made safe and what was saved kept (so does Ctrl-C);
+    `keep_saved` false (a sweep without records): a batch keeps no save
+    buffer, k counts as ever and each result's TF_output is zero (~1 kB of
+    firmware state an instance, its trajectory's tables shared)."""
     specs = list(specs)
     n = len(specs)
     if n < 1:
         raise InputError("a batch needs at least one experiment")
+    if records and not keep_saved:
+        raise InputError("a record's upload needs what was saved: records go with keep_saved")
     if stages is not None and n != 1:
         raise InputError("stage objects go with one spec; declare a batch's stages in its specs")
     made: dict = {}  # one trajectory per distinct (traj, amp, freq, points): a sweep's points share them
@@ -240,7 +245,7 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
         for tick, kind, value in plan.plant_events:
             plant_events.setdefault(tick, []).append((j, kind, value))
     plant = _plant_set(arms)
-    fw = _firmware_set(specs[0].impl, n)
+    fw = _firmware_set(specs[0].impl, n, keep_saved)
     recorders = None
     if records:
         recorders = []
