@@ -18,6 +18,10 @@ COMPILE_FLAGS = [
     "-O2",  # optimised, but...
     "-ffp-contract=off",  # ...no fused multiply-add: each * and + rounds to float
     "-fno-fast-math",  # IEEE semantics: no reassociation, NaN and inf kept
+    # Speed, not bits: GCC's SLP vectoriser pairs neighbouring float stores into one 8-byte store, and the
+    # next 4-byte loads of them stall on store forwarding: control() took 1.6x the seed's loop with it,
+    # 1.06x without (issue 22).  A lane of a SIMD op rounds as the scalar op does: the bits are the same.
+    "-fno-tree-slp-vectorize",
     "-Wall",  # warnings are bugs here
     "-Wextra",
 ]

@@ -151,6 +151,7 @@ void servo_core_bind(servo_core *c, const float *tables, float *output)
     c->TF_ddq1 = tables + 4 * SERVO_PTS;
     c->TF_ddq2 = tables + 5 * SERVO_PTS;
     c->TF_output = output;
+    c->law_known = 0;
 }
 
 void servo_core_load(servo_core *c, const servo_state *s)
@@ -336,7 +337,12 @@ static void hold_with_pid(servo_core *s, float hold1, float hold2)
  * that flag in the table, zero torque for a flag no law has. */
 static void tracking_torque(servo_core *s)
 {
-    const servo_law *law = servo_law_of_flag(s->controlflag);
+    if (!s->law_known || s->law_flag != s->controlflag) { /* the table is const: look it up once a flag */
+        s->law = servo_law_of_flag(s->controlflag);
+        s->law_flag = s->controlflag;
+        s->law_known = 1;
+    }
+    const servo_law *law = s->law;
     if (law != NULL) {
         law->torque(s);
     } else {
@@ -348,8 +354,7 @@ static void tracking_torque(servo_core *s)
 /* savedata(): append the values of save mode iSave to TF_output at k. */
 static void save(servo_core *s, float value)
 {
-    if (s->TF_output != NULL) /* a batch instance that keeps nothing still counts k */
-        s->TF_output[s->k] = value;
+    s->TF_output[s->k] = value;
     s->k++;
 }
 
@@ -412,6 +417,10 @@ static void savedata(servo_core *s)
     if (s->iSave < 0 || s->iSave >= SERVO_SAVE_MODES)
         return; /* the seed's switch has no case for it: nothing saved */
     const save_layout *layout = &SAVE_LAYOUTS[s->iSave];
+    if (s->TF_output == NULL) { /* a batch instance that keeps nothing: k counts as save() counts it */
+        s->k += (servo_U)layout->width;
+        return;
+    }
     const unsigned char *words = (const unsigned char *)s;
     for (size_t n = 0; n < layout->width; n++) {
         const save_slot *slot = &layout->slots[n];
@@ -642,7 +651,9 @@ void servo_run(servo_state *s, const int32_t *pos, int32_t *u, size_t n)
  * path): pos[2j], pos[2j+1] in, u[2j], u[2j+1] out for instance j.  Each
  * instance's bits are those of servo_tick() on a servo_state of its own:
  * the same control() on the same variables, its tables and buffer reached
- * through its pointers. */
+ * through its pointers.  The cores are ~1 kB and read in order, so the
+ * hardware prefetches them (an explicit prefetch of the next core measured
+ * slower: issue 22). */
 void servo_tick_cores(servo_core *cores, size_t n, const int32_t *pos, int32_t *u)
 {
     for (size_t j = 0; j < n; j++) {

@@ -105,6 +105,9 @@ typedef struct servo_core {
 #undef SERVO_MEMBER_ARRAY
     const servo_F *TF_q1, *TF_q2, *TF_dq1, *TF_dq2, *TF_ddq1, *TF_ddq2; /* SERVO_PTS each */
     servo_F *TF_output; /* SERVO_OUTPUT_WORDS, or NULL */
+    /* not a variable: the law of controlflag law_flag, looked up once (valid if law_known) */
+    const struct servo_law *law;
+    int32_t law_flag, law_known;
 } servo_core;
 
 /* Words of one table set (TF_q1 ... TF_ddq2 in the map's order, consecutive). */
