@@ -290,8 +290,14 @@ class FirmwareBatch:
         """Instance j's scalar `name` (a Python number)."""
         return self.view(name)[j].item()
 
-    def instance(self, j: int) -> Firmware:
-        """Instance j as a Firmware of its own (a copy of its state now)."""
+    def instance(self, j: int, later: bool = False):
+        """Instance j as a Firmware of its own (a copy of its state now).
+        `later`: made on first use instead (a sweep's rows read none of it,
+        so its results hold no 187 kB state each) from the variables as they
+        are now and the tables and buffer as they are then: for a batch
+        that is done (run_batch's)."""
+        if later:
+            return _FirmwareLater(self, j)
         fw = Firmware()
         fw.restore(self.snapshot(j))
         return fw
@@ -324,11 +330,12 @@ class FirmwareBatch:
             self._views[var.kind][j, lib.servo_core_word(var.offset + element)] = stored
 
     # -- whole instances -----------------------------------------------------------------
-    def snapshot(self, j: int) -> bytes:
+    def snapshot(self, j: int, core=None) -> bytes:
         """Instance j's whole state, as Firmware.snapshot() gives it (TF_output
-        all zero where the instance keeps no buffer)."""
+        all zero where the instance keeps no buffer); `core`: its variables'
+        words taken earlier."""
         words = np.zeros(_WORDS, dtype=np.uint32)
-        core = self._views["u"][j]
+        core = self._views["u"][j] if core is None else core
         words[:_FIRST_TABLE] = core[:_FIRST_TABLE]
         words[_TAIL:] = core[_FIRST_TABLE:_CORE_WORDS]
         words[_FIRST_TABLE:_OUTPUT] = self._sets[j].words.view(np.uint32)
@@ -368,6 +375,33 @@ class FirmwareBatch:
         sets = {id(s): s.words.nbytes for s in self._sets}
         buffers = sum(out.nbytes for out in self._outputs if out is not None)
         return (ffi.sizeof(self._cores) + sum(sets.values()) + buffers) / self.n
+
+
+class _FirmwareLater:
+    """FirmwareBatch.instance(j, later=True): a Firmware made on first use."""
+
+    implementation = Firmware.implementation
+
+    def __init__(self, batch: FirmwareBatch, j: int):
+        self._source = (batch, j, batch._views["u"][j, :_CORE_WORDS].copy())
+        self._fw: Firmware | None = None
+
+    def _firmware(self) -> Firmware:
+        if self._fw is None:
+            batch, j, core = self._source
+            self._fw = Firmware()
+            self._fw.restore(batch.snapshot(j, core))
+            self._source = None
+        return self._fw
+
+    def __getattr__(self, name: str):
+        return getattr(self._firmware(), name)
+
+    def __getitem__(self, name: str):
+        return self._firmware()[name]
+
+    def __setitem__(self, name: str, value) -> None:
+        self._firmware()[name] = value
 
 
 def _table_words(rows: np.ndarray) -> np.ndarray:

@@ -379,7 +379,8 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
             instance_fw = _restored(fw, j, snap)
         else:
             sat, flt = int(saturations[j]), int(faults[j])
-            instance_fw = fw.instance(j)
+            later = not keep_saved and not isinstance(fw, FirmwareGroup)  # a sweep's row reads none of it
+            instance_fw = fw.instance(j, later=True) if later else fw.instance(j)
         sensor, actuator = per_stage[j]
         mode = save_mode_of(instance_fw, float(saved_flag[j])) if saved_k[j] else None
         instance = LabInstance(instance_fw, arms[j], recorders[j] if recorders else None, points,

@@ -136,3 +136,19 @@ def test_a_restore_keeps_every_bit_and_makes_a_buffer_where_one_is_needed():
     assert batch.table_sets() == 1  # the same tables as instance 0's: shared
     assert batch.instance(1).snapshot() == fw.snapshot()
     assert batch.peek(1, OUTPUT.address) == fw.peek(OUTPUT.address)
+
+
+def test_an_instance_made_later_has_the_variables_of_when_it_was_asked_for():
+    rows = rows_of(sine_tables())
+    batch = FirmwareBatch(2, keep_saved=False)
+    batch.load_rows(rows)
+    tracking(batch)
+    positions = np.stack([following_positions(400, rows=600, seed=j) for j in range(2)], axis=1)
+    for t in range(300):
+        batch.tick(positions[t])
+    want = batch.snapshot(1)
+    later = batch.instance(1, later=True)
+    for t in range(300, 400):
+        batch.tick(positions[t])
+    assert later["k"] == np.frombuffer(want, dtype=np.uint32)[Firmware.variable("k").offset] != batch["k"][1]
+    assert later.snapshot() == want and later.implementation == "c"
