@@ -95,7 +95,10 @@ typedef struct servo_state {
  * keeps an array of cores, ~1 kB each, bound to shared tables and, where the
  * experiment saves, to a buffer of its own.  TF_output NULL: savedata() counts
  * k as ever and stores nothing.  The tables are never NULL (servo_core_init
- * binds zero tables). */
+ * binds zero tables).  servo_tick() pays a load and a store of the core per
+ * call (~0.85 kB each way); a C loop of one instance need not: load a core
+ * once (servo_core_load, then servo_core_bind to s->TF_q1, s->TF_output),
+ * tick it (servo_tick_cores(&c, 1, ...)), store it back once (as servo_run). */
 typedef struct servo_core {
 #define SERVO_MEMBER_SCALAR(kind, name, init) servo_##kind name;
 #define SERVO_MEMBER_ARRAY(kind, name, count) servo_##kind name[count];
