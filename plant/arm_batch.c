@@ -11,6 +11,13 @@
 #include "arm_batch.h"
 
 #include <math.h>
+#include <string.h>
+
+#if defined(__GNUC__)
+#define INLINE static inline __attribute__((always_inline)) /* one copy per model: its tests fold away */
+#else
+#define INLINE static inline
+#endif
 
 typedef struct {
     double c[6];
@@ -68,34 +75,38 @@ static etd coefficients(double rate, double h)
     return k;
 }
 
-/* the friction model's rate1(v) of joint j */
-static double rate1(const arm_params *p, int j, double v)
+/* The friction of joint j, for a model known at compile time (each function
+ * below is inlined into one integrator per model, so the model is never
+ * tested inside a step). */
+
+/* rate1(v): Dahl sigma |v| / Fc; LuGre beta0 |v| / (Fc + (Fs - Fc) exp(-((v / ws) ** 2))) */
+INLINE double rate1(const arm_params *p, int model, int j, double v)
 {
-    if (p->model == ARM_DAHL)
+    if (model == ARM_DAHL)
         return p->beta0[j] * fabs(v) / p->fc[j];
-    /* LuGre: beta0 |v| / (fc + (fs - fc) exp(-((v / ws) ** 2))) */
-    return p->beta0[j] * fabs(v) / (p->fc[j] + (p->fs[j] - p->fc[j]) * exp(-pow(v / p->ws[j], 2.0)));
+    return p->beta0[j] * fabs(v) / (p->fc[j] + p->stribeck[j] * exp(-pow(v / p->ws[j], 2.0)));
 }
 
-/* the friction model's deriv1(v, z, tau): (z', tau - f) */
-static void deriv1(const arm_params *p, int j, double v, double z, double tau, double *dz, double *net)
+/* deriv1(v, z, tau): (z', tau - f).  LuGre's g(v) here as v*v * (1/ws^2), with
+ * Fs - Fc and 1/ws^2 computed once (LuGre.__init__'s _stribeck, _inv_ws2). */
+INLINE void deriv1(const arm_params *p, int model, int j, double v, double z, double tau, double *dz,
+                          double *net)
 {
-    if (p->model == ARM_DAHL) {
-        *dz = p->beta0[j] * v - rate1(p, j, v) * z;
+    if (model == ARM_DAHL) {
+        *dz = p->beta0[j] * v - rate1(p, model, j, v) * z;
         *net = tau - z;
         return;
     }
-    double stribeck = p->fs[j] - p->fc[j], inv_ws2 = 1.0 / (p->ws[j] * p->ws[j]);
-    double rate = p->beta0[j] * fabs(v) / (p->fc[j] + stribeck * exp(-v * v * inv_ws2));
+    double rate = p->beta0[j] * fabs(v) / (p->fc[j] + p->stribeck[j] * exp(-v * v * p->inv_ws2[j]));
     *dz = v - rate * z;
     *net = tau - p->beta0[j] * z - p->beta2[j] * v;
 }
 
-/* F(y) of _etdrk4_fast's stage() */
-static void stage(const arm_params *p, double tau1, double tau2, double g1, double g2, double ra, double rb,
-                  double q2, double big1, double big2, double z1, double z2, double out[6])
+/* F(y) of _etdrk4_fast's stage(), at c = cos(q2), s = sin(q2) */
+INLINE void stage(const arm_params *p, int model, double tau1, double tau2, double g1, double g2, double ra,
+                         double rb, double c, double s, double big1, double big2, double z1, double z2,
+                         double out[6])
 {
-    double c = cos(q2), s = sin(q2);
     double m11 = p->p1 + 2.0 * p->p3 * c, m12 = p->p2 + p->p3 * c;
     double r1 = big1 - g1 * z1, r2 = big2 - g2 * z2;
     double det = m11 * p->p2 - m12 * m12;
@@ -103,10 +114,10 @@ static void stage(const arm_params *p, double tau1, double tau2, double g1, doub
     double gradient = p->p3 * s * v1 * (v1 + v2);
     out[0] = v1;
     out[1] = v2;
-    if (p->model != ARM_NONE) {
+    if (model != ARM_NONE) {
         double dz1, net1, dz2, net2;
-        deriv1(p, 0, v1, z1, tau1, &dz1, &net1);
-        deriv1(p, 1, v2, z2, tau2, &dz2, &net2);
+        deriv1(p, model, 0, v1, z1, tau1, &dz1, &net1);
+        deriv1(p, model, 1, v2, z2, tau2, &dz2, &net2);
         out[2] = net1;
         out[3] = net2 - gradient;
         out[4] = dz1 + ra * z1;
@@ -119,36 +130,61 @@ static void stage(const arm_params *p, double tau1, double tau2, double g1, doub
     }
 }
 
-static void integrate(const arm_params *p, arm_state *s, double tau1, double tau2, double h, int count)
+/* cos(q2), sin(q2) of the state, computed once for each q2: a tick's last
+ * sub-step leaves them for the next tick's first (the same q2, the same
+ * bits); `trig_ok` 0 (a state Python loaded) computes them anew. */
+INLINE void trig_of_state(arm_state *s, double *c, double *sn)
 {
-    int dyn = p->model != ARM_NONE;
-    double g1 = dyn ? p->beta1[0] * (p->model == ARM_LUGRE) : 0.0;
-    double g2 = dyn ? p->beta1[1] * (p->model == ARM_LUGRE) : 0.0;
+    uint64_t now, then;
+    memcpy(&now, &s->q2, sizeof now);
+    memcpy(&then, &s->trig_q2, sizeof then);
+    if (!(s->trig_ok && now == then)) {
+        s->cos_q2 = cos(s->q2);
+        s->sin_q2 = sin(s->q2);
+        s->trig_q2 = s->q2;
+        s->trig_ok = 1;
+    }
+    *c = s->cos_q2;
+    *sn = s->sin_q2;
+}
+
+/* `count` sub-steps of _etdrk4_fast for one model: cos and sin of each q2
+ * once (a sub-step's start and its first stage share q2, and a sub-step's end
+ * is the next one's start), the ETD coefficients once a sub-step and joint. */
+INLINE void integrate(const arm_params *p, const int model, arm_state *s, double tau1, double tau2, double h,
+                             int count)
+{
+    const int dyn = model != ARM_NONE;
+    const double g1 = model == ARM_LUGRE ? p->beta1[0] : 0.0;
+    const double g2 = model == ARM_LUGRE ? p->beta1[1] : 0.0;
     double z1 = dyn ? s->z1 : 0.0, z2 = dyn ? s->z2 : 0.0;
     double ra = 0.0, rb = 0.0;
     etd ka = coefficients(0.0, h), kb = ka;
     double q1 = s->q1, q2 = s->q2, v1 = s->v1, v2 = s->v2;
-    double hh = 0.5 * h, w0 = h / 6.0, w1 = h / 3.0;
+    const double hh = 0.5 * h, w0 = h / 6.0, w1 = h / 3.0;
+    double c, sn;
+    trig_of_state(s, &c, &sn);
     double n[6], fa[6], fb[6], fc[6];
     for (int step = 0; step < count; step++) {
-        double c = cos(q2);
         double m11 = p->p1 + 2.0 * p->p3 * c, m12 = p->p2 + p->p3 * c;
         double big1 = m11 * v1 + m12 * v2 + g1 * z1;
         double big2 = m12 * v1 + p->p2 * v2 + g2 * z2;
         if (dyn) {
-            ra = rate1(p, 0, v1);
-            rb = rate1(p, 1, v2);
+            ra = rate1(p, model, 0, v1);
+            rb = rate1(p, model, 1, v2);
             ka = coefficients(ra, h);
             kb = coefficients(rb, h);
         }
-        stage(p, tau1, tau2, g1, g2, ra, rb, q2, big1, big2, z1, z2, n);
+        stage(p, model, tau1, tau2, g1, g2, ra, rb, c, sn, big1, big2, z1, z2, n);
         double qa2 = q2 + hh * n[1];
         double pa1 = big1 + hh * n[2], pa2 = big2 + hh * n[3];
         double za1 = ka.c[0] * z1 + ka.c[1] * n[4], za2 = kb.c[0] * z2 + kb.c[1] * n[5];
-        stage(p, tau1, tau2, g1, g2, ra, rb, qa2, pa1, pa2, za1, za2, fa);
-        stage(p, tau1, tau2, g1, g2, ra, rb, q2 + hh * fa[1], big1 + hh * fa[2], big2 + hh * fa[3],
+        stage(p, model, tau1, tau2, g1, g2, ra, rb, cos(qa2), sin(qa2), pa1, pa2, za1, za2, fa);
+        double qb2 = q2 + hh * fa[1];
+        stage(p, model, tau1, tau2, g1, g2, ra, rb, cos(qb2), sin(qb2), big1 + hh * fa[2], big2 + hh * fa[3],
               ka.c[0] * z1 + ka.c[1] * fa[4], kb.c[0] * z2 + kb.c[1] * fa[5], fb);
-        stage(p, tau1, tau2, g1, g2, ra, rb, qa2 + hh * (2.0 * fb[1] - n[1]), pa1 + hh * (2.0 * fb[2] - n[2]),
+        double qc2 = qa2 + hh * (2.0 * fb[1] - n[1]);
+        stage(p, model, tau1, tau2, g1, g2, ra, rb, cos(qc2), sin(qc2), pa1 + hh * (2.0 * fb[2] - n[2]),
               pa2 + hh * (2.0 * fb[3] - n[3]), ka.c[0] * za1 + ka.c[1] * (2.0 * fb[4] - n[4]),
               kb.c[0] * za2 + kb.c[1] * (2.0 * fb[5] - n[5]), fc);
         q1 = q1 + w0 * (n[0] + fc[0]) + w1 * (fa[0] + fb[0]);
@@ -160,6 +196,7 @@ static void integrate(const arm_params *p, arm_state *s, double tau1, double tau
             z2 = kb.c[2] * z2 + kb.c[3] * n[5] + kb.c[4] * (fa[5] + fb[5]) + kb.c[5] * fc[5];
         }
         c = cos(q2);
+        sn = sin(q2);
         m11 = p->p1 + 2.0 * p->p3 * c;
         m12 = p->p2 + p->p3 * c;
         double r1 = big1 - g1 * z1, r2 = big2 - g2 * z2;
@@ -171,6 +208,10 @@ static void integrate(const arm_params *p, arm_state *s, double tau1, double tau
     s->q2 = q2;
     s->v1 = v1;
     s->v2 = v2;
+    s->cos_q2 = c;
+    s->sin_q2 = sn;
+    s->trig_q2 = q2;
+    s->trig_ok = 1;
     if (dyn) {
         s->z1 = z1;
         s->z2 = z2;
@@ -199,7 +240,18 @@ void arm_step_batch(const arm_params *params, arm_state *states, size_t n, const
         }
         double tau1 = clamp((double)u1 / p->t2c_1, p->tau1_max);
         double tau2 = clamp((double)u2 / p->t2c_2, p->tau2_max);
-        integrate(p, s, tau1, tau2, ts / (double)p->substeps, p->substeps);
+        double h = ts / (double)p->substeps;
+        switch (p->model) { /* one integrator per model: no model test inside a step */
+        case ARM_LUGRE:
+            integrate(p, ARM_LUGRE, s, tau1, tau2, h, p->substeps);
+            break;
+        case ARM_DAHL:
+            integrate(p, ARM_DAHL, s, tau1, tau2, h, p->substeps);
+            break;
+        default:
+            integrate(p, ARM_NONE, s, tau1, tau2, h, p->substeps);
+            break;
+        }
         s->tau1 = tau1;
         s->tau2 = tau2;
         if (!(isfinite(s->q1) && isfinite(s->q2) && isfinite(s->v1) && isfinite(s->v2)))

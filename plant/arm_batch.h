@@ -14,6 +14,7 @@ typedef struct {
     int32_t model;                           /* ARM_NONE, ARM_DAHL, ARM_LUGRE */
     int32_t substeps;
     double fc[2], fs[2], ws[2], beta0[2], beta1[2], beta2[2]; /* per link (Dahl: fc, sigma = beta0) */
+    double stribeck[2], inv_ws2[2]; /* LuGre's Fs - Fc [N m] and 1 / ws^2 [s^2/rad^2], as LuGre computes them */
 } arm_params;
 
 typedef struct {
@@ -22,7 +23,8 @@ typedef struct {
     double tau1, tau2;     /* N m of the last tick */
     int64_t saturations;   /* D/A values clipped */
     int32_t bad;           /* the state stopped being finite */
-    int32_t pad;
+    int32_t trig_ok;       /* cos_q2, sin_q2 hold cos, sin of trig_q2 (0: compute them anew) */
+    double cos_q2, sin_q2, trig_q2;
 } arm_state;
 
 void arm_step_batch(const arm_params *params, arm_state *states, size_t n, const int32_t *u, double ts);

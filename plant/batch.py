@@ -48,8 +48,9 @@ class ArmBatch:
         self._states = ffi.new("arm_state[]", max(m, 1))
         for k, j in enumerate(self._fast_index):
             self._load(k, self.arms[j])
-        # arm_state as numpy sees it: q1 q2 v1 v2 z1 z2 tau1 tau2, saturations, bad
-        layout = np.dtype([("x", np.float64, 8), ("saturations", np.int64), ("bad", np.int32), ("pad", np.int32)])
+        # arm_state as numpy sees it: q1 q2 v1 v2 z1 z2 tau1 tau2, saturations, bad, the cached cos/sin of q2
+        layout = np.dtype([("x", np.float64, 8), ("saturations", np.int64), ("bad", np.int32),
+                           ("trig_ok", np.int32), ("trig", np.float64, 3)])  # fmt: skip
         assert layout.itemsize == ffi.sizeof("arm_state")
         self._records = np.frombuffer(ffi.buffer(self._states), dtype=layout)
         self._state_words = self._records["x"]
@@ -73,7 +74,7 @@ class ArmBatch:
         s.z1 = arm.friction[0].x if arm.friction[0].dynamic else 0.0
         s.z2 = arm.friction[1].x if arm.friction[1].dynamic else 0.0
         s.tau1, s.tau2 = arm.tau
-        s.saturations, s.bad = arm.saturations, 0
+        s.saturations, s.bad, s.trig_ok = arm.saturations, 0, 0
 
     def _load_friction(self, k: int, arm: NSKArm) -> None:
         """Each link's friction parameters of `arm` into C instance k."""
@@ -83,6 +84,7 @@ class ArmBatch:
                 lp = f.p
                 p.fc[j], p.fs[j], p.ws[j], p.beta0[j], p.beta1[j], p.beta2[j] = (
                     lp.fc, lp.fs, lp.ws, lp.beta0, lp.beta1, lp.beta2)  # fmt: skip
+                p.stribeck[j], p.inv_ws2[j] = f._stribeck, f._inv_ws2  # the model's own invariants, its bits
             elif isinstance(f, friction_models.Dahl):
                 p.fc[j], p.beta0[j], p.beta1[j] = f.fc, f.sigma, 0.0
 

@@ -54,3 +54,34 @@ def test_static_friction_and_velocity_mode_arms_take_the_scalar_path():
         assert tuple(batch.counts()[0]) == twin.counts()
         batch.step(np.array([[300, 20], [300, 20], [300, 20]]))
         twin.step(300, 20)
+
+
+@pytest.mark.parametrize("substeps", [1, 2])
+def test_the_c_steps_kept_invariants_give_the_scalars_bits(substeps):
+    """The C step computes LuGre's Fs - Fc and 1/ws^2 once and cos, sin of q2
+    once for each q2 (a tick's end is the next tick's start): over moves, holds
+    at rest (the ETD coefficients' series branch), a friction scale and a
+    payload change, every instance stays its NSKArm to the bit."""
+    kinds = [("lugre", substeps), ("dahl", substeps), ("none", substeps), ("lugre", substeps)]
+    batch_arms, singles = arms_of(kinds), arms_of(kinds)
+    batch = ArmBatch(batch_arms)
+    assert batch.fast.all()
+    rng = np.random.default_rng(11)
+    for tick in range(1500):
+        if tick == 400:
+            batch.scale_friction(0, 1.7)
+            singles[0].scale_friction(1.7)
+        if tick == 700:
+            batch.set_payload(3, 2.5)
+            singles[3].set_payload(2.5)
+        held = (tick // 150) % 2 == 1  # every other 0.3 s no torque: the arms come to rest
+        u = np.zeros((len(kinds), 2), dtype=np.int64) if held else rng.integers(-900, 900, (len(kinds), 2))
+        batch.step(u)
+        for j, a in enumerate(singles):
+            a.step(int(u[j, 0]), int(u[j, 1]))
+        if tick % 100 == 0:
+            assert batch.counts().tolist() == [list(a.counts()) for a in singles]
+    batch.sync()
+    for b, s in zip(batch_arms, singles):
+        assert (b._q1, b._q2, b._v1, b._v2) == (s._q1, s._q2, s._v1, s._v2), b.friction_name
+        assert b.friction[0].state == s.friction[0].state and b.friction[1].state == s.friction[1].state
