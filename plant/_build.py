@@ -1,5 +1,7 @@
 """cffi build script of the batch plant ``nsklab.plant._arm_batch``
-(plant/arm_batch.c).  Run by setuptools through ``cffi_modules``."""
+(plant/arm_batch.c, and plant/closed_loop.c: one arm and its controller,
+many ticks a call; the controller comes as a function pointer, so this
+library never links against the firmware's).  Run by setuptools through ``cffi_modules``."""
 
 import os
 
@@ -13,8 +15,10 @@ COMPILE_FLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fno-fast-math", "-Wal
 
 
 def _header() -> str:
-    with open(os.path.join(HERE, "arm_batch.h")) as f:
-        lines = [line for line in f if not line.lstrip().startswith("#")]
+    lines = []
+    for name in ("arm_batch.h", "closed_loop.h"):
+        with open(os.path.join(HERE, name)) as f:
+            lines += [line for line in f if not line.lstrip().startswith("#")]
     return "".join(lines)
 
 
@@ -22,8 +26,8 @@ ffibuilder = FFI()
 ffibuilder.cdef(_header())
 ffibuilder.set_source(
     "nsklab.plant._arm_batch",
-    '#include "arm_batch.h"',
-    sources=[os.path.relpath(os.path.join(HERE, "arm_batch.c"))],
+    '#include "arm_batch.h"\n#include "closed_loop.h"',
+    sources=[os.path.relpath(os.path.join(HERE, name)) for name in ("arm_batch.c", "closed_loop.c")],
     include_dirs=[HERE],
     extra_compile_args=COMPILE_FLAGS,
     libraries=["m"],

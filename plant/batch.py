@@ -30,7 +30,8 @@ from nsklab.plant.arm import NSKArm
 _MODELS = {"none": lib.ARM_NONE, "dahl": lib.ARM_DAHL, "lugre": lib.ARM_LUGRE}
 
 
-def _in_c(arm: NSKArm) -> bool:
+def in_c(arm: NSKArm) -> bool:
+    """The arm steps in C: no friction, Dahl or LuGre, torque mode, no torque hook."""
     return arm.friction_name in _MODELS and arm.mode == "torque" and arm.torque_hook is None
 
 
@@ -40,7 +41,7 @@ class ArmBatch:
     def __init__(self, arms):
         self.arms = list(arms)
         self.n = len(self.arms)
-        self.fast = np.array([_in_c(a) for a in self.arms], dtype=bool)
+        self.fast = np.array([in_c(a) for a in self.arms], dtype=bool)
         self._fast_index = np.flatnonzero(self.fast)
         self._slow_index = np.flatnonzero(~self.fast)
         m = len(self._fast_index)

@@ -324,6 +324,13 @@ class Engine:
             why = why or failed
             if rec is not None:
                 rec.actuation(u1, u2)
+        return self._finish_one(u1, u2, why)
+
+    def _finish_one(self, u1: int, u2: int, why: str | None) -> np.ndarray:
+        """The rest of _tick_one's tick after control() and the actuator
+        stages: the safety rule, the plant, the recorder (also where the C
+        loop of nsklab.host.core.fastloop hands a tick back)."""
+        fw, arm, rec = self.fw.members[0], self.plant.arms[0], self.recorders[0]
         e1, e2 = float(fw["err1"]), float(fw["err2"])
         self.last_e = (e1, e2)
         self.errors[0, 0], self.errors[0, 1] = e1, e2

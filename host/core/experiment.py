@@ -18,6 +18,7 @@ single run and in a batch.
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from dataclasses import dataclass, field
@@ -29,6 +30,7 @@ from nsklab import traj
 from nsklab.firmware import TS, InputError
 from nsklab.host.core.engine import ArmGroup, Engine, FirmwareGroup
 from nsklab.host.core.executive import Pacer
+from nsklab.host.core.fastloop import SingleLoop
 from nsklab.host.core.faults import check_windows, lay_out
 from nsklab.host.core.recording import HostInput, Recorder, save_mode_of
 from nsklab.host.core.spec import ExperimentSpec, section_5_2_gains
@@ -273,10 +275,15 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
     single = engine._single
     s1 = s2 = m1 = m2 = 0.0  # the single instance's sums and peaks (float64, in tick order)
     was_interrupted = False
+    # one instance that no Python stage needs: the ticks between two of these in C calls (fastloop)
+    fast = SingleLoop.of(engine) if single and pacer.speed is None and not estimates and plans[0] is None else None
+    if fast is not None and not fast.usable():
+        fast = None
+    bounds = sorted({*by_tick, *plant_events, saved_start, saved_end, timeline.ticks})
     started = time.perf_counter()
     tick = 0
     try:
-        for tick in range(timeline.ticks):
+        while tick < timeline.ticks:
             if tick == saved_end:  # keep_saved(): what was saved, before Slave_Trigger(0) resets k
                 k, flag = fw.get("k"), fw.get("VF_csaveflag")
                 saved_k[active], saved_flag[active] = k[active], flag[active]
@@ -302,7 +309,21 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
                 was_interrupted = True
                 break
             pacer.wait_for_tick(tick)
-            stopped = engine.tick()
+            if fast is not None:  # up to the next host input, window, progress call or CAP ticks in one call
+                end = min(bounds[bisect.bisect_right(bounds, tick)], (tick // PROGRESS_TICKS + 1) * PROGRESS_TICKS)
+                i, saved = tick - saved_start, saved_start <= tick < saved_end
+                ran, stopped = fast.run(end - tick, errors[0, i : i + end - tick] if saved and errors is not None
+                                        else None, (s1, s2, m1, m2) if saved else None)  # fmt: skip
+                if saved:
+                    s1, s2, m1, m2 = fast.sums
+                    done[0] = i + ran if ran else done[0]
+                tick += ran
+                if stopped is None:  # all ran: the next boundary (the C stopped at none)
+                    if progress is not None and tick % PROGRESS_TICKS == 0:
+                        progress(tick, timeline.ticks)
+                    continue
+            else:
+                stopped = engine.tick()
             if single and saved_start <= tick < saved_end:  # one instance: Python floats, the same sums
                 i = tick - saved_start
                 if not stopped[0]:
@@ -351,6 +372,7 @@ def run_batch(specs, workdir=".", progress=None, stages=None, records: bool = Fa
                     break
             if progress is not None and (tick + 1) % PROGRESS_TICKS == 0:
                 progress(tick + 1, timeline.ticks)
+            tick += 1
     except KeyboardInterrupt:  # Ctrl-C with no handler installed: between two ticks all the same
         was_interrupted = True
     if was_interrupted:

@@ -125,6 +125,18 @@ class PairLog:
         if len(tail) >= 2 * self.chunk:
             self._spill()
 
+    def extend(self, pairs) -> None:
+        """append() of each row of an (n, 2) int32 array, in order (the C
+        loop's counts of many ticks, nsklab.host.core.fastloop)."""
+        flat = np.ascontiguousarray(pairs, dtype=np.int32).ravel()
+        start = 0
+        while start < len(flat):
+            take = flat[start : start + 2 * self.chunk - len(self.tail)]
+            self.tail.frombytes(take.tobytes())
+            start += len(take)
+            if len(self.tail) >= 2 * self.chunk:
+                self._spill()
+
     def _spill(self) -> None:
         if not self.tail:
             return

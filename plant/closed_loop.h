@@ -1,0 +1,44 @@
+/* One arm and its controller, many ticks in one call (plant/closed_loop.c);
+ * also the cffi declarations. */
+#ifndef CLOSED_LOOP_H
+#define CLOSED_LOOP_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+/* The controller: one tick of it on the resolver counts (the firmware's
+ * servo_tick(servo_state *, pos1, pos2), passed in as a function pointer so
+ * that the plant library never links against the firmware). */
+struct servo_state;
+typedef void (*arm_controller_tick)(struct servo_state *controller, int32_t pos1, int32_t pos2);
+
+/* Word offsets (32-bit words) of what the loop reads in the controller's
+ * state, from the firmware's variable table. */
+typedef struct {
+    uint32_t u1, u2;             /* int32 D/A counts */
+    uint32_t err1, err2;         /* float tracking errors [rad] */
+    uint32_t host_trigger;       /* float, 1: tracking */
+    uint32_t faults;             /* int32 VI_faults */
+    uint32_t k, save_mode;       /* uint32 k, int32 iSave */
+} arm_loop_words;
+
+enum { ARM_LOOP_RAN = 0, ARM_LOOP_RULE = 1, ARM_LOOP_PLANT = 2 };
+
+typedef struct {
+    double c2r;            /* rad per resolver count */
+    double error_limit;    /* rad: |err| beyond it while tracking stops the loop */
+    int32_t faults_seen;   /* in/out: VI_faults the caller has seen */
+    int32_t keep_sums;     /* 1: add each tick's err^2 to sum1, sum2 and its |err| to peak1, peak2 */
+    double sum1, sum2, peak1, peak2; /* in/out [rad^2], [rad] */
+    int32_t *positions;    /* (n, 2) the counts the controller read, or NULL */
+    double *errors;        /* (n, 2) err1, err2 after each tick, or NULL */
+    uint32_t *k;           /* (n,) k after each tick, or NULL */
+    int32_t *save_mode;    /* (n,) iSave after each tick, or NULL */
+    double last1, last2;   /* out: err1, err2 of the last tick that ran [rad] */
+    int32_t stop;          /* out: ARM_LOOP_RAN, or why the last tick's plant step was not taken */
+} arm_loop;
+
+size_t arm_closed_loop(arm_controller_tick tick, struct servo_state *controller, const arm_loop_words *words,
+                       const arm_params *params, arm_state *state, size_t n, double ts, arm_loop *io);
+
+#endif

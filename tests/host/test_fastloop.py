@@ -1,0 +1,118 @@
+"""A single run's ticks in C calls (nsklab.host.core.fastloop) give the
+per-tick path's bits: every figure, saved word, record and state (==)."""
+
+import numpy as np
+import pytest
+
+from nsklab import traj
+from nsklab.firmware import Firmware
+from nsklab.host.core import fastloop
+from nsklab.host.core.engine import ArmGroup, Engine, FirmwareGroup
+from nsklab.host.core.experiment import run
+from nsklab.host.core.spec import ExperimentSpec
+from nsklab.plant import NSKArm
+
+
+def both_ways(monkeypatch, spec, workdir=".", **kwargs):
+    """(per tick, C loop) results of `spec`, and the ticks each C call of the second ran."""
+    monkeypatch.setattr(fastloop, "ENABLED", False)
+    slow = run(spec, workdir, **kwargs)
+    monkeypatch.setattr(fastloop, "ENABLED", True)
+    calls = []
+    real = fastloop.SingleLoop.run
+
+    def counted(self, *args, **kw):
+        ran, stopped = real(self, *args, **kw)
+        calls.append(ran)
+        return ran, stopped
+
+    monkeypatch.setattr(fastloop.SingleLoop, "run", counted)
+    fast = run(spec, workdir, **kwargs)
+    return slow, fast, calls
+
+
+def assert_same(a, b) -> None:
+    assert a.row == b.row and a.sum_squares == b.sum_squares and a.peaks == b.peaks
+    assert (a.ticks, a.ticks_tracked, a.stop_tick, a.stopped, a.saturated, a.faults) == (
+        b.ticks, b.ticks_tracked, b.stop_tick, b.stopped, b.saturated, b.faults)  # fmt: skip
+    assert np.array_equal(a.errors.view(np.uint64), b.errors.view(np.uint64))
+    sa, sb = a.session, b.session
+    assert (sa.saved_k, sa.saved_mode) == (sb.saved_k, sb.saved_mode)
+    assert sa.fw.snapshot() == sb.fw.snapshot()  # every firmware word, the save buffer with them
+    arm_a, arm_b = sa.arm, sb.arm
+    assert arm_a.state == arm_b.state and arm_a.tau == arm_b.tau and arm_a.t == arm_b.t
+    ra, rb = sa.recorder, sb.recorder
+    assert np.array_equal(ra.positions_array(), rb.positions_array())
+    assert ra.actions == rb.actions and ra.record_ticks == rb.record_ticks
+    assert (ra.last_k, ra.closed, ra.skipped) == (rb.last_k, rb.closed, rb.skipped)
+
+
+def test_a_six_cycle_run_is_the_per_tick_runs_bits(monkeypatch):
+    seen = []
+    slow, fast, calls = both_ways(monkeypatch, ExperimentSpec(cycles=6), progress=lambda d, t: seen.append((d, t)))
+    assert_same(slow, fast)
+    assert seen[: len(seen) // 2] == seen[len(seen) // 2 :] and len(seen) >= 6  # the same progress calls
+    assert slow.ticks == 16296 and slow.complete and max(calls) <= fastloop.CAP and len(calls) >= 4
+
+
+def test_a_record_that_fills_the_save_buffer_closes_on_the_same_tick(monkeypatch):
+    spec = ExperimentSpec(amp=0.3, freq=1.0, cycles=6, save_mode=0)  # 14 words a tick: full after 2340 ticks
+    slow, fast, calls = both_ways(monkeypatch, spec)
+    assert_same(slow, fast)
+    assert fast.session.recorder.closed and len(fast.session.recorder.positions) < fast.ticks
+
+
+@pytest.mark.parametrize("friction", ["lugre", "dahl", "none"])
+def test_a_payload_step_is_the_per_tick_runs_bits(monkeypatch, friction):
+    spec = ExperimentSpec(amp=0.3, freq=1.0, cycles=2, save_mode=5, payload=5.0, payload_at=0.4, friction=friction)
+    slow, fast, calls = both_ways(monkeypatch, spec)
+    assert_same(slow, fast)
+    assert fast.session.arm.payload == 5.0 and len(calls) > 2  # the step is a boundary of the C calls
+
+
+def test_a_safety_stop_is_the_per_tick_runs_bits(monkeypatch, tmp_path):
+    text = traj.tra_text(traj.sine(0.3, 1.0, 0.3, 1.0)).splitlines(keepends=True)
+    text[200] = "1e30 1e30 0 0 0 0 \n"
+    (tmp_path / "t.tra").write_text("".join(text))
+    spec = ExperimentSpec(cycles=1, save_mode=5, traj="t.tra", points=500, controller="PD")
+    slow, fast, calls = both_ways(monkeypatch, spec, tmp_path)
+    assert_same(slow, fast)
+    assert fast.stop_tick is not None and "tracking error" in fast.stopped and fast.ticks_tracked == 200
+    assert calls and sum(calls) > 200  # the C ran up to the stopping tick
+
+
+def test_a_run_with_a_python_stage_ticks_in_python(monkeypatch):
+    spec = ExperimentSpec(amp=0.3, freq=1.0, cycles=1, save_mode=5).with_settings([("plant.resolver_noise", 1.0)])
+    slow, fast, calls = both_ways(monkeypatch, spec)
+    assert_same(slow, fast)
+    assert calls == []  # the sensor stage needs every tick
+
+
+def engine_of(arm):
+    fw = Firmware()
+    fw["VF_controlflag"] = 2.0
+    return Engine(FirmwareGroup([fw]), ArmGroup([arm]), [[]], [[]], [None])
+
+
+def test_a_plant_that_stops_being_finite_is_handed_back_to_python(monkeypatch):
+    """The C puts the arm back as it was before the failing step; the
+    scalar arm takes that step and the engine says why, as per tick."""
+    results = []
+    for enabled in (False, True):
+        arm = NSKArm()
+        arm.reset(q=(0.1, 0.2))
+        engine = engine_of(arm)
+        for _ in range(30):
+            engine.tick()
+        arm._v1 = 1e200  # the next step overflows
+        monkeypatch.setattr(fastloop, "ENABLED", enabled)
+        loop = fastloop.SingleLoop.of(engine)
+        if loop is None:
+            stopped = engine.tick()
+        else:
+            assert loop.usable()
+            ran, stopped = loop.run(100)
+            assert ran == 0
+        results.append((bool(stopped[0]), engine.why, engine.tick_count, arm.state, engine.fw.members[0].snapshot()))
+    assert results[0] == results[1]
+    assert results[0][0] and "non-finite" in results[0][1][0]
