@@ -11,7 +11,10 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 # As the firmware's: each + and * rounds as Python's does (no FMA contraction,
 # no fast math), so a batch arm's bits are its NSKArm's.
-COMPILE_FLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fno-fast-math", "-Wall", "-Wextra"]
+# -fno-builtin-pow: LuGre's rate1 has (v / ws) ** 2, which Python computes with
+# libm's pow(); GCC would fold pow(x, 2.0) into x * x, which rounds otherwise for
+# about 0.2 % of the values (tests/plant/test_batch.py has one).
+COMPILE_FLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fno-fast-math", "-fno-builtin-pow", "-Wall", "-Wextra"]
 
 
 def _header() -> str:

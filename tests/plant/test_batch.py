@@ -85,3 +85,31 @@ def test_the_c_steps_kept_invariants_give_the_scalars_bits(substeps):
     for b, s in zip(batch_arms, singles):
         assert (b._q1, b._q2, b._v1, b._v2) == (s._q1, s._q2, s._v1, s._v2), b.friction_name
         assert b.friction[0].state == s.friction[0].state and b.friction[1].state == s.friction[1].state
+
+
+def test_lugres_stribeck_curve_has_pythons_pow_bits():
+    """rate1's (v / ws) ** 2 is libm's pow() in Python; C's pow(x, 2.0) must
+    not be folded into x * x, which rounds otherwise for about 0.2 % of the
+    velocities (this state is one: it diverged by an ulp in a shell session)."""
+    state = (0.7917350275704704, 0.7922698797827616, 0.10235417986041336, 0.12875183060873946,
+             0.0017745686355521019, 0.001051984384991075)  # fmt: skip
+    rng = np.random.default_rng(5)
+    states = [state] + [(*rng.uniform(-1, 1, 2), *rng.uniform(-2, 2, 2), *rng.uniform(-2e-3, 2e-3, 2))
+                        for _ in range(1500)]  # fmt: skip
+
+    def arm_at(s):
+        arm = NSKArm()
+        arm._q1, arm._q2, arm._v1, arm._v2 = s[:4]
+        arm.friction[0].z, arm.friction[1].z = s[4:]
+        return arm
+
+    singles, batch_arms = [arm_at(s) for s in states], [arm_at(s) for s in states]
+    u = np.column_stack([rng.integers(-300, 300, len(states)), rng.integers(-60, 60, len(states))])
+    u[0] = 17, -9
+    batch = ArmBatch(batch_arms)
+    batch.step(u)
+    batch.sync()
+    for j, (a, b) in enumerate(zip(singles, batch_arms)):
+        a.step(int(u[j, 0]), int(u[j, 1]))
+        assert (a._q1, a._q2, a._v1, a._v2, a.friction[0].z, a.friction[1].z) == (
+            b._q1, b._q2, b._v1, b._v2, b.friction[0].z, b.friction[1].z), j  # fmt: skip
