@@ -15,11 +15,14 @@
  *      returns with stop = ARM_LOOP_PLANT (the caller's scalar arm takes that
  *      step, and says why).
  * Each tick that ran keeps the counts, err1, err2 (float64 of the float32),
- * k and iSave in the caller's arrays, and, with keep_sums, adds err^2 to the
+ * k, iSave, User1 and User2 in the caller's arrays (those it gives), and, with keep_sums, adds err^2 to the
  * sums and |err| to the peaks in tick order, in float64, as the engine's
- * caller does (Python's max(m, x): x only if x > m).  Returns the ticks whose
- * plant step was taken; with stop != ARM_LOOP_RAN, the tick after them ran
- * its control() but not its plant step.
+ * caller does (Python's max(m, x): x only if x > m).  With `until`
+ * conditions, the loop ends after the first tick where they all hold
+ * (stop = ARM_LOOP_UNTIL): a program's wait (runner.Until) is over there.
+ * Returns the ticks whose plant step was taken; with stop ARM_LOOP_RULE or
+ * ARM_LOOP_PLANT, the tick after them ran its control() but not its plant
+ * step.
  */
 #include "arm_batch.h"
 #include "closed_loop.h"
@@ -51,6 +54,32 @@ static int32_t word_i(const struct servo_state *c, uint32_t offset)
     int32_t x;
     memcpy(&x, (const char *)c + 4 * (size_t)offset, sizeof x);
     return x;
+}
+
+static int holds(const struct servo_state *c, const arm_loop_condition *w)
+{
+    double x;
+    if (w->kind == ARM_WORD_F)
+        x = (double)word_f(c, w->offset);
+    else if (w->kind == ARM_WORD_I)
+        x = (double)word_i(c, w->offset);
+    else {
+        uint32_t u;
+        memcpy(&u, (const char *)c + 4 * (size_t)w->offset, sizeof u);
+        x = (double)u;
+    }
+    switch (w->op) {
+    case ARM_LE:
+        return x <= w->value;
+    case ARM_LT:
+        return x < w->value;
+    case ARM_GE:
+        return x >= w->value;
+    case ARM_GT:
+        return x > w->value;
+    default:
+        return x == w->value;
+    }
 }
 
 size_t arm_closed_loop(arm_controller_tick tick, struct servo_state *controller, const arm_loop_words *words,
@@ -92,12 +121,25 @@ size_t arm_closed_loop(arm_controller_tick tick, struct servo_state *controller,
         }
         if (io->save_mode)
             io->save_mode[t] = word_i(controller, words->save_mode);
+        if (io->user) {
+            io->user[2 * t] = word_f(controller, words->user1);
+            io->user[2 * t + 1] = word_f(controller, words->user2);
+        }
         if (io->keep_sums) {
             double a1 = fabs(e1), a2 = fabs(e2);
             io->sum1 += e1 * e1;
             io->sum2 += e2 * e2;
             io->peak1 = a1 > io->peak1 ? a1 : io->peak1;
             io->peak2 = a2 > io->peak2 ? a2 : io->peak2;
+        }
+        if (io->n_until > 0) {
+            int all = 1;
+            for (int32_t j = 0; j < io->n_until && j < 2; j++)
+                all = all && holds(controller, &io->until[j]);
+            if (all) {
+                io->stop = ARM_LOOP_UNTIL;
+                return t + 1;
+            }
         }
     }
     return n;

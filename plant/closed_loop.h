@@ -20,9 +20,19 @@ typedef struct {
     uint32_t host_trigger;       /* float, 1: tracking */
     uint32_t faults;             /* int32 VI_faults */
     uint32_t k, save_mode;       /* uint32 k, int32 iSave */
+    uint32_t user1, user2;       /* float User1, User2 (the shell's strip chart) */
 } arm_loop_words;
 
-enum { ARM_LOOP_RAN = 0, ARM_LOOP_RULE = 1, ARM_LOOP_PLANT = 2 };
+enum { ARM_LOOP_RAN = 0, ARM_LOOP_RULE = 1, ARM_LOOP_PLANT = 2, ARM_LOOP_UNTIL = 3 };
+enum { ARM_WORD_F = 0, ARM_WORD_I = 1, ARM_WORD_U = 2 };           /* float, int32, uint32 */
+enum { ARM_LE = 0, ARM_LT = 1, ARM_GE = 2, ARM_GT = 3, ARM_EQ = 4 }; /* <=, <, >=, >, == */
+
+/* word <op> value, the word's value as a double (a program's wait, as Python compares it) */
+typedef struct {
+    uint32_t offset;
+    int32_t kind, op;
+    double value;
+} arm_loop_condition;
 
 typedef struct {
     double c2r;            /* rad per resolver count */
@@ -34,6 +44,9 @@ typedef struct {
     double *errors;        /* (n, 2) err1, err2 after each tick, or NULL */
     uint32_t *k;           /* (n,) k after each tick, or NULL */
     int32_t *save_mode;    /* (n,) iSave after each tick, or NULL */
+    float *user;           /* (n, 2) User1, User2 after each tick, or NULL */
+    int32_t n_until;       /* 0, 1 or 2 conditions: after a tick where all hold, stop = ARM_LOOP_UNTIL */
+    arm_loop_condition until[2];
     double last1, last2;   /* out: err1, err2 of the last tick that ran [rad] */
     int32_t stop;          /* out: ARM_LOOP_RAN, or why the last tick's plant step was not taken */
 } arm_loop;

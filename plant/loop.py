@@ -18,10 +18,13 @@ from nsklab.plant._arm_batch import ffi, lib
 from nsklab.plant.arm import NSKArm
 from nsklab.plant.batch import ArmBatch, in_c
 
-RAN, RULE, PLANT = lib.ARM_LOOP_RAN, lib.ARM_LOOP_RULE, lib.ARM_LOOP_PLANT
+RAN, RULE, PLANT, UNTIL = lib.ARM_LOOP_RAN, lib.ARM_LOOP_RULE, lib.ARM_LOOP_PLANT, lib.ARM_LOOP_UNTIL
 """arm_loop.stop: every tick ran; the safety rule fired on the last one (its
 plant step not taken); the plant's state stopped being finite on it (the
-state put back to before that step)."""
+state put back to before that step); the `until` conditions hold after the
+last one."""
+WORD_KINDS = {"f": lib.ARM_WORD_F, "i": lib.ARM_WORD_I, "u": lib.ARM_WORD_U}
+OPS = {"<=": lib.ARM_LE, "<": lib.ARM_LT, ">=": lib.ARM_GE, ">": lib.ARM_GT, "==": lib.ARM_EQ}
 
 
 class ArmLoop:
@@ -69,4 +72,4 @@ def new_words():
     return ffi.new("arm_loop_words *")
 
 
-__all__ = ["PLANT", "RAN", "RULE", "ArmLoop", "new_io", "new_words", "ffi"]
+__all__ = ["OPS", "PLANT", "RAN", "RULE", "UNTIL", "WORD_KINDS", "ArmLoop", "new_io", "new_words", "ffi"]

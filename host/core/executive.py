@@ -129,6 +129,7 @@ class Executive:
                              [self.actuator_stages], [None])  # fmt: skip
         self.report = lambda text: None  # one line about a host input that failed (the runner says it)
         self.history: deque = deque(maxlen=4000)  # (User1, User2) per tick for the strip chart
+        self._loop = False  # the engine's SingleLoop (run_ticks), made on first use; None: none for this firmware
         self.stopped: str | None = None  # why the last run was stopped for safety
         self.stop_tick: int | None = None
 
@@ -275,7 +276,38 @@ class Executive:
         self._drain()
         engine = self.engine
         engine.recorders[0] = self.recorder
-        stopped = engine.tick()
+        return self._ticked(engine.tick())
+
+    def run_ticks(self, most: int, until=()) -> int:
+        """Up to `most` ticks, as that many tick() calls would run them, in
+        C calls (nsklab.host.core.fastloop) where nothing in Python needs
+        them: no stage, tick fault or arm fault due, nothing late; returns
+        the ticks that ran (at least one), none after the first where the
+        `until` conditions hold (fastloop.SingleLoop.run).  Raises RunStopped
+        as tick()."""
+        self._drain()
+        engine = self.engine
+        engine.recorders[0] = self.recorder
+        if self._loop is False:
+            from nsklab.host.core.fastloop import SingleLoop
+
+            self._loop = SingleLoop.of(engine)
+        due = [t for t, *_ in self._plant_events[:1]] + [t for t, _ in self._late]
+        n = min([most, *(t - self.tick_count for t in due)])
+        if n <= 1 or self._loop is None or not self._loop.usable():
+            self._ticked(engine.tick())
+            return 1
+        ran, stopped = self._loop.run(n, user=True, until=until)
+        self.tick_count = engine.tick_count
+        self.history.extend(map(tuple, self._loop.user[max(0, ran - self.history.maxlen) : ran].tolist()))
+        if stopped is None:
+            return ran
+        self._ticked(stopped)
+        return ran + 1
+
+    def _ticked(self, stopped) -> tuple[int, int]:
+        """tick()'s bookkeeping after the engine's tick."""
+        engine = self.engine
         self.tick_count = engine.tick_count
         fw = self.fw
         self.history.append((fw["User1"], fw["User2"]))

@@ -39,7 +39,8 @@ CAP = 4096
 """Ticks per C call at most (8 s of emulated time, a few ms of wall time)."""
 
 _WORDS = (("u1", "u1"), ("u2", "u2"), ("err1", "err1"), ("err2", "err2"), ("host_trigger", "Host_Trigger"),
-          ("faults", "VI_faults"), ("k", "k"), ("save_mode", "iSave"))  # fmt: skip
+          ("faults", "VI_faults"), ("k", "k"), ("save_mode", "iSave"),
+          ("user1", "User1"), ("user2", "User2"))  # fmt: skip
 
 
 def _address(ptr) -> int:
@@ -63,9 +64,11 @@ class SingleLoop:
         self._positions = np.empty((CAP, 2), dtype=np.int32)
         self._k = np.empty(CAP, dtype=np.uint32)
         self._modes = np.empty(CAP, dtype=np.int32)
+        self.user = np.empty((CAP, 2), dtype=np.float32)  # User1, User2 of each tick that ran (with `user`)
         self._c_positions = ffi.from_buffer("int32_t[]", self._positions)
         self._c_k = ffi.from_buffer("uint32_t[]", self._k)
         self._c_modes = ffi.from_buffer("int32_t[]", self._modes)
+        self._c_user = ffi.from_buffer("float[]", self.user)
         self.sums = (0.0, 0.0, 0.0, 0.0)
 
     @staticmethod
@@ -84,13 +87,16 @@ class SingleLoop:
                 and (plan is None or not (plan.jitter or plan.overrun))
                 and arm_loop.ArmLoop.takes(self.arm))  # fmt: skip
 
-    def run(self, count: int, errors=None, sums=None):
+    def run(self, count: int, errors=None, sums=None, user: bool = False, until=()):
         """Up to `count` ticks (at most CAP).  `errors`: a (count, 2) float64
         array that gets err1, err2 of each tick that ran; `sums`: (sum1,
         sum2, peak1, peak2) to add each tick's err^2 and |err| to (the result
-        in self.sums).  Returns (ticks that ran, None), or, when the safety
-        rule stopped the tick after them, (ticks that ran, the engine's stop
-        mask of that tick, which is then done too)."""
+        in self.sums); `user`: keep User1, User2 of each tick in self.user;
+        `until`: up to two (variable, op, value) conditions (op one of <=,
+        <, >=, >, ==) after the first tick where all hold, no more ticks.
+        Returns (ticks that ran, None), or, when the safety rule stopped the
+        tick after them, (ticks that ran, the engine's stop mask of that
+        tick, which is then done too)."""
         engine, fw, io, ffi = self.engine, self.fw, self._io, arm_loop.ffi
         count = min(int(count), CAP)
         rec = engine.recorders[0]
@@ -101,8 +107,14 @@ class SingleLoop:
         io.positions = self._c_positions if recording else ffi.NULL
         io.k = self._c_k if recording else ffi.NULL
         io.save_mode = self._c_modes if recording else ffi.NULL
+        io.user = self._c_user if user else ffi.NULL
         io.errors = ffi.from_buffer("double[]", errors) if errors is not None else ffi.NULL
         io.keep_sums = sums is not None
+        io.n_until = len(until)
+        for slot, (name, op, value) in zip(io.until, until):
+            var = Firmware.variable(name)
+            slot.offset, slot.kind = var.offset, arm_loop.WORD_KINDS[var.kind]
+            slot.op, slot.value = arm_loop.OPS[op], value
         if sums is not None:
             io.sum1, io.sum2, io.peak1, io.peak2 = sums
         first = engine.tick_count
@@ -115,14 +127,15 @@ class SingleLoop:
         if sums is not None:
             self.sums = (io.sum1, io.sum2, io.peak1, io.peak2)
         if recording:
-            _record(rec, self._positions, self._k, self._modes, ran, ran + (stop != arm_loop.RAN), first)
+            handed_back = stop in (arm_loop.RULE, arm_loop.PLANT)  # a tick whose counts the firmware read, not done
+            _record(rec, self._positions, self._k, self._modes, ran, ran + handed_back, first)
         engine.tick_count = first + ran
         if ran:
             engine.last_e = (io.last1, io.last2)
             engine.errors[0, 0], engine.errors[0, 1] = io.last1, io.last2
             engine.plant._broken[0] = False
             engine.why = [None]
-        if stop == arm_loop.RAN:
+        if stop in (arm_loop.RAN, arm_loop.UNTIL):
             return ran, None
         return ran, engine._finish_one(fw["u1"], fw["u2"], None)
 

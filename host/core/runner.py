@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 from nsklab.firmware import InputError
 from nsklab.host.core.executive import TS, Executive, Pacer, RunStopped
+from nsklab.host.core.fastloop import CAP
 
 
 class RPLError(InputError, RuntimeError):
@@ -32,9 +33,15 @@ class Ticks:
 
 @dataclass
 class Until:
+    """Wait until predicate() holds after a tick.  `words`, if given, says the
+    same in the firmware's variables: a callable giving up to two (name, op,
+    value) conditions, all of which hold exactly when predicate() does, so
+    that the ticks of the wait can run in C calls (Executive.run_ticks)."""
+
     predicate: Callable[[], bool]
     timeout_ticks: int | None = None
     why: str = ""
+    words: Callable[[], tuple] | None = None
 
 
 def seconds(s: float) -> Ticks:
@@ -138,19 +145,40 @@ class Runner:
             except Exception as exc:  # the tick never dies
                 self.say(f"internal error in a typed line or key: {type(exc).__name__}: {exc}")
 
-    def step(self, until_done: bool = False) -> None:
+    def step(self, until_done: bool = False, most: int = 1) -> int:
         """The shell's lines and keys, the program between ticks, then one
         paced tick (none with `until_done` once the program has ended: a
-        headless run ticks only as long as its program waits)."""
+        headless run ticks only as long as its program waits); returns the
+        ticks that ran.  With `most` > 1, unpaced ('max'), no hook and no
+        line or key waiting, up to `most` ticks the program waits through
+        (Ticks) run at once (Executive.run_ticks: in C where nothing in Python
+        needs them), as that many steps would run them."""
         self._run_between()
         if self._stop.is_set():  # 'quit' at this boundary: not one tick more
-            return
+            return 0
+        running = self.program is not None
         self._advance_program()
         if until_done and self.program is None:
-            return
-        self.pacer.wait_for_tick(self.ex.tick_count)
+            return 0
+        before = self.ex.tick_count
+        self.pacer.wait_for_tick(before)
+        wait, until = self._wait, ()
+        if self.program is not None:  # a wait ends at a tick boundary the batch must not cross
+            if isinstance(wait, Ticks):
+                most = min(most, wait.n - (before - self._wait_start))
+            elif isinstance(wait, Until) and wait.words is not None:
+                until = wait.words()
+                if wait.timeout_ticks is not None:
+                    most = min(most, wait.timeout_ticks - (before - self._wait_start))
+            else:
+                most = 1
+        elif running:  # the program ended here: one tick (the caller may be waiting for that)
+            most = 1
         try:
-            self.ex.tick()
+            if most > 1 and self.pacer.speed is None and not self.after_tick and not self._between:
+                self.ex.run_ticks(most, until)
+            else:
+                self.ex.tick()
         except RunStopped as exc:
             self.cancel_program()
             self.say(f"run stopped for safety, arm inactive (zero torque): {exc}")
@@ -160,6 +188,7 @@ class Runner:
             except Exception as exc:  # a failing hook ends itself
                 self.after_tick.remove(hook)
                 self.say(f"after-tick hook {getattr(hook, '__name__', hook)!r} failed and was removed: {exc}")
+        return self.ex.tick_count - before
 
     def run(self, generator, name: str = "program") -> None:
         """Drive `generator` to its end on this thread (headless)."""
@@ -196,7 +225,7 @@ class Runner:
                     time.sleep(self.BREAK)
                     slice_start = time.perf_counter()
             try:
-                self.step()
+                self.step(most=CAP if speed is None else 1)  # 'max': the ticks no one looks at in C calls
             except Exception as exc:  # a bug, not a fault: one line, the arm made safe, ticking goes on
                 self.cancel_program()
                 self.ex.make_safe_quietly(f"internal error: {type(exc).__name__}: {exc}")

@@ -202,7 +202,8 @@ class Session:
         self.ex.put("VF_CYCNUM", float(cycles))
         self.ex.slave_trigger(1.0)
         yield Ticks(2)
-        yield Until(lambda: self.fw["VF_CYCNUM"] <= 0 and self.fw["i"] > self.points)
+        yield Until(lambda: self.fw["VF_CYCNUM"] <= 0 and self.fw["i"] > self.points,
+                    words=lambda: (("VF_CYCNUM", "<=", 0.0), ("i", ">", float(self.points))))  # fmt: skip
         self.keep_saved()
         yield from self.set_current_ref()
         self.ex.slave_trigger(0.0)

@@ -86,8 +86,9 @@ def run_script(path, workdir=".", update: bool = False, record=None, impl: str =
                 recorder.key(session.ex.tick_count, action.name)
             press_key(session, action.name, say)
         elif isinstance(action, Wait):
-            for _ in range(action.ticks):
-                step()
+            left = action.ticks
+            while left > 0:
+                left -= max(1, step(most=left))  # as `left` steps would (a step that ran none counts one)
         elif isinstance(action, WaitIdle):
             waited = 0
             while session.runner.busy:
@@ -95,8 +96,7 @@ def run_script(path, workdir=".", update: bool = False, record=None, impl: str =
                     say(f"{where}: {action.text}: '{session.runner.program_name}' still running after "
                         f"{IDLE_LIMIT_TICKS} ticks ({IDLE_LIMIT_TICKS * 0.002:g} s emulated)")  # fmt: skip
                     return 1
-                step()
-                waited += 1
+                waited += max(1, step(most=IDLE_LIMIT_TICKS - waited))
         else:
             expects += 1
             verdict, value = check(session, action)

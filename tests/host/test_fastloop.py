@@ -1,6 +1,9 @@
 """A single run's ticks in C calls (nsklab.host.core.fastloop) give the
 per-tick path's bits: every figure, saved word, record and state (==)."""
 
+import io
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -116,3 +119,52 @@ def test_a_plant_that_stops_being_finite_is_handed_back_to_python(monkeypatch):
         results.append((bool(stopped[0]), engine.why, engine.tick_count, arm.state, engine.fw.members[0].snapshot()))
     assert results[0] == results[1]
     assert results[0][0] and "non-finite" in results[0][1][0]
+
+
+SESSIONS = Path(__file__).resolve().parents[2] / "examples" / "sessions"
+
+
+def script_both_ways(monkeypatch, tmp_path, script):
+    """The shell's session `script` at 'max', per tick and with run_ticks:
+    (files, messages, session) of each, and the ticks each C call ran."""
+    from nsklab.host.shell import headless
+
+    out = []
+    for enabled in (False, True):
+        monkeypatch.setattr(fastloop, "ENABLED", enabled)
+        sessions = []
+
+        class Kept(headless.LabPC):
+            def __init__(self, *args, kept=sessions, **kwargs):
+                super().__init__(*args, **kwargs)
+                kept.append(self)
+
+        monkeypatch.setattr(headless, "LabPC", Kept)
+        text = io.StringIO()
+        (tmp_path / str(enabled)).mkdir()
+        monkeypatch.chdir(tmp_path / str(enabled))  # the same folder name in the messages
+        assert headless.run_script(SESSIONS / script, "lab", out=text) == 0, text.getvalue()[-2000:]
+        files = {p.name: p.read_bytes() for p in sorted(Path("lab").iterdir()) if p.is_file()}
+        out.append((files, text.getvalue(), sessions[0]))
+    return out
+
+
+@pytest.mark.parametrize("script", ["payload.rpl", "home_after_ctrl_c.rpl", "f2_f12.rpl"])
+def test_the_shells_executive_at_max_is_the_per_tick_sessions_bits(monkeypatch, tmp_path, script):
+    calls = []
+    real = fastloop.SingleLoop.run
+
+    def counted(self, *args, **kw):
+        ran, stopped = real(self, *args, **kw)
+        calls.append(ran)
+        return ran, stopped
+
+    monkeypatch.setattr(fastloop.SingleLoop, "run", counted)
+    (files_a, text_a, a), (files_b, text_b, b) = script_both_ways(monkeypatch, tmp_path, script)
+    assert text_a == text_b
+    assert files_a.keys() == files_b.keys() and "aaact.c" in files_a
+    for name in files_a:
+        assert files_a[name] == files_b[name], name
+    assert a.ex.tick_count == b.ex.tick_count and a.fw.snapshot() == b.fw.snapshot()
+    assert a.ex.arm.state == b.ex.arm.state and list(a.ex.history) == list(b.ex.history)
+    assert sum(calls) > 1000  # the session's Ticks waits and idle ticks ran in C calls
