@@ -155,8 +155,12 @@ def _record(rec, positions, k, modes, ran: int, seen: int, first: int) -> None:
     if not last:
         return
     k = k[:last]
-    kinds, which = np.unique(modes[:last], return_inverse=True)
-    width = np.array([SAVE_WIDTHS.get(int(m)) or 0 for m in kinds], dtype=np.int64)[which.reshape(-1)]
+    modes = modes[:last]
+    if (modes == modes[0]).all():  # the save mode of every tick (the common case: no sort)
+        width = np.full(last, SAVE_WIDTHS.get(int(modes[0])) or 0, dtype=np.int64)
+    else:
+        kinds, which = np.unique(modes, return_inverse=True)
+        width = np.array([SAVE_WIDTHS.get(int(m)) or 0 for m in kinds], dtype=np.int64)[which.reshape(-1)]
     before = np.concatenate(([rec.last_k], k[:-1]))
     grew = np.flatnonzero((width > 0) & (k > before))
     if len(grew):
