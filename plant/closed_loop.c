@@ -15,9 +15,10 @@
  *      returns with stop = ARM_LOOP_PLANT (the caller's scalar arm takes that
  *      step, and says why).
  * Each tick that ran keeps the counts, err1, err2 (float64 of the float32),
- * k, iSave, User1 and User2 in the caller's arrays (those it gives), and, with keep_sums, adds err^2 to the
- * sums and |err| to the peaks in tick order, in float64, as the engine's
- * caller does (Python's max(m, x): x only if x > m).  With `until`
+ * k, iSave, User1 and User2 in the caller's arrays (those it gives), and,
+ * with keep_sums, adds err^2 to the sums and |err| to the peaks in tick
+ * order, in float64, as the engine's caller does (Python's max(m, x): x only
+ * if x > m).  With `until`
  * conditions, the loop ends after the first tick where they all hold
  * (stop = ARM_LOOP_UNTIL): a program's wait (runner.Until) is over there.
  * Returns the ticks whose plant step was taken; with stop ARM_LOOP_RULE or

@@ -2,6 +2,7 @@
 and one run of the real `rpl shell` in a pseudo-terminal."""
 
 import os
+import re
 import sys
 import threading
 import time
@@ -143,6 +144,30 @@ def spawn_shell(*args, timeout=60):
                          encoding="utf-8", timeout=timeout)  # fmt: skip
 
 
+def expect_drawn(child, text: str, timeout: float = 10.0) -> bool:
+    """`text` on the terminal as prompt-toolkit draws it, after what an
+    earlier call found: a letter already on the screen in its cell is skipped
+    with a cursor-forward (ESC [ n C), so each letter but the first and the
+    last may be a skipped cell (at most three in a row)."""
+    letters = "".join(f"(?:{re.escape(c)}|\x00)" for c in text[1:-1])
+    pattern = re.compile(re.escape(text[0]) + letters + re.escape(text[-1]))
+    seen, start = getattr(child, "drawn", (child.buffer, 0))
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            seen += child.read_nonblocking(4096, timeout=0.1)
+        except pexpect.TIMEOUT:
+            pass
+        cells = re.sub(r"\x1b\[(\d*)C", lambda m: "\x00" * int(m.group(1) or 1), seen)
+        cells = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", cells)
+        for m in pattern.finditer(cells, start):
+            if "\x00" * 4 not in m.group(0):
+                child.drawn = (seen, m.end())
+                return True
+    child.drawn = (seen, start)
+    return False
+
+
 @pytest.mark.slow
 def test_at_max_speed_every_key_and_command_is_answered(tmp_path):
     """`speed max`, then sin, F2, F12, run 2, upload each get their answer
@@ -171,7 +196,8 @@ def test_at_max_speed_every_key_and_command_is_answered(tmp_path):
         ]:  # fmt: skip  (at max, 'run started' may be drawn over)
             if send:
                 child.send(send)
-            assert child.expect([answer, pexpect.TIMEOUT]) == 0, f"no answer {answer!r} to {send!r}"
+            # at max the screen moves fast: an answer may be drawn over an older line, so cell by cell
+            assert expect_drawn(child, answer), f"no answer {answer!r} to {send!r}"
         child.send("upload\r")  # its answer is drawn over an older line's letters: look at the file
         deadline = time.monotonic() + 10
         while not (tmp_path / "aaact.c.1").exists() and time.monotonic() < deadline:
