@@ -167,9 +167,15 @@ def _record(rec, positions, k, modes, ran: int, seen: int, first: int) -> None:
         w = width[grew]
         lo, hi = before[grew] // w, k[grew] // w
         n = hi - lo
-        ticks = np.repeat(first + grew - rec.start_tick, n)  # the tick that saved each record, since the start
-        records = np.repeat(lo - np.cumsum(n) + n, n) + np.arange(int(n.sum()))
-        rec.record_ticks.update(zip(records.tolist(), ticks.tolist()))
+        since = first - rec.start_tick  # the tick that saved each record, since the recording's start
+        m = len(grew)
+        if (n == 1).all() and grew[-1] - grew[0] == m - 1 and lo[-1] - lo[0] == m - 1:  # a record every tick
+            a, b = int(lo[0]), int(grew[0]) + since
+            rec.record_ticks.update(zip(range(a, a + m), range(b, b + m)))
+        else:
+            ticks = np.repeat(grew + since, n)
+            records = np.repeat(lo - np.cumsum(n) + n, n) + np.arange(int(n.sum()))
+            rec.record_ticks.update(zip(records.tolist(), ticks.tolist()))
     rec.last_k = int(k[-1])
     if last < ran or (rec.close_when_full and k[-1] >= SAVE_GUARD):
         rec.closed = True

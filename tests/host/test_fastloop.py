@@ -168,3 +168,32 @@ def test_the_shells_executive_at_max_is_the_per_tick_sessions_bits(monkeypatch, 
     assert a.ex.tick_count == b.ex.tick_count and a.fw.snapshot() == b.fw.snapshot()
     assert a.ex.arm.state == b.ex.arm.state and list(a.ex.history) == list(b.ex.history)
     assert sum(calls) > 1000  # the session's Ticks waits and idle ticks ran in C calls
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_bulk_record_of_many_ticks_is_the_tick_by_tick_record(seed):
+    """fastloop._record against Recorder.position/after_tick tick by tick:
+    k growing by any amount, reset, the save mode changing, TF_output filling."""
+    from nsklab.firmware import SAVE_GUARD
+    from nsklab.host.core.recording import SAVE_WIDTHS, Recorder
+
+    rng = np.random.default_rng(seed)
+    n = 600
+    steps = rng.choice([0, 1, 2, 3, 14, 28, 40], n)
+    k = np.cumsum(steps).astype(np.int64)
+    k[rng.integers(0, n, 3)] = 0  # Slave_Trigger(0) resets k
+    k = np.minimum(k * (1 + seed % 3) * (40 if seed >= 4 else 1), 2**32 - 1).astype(np.uint32)
+    modes = rng.choice([5, 5, 5, 0, 6, -1], n).astype(np.int32) if seed % 2 else np.full(n, 5, dtype=np.int32)
+    positions = rng.integers(-5000, 5000, (n, 2)).astype(np.int32)
+    first = 37
+    one, bulk = Recorder(b"", 10, close_when_full=seed >= 4), Recorder(b"", 10, close_when_full=seed >= 4)
+    one.last_k = bulk.last_k = 4
+    for t in range(n):
+        one.position(int(positions[t, 0]), int(positions[t, 1]))
+        one.after_tick(first + t + 1, int(k[t]), SAVE_WIDTHS.get(int(modes[t])))
+    fastloop._record(bulk, positions, k, modes, n, n, first)
+    assert np.array_equal(one.positions_array(), bulk.positions_array())
+    assert one.record_ticks == bulk.record_ticks and list(one.record_ticks) == list(bulk.record_ticks)
+    assert (one.last_k, one.closed) == (bulk.last_k, bulk.closed)
+    if seed >= 4:
+        assert bulk.closed and int(k.max()) >= SAVE_GUARD
