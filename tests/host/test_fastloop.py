@@ -197,3 +197,17 @@ def test_the_bulk_record_of_many_ticks_is_the_tick_by_tick_record(seed):
     assert (one.last_k, one.closed) == (bulk.last_k, bulk.closed)
     if seed >= 4:
         assert bulk.closed and int(k.max()) >= SAVE_GUARD
+
+
+def test_an_interrupted_run_stops_between_two_c_calls_as_per_tick_at_that_tick(monkeypatch):
+    """Ctrl-C (interrupted()) is looked at between two C calls, at most CAP
+    ticks apart; what the run leaves is the per-tick run's interrupted there."""
+    asked = []
+    monkeypatch.setattr(fastloop, "ENABLED", True)
+    fast = run(ExperimentSpec(cycles=6), interrupted=lambda: asked.append(1) or len(asked) > 32)
+    assert fast.interrupted and 2000 < fast.ticks < 16296 and len(asked) == 33
+    looked = []
+    monkeypatch.setattr(fastloop, "ENABLED", False)  # per tick: interrupted() before every tick
+    slow = run(ExperimentSpec(cycles=6), interrupted=lambda: looked.append(1) or len(looked) > fast.ticks)
+    assert slow.interrupted
+    assert_same(slow, fast)
