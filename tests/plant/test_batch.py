@@ -54,3 +54,62 @@ def test_static_friction_and_velocity_mode_arms_take_the_scalar_path():
         assert tuple(batch.counts()[0]) == twin.counts()
         batch.step(np.array([[300, 20], [300, 20], [300, 20]]))
         twin.step(300, 20)
+
+
+@pytest.mark.parametrize("substeps", [1, 2])
+def test_the_c_steps_kept_invariants_give_the_scalars_bits(substeps):
+    """The C step computes LuGre's Fs - Fc and 1/ws^2 once and cos, sin of q2
+    once for each q2 (a tick's end is the next tick's start): over moves, holds
+    at rest (the ETD coefficients' series branch), a friction scale and a
+    payload change, every instance stays its NSKArm to the bit."""
+    kinds = [("lugre", substeps), ("dahl", substeps), ("none", substeps), ("lugre", substeps)]
+    batch_arms, singles = arms_of(kinds), arms_of(kinds)
+    batch = ArmBatch(batch_arms)
+    assert batch.fast.all()
+    rng = np.random.default_rng(11)
+    for tick in range(1500):
+        if tick == 400:
+            batch.scale_friction(0, 1.7)
+            singles[0].scale_friction(1.7)
+        if tick == 700:
+            batch.set_payload(3, 2.5)
+            singles[3].set_payload(2.5)
+        held = (tick // 150) % 2 == 1  # every other 0.3 s no torque: the arms come to rest
+        u = np.zeros((len(kinds), 2), dtype=np.int64) if held else rng.integers(-900, 900, (len(kinds), 2))
+        batch.step(u)
+        for j, a in enumerate(singles):
+            a.step(int(u[j, 0]), int(u[j, 1]))
+        if tick % 100 == 0:
+            assert batch.counts().tolist() == [list(a.counts()) for a in singles]
+    batch.sync()
+    for b, s in zip(batch_arms, singles):
+        assert (b._q1, b._q2, b._v1, b._v2) == (s._q1, s._q2, s._v1, s._v2), b.friction_name
+        assert b.friction[0].state == s.friction[0].state and b.friction[1].state == s.friction[1].state
+
+
+def test_lugres_stribeck_curve_has_pythons_pow_bits():
+    """rate1's (v / ws) ** 2 is libm's pow() in Python; C's pow(x, 2.0) must
+    not be folded into x * x, which rounds otherwise for about 0.2 % of the
+    velocities (this state is one: it diverged by an ulp in a shell session)."""
+    state = (0.7917350275704704, 0.7922698797827616, 0.10235417986041336, 0.12875183060873946,
+             0.0017745686355521019, 0.001051984384991075)  # fmt: skip
+    rng = np.random.default_rng(5)
+    states = [state] + [(*rng.uniform(-1, 1, 2), *rng.uniform(-2, 2, 2), *rng.uniform(-2e-3, 2e-3, 2))
+                        for _ in range(1500)]  # fmt: skip
+
+    def arm_at(s):
+        arm = NSKArm()
+        arm._q1, arm._q2, arm._v1, arm._v2 = s[:4]
+        arm.friction[0].z, arm.friction[1].z = s[4:]
+        return arm
+
+    singles, batch_arms = [arm_at(s) for s in states], [arm_at(s) for s in states]
+    u = np.column_stack([rng.integers(-300, 300, len(states)), rng.integers(-60, 60, len(states))])
+    u[0] = 17, -9
+    batch = ArmBatch(batch_arms)
+    batch.step(u)
+    batch.sync()
+    for j, (a, b) in enumerate(zip(singles, batch_arms)):
+        a.step(int(u[j, 0]), int(u[j, 1]))
+        assert (a._q1, a._q2, a._v1, a._v2, a.friction[0].z, a.friction[1].z) == (
+            b._q1, b._q2, b._v1, b._v2, b.friction[0].z, b.friction[1].z), j  # fmt: skip
