@@ -632,6 +632,20 @@ void servo_tick(servo_state *s, int32_t pos1, int32_t pos2)
     servo_control(s);
 }
 
+/* A core for s: its variables copied in, its tables and save buffer bound
+ * (s's own arrays); servo_core_store(c, s) copies the variables back.  A C
+ * loop of one instance ticks the core (servo_tick_core) between the two, not
+ * s, so no tick pays servo_tick()'s copy in and out (plant/closed_loop.c). */
+void servo_core_of_state(servo_core *c, servo_state *s) { core_of_state(c, s); }
+
+/* servo_tick() on a core. */
+void servo_tick_core(servo_core *c, int32_t pos1, int32_t pos2)
+{
+    c->pos1 = pos1;
+    c->pos2 = pos2;
+    control(c);
+}
+
 /* n ticks: pos[2t], pos[2t+1] in, u[2t], u[2t+1] out. */
 void servo_run(servo_state *s, const int32_t *pos, int32_t *u, size_t n)
 {

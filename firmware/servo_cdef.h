@@ -71,6 +71,8 @@ void servo_core_bind(servo_core *c, const float *tables, float *output);
 void servo_core_load(servo_core *c, const servo_state *s);
 void servo_core_store(const servo_core *c, servo_state *s);
 void servo_tick_cores(servo_core *cores, size_t n, const int32_t *pos, int32_t *u);
+void servo_core_of_state(servo_core *c, servo_state *s); /* load and bind to s's arrays */
+void servo_tick_core(servo_core *c, int32_t pos1, int32_t pos2);
 
 size_t servo_words(void);
 int servo_var_count(void);

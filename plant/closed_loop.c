@@ -5,7 +5,7 @@
  * tick fault, the arm in C (arm_step_batch's models) -- operation for
  * operation:
  *   1. counts = round(q / c2r) within the 32-bit register (NSKArm.counts);
- *   2. the controller's tick on them (servo_tick), u1, u2 as it leaves them;
+ *   2. the controller's tick on them (servo_tick_core), u1, u2 as it leaves them;
  *   3. the safety rule: a tracking error beyond error_limit while tracking
  *      (Host_Trigger == 1), or VI_faults changed -> return before the plant's
  *      step, stop = ARM_LOOP_RULE: the caller finishes that tick as its
@@ -43,21 +43,21 @@ static int32_t count_of(double x)
     return (int32_t)rint(x); /* the default rounding mode: to nearest, ties to even, as Python's round() */
 }
 
-static float word_f(const struct servo_state *c, uint32_t offset)
+static float word_f(const struct servo_core *c, uint32_t offset)
 {
     float x;
     memcpy(&x, (const char *)c + 4 * (size_t)offset, sizeof x);
     return x;
 }
 
-static int32_t word_i(const struct servo_state *c, uint32_t offset)
+static int32_t word_i(const struct servo_core *c, uint32_t offset)
 {
     int32_t x;
     memcpy(&x, (const char *)c + 4 * (size_t)offset, sizeof x);
     return x;
 }
 
-static int holds(const struct servo_state *c, const arm_loop_condition *w)
+static int holds(const struct servo_core *c, const arm_loop_condition *w)
 {
     double x;
     if (w->kind == ARM_WORD_F)
@@ -83,7 +83,7 @@ static int holds(const struct servo_state *c, const arm_loop_condition *w)
     }
 }
 
-size_t arm_closed_loop(arm_controller_tick tick, struct servo_state *controller, const arm_loop_words *words,
+size_t arm_closed_loop(arm_controller_tick tick, struct servo_core *controller, const arm_loop_words *words,
                        const arm_params *params, arm_state *state, size_t n, double ts, arm_loop *io)
 {
     io->stop = ARM_LOOP_RAN;

@@ -7,13 +7,13 @@
 #include <stdint.h>
 
 /* The controller: one tick of it on the resolver counts (the firmware's
- * servo_tick(servo_state *, pos1, pos2), passed in as a function pointer so
+ * servo_tick_core(servo_core *, pos1, pos2), passed in as a function pointer so
  * that the plant library never links against the firmware). */
-struct servo_state;
-typedef void (*arm_controller_tick)(struct servo_state *controller, int32_t pos1, int32_t pos2);
+struct servo_core;
+typedef void (*arm_controller_tick)(struct servo_core *controller, int32_t pos1, int32_t pos2);
 
 /* Word offsets (32-bit words) of what the loop reads in the controller's
- * state, from the firmware's variable table. */
+ * core (servo_core_word of each variable's map word). */
 typedef struct {
     uint32_t u1, u2;             /* int32 D/A counts */
     uint32_t err1, err2;         /* float tracking errors [rad] */
@@ -51,7 +51,7 @@ typedef struct {
     int32_t stop;          /* out: ARM_LOOP_RAN, or why the last tick's plant step was not taken */
 } arm_loop;
 
-size_t arm_closed_loop(arm_controller_tick tick, struct servo_state *controller, const arm_loop_words *words,
+size_t arm_closed_loop(arm_controller_tick tick, struct servo_core *controller, const arm_loop_words *words,
                        const arm_params *params, arm_state *state, size_t n, double ts, arm_loop *io);
 
 #endif

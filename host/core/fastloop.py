@@ -43,6 +43,15 @@ _WORDS = (("u1", "u1"), ("u2", "u2"), ("err1", "err1"), ("err2", "err2"), ("host
           ("user1", "User1"), ("user2", "User2"))  # fmt: skip
 
 
+def _core_word(name: str) -> int:
+    """The word of firmware variable `name` in a servo_core (a scalar: every
+    variable the loop reads is in the core, not in a table)."""
+    word = fw_lib.servo_core_word(Firmware.variable(name).offset)
+    if word < 0:
+        raise RuntimeError(f"{name} is not in the firmware's core")
+    return word
+
+
 def _address(ptr) -> int:
     return int(fw_ffi.cast("uintptr_t", ptr))
 
@@ -54,11 +63,15 @@ class SingleLoop:
         self.engine = engine
         self.fw, self.arm = engine.fw.members[0], engine.plant.arms[0]
         ffi = arm_loop.ffi
-        self._tick = ffi.cast("arm_controller_tick", _address(fw_ffi.addressof(fw_lib, "servo_tick")))
-        self._controller = ffi.cast("struct servo_state *", _address(self.fw._state))  # the Firmware's own struct
+        self._tick = ffi.cast("arm_controller_tick", _address(fw_ffi.addressof(fw_lib, "servo_tick_core")))
+        # a call ticks a core bound to the Firmware's own struct (its variables
+        # copied in before the call and back after it; its tables and save buffer
+        # in place), not the struct: no tick pays servo_tick()'s copy in and out
+        self._core = fw_ffi.new("servo_core *")
+        self._controller = ffi.cast("struct servo_core *", _address(self._core))
         self._words = arm_loop.new_words()
         for field, name in _WORDS:
-            setattr(self._words, field, Firmware.variable(name).offset)
+            setattr(self._words, field, _core_word(name))
         self._loop = arm_loop.ArmLoop(self.arm)
         self._io = arm_loop.new_io()
         self._positions = np.empty((CAP, 2), dtype=np.int32)
@@ -113,14 +126,16 @@ class SingleLoop:
         io.n_until = len(until)
         for slot, (name, op, value) in zip(io.until, until):
             var = Firmware.variable(name)
-            slot.offset, slot.kind = var.offset, arm_loop.WORD_KINDS[var.kind]
+            slot.offset, slot.kind = _core_word(name), arm_loop.WORD_KINDS[var.kind]
             slot.op, slot.value = arm_loop.OPS[op], value
         if sums is not None:
             io.sum1, io.sum2, io.peak1, io.peak2 = sums
         first = engine.tick_count
         self._loop.load()
         t0 = perf_counter()
+        fw_lib.servo_core_of_state(self._core, fw._state)
         ran = self._loop.run(self._tick, self._controller, self._words, count, io)
+        fw_lib.servo_core_store(self._core, fw._state)
         engine.spent[0] += perf_counter() - t0  # the firmware's and the plant's C together
         self._loop.store(ran)
         stop = io.stop
