@@ -5,6 +5,7 @@ lab-file writers and readers."""
 from __future__ import annotations
 
 import os
+import shutil
 import sys
 import tempfile
 
@@ -44,6 +45,7 @@ def _build():
             import _upload_seed
         finally:
             sys.path.remove(tmp)
+            shutil.rmtree(tmp, ignore_errors=True)  # the loaded library stays mapped; nothing is left in /tmp
         _ffi, _lib = _upload_seed.ffi, _upload_seed.lib
     return _ffi, _lib
 
