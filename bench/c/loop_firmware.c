@@ -1,4 +1,7 @@
-/* ns per servo_control() tick of the cleaned-up firmware, ACD tracking. */
+/* ns per control() tick of the cleaned-up firmware, ACD tracking, as a C loop
+ * of one instance runs it (plant/closed_loop.c, rpl run's loop): on a core
+ * bound to the servo_state once (servo_tick() itself copies the core in and
+ * out each call, for the address map's sake). */
 #define _POSIX_C_SOURCE 199309L
 #include "servo.h"
 #include "loop.h"
@@ -19,11 +22,14 @@ int main(int argc, char **argv)
     s.VF_controlflag = 2;
     s.Host_Trigger = 1.0f;
     long checksum = 0;
+    servo_core c;
     double t0 = now_ns();
+    servo_core_of_state(&c, &s);
     for (long t = 0; t < n; t++) {
-        servo_tick(&s, pos_counts[t % N_POS], pos_counts[t % N_POS]);
-        checksum += s.u1;
+        servo_tick_core(&c, pos_counts[t % N_POS], pos_counts[t % N_POS]);
+        checksum += c.u1;
     }
+    servo_core_store(&c, &s);
     double t1 = now_ns();
     printf("%.1f %ld\n", (t1 - t0) / n, checksum);
     return 0;
