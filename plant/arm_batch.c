@@ -258,3 +258,24 @@ void arm_step_batch(const arm_params *params, arm_state *states, size_t n, const
             s->bad = 1;
     }
 }
+
+/* NSKArm._register(x): NaN 0, the register's ends, else round half to even
+ * (rint in the default rounding mode, as Python's round()). */
+static int64_t register_of(double x)
+{
+    if (x != x)
+        return 0;
+    if (x >= 2147483647.0)
+        return INT32_MAX;
+    if (x <= -2147483648.0)
+        return INT32_MIN;
+    return (int64_t)rint(x);
+}
+
+void arm_counts_batch(const arm_state *states, size_t n, double c2r, int64_t *counts)
+{
+    for (size_t j = 0; j < n; j++) {
+        counts[2 * j] = register_of(states[j].q1 / c2r);
+        counts[2 * j + 1] = register_of(states[j].q2 / c2r);
+    }
+}

@@ -36,7 +36,10 @@ def in_c(arm: NSKArm) -> bool:
 
 
 class ArmBatch:
-    """`arms`, stepped together; their states live here until :meth:`sync`."""
+    """`arms`, stepped together; their states live here until :meth:`sync`.
+    The arms' payload schedules (NSKArm.schedule_payload) are the ones they
+    have when the batch is made; later payload changes go through
+    :meth:`set_payload`."""
 
     def __init__(self, arms):
         self.arms = list(arms)
@@ -58,6 +61,9 @@ class ArmBatch:
         self._u = np.zeros((max(m, 1), 2), dtype=np.int32)
         self._u_c = ffi.from_buffer("int32_t[]", self._u)
         self.ticks = self.arms[0].ticks if self.arms else 0
+        # the C instances whose arm has payload steps to come (NSKArm.schedule_payload
+        # before the batch is made): step() looks at these only, not at every arm
+        self._scheduled = [k for k, j in enumerate(self._fast_index) if self.arms[j]._payload_schedule]
         c2r = {a.drive.c2r for a in self.arms}
         self._c2r = np.array([a.drive.c2r for a in self.arms])
         self._uniform_c2r = c2r.pop() if len(c2r) == 1 else None
@@ -97,7 +103,11 @@ class ArmBatch:
     def counts(self) -> np.ndarray:
         """(N, 2) resolver counts, round(q / c2r) as each NSKArm.counts() gives them."""
         out = np.empty((self.n, 2), dtype=np.int64)
-        if len(self._fast_index):
+        m = len(self._fast_index)
+        if m == self.n and self._uniform_c2r is not None:  # every arm in C: the counts in C too
+            lib.arm_counts_batch(self._states, m, self._uniform_c2r, ffi.from_buffer("int64_t[]", out))
+            return out
+        if m:
             q = self._state_words[: len(self._fast_index), 0:2]
             c2r = self._uniform_c2r if self._uniform_c2r is not None else self._c2r[self._fast_index, None]
             with np.errstate(invalid="ignore"):
@@ -111,12 +121,14 @@ class ArmBatch:
         """Hold D/A counts u (N, 2) for one 2 ms tick on every arm."""
         u = np.asarray(u)
         t = self.ticks * TS
-        for k, j in enumerate(self._fast_index):  # payload steps, as NSKArm.step() takes them
-            arm = self.arms[j]
+        for k in self._scheduled:  # payload steps, as NSKArm.step() takes them
+            arm = self.arms[self._fast_index[k]]
             if arm._payload_schedule and arm._payload_schedule[0][0] <= t + 1e-12:
                 while arm._payload_schedule and arm._payload_schedule[0][0] <= t + 1e-12:
                     arm.set_payload(arm._payload_schedule.pop(0)[1])
                 self._load_params(k, arm)
+        if self._scheduled and not all(self.arms[self._fast_index[k]]._payload_schedule for k in self._scheduled):
+            self._scheduled = [k for k in self._scheduled if self.arms[self._fast_index[k]]._payload_schedule]
         m = len(self._fast_index)
         if m:
             self._u[:m] = u[self._fast_index]

@@ -478,7 +478,9 @@ def _apply(engine: Engine, inputs: list, active: np.ndarray) -> None:
         return
     mask = None if active.all() else active
     if first.rows is not None:
-        same = all(x.rows is first.rows for x in inputs)
+        # one (rows) for all when they agree (each timeline holds its own copy of
+        # the shared trajectory): not an (N, 2503, 6) stack of equal tables
+        same = all(x.rows is first.rows or np.array_equal(x.rows, first.rows) for x in inputs)
         rows = first.rows if same else np.stack([x.rows for x in inputs])
         engine.apply(HostInput(rows=rows, source=first.source), mask=mask)
     elif first.copy_from is not None:

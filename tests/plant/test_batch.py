@@ -1,6 +1,7 @@
 """The batch plant: every instance gives the bits of its own NSKArm."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -113,3 +114,31 @@ def test_lugres_stribeck_curve_has_pythons_pow_bits():
         a.step(int(u[j, 0]), int(u[j, 1]))
         assert (a._q1, a._q2, a._v1, a._v2, a.friction[0].z, a.friction[1].z) == (
             b._q1, b._q2, b._v1, b._v2, b.friction[0].z, b.friction[1].z), j  # fmt: skip
+
+
+def test_the_batch_counts_in_c_are_each_arms_counts_at_the_registers_edges():
+    """ArmBatch.counts() takes the counts in C when every arm steps there: the
+    same round half to even, NaN 0 and saturation at the 32-bit register's ends."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    c2r = NSKArm().drive.c2r
+    edges = [0.5, 1.5, 2.5, -0.5, -2.5, 2147483646.5, 2147483647.0, 2147483647.5, -2147483648.0,
+             -2147483648.5, -2147483649.0, 1e300, -1e300, math.inf, -math.inf, math.nan]  # fmt: skip
+
+    def check(counts_each):
+        arms = [NSKArm() for _ in counts_each]
+        for arm, x in zip(arms, counts_each):
+            arm._q1, arm._q2 = x * c2r, -x * c2r
+        batch = ArmBatch(arms)
+        assert batch.fast.all()
+        assert batch.counts().tolist() == [list(a.counts()) for a in arms]
+
+    check(edges)
+
+    @settings(max_examples=60, deadline=None)
+    @given(st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=1, max_size=8))
+    def any_values(values):
+        check(values)
+
+    any_values()
