@@ -131,7 +131,7 @@ class ArmBatch:
             self._scheduled = [k for k in self._scheduled if self.arms[self._fast_index[k]]._payload_schedule]
         m = len(self._fast_index)
         if m:
-            self._u[:m] = u[self._fast_index]
+            self._u[:m] = u if m == self.n else u[self._fast_index]
             lib.arm_step_batch(self._params, self._states, m, self._u_c, TS)
         for j in self._slow_index:
             self.arms[j].step(int(u[j, 0]), int(u[j, 1]))
