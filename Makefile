@@ -25,7 +25,7 @@ run: $(STAMP) ## set up, then the lab PC shell in ./lab (default lab files writt
 test: $(STAMP) lint sanitize ## set up, then the whole test suite (and the sanitizer run)
 	$(BIN)/python -m pytest
 
-test-fast: $(STAMP) ## the suite without the slow tests (under a minute)
+test-fast: $(STAMP) ## the suite without the slow tests (about 3 minutes here)
 	$(BIN)/python -m pytest -m "not slow" -q
 
 DIST := build/dist
