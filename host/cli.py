@@ -36,6 +36,7 @@ import time
 
 from nsklab import traj
 from nsklab.firmware import InputError
+from nsklab.host.streams import StreamLost, guarded_streams
 
 # Exit status of every command (README, "Reliability").
 EXIT_OK = 0
@@ -740,6 +741,15 @@ def _one_line(exc: Exception) -> str:
 
 
 def main(argv=None) -> int:
+    """`rpl`: the exit status; a failing write to standard output or error is one line, exit 5 (host/streams.py)."""
+    try:
+        with guarded_streams():
+            return _main(argv)
+    except StreamLost as lost:
+        return lost.status()
+
+
+def _main(argv) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

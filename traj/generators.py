@@ -65,6 +65,19 @@ def _positive(name: str, value: float) -> float:
     return value
 
 
+AMP_RANGE = (-math.pi, math.pi)  # rad: the parameter table's amp (a joint beyond half a turn is no lab sine)
+FREQ_RANGE = (0.01, 50.0)  # Hz: the parameter table's freq; below ~0.2 Hz a cycle overflows traj.tra
+LENGTH_RANGE = 10.0  # m: the table's lengths; the arm reaches 0.61 m
+DURATION_RANGE = 3600.0  # s: the table's duration; one circle holds at most traj.tra's rows
+
+
+def _within(name: str, value: float, low: float, high: float, unit: str) -> float:
+    """`value` inside [low, high], or one line naming it (issue 23: no value overflows the arithmetic)."""
+    if not low <= value <= high:
+        raise TrajectoryError(f"{name} must be {low:g} to {high:g} {unit}, got {value!r}")
+    return value
+
+
 def sine(amp1=0.8, freq1=0.2, amp2=0.8, freq2=0.2) -> Trajectory:
     """Download_sin() of Rpl.c: q_j = A_j sin(2 pi f_j t), with the seed's
     float arithmetic.  One cycle of the slower joint:
@@ -74,8 +87,9 @@ def sine(amp1=0.8, freq1=0.2, amp2=0.8, freq2=0.2) -> Trajectory:
     for name, value in (("amp1", amp1), ("amp2", amp2)):  # AMP1, AMP2 are C floats
         if not math.isfinite(as_float32(float(value))):
             raise TrajectoryError(f"{name} must be a finite number within float32, got {value!r}")
+        _within(name, float(value), *AMP_RANGE, "rad")
     for name, value in (("freq1", freq1), ("freq2", freq2)):
-        _positive(name, value)
+        _within(name, _positive(name, value), *FREQ_RANGE, "Hz")
         if not as_float32(float(value)) > 0:
             raise TrajectoryError(f"{name} = {value!r} Hz is 0 as the C float the lab PC stores")
     a1, f1, a2, f2 = (as_float32(float(v)) for v in (amp1, freq1, amp2, freq2))
@@ -129,11 +143,13 @@ def circle(r=0.1, xc=0.48, yc=0.0, tf=4.0, elbow="down", l1=kinematics.L1, l2=ki
     OCR damage; this is the textbook form, checked against finite
     differences.)  Refused: a point out of reach, or one within `margin` of
     a singular configuration (|sin q2| < margin, eq. 4.4)."""
-    r = _positive("radius r", r)
-    tf = _positive("duration tf", tf)
+    r = _within("radius r", _positive("radius r", r), 0.0, LENGTH_RANGE, "m")
+    tf = _within("duration tf", _positive("duration tf", tf), 0.0, DURATION_RANGE, "s")
     xc, yc = float(xc), float(yc)
     if not (math.isfinite(xc) and math.isfinite(yc)):
         raise TrajectoryError(f"the centre must be finite, got ({xc}, {yc})")
+    _within("centre xc", xc, -LENGTH_RANGE, LENGTH_RANGE, "m")
+    _within("centre yc", yc, -LENGTH_RANGE, LENGTH_RANGE, "m")
     n = int(round(tf / TS))
     _check_rows(n, f"a circle of tf = {tf:g} s")
     t = np.arange(n) * TS
