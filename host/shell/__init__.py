@@ -25,7 +25,6 @@ from prompt_toolkit.buffer import Buffer
 from prompt_toolkit.completion import Completer, Completion, PathCompleter
 from prompt_toolkit.data_structures import Point
 from prompt_toolkit.document import Document
-from prompt_toolkit.history import FileHistory, InMemoryHistory
 from prompt_toolkit.key_binding import KeyBindings
 from prompt_toolkit.layout import HSplit, Layout, Window
 from prompt_toolkit.layout.controls import BufferControl, FormattedTextControl
@@ -37,6 +36,7 @@ from nsklab.host.lab.pc import LabPC, init_workdir
 from nsklab.host.shell import chart
 from nsklab.host.shell.actions import press_key, type_line
 from nsklab.host.shell.commands import COMMANDS, KEY_HELP
+from nsklab.host.shell.history import folder_history
 from nsklab.host.shell.script import SessionRecorder
 from nsklab.traj.atomic import write_text
 
@@ -227,7 +227,7 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
         at_boundary(session, at_tick)
         return False
 
-    history = _history(session.workdir)
+    history = folder_history(session.workdir, state.add)  # memory, said once, when it cannot be written
     buffer = Buffer(completer=ShellCompleter(session), history=history, accept_handler=accept, multiline=False,
                     complete_while_typing=False)  # fmt: skip
 
@@ -299,22 +299,6 @@ def start_session(session: LabPC, workdir, intro: str, say, autostart: bool = Tr
         session.ex.put("VF_CYCNUM", 3.0)
         say("test: homing, loading addresss.c, aaa.c, traj.tra, then 3 cycles under PD, the upload")
         session.runner.start_program(session.test(), "test")
-
-
-def _history(workdir):
-    """The typed lines' history: .rpl_history in the working folder, a regular
-    file or none yet; a symlink, a FIFO or a device there is left alone and the
-    history kept in memory only (nothing is read or written outside the folder)."""
-    path = Path(workdir) / ".rpl_history"
-    try:
-        info = os.lstat(path)
-    except FileNotFoundError:
-        return FileHistory(str(path))
-    except OSError:
-        return InMemoryHistory()
-    import stat
-
-    return FileHistory(str(path)) if stat.S_ISREG(info.st_mode) else InMemoryHistory()
 
 
 def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction: str = "lugre",

@@ -1,0 +1,80 @@
+"""The shell's typed-line history: .rpl_history in the working folder, or memory.
+
+`folder_history()` gives a prompt_toolkit history that keeps every line in
+memory and appends it to .rpl_history while that file can be written: a
+regular file (or none yet) in the working folder, opened without following a
+symlink and without waiting on a FIFO.  When it cannot be — a read-only
+folder, a full disk, a file replaced by a symlink or a FIFO since — the
+history goes on in memory, and one line says so, once (issue 23, S22): a
+typed line always runs at once, never behind a traceback.
+"""
+
+import datetime
+import errno
+import os
+import stat
+from pathlib import Path
+
+from prompt_toolkit.history import FileHistory, History, InMemoryHistory
+
+from nsklab.firmware._common import _WHY
+
+NAME = ".rpl_history"
+_MORE_WHY = {errno.ELOOP: "it is a symlink", errno.ENXIO: "it is a FIFO", errno.EMLINK: "it is a symlink"}
+
+
+def _why(exc: OSError) -> str:
+    return _MORE_WHY.get(exc.errno) or _WHY.get(exc.errno) or exc.strerror or type(exc).__name__
+
+
+class FolderHistory(FileHistory):
+    """FileHistory that degrades to memory with one line (`say`) when its file cannot be read or written."""
+
+    def __init__(self, path, say):
+        super().__init__(str(path))
+        self._say, self.lost = say, None  # lost: why the file is no longer written (None: it is)
+
+    def _give_up(self, why: str) -> None:
+        if self.lost is None:
+            self.lost = why
+            self._say(f"history: {NAME} cannot be written ({why}); kept in memory")
+
+    def load_history_strings(self):
+        try:
+            return list(super().load_history_strings())
+        except OSError as exc:
+            self._give_up(_why(exc))
+            return []
+
+    def store_string(self, string: str) -> None:
+        if self.lost is not None:
+            return
+        flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK
+        text = f"\n# {datetime.datetime.now()}\n" + "".join(f"+{line}\n" for line in string.split("\n"))
+        try:
+            fd = os.open(self.filename, flags, 0o666)
+            try:
+                if not stat.S_ISREG(os.fstat(fd).st_mode):
+                    raise OSError(errno.ENXIO, "not a regular file")
+                os.write(fd, text.encode("utf-8", errors="replace"))
+            finally:
+                os.close(fd)
+        except OSError as exc:
+            self._give_up(_why(exc))
+
+
+def folder_history(workdir, say) -> History:
+    """The history of a shell in `workdir`: the folder's .rpl_history when it is a regular file or
+    none yet, else memory only (a symlink, FIFO or device there is left alone; nothing outside is read)."""
+    path = Path(workdir) / NAME
+    try:
+        info = os.lstat(path)
+    except FileNotFoundError:
+        return FolderHistory(path, say)
+    except OSError as exc:
+        say(f"history: {NAME} cannot be read ({_why(exc)}); kept in memory")
+        return InMemoryHistory()
+    if not stat.S_ISREG(info.st_mode):
+        say(f"history: {NAME} is not a regular file (a symlink, FIFO or device is left alone); kept in memory")
+        return InMemoryHistory()
+    return FolderHistory(path, say)
