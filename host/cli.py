@@ -418,7 +418,18 @@ def _sweep(args) -> str | int:
     )
 
 
-def _identify(args) -> str:
+def _identify(args) -> str | int:
+    """A safety stop of an experiment (exit 3) or a fit that cannot be made (exit 1): one line (issue 23, S21)."""
+    from nsklab.host.identify.failures import IdentificationFailed
+
+    try:
+        return _identify_table(args)
+    except IdentificationFailed as exc:
+        sys.stderr.write(f"rpl: {_one_line(exc)}\n")
+        return exc.exit_status
+
+
+def _identify_table(args) -> str:
     from nsklab.host.identify.files import read_lugre
     from nsklab.host.identify.report import identify
     from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from nsklab.firmware import SAVE_GUARD, SAVE_LAYOUTS, TS, InputError
+from nsklab.host.identify.failures import ExperimentStopped
 from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
 from nsklab.traj import Trajectory, write_tra
 
@@ -109,8 +110,9 @@ def run_experiment(out, lugre=None, noise: float = 0.0, seed: int = 0, controlle
     settings = (plant_settings(lugre) if lugre is not None else []) + [("plant.resolver_noise", float(noise))]
     spec = ExperimentSpec(controller=controller, traj="traj.tra", cycles=1, save_mode=save_mode, seed=seed)
     result = run_in_workdir(out, spec.with_settings(settings), out="aaact.c")
-    if result.stopped:
-        raise RuntimeError(f"the oneshot experiment stopped for safety at {result.stopped}")
+    if result.stopped:  # exit 3 as rpl run's; the lab files and what was saved stay in `out`
+        raise ExperimentStopped(f"identify oneshot: the experiment stopped for safety at {result.stopped}: nothing "
+                                "identified")  # fmt: skip
     return out / "aaact.c"
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from nsklab.host.identify.failures import ExperimentStopped, IdentificationFailed, advice, check_finite, step
 from nsklab.host.identify.thesis import SEED, identify_link
 from nsklab.traj.atomic import make_folder, write_text
 
@@ -17,7 +18,10 @@ UNITS = {"fc": "N m", "fs": "N m", "ws": "rad/s", "beta0": "N m/rad", "beta1": "
 
 
 def identify(links, lugre, noise: float = 0.0, out=None, true_given: bool = False) -> tuple[str, list[str]]:
-    results = {link: identify_link(link, lugre, noise) for link in links}
+    try:
+        results = {link: identify_link(link, lugre, noise) for link in links}
+    except IdentificationFailed as exc:  # one line with what to do; nothing written
+        raise exc.advised(advice(true_given, noise)) from exc
     against = "true" if true_given else "seed"
     lines = [f"{'':6} {'parameter':>9} {against:>12} {'identified':>12} {'95 % CI':>12} {'error':>8}"]
     doc = {
@@ -96,15 +100,25 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
     from nsklab.host.identify import joint, oneshot
 
     temporary = None
-    if from_log is None:
-        folder = Path(out) if out is not None else Path(temporary := tempfile.mkdtemp(prefix="rpl-oneshot-"))
-        log = oneshot.run_experiment(folder / "experiment", lugre if true_given else None, noise, seed, controller,
-                                     0 if save_mode is None else save_mode)  # fmt: skip
-    else:
-        log = Path(from_log)
     try:
+        if from_log is None:
+            folder = Path(out) if out is not None else Path(temporary := tempfile.mkdtemp(prefix="rpl-oneshot-"))
+            try:
+                log = oneshot.run_experiment(folder / "experiment", lugre if true_given else None, noise, seed,
+                                             controller, 0 if save_mode is None else save_mode)  # fmt: skip
+            except ExperimentStopped as exc:  # what was saved is kept, as rpl run keeps it
+                kept = "" if temporary is not None else f"; what was saved is in {folder / 'experiment'}"
+                raise ExperimentStopped(f"{exc}{kept}") from exc
+        else:
+            log = Path(from_log)
         q, tau, notes = oneshot.read_log(log, save_mode)
-        result = joint.estimate(q, tau, rigid_body=rigid_body)
+        what = f"identify oneshot ({log})"
+        with step(what, "the LuGre parameters"):
+            result = joint.estimate(q, tau, rigid_body=rigid_body)
+        for key in (f"link{link}" for link in links):
+            check_finite(f"{what}, {key.replace('link', 'link ')}", result.estimates[key], intervals=False)
+    except IdentificationFailed as exc:
+        raise exc.advised(advice(true_given, noise) if from_log is None else "the log cannot give them") from exc
     finally:
         if temporary is not None:
             import shutil

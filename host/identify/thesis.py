@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from nsklab.host.identify import lab
+from nsklab.host.identify.failures import check_finite, step
 from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
 
 SEED = {1: LUGRE_LINK1, 2: LUGRE_LINK2}
@@ -187,11 +188,15 @@ def identify_link(link: int, lugre=(LUGRE_LINK1, LUGRE_LINK2), noise: float = 0.
     def new_bench():  # each experiment from rest; the noise seeded per experiment
         return lab.bench(lugre, noise, seed * 1000 + next(runs), link)
 
-    ex = new_bench()
-    fc, beta2, cv = coulomb_viscous(ex, link)
-    fs, ba = breakaway(new_bench, link)
-    ex = new_bench()
-    ws, sv = stribeck_velocity(ex, link, fc.value, beta2.value, fs.value)
-    beta0, ps = presliding(new_bench(), link, fs.value)
-    return LinkResult(link, {"fc": fc, "beta2": beta2, "fs": fs, "ws": ws, "beta0": beta0},
-                      {"coulomb_viscous": cv, "breakaway": ba, "stribeck": sv, "presliding": ps})  # fmt: skip
+    what = f"identify thesis, link {link}"  # each experiment: a safety stop or an impossible fit in one line
+    with step(f"{what}, the sinusoidal-torque experiment", "fc and beta2"):
+        fc, beta2, cv = coulomb_viscous(new_bench(), link)
+    with step(f"{what}, the break-away ramps", "fs"):
+        fs, ba = breakaway(new_bench, link)
+    with step(f"{what}, the constant-velocity runs", "ws"):
+        ws, sv = stribeck_velocity(new_bench(), link, fc.value, beta2.value, fs.value)
+    with step(f"{what}, the pre-sliding sine", "beta0"):
+        beta0, ps = presliding(new_bench(), link, fs.value)
+    estimates = {"fc": fc, "beta2": beta2, "fs": fs, "ws": ws, "beta0": beta0}
+    check_finite(what, estimates)
+    return LinkResult(link, estimates, {"coulomb_viscous": cv, "breakaway": ba, "stribeck": sv, "presliding": ps})
