@@ -368,7 +368,7 @@ SHELL_CASES = [
     ("speed 1e-300", "speed must be"),
     ("controller inf", "controller number must be a whole number"),
     ("upload traj.tra", "the upload would overwrite it"),  # not next to aaaref.c's: the same words, drawn as unchanged
-    ("sin 0.8 1e-46 0.8 0.2", "freq1 = 1e-46 Hz is 0"),
+    ("sin 0.8 1e-46 0.8 0.2", "freq1 must be 0.01 to 50 Hz, got 1e-46"),
     ("upload ../../x.c", "inside the working folder"),
     ("upload /tmp/x.c", "inside the working folder"),
     ("load ../x.tra", "inside the working folder"),
