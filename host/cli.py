@@ -36,6 +36,7 @@ import time
 
 from nsklab import traj
 from nsklab.firmware import InputError
+from nsklab.host.streams import StreamLost, guarded_streams
 
 # Exit status of every command (README, "Reliability").
 EXIT_OK = 0
@@ -417,7 +418,18 @@ def _sweep(args) -> str | int:
     )
 
 
-def _identify(args) -> str:
+def _identify(args) -> str | int:
+    """A safety stop of an experiment (exit 3) or a fit that cannot be made (exit 1): one line (issue 23, S21)."""
+    from nsklab.host.identify.failures import IdentificationFailed
+
+    try:
+        return _identify_table(args)
+    except IdentificationFailed as exc:
+        sys.stderr.write(f"rpl: {_one_line(exc)}\n")
+        return exc.exit_status
+
+
+def _identify_table(args) -> str:
     from nsklab.host.identify.files import read_lugre
     from nsklab.host.identify.report import identify
     from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
@@ -740,6 +752,15 @@ def _one_line(exc: Exception) -> str:
 
 
 def main(argv=None) -> int:
+    """`rpl`: the exit status; a failing write to standard output or error is one line, exit 5 (host/streams.py)."""
+    try:
+        with guarded_streams():
+            return _main(argv)
+    except StreamLost as lost:
+        return lost.status()
+
+
+def _main(argv) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
