@@ -20,6 +20,8 @@ from prompt_toolkit.history import FileHistory, History, InMemoryHistory
 from nsklab.firmware._common import _WHY
 
 NAME = ".rpl_history"
+MAX_BYTES = 1 << 20
+"""The history read at start is the file's last MiB at most (older lines are not offered)."""
 _MORE_WHY = {errno.ELOOP: "it is a symlink", errno.ENXIO: "it is a FIFO", errno.EMLINK: "it is a symlink"}
 
 
@@ -40,11 +42,42 @@ class FolderHistory(FileHistory):
             self._say(f"history: {NAME} cannot be written ({why}); kept in memory")
 
     def load_history_strings(self):
+        """The typed lines, newest first, from the file's last MAX_BYTES
+        (prompt_toolkit's format: '+'-prefixed lines, one entry after each
+        '#' line); opened without following a symlink or waiting on a FIFO."""
         try:
-            return list(super().load_history_strings())
+            fd = os.open(self.filename, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+        except FileNotFoundError:
+            return []
         except OSError as exc:
             self._give_up(_why(exc))
             return []
+        try:
+            info = os.fstat(fd)
+            if not stat.S_ISREG(info.st_mode):
+                self._give_up("it is not a regular file")
+                return []
+            start = max(0, info.st_size - MAX_BYTES)
+            os.lseek(fd, start, os.SEEK_SET)
+            data = os.read(fd, MAX_BYTES)
+        except OSError as exc:
+            self._give_up(_why(exc))
+            return []
+        finally:
+            os.close(fd)
+        lines = data.decode("utf-8", errors="replace").split("\n")
+        if start:
+            lines = lines[1:]  # a line cut by the bound is not offered
+        strings, entry = [], []
+        for line in lines:
+            if line.startswith("+"):
+                entry.append(line[1:])
+            elif entry:
+                strings.append("\n".join(entry))
+                entry = []
+        if entry:
+            strings.append("\n".join(entry))
+        return list(reversed(strings))
 
     def store_string(self, string: str) -> None:
         if self.lost is not None:
