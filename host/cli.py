@@ -205,7 +205,7 @@ def _read_plan(path, workdir=".") -> tuple[str, ...]:
     from nsklab.host.core.faults import parse_plan
     from nsklab.traj import safefile
 
-    where = path if os.path.isabs(path) else os.path.join(workdir, path)
+    where = safefile.named_input(path, workdir, "--faults")
     try:
         text = safefile.read_text(where, 1 << 20, folder=workdir, what="a fault plan")
         data = tomllib.loads(text)
@@ -234,7 +234,10 @@ def _run(args) -> str | int:
     from nsklab.host.core.parameters import EXPERIMENT
     from nsklab.host.core.spec import ExperimentSpec
     from nsklab.host.lab.pc import RescueFailed, UploadFailed, run_in_workdir
+    from nsklab.traj import safefile
 
+    if args.traj not in ("sin", "circle"):  # --traj names a file of the working folder (as every input)
+        safefile.named_input(args.traj, args.workdir, "--traj")
     plan = []
     for path in args.faults:  # each plan file, in order, then the --fault texts
         plan += list(_read_plan(path, args.workdir))
@@ -245,8 +248,11 @@ def _run(args) -> str | int:
     if args.friction_params or args.plant_friction:
         from nsklab.host.identify.files import firmware_settings, plant_settings, read_lugre
 
-        pairs = plant_settings(read_lugre(args.plant_friction)) if args.plant_friction else []
-        pairs += firmware_settings(read_lugre(args.friction_params)) if args.friction_params else []
+        def lugre(option, name):  # a file of the working folder, as --traj and --faults
+            return read_lugre(safefile.named_input(name, args.workdir, option), args.workdir)
+
+        pairs = plant_settings(lugre("--plant-friction", args.plant_friction)) if args.plant_friction else []
+        pairs += firmware_settings(lugre("--friction-params", args.friction_params)) if args.friction_params else []
         spec = spec.with_settings(pairs + list(args.set))  # --set still has the last word
     from nsklab.host.core.faults import check_windows
     from nsklab.host.lab.pc import run_timeline
@@ -421,8 +427,10 @@ def _identify(args) -> str:
     from nsklab.host.identify.files import read_lugre
     from nsklab.host.identify.report import identify
     from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
+    from nsklab.traj import safefile
 
-    lugre = read_lugre(args.true) if args.true else (LUGRE_LINK1, LUGRE_LINK2)
+    true = safefile.named_input(args.true, args.workdir, "--true") if args.true else None  # an input: in --workdir
+    lugre = read_lugre(true, args.workdir) if true else (LUGRE_LINK1, LUGRE_LINK2)
     if not (args.noise >= 0 and args.noise == args.noise and args.noise < 1e3):
         raise InputError(f"--noise takes a number of counts >= 0, got {args.noise!r}")
     links = (1, 2) if args.link == "both" else (int(args.link),)
@@ -669,6 +677,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PARAMS.json",
         help="the emulated plant's LuGre parameters (with --from-log: what the table compares with)",
     )
+    idp.add_argument("--workdir", default=".", help="the folder --true is read in (default .)")
     idp.add_argument("--noise", type=float, default=0.0, metavar="COUNTS",
                      help="resolver noise, standard deviation [counts] (default 0)")  # fmt: skip
     idp.add_argument(

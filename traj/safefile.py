@@ -68,6 +68,22 @@ def check_inside(path, folder, what: str = "files") -> None:
                            f"or a symlink); {what} are read and written inside it")  # fmt: skip
 
 
+def named_input(name, folder, source: str) -> str:
+    """The path of the input file `name` that `source` names (an option,
+    ``--traj``, or a file and key, ``spec.toml [base] traj``): a relative
+    name is `folder`'s, and the file must lie inside `folder` once every
+    ``..`` and symlink is followed.  The one rule for a file named on the
+    command line or in a file: a LabFileError, saying how to proceed,
+    otherwise.  Open the path it returns with ``folder=folder``."""
+    text = os.fspath(name)
+    path = text if os.path.isabs(text) else os.path.join(os.fspath(folder), text)
+    if not inside(path, folder):
+        raise LabFileError(f"{source} {text}: leads outside the working folder {os.fspath(folder)} (an absolute "
+                           "path, '..' or a symlink); inputs are read inside it: copy the file into it, or give "
+                           "--workdir the folder that holds it")  # fmt: skip
+    return path
+
+
 def open_regular(path, folder=None) -> int:
     """A read-only descriptor of the regular file `path` (in `folder`, when
     given), or a LabFileError naming it.  Opened without blocking: a FIFO is

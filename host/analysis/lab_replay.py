@@ -167,7 +167,7 @@ def rebuild_positions(log, mode: int | None = None) -> RebuiltLog:
     log = Path(log)
     folder = log.parent
     text = labfiles._read(log)  # universal newlines: CRLF files read as LF ones
-    experiment = labfiles.read_experiment(folder / "aaa.c") if (folder / "aaa.c").exists() else None
+    experiment = labfiles.read_experiment(folder / "aaa.c", folder) if (folder / "aaa.c").exists() else None
     lines = [line.split() for line in text.splitlines() if line.split()]
     if not lines:
         seed6 = " (Rpl.c's Upload_Table1() has no branch for save mode 6: it writes an empty file)"
@@ -189,7 +189,7 @@ def rebuild_positions(log, mode: int | None = None) -> RebuiltLog:
         return rebuilt
     if end == 0:
         raise RecordError(f"{log}: every record is zero: nothing the DSP saved to replay")
-    ref = labfiles.read_reference(labfiles.reference_of(log))  # the set's own table (aaaref.c for aaact.c)
+    ref = labfiles.read_reference(labfiles.reference_of(log), folder)  # the set's own table (aaaref.c for aaact.c)
     tables = parse_float32([repr(float(v)) for v in np.column_stack(
         [ref[c] for c in ("q1", "q2", "dq1", "dq2", "ddq1", "ddq2")]).ravel()]).reshape(-1, 6)  # fmt: skip
     points = len(tables)
@@ -259,7 +259,7 @@ class LabResult:
 def _parameters(folder: Path, fw, notes: list) -> None:
     params = folder / "addresss.c"
     if params.exists():
-        labfiles.load_parameters(fw, labfiles.read_addresses(params), "addresss.c")
+        labfiles.load_parameters(fw, labfiles.read_addresses(params, folder), "addresss.c")
     else:
         notes.append("no addresss.c beside the log: the firmware's defaults were used")
 

@@ -293,7 +293,7 @@ def _mode_of_text(log: Path) -> int:
     if first is None:
         raise RecordError(f"{log}: empty: no record to compare")
     folder = log.parent
-    experiment = labfiles.read_experiment(folder / "aaa.c") if (folder / "aaa.c").exists() else None
+    experiment = labfiles.read_experiment(folder / "aaa.c", folder) if (folder / "aaa.c").exists() else None
     return _mode_of(log, len(first), None, experiment)[0]
 
 

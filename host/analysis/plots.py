@@ -58,7 +58,7 @@ def load_log(log, mode: int | None = None) -> tuple[int, dict, dict | None]:
             mode = candidates[0]
     columns = labfiles.read_upload(log, mode)
     ref_path = Path(labfiles.reference_of(log))
-    reference = labfiles.read_reference(ref_path) if ref_path.exists() else None
+    reference = labfiles.read_reference(ref_path, log.parent) if ref_path.exists() else None  # beside the log
     return mode, columns, reference
 
 

@@ -181,14 +181,17 @@ def base_of(keys: dict, where: str = "sweep", workdir=".") -> ExperimentSpec:
     stages = extra.get("stages", [])
     if not isinstance(stages, list) or not all(isinstance(x, str) for x in stages):
         raise SweepError(f'{where}: [base] stages is a list of declarations, e.g. ["ResolverOffset(link=1, counts=9)"]')
-    try:
-        from nsklab.host.identify.files import firmware_settings, plant_settings, read_lugre
+    from nsklab.host.identify.files import firmware_settings, plant_settings, read_lugre
 
-        files = []
-        if "plant_friction" in extra:
-            files += plant_settings(read_lugre(Path(workdir) / str(extra["plant_friction"])))
-        if "friction_params" in extra:
-            files += firmware_settings(read_lugre(Path(workdir) / str(extra["friction_params"])))
+    def lugre(key):  # a file of --workdir, a symlink out of it refused as '..' is
+        return read_lugre(safefile.named_input(str(extra[key]), workdir, f"{where}: [base] {key} ="), workdir)
+
+    files = []
+    if "plant_friction" in extra:
+        files += plant_settings(lugre("plant_friction"))
+    if "friction_params" in extra:
+        files += firmware_settings(lugre("friction_params"))
+    try:
         spec = ExperimentSpec(stages=tuple(stages)).with_settings(pairs + files + list(sets.items()))
     except (TypeError, ValueError) as exc:
         raise SweepError(f"{where}: [base]: {' '.join(str(exc).split())}") from None
@@ -327,11 +330,11 @@ def _named_files(spec, workdir) -> dict[str, str]:
     walk(spec)
     digests = {}
     for name in sorted(names):
-        path = Path(name) if Path(name).is_absolute() else Path(workdir) / name
-        for member, where in ((name, path), (points_name(name), Path(points_name(path)))):
+        for member, where in ((name, Path(workdir) / name), (points_name(name), Path(workdir) / points_name(name))):
             if os.path.lexists(where):
                 try:
-                    digests[member] = safefile.sha256_of(where, FILE_BYTES, what="a file a sweep names")
+                    digests[member] = safefile.sha256_of(safefile.named_input(member, workdir, "the sweep spec's"),
+                                                         FILE_BYTES, workdir, "a file a sweep names")  # fmt: skip
                 except LabFileError as exc:
                     raise SweepError(f"{exc} (named by the sweep spec)") from None
             elif member == name:

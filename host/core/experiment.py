@@ -35,6 +35,7 @@ from nsklab.host.core.spec import ExperimentSpec, section_5_2_gains
 from nsklab.host.core.stages import ResolverNoise, declaration, parse_stage
 from nsklab.host.core.timeline import PlantInput, Timeline, compile_spec
 from nsklab.plant import NSKArm
+from nsklab.traj import safefile
 
 RPL_NPTS = 2000  # Rpl.c's nPts + nStayPts when nothing says a file's points (2000 + 0)
 PROGRESS_TICKS = 5000  # ticks between progress calls (10 s of emulated time)
@@ -132,9 +133,9 @@ def trajectory_rows(spec: ExperimentSpec, workdir=".") -> tuple[np.ndarray, int,
     if spec.traj in ("sin", "circle"):
         t = traj.sine(spec.amp, spec.freq, spec.amp, spec.freq) if spec.traj == "sin" else traj.circle()
         return traj.as_loaded(t), t.points, t.params  # the bits a traj.tra of it would give
-    path = Path(spec.traj) if Path(spec.traj).is_absolute() else Path(workdir) / spec.traj
-    rows = traj.read_tra(path, None if Path(spec.traj).is_absolute() else workdir)  # a relative name stays in it
-    points = spec.points or traj.points_beside(path) or RPL_NPTS  # the lab PC's rule, as LabPC's
+    path = Path(safefile.named_input(spec.traj, workdir, "traj"))  # inside workdir, absolute or relative
+    rows = traj.read_tra(path, workdir)
+    points = spec.points or traj.points_beside(path, workdir) or RPL_NPTS  # the lab PC's rule, as LabPC's
     return rows, points, {"kind": "file", "file": str(path)}
 
 

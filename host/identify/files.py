@@ -33,9 +33,10 @@ def _value(where: str, x) -> float:
     return float(x)
 
 
-def read_lugre(path) -> tuple[LuGreParameters, LuGreParameters]:
-    """The two links' LuGre parameters of a friction-parameter file."""
-    data = safefile.read_json(path, PARAMS_BYTES, PARAMS_DEPTH, what="a friction-parameter file")
+def read_lugre(path, folder=None) -> tuple[LuGreParameters, LuGreParameters]:
+    """The two links' LuGre parameters of a friction-parameter file (a
+    regular file, in `folder` when given)."""
+    data = safefile.read_json(path, PARAMS_BYTES, PARAMS_DEPTH, folder, "a friction-parameter file")
     if not isinstance(data, dict) or not set(data) <= set(KEYS):
         raise LabFileError(f"{path}: keys link1 and link2 (and {', '.join(KEYS[2:])}) are expected")
     out = []

@@ -134,7 +134,8 @@ def read_log(log, save_mode: int | None = None):
     t2c = dict(zip(("t2c_1", "t2c_2"), T2C))
     params = rebuilt.log.parent / "addresss.c"
     if params.exists():
-        given = dict(labfiles.check_parameters(Firmware(), labfiles.read_addresses(params), "addresss.c"))
+        entries = labfiles.read_addresses(params, params.parent)  # beside the log, no link out of its folder
+        given = dict(labfiles.check_parameters(Firmware(), entries, "addresss.c"))
         for name in t2c:
             if name in given and given[name] != t2c[name]:
                 t2c[name] = given[name]

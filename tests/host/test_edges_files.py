@@ -81,7 +81,7 @@ def test_a_fifo_loaded_in_the_shell_is_refused_and_the_dsp_keeps_ticking(tmp_pat
 def test_a_device_as_the_friction_parameters_is_refused_at_once(tmp_path, flag):
     code, out, err = rpl("run", "--workdir", str(tmp_path), flag, "/dev/zero", *SHORT, cwd=tmp_path, timeout=60)
     assert code == EXIT_REFUSED, (out, err)
-    assert "/dev/zero" in one_line(err) and "device" in err
+    assert "/dev/zero" in one_line(err) and "leads outside the working folder" in err  # not opened: outside
     assert list(tmp_path.iterdir()) == []
 
 

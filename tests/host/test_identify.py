@@ -69,7 +69,7 @@ def test_cli_writes_identified_json_and_closes_the_loop(tmp_path, capsys):
     true = {"link1": {"fc": 2.2, "fs": 9.0, "ws": 0.2, "beta0": 2500.0, "beta2": 1.5}, "link2": {"fc": 0.6}}
     (tmp_path / "true.json").write_text(json.dumps(true))
     assert main(["identify", "thesis", "--link", "1", "--true", str(tmp_path / "true.json"), "--out",
-                 str(tmp_path / "id")]) == 0  # fmt: skip
+                 str(tmp_path / "id"), "--workdir", str(tmp_path)]) == 0  # fmt: skip
     out = capsys.readouterr().out
     assert "link 1" in out and "link 2" not in out and "identified.json" in out
     identified = json.loads((tmp_path / "id" / "identified.json").read_text())
@@ -78,7 +78,7 @@ def test_cli_writes_identified_json_and_closes_the_loop(tmp_path, capsys):
     assert link2 == LUGRE_LINK2 and abs(link1.fs - 9.0) < 0.3
     settings = dict(firmware_settings((link1, link2)))
     assert settings["inv_vs1"] == pytest.approx(1 / link1.ws**2)
-    args = ["run", "--workdir", str(tmp_path / "run"), "--cycles", "1", "--freq", "1", "--amp", "0.3", "--no-upload"]
+    args = ["run", "--workdir", str(tmp_path), "--cycles", "1", "--freq", "1", "--amp", "0.3", "--no-upload"]
     assert main([*args, "--friction-params", str(tmp_path / "id" / "identified.json"),
                  "--plant-friction", str(tmp_path / "true.json")]) == 0  # fmt: skip
     capsys.readouterr()

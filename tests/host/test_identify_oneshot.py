@@ -132,8 +132,8 @@ def test_cli_from_log_in_save_mode_6_closes_the_loop(tmp_path, capsys):
     assert {p.name for p in (tmp_path / "id").iterdir()} >= {"identified.md", "oneshot_link1.png", "oneshot_link2.png"}
     link1, _ = read_lugre(tmp_path / "id" / "identified.json")
     assert link1.beta1 == doc["link1"]["beta1"]["value"]
-    args = ["run", "--workdir", str(tmp_path / "run"), "--cycles", "1", "--freq", "1", "--amp", "0.3", "--no-upload"]
-    assert main([*args, "--friction-params", str(tmp_path / "id" / "identified.json")]) == 0
+    args = ["run", "--workdir", str(tmp_path), "--cycles", "1", "--freq", "1", "--amp", "0.3", "--no-upload"]
+    assert main([*args, "--friction-params", "id/identified.json"]) == 0  # an input of the working folder
 
 
 @pytest.mark.parametrize(
@@ -233,7 +233,7 @@ def test_from_log_with_true_compares_with_it(tmp_path, capsys):
     true = {"link2": {"fc": 1.0, "fs": 2.0, "ws": 0.07, "beta0": 600.0, "beta2": 0.5}}
     (tmp_path / "true.json").write_text(json.dumps(true))
     log = experiment_log(tmp_path / "exp", read_lugre(tmp_path / "true.json"))
-    assert main(["identify", "oneshot", "--from-log", str(log), "--true", str(tmp_path / "true.json"),
+    assert main(["identify", "oneshot", "--from-log", str(log), "--true", "true.json", "--workdir", str(tmp_path),
                  "--link", "2", "--rigid-body"]) == 0  # fmt: skip
     out = capsys.readouterr().out.splitlines()
     assert "true" in out[0] and "link 1" not in "".join(out)
