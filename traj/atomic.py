@@ -4,6 +4,7 @@ files together, as one numbered generation."""
 
 from __future__ import annotations
 
+import io
 import os
 import stat
 
@@ -37,6 +38,26 @@ def write_text(path, text: str) -> None:
 def write_bytes(path, data: bytes) -> None:
     """Write `data` to `path` the same way: temporary file, fsync, rename."""
     write_atomically(path, data)
+
+
+def write_figure(path, fig, dpi: int) -> None:
+    """A matplotlib figure as a PNG file at `path`: rendered in memory, then
+    written as write_bytes writes (temporary file in the same folder, fsync,
+    rename over), so that a failing render or write leaves the earlier file
+    whole and no temporary file."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi)
+    write_bytes(path, buffer.getvalue())
+
+
+def check_writable(folder) -> None:
+    """Before a long computation whose files go into `folder`: a file can be
+    made there (staged and removed), else WriteFailed naming the folder
+    (read-only, full, not writable) before anything runs."""
+    try:
+        os.unlink(stage_file(os.path.join(os.fspath(folder), ".rpl-write-check"), b""))
+    except OSError as exc:  # named by the folder, not the probe's name
+        raise write_failed(folder, OSError(exc.errno, exc.strerror)) from None
 
 
 def write_generation(members) -> list[str]:

@@ -16,7 +16,7 @@ import numpy as np
 
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import RecordError, read_sidecar, sidecar_name
-from nsklab.traj.atomic import make_folder
+from nsklab.traj.atomic import make_folder, write_figure
 
 GROUPS = {  # figure name -> (title, y label, columns)
     "p": ("estimated parameters p_hat", "kg m^2", ("VF_p1", "VF_p2", "VF_p3")),
@@ -75,10 +75,12 @@ def plot_log(log, out=None, mode: int | None = None, show: bool = False) -> list
     def save(fig, name):
         path = out / f"{log.name}.{name}.png"
         fig.tight_layout()
-        fig.savefig(path, dpi=100)
+        try:
+            write_figure(path, fig, dpi=100)  # atomically: the earlier PNG whole if this fails
+        finally:
+            if not show:
+                plt.close(fig)
         written.append(str(path))
-        if not show:
-            plt.close(fig)
 
     if "err1" in cols:
         fig, axes = plt.subplots(3 if ref is not None else 1, 2, figsize=(11, 8 if ref is not None else 3.5),

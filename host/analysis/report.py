@@ -25,7 +25,7 @@ from nsklab.host.core.controllers import CONTROLLERS as LAW_FLAGS
 from nsklab.host.core.controllers import SHOWN_AS
 from nsklab.host.core.experiment import RunResult, run
 from nsklab.host.core.spec import ExperimentSpec
-from nsklab.traj.atomic import make_folder, write_text
+from nsklab.traj.atomic import check_writable, make_folder, write_figure, write_text
 
 THESIS_CONTROLLERS = ("PD", "CT", "AC", "ACS", "ACD", "CTL")  # the statements of Sections 5.6 and 6.1 name these
 CONTROLLERS = THESIS_CONTROLLERS + tuple(name for name in LAW_FLAGS if name not in THESIS_CONTROLLERS)
@@ -112,8 +112,10 @@ def _figures(results: dict, out: Path) -> list[str]:
 
     def save(fig, name):
         fig.tight_layout()
-        fig.savefig(out / name, dpi=90)
-        plt.close(fig)
+        try:
+            write_figure(out / name, fig, dpi=90)  # atomically: the earlier PNG whole if this fails
+        finally:
+            plt.close(fig)
         written.append(name)
 
     for trajectory in ("sin", "circle"):
@@ -211,6 +213,7 @@ def make_report(out="report", cycles: int = 6, progress=None) -> tuple[Path, lis
     start = time.perf_counter()
     out = Path(out)
     make_folder(out)
+    check_writable(out)  # a read-only folder refused before the runs, not after them
     results = _runs(cycles, progress or (lambda *a: None))
     checks = statements(results)
     figures = _figures(results, out)

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from nsklab.traj.atomic import write_figure
+
 
 def axis_label(name: str) -> str:
     """An axis name with its unit from the parameter table (a linked axis is a factor of the seed's values)."""
@@ -72,8 +74,10 @@ def sweep_figures(out, axes, points, rows, spec) -> list[str]:
                 fig.colorbar(image, ax=ax)
         fig.tight_layout()
         path = out / "heatmap.png"
-        fig.savefig(path, dpi=90)
-        plt.close(fig)
+        try:
+            write_figure(path, fig, dpi=90)  # atomically: the earlier PNG whole if this fails
+        finally:
+            plt.close(fig)
         written.append(path.name)
     if random:
         fig, panels = plt.subplots(1, 1 + len(random[:4]), figsize=(4.2 * (1 + len(random[:4])), 3.6), squeeze=False)
@@ -91,7 +95,9 @@ def sweep_figures(out, axes, points, rows, spec) -> list[str]:
             panels[0, k].set_ylabel("2-norm [rad]")
         fig.tight_layout()
         path = out / "distributions.png"
-        fig.savefig(path, dpi=90)
-        plt.close(fig)
+        try:
+            write_figure(path, fig, dpi=90)
+        finally:
+            plt.close(fig)
         written.append(path.name)
     return written

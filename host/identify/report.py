@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from nsklab.host.identify.thesis import SEED, identify_link
-from nsklab.traj.atomic import make_folder, write_text
+from nsklab.traj.atomic import make_folder, write_figure, write_text
 
 UNITS = {"fc": "N m", "fs": "N m", "ws": "rad/s", "beta0": "N m/rad", "beta1": "N m s/rad", "beta2": "N m s/rad"}
 
@@ -178,8 +178,10 @@ def _save(fig, path: Path) -> str:
     import matplotlib.pyplot as plt
 
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    try:
+        write_figure(path, fig, dpi=90)  # atomically: the earlier PNG whole if this fails
+    finally:
+        plt.close(fig)
     return path.name
 
 
