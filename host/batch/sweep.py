@@ -53,6 +53,7 @@ from pathlib import Path
 import numpy as np
 
 from nsklab.firmware import InputError
+from nsklab.host.batch import outputs
 from nsklab.host.core.experiment import run_batch, shape_key, trajectory_rows
 from nsklab.host.core.parameters import EXPERIMENT, PARAMETERS, canonical, checked
 from nsklab.host.core.spec import ExperimentSpec
@@ -282,8 +283,8 @@ def _run_chunk(payload) -> tuple[list[tuple], dict]:
             folder = Path(records) / record_folder(n)
             for place in (Path(records), folder):  # never written through a symlink, never outside DIR/records
                 safefile.check_folder_for_writing(place, inside_of=Path(records).parent)
-                make_folder(place)
-            write_run_files(result, folder / "aaact.c")
+            make_folder(records)
+            outputs.write_row(folder, lambda staging, r=result: write_run_files(r, staging / "aaact.c"))  # one set
     return [tuple(r.row[c] for c in RESULT_COLUMNS) for r in results], timing
 
 
@@ -582,6 +583,8 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
     make_folder(out)
     key = _spec_hash(spec, chunk, workdir) + ("-records" if records else "")  # records: rows with files
     store = _Chunks(out, key, resume)
+    for place in (out, out / "records"):  # what a killed sweep left half-removed or half-written
+        outputs.clear_leftovers(place)
     rows: list = [None] * len(points)
     started, instance_ticks, finished, reused = time.perf_counter(), 0, 0, 0
     todo = []
@@ -630,6 +633,10 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
     from nsklab.host.batch.figures import sweep_figures
 
     summary["figures"] = sweep_figures(out, axes, points, rows, spec)
+    summary["removed"] = outputs.retire_stale(out, len(points), records, summary["figures"])  # DIR: one sweep
+    if summary["removed"]:
+        sys.stderr.write(f"rpl sweep: removed the earlier sweep's {', '.join(summary['removed'])} from {out}: "
+                         "they no longer matched results.csv\n")  # fmt: skip
     return summary
 
 
