@@ -209,10 +209,14 @@ def _read_plan(path, workdir=".") -> tuple[str, ...]:
     try:
         text = safefile.read_text(where, 1 << 20, folder=workdir, what="a fault plan")
         data = tomllib.loads(text)
+    except InputError:
+        raise
     except FileNotFoundError:
         raise InputError(f"{path}: no such fault plan") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not a TOML fault plan ({' '.join(str(exc).split())})") from None
+    except ValueError:  # tomllib's int() of a number of thousands of digits
+        raise InputError(f"{path}: not a TOML fault plan (a number of more than 4300 digits)") from None
     except OSError as exc:
         raise InputError(f"{path}: the fault plan cannot be read ({exc.strerror or type(exc).__name__})") from None
     return parse_plan(data, str(path))

@@ -163,16 +163,27 @@ def json_depth(text: str) -> int:
     return deepest
 
 
+MAX_INT_DIGITS = 308  # a whole number of 308 digits is below 1e308: a float holds it
+
+
 def read_json(path, limit: int, max_depth: int, folder=None, what: str = "the file"):
-    """The JSON value of `path`, bounded in size and in nesting depth; a
+    """The JSON value of `path`, bounded in size, in nesting depth and in
+    the digits of a whole number (no more than a float holds); a
     LabFileError naming the file (and the line) otherwise."""
     text = read_text(path, limit, folder, what)
     name = os.fspath(path)
     depth = json_depth(text)
     if depth > max_depth:
         raise LabFileError(f"{name}: nested {depth} deep; {what} nests at most {max_depth} deep")
+
+    def whole(digits: str) -> int:
+        if len(digits.lstrip("-")) > MAX_INT_DIGITS:
+            raise LabFileError(f"{name}: a whole number of {len(digits.lstrip('-'))} digits; no value of {what} "
+                               f"has more than {MAX_INT_DIGITS}")  # fmt: skip
+        return int(digits)
+
     try:
-        return json.loads(text)
+        return json.loads(text, parse_int=whole)
     except json.JSONDecodeError as exc:
         raise LabFileError(f"{name}:{exc.lineno}: not valid JSON ({exc.msg})") from None
     except RecursionError:

@@ -137,6 +137,8 @@ def load_spec(path) -> dict:
         raise SweepError(f"{path}: not a TOML spec ({' '.join(str(exc).split())})") from None
     except RecursionError:
         raise SweepError(f"{path}: not a TOML spec (nested too deep)") from None
+    except ValueError:  # tomllib's int() of a number of thousands of digits
+        raise SweepError(f"{path}: not a TOML spec (a number of more than 4300 digits)") from None
 
 
 def _table(section, name: str, where: str) -> dict:

@@ -28,7 +28,11 @@ PARAMS_BYTES, PARAMS_DEPTH = safefile.MIB, 8  # identified.json: a few kB, its d
 def _value(where: str, x) -> float:
     if isinstance(x, dict):
         x = x.get("value")
-    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+    try:
+        finite = not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(float(x))
+    except OverflowError:  # a whole number beyond a float's range
+        finite = False
+    if not finite:
         raise LabFileError(f'{where}: a finite number, or {{"value": x, "ci95": h}}, is needed')
     return float(x)
 

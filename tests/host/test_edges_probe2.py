@@ -1,0 +1,132 @@
+"""The second hostile probe of issue 23 (notes/probe2.md): each failure
+class it found in scope, as the user meets it (the CLI through a
+subprocess, with a timeout: a hang fails the test)."""
+
+import subprocess
+import sys
+
+import pytest
+
+from nsklab.host.cli import main  # noqa: F401  (imported at collection, as the other edge tests)
+from nsklab.host.lab.pc import init_workdir
+
+EXIT_REFUSED = 2
+SHORT = ["--cycles", "1", "--freq", "1", "--amp", "0.3"]
+HUGE = "1" + "0" * 5000  # past Python's 4300-digit int() limit
+BIG = "1" + "0" * 400  # past a float's range
+
+
+def rpl(*args, cwd, timeout=180, env=None):
+    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=timeout, env=env)  # fmt: skip
+    return done.returncode, done.stdout, done.stderr
+
+
+def one_line(err: str) -> str:
+    assert "Traceback" not in err and "internal error" not in err, err
+    lines = [line for line in err.splitlines() if line.strip() and not line.startswith("\r")]
+    assert len(lines) == 1 and lines[0].startswith("rpl: "), err
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def uploaded(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("uploaded")
+    code, out, err = rpl("run", "--workdir", str(folder), *SHORT, "--save", "0", cwd=folder)
+    assert code == 0, err
+    return folder
+
+
+def copy_set(src, dst):
+    dst.mkdir()
+    for p in src.iterdir():
+        if p.is_file():
+            (dst / p.name).write_bytes(p.read_bytes())
+    return dst
+
+
+# -- S15, S16: numbers no float holds, in every JSON and TOML reader -------------------------------
+
+
+@pytest.mark.parametrize("digits", [HUGE, BIG])
+@pytest.mark.parametrize("option", ["--plant-friction", "--friction-params"])
+def test_a_friction_file_with_a_number_of_many_digits_is_one_line(tmp_path, digits, option):
+    (tmp_path / "p.json").write_text('{"link1": {"fc": ' + digits + "}}")
+    code, out, err = rpl("run", "--workdir", str(tmp_path), option, "p.json", *SHORT, "--no-upload", cwd=tmp_path)
+    assert code == EXIT_REFUSED, (out, err)
+    assert "p.json" in one_line(err)
+
+
+def test_a_friction_value_just_past_a_floats_range_is_one_line(tmp_path):
+    (tmp_path / "p.json").write_text('{"link1": {"fc": {"value": 2' + "0" * 308 + "}}}")  # 309 digits, 2e308
+    code, out, err = rpl("run", "--workdir", str(tmp_path), "--plant-friction", "p.json", *SHORT, "--no-upload",
+                         cwd=tmp_path)  # fmt: skip
+    assert code == EXIT_REFUSED and "p.json" in one_line(err), (out, err)
+
+
+def test_a_sidecar_with_a_number_of_thousands_of_digits_is_one_line(uploaded, tmp_path):
+    folder = copy_set(uploaded, tmp_path / "set")
+    sidecar = folder / "aaact.c.json"
+    sidecar.write_text(sidecar.read_text().replace('"save_mode": 0', f'"save_mode": {HUGE}'))
+    code, out, err = rpl("replay", "aaact.c", cwd=folder)
+    assert code == EXIT_REFUSED, (out, err)
+    assert "aaact.c.json" in one_line(err)
+
+
+def test_a_traj_note_with_a_number_of_thousands_of_digits_is_one_line(tmp_path):
+    init_workdir(tmp_path)
+    (tmp_path / "traj.tra.json").write_text('{"points": ' + HUGE + "}")
+    code, out, err = rpl("run", "--workdir", str(tmp_path), "--traj", "traj.tra", "--cycles", "1", "--no-upload",
+                         cwd=tmp_path)  # fmt: skip
+    assert code == EXIT_REFUSED, (out, err)
+    assert "traj.tra.json" in one_line(err)
+
+
+def test_a_chunk_with_a_number_of_thousands_of_digits_is_recomputed(tmp_path):
+    (tmp_path / "s.toml").write_text("[base]\ncycles = 1\nfreq = 1\n[grid]\namp = [0.1, 0.2]\n")
+    args = ["sweep", "s.toml", "--out", "runs", "--workers", "1"]
+    code, _, err = rpl(*args, cwd=tmp_path)
+    assert code == 0, err
+    first = (tmp_path / "runs" / "results.csv").read_bytes()
+    chunk = sorted((tmp_path / "runs" / "chunks").iterdir())[0]
+    chunk.write_text(chunk.read_text().replace('"rows": [', f'"rows": [{HUGE}, ', 1))
+    code, _, err = rpl(*args, "--resume", cwd=tmp_path)
+    assert code == 0, err
+    assert "Traceback" not in err and "recomputes 1 chunk" in err
+    assert (tmp_path / "runs" / "results.csv").read_bytes() == first
+
+
+@pytest.mark.parametrize("kind", ["spec", "plan"])
+def test_toml_with_a_number_of_thousands_of_digits_is_one_line(tmp_path, kind):
+    if kind == "spec":
+        (tmp_path / "s.toml").write_text(f"[base]\ncycles = {HUGE}\n")
+        code, out, err = rpl("sweep", "s.toml", "--out", "runs", cwd=tmp_path)
+    else:
+        (tmp_path / "p.toml").write_text(f'[[fault]]\ntarget = "dac2"\nkind = "bias"\nvalue = {HUGE}\n')
+        code, out, err = rpl("run", "--workdir", str(tmp_path), "--faults", "p.toml", *SHORT, cwd=tmp_path)
+    assert code == EXIT_REFUSED, (out, err)
+    assert ".toml" in one_line(err)
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "aaact.c").exists()
+
+
+# -- S1, S3: outside reads ----------------------------------------------------------------------------
+
+
+def test_the_traj_note_is_never_read_through_a_symlink_out_of_the_working_folder(tmp_path):
+    work = tmp_path / "w"
+    init_workdir(work)
+    (tmp_path / "secret.json").write_text('{"points": 1000}')
+    (work / "traj.tra.json").unlink()
+    (work / "traj.tra.json").symlink_to(tmp_path / "secret.json")
+    code, out, err = rpl("run", "--cycles", "1", "--traj", "traj.tra", "--no-upload", cwd=work)
+    assert code == EXIT_REFUSED, (out, err)
+    assert "traj.tra.json" in one_line(err) and "leads outside" in err
+
+
+def test_a_grid_traj_outside_the_working_folder_is_never_opened(tmp_path):
+    init_workdir(tmp_path)
+    (tmp_path / "s.toml").write_text('[base]\ncycles = 1\n[grid]\ntraj = ["/etc/hostname"]\n')
+    code, out, err = rpl("sweep", "s.toml", "--out", "o", "--workers", "1", cwd=tmp_path)
+    assert code == EXIT_REFUSED, (out, err)
+    assert "traj /etc/hostname: leads outside the working folder" in one_line(err)
+    assert not (tmp_path / "o").exists()
