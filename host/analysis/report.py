@@ -53,6 +53,8 @@ def _runs(cycles: int, progress) -> dict:
         spec = ExperimentSpec(controller=controller, traj=trajectory, cycles=cycles, save_mode=5, warmup_cycles=1,
                               keep_estimates=controller in ("AC", "ACS", "ACD", *NEW_LAWS), **kwargs)  # fmt: skip
         results[(controller, trajectory, payload)] = run(spec)
+        if results[(controller, trajectory, payload)].interrupted:  # Ctrl-C: the report ends, the rest not run
+            raise KeyboardInterrupt
         progress(n + 1, len(plan), f"{LABELS.get(controller, controller)} on the {trajectory}"
                  + (f" with {payload:g} kg" if payload else ""))  # fmt: skip
     return results

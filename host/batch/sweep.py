@@ -278,6 +278,8 @@ def _run_chunk(payload) -> tuple[list[tuple], dict]:
             pass
         os._exit(1)
     results, timing = run_batch([spec_of(base, axes, p) for p in points], workdir, records=records is not None)
+    if any(r.interrupted for r in results):  # Ctrl-C in this process: the chunk is not done, nor kept as done
+        raise KeyboardInterrupt
     if records is not None:
         from nsklab.host.lab.pc import write_run_files
 

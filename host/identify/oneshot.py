@@ -109,6 +109,8 @@ def run_experiment(out, lugre=None, noise: float = 0.0, seed: int = 0, controlle
     settings = (plant_settings(lugre) if lugre is not None else []) + [("plant.resolver_noise", float(noise))]
     spec = ExperimentSpec(controller=controller, traj="traj.tra", cycles=1, save_mode=save_mode, seed=seed)
     result = run_in_workdir(out, spec.with_settings(settings), out="aaact.c")
+    if result.interrupted:  # Ctrl-C: what was saved is uploaded; nothing is estimated from a cut log
+        raise KeyboardInterrupt
     if result.stopped:
         raise RuntimeError(f"the oneshot experiment stopped for safety at {result.stopped}")
     return out / "aaact.c"

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from nsklab.host.cli import main  # noqa: F401  (imported at collection, as the other edge tests)
+from nsklab.host.cli import main  # imported at collection, as the other edge tests
 from nsklab.host.lab.pc import init_workdir
 
 EXIT_REFUSED = 2
@@ -130,3 +130,65 @@ def test_a_grid_traj_outside_the_working_folder_is_never_opened(tmp_path):
     assert code == EXIT_REFUSED, (out, err)
     assert "traj /etc/hostname: leads outside the working folder" in one_line(err)
     assert not (tmp_path / "o").exists()
+
+
+# -- S4: Ctrl-C ends rpl report, a sweep in this process, oneshot (exit 130, nothing half-made kept) ---
+
+
+def interrupt_when(args, cwd, ready, timeout=120):
+    """Start `rpl args`, send SIGINT once `ready()` holds, return (status, stderr)."""
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "nsklab.host.cli", *args], cwd=cwd, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    deadline = time.time() + timeout
+    while not ready(proc) and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=timeout)
+    return proc.returncode, err
+
+
+def test_ctrl_c_in_rpl_report_ends_it_with_130_and_no_report(tmp_path):
+    def first_done(proc):
+        return proc.stdout.readline().startswith("[1/")
+
+    code, err = interrupt_when(["report", "--out", "rep", "--cycles", "1"], tmp_path, first_done)
+    assert code == 130, err
+    assert "interrupted" in one_line(err)
+    assert not (tmp_path / "rep" / "report.md").exists() and not list(tmp_path.glob("rpl-internal-error-*"))
+
+
+def test_ctrl_c_in_a_sweep_in_this_process_keeps_no_interrupted_row(tmp_path):
+    (tmp_path / "s.toml").write_text("[base]\ncycles = 300\nfreq = 1\n[grid]\namp = [0.1, 0.2]\n")
+    args = ["sweep", "s.toml", "--out", "o", "--workers", "1"]
+    code, err = interrupt_when(args, tmp_path, lambda proc: (tmp_path / "o" / "chunks").is_dir())
+    assert code == 130, err
+    assert not (tmp_path / "o" / "results.csv").exists()
+    assert all("interrupted" not in p.read_text() for p in (tmp_path / "o" / "chunks").iterdir())
+    code, _, err = rpl(*args, "--resume", cwd=tmp_path)
+    assert code == 0, err
+    rows = (tmp_path / "o" / "results.csv").read_text().splitlines()[1:]
+    assert len(rows) == 2 and all(row.endswith(",ok") for row in rows)
+
+
+def test_a_run_of_the_report_cut_by_ctrl_c_ends_the_report(tmp_path, monkeypatch, capsys):
+    """The engine ends a run at Ctrl-C between two ticks (result.interrupted):
+    the report stops there, it does not draw the cut run (exit 70 before)."""
+    import dataclasses
+
+    from nsklab.host.analysis import report
+
+    real, calls = report.run, []
+
+    def run(spec):
+        calls.append(spec)
+        result = real(dataclasses.replace(spec, cycles=1, warmup_cycles=0))
+        result.interrupted = len(calls) == 2
+        return result
+
+    monkeypatch.setattr(report, "run", run)
+    assert main(["report", "--out", str(tmp_path / "rep"), "--cycles", "1"]) == 130
+    assert "interrupted" in capsys.readouterr().err
+    assert len(calls) == 2 and not (tmp_path / "rep" / "report.md").exists()
