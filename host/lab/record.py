@@ -22,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import math
 import os
 import zipfile
 from dataclasses import dataclass
@@ -125,6 +126,7 @@ def read_record(path, folder=None) -> Record:
                 if unpacked > RECORD_UNPACKED_BYTES:
                     raise RecordError(f"{path}: its arrays unpack to {unpacked} bytes, more than a record holds "
                                       f"({RECORD_UNPACKED_BYTES}); not read")  # fmt: skip
+                _check_headers(zipfile.ZipFile(f), path)
             f.seek(0)
             with np.load(f, allow_pickle=False) as z:
                 arrays = {name: z[name] for name in z.files}
@@ -136,6 +138,29 @@ def read_record(path, folder=None) -> Record:
         return _record_of(arrays)
     except (KeyError, ValueError, TypeError) as exc:
         raise RecordError(f"{path}: not a readable record ({_first_line(exc)})") from None
+
+
+def _check_headers(archive: zipfile.ZipFile, path) -> None:
+    """Each array's header, read before any array is: plain numbers (no
+    Python objects), and no more bytes than its member holds -- a header
+    that claims a larger shape would have numpy allocate it (a 3 MB file
+    asking for 11 GiB)."""
+    for info in archive.infolist():
+        if not info.filename.endswith(".npy"):
+            continue
+        name = info.filename[:-4]
+        with archive.open(info) as member:
+            version = np.lib.format.read_magic(member)
+            if version not in ((1, 0), (2, 0)):
+                raise RecordError(f"{path}: not a readable record ({name!r}: an array header of version {version})")
+            read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            shape, _, dtype = read(member)
+        if dtype.hasobject:
+            raise RecordError(f"{path}: not a readable record ({name!r} holds Python objects, not numbers)")
+        claimed = math.prod(shape) * dtype.itemsize
+        if claimed > info.file_size:
+            raise RecordError(f"{path}: not a readable record ({name!r} claims shape {shape}, {claimed} bytes, "
+                              f"but holds {info.file_size}); not read")  # fmt: skip
 
 
 def _first_line(exc: Exception) -> str:
@@ -176,6 +201,10 @@ def _record_of(z: dict) -> Record:
         loads.append((tick, tables[at : at + n]))
         at += n
     snapshot = need("snapshot", "u", 1)
+    from nsklab.firmware.reference import _WORDS
+
+    if snapshot.nbytes != 4 * _WORDS:
+        raise InputError(f"its firmware snapshot is {snapshot.nbytes} bytes, not this firmware's {4 * _WORDS}")
     saved = need("saved", "f", 2).astype(np.float32)
     record_tick = need("record_tick", "i", 1)
     if len(record_tick) != len(saved):

@@ -2,6 +2,7 @@
 class it found in scope, as the user meets it (the CLI through a
 subprocess, with a timeout: a hang fails the test)."""
 
+import json
 import subprocess
 import sys
 
@@ -192,3 +193,74 @@ def test_a_run_of_the_report_cut_by_ctrl_c_ends_the_report(tmp_path, monkeypatch
     assert main(["report", "--out", str(tmp_path / "rep"), "--cycles", "1"]) == 130
     assert "interrupted" in capsys.readouterr().err
     assert len(calls) == 2 and not (tmp_path / "rep" / "report.md").exists()
+
+
+# -- S8, O8: a record's arrays are judged by their headers before numpy allocates them ----------------
+
+
+def rewrite_record(folder, arrays: dict, raw: dict | None = None):
+    """The set's record replaced by `arrays` (and `raw` members: name -> bytes), its hashes fixed."""
+    import hashlib
+    import io
+    import zipfile
+
+    import numpy as np
+
+    path = folder / "aaact.c.rec.npz"
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, a in arrays.items():
+            buffer = io.BytesIO()
+            np.save(buffer, a, allow_pickle=True)
+            z.writestr(f"{name}.npy", buffer.getvalue())
+        for name, data in (raw or {}).items():
+            z.writestr(name, data)
+    info = json.loads((folder / "aaact.c.json").read_text())
+    info["record_sha256"] = info["sha256"]["aaact.c.rec.npz"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    (folder / "aaact.c.json").write_text(json.dumps(info))
+
+
+def record_arrays(folder) -> dict:
+    import numpy as np
+
+    with np.load(folder / "aaact.c.rec.npz") as z:
+        return {name: z[name] for name in z.files}
+
+
+def test_a_record_header_claiming_a_huge_shape_is_refused_before_any_allocation(uploaded, tmp_path):
+    import io
+
+    import numpy as np
+
+    folder = copy_set(uploaded, tmp_path / "set")
+    arrays = record_arrays(folder)
+    del arrays["positions"]
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(header, {"descr": "<i4", "fortran_order": False, "shape": (1_500_000_000, 2)})
+    rewrite_record(folder, arrays, {"positions.npy": header.getvalue() + bytes(1 << 20)})
+    import resource
+
+    def small_memory():  # 2 GiB of address space: an 11 GiB allocation would fail, not be refused
+        resource.setrlimit(resource.RLIMIT_AS, (2 << 30, 2 << 30))
+
+    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", "replay", "aaact.c"], cwd=folder,
+                          capture_output=True, text=True, timeout=120, preexec_fn=small_memory)  # fmt: skip
+    assert done.returncode == EXIT_REFUSED, done.stderr
+    line = one_line(done.stderr)
+    assert "aaact.c.rec.npz" in line and "claims shape (1500000000, 2)" in line and "MemoryError" not in line
+
+
+@pytest.mark.parametrize("damage", ["objects", "short snapshot"])
+def test_a_record_with_objects_or_a_cut_snapshot_is_one_line_naming_it(uploaded, tmp_path, damage):
+    import numpy as np
+
+    folder = copy_set(uploaded, tmp_path / "set")
+    arrays = record_arrays(folder)
+    if damage == "objects":
+        arrays["positions"] = np.array([[1, 2]], dtype=object)
+    else:
+        arrays["snapshot"] = arrays["snapshot"][:100]
+    rewrite_record(folder, arrays)
+    code, out, err = rpl("replay", "aaact.c", cwd=folder)
+    assert code == EXIT_REFUSED, (out, err)
+    line = one_line(err)
+    assert "aaact.c.rec.npz" in line and ("Python objects" in line or "snapshot is 100 bytes" in line), line
