@@ -419,7 +419,7 @@ def reference_name(upload) -> str:
     another name never replaces this set's table (the seed's fixed aaaref.c
     would)."""
     name = os.path.basename(os.fspath(upload))
-    return "aaaref.c" if name.lower() == "aaact.c" else f"{name}.aaaref.c"
+    return "aaaref.c" if name == "aaact.c" else f"{name}.aaaref.c"  # AAACT.C is another file here: its own table
 
 
 def reference_path(upload):

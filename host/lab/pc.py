@@ -81,6 +81,8 @@ class LabPC(Session):
         self.background_uploads = False  # the shell writes uploads off the executive thread
         self.npts, self.nstay = RPL_NPTS, 0  # Rpl.c's nPts (2000: the circle's 4 s) and nStayPts
         self.uploaded: dict[str, tuple] = {}  # file -> ((mode, sha256 of the records), t [s]) of its last upload
+        self.protected: tuple = ()  # files an upload never replaces beyond the lab's inputs (the script, the recording)
+        self.failed_uploads: list[tuple[str, str]] = []  # ("rescued" | "lost", message) of uploads that failed
 
     def path(self, name) -> Path:
         """`name` in the working folder; a name that leads outside it (an
@@ -155,6 +157,8 @@ class LabPC(Session):
         yield from self.read_data_from_file()
         yield from self.read_traj_from_file()
         name = self.experiment.saveto if self.experiment else "aaact.c"
+        # the upload's names and folder checked before the run, not after it: a refusal loses nothing saved
+        check_upload_target(self.path(name), self.path(labfiles.reference_path(name)), self.protected)
         self.say(self.save_window(name))
         yield from self.track(cycles=None)
         if labfiles.save_mode_of(self.fw) is None:
@@ -194,7 +198,7 @@ class LabPC(Session):
         writes nothing (test() uploads by itself; a manual 'upload' after it
         would only add a generation)."""
         reference = labfiles.reference_path(name) if reference is None else reference
-        check_upload_target(self.path(name), self.path(reference))  # before anything is copied or moved
+        check_upload_target(self.path(name), self.path(reference), self.protected)  # before anything is moved
         pending = capture_upload(self, name, reference)
         fingerprint = (pending.data.mode, hashlib.sha256(pending.data.records.tobytes()).hexdigest())
         earlier = self.uploaded.get(os.fspath(name))
@@ -207,7 +211,8 @@ class LabPC(Session):
         def write():
             try:
                 up = write_or_rescue(pending, self.path(name), self.path(reference))
-            except OSError as exc:  # UploadFailed names the rescue file
+            except OSError as exc:  # UploadFailed names the rescue file; RescueFailed says what was lost
+                self.failed_uploads.append(("lost" if isinstance(exc, RescueFailed) else "rescued", str(exc)))
                 self.say(str(exc))
                 return None
             self.uploads.append(up)
@@ -314,6 +319,11 @@ def check_upload_target(path, reference, inputs=()) -> None:
             raise labfiles.LabFileError(
                 f"{p}: is an input of this session ({p.name}); the upload would overwrite it -- choose another name"
             )
+    for suffix, what in ((".json", "a sidecar"), (".rec.npz", "a record"), (".aaaref.c", "a reference table")):
+        if paths["upload"].name.endswith(suffix):  # read as that member of another set, or moved as one
+            raise labfiles.LabFileError(f"{paths['upload']}: is the name of {what} of an upload set "
+                                        f"({paths['upload'].name[: -len(suffix)]}'s); the upload would replace "
+                                        "or be taken for it -- choose another name (e.g. run2.c)")  # fmt: skip
     if paths["upload"].name.lower() == "aaaref.c":
         raise labfiles.LabFileError(f"{paths['upload']}: is the reference table of aaact.c's set; the upload would "
                                     "overwrite it -- choose another name")  # fmt: skip

@@ -60,6 +60,7 @@ def run_script(path, workdir=".", update: bool = False, record=None, impl: str =
     actions = read_script(path, Firmware())
     intro = prepare_workdir(workdir)
     session = LabPC(workdir, impl=impl, speed=None, friction=friction)
+    session.protected = (path,) + ((record,) if record is not None else ())  # an upload never replaces them
     session.runner.pacer = Unpaced(None)
 
     def say(text, style: str = "") -> None:
@@ -123,7 +124,15 @@ def run_script(path, workdir=".", update: bool = False, record=None, impl: str =
         say(f"{source}: {len(updates)} expect numbers rewritten from this run")
     verdict = f"{expects - len(failed)} of {expects} expects hold" if failed else f"all {expects} expects hold"
     say(f"{source}: {verdict}; {end} ticks ({end * 0.002:.3f} s emulated); {uploads_line(session)}")
-    return 1 if failed else 0
+    return upload_status(session) or (1 if failed else 0)
+
+
+def upload_status(session: LabPC) -> int:
+    """The exit status of uploads that failed, as rpl run's (README): 6 when
+    a run's data was lost (no rescue could be written), 4 when it is kept in
+    a rescue file; 0 when none failed."""
+    kinds = {kind for kind, _ in session.failed_uploads}
+    return 6 if "lost" in kinds else 4 if "rescued" in kinds else 0
 
 
 def check(session: LabPC, action) -> tuple[bool, object]:

@@ -3,6 +3,7 @@ class it found in scope, as the user meets it (the CLI through a
 subprocess, with a timeout: a hang fails the test)."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -264,3 +265,147 @@ def test_a_record_with_objects_or_a_cut_snapshot_is_one_line_naming_it(uploaded,
     assert code == EXIT_REFUSED, (out, err)
     line = one_line(err)
     assert "aaact.c.rec.npz" in line and ("Python objects" in line or "snapshot is 100 bytes" in line), line
+
+
+# -- S17, S18, S19: standard output full or closed; a sine no float holds -------------------------------
+
+
+def rpl_to(stdout, *args, cwd):
+    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", *args], cwd=cwd, stdout=stdout,
+                          stderr=subprocess.PIPE, text=True, timeout=180)  # fmt: skip
+    return done.returncode, done.stderr
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["run", "--dry-run", "--cycles", "1"], ["run", "--list-parameters"], ["run", *SHORT, "--json"],
+     ["traj", "sin", "0.8", "0.2", "0.8", "0.2", "-o", "t.tra"]],
+)  # fmt: skip
+def test_a_full_standard_output_is_exit_5_in_one_line(tmp_path, args):
+    with open("/dev/full", "w") as full:
+        code, err = rpl_to(full, *args, cwd=tmp_path)
+    assert code == 5, err
+    assert one_line(err) == ("rpl: standard output: cannot be written (No space left on device); what the command "
+                             "printed is lost")  # fmt: skip
+
+
+def test_a_closed_standard_output_still_runs_the_command(tmp_path):
+    done = subprocess.run(["sh", "-c", 'exec "$0" "$@" >&-', sys.executable, "-m", "nsklab.host.cli", "run", *SHORT,
+                           "--out", "z.c"], cwd=tmp_path, stderr=subprocess.PIPE, text=True, timeout=180)  # fmt: skip
+    code, err = done.returncode, done.stderr
+    assert code == 0, err
+    assert "Traceback" not in err and "internal error" not in err
+    assert (tmp_path / "z.c").exists() and (tmp_path / "z.c.json").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [(["sin", "0.8", "1e300", "0.8", "0.2"], "freq1 must be a finite number within float32"),
+     (["sin", "0.8", "1e30", "0.8", "0.2"], "beyond float32"),
+     (["circle", "--r", "1e300"], "leaves the workspace")],
+)  # fmt: skip
+def test_a_trajectory_no_float_holds_is_one_line_and_no_warning(tmp_path, args, words):
+    code, out, err = rpl("traj", *args, "-o", "a.tra", cwd=tmp_path)
+    assert code == EXIT_REFUSED, (out, err)
+    assert words in one_line(err) and "Warning" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+# -- S5, S6, S7, S12, S13: the shell never loses a run silently ------------------------------------------
+
+F12_SCRIPT = "wait 5 s\nkey F12\nwait until idle\n"
+
+
+def shell_script(folder, capsys, *extra, script=F12_SCRIPT):
+    (folder / "s.rpl").write_text(script)
+    status = main(["shell", "--script", str(folder / "s.rpl"), "--workdir", str(folder), *extra])
+    return status, capsys.readouterr()
+
+
+def full_disk_in(*folders):
+    real = os.fsync
+
+    def fsync(fd):
+        if any(os.readlink(f"/proc/self/fd/{fd}").startswith(os.fspath(f)) for f in folders):
+            raise OSError(28, "No space left on device")
+        return real(fd)
+
+    return fsync
+
+
+@pytest.mark.parametrize(("full", "status"), [("work", 4), ("everywhere", 6)])
+def test_a_script_whose_upload_fails_exits_as_rpl_run_does(tmp_path, monkeypatch, capsys, full, status):
+    import tempfile
+
+    work, temp = tmp_path / "w", tmp_path / "temp"
+    init_workdir(work)
+    temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", os.fspath(temp))
+    monkeypatch.setattr(os, "fsync", full_disk_in(work, *([temp] if full == "everywhere" else [])))
+    code, out = shell_script(work, capsys)
+    assert code == status, out.out
+    assert ("lost" if status == 6 else "kept in") in out.out
+    assert len(list(temp.glob("rpl-rescue-*.npz"))) == (1 if status == 4 else 0)
+
+
+@pytest.mark.parametrize(
+    ("saveto", "words"),
+    [("traj.tra.json", "is an input of this session"), ("s.rpl", "is an input of this session"),
+     ("aaact.c.json", "is the name of a sidecar"), ("..", "inside the working folder")],
+)  # fmt: skip
+def test_a_saveto_the_upload_may_not_take_is_refused_before_tests_run(tmp_path, capsys, saveto, words):
+    init_workdir(tmp_path)
+    (tmp_path / "aaa.c").write_text(f"0.8 0.2 0.8 0.2 2 5 c:\\robot\\zhu\\{saveto}\n")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.name != "s.rpl"}
+    code, out = shell_script(tmp_path, capsys)
+    assert code == 0, out.out
+    assert "press F12" not in out.out  # refused when test() reads aaa.c, before its run
+    assert any(line.startswith("test: ") and words in line for line in out.out.splitlines()), out.out
+    after = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.name != "s.rpl"}
+    assert after == before and (tmp_path / "s.rpl").read_text() == F12_SCRIPT
+
+
+def test_a_recording_into_a_read_only_folder_is_refused_before_the_session(tmp_path, monkeypatch, capsys):
+    import errno
+    import tempfile
+
+    init_workdir(tmp_path / "w")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    real = tempfile.mkstemp
+
+    def mkstemp(*args, dir=None, **kwargs):
+        if dir is not None and os.path.abspath(dir).startswith(os.fspath(ro)):
+            raise OSError(errno.EROFS, "Read-only file system", os.fspath(dir))
+        return real(*args, dir=dir, **kwargs)
+
+    monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+    code, out = shell_script(tmp_path / "w", capsys, "--record", str(ro / "r.rpl"))
+    assert code == EXIT_REFUSED
+    assert "read-only" in one_line(out.err) and out.out == ""  # nothing ran
+    assert not list((tmp_path / "w").glob("aaact.c*"))
+
+
+# -- S10, S11: an upload never replaces or mixes another set ---------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["aaact.c.json", "aaact.c.rec.npz", "other.c.aaaref.c"])
+def test_an_upload_named_as_a_member_of_a_set_is_refused_before_the_run(uploaded, tmp_path, name):
+    folder = copy_set(uploaded, tmp_path / "set")
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    code, out, err = rpl("run", *SHORT, "--out", name, cwd=folder)
+    assert code == EXIT_REFUSED, (out, err)
+    assert f"{name}: is the name of" in one_line(err) and "choose another name" in err
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
+
+
+def test_an_upload_whose_name_differs_in_case_has_its_own_table(uploaded, tmp_path):
+    folder = copy_set(uploaded, tmp_path / "set")
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    code, out, err = rpl("run", "--cycles", "1", "--freq", "0.5", "--amp", "0.3", "--out", "AAACT.C", cwd=folder)
+    assert code == 0, err
+    assert "table in AAACT.C.aaaref.c" in out
+    assert all((folder / n).read_bytes() == b for n, b in before.items())
+    for log in ("aaact.c", "AAACT.C"):
+        code, out, err = rpl("replay", log, cwd=folder)
+        assert code == 0, (log, out, err)
