@@ -116,10 +116,11 @@ class DiffReport:
     columns: dict = field(default_factory=dict)  # name -> ColumnStats
     before: list = field(default_factory=list)  # rows (dicts) of firmware state, the last the divergent tick's
     notes: list = field(default_factory=list)
+    mixed: bool = False  # a file of a set is not the one its sidecar hashed: a finding, as a difference is
 
     @property
     def differs(self) -> bool:
-        return self.first is not None
+        return self.first is not None or self.mixed
 
     def as_json(self) -> dict:
         return {
@@ -127,6 +128,7 @@ class DiffReport:
             "columns": {n: c.as_json() for n, c in self.columns.items()},
             "before": [{k: _json_value(v) for k, v in row.items()} for row in self.before],
             "notes": list(self.notes),
+            "mixed": self.mixed,
         }
 
     def json_text(self) -> str:
@@ -134,6 +136,8 @@ class DiffReport:
 
     def text(self, title: str, names=("logged", "replayed")) -> str:
         lines = [title]
+        if self.mixed:
+            lines.append("MIXED SET OR EDITED FILE: a file is not the one its sidecar was written with (see the note)")
         if self.first is None:
             lines.append("no divergence: every judged column agrees")
         else:

@@ -53,7 +53,9 @@ def diff_logs(a, b, impl: str | None = None, before: int = 50) -> DiffReport:
             return diff_records(a, b, impl, before)
         report = diff_texts(a, b, impl or "c", before)  # an edited text: the records cannot speak for it
         report.notes.insert(0, f"{' and '.join(edited)}'s aaact.c is not the text its sidecar was written with "
-                               "(sha256 differs): the texts are compared, value by value")  # fmt: skip
+                               "(sha256 differs: edited, or left from another upload): the texts are compared, "
+                               "value by value")  # fmt: skip
+        report.mixed = True
         return report
     return diff_texts(a, b, impl or "c", before)
 
@@ -61,7 +63,11 @@ def diff_logs(a, b, impl: str | None = None, before: int = 50) -> DiffReport:
 def _text_is_its_sidecars(log: Path) -> bool:
     """Whether an upload's text is the one its sidecar hashed (a sidecar without the hash: yes)."""
     info = read_sidecar(sidecar_name(log))
-    want = info.get("sha256", {}).get(log.name) if isinstance(info.get("sha256"), dict) else None
+    first = str(info.get("upload", log.name))  # the name it was uploaded as (aaact.c.2 was aaact.c), as replay reads it
+    hashes = info.get("sha256") if isinstance(info.get("sha256"), dict) else {}
+    if hashes and first not in hashes or not log.name.startswith(first):  # another upload's sidecar beside it
+        return False
+    want = hashes.get(first)
     return want is None or file_sha256(log) == want
 
 
@@ -249,6 +255,16 @@ def _replayed(record, saved):
     return replace(record, saved=saved)
 
 
+def _saved_divergence(ra, rb, n: int, mode: int) -> First:
+    """The first saved record (and its first column) where A and B differ, bit for bit."""
+    bad = ra.saved[:n].view(np.uint32) != rb.saved[:n].view(np.uint32)
+    record = int(np.flatnonzero(bad.any(axis=1))[0])
+    c = int(np.flatnonzero(bad[record])[0])
+    tick = int(ra.record_tick[record]) if record < len(ra.record_tick) else -1
+    return _value_first(tick, labfiles.SAVE_MODES[mode][c], "saved record", ra.saved[record, c], rb.saved[record, c],
+                        record=record)  # fmt: skip
+
+
 def _compare(ra, rb, mode_a, mode_b, impl_a, impl_b, before, notes) -> DiffReport:
     columns, n = {}, 0
     if mode_a != mode_b:
@@ -262,6 +278,11 @@ def _compare(ra, rb, mode_a, mode_b, impl_a, impl_b, before, notes) -> DiffRepor
             columns[name] = column_stats(ra.saved[:n, c], rb.saved[:n, c], judged, BITS)
     first, more = _tick_divergence(ra, rb, impl_a, impl_b)
     notes += more
+    saved_only = first is None and mode_a == mode_b and any(c.differing for c in columns.values())
+    if saved_only:  # the ticks both hold agree, what was saved does not (saved past the common ticks)
+        first = _saved_divergence(ra, rb, n, mode_a)
+        notes.append(f"the {min(len(ra.positions), len(rb.positions))} ticks both records hold agree; the saved "
+                     f"records differ from record {first.record} (saved at A's tick {first.tick})")  # fmt: skip
     if first is not None:
         # the first saved record that differs, when the divergence reaches one
         differing = [int(np.flatnonzero(ra.saved[:n, c].view(np.uint32) != rb.saved[:n, c].view(np.uint32))[0])
@@ -272,7 +293,7 @@ def _compare(ra, rb, mode_a, mode_b, impl_a, impl_b, before, notes) -> DiffRepor
         if first.record is None:
             notes.append("no saved record differs: the divergence does not reach what was saved")
     report = DiffReport(first, columns, notes=notes)
-    if first is not None and before >= 0:
+    if first is not None and before >= 0 and not saved_only:
         named = [first.column] if first.column in SCALAR_NAMES else []
         extra = named + [c for c in labfiles.SAVE_MODES[mode_a] if c not in STATE_COLUMNS and c not in named]
         report.before = record_window(ra, impl_a, first.tick, before, extra, other=rb, other_names=named,

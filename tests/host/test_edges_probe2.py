@@ -409,3 +409,35 @@ def test_an_upload_whose_name_differs_in_case_has_its_own_table(uploaded, tmp_pa
     for log in ("aaact.c", "AAACT.C"):
         code, out, err = rpl("replay", log, cwd=folder)
         assert code == 0, (log, out, err)
+
+
+# -- S2, S14: rpl diff never calls two different sets the same -------------------------------------------
+
+
+def test_diff_of_two_uploads_whose_saved_records_differ_is_a_divergence(tmp_path, capsys):
+    """Two uploads of one session: the ticks the shorter record holds agree,
+    the records saved later do not (exit 0 'no divergence' before)."""
+    init_workdir(tmp_path)
+    script = ("wait 5 s\nkey F12\nwait until idle\ntype upload first.c\nwait until idle\n"
+              "type set VF_CYCNUM 2\ntype test\nwait 5 s\nkey F12\nwait until idle\n"
+              "type upload second.c\nwait until idle\n")  # fmt: skip
+    code, out = shell_script(tmp_path, capsys, script=script)
+    assert code == 0, (out.out[-2000:], out.err)
+    code, out, err = rpl("diff", "first.c", "second.c", "--json", cwd=tmp_path)
+    assert code == 1, (out, err)
+    report = json.loads(out)
+    assert report["first"] is not None and report["first"]["stage"] == "saved record"
+    assert isinstance(report["first"]["record"], int) and report["first"]["tick"] >= 0
+
+
+def test_diff_of_a_mixed_set_says_so_and_exits_1(uploaded, tmp_path):
+    folder = copy_set(uploaded, tmp_path / "set")
+    code, out, err = rpl("run", "--cycles", "1", "--freq", "0.5", "--amp", "0.3", "--save", "0", "--out", "c.c",
+                         cwd=folder)  # fmt: skip
+    assert code == 0, err
+    (folder / "m.c").write_bytes((folder / "aaact.c").read_bytes())
+    for suffix in (".json", ".rec.npz", ".aaaref.c"):
+        (folder / f"m.c{suffix}").write_bytes((folder / f"c.c{suffix}").read_bytes())
+    code, out, err = rpl("diff", "aaact.c", "m.c", cwd=folder)
+    assert code == 1, (out, err)
+    assert "MIXED SET OR EDITED FILE" in out and "B's aaact.c is not the text its sidecar was written with" in out
