@@ -16,7 +16,7 @@ rpl identify oneshot [--from-log aaact.c] [--true PARAMS.json] [--noise COUNTS] 
 rpl plot LOG [--out DIR] [--show]
 rpl report [--out DIR] [--cycles N]
 
-Exit status: 0 done; 1 replay found a difference or a mixed set; 2 refused
+Exit status: 0 done; 1 replay or diff found a difference or a mixed set; 2 refused
 (bad input, one line naming the source; nothing ran or was written); 3 a
 run stopped for safety (what was saved is kept); 4 an upload that could not
 be written (its data kept in the rescue file named); 5 a file could not be
@@ -355,6 +355,12 @@ def _run_text(result, args) -> str:
 def _replay(args) -> str:
     from nsklab.host.analysis import replay
 
+    if not os.path.lexists(args.log):
+        raise InputError(f"{args.log}: no such file")
+    if not args.lab and (args.controller is not None or args.save_mode is not None or args.infer):
+        raise InputError("--controller, --save-mode and --infer belong to --lab (a log without a record); an "
+                         "emulator upload's record and sidecar say them")  # fmt: skip
+
     if args.lab:
         from nsklab.host.analysis.lab_replay import check_lab, lab_report
 
@@ -436,7 +442,7 @@ def _identify(args) -> str:
     true = safefile.named_input(args.true, args.workdir, "--true") if args.true else None  # an input: in --workdir
     lugre = read_lugre(true, args.workdir) if true else (LUGRE_LINK1, LUGRE_LINK2)
     if not (args.noise >= 0 and args.noise == args.noise and args.noise < 1e3):
-        raise InputError(f"--noise takes a number of counts >= 0, got {args.noise!r}")
+        raise InputError(f"--noise takes a number of counts from 0 to below 1000, got {args.noise!r}")
     links = (1, 2) if args.link == "both" else (int(args.link),)
     if args.method == "oneshot":
         from nsklab.host.identify.oneshot import SAVE_MODES
@@ -469,6 +475,8 @@ def _plot(args) -> str:
 def _report(args) -> str:
     from nsklab.host.analysis.report import run_report
 
+    if not args.out.strip():
+        raise InputError("--out '': give the folder for report.md and its figures (default report)")
     return run_report(args.out, cycles=args.cycles)
 
 
@@ -801,6 +809,8 @@ def main(argv=None) -> int:
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115 (the interpreter's flush at exit raises nothing more)
     except OSError:
         pass
+    if isinstance(guarded.failed, BrokenPipeError):  # the reader stopped reading (`| head`): as other tools, quiet
+        return status
     sys.stderr.write(f"rpl: standard output: cannot be written ({why or 'it is closed'}); what the command "
                      "printed is lost\n")  # fmt: skip
     return EXIT_IO if status == EXIT_OK else status

@@ -112,10 +112,15 @@ def _draw(name: str, how: dict, rng: np.random.Generator, n: int) -> list:
     kind, args = next(iter(how.items()))
     if not isinstance(args, list) or (kind != "choice" and len(args) != 2) or (kind == "choice" and not args):
         raise SweepError(f"[random] {name}: {kind} takes {'a list of choices' if kind == 'choice' else '[a, b]'}")
-    if kind == "uniform":
-        return rng.uniform(float(args[0]), float(args[1]), n).tolist()
-    if kind == "normal":
-        return rng.normal(float(args[0]), float(args[1]), n).tolist()
+    if kind in ("uniform", "normal"):
+        try:
+            a, b = float(args[0]), float(args[1])
+        except (TypeError, ValueError):
+            raise SweepError(f"[random] {name}: {kind} takes two numbers, got {args}") from None
+        if not (math.isfinite(a) and math.isfinite(b)) or (a > b if kind == "uniform" else b < 0):
+            need = "uniform needs finite a <= b" if kind == "uniform" else "normal needs a finite mean and sigma >= 0"
+            raise SweepError(f"[random] {name}: {need}, got {args}")
+        return (rng.uniform(a, b, n) if kind == "uniform" else rng.normal(a, b, n)).tolist()
     if kind == "loguniform":
         lo, hi = float(args[0]), float(args[1])
         if not 0 < lo < hi:
@@ -443,7 +448,10 @@ def _engine(workers: int, dask: str | None):
                                    dashboard_address=None)  # fmt: skip
             client = Client(cluster)
         else:
-            cluster, client = None, Client(dask)
+            try:
+                cluster, client = None, Client(dask)
+            except (OSError, TimeoutError, ValueError) as exc:  # no scheduler there: not a file error
+                raise SweepError(f"--dask {dask}: no scheduler answers ({' '.join(str(exc).split())})") from None
 
         def run_all(payloads):
             futures = client.map(_run_chunk, payloads, retries=3, pure=False)

@@ -243,7 +243,8 @@ def parse_plan(data: dict, where: str) -> tuple[str, ...]:
             v = f.get(key)
             items = v if key == "value" and isinstance(v, list) else [v]
             if v is not None and not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in items):
-                raise InputError(f"{where}: fault {n}: {key} takes numbers, got {v!r}")
+                shown = repr(v) if isinstance(v, (int, float, str, list)) else f"{v} (a TOML {type(v).__name__})"
+                raise InputError(f"{where}: fault {n}: {key} takes numbers, got {shown}")
         text = f"{f.get('target', '')}:{f.get('kind', '')}"
         value = f.get("value")
         if value is not None:

@@ -266,6 +266,8 @@ def estimate(q: np.ndarray, tau: np.ndarray, rigid_body: bool = False, filter_ti
     from scipy.optimize import least_squares
 
     q, tau = np.asarray(q, dtype=np.float64), np.asarray(tau, dtype=np.float64)
+    if len(q) < WINDOW_TICKS + FILTER_NOISY + 2:  # said before any filter runs on too few records
+        raise InputError(f"the log holds {len(q)} records: too short for the windows ({WINDOW_TICKS} ticks)")
     noise = noise_level(q)
     if filter_ticks is None:
         filter_ticks = FILTER_NOISY if noise > NOISY_COUNTS else FILTER_QUIET

@@ -478,7 +478,7 @@ def parse_upload(text: str, mode: int, name: str = "aaact.c") -> dict[str, np.nd
     if mode not in SAVE_MODES:
         raise LabFileError(f"{name}: save mode {mode} is unknown ({SAVE_MODE_RANGE})")
     columns = upload_columns(mode)
-    rows = []
+    rows, lines = [], []
     for number, line in enumerate(text.splitlines(), start=1):
         fields = line.split()
         if not fields:
@@ -490,7 +490,13 @@ def parse_upload(text: str, mode: int, name: str = "aaact.c") -> dict[str, np.nd
         if len(rows) >= OUTPUT_WORDS:
             raise LabFileError(f"{name}:{number}: more records than TF_output holds")
         rows.append([finite_number(field, f"{name}:{number}") for field in fields])
+        lines.append(number)
     data = np.array(rows, dtype=np.float64).reshape(len(rows), len(columns))
+    with np.errstate(over="ignore"):
+        beyond = ~np.isfinite(data.astype(np.float32))  # the DSP saved float32s: a larger value is no record of it
+    if beyond.any():
+        r, c = np.argwhere(beyond)[0]
+        raise LabFileError(f"{name}:{lines[r]}: {columns[c]} = {data[r, c]:g} is beyond float32 (what the DSP saves)")
     return {c: data[:, n] for n, c in enumerate(columns)}
 
 

@@ -38,7 +38,7 @@ from nsklab.host.shell import chart
 from nsklab.host.shell.actions import press_key, type_line
 from nsklab.host.shell.commands import COMMANDS, KEY_HELP
 from nsklab.host.shell.script import SessionRecorder
-from nsklab.traj.atomic import write_text
+from nsklab.traj.atomic import make_folder, write_text
 
 LAB_FILES = ("address.c", "addresss.c", "aaa.c", "traj.tra")
 LOG_LINES = 200  # messages the shell keeps in view; the window scrolls to the newest
@@ -274,7 +274,7 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
 def prepare_workdir(workdir) -> str:
     """An empty working folder gets the default lab files; say what is there."""
     workdir = Path(workdir)
-    workdir.mkdir(parents=True, exist_ok=True)
+    make_folder(workdir)  # a file or FIFO of that name: one line, not errno's words
     present = [n for n in LAB_FILES if (workdir / n).exists()]
     if not present:
         written = init_workdir(workdir)

@@ -44,10 +44,11 @@ class Command:
 
 
 def _number(text: str, what: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise CommandError(f"{what} must be a number, got {text!r}") from None
+    from nsklab.traj.cformat import c_number
+
+    value = c_number(text)  # C's decimal form, as the lab PC's atof read it: not 1_000, not full-width digits
+    if value is None:
+        raise CommandError(f"{what} must be a number (C's decimal form, e.g. 2040 or 1e-3), got {text!r}")
     if not math.isfinite(value):
         raise CommandError(f"{what} must be finite, got {text!r}")
     return value
@@ -175,9 +176,11 @@ def _ending(code):
 
 def cmd_payload(session, args):
     _args(args, 1, 1, "payload KG")
+    from nsklab.host.core.parameters import MAX_PAYLOAD_KG
+
     mass = _number(args[0], "KG")
-    if not 0.0 <= mass <= 50.0:
-        raise CommandError(f"payload must be 0 to 50 kg, got {args[0]}")
+    if not 0.0 <= mass <= MAX_PAYLOAD_KG:  # the parameter table's range, as rpl run's --payload
+        raise CommandError(f"payload must be 0 to {MAX_PAYLOAD_KG:g} kg, got {args[0]}")
     session.ex.arm.set_payload(mass)  # typed lines run between ticks: from the next tick
     p = session.ex.arm.params
     return f"payload {mass:g} kg at the end effector (arm p1 p2 p3 = {p.p1:.4f} {p.p2:.4f} {p.p3:.4f})"

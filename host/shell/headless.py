@@ -74,13 +74,15 @@ def run_script(path, workdir=".", update: bool = False, record=None, impl: str =
     updates: dict[int, tuple[tuple[int, int], str]] = {}
     failed: list[str] = []
     expects = 0
-    for action in actions:
+    for n, action in enumerate(actions):
         where = f"{source}:{action.line}"
         if isinstance(action, Type):
             if recorder is not None and action.command.split()[0] != "quit":
                 recorder.typed(session.ex.tick_count, action.command)
             if type_line(session, action.command, say):
-                say(f"{where}: quit: the script ends here")
+                rest = len(actions) - n - 1
+                later = f"; its {rest} later line(s) are not run" if rest else ""
+                say(f"{where}: quit: the script ends here{later}")
                 break
         elif isinstance(action, Key):
             if recorder is not None:

@@ -441,3 +441,117 @@ def test_diff_of_a_mixed_set_says_so_and_exits_1(uploaded, tmp_path):
     code, out, err = rpl("diff", "aaact.c", "m.c", cwd=folder)
     assert code == 1, (out, err)
     assert "MIXED SET OR EDITED FILE" in out and "B's aaact.c is not the text its sidecar was written with" in out
+
+
+# -- the probe's smaller findings: each message names its source, in the project's words ------------------
+
+
+def test_other_findings_are_one_line_in_the_projects_words(uploaded, tmp_path):
+    folder = copy_set(uploaded, tmp_path / "set")
+    (tmp_path / "ff").write_text("a file")
+    (tmp_path / "u.toml").write_text("[base]\ncycles = 1\n[random]\nn = 2\namp = {uniform = [1, 0]}\n")
+    (tmp_path / "date.toml").write_text('[[fault]]\ntarget = "dac2"\nkind = "bias"\nvalue = 5\nat = 1979-05-27\n')
+    (tmp_path / "s.rpl").write_text("wait 1 ticks\n")
+    cases = [
+        (["replay", "nosuch.c"], "nosuch.c: no such file"),  # O22
+        (["replay", "aaact.c", "--controller", "PD"], "belong to --lab"),  # O15
+        (["report", "--out", ""], "--out ''"),  # O23
+        (["identify", "thesis", "--noise", "1000"], "from 0 to below 1000"),  # O21
+        (["sweep", str(tmp_path / "u.toml"), "--out", str(tmp_path / "o")], "amp: uniform needs finite a <= b"),  # O7
+        (["run", "--workdir", str(tmp_path), "--faults", "date.toml", *SHORT], "1979-05-27 (a TOML date)"),  # O9
+        (["shell", "--script", str(tmp_path / "s.rpl"), "--workdir", str(tmp_path / "ff")], "not a folder"),  # O18
+    ]
+    for args, words in cases:
+        code, out, err = rpl(*args, cwd=folder)
+        assert code == EXIT_REFUSED, (args, out, err)
+        line = one_line(err)
+        assert words in line and "Errno" not in line and "datetime" not in line, (args, line)
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_lab_log_value_beyond_float32_is_refused_by_line_without_numpy_warnings(uploaded, tmp_path):
+    folder = copy_set(uploaded, tmp_path / "set")
+    lines = (folder / "aaact.c").read_text().splitlines(keepends=True)
+    fields = lines[5].split()
+    fields[1] = "1e39"
+    lines[5] = " ".join(fields) + "\n"
+    (folder / "aaact.c").write_text("".join(lines))
+    code, out, err = rpl("replay", "--lab", "aaact.c", cwd=folder)
+    assert code == EXIT_REFUSED, (out, err)
+    assert "aaact.c:6:" in one_line(err) and "beyond float32" in err and "Warning" not in err
+
+
+def test_oneshot_on_a_log_of_one_record_is_one_line_without_numpy_warnings(uploaded, tmp_path):
+    folder = copy_set(uploaded, tmp_path / "set")
+    (folder / "aaact.c").write_text((folder / "aaact.c").read_text().splitlines(keepends=True)[0])
+    code, out, err = rpl("identify", "oneshot", "--from-log", "aaact.c", cwd=folder)
+    assert code == EXIT_REFUSED, (out, err)
+    assert "too short" in one_line(err) and "Warning" not in err
+
+
+def test_a_script_that_quits_early_says_what_it_does_not_run(tmp_path, capsys):
+    init_workdir(tmp_path)
+    code, out = shell_script(tmp_path, capsys, script="type quit\nwait 1 s\nexpect VF_kp1 == 2040\n")
+    assert code == 0
+    assert "quit: the script ends here; its 2 later line(s) are not run" in out.out
+
+
+def test_a_reader_that_stops_reading_is_no_error(monkeypatch, capsys):
+    class ClosedPipe:  # `rpl ... | head -1` once head has gone: every write is EPIPE
+        def write(self, text):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self):
+            pass
+
+        def isatty(self):
+            return False
+
+    monkeypatch.setattr(sys, "stdout", ClosedPipe())
+    assert main(["run", "--list-parameters"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_the_shell_in_a_folder_it_cannot_write_refuses_test_before_its_run(tmp_path, monkeypatch, capsys):
+    """S6: a read-only working folder (os.access says so, as on a read-only
+    mount): test() refuses when it reads aaa.c, before the 7 saved cycles
+    it could not upload."""
+    init_workdir(tmp_path)
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode, **kw: False if os.fspath(p) == os.fspath(tmp_path) and
+                        mode & os.W_OK else real(p, mode, **kw))  # fmt: skip
+    code, out = shell_script(tmp_path, capsys)
+    assert code == 0, out.out
+    assert "press F12" not in out.out and "cannot be written (choose another --out)" in out.out
+
+
+def test_a_dask_scheduler_that_does_not_answer_is_not_a_file_error(tmp_path, monkeypatch, capsys):
+    distributed = pytest.importorskip("distributed")
+
+    def client(address, *args, **kwargs):
+        raise OSError(f"Timed out trying to connect to {address} after 30 s")
+
+    monkeypatch.setattr(distributed, "Client", client)
+    (tmp_path / "s.toml").write_text("[base]\ncycles = 1\n")
+    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"), "--dask", "nowhere:1"]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert line.startswith("rpl: --dask nowhere:1: no scheduler answers") and "disk" not in line
+
+
+@pytest.mark.parametrize("text", ["1_000", "\uff15", "\u0663"])
+def test_the_shell_reads_numbers_as_cs_atof_does(tmp_path, capsys, text):
+    """O4: `set VF_kp1 1_000` wrote 1000 and a full-width 5 wrote 5; the lab
+    PC's C reads neither as that number: refused, the variable unchanged."""
+    init_workdir(tmp_path)
+    script = f"wait 1 ticks\ntype set VF_kp1 {text}\nwait 1 ticks\nexpect VF_kp1 == 2040\n"
+    code, out = shell_script(tmp_path, capsys, script=script)
+    assert code == 0, out.out
+    assert "must be a number (C's decimal form" in out.out
+
+
+def test_the_shells_payload_takes_the_tables_range(tmp_path, capsys):
+    """O11: the shell stopped at 50 kg where rpl run takes 100."""
+    init_workdir(tmp_path)
+    code, out = shell_script(tmp_path, capsys, script="wait 1 ticks\ntype payload 51\ntype payload 101\n")
+    assert code == 0, out.out
+    assert "payload 51 kg at the end effector" in out.out and "payload must be 0 to 100 kg, got 101" in out.out
