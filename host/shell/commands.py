@@ -48,7 +48,7 @@ def _number(text: str, what: str) -> float:
 
     value = c_number(text)  # C's decimal form, as the lab PC's atof read it: not 1_000, not full-width digits
     if value is None:
-        raise CommandError(f"{what} must be a number (C's decimal form, e.g. 2040 or 1e-3), got {text!r}")
+        raise CommandError(f"{what} must be a number, got {text!r} (C's decimal form, e.g. 2040 or 1e-3)")
     if not math.isfinite(value):
         raise CommandError(f"{what} must be finite, got {text!r}")
     return value

@@ -546,7 +546,7 @@ def test_the_shell_reads_numbers_as_cs_atof_does(tmp_path, capsys, text):
     script = f"wait 1 ticks\ntype set VF_kp1 {text}\nwait 1 ticks\nexpect VF_kp1 == 2040\n"
     code, out = shell_script(tmp_path, capsys, script=script)
     assert code == 0, out.out
-    assert "must be a number (C's decimal form" in out.out
+    assert "must be a number, got" in out.out and "(C's decimal form" in out.out
 
 
 def test_the_shells_payload_takes_the_tables_range(tmp_path, capsys):
