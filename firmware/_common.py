@@ -11,6 +11,7 @@ import errno
 import math
 import numbers
 import os
+import stat
 import tempfile
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
@@ -251,12 +252,30 @@ def stage_file(path, data: bytes | str) -> str:
     return tmp
 
 
+def check_replaceable(path) -> None:
+    """A file may be written at `path`: nothing is there, or a regular file
+    or a symlink (replaced as a link); a folder, FIFO, device or socket is
+    never replaced -- an InputError naming it (before any work is done)."""
+    name = os.fspath(path)
+    try:
+        mode = os.lstat(name).st_mode
+    except FileNotFoundError:
+        return
+    except OSError:
+        return  # the write itself will say why
+    if stat.S_ISREG(mode) or stat.S_ISLNK(mode):
+        return
+    kind = "a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode) else "a device or socket"
+    raise InputError(f"{name}: is {kind}; an output never replaces one (remove it, or choose another name)")
+
+
 def write_atomically(path, data: bytes | str) -> None:
     """Write `data` to `path`: a temporary file in the same folder, fsync,
     then rename over `path`, so that a reader sees the old file or the new
     one, never half of one.  The file's mode follows the umask, as open()
     would give it.  The project's one atomic writer (nsklab.traj.atomic
     builds its generations of backups on it)."""
+    check_replaceable(path)
     tmp = stage_file(path, data)
     try:
         os.replace(tmp, os.fspath(path))

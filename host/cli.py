@@ -242,6 +242,11 @@ def _run(args) -> str | int:
 
     if args.traj not in ("sin", "circle"):  # --traj names a file of the working folder (as every input)
         safefile.named_input(args.traj, args.workdir, "--traj")
+    elif args.points is not None:  # the sine's and the circle's points are their own: said, not ignored
+        raise InputError(f"--points is VI_PTS of a traj.tra file; --traj {args.traj} has its own points "
+                         "(write it with rpl traj and give the file to set them)")  # fmt: skip
+    if not args.out.strip() or args.out.endswith(("/", os.sep)):  # ' ' or 'x/': no file name an upload can take
+        raise InputError(f"--out {args.out!r}: give a file name for the upload (e.g. aaact.c or runs/a.c)")
     plan = []
     for path in args.faults:  # each plan file, in order, then the --fault texts
         plan += list(_read_plan(path, args.workdir))
@@ -440,6 +445,11 @@ def _identify(args) -> str:
     from nsklab.traj import safefile
 
     true = safefile.named_input(args.true, args.workdir, "--true") if args.true else None  # an input: in --workdir
+    if args.out is not None:  # a folder or FIFO where a result goes: refused before the work
+        from nsklab.traj.atomic import check_replaceable
+
+        for name in ("identified.json", "identified.md"):
+            check_replaceable(os.path.join(args.out, name))
     lugre = read_lugre(true, args.workdir) if true else (LUGRE_LINK1, LUGRE_LINK2)
     if not (args.noise >= 0 and args.noise == args.noise and args.noise < 1e3):
         raise InputError(f"--noise takes a number of counts from 0 to below 1000, got {args.noise!r}")

@@ -8,6 +8,7 @@ import io
 import os
 import stat
 
+from nsklab.firmware._common import check_replaceable as check_replaceable  # re-exported: the one rule
 from nsklab.firmware._common import stage_file, write_atomically, write_failed  # the one writer
 from nsklab.traj.safefile import LabFileError
 

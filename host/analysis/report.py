@@ -25,7 +25,7 @@ from nsklab.host.core.controllers import CONTROLLERS as LAW_FLAGS
 from nsklab.host.core.controllers import SHOWN_AS
 from nsklab.host.core.experiment import RunResult, run
 from nsklab.host.core.spec import ExperimentSpec
-from nsklab.traj.atomic import check_writable, make_folder, write_figure, write_text
+from nsklab.traj.atomic import check_replaceable, check_writable, make_folder, write_figure, write_text
 
 THESIS_CONTROLLERS = ("PD", "CT", "AC", "ACS", "ACD", "CTL")  # the statements of Sections 5.6 and 6.1 name these
 CONTROLLERS = THESIS_CONTROLLERS + tuple(name for name in LAW_FLAGS if name not in THESIS_CONTROLLERS)
@@ -216,6 +216,7 @@ def make_report(out="report", cycles: int = 6, progress=None) -> tuple[Path, lis
     out = Path(out)
     make_folder(out)
     check_writable(out)  # a read-only folder refused before the runs, not after them
+    check_replaceable(out / "report.md")  # a folder or FIFO there: refused now, not after the runs
     results = _runs(cycles, progress or (lambda *a: None))
     checks = statements(results)
     figures = _figures(results, out)

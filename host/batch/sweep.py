@@ -58,7 +58,7 @@ from nsklab.host.core.experiment import run_batch, shape_key, trajectory_rows
 from nsklab.host.core.parameters import EXPERIMENT, PARAMETERS, canonical, checked
 from nsklab.host.core.spec import ExperimentSpec
 from nsklab.traj import LabFileError, safefile
-from nsklab.traj.atomic import make_folder, write_text
+from nsklab.traj.atomic import check_replaceable, make_folder, write_text
 
 RESULT_COLUMNS = ("norm1", "norm2", "max1", "max2", "saturated", "VI_faults", "status")
 BASE_EXTRA = ("set", "stages", "friction_params", "plant_friction")
@@ -592,6 +592,8 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
     chunks = _chunks(base, axes, points, chunk)
     _precheck(base, axes, points, chunks, workdir, os.fspath(spec_path))  # every row, before DIR is touched
     out = Path(out)
+    for name in ("results.csv", "sweep.json"):  # a folder or FIFO there: refused before any chunk runs
+        check_replaceable(out / name)
     make_folder(out)
     key = _spec_hash(spec, chunk, workdir) + ("-records" if records else "")  # records: rows with files
     store = _Chunks(out, key, resume)

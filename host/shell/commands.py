@@ -204,9 +204,10 @@ def cmd_faults(session, args):
 def cmd_controller(session, args):
     _args(args, 1, 1, f"controller NAME|N   ({' '.join(CONTROLLERS)}, or the seed's number)")
     try:
-        flag = controller_flag(args[0])
+        flag = controller_flag(args[0], raw=False)  # a flag no law has (zero torque): refused, as rpl run without --raw
     except ValueError as exc:
-        raise CommandError(str(exc)) from None
+        text = str(exc).replace("rpl run --raw writes it", f"'set VF_controlflag {args[0]}' writes it")
+        raise CommandError(text) from None
     session.ex.put("VF_controlflag", float(flag))
     return f"controller {FLAG_NAMES.get(flag, flag)} (VF_controlflag = {flag})"
 

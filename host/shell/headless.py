@@ -106,13 +106,15 @@ def run_script(path, workdir=".", update: bool = False, record=None, impl: str =
             if update and (action.op == "==" if isinstance(action, Expect) else value is not None):
                 updates[action.line] = (action.span, number_text(value, getattr(action, "integer", True)))
                 verdict = True
-            shown = "no such file" if value is None else number_text(value, getattr(action, "integer", True))
+            shown = _missing(session, action) if value is None else number_text(value, getattr(action, "integer", True))
             if verdict:
                 say(f"{where}: {action.text}: holds ({shown})")
             else:
                 say(f"{where}: {action.text}: FAILS, it is {shown}")
                 failed.append(where)
                 if not update:
+                    if recorder is not None:
+                        say(f"{source}: --record {record} not written: the script stopped at its failing expect")
                     return 1
     end = session.ex.tick_count
     if recorder is not None:
@@ -135,6 +137,14 @@ def upload_status(session: LabPC) -> int:
     a rescue file; 0 when none failed."""
     kinds = {kind for kind, _ in session.failed_uploads}
     return 6 if "lost" in kinds else 4 if "rescued" in kinds else 0
+
+
+def _missing(session: LabPC, action) -> str:
+    """How an `expect file` target that gave no records is shown."""
+    import os
+
+    target = session.path(action.file)
+    return "not a regular file" if os.path.lexists(target) and not target.is_file() else "no such file"
 
 
 def check(session: LabPC, action) -> tuple[bool, object]:

@@ -555,3 +555,76 @@ def test_the_shells_payload_takes_the_tables_range(tmp_path, capsys):
     code, out = shell_script(tmp_path, capsys, script="wait 1 ticks\ntype payload 51\ntype payload 101\n")
     assert code == 0, out.out
     assert "payload 51 kg at the end effector" in out.out and "payload must be 0 to 100 kg, got 101" in out.out
+
+
+def test_the_shells_upload_never_replaces_a_member_of_another_set(tmp_path, capsys):
+    """S10 in the shell: `upload aaact.c.json` replaced aaact.c's sidecar."""
+    init_workdir(tmp_path)
+    script = F12_SCRIPT + "type upload aaact.c.json\nwait until idle\ntype upload aaact.c.rec.npz\nwait until idle\n"
+    code, out = shell_script(tmp_path, capsys, script=script)
+    assert code == 0, out.out
+    assert out.out.count("is the name of a") == 2
+    assert not list(tmp_path.glob("aaact.c.json.*")) and not list(tmp_path.glob("aaact.c.rec.npz.*"))
+    code, out, err = rpl("replay", "aaact.c", cwd=tmp_path)
+    assert code == 0, (out, err)
+
+
+def test_the_shells_controller_takes_a_laws_flag_only(tmp_path, capsys):
+    """O27: `controller 42` (no law: zero torque) was taken; rpl run refuses it without --raw."""
+    init_workdir(tmp_path)
+    code, out = shell_script(tmp_path, capsys, script="wait 1 ticks\ntype controller 42\ntype controller 2\n")
+    assert code == 0, out.out
+    assert "controller '42' is no control law" in out.out and "'set VF_controlflag 42' writes it" in out.out
+    assert "controller ACD (VF_controlflag = 2)" in out.out
+
+
+@pytest.mark.parametrize("out", [" ", "x/"])
+def test_an_upload_name_that_is_no_file_name_is_refused(tmp_path, out):
+    """O28: --out ' ' wrote ' ' and ' .json'; --out x/ wrote a file x."""
+    code, stdout, err = rpl("run", "--workdir", str(tmp_path), *SHORT, "--out", out, cwd=tmp_path)
+    assert code == EXIT_REFUSED, (stdout, err)
+    assert "give a file name for the upload" in one_line(err)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_output_never_replaces_a_fifo_and_a_folder_is_refused_before_the_work(tmp_path, monkeypatch, capsys):
+    """O29, O30: a FIFO named report.md was replaced by a file; a folder of
+    that name was found after all the report's runs."""
+    from nsklab.host.analysis import report
+
+    ran = []
+    monkeypatch.setattr(report, "_runs", lambda *a: ran.append(a) or {})
+    for kind in ("fifo", "folder"):
+        out = tmp_path / kind
+        out.mkdir()
+        os.mkfifo(out / "report.md") if kind == "fifo" else (out / "report.md").mkdir()
+        assert main(["report", "--out", str(out), "--cycles", "1"]) == EXIT_REFUSED
+        line = one_line(capsys.readouterr().err)
+        assert "report.md: is a " in line and "an output never replaces one" in line
+    assert ran == [] and (tmp_path / "fifo" / "report.md").is_fifo()
+    (tmp_path / "s.toml").write_text("[base]\ncycles = 1\nfreq = 1\n")
+    (tmp_path / "runs").mkdir()
+    os.mkfifo(tmp_path / "runs" / "sweep.json")
+    code, out, err = rpl("sweep", "s.toml", "--out", "runs", "--workers", "1", cwd=tmp_path, timeout=60)
+    assert code == EXIT_REFUSED and "sweep.json: is a FIFO" in one_line(err), (out, err)
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["sweep.json"]
+
+
+def test_a_script_says_a_fifo_is_no_regular_file_and_a_dropped_recording(tmp_path, capsys):
+    """O16: `expect file ff records 1` on a FIFO said 'no such file'; O19:
+    a recording dropped at a failing expect went unsaid."""
+    init_workdir(tmp_path)
+    os.mkfifo(tmp_path / "ff")
+    code, out = shell_script(tmp_path, capsys, "--record", str(tmp_path / "r.rpl"),
+                             script="wait 1 ticks\nexpect file ff records 1\n")  # fmt: skip
+    assert code == 1
+    assert "FAILS, it is not a regular file" in out.out
+    assert "--record" in out.out and "not written: the script stopped at its failing expect" in out.out
+
+
+def test_points_with_the_sine_is_refused_not_ignored(tmp_path):
+    """O24: `rpl run --points 2503 --traj sin` ran 2499 points without a word."""
+    code, out, err = rpl("run", "--workdir", str(tmp_path), "--points", "2000", "--traj", "sin", "--dry-run",
+                         cwd=tmp_path)  # fmt: skip
+    assert code == EXIT_REFUSED, (out, err)
+    assert "--points is VI_PTS of a traj.tra file" in one_line(err)
