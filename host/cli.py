@@ -242,7 +242,10 @@ def _run(args) -> str | int:
 
     if args.traj not in ("sin", "circle"):  # --traj names a file of the working folder (as every input)
         safefile.named_input(args.traj, args.workdir, "--traj")
-    elif args.points is not None:  # the sine's and the circle's points are their own: said, not ignored
+    if any(name == "VI_PTS" for name, _ in args.set):  # the trajectory's load writes it: never silently lost
+        raise InputError("--set VI_PTS: the trajectory sets VI_PTS when it is loaded (the sine's and circle's "
+                         "own points, a traj.tra file's --points); give --points with a traj.tra file")  # fmt: skip
+    if args.traj in ("sin", "circle") and args.points is not None:  # said, not ignored
         raise InputError(f"--points is VI_PTS of a traj.tra file; --traj {args.traj} has its own points "
                          "(write it with rpl traj and give the file to set them)")  # fmt: skip
     if not args.out.strip() or args.out.endswith(("/", os.sep)):  # ' ' or 'x/': no file name an upload can take
@@ -401,7 +404,7 @@ def _replay(args) -> str:
 def _diff(args) -> int:
     from nsklab.host.analysis.logdiff import diff_logs
 
-    report = diff_logs(args.a, args.b, impl=args.impl, before=args.before)
+    report = diff_logs(args.a, args.b, impl=args.impl, before=args.before, mode=args.save_mode)
     print(report.json_text() if args.json else report.text(f"{args.a} (A) against {args.b} (B)", ("A", "B")))
     return EXIT_DIFFERS if report.differs else EXIT_OK
 
@@ -657,6 +660,8 @@ def build_parser() -> argparse.ArgumentParser:
     df.add_argument("b", help="the second upload")
     df.add_argument("--impl", choices=["c", "reference"], default=None,
                     help="firmware both are re-run on (default: each record's own, from its sidecar)")  # fmt: skip
+    df.add_argument("--save-mode", type=int, default=None,
+                    help="the save mode of two lab logs without a sidecar or aaa.c beside them")  # fmt: skip
     _diff_options(df, diff_flag=False)
     df.set_defaults(run=_diff)
 

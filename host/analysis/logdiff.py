@@ -40,9 +40,10 @@ def _has_record(log: Path) -> bool:
     return Path(sidecar_name(log)).exists() and Path(record_name(log)).exists()
 
 
-def diff_logs(a, b, impl: str | None = None, before: int = 50) -> DiffReport:
+def diff_logs(a, b, impl: str | None = None, before: int = 50, mode: int | None = None) -> DiffReport:
     """A against B; `impl`: the firmware both are re-run on (default: each
-    record's own, from its sidecar; c for texts)."""
+    record's own, from its sidecar; c for texts); `mode`: the save mode of
+    two texts without a sidecar or aaa.c (rpl diff --save-mode)."""
     a, b = Path(a), Path(b)
     for p in (a, b):
         if not p.exists():
@@ -51,13 +52,13 @@ def diff_logs(a, b, impl: str | None = None, before: int = 50) -> DiffReport:
         edited = [label for label, p in (("A", a), ("B", b)) if not _text_is_its_sidecars(p)]
         if not edited:
             return diff_records(a, b, impl, before)
-        report = diff_texts(a, b, impl or "c", before)  # an edited text: the records cannot speak for it
+        report = diff_texts(a, b, impl or "c", before, mode)  # an edited text: the records cannot speak for it
         report.notes.insert(0, f"{' and '.join(edited)}'s aaact.c is not the text its sidecar was written with "
                                "(sha256 differs: edited, or left from another upload): the texts are compared, "
                                "value by value")  # fmt: skip
         report.mixed = True
         return report
-    return diff_texts(a, b, impl or "c", before)
+    return diff_texts(a, b, impl or "c", before, mode)
 
 
 def _text_is_its_sidecars(log: Path) -> bool:
@@ -304,7 +305,11 @@ def _compare(ra, rb, mode_a, mode_b, impl_a, impl_b, before, notes) -> DiffRepor
 # -- two texts --------------------------------------------------------------------------------------
 
 
-def _mode_of_text(log: Path) -> int:
+def _mode_of_text(log: Path, given: int | None = None) -> int:
+    if given is not None:
+        if given not in labfiles.SAVE_MODES:
+            raise RecordError(f"--save-mode {given}: no such save mode ({labfiles.SAVE_MODE_RANGE})")
+        return given
     if Path(sidecar_name(log)).exists():
         return int(read_sidecar(sidecar_name(log))["save_mode"])
     from nsklab.host.analysis.lab_replay import _mode_of
@@ -318,9 +323,9 @@ def _mode_of_text(log: Path) -> int:
     return _mode_of(log, len(first), None, experiment)[0]
 
 
-def diff_texts(a: Path, b: Path, impl: str = "c", before: int = 50) -> DiffReport:
-    mode = _mode_of_text(a)
-    mode_b = _mode_of_text(b)
+def diff_texts(a: Path, b: Path, impl: str = "c", before: int = 50, given: int | None = None) -> DiffReport:
+    mode = _mode_of_text(a, given)
+    mode_b = _mode_of_text(b, given)
     if mode != mode_b:
         raise RecordError(f"{a} is save mode {mode}, {b} save mode {mode_b}: their columns are not the same")
     ca, cb = labfiles.read_upload(a, mode), labfiles.read_upload(b, mode)

@@ -257,6 +257,9 @@ def parse_addresses(text: str, name: str = "addresss.c") -> list[AddressEntry]:
             scan.pos = mark  # "unsigned" opens the next declaration
         entries.append(AddressEntry(current[len("addr_") :], address, value, line))
         current = None
+    if not entries and text.strip():  # text, but no declaration: not an address map (never read as "no values")
+        raise LabFileError(f"{name}: no declaration in it (unsigned long addr_NAME = 0x00000000; VALUE); "
+                           "not an address map")  # fmt: skip
     return entries
 
 

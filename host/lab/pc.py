@@ -48,9 +48,26 @@ def init_workdir(folder, overwrite: bool = False) -> list[str]:
     5, traj.tra with the thesis's sine).  Existing files are kept unless
     `overwrite`; returns the files written."""
     folder = Path(folder)
+    made = not os.path.lexists(folder)
     make_folder(folder)
     written = []
+    try:
+        _write_set(folder, overwrite, written)
+    except BaseException:  # a full disk midway: no partial set that looks like a lab folder
+        for name in written if not overwrite else ():  # (with --force the files replaced are not restored)
+            note = [traj.tra.points_name(folder / name)] if name == "traj.tra" else []
+            for p in [folder / name, *note]:
+                try:
+                    os.unlink(p)
+                except FileNotFoundError:
+                    pass
+        if made and not any(folder.iterdir()):
+            folder.rmdir()
+        raise
+    return written
 
+
+def _write_set(folder: Path, overwrite: bool, written: list) -> None:
     def want(name):
         return overwrite or not (folder / name).exists()
 
@@ -64,9 +81,8 @@ def init_workdir(folder, overwrite: bool = False) -> list[str]:
         labfiles.write_experiment(folder / "aaa.c", labfiles.Experiment(0.8, 0.2, 0.8, 0.2, 2, 5, "aaact.c"))
         written.append("aaa.c")
     if want("traj.tra"):
+        written.append("traj.tra")  # (its note beside it: one generation)
         traj.write_tra(folder / "traj.tra", traj.sine(0.8, 0.2, 0.8, 0.2))
-        written.append("traj.tra")
-    return written
 
 
 class LabPC(Session):

@@ -628,3 +628,52 @@ def test_points_with_the_sine_is_refused_not_ignored(tmp_path):
                          cwd=tmp_path)  # fmt: skip
     assert code == EXIT_REFUSED, (out, err)
     assert "--points is VI_PTS of a traj.tra file" in one_line(err)
+
+
+def test_diff_takes_the_save_mode_its_message_offers(tmp_path):
+    """O1: rpl diff said 'give --save-mode' and refused --save-mode."""
+    code, out, err = rpl("run", "--workdir", "w", *SHORT, "--save", "5", cwd=tmp_path)  # 3 columns: modes 1, 3, 5
+    assert code == 0, err
+    lab = tmp_path / "lab"
+    lab.mkdir()
+    for name in ("a.c", "b.c"):
+        (lab / name).write_bytes((tmp_path / "w" / "aaact.c").read_bytes())
+    code, out, err = rpl("diff", "lab/a.c", "lab/b.c", cwd=tmp_path)
+    assert code == EXIT_REFUSED and "give --save-mode" in one_line(err), (out, err)
+    code, out, err = rpl("diff", "lab/a.c", "lab/b.c", "--save-mode", "5", cwd=tmp_path)
+    assert code == 0, (out, err)
+    code, out, err = rpl("diff", "lab/a.c", "lab/b.c", "--save-mode", "42", cwd=tmp_path)
+    assert code == EXIT_REFUSED and "--save-mode 42" in one_line(err), (out, err)
+
+
+def test_set_vi_pts_is_refused_not_overwritten(tmp_path):
+    """O10: --set VI_PTS=-1 ran as if unset (the trajectory's load wrote it over)."""
+    code, out, err = rpl("run", "--workdir", str(tmp_path), "--set", "VI_PTS=-1", "--dry-run", cwd=tmp_path)
+    assert code == EXIT_REFUSED, (out, err)
+    assert "--set VI_PTS: the trajectory sets VI_PTS" in one_line(err)
+
+
+def test_init_on_a_full_disk_leaves_no_partial_working_set(tmp_path, monkeypatch, capsys):
+    """O12: `rpl init sub` on a full disk left aaa.c, address.c, addresss.c (no traj.tra)."""
+    real = os.fsync
+    count = []
+
+    def fsync(fd):  # the disk fills at the fourth file
+        count.append(fd)
+        if len(count) >= 4:
+            raise OSError(28, "No space left on device")
+        return real(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    assert main(["init", str(tmp_path / "sub")]) == 5
+    assert "the disk is full" in one_line(capsys.readouterr().err)
+    assert not (tmp_path / "sub").exists()
+
+
+def test_an_addresss_c_without_a_declaration_is_refused_not_ignored(tmp_path):
+    """O26: binary bytes as addresss.c ran with the firmware's defaults, exit 0."""
+    init_workdir(tmp_path)
+    (tmp_path / "addresss.c").write_bytes(b"\x00\x01\x02" * 100)
+    code, out, err = rpl("run", "--workdir", str(tmp_path), *SHORT, "--no-upload", cwd=tmp_path)
+    assert code == EXIT_REFUSED, (out, err)
+    assert "addresss.c: no declaration in it" in one_line(err)
