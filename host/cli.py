@@ -442,6 +442,8 @@ def _sweep(args) -> str | int:
 
 
 def _identify(args) -> str:
+    import numpy as np
+
     from nsklab.host.identify.files import read_lugre
     from nsklab.host.identify.report import identify
     from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
@@ -474,7 +476,12 @@ def _identify(args) -> str:
         for option in ("from_log", "save_mode", "rigid_body"):
             if getattr(args, option):
                 raise InputError(f"--{option.replace('_', '-')} belongs to rpl identify oneshot, not thesis")
-        table, written = identify(links, lugre, args.noise, args.out, true_given=bool(args.true))
+        try:
+            table, written = identify(links, lugre, args.noise, args.out, true_given=bool(args.true))
+        except np.linalg.LinAlgError as exc:  # the fits of Section 5.4 need experiments that move the link
+            raise InputError(f"identify thesis: the fits cannot be made ({exc}): with these --true parameters "
+                             f"and --noise {args.noise:g} the experiments do not determine them; nothing "
+                             "written") from None  # fmt: skip
     return table + (f"\nwrote {', '.join(f'{args.out}/{w}' for w in written)}" if written else "")
 
 
@@ -832,6 +839,8 @@ def main(argv=None) -> int:
 
 
 def _main(argv=None) -> int:
+    from nsklab.host.core.executive import RunStopped
+
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -852,6 +861,9 @@ def _main(argv=None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("rpl: interrupted\n")
         return EXIT_INTERRUPTED
+    except RunStopped as exc:  # an experiment stopped for safety (identify's runs): as rpl run's stop, exit 3
+        sys.stderr.write(f"rpl: stopped for safety: {_one_line(exc)}\n")
+        return EXIT_SAFETY
     except Exception as exc:  # a bug, not the user's mistake: say so, keep the details
         where = _internal_error_file(getattr(args, "workdir", None) or ".")
         sys.stderr.write(f"rpl: internal error (a bug in rpl, not in your input): {type(exc).__name__}: "

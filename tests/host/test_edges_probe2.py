@@ -677,3 +677,74 @@ def test_an_addresss_c_without_a_declaration_is_refused_not_ignored(tmp_path):
     code, out, err = rpl("run", "--workdir", str(tmp_path), *SHORT, "--no-upload", cwd=tmp_path)
     assert code == EXIT_REFUSED, (out, err)
     assert "addresss.c: no declaration in it" in one_line(err)
+
+
+# -- S21: identify on plants within the table's ranges: a safety stop or an impossible fit, one line -------
+
+PLANT = {"fc": 1.857, "fs": 11, "ws": 0.1, "beta0": 300, "beta1": 5, "beta2": 2}
+
+
+@pytest.mark.parametrize(
+    ("change", "args", "status", "words"),
+    [({"beta0": 1e7}, ["thesis", "--link", "1"], 3, "stopped for safety"),
+     ({"ws": 1e-6}, ["thesis", "--link", "1"], EXIT_REFUSED, "the fits cannot be made"),
+     ({"beta0": 1e7}, ["oneshot"], 3, "the oneshot experiment stopped for safety")],
+)  # fmt: skip
+def test_identify_of_a_plant_it_cannot_track_or_fit_is_one_line(tmp_path, change, args, status, words):
+    link = dict(PLANT, **change)
+    (tmp_path / "e.json").write_text(json.dumps({"link1": link, "link2": link}))
+    code, out, err = rpl("identify", *args, "--true", "e.json", "--out", "o", cwd=tmp_path, timeout=300)
+    assert code == status, (out, err)
+    assert words in one_line(err)
+    assert not list(tmp_path.glob("rpl-internal-error-*")) and not (tmp_path / "o" / "identified.json").exists()
+
+
+# -- S22: the interactive shell's history in a folder it cannot write --------------------------------------
+
+
+def test_a_history_that_cannot_be_written_is_kept_in_memory_and_said_once(tmp_path, monkeypatch):
+    """S22: on a read-only folder or a full disk every typed line printed
+    prompt_toolkit's traceback and waited for another Enter.  The app on a
+    pipe (prompt-toolkit's input), the history's writes failing as there."""
+    import errno
+    import threading
+    import time
+
+    import prompt_toolkit.history
+    from prompt_toolkit.input import create_pipe_input
+    from prompt_toolkit.output import DummyOutput
+
+    from nsklab.host.lab.pc import LabPC
+    from nsklab.host.shell import build_app
+
+    def read_only(name, mode="r", *args, **kwargs):
+        if "a" in mode or "w" in mode:
+            raise OSError(errno.EROFS, "Read-only file system", name)
+        return open(name, mode, *args, **kwargs)
+
+    monkeypatch.setattr(prompt_toolkit.history, "open", read_only, raising=False)
+    init_workdir(tmp_path)
+    session = LabPC(tmp_path, speed=50.0)
+    with create_pipe_input() as pipe:
+        app = build_app(session, input=pipe, output=DummyOutput())
+        session.runner.start()
+
+        def drive():
+            for text in ("get VF_kp1\r", "get VF_kp2\r", "quit\r"):
+                time.sleep(0.3)
+                pipe.send_text(text)
+
+        feeder = threading.Thread(target=drive)
+        feeder.start()
+        watchdog = threading.Timer(30, lambda: app.loop.call_soon_threadsafe(app.exit, result="hung"))
+        watchdog.start()  # a stalled prompt fails the test, it does not hang it
+        code = app.run()
+        watchdog.cancel()
+        feeder.join()
+        session.runner.stop()
+    log = [line for _, line in app.shell_state.log]
+    assert code == "bye"
+    said = [line for line in log if line.startswith("history: .rpl_history cannot be written")]
+    assert said == ["history: .rpl_history cannot be written (Read-only file system); kept in memory"]
+    assert any("VF_kp1 = " in line for line in log) and any("VF_kp2 = " in line for line in log)
+    assert "get VF_kp2" in app.current_buffer.history.get_strings()  # kept, in memory
