@@ -18,7 +18,7 @@ rpl report [--out DIR] [--cycles N]
 
 Exit status: 0 done; 1 replay or diff found a difference or a mixed set; 2 refused
 (bad input, one line naming the source; nothing ran or was written); 3 a
-run stopped for safety (what was saved is kept); 4 an upload that could not
+run (or an identify experiment) stopped for safety (what was saved is kept); 4 an upload that could not
 be written (its data kept in the rescue file named); 5 a file could not be
 written or read (disk full, I/O error); 6 neither an upload nor its rescue
 could be written (the message says what was lost); 70 an internal error (a bug: one
@@ -242,9 +242,6 @@ def _run(args) -> str | int:
 
     if args.traj not in ("sin", "circle"):  # --traj names a file of the working folder (as every input)
         safefile.named_input(args.traj, args.workdir, "--traj")
-    if any(name == "VI_PTS" for name, _ in args.set):  # the trajectory's load writes it: never silently lost
-        raise InputError("--set VI_PTS: the trajectory sets VI_PTS when it is loaded (the sine's and circle's "
-                         "own points, a traj.tra file's --points); give --points with a traj.tra file")  # fmt: skip
     if args.traj in ("sin", "circle") and args.points is not None:  # said, not ignored
         raise InputError(f"--points is VI_PTS of a traj.tra file; --traj {args.traj} has its own points "
                          "(write it with rpl traj and give the file to set them)")  # fmt: skip
@@ -271,6 +268,7 @@ def _run(args) -> str | int:
 
     timeline = run_timeline(args.workdir, spec)  # before anything is written: the faults' windows checked on it
     check_windows(spec.faults, timeline.windows["saved"][0], timeline.ticks)
+    _check_not_overwritten(timeline, [(n, v) for n, v in args.set if not n.startswith("plant.")])
     if args.dry_run:
         if args.json:
             return json.dumps({"windows": timeline.windows, "ticks": timeline.ticks, "stages": list(spec.stages),
@@ -310,6 +308,28 @@ def _run(args) -> str | int:
         sys.stderr.write(f"rpl: interrupted after {result.ticks_tracked} tracking ticks; what was saved is kept\n")
         return EXIT_INTERRUPTED
     return EXIT_OK
+
+
+_OPTION_OF = {"VF_controlflag": "--controller (--raw for a flag no law has)", "VI_PTS": "--points (with a traj.tra "
+              "file)", "VF_csaveflag": "--save", "VF_csaveflag1": "--save"}  # fmt: skip
+
+
+def _check_not_overwritten(timeline, settings) -> None:
+    """A --set firmware write that the run's own inputs replace at the same
+    tick (the controller, the trajectory's VI_PTS) would be lost without a
+    word: refused, naming the option that sets it."""
+    entries = list(timeline.entries)
+    for name, value in settings:
+        at = next((i for i, (_, w) in enumerate(entries) if getattr(w, "name", None) == name
+                   and getattr(w, "value", None) == value), None)  # fmt: skip
+        if at is None:
+            continue
+        tick = entries[at][0]
+        later = [w for t, w in entries[at + 1 :] if t == tick and getattr(w, "name", None) == name]
+        if later:
+            hint = _OPTION_OF.get(name, "the rpl run option that sets it (rpl run --list-parameters)")
+            raise InputError(f"--set {name}={value:g}: the run writes {name} = {later[-1].value:g} itself at tick "
+                             f"{tick}, after it: the setting would be lost; give it with {hint}")  # fmt: skip
 
 
 def run_json(result) -> dict:
@@ -395,7 +415,11 @@ def _replay(args) -> str:
         print(report.json_text() if args.json else report.text(f"{args.log}: replayed from its record"))
         return EXIT_DIFFERS if report.differs else EXIT_OK
     impl = args.impl
-    results = replay.check(args.log, impl)
+    try:
+        results = replay.check(args.log, impl)
+    except replay.MixedSet as exc:  # the record is another upload's: a finding (exit 1), as a mixed set is
+        print(f"{args.log}: MIXED SET OR EDITED FILE: {_one_line(exc)}")
+        return EXIT_DIFFERS
     text, status = replay.describe(results, args.log)
     print(text)
     return status
@@ -414,7 +438,7 @@ def _sweep(args) -> str | int:
 
     if args.show is not None:
         return sweep.show(args.spec, args.show)
-    if args.out is None:
+    if args.out is None or not args.out.strip():
         raise InputError("rpl sweep SPEC.toml needs --out DIR (the folder for results.csv and sweep.json)")
     start = time.perf_counter()
     shown = sys.stderr.isatty()

@@ -69,7 +69,13 @@ def _text_is_its_sidecars(log: Path) -> bool:
     if hashes and first not in hashes or not log.name.startswith(first):  # another upload's sidecar beside it
         return False
     want = hashes.get(first)
-    return want is None or file_sha256(log) == want
+    if want is not None and file_sha256(log) != want:
+        return False
+    suffix = log.name[len(first) :]  # aaact.c.2's table is aaaref.c.2
+    reference = str(info.get("reference", "")) + suffix if info.get("reference") else None
+    if reference and info["reference"] in hashes and (log.parent / reference).is_file():
+        return file_sha256(log.parent / reference) == hashes[info["reference"]]  # the set's table is its own
+    return True
 
 
 # -- two records ------------------------------------------------------------------------------------

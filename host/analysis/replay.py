@@ -105,6 +105,11 @@ def _column_diffs(columns, a: np.ndarray, b: np.ndarray, ticks: np.ndarray, exac
     return diffs
 
 
+class MixedSet(RecordError):
+    """The record is not the one the sidecar beside it was written with: a
+    mixed set or an edited file (rpl replay exits 1, as for any mixed set)."""
+
+
 def _generation_names(log: Path, info: dict) -> tuple[Path, Path, str]:
     """(record, reference, suffix) of the upload set `log` belongs to: an
     earlier generation aaact.c.N has aaact.c.N.rec.npz and aaaref.c.N."""
@@ -124,7 +129,7 @@ def _load(log: Path):
     if not record_path.exists():
         raise RecordError(f"{record_path}: the record file is missing (it sits next to the upload)")
     if file_sha256(record_path) != info["record_sha256"]:
-        raise RecordError(
+        raise MixedSet(
             f"{record_path}: changed since the upload, or from another upload (its sha256 differs from the sidecar's)"
         )
     hashes = info.get("sha256", {})

@@ -646,11 +646,13 @@ def test_diff_takes_the_save_mode_its_message_offers(tmp_path):
     assert code == EXIT_REFUSED and "--save-mode 42" in one_line(err), (out, err)
 
 
-def test_set_vi_pts_is_refused_not_overwritten(tmp_path):
-    """O10: --set VI_PTS=-1 ran as if unset (the trajectory's load wrote it over)."""
-    code, out, err = rpl("run", "--workdir", str(tmp_path), "--set", "VI_PTS=-1", "--dry-run", cwd=tmp_path)
+@pytest.mark.parametrize(("setting", "option"), [("VI_PTS=-1", "--points"), ("VF_controlflag=42", "--controller")])
+def test_a_setting_the_run_writes_over_is_refused_not_lost(tmp_path, setting, option):
+    """O10: --set VI_PTS=-1 or VF_controlflag=42 ran as if unset (the run's own write came after)."""
+    code, out, err = rpl("run", "--workdir", str(tmp_path), "--set", setting, "--dry-run", cwd=tmp_path)
     assert code == EXIT_REFUSED, (out, err)
-    assert "--set VI_PTS: the trajectory sets VI_PTS" in one_line(err)
+    line = one_line(err)
+    assert f"--set {setting}: the run writes {setting.split('=')[0]} = " in line and option in line
 
 
 def test_init_on_a_full_disk_leaves_no_partial_working_set(tmp_path, monkeypatch, capsys):
@@ -748,3 +750,51 @@ def test_a_history_that_cannot_be_written_is_kept_in_memory_and_said_once(tmp_pa
     assert said == ["history: .rpl_history cannot be written (Read-only file system); kept in memory"]
     assert any("VF_kp1 = " in line for line in log) and any("VF_kp2 = " in line for line in log)
     assert "get VF_kp2" in app.current_buffer.history.get_strings()  # kept, in memory
+
+
+# -- S1 in sweeps, S14 and O32 with an earlier generation's files, O33 ---------------------------------------
+
+
+def test_a_sweeps_traj_note_is_never_read_through_a_symlink_out(tmp_path):
+    work = tmp_path / "w"
+    init_workdir(work)
+    (work / "st.tra").write_bytes((work / "traj.tra").read_bytes())
+    (tmp_path / "sj.json").write_text('{"points": 1000}')
+    (work / "st.tra.json").symlink_to(tmp_path / "sj.json")
+    (work / "s.toml").write_text('[base]\ncycles = 1\ntraj = "st.tra"\n')
+    code, out, err = rpl("sweep", "s.toml", "--out", "o", "--workers", "1", cwd=work)
+    assert code == EXIT_REFUSED, (out, err)
+    assert "st.tra.json" in one_line(err) and "leads outside" in err
+    assert not (work / "o").exists()
+
+
+@pytest.fixture(scope="module")
+def two_generations(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("generations")
+    for amp in ("0.3", "0.2"):
+        code, out, err = rpl("run", "--workdir", str(folder), "--cycles", "1", "--freq", "1", "--amp", amp,
+                             "--save", "0", cwd=folder)  # fmt: skip
+        assert code == 0, err
+    assert (folder / "aaact.c.1").exists()
+    return folder
+
+
+@pytest.mark.parametrize("older", ["aaact.c.json", "aaaref.c"])
+def test_diff_and_replay_call_a_set_with_an_earlier_generations_file_mixed(two_generations, tmp_path, older):
+    folder = copy_set(two_generations, tmp_path / "set")
+    copy_set(two_generations, tmp_path / "clean")
+    old = {"aaact.c.json": "aaact.c.1.json", "aaaref.c": "aaaref.c.1"}[older]
+    (folder / older).write_bytes((folder / old).read_bytes())
+    code, out, err = rpl("diff", "aaact.c", str(tmp_path / "clean" / "aaact.c"), cwd=folder)
+    assert code == 1, (out, err)
+    assert "MIXED SET OR EDITED FILE" in out
+    code, out, err = rpl("replay", "aaact.c", cwd=folder)
+    assert code == 1, (out, err)  # O32: a mixed set is exit 1, as the README's table says
+    assert "MIXED SET OR EDITED FILE" in out
+
+
+def test_a_sweep_into_an_empty_out_is_refused(tmp_path):
+    (tmp_path / "s.toml").write_text("[base]\ncycles = 1\n")
+    code, out, err = rpl("sweep", "s.toml", "--out", "", cwd=tmp_path)
+    assert code == EXIT_REFUSED and "needs --out DIR" in one_line(err), (out, err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
