@@ -18,7 +18,7 @@ rpl report [--out DIR] [--cycles N]
 
 Exit status: 0 done; 1 replay or diff found a difference or a mixed set; 2 refused
 (bad input, one line naming the source; nothing ran or was written); 3 a
-run (or an identify experiment) stopped for safety (what was saved is kept); 4 an upload that could not
+run stopped for safety (what was saved is kept); 4 an upload that could not
 be written (its data kept in the rescue file named); 5 a file could not be
 written or read (disk full, I/O error); 6 neither an upload nor its rescue
 could be written (the message says what was lost); 70 an internal error (a bug: one
@@ -466,8 +466,6 @@ def _sweep(args) -> str | int:
 
 
 def _identify(args) -> str:
-    import numpy as np
-
     from nsklab.host.identify.files import read_lugre
     from nsklab.host.identify.report import identify
     from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
@@ -500,12 +498,7 @@ def _identify(args) -> str:
         for option in ("from_log", "save_mode", "rigid_body"):
             if getattr(args, option):
                 raise InputError(f"--{option.replace('_', '-')} belongs to rpl identify oneshot, not thesis")
-        try:
-            table, written = identify(links, lugre, args.noise, args.out, true_given=bool(args.true))
-        except np.linalg.LinAlgError as exc:  # the fits of Section 5.4 need experiments that move the link
-            raise InputError(f"identify thesis: the fits cannot be made ({exc}): with these --true parameters "
-                             f"and --noise {args.noise:g} the experiments do not determine them; nothing "
-                             "written") from None  # fmt: skip
+        table, written = identify(links, lugre, args.noise, args.out, true_given=bool(args.true))
     return table + (f"\nwrote {', '.join(f'{args.out}/{w}' for w in written)}" if written else "")
 
 
@@ -863,8 +856,6 @@ def main(argv=None) -> int:
 
 
 def _main(argv=None) -> int:
-    from nsklab.host.core.executive import RunStopped
-
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -885,9 +876,6 @@ def _main(argv=None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("rpl: interrupted\n")
         return EXIT_INTERRUPTED
-    except RunStopped as exc:  # an experiment stopped for safety (identify's runs): as rpl run's stop, exit 3
-        sys.stderr.write(f"rpl: stopped for safety: {_one_line(exc)}\n")
-        return EXIT_SAFETY
     except Exception as exc:  # a bug, not the user's mistake: say so, keep the details
         where = _internal_error_file(getattr(args, "workdir", None) or ".")
         sys.stderr.write(f"rpl: internal error (a bug in rpl, not in your input): {type(exc).__name__}: "

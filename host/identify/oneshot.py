@@ -112,10 +112,7 @@ def run_experiment(out, lugre=None, noise: float = 0.0, seed: int = 0, controlle
     if result.interrupted:  # Ctrl-C: what was saved is uploaded; nothing is estimated from a cut log
         raise KeyboardInterrupt
     if result.stopped:
-        from nsklab.host.core.executive import RunStopped
-
-        raise RunStopped(f"the oneshot experiment stopped for safety at {result.stopped}; nothing identified "
-                         "(the log it saved is kept)")  # fmt: skip
+        raise RuntimeError(f"the oneshot experiment stopped for safety at {result.stopped}")
     return out / "aaact.c"
 
 

@@ -227,7 +227,7 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
         at_boundary(session, at_tick)
         return False
 
-    history = _history(session.workdir, state.add)
+    history = _history(session.workdir)
     buffer = Buffer(completer=ShellCompleter(session), history=history, accept_handler=accept, multiline=False,
                     complete_while_typing=False)  # fmt: skip
 
@@ -301,42 +301,20 @@ def start_session(session: LabPC, workdir, intro: str, say, autostart: bool = Tr
         session.runner.start_program(session.test(), "test")
 
 
-class _KeptHistory(FileHistory):
-    """.rpl_history, kept in memory from the first write that fails (a
-    read-only folder, a full disk): said once, the typed line run at once --
-    never prompt_toolkit's traceback and its 'Press ENTER to continue'."""
-
-    def __init__(self, path: str, say=None):
-        super().__init__(path)
-        self.say, self.failed = say, False
-
-    def store_string(self, string: str) -> None:
-        if self.failed:
-            return
-        try:
-            super().store_string(string)
-        except OSError as exc:
-            self.failed = True
-            if self.say is not None:
-                self.say(f"history: {os.path.basename(self.filename)} cannot be written "
-                         f"({exc.strerror or type(exc).__name__}); kept in memory")  # fmt: skip
-
-
-def _history(workdir, say=None):
+def _history(workdir):
     """The typed lines' history: .rpl_history in the working folder, a regular
     file or none yet; a symlink, a FIFO or a device there is left alone and the
-    history kept in memory only (nothing is read or written outside the folder);
-    a file that cannot be written is kept in memory from then on."""
+    history kept in memory only (nothing is read or written outside the folder)."""
     path = Path(workdir) / ".rpl_history"
     try:
         info = os.lstat(path)
     except FileNotFoundError:
-        return _KeptHistory(str(path), say)
+        return FileHistory(str(path))
     except OSError:
         return InMemoryHistory()
     import stat
 
-    return _KeptHistory(str(path), say) if stat.S_ISREG(info.st_mode) else InMemoryHistory()
+    return FileHistory(str(path)) if stat.S_ISREG(info.st_mode) else InMemoryHistory()
 
 
 def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction: str = "lugre",
