@@ -802,60 +802,7 @@ def _one_line(exc: Exception) -> str:
     return " ".join(str(text).split()) or type(exc).__name__
 
 
-class _GuardedOutput:
-    """Standard output that remembers a failing write (a full disk,
-    /dev/full, a closed pipe) instead of raising it inside a command: the
-    command finishes, and main() says in one line what was lost."""
-
-    def __init__(self, stream):
-        self.stream, self.failed = stream, None
-
-    def write(self, text):
-        if self.failed is None:
-            try:
-                return self.stream.write(text)
-            except (OSError, ValueError) as exc:
-                self.failed = exc
-        return len(text)
-
-    def flush(self):
-        if self.failed is None:
-            try:
-                self.stream.flush()
-            except (OSError, ValueError) as exc:
-                self.failed = exc
-
-    def __getattr__(self, name):
-        return getattr(self.stream, name)
-
-
 def main(argv=None) -> int:
-    for name in ("stdout", "stderr"):  # a closed stream (`>&-`): the output goes nowhere, the command still runs
-        if getattr(sys, name) is None:
-            setattr(sys, name, open(os.devnull, "w"))  # noqa: SIM115 (lives until exit)
-    if sys.stdout.isatty():  # a terminal is never full
-        return _main(argv)
-    guarded = sys.stdout = _GuardedOutput(sys.stdout)
-    try:
-        status = _main(argv)
-        guarded.flush()
-    finally:
-        sys.stdout = guarded.stream
-    if guarded.failed is None:
-        return status
-    why = guarded.failed.strerror if isinstance(guarded.failed, OSError) else None
-    try:
-        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 (the interpreter's flush at exit raises nothing more)
-    except OSError:
-        pass
-    if isinstance(guarded.failed, BrokenPipeError):  # the reader stopped reading (`| head`): as other tools, quiet
-        return status
-    sys.stderr.write(f"rpl: standard output: cannot be written ({why or 'it is closed'}); what the command "
-                     "printed is lost\n")  # fmt: skip
-    return EXIT_IO if status == EXIT_OK else status
-
-
-def _main(argv=None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

@@ -78,8 +78,6 @@ def sine(amp1=0.8, freq1=0.2, amp2=0.8, freq2=0.2) -> Trajectory:
         _positive(name, value)
         if not as_float32(float(value)) > 0:
             raise TrajectoryError(f"{name} = {value!r} Hz is 0 as the C float the lab PC stores")
-        if not math.isfinite(as_float32(float(value))):  # sin() of an infinite phase: no trajectory
-            raise TrajectoryError(f"{name} must be a finite number within float32 [Hz], got {value!r}")
     a1, f1, a2, f2 = (as_float32(float(v)) for v in (amp1, freq1, amp2, freq2))
     slowest = f1 if f1 < f2 else f2  # if(FREQ1<FREQ2)tmp1=FREQ1; else tmp1=FREQ2;
     points = 1.0 / (slowest * TS)  # nPts=1.0/(tmp1*Ts);
@@ -93,22 +91,18 @@ def sine(amp1=0.8, freq1=0.2, amp2=0.8, freq2=0.2) -> Trajectory:
     f32 = np.float32
     rows = np.empty((n, 6), dtype=np.float32)
     t = np.empty(n, dtype=np.float64)
-    with np.errstate(over="ignore"):  # a value beyond float32 becomes inf, refused below
-        for i in range(n):
-            tt = float(f32(float(f32(i)) * TS))  # tt=(float)i*Ts;
-            w1t, w2t = PI2 * f1 * tt, PI2 * f2 * tt
-            rows[i] = (
-                f32(a1 * math.sin(w1t)),
-                f32(a2 * math.sin(w2t)),
-                f32(PI2 * f1 * a1 * math.cos(w1t)),
-                f32(PI2 * f2 * a2 * math.cos(w2t)),
-                f32(-PI2 * f1 * a1 * PI2 * f1 * math.sin(w1t)),
-                f32(-PI2 * f2 * a2 * PI2 * f2 * math.sin(w2t)),
-            )
-            t[i] = tt
-    if not np.isfinite(rows).all():  # -(2 pi f)^2 A beyond float32: the table the DSP would get is not finite
-        raise TrajectoryError(f"a sine of {max(abs(a1), abs(a2)):g} rad at {max(f1, f2):g} Hz has velocities or "
-                              "accelerations beyond float32; no traj.tra holds it")  # fmt: skip
+    for i in range(n):
+        tt = float(f32(float(f32(i)) * TS))  # tt=(float)i*Ts;
+        w1t, w2t = PI2 * f1 * tt, PI2 * f2 * tt
+        rows[i] = (
+            f32(a1 * math.sin(w1t)),
+            f32(a2 * math.sin(w2t)),
+            f32(PI2 * f1 * a1 * math.cos(w1t)),
+            f32(PI2 * f2 * a2 * math.cos(w2t)),
+            f32(-PI2 * f1 * a1 * PI2 * f1 * math.sin(w1t)),
+            f32(-PI2 * f2 * a2 * PI2 * f2 * math.sin(w2t)),
+        )
+        t[i] = tt
     params = {"kind": "sin", "amp1": a1, "freq1": f1, "amp2": a2, "freq2": f2}
     return Trajectory(t, rows[:, 0:2].astype(float), rows[:, 2:4].astype(float), rows[:, 4:6].astype(float), params)
 
@@ -148,20 +142,18 @@ def circle(r=0.1, xc=0.48, yc=0.0, tf=4.0, elbow="down", l1=kinematics.L1, l2=ki
     phi = powers @ a
     dphi = powers[:, :7] @ (a[1:] * np.arange(1, 8))
     ddphi = powers[:, :6] @ (a[2:] * np.arange(2, 8) * np.arange(1, 7))
-    with np.errstate(over="ignore", invalid="ignore"):  # a huge r or centre: refused below as out of reach
-        x, y = xc + r * np.cos(phi), yc + r * np.sin(phi)
-        dx, dy = -r * np.sin(phi) * dphi, r * np.cos(phi) * dphi
-        ddx = -r * np.sin(phi) * ddphi - r * np.cos(phi) * dphi**2
-        ddy = r * np.cos(phi) * ddphi - r * np.sin(phi) * dphi**2
-        d = (x**2 + y**2 - l1 * l1 - l2 * l2) / (2 * l1 * l2)
-    d = np.where(np.isnan(d), np.inf, d)  # inf - inf: as far out of reach as it gets
+    x, y = xc + r * np.cos(phi), yc + r * np.sin(phi)
+    dx, dy = -r * np.sin(phi) * dphi, r * np.cos(phi) * dphi
+    ddx = -r * np.sin(phi) * ddphi - r * np.cos(phi) * dphi**2
+    ddy = r * np.cos(phi) * ddphi - r * np.sin(phi) * dphi**2
+    d = (x**2 + y**2 - l1 * l1 - l2 * l2) / (2 * l1 * l2)
     for name, bad in (("leaves the workspace", np.abs(d) > 1.0), ("passes too near a singularity", None)):
         if bad is None:
             bad = np.sqrt(np.clip(1.0 - d * d, 0.0, 1.0)) < margin
         if bad.any():
             k = int(np.argmax(bad))
             raise TrajectoryError(
-                f"the circle {name} at t = {t[k]:.3f} s, point ({x[k]:.4g}, {y[k]:.4g}) m "
+                f"the circle {name} at t = {t[k]:.3f} s, point ({x[k]:.4f}, {y[k]:.4f}) m "
                 f"(reach {abs(l1 - l2):.4f}..{l1 + l2:.4f} m, |sin q2| >= {margin})"
             )
     q1, q2 = kinematics.inverse(x, y, elbow, l1, l2)

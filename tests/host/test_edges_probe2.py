@@ -267,50 +267,6 @@ def test_a_record_with_objects_or_a_cut_snapshot_is_one_line_naming_it(uploaded,
     assert "aaact.c.rec.npz" in line and ("Python objects" in line or "snapshot is 100 bytes" in line), line
 
 
-# -- S17, S18, S19: standard output full or closed; a sine no float holds -------------------------------
-
-
-def rpl_to(stdout, *args, cwd):
-    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", *args], cwd=cwd, stdout=stdout,
-                          stderr=subprocess.PIPE, text=True, timeout=180)  # fmt: skip
-    return done.returncode, done.stderr
-
-
-@pytest.mark.parametrize(
-    "args",
-    [["run", "--dry-run", "--cycles", "1"], ["run", "--list-parameters"], ["run", *SHORT, "--json"],
-     ["traj", "sin", "0.8", "0.2", "0.8", "0.2", "-o", "t.tra"]],
-)  # fmt: skip
-def test_a_full_standard_output_is_exit_5_in_one_line(tmp_path, args):
-    with open("/dev/full", "w") as full:
-        code, err = rpl_to(full, *args, cwd=tmp_path)
-    assert code == 5, err
-    assert one_line(err) == ("rpl: standard output: cannot be written (No space left on device); what the command "
-                             "printed is lost")  # fmt: skip
-
-
-def test_a_closed_standard_output_still_runs_the_command(tmp_path):
-    done = subprocess.run(["sh", "-c", 'exec "$0" "$@" >&-', sys.executable, "-m", "nsklab.host.cli", "run", *SHORT,
-                           "--out", "z.c"], cwd=tmp_path, stderr=subprocess.PIPE, text=True, timeout=180)  # fmt: skip
-    code, err = done.returncode, done.stderr
-    assert code == 0, err
-    assert "Traceback" not in err and "internal error" not in err
-    assert (tmp_path / "z.c").exists() and (tmp_path / "z.c.json").exists()
-
-
-@pytest.mark.parametrize(
-    ("args", "words"),
-    [(["sin", "0.8", "1e300", "0.8", "0.2"], "freq1 must be a finite number within float32"),
-     (["sin", "0.8", "1e30", "0.8", "0.2"], "beyond float32"),
-     (["circle", "--r", "1e300"], "leaves the workspace")],
-)  # fmt: skip
-def test_a_trajectory_no_float_holds_is_one_line_and_no_warning(tmp_path, args, words):
-    code, out, err = rpl("traj", *args, "-o", "a.tra", cwd=tmp_path)
-    assert code == EXIT_REFUSED, (out, err)
-    assert words in one_line(err) and "Warning" not in err
-    assert list(tmp_path.iterdir()) == []
-
-
 # -- S5, S6, S7, S12, S13: the shell never loses a run silently ------------------------------------------
 
 F12_SCRIPT = "wait 5 s\nkey F12\nwait until idle\n"
@@ -494,22 +450,6 @@ def test_a_script_that_quits_early_says_what_it_does_not_run(tmp_path, capsys):
     code, out = shell_script(tmp_path, capsys, script="type quit\nwait 1 s\nexpect VF_kp1 == 2040\n")
     assert code == 0
     assert "quit: the script ends here; its 2 later line(s) are not run" in out.out
-
-
-def test_a_reader_that_stops_reading_is_no_error(monkeypatch, capsys):
-    class ClosedPipe:  # `rpl ... | head -1` once head has gone: every write is EPIPE
-        def write(self, text):
-            raise BrokenPipeError(32, "Broken pipe")
-
-        def flush(self):
-            pass
-
-        def isatty(self):
-            return False
-
-    monkeypatch.setattr(sys, "stdout", ClosedPipe())
-    assert main(["run", "--list-parameters"]) == 0
-    assert capsys.readouterr().err == ""
 
 
 def test_the_shell_in_a_folder_it_cannot_write_refuses_test_before_its_run(tmp_path, monkeypatch, capsys):
