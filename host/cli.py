@@ -283,6 +283,7 @@ def _run(args) -> str | int:
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
         plans = [p if os.path.isabs(p) else os.path.join(args.workdir, p) for p in args.faults]
+        plans += [os.path.join(args.workdir, f) for f in (args.friction_params, args.plant_friction) if f]  # inputs
         result = run_in_workdir(args.workdir, spec, out=args.out, upload=not args.no_upload, progress=bar,
                                 interrupted=lambda: interrupt["asked"], inputs=plans)  # fmt: skip
     except UploadFailed as exc:

@@ -320,7 +320,7 @@ def check_upload_target(path, reference, inputs=()) -> None:
     folder = paths["upload"].resolve().parent
     protected = {Path(p).resolve() for p in inputs}
     for base in {folder, paths["reference"].resolve().parent}:
-        protected |= {(base / name).resolve() for name in INPUT_FILES}
+        protected |= {(base / name).resolve() for name in (*INPUT_FILES, ".rpl_history")}  # the shell's too
     for p in paths.values():
         parent = p.resolve().parent
         if not parent.is_dir():

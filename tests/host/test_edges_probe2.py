@@ -667,3 +667,18 @@ def test_a_sweep_into_an_empty_out_is_refused(tmp_path):
     code, out, err = rpl("sweep", "s.toml", "--out", "", cwd=tmp_path)
     assert code == EXIT_REFUSED and "needs --out DIR" in one_line(err), (out, err)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_an_upload_never_replaces_the_friction_file_the_run_reads_nor_the_history(tmp_path, capsys):
+    """S13: --out p.json over the --friction-params it read, or `upload .rpl_history`, moved the input aside."""
+    init_workdir(tmp_path)
+    (tmp_path / "p.json").write_text('{"link1": {"fc": 2.0}}')
+    for option in ("--friction-params", "--plant-friction"):
+        code, out, err = rpl("run", "--workdir", str(tmp_path), option, "p.json", *SHORT, "--out", "p.json",
+                             cwd=tmp_path)  # fmt: skip
+        assert code == EXIT_REFUSED and "is an input of this session" in one_line(err), (out, err)
+    assert (tmp_path / "p.json").read_text() == '{"link1": {"fc": 2.0}}' and not (tmp_path / "p.json.1").exists()
+    (tmp_path / ".rpl_history").write_text("\n# x\n+status\n")
+    code, out = shell_script(tmp_path, capsys, script=F12_SCRIPT + "type upload .rpl_history\nwait until idle\n")
+    assert code == 0 and ".rpl_history: is an input of this session" in out.out
+    assert (tmp_path / ".rpl_history").read_text() == "\n# x\n+status\n"
