@@ -268,7 +268,9 @@ def _run(args) -> str | int:
 
     timeline = run_timeline(args.workdir, spec)  # before anything is written: the faults' windows checked on it
     check_windows(spec.faults, timeline.windows["saved"][0], timeline.ticks)
-    _check_not_overwritten(timeline, [(n, v) for n, v in args.set if not n.startswith("plant.")])
+    from nsklab.host.core.overwrites import check_not_overwritten
+
+    check_not_overwritten(timeline, [(n, v) for n, v in args.set if not n.startswith("plant.")], "--set ")
     if args.dry_run:
         if args.json:
             return json.dumps({"windows": timeline.windows, "ticks": timeline.ticks, "stages": list(spec.stages),
@@ -309,28 +311,6 @@ def _run(args) -> str | int:
         sys.stderr.write(f"rpl: interrupted after {result.ticks_tracked} tracking ticks; what was saved is kept\n")
         return EXIT_INTERRUPTED
     return EXIT_OK
-
-
-_OPTION_OF = {"VF_controlflag": "--controller (--raw for a flag no law has)", "VI_PTS": "--points (with a traj.tra "
-              "file)", "VF_csaveflag": "--save", "VF_csaveflag1": "--save"}  # fmt: skip
-
-
-def _check_not_overwritten(timeline, settings) -> None:
-    """A --set firmware write that the run's own inputs replace at the same
-    tick (the controller, the trajectory's VI_PTS) would be lost without a
-    word: refused, naming the option that sets it."""
-    entries = list(timeline.entries)
-    for name, value in settings:
-        at = next((i for i, (_, w) in enumerate(entries) if getattr(w, "name", None) == name
-                   and getattr(w, "value", None) == value), None)  # fmt: skip
-        if at is None:
-            continue
-        tick = entries[at][0]
-        later = [w for t, w in entries[at + 1 :] if t == tick and getattr(w, "name", None) == name]
-        if later:
-            hint = _OPTION_OF.get(name, "the rpl run option that sets it (rpl run --list-parameters)")
-            raise InputError(f"--set {name}={value:g}: the run writes {name} = {later[-1].value:g} itself at tick "
-                             f"{tick}, after it: the setting would be lost; give it with {hint}")  # fmt: skip
 
 
 def run_json(result) -> dict:

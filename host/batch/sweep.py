@@ -541,6 +541,9 @@ def _precheck(base, axes, points, chunks, workdir, where: str) -> None:
         except ValueError as exc:
             raise SweepError(f"{where}: row {idx[0]}: {exc}") from None
         saved, end = timeline.windows["saved"][0], timeline.ticks
+        from nsklab.host.core.overwrites import check_not_overwritten
+
+        check_not_overwritten(timeline, first.firmware_settings(), f"{where}: row {idx[0]}: ")  # not lost unsaid
         for i in idx:
             s = spec_of(base, axes, points[i])
             try:

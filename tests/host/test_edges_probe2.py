@@ -595,6 +595,14 @@ def test_a_setting_the_run_writes_over_is_refused_not_lost(tmp_path, setting, op
     assert f"--set {setting}: the run writes {setting.split('=')[0]} = " in line and option in line
 
 
+def test_a_sweeps_setting_the_run_writes_over_is_refused_before_it_runs(tmp_path):
+    (tmp_path / "s.toml").write_text("[base]\ncycles = 1\nset = {VF_controlflag = 42}\n")
+    code, out, err = rpl("sweep", "s.toml", "--out", "o", "--workers", "1", cwd=tmp_path)
+    assert code == EXIT_REFUSED, (out, err)
+    assert "s.toml: row 0: VF_controlflag=42: the run writes VF_controlflag" in one_line(err)
+    assert not (tmp_path / "o").exists()
+
+
 def test_init_on_a_full_disk_leaves_no_partial_working_set(tmp_path, monkeypatch, capsys):
     """O12: `rpl init sub` on a full disk left aaa.c, address.c, addresss.c (no traj.tra)."""
     real = os.fsync
