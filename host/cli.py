@@ -16,7 +16,7 @@ rpl identify oneshot [--from-log aaact.c] [--true PARAMS.json] [--noise COUNTS] 
 rpl plot LOG [--out DIR] [--show]
 rpl report [--out DIR] [--cycles N]
 
-Exit status: 0 done; 1 replay found a difference or a mixed set; 2 refused
+Exit status: 0 done; 1 replay or diff found a difference or a mixed set; 2 refused
 (bad input, one line naming the source; nothing ran or was written); 3 a
 run stopped for safety (what was saved is kept); 4 an upload that could not
 be written (its data kept in the rescue file named); 5 a file could not be
@@ -206,14 +206,18 @@ def _read_plan(path, workdir=".") -> tuple[str, ...]:
     from nsklab.host.core.faults import parse_plan
     from nsklab.traj import safefile
 
-    where = path if os.path.isabs(path) else os.path.join(workdir, path)
+    where = safefile.named_input(path, workdir, "--faults")
     try:
         text = safefile.read_text(where, 1 << 20, folder=workdir, what="a fault plan")
         data = tomllib.loads(text)
+    except InputError:
+        raise
     except FileNotFoundError:
         raise InputError(f"{path}: no such fault plan") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not a TOML fault plan ({' '.join(str(exc).split())})") from None
+    except ValueError:  # tomllib's int() of a number of thousands of digits
+        raise InputError(f"{path}: not a TOML fault plan (a number of more than 4300 digits)") from None
     except OSError as exc:
         raise InputError(f"{path}: the fault plan cannot be read ({exc.strerror or type(exc).__name__})") from None
     return parse_plan(data, str(path))
@@ -235,7 +239,15 @@ def _run(args) -> str | int:
     from nsklab.host.core.parameters import EXPERIMENT
     from nsklab.host.core.spec import ExperimentSpec
     from nsklab.host.lab.pc import RescueFailed, UploadFailed, run_in_workdir
+    from nsklab.traj import safefile
 
+    if args.traj not in ("sin", "circle"):  # --traj names a file of the working folder (as every input)
+        safefile.named_input(args.traj, args.workdir, "--traj")
+    if args.traj in ("sin", "circle") and args.points is not None:  # said, not ignored
+        raise InputError(f"--points is VI_PTS of a traj.tra file; --traj {args.traj} has its own points "
+                         "(write it with rpl traj and give the file to set them)")  # fmt: skip
+    if not args.out.strip() or args.out.endswith(("/", os.sep)):  # ' ' or 'x/': no file name an upload can take
+        raise InputError(f"--out {args.out!r}: give a file name for the upload (e.g. aaact.c or runs/a.c)")
     plan = []
     for path in args.faults:  # each plan file, in order, then the --fault texts
         plan += list(_read_plan(path, args.workdir))
@@ -246,14 +258,20 @@ def _run(args) -> str | int:
     if args.friction_params or args.plant_friction:
         from nsklab.host.identify.files import firmware_settings, plant_settings, read_lugre
 
-        pairs = plant_settings(read_lugre(args.plant_friction)) if args.plant_friction else []
-        pairs += firmware_settings(read_lugre(args.friction_params)) if args.friction_params else []
+        def lugre(option, name):  # a file of the working folder, as --traj and --faults
+            return read_lugre(safefile.named_input(name, args.workdir, option), args.workdir)
+
+        pairs = plant_settings(lugre("--plant-friction", args.plant_friction)) if args.plant_friction else []
+        pairs += firmware_settings(lugre("--friction-params", args.friction_params)) if args.friction_params else []
         spec = spec.with_settings(pairs + list(args.set))  # --set still has the last word
     from nsklab.host.core.faults import check_windows
     from nsklab.host.lab.pc import run_timeline
 
     timeline = run_timeline(args.workdir, spec)  # before anything is written: the faults' windows checked on it
     check_windows(spec.faults, timeline.windows["saved"][0], timeline.ticks)
+    from nsklab.host.core.overwrites import check_not_overwritten
+
+    check_not_overwritten(timeline, [(n, v) for n, v in args.set if not n.startswith("plant.")], "--set ")
     if args.dry_run:
         if args.json:
             return json.dumps({"windows": timeline.windows, "ticks": timeline.ticks, "stages": list(spec.stages),
@@ -268,6 +286,7 @@ def _run(args) -> str | int:
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
         plans = [p if os.path.isabs(p) else os.path.join(args.workdir, p) for p in args.faults]
+        plans += [os.path.join(args.workdir, f) for f in (args.friction_params, args.plant_friction) if f]  # inputs
         result = run_in_workdir(args.workdir, spec, out=args.out, upload=not args.no_upload, progress=bar,
                                 interrupted=lambda: interrupt["asked"], inputs=plans)  # fmt: skip
     except UploadFailed as exc:
@@ -346,6 +365,12 @@ def _run_text(result, args) -> str:
 def _replay(args) -> str:
     from nsklab.host.analysis import replay
 
+    if not os.path.lexists(args.log):
+        raise InputError(f"{args.log}: no such file")
+    if not args.lab and (args.controller is not None or args.save_mode is not None or args.infer):
+        raise InputError("--controller, --save-mode and --infer belong to --lab (a log without a record); an "
+                         "emulator upload's record and sidecar say them")  # fmt: skip
+
     if args.lab:
         from nsklab.host.analysis.lab_replay import check_lab, lab_report
 
@@ -372,7 +397,11 @@ def _replay(args) -> str:
         print(report.json_text() if args.json else report.text(f"{args.log}: replayed from its record"))
         return EXIT_DIFFERS if report.differs else EXIT_OK
     impl = args.impl
-    results = replay.check(args.log, impl)
+    try:
+        results = replay.check(args.log, impl)
+    except replay.MixedSet as exc:  # the record is another upload's: a finding (exit 1), as a mixed set is
+        print(f"{args.log}: MIXED SET OR EDITED FILE: {_one_line(exc)}")
+        return EXIT_DIFFERS
     text, status = replay.describe(results, args.log)
     print(text)
     return status
@@ -381,7 +410,7 @@ def _replay(args) -> str:
 def _diff(args) -> int:
     from nsklab.host.analysis.logdiff import diff_logs
 
-    report = diff_logs(args.a, args.b, impl=args.impl, before=args.before)
+    report = diff_logs(args.a, args.b, impl=args.impl, before=args.before, mode=args.save_mode)
     print(report.json_text() if args.json else report.text(f"{args.a} (A) against {args.b} (B)", ("A", "B")))
     return EXIT_DIFFERS if report.differs else EXIT_OK
 
@@ -391,7 +420,7 @@ def _sweep(args) -> str | int:
 
     if args.show is not None:
         return sweep.show(args.spec, args.show)
-    if args.out is None:
+    if args.out is None or not args.out.strip():
         raise InputError("rpl sweep SPEC.toml needs --out DIR (the folder for results.csv and sweep.json)")
     start = time.perf_counter()
     shown = sys.stderr.isatty()
@@ -433,10 +462,17 @@ def _identify_table(args) -> str:
     from nsklab.host.identify.files import read_lugre
     from nsklab.host.identify.report import identify
     from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
+    from nsklab.traj import safefile
 
-    lugre = read_lugre(args.true) if args.true else (LUGRE_LINK1, LUGRE_LINK2)
+    true = safefile.named_input(args.true, args.workdir, "--true") if args.true else None  # an input: in --workdir
+    if args.out is not None:  # a folder or FIFO where a result goes: refused before the work
+        from nsklab.traj.atomic import check_replaceable
+
+        for name in ("identified.json", "identified.md"):
+            check_replaceable(os.path.join(args.out, name))
+    lugre = read_lugre(true, args.workdir) if true else (LUGRE_LINK1, LUGRE_LINK2)
     if not (args.noise >= 0 and args.noise == args.noise and args.noise < 1e3):
-        raise InputError(f"--noise takes a number of counts >= 0, got {args.noise!r}")
+        raise InputError(f"--noise takes a number of counts from 0 to below 1000, got {args.noise!r}")
     links = (1, 2) if args.link == "both" else (int(args.link),)
     if args.method == "oneshot":
         from nsklab.host.identify.oneshot import SAVE_MODES
@@ -469,6 +505,8 @@ def _plot(args) -> str:
 def _report(args) -> str:
     from nsklab.host.analysis.report import run_report
 
+    if not args.out.strip():
+        raise InputError("--out '': give the folder for report.md and its figures (default report)")
     return run_report(args.out, cycles=args.cycles)
 
 
@@ -493,6 +531,9 @@ def _shell(args) -> str | int:
         if record.resolve() in inputs:
             raise InputError(f"--record {args.record}: is an input of this session (the script or a lab file); "
                              "the recording would overwrite it -- choose another name")  # fmt: skip
+        from nsklab.traj.atomic import check_writable
+
+        check_writable(folder)  # a read-only folder refused before the session, not after it
     if args.script is not None:
         from nsklab.host.shell.headless import run_script
 
@@ -636,6 +677,8 @@ def build_parser() -> argparse.ArgumentParser:
     df.add_argument("b", help="the second upload")
     df.add_argument("--impl", choices=["c", "reference"], default=None,
                     help="firmware both are re-run on (default: each record's own, from its sidecar)")  # fmt: skip
+    df.add_argument("--save-mode", type=int, default=None,
+                    help="the save mode of two lab logs without a sidecar or aaa.c beside them")  # fmt: skip
     _diff_options(df, diff_flag=False)
     df.set_defaults(run=_diff)
 
@@ -681,6 +724,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PARAMS.json",
         help="the emulated plant's LuGre parameters (with --from-log: what the table compares with)",
     )
+    idp.add_argument("--workdir", default=".", help="the folder --true is read in (default .)")
     idp.add_argument("--noise", type=float, default=0.0, metavar="COUNTS",
                      help="resolver noise, standard deviation [counts] (default 0)")  # fmt: skip
     idp.add_argument(

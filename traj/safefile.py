@@ -68,6 +68,22 @@ def check_inside(path, folder, what: str = "files") -> None:
                            f"or a symlink); {what} are read and written inside it")  # fmt: skip
 
 
+def named_input(name, folder, source: str) -> str:
+    """The path of the input file `name` that `source` names (an option,
+    ``--traj``, or a file and key, ``spec.toml [base] traj``): a relative
+    name is `folder`'s, and the file must lie inside `folder` once every
+    ``..`` and symlink is followed.  The one rule for a file named on the
+    command line or in a file: a LabFileError, saying how to proceed,
+    otherwise.  Open the path it returns with ``folder=folder``."""
+    text = os.fspath(name)
+    path = text if os.path.isabs(text) else os.path.join(os.fspath(folder), text)
+    if not inside(path, folder):
+        raise LabFileError(f"{source} {text}: leads outside the working folder {os.fspath(folder)} (an absolute "
+                           "path, '..' or a symlink); inputs are read inside it: copy the file into it, or give "
+                           "--workdir the folder that holds it")  # fmt: skip
+    return path
+
+
 def open_regular(path, folder=None) -> int:
     """A read-only descriptor of the regular file `path` (in `folder`, when
     given), or a LabFileError naming it.  Opened without blocking: a FIFO is
@@ -147,16 +163,27 @@ def json_depth(text: str) -> int:
     return deepest
 
 
+MAX_INT_DIGITS = 308  # a whole number of 308 digits is below 1e308: a float holds it
+
+
 def read_json(path, limit: int, max_depth: int, folder=None, what: str = "the file"):
-    """The JSON value of `path`, bounded in size and in nesting depth; a
+    """The JSON value of `path`, bounded in size, in nesting depth and in
+    the digits of a whole number (no more than a float holds); a
     LabFileError naming the file (and the line) otherwise."""
     text = read_text(path, limit, folder, what)
     name = os.fspath(path)
     depth = json_depth(text)
     if depth > max_depth:
         raise LabFileError(f"{name}: nested {depth} deep; {what} nests at most {max_depth} deep")
+
+    def whole(digits: str) -> int:
+        if len(digits.lstrip("-")) > MAX_INT_DIGITS:
+            raise LabFileError(f"{name}: a whole number of {len(digits.lstrip('-'))} digits; no value of {what} "
+                               f"has more than {MAX_INT_DIGITS}")  # fmt: skip
+        return int(digits)
+
     try:
-        return json.loads(text)
+        return json.loads(text, parse_int=whole)
     except json.JSONDecodeError as exc:
         raise LabFileError(f"{name}:{exc.lineno}: not valid JSON ({exc.msg})") from None
     except RecursionError:

@@ -40,9 +40,10 @@ def _has_record(log: Path) -> bool:
     return Path(sidecar_name(log)).exists() and Path(record_name(log)).exists()
 
 
-def diff_logs(a, b, impl: str | None = None, before: int = 50) -> DiffReport:
+def diff_logs(a, b, impl: str | None = None, before: int = 50, mode: int | None = None) -> DiffReport:
     """A against B; `impl`: the firmware both are re-run on (default: each
-    record's own, from its sidecar; c for texts)."""
+    record's own, from its sidecar; c for texts); `mode`: the save mode of
+    two texts without a sidecar or aaa.c (rpl diff --save-mode)."""
     a, b = Path(a), Path(b)
     for p in (a, b):
         if not p.exists():
@@ -51,18 +52,30 @@ def diff_logs(a, b, impl: str | None = None, before: int = 50) -> DiffReport:
         edited = [label for label, p in (("A", a), ("B", b)) if not _text_is_its_sidecars(p)]
         if not edited:
             return diff_records(a, b, impl, before)
-        report = diff_texts(a, b, impl or "c", before)  # an edited text: the records cannot speak for it
+        report = diff_texts(a, b, impl or "c", before, mode)  # an edited text: the records cannot speak for it
         report.notes.insert(0, f"{' and '.join(edited)}'s aaact.c is not the text its sidecar was written with "
-                               "(sha256 differs): the texts are compared, value by value")  # fmt: skip
+                               "(sha256 differs: edited, or left from another upload): the texts are compared, "
+                               "value by value")  # fmt: skip
+        report.mixed = True
         return report
-    return diff_texts(a, b, impl or "c", before)
+    return diff_texts(a, b, impl or "c", before, mode)
 
 
 def _text_is_its_sidecars(log: Path) -> bool:
     """Whether an upload's text is the one its sidecar hashed (a sidecar without the hash: yes)."""
     info = read_sidecar(sidecar_name(log))
-    want = info.get("sha256", {}).get(log.name) if isinstance(info.get("sha256"), dict) else None
-    return want is None or file_sha256(log) == want
+    first = str(info.get("upload", log.name))  # the name it was uploaded as (aaact.c.2 was aaact.c), as replay reads it
+    hashes = info.get("sha256") if isinstance(info.get("sha256"), dict) else {}
+    if hashes and first not in hashes or not log.name.startswith(first):  # another upload's sidecar beside it
+        return False
+    want = hashes.get(first)
+    if want is not None and file_sha256(log) != want:
+        return False
+    suffix = log.name[len(first) :]  # aaact.c.2's table is aaaref.c.2
+    reference = str(info.get("reference", "")) + suffix if info.get("reference") else None
+    if reference and info["reference"] in hashes and (log.parent / reference).is_file():
+        return file_sha256(log.parent / reference) == hashes[info["reference"]]  # the set's table is its own
+    return True
 
 
 # -- two records ------------------------------------------------------------------------------------
@@ -249,6 +262,16 @@ def _replayed(record, saved):
     return replace(record, saved=saved)
 
 
+def _saved_divergence(ra, rb, n: int, mode: int) -> First:
+    """The first saved record (and its first column) where A and B differ, bit for bit."""
+    bad = ra.saved[:n].view(np.uint32) != rb.saved[:n].view(np.uint32)
+    record = int(np.flatnonzero(bad.any(axis=1))[0])
+    c = int(np.flatnonzero(bad[record])[0])
+    tick = int(ra.record_tick[record]) if record < len(ra.record_tick) else -1
+    return _value_first(tick, labfiles.SAVE_MODES[mode][c], "saved record", ra.saved[record, c], rb.saved[record, c],
+                        record=record)  # fmt: skip
+
+
 def _compare(ra, rb, mode_a, mode_b, impl_a, impl_b, before, notes) -> DiffReport:
     columns, n = {}, 0
     if mode_a != mode_b:
@@ -262,6 +285,11 @@ def _compare(ra, rb, mode_a, mode_b, impl_a, impl_b, before, notes) -> DiffRepor
             columns[name] = column_stats(ra.saved[:n, c], rb.saved[:n, c], judged, BITS)
     first, more = _tick_divergence(ra, rb, impl_a, impl_b)
     notes += more
+    saved_only = first is None and mode_a == mode_b and any(c.differing for c in columns.values())
+    if saved_only:  # the ticks both hold agree, what was saved does not (saved past the common ticks)
+        first = _saved_divergence(ra, rb, n, mode_a)
+        notes.append(f"the {min(len(ra.positions), len(rb.positions))} ticks both records hold agree; the saved "
+                     f"records differ from record {first.record} (saved at A's tick {first.tick})")  # fmt: skip
     if first is not None:
         # the first saved record that differs, when the divergence reaches one
         differing = [int(np.flatnonzero(ra.saved[:n, c].view(np.uint32) != rb.saved[:n, c].view(np.uint32))[0])
@@ -272,7 +300,7 @@ def _compare(ra, rb, mode_a, mode_b, impl_a, impl_b, before, notes) -> DiffRepor
         if first.record is None:
             notes.append("no saved record differs: the divergence does not reach what was saved")
     report = DiffReport(first, columns, notes=notes)
-    if first is not None and before >= 0:
+    if first is not None and before >= 0 and not saved_only:
         named = [first.column] if first.column in SCALAR_NAMES else []
         extra = named + [c for c in labfiles.SAVE_MODES[mode_a] if c not in STATE_COLUMNS and c not in named]
         report.before = record_window(ra, impl_a, first.tick, before, extra, other=rb, other_names=named,
@@ -283,7 +311,11 @@ def _compare(ra, rb, mode_a, mode_b, impl_a, impl_b, before, notes) -> DiffRepor
 # -- two texts --------------------------------------------------------------------------------------
 
 
-def _mode_of_text(log: Path) -> int:
+def _mode_of_text(log: Path, given: int | None = None) -> int:
+    if given is not None:
+        if given not in labfiles.SAVE_MODES:
+            raise RecordError(f"--save-mode {given}: no such save mode ({labfiles.SAVE_MODE_RANGE})")
+        return given
     if Path(sidecar_name(log)).exists():
         return int(read_sidecar(sidecar_name(log))["save_mode"])
     from nsklab.host.analysis.lab_replay import _mode_of
@@ -293,13 +325,13 @@ def _mode_of_text(log: Path) -> int:
     if first is None:
         raise RecordError(f"{log}: empty: no record to compare")
     folder = log.parent
-    experiment = labfiles.read_experiment(folder / "aaa.c") if (folder / "aaa.c").exists() else None
+    experiment = labfiles.read_experiment(folder / "aaa.c", folder) if (folder / "aaa.c").exists() else None
     return _mode_of(log, len(first), None, experiment)[0]
 
 
-def diff_texts(a: Path, b: Path, impl: str = "c", before: int = 50) -> DiffReport:
-    mode = _mode_of_text(a)
-    mode_b = _mode_of_text(b)
+def diff_texts(a: Path, b: Path, impl: str = "c", before: int = 50, given: int | None = None) -> DiffReport:
+    mode = _mode_of_text(a, given)
+    mode_b = _mode_of_text(b, given)
     if mode != mode_b:
         raise RecordError(f"{a} is save mode {mode}, {b} save mode {mode_b}: their columns are not the same")
     ca, cb = labfiles.read_upload(a, mode), labfiles.read_upload(b, mode)

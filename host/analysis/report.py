@@ -25,7 +25,7 @@ from nsklab.host.core.controllers import CONTROLLERS as LAW_FLAGS
 from nsklab.host.core.controllers import SHOWN_AS
 from nsklab.host.core.experiment import RunResult, run
 from nsklab.host.core.spec import ExperimentSpec
-from nsklab.traj.atomic import make_folder, write_text
+from nsklab.traj.atomic import check_replaceable, check_writable, make_folder, write_figure, write_text
 
 THESIS_CONTROLLERS = ("PD", "CT", "AC", "ACS", "ACD", "CTL")  # the statements of Sections 5.6 and 6.1 name these
 CONTROLLERS = THESIS_CONTROLLERS + tuple(name for name in LAW_FLAGS if name not in THESIS_CONTROLLERS)
@@ -53,6 +53,8 @@ def _runs(cycles: int, progress) -> dict:
         spec = ExperimentSpec(controller=controller, traj=trajectory, cycles=cycles, save_mode=5, warmup_cycles=1,
                               keep_estimates=controller in ("AC", "ACS", "ACD", *NEW_LAWS), **kwargs)  # fmt: skip
         results[(controller, trajectory, payload)] = run(spec)
+        if results[(controller, trajectory, payload)].interrupted:  # Ctrl-C: the report ends, the rest not run
+            raise KeyboardInterrupt
         progress(n + 1, len(plan), f"{LABELS.get(controller, controller)} on the {trajectory}"
                  + (f" with {payload:g} kg" if payload else ""))  # fmt: skip
     return results
@@ -112,8 +114,10 @@ def _figures(results: dict, out: Path) -> list[str]:
 
     def save(fig, name):
         fig.tight_layout()
-        fig.savefig(out / name, dpi=90)
-        plt.close(fig)
+        try:
+            write_figure(out / name, fig, dpi=90)  # atomically: the earlier PNG whole if this fails
+        finally:
+            plt.close(fig)
         written.append(name)
 
     for trajectory in ("sin", "circle"):
@@ -211,6 +215,8 @@ def make_report(out="report", cycles: int = 6, progress=None) -> tuple[Path, lis
     start = time.perf_counter()
     out = Path(out)
     make_folder(out)
+    check_writable(out)  # a read-only folder refused before the runs, not after them
+    check_replaceable(out / "report.md")  # a folder or FIFO there: refused now, not after the runs
     results = _runs(cycles, progress or (lambda *a: None))
     checks = statements(results)
     figures = _figures(results, out)

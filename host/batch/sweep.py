@@ -53,11 +53,12 @@ from pathlib import Path
 import numpy as np
 
 from nsklab.firmware import InputError
+from nsklab.host.batch import outputs
 from nsklab.host.core.experiment import run_batch, shape_key, trajectory_rows
 from nsklab.host.core.parameters import EXPERIMENT, PARAMETERS, canonical, checked
 from nsklab.host.core.spec import ExperimentSpec
 from nsklab.traj import LabFileError, safefile
-from nsklab.traj.atomic import make_folder, write_text
+from nsklab.traj.atomic import check_replaceable, make_folder, write_text
 
 RESULT_COLUMNS = ("norm1", "norm2", "max1", "max2", "saturated", "VI_faults", "status")
 BASE_EXTRA = ("set", "stages", "friction_params", "plant_friction")
@@ -111,10 +112,15 @@ def _draw(name: str, how: dict, rng: np.random.Generator, n: int) -> list:
     kind, args = next(iter(how.items()))
     if not isinstance(args, list) or (kind != "choice" and len(args) != 2) or (kind == "choice" and not args):
         raise SweepError(f"[random] {name}: {kind} takes {'a list of choices' if kind == 'choice' else '[a, b]'}")
-    if kind == "uniform":
-        return rng.uniform(float(args[0]), float(args[1]), n).tolist()
-    if kind == "normal":
-        return rng.normal(float(args[0]), float(args[1]), n).tolist()
+    if kind in ("uniform", "normal"):
+        try:
+            a, b = float(args[0]), float(args[1])
+        except (TypeError, ValueError):
+            raise SweepError(f"[random] {name}: {kind} takes two numbers, got {args}") from None
+        if not (math.isfinite(a) and math.isfinite(b)) or (a > b if kind == "uniform" else b < 0):
+            need = "uniform needs finite a <= b" if kind == "uniform" else "normal needs a finite mean and sigma >= 0"
+            raise SweepError(f"[random] {name}: {need}, got {args}")
+        return (rng.uniform(a, b, n) if kind == "uniform" else rng.normal(a, b, n)).tolist()
     if kind == "loguniform":
         lo, hi = float(args[0]), float(args[1])
         if not 0 < lo < hi:
@@ -136,6 +142,8 @@ def load_spec(path) -> dict:
         raise SweepError(f"{path}: not a TOML spec ({' '.join(str(exc).split())})") from None
     except RecursionError:
         raise SweepError(f"{path}: not a TOML spec (nested too deep)") from None
+    except ValueError:  # tomllib's int() of a number of thousands of digits
+        raise SweepError(f"{path}: not a TOML spec (a number of more than 4300 digits)") from None
 
 
 def _table(section, name: str, where: str) -> dict:
@@ -181,14 +189,17 @@ def base_of(keys: dict, where: str = "sweep", workdir=".") -> ExperimentSpec:
     stages = extra.get("stages", [])
     if not isinstance(stages, list) or not all(isinstance(x, str) for x in stages):
         raise SweepError(f'{where}: [base] stages is a list of declarations, e.g. ["ResolverOffset(link=1, counts=9)"]')
-    try:
-        from nsklab.host.identify.files import firmware_settings, plant_settings, read_lugre
+    from nsklab.host.identify.files import firmware_settings, plant_settings, read_lugre
 
-        files = []
-        if "plant_friction" in extra:
-            files += plant_settings(read_lugre(Path(workdir) / str(extra["plant_friction"])))
-        if "friction_params" in extra:
-            files += firmware_settings(read_lugre(Path(workdir) / str(extra["friction_params"])))
+    def lugre(key):  # a file of --workdir, a symlink out of it refused as '..' is
+        return read_lugre(safefile.named_input(str(extra[key]), workdir, f"{where}: [base] {key} ="), workdir)
+
+    files = []
+    if "plant_friction" in extra:
+        files += plant_settings(lugre("plant_friction"))
+    if "friction_params" in extra:
+        files += firmware_settings(lugre("friction_params"))
+    try:
         spec = ExperimentSpec(stages=tuple(stages)).with_settings(pairs + files + list(sets.items()))
     except (TypeError, ValueError) as exc:
         raise SweepError(f"{where}: [base]: {' '.join(str(exc).split())}") from None
@@ -273,6 +284,8 @@ def _run_chunk(payload) -> tuple[list[tuple], dict]:
         os._exit(1)
     files = records is not None  # a row without files reads nothing saved: no save buffers then
     results, timing = run_batch([spec_of(base, axes, p) for p in points], workdir, records=files, keep_saved=files)
+    if any(r.interrupted for r in results):  # Ctrl-C in this process: the chunk is not done, nor kept as done
+        raise KeyboardInterrupt
     if records is not None:
         from nsklab.host.lab.pc import write_run_files
 
@@ -280,8 +293,8 @@ def _run_chunk(payload) -> tuple[list[tuple], dict]:
             folder = Path(records) / record_folder(n)
             for place in (Path(records), folder):  # never written through a symlink, never outside DIR/records
                 safefile.check_folder_for_writing(place, inside_of=Path(records).parent)
-                make_folder(place)
-            write_run_files(result, folder / "aaact.c")
+            make_folder(records)
+            outputs.write_row(folder, lambda staging, r=result: write_run_files(r, staging / "aaact.c"))  # one set
     return [tuple(r.row[c] for c in RESULT_COLUMNS) for r in results], timing
 
 
@@ -328,11 +341,11 @@ def _named_files(spec, workdir) -> dict[str, str]:
     walk(spec)
     digests = {}
     for name in sorted(names):
-        path = Path(name) if Path(name).is_absolute() else Path(workdir) / name
-        for member, where in ((name, path), (points_name(name), Path(points_name(path)))):
+        for member, where in ((name, Path(workdir) / name), (points_name(name), Path(workdir) / points_name(name))):
             if os.path.lexists(where):
                 try:
-                    digests[member] = safefile.sha256_of(where, FILE_BYTES, what="a file a sweep names")
+                    digests[member] = safefile.sha256_of(safefile.named_input(member, workdir, "the sweep spec's"),
+                                                         FILE_BYTES, workdir, "a file a sweep names")  # fmt: skip
                 except LabFileError as exc:
                     raise SweepError(f"{exc} (named by the sweep spec)") from None
             elif member == name:
@@ -436,7 +449,10 @@ def _engine(workers: int, dask: str | None):
                                    dashboard_address=None)  # fmt: skip
             client = Client(cluster)
         else:
-            cluster, client = None, Client(dask)
+            try:
+                cluster, client = None, Client(dask)
+            except (OSError, TimeoutError, ValueError) as exc:  # no scheduler there: not a file error
+                raise SweepError(f"--dask {dask}: no scheduler answers ({' '.join(str(exc).split())})") from None
 
         def run_all(payloads):
             futures = client.map(_run_chunk, payloads, retries=3, pure=False)
@@ -526,6 +542,9 @@ def _precheck(base, axes, points, chunks, workdir, where: str) -> None:
         except ValueError as exc:
             raise SweepError(f"{where}: row {idx[0]}: {exc}") from None
         saved, end = timeline.windows["saved"][0], timeline.ticks
+        from nsklab.host.core.overwrites import check_not_overwritten
+
+        check_not_overwritten(timeline, first.firmware_settings(), f"{where}: row {idx[0]}: ")  # not lost unsaid
         for i in idx:
             s = spec_of(base, axes, points[i])
             try:
@@ -577,9 +596,13 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
     chunks = _chunks(base, axes, points, chunk)
     _precheck(base, axes, points, chunks, workdir, os.fspath(spec_path))  # every row, before DIR is touched
     out = Path(out)
+    for name in ("results.csv", "sweep.json"):  # a folder or FIFO there: refused before any chunk runs
+        check_replaceable(out / name)
     make_folder(out)
     key = _spec_hash(spec, chunk, workdir) + ("-records" if records else "")  # records: rows with files
     store = _Chunks(out, key, resume)
+    for place in (out, out / "records"):  # what a killed sweep left half-removed or half-written
+        outputs.clear_leftovers(place)
     rows: list = [None] * len(points)
     started, instance_ticks, finished, reused = time.perf_counter(), 0, 0, 0
     todo = []
@@ -628,6 +651,10 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
     from nsklab.host.batch.figures import sweep_figures
 
     summary["figures"] = sweep_figures(out, axes, points, rows, spec)
+    summary["removed"] = outputs.retire_stale(out, len(points), records, summary["figures"])  # DIR: one sweep
+    if summary["removed"]:
+        sys.stderr.write(f"rpl sweep: removed the earlier sweep's {', '.join(summary['removed'])} from {out}: "
+                         "they no longer matched results.csv\n")  # fmt: skip
     return summary
 
 

@@ -28,14 +28,19 @@ PARAMS_BYTES, PARAMS_DEPTH = safefile.MIB, 8  # identified.json: a few kB, its d
 def _value(where: str, x) -> float:
     if isinstance(x, dict):
         x = x.get("value")
-    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+    try:
+        finite = not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(float(x))
+    except OverflowError:  # a whole number beyond a float's range
+        finite = False
+    if not finite:
         raise LabFileError(f'{where}: a finite number, or {{"value": x, "ci95": h}}, is needed')
     return float(x)
 
 
-def read_lugre(path) -> tuple[LuGreParameters, LuGreParameters]:
-    """The two links' LuGre parameters of a friction-parameter file."""
-    data = safefile.read_json(path, PARAMS_BYTES, PARAMS_DEPTH, what="a friction-parameter file")
+def read_lugre(path, folder=None) -> tuple[LuGreParameters, LuGreParameters]:
+    """The two links' LuGre parameters of a friction-parameter file (a
+    regular file, in `folder` when given)."""
+    data = safefile.read_json(path, PARAMS_BYTES, PARAMS_DEPTH, folder, "a friction-parameter file")
     if not isinstance(data, dict) or not set(data) <= set(KEYS):
         raise LabFileError(f"{path}: keys link1 and link2 (and {', '.join(KEYS[2:])}) are expected")
     out = []

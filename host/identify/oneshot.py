@@ -110,6 +110,8 @@ def run_experiment(out, lugre=None, noise: float = 0.0, seed: int = 0, controlle
     settings = (plant_settings(lugre) if lugre is not None else []) + [("plant.resolver_noise", float(noise))]
     spec = ExperimentSpec(controller=controller, traj="traj.tra", cycles=1, save_mode=save_mode, seed=seed)
     result = run_in_workdir(out, spec.with_settings(settings), out="aaact.c")
+    if result.interrupted:  # Ctrl-C: what was saved is uploaded; nothing is estimated from a cut log
+        raise KeyboardInterrupt
     if result.stopped:  # exit 3 as rpl run's; the lab files and what was saved stay in `out`
         raise ExperimentStopped(f"identify oneshot: the experiment stopped for safety at {result.stopped}: nothing "
                                 "identified")  # fmt: skip
@@ -136,7 +138,8 @@ def read_log(log, save_mode: int | None = None):
     t2c = dict(zip(("t2c_1", "t2c_2"), T2C))
     params = rebuilt.log.parent / "addresss.c"
     if params.exists():
-        given = dict(labfiles.check_parameters(Firmware(), labfiles.read_addresses(params), "addresss.c"))
+        entries = labfiles.read_addresses(params, params.parent)  # beside the log, no link out of its folder
+        given = dict(labfiles.check_parameters(Firmware(), entries, "addresss.c"))
         for name in t2c:
             if name in given and given[name] != t2c[name]:
                 t2c[name] = given[name]

@@ -257,6 +257,9 @@ def parse_addresses(text: str, name: str = "addresss.c") -> list[AddressEntry]:
             scan.pos = mark  # "unsigned" opens the next declaration
         entries.append(AddressEntry(current[len("addr_") :], address, value, line))
         current = None
+    if not entries and text.strip():  # text, but no declaration: not an address map (never read as "no values")
+        raise LabFileError(f"{name}: no declaration in it (unsigned long addr_NAME = 0x00000000; VALUE); "
+                           "not an address map")  # fmt: skip
     return entries
 
 
@@ -419,7 +422,7 @@ def reference_name(upload) -> str:
     another name never replaces this set's table (the seed's fixed aaaref.c
     would)."""
     name = os.path.basename(os.fspath(upload))
-    return "aaaref.c" if name.lower() == "aaact.c" else f"{name}.aaaref.c"
+    return "aaaref.c" if name == "aaact.c" else f"{name}.aaaref.c"  # AAACT.C is another file here: its own table
 
 
 def reference_path(upload):
@@ -478,7 +481,7 @@ def parse_upload(text: str, mode: int, name: str = "aaact.c") -> dict[str, np.nd
     if mode not in SAVE_MODES:
         raise LabFileError(f"{name}: save mode {mode} is unknown ({SAVE_MODE_RANGE})")
     columns = upload_columns(mode)
-    rows = []
+    rows, lines = [], []
     for number, line in enumerate(text.splitlines(), start=1):
         fields = line.split()
         if not fields:
@@ -490,7 +493,13 @@ def parse_upload(text: str, mode: int, name: str = "aaact.c") -> dict[str, np.nd
         if len(rows) >= OUTPUT_WORDS:
             raise LabFileError(f"{name}:{number}: more records than TF_output holds")
         rows.append([finite_number(field, f"{name}:{number}") for field in fields])
+        lines.append(number)
     data = np.array(rows, dtype=np.float64).reshape(len(rows), len(columns))
+    with np.errstate(over="ignore"):
+        beyond = ~np.isfinite(data.astype(np.float32))  # the DSP saved float32s: a larger value is no record of it
+    if beyond.any():
+        r, c = np.argwhere(beyond)[0]
+        raise LabFileError(f"{name}:{lines[r]}: {columns[c]} = {data[r, c]:g} is beyond float32 (what the DSP saves)")
     return {c: data[:, n] for n, c in enumerate(columns)}
 
 

@@ -48,9 +48,26 @@ def init_workdir(folder, overwrite: bool = False) -> list[str]:
     5, traj.tra with the thesis's sine).  Existing files are kept unless
     `overwrite`; returns the files written."""
     folder = Path(folder)
+    made = not os.path.lexists(folder)
     make_folder(folder)
     written = []
+    try:
+        _write_set(folder, overwrite, written)
+    except BaseException:  # a full disk midway: no partial set that looks like a lab folder
+        for name in written if not overwrite else ():  # (with --force the files replaced are not restored)
+            note = [traj.tra.points_name(folder / name)] if name == "traj.tra" else []
+            for p in [folder / name, *note]:
+                try:
+                    os.unlink(p)
+                except FileNotFoundError:
+                    pass
+        if made and not any(folder.iterdir()):
+            folder.rmdir()
+        raise
+    return written
 
+
+def _write_set(folder: Path, overwrite: bool, written: list) -> None:
     def want(name):
         return overwrite or not (folder / name).exists()
 
@@ -64,9 +81,8 @@ def init_workdir(folder, overwrite: bool = False) -> list[str]:
         labfiles.write_experiment(folder / "aaa.c", labfiles.Experiment(0.8, 0.2, 0.8, 0.2, 2, 5, "aaact.c"))
         written.append("aaa.c")
     if want("traj.tra"):
+        written.append("traj.tra")  # (its note beside it: one generation)
         traj.write_tra(folder / "traj.tra", traj.sine(0.8, 0.2, 0.8, 0.2))
-        written.append("traj.tra")
-    return written
 
 
 class LabPC(Session):
@@ -81,6 +97,8 @@ class LabPC(Session):
         self.background_uploads = False  # the shell writes uploads off the executive thread
         self.npts, self.nstay = RPL_NPTS, 0  # Rpl.c's nPts (2000: the circle's 4 s) and nStayPts
         self.uploaded: dict[str, tuple] = {}  # file -> ((mode, sha256 of the records), t [s]) of its last upload
+        self.protected: tuple = ()  # files an upload never replaces beyond the lab's inputs (the script, the recording)
+        self.failed_uploads: list[tuple[str, str]] = []  # ("rescued" | "lost", message) of uploads that failed
 
     def path(self, name) -> Path:
         """`name` in the working folder; a name that leads outside it (an
@@ -155,6 +173,8 @@ class LabPC(Session):
         yield from self.read_data_from_file()
         yield from self.read_traj_from_file()
         name = self.experiment.saveto if self.experiment else "aaact.c"
+        # the upload's names and folder checked before the run, not after it: a refusal loses nothing saved
+        check_upload_target(self.path(name), self.path(labfiles.reference_path(name)), self.protected)
         self.say(self.save_window(name))
         yield from self.track(cycles=None)
         if labfiles.save_mode_of(self.fw) is None:
@@ -194,7 +214,7 @@ class LabPC(Session):
         writes nothing (test() uploads by itself; a manual 'upload' after it
         would only add a generation)."""
         reference = labfiles.reference_path(name) if reference is None else reference
-        check_upload_target(self.path(name), self.path(reference))  # before anything is copied or moved
+        check_upload_target(self.path(name), self.path(reference), self.protected)  # before anything is moved
         pending = capture_upload(self, name, reference)
         fingerprint = (pending.data.mode, hashlib.sha256(pending.data.records.tobytes()).hexdigest())
         earlier = self.uploaded.get(os.fspath(name))
@@ -207,7 +227,8 @@ class LabPC(Session):
         def write():
             try:
                 up = write_or_rescue(pending, self.path(name), self.path(reference))
-            except OSError as exc:  # UploadFailed names the rescue file
+            except OSError as exc:  # UploadFailed names the rescue file; RescueFailed says what was lost
+                self.failed_uploads.append(("lost" if isinstance(exc, RescueFailed) else "rescued", str(exc)))
                 self.say(str(exc))
                 return None
             self.uploads.append(up)
@@ -299,7 +320,7 @@ def check_upload_target(path, reference, inputs=()) -> None:
     folder = paths["upload"].resolve().parent
     protected = {Path(p).resolve() for p in inputs}
     for base in {folder, paths["reference"].resolve().parent}:
-        protected |= {(base / name).resolve() for name in INPUT_FILES}
+        protected |= {(base / name).resolve() for name in (*INPUT_FILES, ".rpl_history")}  # the shell's too
     for p in paths.values():
         parent = p.resolve().parent
         if not parent.is_dir():
@@ -314,6 +335,11 @@ def check_upload_target(path, reference, inputs=()) -> None:
             raise labfiles.LabFileError(
                 f"{p}: is an input of this session ({p.name}); the upload would overwrite it -- choose another name"
             )
+    for suffix, what in ((".json", "a sidecar"), (".rec.npz", "a record"), (".aaaref.c", "a reference table")):
+        if paths["upload"].name.endswith(suffix):  # read as that member of another set, or moved as one
+            raise labfiles.LabFileError(f"{paths['upload']}: is the name of {what} of an upload set "
+                                        f"({paths['upload'].name[: -len(suffix)]}'s); the upload would replace "
+                                        "or be taken for it -- choose another name (e.g. run2.c)")  # fmt: skip
     if paths["upload"].name.lower() == "aaaref.c":
         raise labfiles.LabFileError(f"{paths['upload']}: is the reference table of aaact.c's set; the upload would "
                                     "overwrite it -- choose another name")  # fmt: skip

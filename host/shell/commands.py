@@ -44,10 +44,11 @@ class Command:
 
 
 def _number(text: str, what: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise CommandError(f"{what} must be a number, got {text!r}") from None
+    from nsklab.traj.cformat import c_number
+
+    value = c_number(text)  # C's decimal form, as the lab PC's atof read it: not 1_000, not full-width digits
+    if value is None:
+        raise CommandError(f"{what} must be a number, got {text!r} (C's decimal form, e.g. 2040 or 1e-3)")
     if not math.isfinite(value):
         raise CommandError(f"{what} must be finite, got {text!r}")
     return value
@@ -175,9 +176,11 @@ def _ending(code):
 
 def cmd_payload(session, args):
     _args(args, 1, 1, "payload KG")
+    from nsklab.host.core.parameters import MAX_PAYLOAD_KG
+
     mass = _number(args[0], "KG")
-    if not 0.0 <= mass <= 50.0:
-        raise CommandError(f"payload must be 0 to 50 kg, got {args[0]}")
+    if not 0.0 <= mass <= MAX_PAYLOAD_KG:  # the parameter table's range, as rpl run's --payload
+        raise CommandError(f"payload must be 0 to {MAX_PAYLOAD_KG:g} kg, got {args[0]}")
     session.ex.arm.set_payload(mass)  # typed lines run between ticks: from the next tick
     p = session.ex.arm.params
     return f"payload {mass:g} kg at the end effector (arm p1 p2 p3 = {p.p1:.4f} {p.p2:.4f} {p.p3:.4f})"
@@ -201,9 +204,10 @@ def cmd_faults(session, args):
 def cmd_controller(session, args):
     _args(args, 1, 1, f"controller NAME|N   ({' '.join(CONTROLLERS)}, or the seed's number)")
     try:
-        flag = controller_flag(args[0])
+        flag = controller_flag(args[0], raw=False)  # a flag no law has (zero torque): refused, as rpl run without --raw
     except ValueError as exc:
-        raise CommandError(str(exc)) from None
+        text = str(exc).replace("rpl run --raw writes it", f"'set VF_controlflag {args[0]}' writes it")
+        raise CommandError(text) from None
     session.ex.put("VF_controlflag", float(flag))
     return f"controller {FLAG_NAMES.get(flag, flag)} (VF_controlflag = {flag})"
 

@@ -60,6 +60,7 @@ def run_script(path, workdir=".", update: bool = False, record=None, impl: str =
     actions = read_script(path, Firmware())
     intro = prepare_workdir(workdir)
     session = LabPC(workdir, impl=impl, speed=None, friction=friction)
+    session.protected = (path,) + ((record,) if record is not None else ())  # an upload never replaces them
     session.runner.pacer = Unpaced(None)
 
     def say(text, style: str = "") -> None:
@@ -73,13 +74,15 @@ def run_script(path, workdir=".", update: bool = False, record=None, impl: str =
     updates: dict[int, tuple[tuple[int, int], str]] = {}
     failed: list[str] = []
     expects = 0
-    for action in actions:
+    for n, action in enumerate(actions):
         where = f"{source}:{action.line}"
         if isinstance(action, Type):
             if recorder is not None and action.command.split()[0] != "quit":
                 recorder.typed(session.ex.tick_count, action.command)
             if type_line(session, action.command, say):
-                say(f"{where}: quit: the script ends here")
+                rest = len(actions) - n - 1
+                later = f"; its {rest} later line(s) are not run" if rest else ""
+                say(f"{where}: quit: the script ends here{later}")
                 break
         elif isinstance(action, Key):
             if recorder is not None:
@@ -103,13 +106,15 @@ def run_script(path, workdir=".", update: bool = False, record=None, impl: str =
             if update and (action.op == "==" if isinstance(action, Expect) else value is not None):
                 updates[action.line] = (action.span, number_text(value, getattr(action, "integer", True)))
                 verdict = True
-            shown = "no such file" if value is None else number_text(value, getattr(action, "integer", True))
+            shown = _missing(session, action) if value is None else number_text(value, getattr(action, "integer", True))
             if verdict:
                 say(f"{where}: {action.text}: holds ({shown})")
             else:
                 say(f"{where}: {action.text}: FAILS, it is {shown}")
                 failed.append(where)
                 if not update:
+                    if recorder is not None:
+                        say(f"{source}: --record {record} not written: the script stopped at its failing expect")
                     return 1
     end = session.ex.tick_count
     if recorder is not None:
@@ -123,7 +128,23 @@ def run_script(path, workdir=".", update: bool = False, record=None, impl: str =
         say(f"{source}: {len(updates)} expect numbers rewritten from this run")
     verdict = f"{expects - len(failed)} of {expects} expects hold" if failed else f"all {expects} expects hold"
     say(f"{source}: {verdict}; {end} ticks ({end * 0.002:.3f} s emulated); {uploads_line(session)}")
-    return 1 if failed else 0
+    return upload_status(session) or (1 if failed else 0)
+
+
+def upload_status(session: LabPC) -> int:
+    """The exit status of uploads that failed, as rpl run's (README): 6 when
+    a run's data was lost (no rescue could be written), 4 when it is kept in
+    a rescue file; 0 when none failed."""
+    kinds = {kind for kind, _ in session.failed_uploads}
+    return 6 if "lost" in kinds else 4 if "rescued" in kinds else 0
+
+
+def _missing(session: LabPC, action) -> str:
+    """How an `expect file` target that gave no records is shown."""
+    import os
+
+    target = session.path(action.file)
+    return "not a regular file" if os.path.lexists(target) and not target.is_file() else "no such file"
 
 
 def check(session: LabPC, action) -> tuple[bool, object]:
