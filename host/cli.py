@@ -246,6 +246,13 @@ def _run(args) -> str | int:
     if args.traj in ("sin", "circle") and args.points is not None:  # said, not ignored
         raise InputError(f"--points is VI_PTS of a traj.tra file; --traj {args.traj} has its own points "
                          "(write it with rpl traj and give the file to set them)")  # fmt: skip
+    if args.traj != "sin":  # --amp and --freq shape the sine only: said, not ignored (a default value changes nothing)
+        from nsklab.host.core.parameters import EXPERIMENT
+
+        given = [f"--{p.name}" for p in EXPERIMENT if p.name in ("amp", "freq") and getattr(args, p.name) != p.default]
+        if given:
+            raise InputError(f"{' and '.join(given)} shape the sine (--traj sin); --traj {args.traj} has its own "
+                             "shape: leave them out")  # fmt: skip
     if not args.out.strip() or args.out.endswith(("/", os.sep)):  # ' ' or 'x/': no file name an upload can take
         raise InputError(f"--out {args.out!r}: give a file name for the upload (e.g. aaact.c or runs/a.c)")
     plan = []

@@ -36,6 +36,7 @@ MAX_PAYLOAD_KG = 100.0  # the drives' 245 / 40 N m cannot move more about the ar
 MAX_INERTIA = 1e3  # kg m^2: p1-p3 beyond this are no arm the drives could move (a typo)
 MAX_LENGTH = 10.0  # m
 MAX_FRICTION = 1e7  # N m, N m s/rad, N m/rad: LuGre levels and stiffnesses beyond this are typos
+DRIVE_FACTOR = 100.0  # plant.drive.* floats: from 1/100 to 100 times their seed values
 MIN_WS = 1e-6  # rad/s: the Stribeck velocity divides (g(v) = Fc + (Fs - Fc) exp(-(v/ws)^2))
 
 
@@ -190,9 +191,14 @@ def _plant() -> tuple[Parameter, ...]:
                    "dac_max": "counts", "tau1_max": "N m", "tau2_max": "N m", "c2r": "rad/count",
                    "velocity_per_volt": "rad/s/V", "driver_period": "s"}  # fmt: skip
     for f in dataclasses.fields(DriveParameters):
+        if f.name == "driver_period":  # documented, not modelled (the velocity loop is continuous): not a setting
+            continue
         value = getattr(drive, f.name)
         integral = isinstance(value, int)
-        lo, hi = (-1e6, 1e6) if integral else (0.0, 1e9)
+        if integral:  # the D/A's ends: a 16-bit converter at most, each end on its side of zero
+            lo, hi = (-(2**15), -1) if value < 0 else (1, 2**15 - 1)
+        else:  # a drive, motor or resolver 100 times off its seed value is a typo, not a variation
+            lo, hi = value / DRIVE_FACTOR, value * DRIVE_FACTOR
         rows.append(Parameter(f"plant.drive.{f.name}", drive_units.get(f.name, ""), value, f"drive {f.name}",
                               "int" if integral else "float", lo, hi))  # fmt: skip
     units_lugre = {"fc": "N m", "fs": "N m", "ws": "rad/s", "beta0": "N m/rad", "beta1": "N m s/rad",

@@ -690,3 +690,23 @@ def test_an_upload_never_replaces_the_friction_file_the_run_reads_nor_the_histor
     code, out = shell_script(tmp_path, capsys, script=F12_SCRIPT + "type upload .rpl_history\nwait until idle\n")
     assert code == 0 and ".rpl_history: is an input of this session" in out.out
     assert (tmp_path / ".rpl_history").read_text() == "\n# x\n+status\n"
+
+
+@pytest.mark.parametrize("setting, said", [("plant.drive.c2r=1e9", "plant.drive.c2r"),
+                                           ("plant.drive.dac_max=0", "plant.drive.dac_max"),
+                                           ("plant.drive.tau1_max=1e300", "plant.drive.tau1_max"),
+                                           ("plant.drive.driver_period=1", "plant.drive.driver_period")])  # fmt: skip
+def test_the_drives_values_keep_their_physical_ranges(tmp_path, setting, said):
+    """O31: a drive value 100 times off its seed value is a typo, refused before
+    anything runs; driver_period, which the model does not use, is no setting."""
+    code, _, err = rpl("run", "--dry-run", "--set", setting, cwd=tmp_path)
+    assert code == EXIT_REFUSED and said in one_line(err), err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("given", [["--amp", "0.3"], ["--freq", "1"], ["--amp", "0.3", "--freq", "1"]])
+def test_the_sines_shape_with_another_trajectory_is_said_not_ignored(tmp_path, given):
+    code, _, err = rpl("run", "--dry-run", "--traj", "circle", *given, cwd=tmp_path)
+    assert code == EXIT_REFUSED and "--traj circle" in one_line(err) and given[0] in err, err
+    code, _, err = rpl("run", "--dry-run", "--traj", "circle", cwd=tmp_path)
+    assert code == 0, err
