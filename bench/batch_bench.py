@@ -35,13 +35,22 @@ def lockstep(n: int = 2000) -> dict[str, float]:
 
 
 def two_workers(n: int = 4000) -> dict[str, float]:
+    """One sweep of n random points, in this process (--workers 1) and on 2
+    workers, each with rpl sweep's defaults (the points split evenly)."""
     spec = f'[base]\ncontroller = "ACD"\ncycles = 1\n[random]\nn = {n}\nseed = 1\n"Fc1" = {{uniform = [0.9, 3.7]}}\n'
+    rates = {}
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "s.toml")
         with open(path, "w") as f:
             f.write(spec)
-        summary = run_sweep(path, os.path.join(tmp, "out"), workers=2, chunk=n // 2)
-    return {f"sweep of {n} on 2 workers: instance-ticks per second (wall)": summary["instance_ticks_per_s"]}
+        for workers in (1, 2):
+            summary = run_sweep(path, os.path.join(tmp, f"out{workers}"), workers=workers)
+            rates[workers] = summary["instance_ticks_per_s"]
+    return {
+        f"sweep of {n}, 1 process: instance-ticks per second": rates[1],
+        f"sweep of {n} on 2 workers: instance-ticks per second": rates[2],
+        "  2 workers against 1 process [x]": rates[2] / rates[1],
+    }
 
 
 def firmware_only(n: int = 10000) -> dict[str, float]:

@@ -303,13 +303,19 @@ def record_folder(row: int) -> str:
     return f"row-{row:05d}"
 
 
-def _chunks(base, axes, points, chunk: int) -> list[list[int]]:
-    """Indices of points grouped by timeline shape, then cut into chunks
-    (the same list for the same spec and chunk size: chunk files are named
-    by their place in it)."""
+def _row_facts(spec) -> tuple:
+    """What the parent keeps of a point's spec: its timeline shape, faults and
+    stages (not the spec: a sweep may have millions of points)."""
+    return shape_key(spec), spec.faults, spec.stages
+
+
+def _chunks(facts, chunk: int) -> list[list[int]]:
+    """Indices of the points grouped by timeline shape (`facts`: _row_facts
+    of each), then cut into chunks (the same list for the same spec and
+    chunk size: chunk files are named by their place in it)."""
     groups: dict = {}
-    for i, p in enumerate(points):
-        groups.setdefault(shape_key(spec_of(base, axes, p)), []).append(i)
+    for i, f in enumerate(facts):
+        groups.setdefault(f[0], []).append(i)
     out = []
     for indices in groups.values():
         out += [indices[at : at + chunk] for at in range(0, len(indices), chunk)]
@@ -525,7 +531,7 @@ def capped_workers(workers: int) -> int:
     return workers
 
 
-def _precheck(base, axes, points, chunks, workdir, where: str) -> None:
+def _precheck(base, axes, points, facts, chunks, workdir, where: str) -> None:
     """Each row's timeline-bound values (a payload step, stages' starts, the
     faults' windows) checked against its timeline before anything is written
     or deleted: a refusal names the spec and the row."""
@@ -546,10 +552,10 @@ def _precheck(base, axes, points, chunks, workdir, where: str) -> None:
 
         check_not_overwritten(timeline, first.firmware_settings(), f"{where}: row {idx[0]}: ")  # not lost unsaid
         for i in idx:
-            s = spec_of(base, axes, points[i])
+            _, faults, stages = facts[i]
             try:
-                check_windows(s.faults, saved, end)
-                for text in s.stages:
+                check_windows(faults, saved, end)
+                for text in stages:
                     if getattr(parse_stage(text), "start", 0) >= end:
                         raise SweepError(f"stage {text!r} would start after the run's last tick ({end - 1})")
             except ValueError as exc:
@@ -593,8 +599,10 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
         if (s.traj, s.points) not in seen:
             seen.add((s.traj, s.points))
             trajectory_rows(s, workdir)
-    chunks = _chunks(base, axes, points, chunk)
-    _precheck(base, axes, points, chunks, workdir, os.fspath(spec_path))  # every row, before DIR is touched
+    facts = [_row_facts(spec_of(base, axes, p)) for p in points]  # each spec made once here
+    chunks = _chunks(facts, chunk)
+    _precheck(base, axes, points, facts, chunks, workdir, os.fspath(spec_path))  # every row, before DIR is touched
+    del facts
     out = Path(out)
     for name in ("results.csv", "sweep.json"):  # a folder or FIFO there: refused before any chunk runs
         check_replaceable(out / name)

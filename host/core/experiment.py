@@ -19,6 +19,7 @@ single run and in a batch.
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -133,12 +134,23 @@ def trajectory_rows(spec: ExperimentSpec, workdir=".") -> tuple[np.ndarray, int,
     the spec's trajectory: the sine, the circle, or a traj.tra (relative to
     `workdir`)."""
     if spec.traj in ("sin", "circle"):
-        t = traj.sine(spec.amp, spec.freq, spec.amp, spec.freq) if spec.traj == "sin" else traj.circle()
-        return traj.as_loaded(t), t.points, t.params  # the bits a traj.tra of it would give
+        rows, points, params = _built_in_rows(spec.traj, spec.amp, spec.freq) if spec.traj == "sin" else \
+            _built_in_rows("circle")  # fmt: skip
+        return rows, points, dict(params)
     path = Path(safefile.named_input(spec.traj, workdir, "traj"))  # inside workdir, absolute or relative
     rows = traj.read_tra(path, workdir)
     points = spec.points or traj.points_beside(path, workdir) or RPL_NPTS  # the lab PC's rule, as LabPC's
     return rows, points, {"kind": "file", "file": str(path)}
+
+
+@functools.lru_cache(maxsize=64)
+def _built_in_rows(kind: str, amp: float = 0.0, freq: float = 0.0) -> tuple[np.ndarray, int, dict]:
+    """trajectory_rows of the sine (amp [rad], freq [Hz], both joints) or the
+    circle, made once a process (the rows read-only: every run shares them)."""
+    t = traj.sine(amp, freq, amp, freq) if kind == "sin" else traj.circle()
+    rows = traj.as_loaded(t)  # the bits a traj.tra of it would give
+    rows.setflags(write=False)
+    return rows, t.points, dict(t.params)
 
 
 def shape_key(spec: ExperimentSpec) -> tuple:
