@@ -50,7 +50,8 @@ def test_a_fifo_named_as_a_trajectory_is_refused_headless(tmp_path):
     init_workdir(tmp_path)
     os.mkfifo(tmp_path / "fifo.tra")
     before = snapshot(tmp_path)
-    code, out, err = rpl("run", "--workdir", str(tmp_path), "--traj", "fifo.tra", *SHORT, cwd=tmp_path, timeout=60)
+    code, out, err = rpl("run", "--workdir", str(tmp_path), "--traj", "fifo.tra", "--cycles", "1", cwd=tmp_path,
+                         timeout=60)  # fmt: skip
     assert code == EXIT_REFUSED, (out, err)
     assert "fifo.tra" in one_line(err) and "FIFO" in err
     assert snapshot(tmp_path) == before
@@ -222,7 +223,7 @@ def test_a_trajectory_named_relative_to_the_working_folder_stays_in_it(tmp_path)
     (tmp_path / "outside.tra").write_text(ROW * 10)
     (work / "link.tra").symlink_to(tmp_path / "outside.tra")
     for name in ("../outside.tra", "link.tra"):
-        code, out, err = rpl("run", "--workdir", str(work), "--traj", name, *SHORT, cwd=work)
+        code, out, err = rpl("run", "--workdir", str(work), "--traj", name, "--cycles", "1", cwd=work)
         assert code == EXIT_REFUSED, (out, err)
         assert "leads outside" in one_line(err)
 

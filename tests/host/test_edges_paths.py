@@ -24,6 +24,13 @@ from nsklab.host.lab.pc import init_workdir
 
 EXIT_REFUSED = 2
 SHORT = ["--cycles", "1", "--freq", "1", "--amp", "0.3"]
+SHORT_FILE = ["--cycles", "1"]  # with --traj FILE: --amp and --freq shape the sine only (refused with a file)
+
+
+def short(option: str) -> list[str]:
+    return SHORT_FILE if option == "--traj" else SHORT
+
+
 ROW = "0 0 1.00531 1.00531 -0 -0 \n"
 LUGRE = json.dumps({"link1": {"fc": 2.0}})
 PLAN = '[[fault]]\ntarget = "dac2"\nkind = "bias"\nvalue = 50\n'
@@ -70,7 +77,7 @@ def test_an_input_named_on_the_command_line_is_read_only_inside_the_working_fold
     work, outside = layout
     given = {"absolute": str(outside / name), "dotdot": f"../outside/{name}", "symlink": f"link-{name}"}[how]
     before = files_in(work)
-    code, out, err = rpl("run", "--workdir", str(work), option, given, *SHORT, cwd=work, timeout=60)
+    code, out, err = rpl("run", "--workdir", str(work), option, given, *short(option), cwd=work, timeout=60)
     assert code == EXIT_REFUSED, (out, err)
     line = one_line(err)
     assert f"{option} {given}: leads outside the working folder {work}" in line
@@ -83,9 +90,9 @@ def test_the_same_input_inside_the_working_folder_is_read_absolute_or_relative(l
     work, outside = layout
     (work / name).write_bytes((outside / name).read_bytes())
     for given in (name, str(work / name)):
-        code, out, err = rpl("run", "--workdir", str(work), option, given, *SHORT, "--dry-run", cwd=outside)
+        code, out, err = rpl("run", "--workdir", str(work), option, given, *short(option), "--dry-run", cwd=outside)
         assert code == 0, (given, out, err)
-    code, out, err = rpl("run", "--workdir", str(outside), option, str(outside / name), *SHORT, "--dry-run",
+    code, out, err = rpl("run", "--workdir", str(outside), option, str(outside / name), *short(option), "--dry-run",
                          cwd=work)  # fmt: skip
     assert code == 0, (out, err)  # --workdir the folder that holds it: the way the message gives
 
@@ -93,7 +100,8 @@ def test_the_same_input_inside_the_working_folder_is_read_absolute_or_relative(l
 def test_a_special_file_inside_the_working_folder_is_refused_by_name(tmp_path):
     os.mkfifo(tmp_path / "p.json")
     for option in ("--friction-params", "--plant-friction", "--faults", "--traj"):
-        code, out, err = rpl("run", "--workdir", str(tmp_path), option, "p.json", *SHORT, cwd=tmp_path, timeout=60)
+        code, out, err = rpl("run", "--workdir", str(tmp_path), option, "p.json", *short(option), cwd=tmp_path,
+                             timeout=60)  # fmt: skip
         assert code == EXIT_REFUSED, (option, out, err)
         assert "p.json" in one_line(err) and "FIFO" in err
 
