@@ -548,6 +548,9 @@ def _shell(args) -> str | int:
                           friction=args.friction)  # fmt: skip
     if args.update:
         raise InputError("--update rewrites a script's expects: give it with --script FILE")
+    if sys.stdin is None:  # closed at start: the shell has nothing to read typed lines from
+        raise InputError("standard input is closed: the shell reads typed lines from it -- run it in a terminal, "
+                         "pipe lines into it, or give --script FILE")  # fmt: skip
     from nsklab.host.shell import run_shell
 
     return run_shell(args.workdir, speed=args.speed, impl=args.impl, friction=args.friction, record=args.record)

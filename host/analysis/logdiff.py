@@ -18,6 +18,7 @@ before a divergence comes from replaying A as a lab log, when it can be.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -74,7 +75,8 @@ def _text_is_its_sidecars(log: Path) -> bool:
     suffix = log.name[len(first) :]  # aaact.c.2's table is aaaref.c.2
     reference = str(info.get("reference", "")) + suffix if info.get("reference") else None
     if reference and info["reference"] in hashes and (log.parent / reference).is_file():
-        return file_sha256(log.parent / reference) == hashes[info["reference"]]  # the set's table is its own
+        # the set's table is its own; read beside the log, never through a link out of its folder
+        return file_sha256(log.parent / reference, os.path.dirname(os.path.abspath(log))) == hashes[info["reference"]]
     return True
 
 
@@ -84,7 +86,7 @@ def _text_is_its_sidecars(log: Path) -> bool:
 def _record_of(log: Path, notes: list, label: str):
     info = read_sidecar(sidecar_name(log))
     path = Path(record_name(log))
-    if file_sha256(path) != info["record_sha256"]:
+    if file_sha256(path, os.path.dirname(os.path.abspath(log))) != info["record_sha256"]:
         notes.append(f"{label}'s record is not the one its sidecar was written with (sha256 differs): edited")
     return info, read_record(path)
 

@@ -20,6 +20,7 @@ two uploads against each other (`rpl diff`): nsklab.host.analysis.logdiff.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -128,7 +129,8 @@ def _load(log: Path):
     record_path, reference_path, first = _generation_names(log, info)
     if not record_path.exists():
         raise RecordError(f"{record_path}: the record file is missing (it sits next to the upload)")
-    if file_sha256(record_path) != info["record_sha256"]:
+    here = os.path.dirname(os.path.abspath(log))  # the companions are read beside the log, never through a link out
+    if file_sha256(record_path, here) != info["record_sha256"]:
         raise MixedSet(
             f"{record_path}: changed since the upload, or from another upload (its sha256 differs from the sidecar's)"
         )
@@ -138,7 +140,8 @@ def _load(log: Path):
         notes.append(f"{log.name} is not the file this sidecar and record were written with (sha256 differs): "
                      "edited since the upload, or left from another upload (a mixed set)")  # fmt: skip
     reference_name = str(info.get("reference", "aaaref.c"))
-    if reference_name in hashes and reference_path.exists() and file_sha256(reference_path) != hashes[reference_name]:
+    known = reference_name in hashes and reference_path.exists()
+    if known and file_sha256(reference_path, here) != hashes[reference_name]:
         notes.append(f"{reference_path.name} is not the reference table of this upload (sha256 differs)")
     record = read_record(record_path)
     logged = labfiles.read_upload(log, mode)

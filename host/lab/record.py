@@ -110,6 +110,8 @@ def read_record(path, folder=None) -> Record:
     shape, every action a firmware scalar with a value it can hold.  Any
     other file raises RecordError with one line (a zip that is not one, a
     truncated or altered archive, a record of another build)."""
+    if folder is None:  # a record is a companion: read beside its upload, never through a link out of its folder
+        folder = os.path.dirname(os.path.abspath(path))
     try:
         fd = safefile.open_regular(path, folder)
     except safefile.LabFileError as exc:

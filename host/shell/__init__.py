@@ -42,6 +42,7 @@ from nsklab.traj.atomic import make_folder, write_text
 
 LAB_FILES = ("address.c", "addresss.c", "aaa.c", "traj.tra")
 LOG_LINES = 200  # messages the shell keeps in view; the window scrolls to the newest
+MAX_LINE = 4096  # characters a typed line holds (a longer one is dropped and said)
 
 STYLE = Style.from_dict(
     {
@@ -210,7 +211,21 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
         if app.is_running and not (app.future is not None and app.future.done()):
             app.exit(result="bye")
 
+    overlong = [False]  # the line being typed passed MAX_LINE: dropped up to its Enter
+
+    def on_insert(buffer: Buffer) -> None:
+        """A line longer than MAX_LINE is dropped as it comes (prompt-toolkit's
+        work per character grows with the line: a 100 kB pasted line took
+        minutes), and said once at its Enter."""
+        if len(buffer.text) > MAX_LINE:
+            overlong[0] = True
+            buffer.reset()
+
     def accept(buffer: Buffer) -> bool:
+        if overlong[0]:
+            overlong[0] = False
+            state.add(f"a typed line holds at most {MAX_LINE} characters: that one was dropped", "class:log.error")
+            return False
         line = buffer.text.strip()
         if not line:
             return False
@@ -229,7 +244,7 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
 
     history = folder_history(session.workdir, state.add)  # memory, said once, when it cannot be written
     buffer = Buffer(completer=ShellCompleter(session), history=history, accept_handler=accept, multiline=False,
-                    complete_while_typing=False)  # fmt: skip
+                    complete_while_typing=False, on_text_insert=on_insert)  # fmt: skip
 
     def chart_fragments():
         width = max(20, (app.output.get_size().columns if app.output else 80) - 1)
@@ -301,6 +316,31 @@ def start_session(session: LabPC, workdir, intro: str, say, autostart: bool = Tr
         session.runner.start_program(session.test(), "test")
 
 
+def _feed_bounded_lines(source, pipe, say) -> None:
+    """Piped standard input, line by line, into the app's `pipe`: a line of
+    more than MAX_LINE characters is read no further than its end, dropped and
+    said (prompt-toolkit's work per character grows with the line: a 100 kB
+    line took minutes); the pipe is closed at the end of the input (EOF)."""
+    try:
+        while True:
+            line = source.readline(MAX_LINE + 2)
+            if not line:
+                break
+            if len(line) > MAX_LINE + 1 or (len(line) > MAX_LINE and not line.endswith(b"\n")):
+                while line and not line.endswith(b"\n"):  # the rest of it, in bounded pieces
+                    line = source.readline(1 << 16)
+                say(f"a typed line holds at most {MAX_LINE} characters: that one was dropped", "class:log.error")
+                continue
+            pipe.send_bytes(line)
+    except (OSError, ValueError):  # the input or the pipe went away: the session ends as at EOF
+        pass
+    finally:
+        try:
+            pipe.close()
+        except (OSError, ValueError):
+            pass
+
+
 def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction: str = "lugre",
               autostart: bool = True, input=None, output=None, record=None) -> str:  # fmt: skip
     """Run the interactive shell; returns a closing line.  With `record`, the
@@ -312,8 +352,17 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
     session = LabPC(workdir, impl=impl, speed=speed, friction=friction)
     session.background_uploads = True
     recorder = SessionRecorder() if record is not None else None
+    piped = None
+    if input is None and sys.stdin is not None and not sys.stdin.isatty():
+        from prompt_toolkit.input import create_pipe_input
+
+        pipe_context = create_pipe_input()  # piped lines, bounded, go through it (_feed_bounded_lines)
+        piped = input = pipe_context.__enter__()
     app = build_app(session, input=input, output=output, recorder=recorder)
     start_session(session, workdir, intro, app.shell_state.add, autostart)
+    if piped is not None:
+        threading.Thread(target=_feed_bounded_lines, args=(sys.stdin.buffer, piped, app.shell_state.add),
+                         daemon=True).start()  # fmt: skip
     gc.collect()
     gc.freeze()  # the objects made so far stay out of the collector's way: shorter pauses while ticking
     session.runner.start()
@@ -323,6 +372,8 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
         pass
     finally:
         session.runner.stop()
+        if piped is not None:
+            pipe_context.__exit__(None, None, None)
         if recorder is not None:
             header = (f"rpl shell session recorded {time.strftime('%Y-%m-%d %H:%M')} in {workdir} (impl {impl}, "
                       f"friction {friction})\nreplay: rpl shell --script FILE --workdir DIR, DIR as this one was "

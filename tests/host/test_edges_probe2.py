@@ -710,3 +710,47 @@ def test_the_sines_shape_with_another_trajectory_is_said_not_ignored(tmp_path, g
     assert code == EXIT_REFUSED and "--traj circle" in one_line(err) and given[0] in err, err
     code, _, err = rpl("run", "--dry-run", "--traj", "circle", cwd=tmp_path)
     assert code == 0, err
+
+
+def test_a_logs_record_and_table_are_never_read_through_a_link_out_of_its_folder(tmp_path):
+    """Probe 3, P1 and P2: rpl replay followed the record, rpl diff the second
+    log's aaaref.c, through a symlink out of the log's folder."""
+    work = tmp_path / "w"
+    work.mkdir()
+    code, _, err = rpl("run", "--cycles", "1", "--freq", "1", "--amp", "0.3", cwd=work)
+    assert code == 0, err
+    lab2 = work / "lab2"
+    lab2.mkdir()
+    for name in ("aaact.c", "aaact.c.json", "aaact.c.rec.npz"):
+        (lab2 / name).write_bytes((work / name).read_bytes())
+    (tmp_path / "out_aaaref.c").write_bytes((work / "aaaref.c").read_bytes())
+    (lab2 / "aaaref.c").symlink_to(tmp_path / "out_aaaref.c")
+    code, _, err = rpl("diff", "aaact.c", "lab2/aaact.c", cwd=work)
+    assert code == EXIT_REFUSED and "leads outside" in one_line(err) and "aaaref.c" in err, err
+    (tmp_path / "rec.npz").write_bytes((work / "aaact.c.rec.npz").read_bytes())
+    (work / "aaact.c.rec.npz").unlink()
+    (work / "aaact.c.rec.npz").symlink_to(tmp_path / "rec.npz")
+    code, _, err = rpl("replay", "aaact.c", cwd=work)
+    assert code == EXIT_REFUSED and "leads outside" in one_line(err) and "rec.npz" in err, err
+
+
+def test_the_shell_with_standard_input_closed_says_so(tmp_path):
+    """Probe 3, P3: `rpl shell <&-` was exit 70 (prompt-toolkit on a None stdin)."""
+    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", "shell", "--speed", "max", "--workdir",
+                           str(tmp_path)], capture_output=True, text=True, timeout=60,
+                          preexec_fn=lambda: os.close(0))  # fmt: skip
+    assert done.returncode == EXIT_REFUSED and "standard input is closed" in one_line(done.stderr), done.stderr
+
+
+def test_a_piped_line_too_long_is_dropped_at_once_and_the_next_runs(tmp_path):
+    """Probe 3, P4: a 100 kB piped line kept the shell busy for minutes (prompt-
+    toolkit's work per character grows with the line); now it is read no further
+    than its end, said once, and the next line is answered."""
+    from nsklab.host.shell import MAX_LINE
+
+    lines = "x" * (3 * 10**6) + "\nspeed max\nquit\n"
+    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", "shell", "--speed", "1", "--workdir",
+                           str(tmp_path)], input=lines, capture_output=True, text=True, timeout=120)  # fmt: skip
+    screen = done.stdout + done.stderr
+    assert done.returncode == 0, screen[-2000:]
+    assert f"at most {MAX_LINE} characters" in screen and "speed max" in screen and "bye:" in screen, screen[-2000:]
