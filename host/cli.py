@@ -454,12 +454,25 @@ def _sweep(args) -> str | int:
     )
 
 
+def np_errstate():
+    """numpy's floating-point errors silenced (their results are checked where they matter)."""
+    import numpy as np
+
+    return np.errstate(all="ignore")
+
+
 def _identify(args) -> str | int:
     """A safety stop of an experiment (exit 3) or a fit that cannot be made (exit 1): one line (issue 23, S21)."""
+    import warnings
+
     from nsklab.host.identify.failures import IdentificationFailed
 
     try:
-        return _identify_table(args)
+        # a hard plant's data may give numpy NaN on the way (an empty slice, 0/0): the estimates are checked
+        # for being finite and a failed fit is one line in the project's words, not numpy's warnings before it
+        with warnings.catch_warnings(), np_errstate():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return _identify_table(args)
     except IdentificationFailed as exc:
         sys.stderr.write(f"rpl: {_one_line(exc)}\n")
         return exc.exit_status

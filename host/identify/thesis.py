@@ -100,7 +100,8 @@ def breakaway(new_bench, link: int, repeats: int = 1) -> tuple[Estimate, dict]:
     resolution = 1.0 / lab.T2C[link - 1]
     spread = student.ppf(0.975, len(values) - 1) * values.std(ddof=1) / math.sqrt(len(values)) if len(values) > 1 else 0
     half = max(spread, resolution) if len(values) else float("nan")
-    return Estimate(float(values.mean()), float(half)), {"breakaways": values}
+    mean = float(values.mean()) if len(values) else float("nan")  # no break-away: not fitted (said by the caller)
+    return Estimate(mean, float(half)), {"breakaways": values}
 
 
 def stribeck_velocity(ex, link: int, fc: float, beta2: float, fs: float) -> tuple[Estimate, dict]:

@@ -13,7 +13,7 @@ import sys
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from nsklab.host.identify.failures import FitImpossible, check_finite, step
@@ -80,6 +80,7 @@ def test_noise_within_its_range_that_defeats_the_fit_says_to_lower_it(tmp_path):
 @pytest.mark.slow
 @settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(st.floats(-1, 1), min_size=6, max_size=6), st.sampled_from(["thesis", "oneshot"]))
+@example(exponents=[0.0, 1.0, 0.0, 0.0, 0.0, 0.0], method="thesis")  # a CI run: numpy's warnings before the line
 def test_random_plants_a_decade_either_side_of_section_5_4_end_in_a_result_or_one_line(tmp_path, exponents, method):
     """The probe's class: each LuGre parameter x0.1 to x10 (fs >= 1.5 fc kept): 9 of 12 ended exit 70."""
     values = {k: v * 10**e for (k, v), e in zip(SECTION_5_4.items(), exponents)}
