@@ -261,7 +261,7 @@ void arm_step_batch(const arm_params *params, arm_state *states, size_t n, const
 
 /* NSKArm._register(x): NaN 0, the register's ends, else round half to even
  * (rint in the default rounding mode, as Python's round()). */
-static int64_t register_of(double x)
+int32_t arm_register_of(double x)
 {
     if (x != x)
         return 0;
@@ -269,13 +269,13 @@ static int64_t register_of(double x)
         return INT32_MAX;
     if (x <= -2147483648.0)
         return INT32_MIN;
-    return (int64_t)rint(x);
+    return (int32_t)rint(x); /* the default rounding mode: to nearest, ties to even, as Python's round() */
 }
 
 void arm_counts_batch(const arm_state *states, size_t n, double c2r, int64_t *counts)
 {
     for (size_t j = 0; j < n; j++) {
-        counts[2 * j] = register_of(states[j].q1 / c2r);
-        counts[2 * j + 1] = register_of(states[j].q2 / c2r);
+        counts[2 * j] = arm_register_of(states[j].q1 / c2r);
+        counts[2 * j + 1] = arm_register_of(states[j].q2 / c2r);
     }
 }

@@ -31,18 +31,6 @@
 #include <math.h>
 #include <string.h>
 
-/* NSKArm's _register(x): NaN 0, the register's ends, else round half to even */
-static int32_t count_of(double x)
-{
-    if (x != x)
-        return 0;
-    if (x >= 2147483647.0)
-        return INT32_MAX;
-    if (x <= -2147483648.0)
-        return INT32_MIN;
-    return (int32_t)rint(x); /* the default rounding mode: to nearest, ties to even, as Python's round() */
-}
-
 static float word_f(const struct servo_core *c, uint32_t offset)
 {
     float x;
@@ -88,7 +76,7 @@ size_t arm_closed_loop(arm_controller_tick tick, struct servo_core *controller, 
 {
     io->stop = ARM_LOOP_RAN;
     for (size_t t = 0; t < n; t++) {
-        int32_t pos1 = count_of(state->q1 / io->c2r), pos2 = count_of(state->q2 / io->c2r);
+        int32_t pos1 = arm_register_of(state->q1 / io->c2r), pos2 = arm_register_of(state->q2 / io->c2r);
         if (io->positions) {
             io->positions[2 * t] = pos1;
             io->positions[2 * t + 1] = pos2;
