@@ -31,6 +31,7 @@ import argparse
 import errno
 import json
 import os
+import re
 import sys
 import time
 
@@ -101,8 +102,20 @@ class UsageError(InputError):
     """A mistake on the command line (one line, exit 2)."""
 
 
+SIGNED_VALUE = re.compile(r"^-((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|inf|infinity|nan|max)$", re.IGNORECASE)
+"""A value that starts with '-': argparse's own rule (``-1``, ``-0.5``) takes
+``-inf``, ``-1e-3``, ``-max`` for an option and says "expected one
+argument"; with this rule they are values, checked (and taken or refused) in
+the option's own words."""
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse, with a mistake as one line instead of the usage text and a second line."""
+    """argparse, with a mistake as one line instead of the usage text and a
+    second line, and a value that starts with '-' read as SIGNED_VALUE says."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = SIGNED_VALUE  # argparse's attribute for its rule (no public setting)
 
     def error(self, message):
         raise UsageError(f"{message} (see '{self.prog} --help')")
@@ -372,8 +385,7 @@ def _run_text(result, args) -> str:
 def _replay(args) -> str:
     from nsklab.host.analysis import replay
 
-    if not os.path.lexists(args.log):
-        raise InputError(f"{args.log}: no such file")
+    os.close(traj.safefile.open_regular(args.log))  # the log itself first: missing, a folder, a FIFO, a device
     if not args.lab and (args.controller is not None or args.save_mode is not None or args.infer):
         raise InputError("--controller, --save-mode and --infer belong to --lab (a log without a record); an "
                          "emulator upload's record and sidecar say them")  # fmt: skip
@@ -485,15 +497,15 @@ def _identify_table(args) -> str:
     from nsklab.traj import safefile
 
     true = safefile.named_input(args.true, args.workdir, "--true") if args.true else None  # an input: in --workdir
-    if args.out is not None:  # a folder or FIFO where a result goes: refused before the work
-        from nsklab.traj.atomic import check_replaceable
+    links = (1, 2) if args.link == "both" else (int(args.link),)
+    if args.out is not None:  # a file in the folder's place, a folder or FIFO where a result goes: refused now
+        from nsklab.traj.atomic import check_output_folder
 
-        for name in ("identified.json", "identified.md"):
-            check_replaceable(os.path.join(args.out, name))
+        figure = "oneshot_link{}.png" if args.method == "oneshot" else "identify_link{}.png"
+        check_output_folder(args.out, ("identified.json", "identified.md", *(figure.format(n) for n in links)))
     lugre = read_lugre(true, args.workdir) if true else (LUGRE_LINK1, LUGRE_LINK2)
     if not (args.noise >= 0 and args.noise == args.noise and args.noise < 1e3):
         raise InputError(f"--noise takes a number of counts from 0 to below 1000, got {args.noise!r}")
-    links = (1, 2) if args.link == "both" else (int(args.link),)
     if args.method == "oneshot":
         from nsklab.host.identify.oneshot import SAVE_MODES
         from nsklab.host.identify.report import identify_oneshot

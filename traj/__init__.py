@@ -9,6 +9,7 @@ from nsklab.traj.generators import FILE_ROWS, FIRMWARE_ROWS, TS, Trajectory, Tra
 from nsklab.traj.tra import (
     LabFileError,
     as_loaded,
+    cover_points,
     load_rows,
     parse_tra,
     points_beside,
@@ -28,6 +29,7 @@ __all__ = [
     "circle",
     "load_rows",
     "parse_tra",
+    "cover_points",
     "points_beside",
     "read_tra",
     "sine",

@@ -51,6 +51,18 @@ def write_figure(path, fig, dpi: int) -> None:
     write_bytes(path, buffer.getvalue())
 
 
+def check_output_folder(folder, names) -> None:
+    """Before a long computation whose files go to ``folder/NAME`` for each
+    of `names`: `folder` is a folder or absent (made later), and no name is
+    taken by a folder, FIFO or device -- else one line naming it, before
+    anything runs (a refusal after the work would lose it)."""
+    path = os.fspath(folder)
+    if os.path.lexists(path) and not os.path.isdir(path):
+        raise LabFileError(f"{path}: exists and is not a folder; give a folder for the results (made when absent)")
+    for name in names:
+        check_replaceable(os.path.join(path, name))
+
+
 def check_writable(folder) -> None:
     """Before a long computation whose files go into `folder`: a file can be
     made there (staged and removed), else WriteFailed naming the folder

@@ -11,6 +11,11 @@ and repeats the last row once at the end of file: here every line must hold
 six finite numbers, and a mistake names the file and line.  When the file has
 fewer than 2503 rows, the firmware's rows past it are filled with its last row
 (the seed left stale values there).
+
+A file must hold the cycle's points: with fewer rows than VI_PTS the DSP
+would track rows the file does not hold (the seed's stale values, here its
+last row held), so that is refused (cover_points) -- a decision of the
+emulator: give a file of that many rows, or the points it holds.
 """
 
 from __future__ import annotations
@@ -101,6 +106,16 @@ def points_beside(path, folder=None) -> int | None:
     if isinstance(points, bool) or not isinstance(points, int) or not 2 <= points <= FIRMWARE_ROWS:
         raise LabFileError(f"{note}: 'points' must be a whole number 2-{FIRMWARE_ROWS}; delete it, or give the points")
     return points
+
+
+def cover_points(rows: np.ndarray, points: int, name: str, source: str) -> None:
+    """Refuse a traj.tra of fewer rows than the cycle's `points` (VI_PTS;
+    `source` says where they come from): the firmware would track rows the
+    file does not hold."""
+    if len(rows) < points:
+        raise LabFileError(f"{name}: {len(rows)} rows, but a cycle is {points} points ({source}): the DSP would "
+                           f"track rows the file does not hold; give a file of {points} rows or more, or "
+                           f"{len(rows)} points (--points)")  # fmt: skip
 
 
 def parse_tra(text: str, name: str = "traj.tra") -> np.ndarray:

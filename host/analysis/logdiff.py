@@ -49,9 +49,14 @@ def diff_logs(a, b, impl: str | None = None, before: int = 50, mode: int | None 
     for p in (a, b):
         if not p.exists():
             raise RecordError(f"{p}: no such file")
+    if mode is not None and mode not in labfiles.SAVE_MODES:
+        raise RecordError(f"--save-mode {mode}: no such save mode ({labfiles.SAVE_MODE_RANGE})")
     if _has_record(a) and _has_record(b):
         edited = [label for label, p in (("A", a), ("B", b)) if not _text_is_its_sidecars(p)]
         if not edited:
+            if mode is not None:  # as rpl replay: the sidecars say the save modes, a second word is refused
+                raise RecordError(f"--save-mode belongs to logs without a record: {a} and {b} are uploads whose "
+                                  "sidecars say their save modes (leave it out)")  # fmt: skip
             return diff_records(a, b, impl, before)
         report = diff_texts(a, b, impl or "c", before, mode)  # an edited text: the records cannot speak for it
         report.notes.insert(0, f"{' and '.join(edited)}'s aaact.c is not the text its sidecar was written with "

@@ -45,20 +45,18 @@ def _pyplot(show: bool):
 def load_log(log, mode: int | None = None) -> tuple[int, dict, dict | None]:
     """(save mode, named columns, reference table or None) of an upload."""
     log = Path(log)
-    if mode is None:
-        try:
-            mode = int(read_sidecar(sidecar_name(log))["save_mode"])
-        except RecordError:
-            first = next((ln.split() for ln in labfiles._read(log).splitlines() if ln.split()), [])
-            candidates = [m for m in labfiles.SAVE_MODES if len(labfiles.upload_columns(m)) == len(first)]
-            if len(candidates) != 1:
-                raise RecordError(
-                    f"{log}: no sidecar, and {len(first)} columns fit save modes {candidates}: give --save-mode"
-                ) from None
-            mode = candidates[0]
+    if mode is None and os.path.lexists(sidecar_name(log)):  # a sidecar that is there is read or refused
+        mode = int(read_sidecar(sidecar_name(log))["save_mode"])
+    elif mode is None:  # a lab log: the save mode from its columns, when only one has that many
+        first = next((ln.split() for ln in labfiles._read(log).splitlines() if ln.split()), [])
+        candidates = [m for m in labfiles.SAVE_MODES if len(labfiles.upload_columns(m)) == len(first)]
+        if len(candidates) != 1:
+            raise RecordError(f"{log}: no sidecar, and {len(first)} columns fit save modes {candidates}: give "
+                              "--save-mode")  # fmt: skip
+        mode = candidates[0]
     columns = labfiles.read_upload(log, mode)
     ref_path = Path(labfiles.reference_of(log))
-    reference = labfiles.read_reference(ref_path, log.parent) if ref_path.exists() else None  # beside the log
+    reference = labfiles.read_reference(ref_path, log.parent) if os.path.lexists(ref_path) else None  # beside the log
     return mode, columns, reference
 
 

@@ -136,10 +136,14 @@ def _load(log: Path):
         )
     hashes = info.get("sha256", {})
     notes = []
+    reference_name = str(info.get("reference", "aaaref.c"))
+    for name in (first, reference_name):  # the emulator's sidecar lists both: one it lacks cannot be verified
+        if name not in hashes:
+            notes.append(f"{sidecar_name(log)} lists no sha256 of {name}: the sidecar was edited, {name} cannot "
+                         "be verified (a mixed set)")  # fmt: skip
     if first in hashes and (not log.exists() or file_sha256(log) != hashes[first]):
         notes.append(f"{log.name} is not the file this sidecar and record were written with (sha256 differs): "
                      "edited since the upload, or left from another upload (a mixed set)")  # fmt: skip
-    reference_name = str(info.get("reference", "aaaref.c"))
     known = reference_name in hashes and reference_path.exists()
     if known and file_sha256(reference_path, here) != hashes[reference_name]:
         notes.append(f"{reference_path.name} is not the reference table of this upload (sha256 differs)")

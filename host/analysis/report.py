@@ -25,7 +25,7 @@ from nsklab.host.core.controllers import CONTROLLERS as LAW_FLAGS
 from nsklab.host.core.controllers import SHOWN_AS
 from nsklab.host.core.experiment import RunResult, run
 from nsklab.host.core.spec import ExperimentSpec
-from nsklab.traj.atomic import check_replaceable, check_writable, make_folder, write_figure, write_text
+from nsklab.traj.atomic import check_output_folder, check_writable, make_folder, write_figure, write_text
 
 THESIS_CONTROLLERS = ("PD", "CT", "AC", "ACS", "ACD", "CTL")  # the statements of Sections 5.6 and 6.1 name these
 CONTROLLERS = THESIS_CONTROLLERS + tuple(name for name in LAW_FLAGS if name not in THESIS_CONTROLLERS)
@@ -104,6 +104,11 @@ def _table(results: dict, trajectory: str, payload=None) -> list[str]:
     return rows
 
 
+FIGURES = (*(f"errors_{t}_link{j}.png" for t in ("sin", "circle") for j in (1, 2)), "norms_sin.png",
+           "norms_circle.png", "estimates_acd_sin.png", "payload_circle.png")  # fmt: skip
+"""The figures the report writes beside report.md."""
+
+
 def _figures(results: dict, out: Path) -> list[str]:
     import matplotlib
 
@@ -113,6 +118,7 @@ def _figures(results: dict, out: Path) -> list[str]:
     written = []
 
     def save(fig, name):
+        assert name in FIGURES, name  # make_report checks FIGURES before the runs
         fig.tight_layout()
         try:
             write_figure(out / name, fig, dpi=90)  # atomically: the earlier PNG whole if this fails
@@ -214,9 +220,9 @@ def report_markdown(results: dict, checks: list[Statement], figures: list[str], 
 def make_report(out="report", cycles: int = 6, progress=None) -> tuple[Path, list[Statement], dict]:
     start = time.perf_counter()
     out = Path(out)
+    check_output_folder(out, ("report.md", *FIGURES))  # a folder or FIFO there: refused now, not after the runs
     make_folder(out)
     check_writable(out)  # a read-only folder refused before the runs, not after them
-    check_replaceable(out / "report.md")  # a folder or FIFO there: refused now, not after the runs
     results = _runs(cycles, progress or (lambda *a: None))
     checks = statements(results)
     figures = _figures(results, out)

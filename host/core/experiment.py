@@ -21,6 +21,7 @@ from __future__ import annotations
 import bisect
 import functools
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -139,7 +140,11 @@ def trajectory_rows(spec: ExperimentSpec, workdir=".") -> tuple[np.ndarray, int,
         return rows, points, dict(params)
     path = Path(safefile.named_input(spec.traj, workdir, "traj"))  # inside workdir, absolute or relative
     rows = traj.read_tra(path, workdir)
-    points = spec.points or traj.points_beside(path, workdir) or RPL_NPTS  # the lab PC's rule, as LabPC's
+    noted = None if spec.points else traj.points_beside(path, workdir)
+    points = spec.points or noted or RPL_NPTS  # the lab PC's rule, as LabPC's
+    source = ("--points" if spec.points else f"from {os.path.basename(traj.tra.points_name(path))}" if noted
+              else "Rpl.c's nPts + nStayPts: no traj.tra.json beside it")  # fmt: skip
+    traj.cover_points(rows, points, spec.traj, source)
     return rows, points, {"kind": "file", "file": str(path)}
 
 

@@ -9,7 +9,8 @@ aaa.c -- the experiment (read_data_from_file())
     numbers scanned as C floats, ``ctr`` goes to VF_controlflag1, ``save`` to
     VF_csaveflag1.  ``saveto`` was a DOS path (``c:\\robot\\zhu\\aaact.c``);
     the emulator keeps its last path component as a file name in the working
-    folder.  It may be absent (then the upload goes to aaact.c, as in the seed).
+    folder; one that ends in a separator (a folder) is refused.  It may be
+    absent (then the upload goes to aaact.c, as in the seed).
     As the seed's fscanf: tokens after the file name are ignored.  Refused:
     a number beyond float32, and a saveto that names an input of the session
     (traj.tra, aaa.c, addresss.c, address.c, aaaref.c).
@@ -65,6 +66,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nsklab.firmware import OUTPUT_WORDS, PTS, SAVE_LAYOUTS, T2C, TS, VARIABLES, FirmwareLike, checked_input
+from nsklab.host.core.controllers import CONTROLLERS
 from nsklab.host.core.parameters import SAVE_MODE_RANGE
 from nsklab.host.core.recording import save_mode_of
 from nsklab.traj import LabFileError, parse_tra, read_tra, safefile, tra_text, write_tra
@@ -126,10 +128,15 @@ class Experiment:
     saveto: str = "aaact.c"
 
 
-def _dos_name(path: str) -> str:
-    """The file name of a DOS path (``c:\\robot\\zhu\\aaact.c`` -> ``aaact.c``)."""
+def _dos_name(path: str, where: str) -> str:
+    """The file name of a DOS path (``c:\\robot\\zhu\\aaact.c`` -> ``aaact.c``);
+    a path that ends in a separator names a folder, no file: refused (the
+    seed's fopen() of it failed, and the upload with it)."""
     name = re.split(r"[\\/:]", path)[-1]
-    return name or "aaact.c"
+    if not name:
+        raise LabFileError(f"{where}: saveto {path} names a folder, not a file; end it with a file name "
+                           "(e.g. aaact.c)")  # fmt: skip
+    return name
 
 
 def _tokens(text: str):
@@ -150,7 +157,15 @@ def parse_experiment(text: str, name: str = "aaa.c") -> Experiment:
         finite_float32(token, f"{name}:{line}", field)  # the lab PC's fscanf("%f") stores C floats
         values.append(token)
     amp1, freq1, amp2, freq2, ctr, save = (float(v) for v in parse_float32(values))
-    saveto = _dos_name(tokens[6][0]) if len(tokens) >= 7 else "aaact.c"
+    where = f"{name}:{tokens[5][1]}"
+    if save not in SAVE_MODES:  # savedata() has no branch for it: F12 would save nothing
+        raise LabFileError(f"{where}: save = {values[5]} is no save mode of the firmware (0-{max(SAVE_MODES)}); "
+                           "F12 would save nothing -- give one of them")  # fmt: skip
+    if ctr not in CONTROLLERS.values():  # a flag no law has: zero torque after F12
+        laws = ", ".join(f"{n} {f}" for n, f in CONTROLLERS.items())
+        raise LabFileError(f"{name}:{tokens[4][1]}: ctr = {values[4]} is no control law of the firmware ({laws}); "
+                           "'set VF_controlflag1 N' in the shell writes any number")  # fmt: skip
+    saveto = _dos_name(tokens[6][0], f"{name}:{tokens[6][1]}") if len(tokens) >= 7 else "aaact.c"
     if saveto.lower() in INPUT_NAMES:
         raise LabFileError(f"{name}:{tokens[6][1]}: saveto {saveto} is an input of the lab session; the upload would "
                            "overwrite it -- name another file (e.g. aaact.c)")  # fmt: skip

@@ -143,6 +143,7 @@ class LabPC(Session):
             points, source = noted, f"from {os.path.basename(traj.tra.points_name(name))}"
         else:
             points, source = self.npts + self.nstay, "Rpl.c's nPts + nStayPts: no traj.tra.json beside it"
+        traj.cover_points(rows, points, name, source)
         self.load_trajectory(rows, points, {"kind": "file", "file": name}, name)
         self.say(f"{name}: {len(rows)} rows, {self.points} points per cycle ({source})")
 

@@ -149,14 +149,23 @@ def _check_headers(archive: zipfile.ZipFile, path) -> None:
     asking for 11 GiB)."""
     for info in archive.infolist():
         if not info.filename.endswith(".npy"):
-            continue
+            raise RecordError(f"{path}: not a readable record (its member {info.filename!r} is no array: a record "
+                              "holds .npy arrays only)")  # fmt: skip
         name = info.filename[:-4]
         with archive.open(info) as member:
-            version = np.lib.format.read_magic(member)
+            try:
+                version = np.lib.format.read_magic(member)
+            except ValueError:  # numpy: "EOF: reading magic string" or "the magic string is not correct"
+                raise RecordError(f"{path}: not a readable record ({name!r} is no array: it does not start as "
+                                  "a .npy file does)") from None  # fmt: skip
             if version not in ((1, 0), (2, 0)):
                 raise RecordError(f"{path}: not a readable record ({name!r}: an array header of version {version})")
             read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
-            shape, _, dtype = read(member)
+            try:
+                shape, _, dtype = read(member)
+            except ValueError:
+                raise RecordError(f"{path}: not a readable record ({name!r}: its array header cannot be read)") \
+                    from None  # fmt: skip
         if dtype.hasobject:
             raise RecordError(f"{path}: not a readable record ({name!r} holds Python objects, not numbers)")
         claimed = math.prod(shape) * dtype.itemsize

@@ -18,7 +18,7 @@ from __future__ import annotations
 import sys
 import time
 
-from nsklab.firmware import Firmware
+from nsklab.firmware import Firmware, InputError
 from nsklab.host.core.executive import Pacer
 from nsklab.host.lab.pc import LabPC
 from nsklab.host.shell import prepare_workdir, start_session, uploads_line
@@ -70,6 +70,24 @@ def run_script(path, workdir=".", update: bool = False, record=None, impl: str =
     session.runner.on_message = say
     start_session(session, workdir, intro, say)
     recorder = SessionRecorder() if record is not None else None
+    header = (f"rpl shell session recorded {time.strftime('%Y-%m-%d %H:%M')} from {source} (impl {impl}, "
+              f"friction {friction})")  # fmt: skip
+    try:
+        return _run_actions(session, actions, path, update, record, recorder, header, say)
+    except KeyboardInterrupt:  # Ctrl-C: what was recorded so far is kept, and said (then exit 130)
+        if recorder is not None:
+            end = session.ex.tick_count
+            try:
+                write_text(record, recorder.text(end, f"{header}\ninterrupted (Ctrl-C) at tick {end}"))
+                say(f"{source}: interrupted at tick {end}; the session up to it is recorded in {record}")
+            except (OSError, InputError) as exc:
+                say(f"{source}: interrupted at tick {end}; --record {record} not written: {exc}")
+        raise
+
+
+def _run_actions(session, actions, path, update, record, recorder, header, say) -> int:
+    """run_script's actions in order; the exit status."""
+    source = str(path)
     step = session.runner.step
     updates: dict[int, tuple[tuple[int, int], str]] = {}
     failed: list[str] = []
@@ -118,8 +136,6 @@ def run_script(path, workdir=".", update: bool = False, record=None, impl: str =
                     return 1
     end = session.ex.tick_count
     if recorder is not None:
-        header = (f"rpl shell session recorded {time.strftime('%Y-%m-%d %H:%M')} from {source} (impl {impl}, "
-                  f"friction {friction})")  # fmt: skip
         write_text(record, recorder.text(end, header))
     if update and failed:  # a bound that fails is the script's verdict: nothing is rewritten from a failed run
         say(f"{source}: not rewritten: {len(failed)} expect bounds fail (--update rewrites only a run that passes)")

@@ -24,7 +24,7 @@ from nsklab.host.lab.pc import init_workdir
 
 EXIT_REFUSED = 2
 SHORT = ["--cycles", "1", "--freq", "1", "--amp", "0.3"]
-SHORT_FILE = ["--cycles", "1"]  # with --traj FILE: --amp and --freq shape the sine only (refused with a file)
+SHORT_FILE = ["--cycles", "1", "--points", "10"]  # with --traj FILE (of 10 rows): --amp and --freq shape the sine only
 
 
 def short(option: str) -> list[str]:

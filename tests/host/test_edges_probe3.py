@@ -1,0 +1,244 @@
+"""The third hostile probe of issue 23 (notes/probe3.md): its lesser
+findings, each as the user meets it (the CLI in process or through a
+subprocess, the shell's procedures on a LabPC)."""
+
+import re
+
+import pytest
+
+from nsklab.host.cli import main
+from nsklab.host.core.runner import RPLError
+from nsklab.host.lab.pc import LabPC, init_workdir
+
+EXIT_REFUSED = 2
+
+
+def one_line(err: str) -> str:
+    assert "Traceback" not in err and "internal error" not in err, err
+    lines = [line for line in err.splitlines() if line.strip() and not line.startswith("\r")]
+    assert len(lines) == 1 and lines[0].startswith("rpl: "), err
+    return lines[0]
+
+
+def cut_traj(folder, rows: int, keep_note: bool = True):
+    lines = (folder / "traj.tra").read_text().splitlines()
+    (folder / "traj.tra").write_text("\n".join(lines[:rows]) + "\n")
+    if not keep_note:
+        (folder / "traj.tra.json").unlink()
+
+
+# -- L1, L12: a traj.tra of fewer rows than the cycle's points ---------------------------------------
+
+
+@pytest.mark.parametrize("keep_note, source", [(True, "traj.tra.json"), (False, "nPts + nStayPts")])
+def test_a_run_of_a_traj_tra_shorter_than_its_cycle_is_refused(tmp_path, capsys, keep_note, source):
+    init_workdir(tmp_path)
+    cut_traj(tmp_path, 10, keep_note)
+    argv = ["run", "--workdir", str(tmp_path), "--cycles", "1", "--traj", "traj.tra", "--no-upload"]
+    assert main(argv) == EXIT_REFUSED
+    line = one_line(capsys.readouterr().err)
+    assert "traj.tra: 10 rows" in line and source in line and "--points" in line
+
+
+def test_a_short_traj_tra_runs_with_the_points_it_holds(tmp_path, capsys):
+    init_workdir(tmp_path)
+    cut_traj(tmp_path, 10)
+    argv = ["run", "--workdir", str(tmp_path), "--cycles", "1", "--traj", "traj.tra", "--points", "10", "--no-upload"]
+    assert main(argv) == 0
+    assert main([*argv[:-2], "11", "--no-upload"]) == EXIT_REFUSED
+    assert "10 rows, but a cycle is 11 points (--points)" in one_line(capsys.readouterr().err)
+
+
+def test_the_shell_refuses_to_load_a_traj_tra_shorter_than_its_cycle(tmp_path):
+    init_workdir(tmp_path)
+    cut_traj(tmp_path, 10)
+    session = LabPC(tmp_path, speed=None)
+    with pytest.raises(RPLError, match="traj.tra: 10 rows, but a cycle is 2499 points"):
+        session.runner.run(session.read_traj_from_file("traj.tra"), "load")
+    session.runner.run(session.read_traj_from_file("traj.tra", points=10), "load")
+    assert session.points == 10
+
+
+# -- L8, L10: aaa.c's save mode, controller and saveto, checked when test() reads it -------------------
+
+
+@pytest.mark.parametrize("line, said", [
+    ("0.8 0.2 0.8 0.2 2 20 aaact.c", "aaa.c:1: save = 20 is no save mode of the firmware (0-19)"),
+    ("0.8 0.2 0.8 0.2 2 5.5 aaact.c", "aaa.c:1: save = 5.5 is no save mode"),
+    ("0.8 0.2 0.8 0.2 42 5 aaact.c", "aaa.c:1: ctr = 42 is no control law of the firmware (PD 10,"),
+    ("0.8 0.2 0.8 0.2\n2.5 5 aaact.c", "aaa.c:2: ctr = 2.5 is no control law"),
+    ("0.8 0.2 0.8 0.2 2 5 c:\\robot\\zhu\\", "aaa.c:1: saveto c:\\robot\\zhu\\ names a folder, not a file"),
+])  # fmt: skip
+def test_aaa_c_gives_a_save_mode_a_law_and_a_file(tmp_path, line, said):
+    from nsklab.host.lab import files as labfiles
+
+    with pytest.raises(labfiles.LabFileError, match="^" + re.escape(said)):
+        labfiles.parse_experiment(line + "\n")
+    init_workdir(tmp_path)
+    (tmp_path / "aaa.c").write_text(line + "\n")
+    session = LabPC(tmp_path, speed=None)
+    with pytest.raises(RPLError, match=re.escape(said)):
+        session.runner.run(session.read_data_from_file(), "exp")
+    assert session.fw["VF_csaveflag1"] != 20.0
+
+
+# -- L13, L15: every output of identify and report checked before the work ------------------------
+
+
+def never(*args, **kwargs):
+    raise AssertionError("the work ran before its outputs were checked")
+
+
+@pytest.mark.parametrize("argv, taken, said", [
+    (["identify", "thesis", "--link", "1"], "out", "out: exists and is not a folder"),
+    (["identify", "thesis", "--link", "2"], "out/identify_link2.png", "identify_link2.png: is a folder"),
+    (["identify", "oneshot", "--link", "1"], "out/oneshot_link1.png", "oneshot_link1.png: is a FIFO"),
+    (["report", "--cycles", "1"], "out/norms_sin.png", "norms_sin.png: is a FIFO"),
+    (["report", "--cycles", "1"], "out/payload_circle.png", "payload_circle.png: is a folder"),
+])  # fmt: skip
+def test_identify_and_report_refuse_a_taken_output_before_the_work(tmp_path, capsys, monkeypatch, argv, taken, said):
+    import os
+
+    from nsklab.host.analysis import report
+    from nsklab.host.identify import report as identify_report
+
+    monkeypatch.setattr(report, "_runs", never)
+    monkeypatch.setattr(identify_report, "identify", never)
+    monkeypatch.setattr(identify_report, "identify_oneshot", never)
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / taken
+    if taken == "out":
+        path.write_text("a file, not a folder\n")
+    else:
+        path.parent.mkdir()
+        path.mkdir() if said.endswith("a folder") else os.mkfifo(path)
+    assert main([*argv, "--out", "out"]) == EXIT_REFUSED
+    assert said in one_line(capsys.readouterr().err)
+
+
+# -- L17: Ctrl-C during a recorded script keeps the recording so far, and says so ------------------------
+
+
+def test_ctrl_c_in_a_recorded_script_keeps_the_recording(tmp_path, capsys, monkeypatch):
+    from nsklab.firmware import Firmware
+    from nsklab.host.shell import headless
+    from nsklab.host.shell.script import read_script
+
+    def ctrl_c(session, name, say):
+        raise KeyboardInterrupt
+
+    init_workdir(tmp_path)
+    (tmp_path / "long.rpl").write_text("type home\nwait 5 s\nkey F12\nwait 100000000 ticks\n")
+    monkeypatch.setattr(headless, "press_key", ctrl_c)  # the Ctrl-C comes at F12
+    argv = ["shell", "--workdir", str(tmp_path), "--script", str(tmp_path / "long.rpl"), "--record",
+            str(tmp_path / "r.rpl")]  # fmt: skip
+    assert main(argv) == 130
+    captured = capsys.readouterr()
+    assert "interrupted" in one_line(captured.err)
+    assert "the session up to it is recorded in" in captured.out
+    text = (tmp_path / "r.rpl").read_text()
+    assert "# interrupted (Ctrl-C) at tick" in text and "type home\nwait 2500 ticks\nkey F12\n" in text
+    assert len(read_script(tmp_path / "r.rpl", Firmware())) == 3
+
+
+# -- L18: a value that starts with '-' is the option's value, refused in its own words -------------------
+
+
+@pytest.mark.parametrize("argv, said", [
+    (["run", "--amp", "-inf", "--no-upload"], "amp takes a finite number, got -inf"),
+    (["run", "--speed", "-max"], "speed must be a number (times real time) or 'max': '-max'"),
+    (["run", "--cycles", "-1E5"], "cycles must be 1 to 16777216, got -100000"),
+    (["traj", "sin", "-0.5", "1", "-1e400", "1", "-o", "x.tra"], "amp2"),
+])  # fmt: skip
+def test_a_value_starting_with_a_minus_is_the_options_value(tmp_path, capsys, monkeypatch, argv, said):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == EXIT_REFUSED
+    line = one_line(capsys.readouterr().err)
+    assert said in line and "expected one argument" not in line and "required" not in line
+
+
+def test_a_negative_number_in_exponent_form_is_taken(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["traj", "sin", "-0.5", "1", "-1e-1", "1", "-o", "x.tra"]) == 0
+    assert (tmp_path / "x.tra").read_text().splitlines()[1].split()[1].startswith("-")
+
+
+# -- L2, L9, L11, L14, L16: replay, plot and diff of an upload set, each file judged by its own name -----
+
+
+@pytest.fixture(scope="module")
+def upload_set(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("upload")
+    init_workdir(folder)
+    assert main(["run", "--workdir", str(folder), "--cycles", "1", "--freq", "1", "--amp", "0.3"]) == 0
+    return folder
+
+
+def copy_of(upload_set, tmp_path):
+    import shutil
+
+    for name in ("aaact.c", "aaact.c.json", "aaact.c.rec.npz", "aaaref.c"):
+        shutil.copy(upload_set / name, tmp_path / name)
+    return tmp_path / "aaact.c"
+
+
+@pytest.mark.parametrize("kind, said", [("folder", "is a folder"), ("fifo", "is a FIFO"),
+                                        ("device", "is a character device")])  # fmt: skip
+@pytest.mark.parametrize("extra", [[], ["--play"], ["--lab"]])
+def test_replay_names_the_log_itself_when_it_is_no_file(tmp_path, capsys, kind, said, extra):
+    import os
+
+    log = tmp_path / "x.c"
+    if kind == "folder":
+        log.mkdir()
+    elif kind == "fifo":
+        os.mkfifo(log)
+    else:
+        log.symlink_to("/dev/zero")
+    assert main(["replay", str(log), *extra]) == EXIT_REFUSED
+    line = one_line(capsys.readouterr().err)
+    assert f"x.c: {said}" in line and "sidecar" not in line
+
+
+def test_a_record_whose_member_is_no_array_is_said_so(upload_set, tmp_path, capsys):
+    import hashlib
+    import json
+    import zipfile
+
+    log = copy_of(upload_set, tmp_path)
+    with zipfile.ZipFile(tmp_path / "aaact.c.rec.npz", "w") as z:
+        z.writestr("snapshot.npy", b"x")
+    sidecar = json.loads((tmp_path / "aaact.c.json").read_text())
+    sidecar["record_sha256"] = hashlib.sha256((tmp_path / "aaact.c.rec.npz").read_bytes()).hexdigest()
+    (tmp_path / "aaact.c.json").write_text(json.dumps(sidecar))
+    assert main(["replay", str(log)]) == EXIT_REFUSED
+    line = one_line(capsys.readouterr().err)
+    assert "'snapshot' is no array" in line and "EOF" not in line and "magic" not in line
+
+
+def test_plot_names_a_sidecar_it_cannot_read(upload_set, tmp_path, capsys):
+    log = copy_of(upload_set, tmp_path)
+    (tmp_path / "aaact.c.json").unlink()
+    (tmp_path / "aaact.c.json").symlink_to(upload_set / "aaact.c.json")
+    assert main(["plot", str(log)]) == EXIT_REFUSED
+    line = one_line(capsys.readouterr().err)
+    assert "aaact.c.json: leads outside" in line and "no sidecar" not in line
+
+
+@pytest.mark.parametrize("mode, said", [("99", "--save-mode 99: no such save mode (0-19)"),
+                                        ("5", "--save-mode belongs to logs without a record")])  # fmt: skip
+def test_diff_of_two_uploads_refuses_a_save_mode_it_would_ignore(upload_set, capsys, mode, said):
+    log = str(upload_set / "aaact.c")
+    assert main(["diff", log, log, "--save-mode", mode]) == EXIT_REFUSED
+    assert said in one_line(capsys.readouterr().err)
+
+
+def test_a_sidecar_that_lists_no_sha256_of_its_table_is_a_mixed_set(upload_set, tmp_path, capsys):
+    import json
+
+    log = copy_of(upload_set, tmp_path)
+    sidecar = json.loads((tmp_path / "aaact.c.json").read_text())
+    del sidecar["sha256"]["aaaref.c"]
+    (tmp_path / "aaact.c.json").write_text(json.dumps(sidecar))
+    assert main(["replay", str(log)]) == 1
+    assert "lists no sha256 of aaaref.c" in capsys.readouterr().out
