@@ -9,7 +9,6 @@ layer on a live, ticking session (and once in a pseudo-terminal).
 import hashlib
 import json
 import os
-import subprocess
 import sys
 import time
 
@@ -24,22 +23,10 @@ from nsklab.host.core.spec import ExperimentSpec
 from nsklab.host.lab import pc
 from nsklab.host.lab.pc import LabPC, init_workdir, run_in_workdir
 from nsklab.host.shell.commands import CommandError, execute
+from tests.host.cli_helpers import one_line, rpl
 
 SHORT = ["--cycles", "1", "--freq", "1", "--amp", "0.3"]
 EXIT_REFUSED, EXIT_DIFFERS, EXIT_SAFETY, EXIT_RESCUED = 2, 1, 3, 4
-
-
-def rpl(*args, cwd):
-    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=120)  # fmt: skip
-    return done.returncode, done.stdout, done.stderr
-
-
-def one_line(err: str) -> str:
-    assert "Traceback" not in err, err
-    lines = [line for line in err.splitlines() if not line.startswith("\r")]
-    assert len(lines) == 1 and lines[0].startswith("rpl: "), err
-    return lines[0]
 
 
 def snapshot(folder) -> dict:

@@ -14,15 +14,9 @@ from nsklab.host.cli import main
 from nsklab.host.core.spec import ExperimentSpec
 from nsklab.host.lab.pc import run_in_workdir
 from nsklab.traj.atomic import check_writable, write_figure
+from tests.host.cli_helpers import one_line
 
 EXIT_REFUSED, EXIT_IO = 2, 5
-
-
-def one_line(err: str) -> str:
-    assert "Traceback" not in err, err
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("rpl: "), err
-    return lines[0]
 
 
 @pytest.fixture

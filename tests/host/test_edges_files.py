@@ -8,8 +8,6 @@ timeout: a hang fails the test), the shell's procedures on a live session.
 
 import json
 import os
-import subprocess
-import sys
 import time
 
 import pytest
@@ -20,23 +18,11 @@ from nsklab.host.lab.pc import LabPC, init_workdir
 from nsklab.host.shell.commands import execute
 from nsklab.traj import LabFileError, read_tra, safefile
 from nsklab.traj.generators import FILE_ROWS
+from tests.host.cli_helpers import one_line, rpl
 
 EXIT_REFUSED, EXIT_DIFFERS = 2, 1
 SHORT = ["--cycles", "1", "--freq", "1", "--amp", "0.3"]
 ROW = "0 0 1.00531 1.00531 -0 -0 \n"
-
-
-def rpl(*args, cwd, timeout=120):
-    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout)  # fmt: skip
-    return done.returncode, done.stdout, done.stderr
-
-
-def one_line(err: str) -> str:
-    assert "Traceback" not in err, err
-    lines = [line for line in err.splitlines() if not line.startswith("\r")]
-    assert len(lines) == 1 and lines[0].startswith("rpl: "), err
-    return lines[0]
 
 
 def snapshot(folder) -> dict:

@@ -14,13 +14,12 @@ CLI through a subprocess.
 
 import json
 import os
-import subprocess
-import sys
 
 import pytest
 
 from nsklab.host.cli import main  # noqa: F401  (imported at collection, as the other edge tests)
 from nsklab.host.lab.pc import init_workdir
+from tests.host.cli_helpers import one_line, rpl
 
 EXIT_REFUSED = 2
 SHORT = ["--cycles", "1", "--freq", "1", "--amp", "0.3"]
@@ -34,19 +33,6 @@ def short(option: str) -> list[str]:
 ROW = "0 0 1.00531 1.00531 -0 -0 \n"
 LUGRE = json.dumps({"link1": {"fc": 2.0}})
 PLAN = '[[fault]]\ntarget = "dac2"\nkind = "bias"\nvalue = 50\n'
-
-
-def rpl(*args, cwd, timeout=120):
-    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout)  # fmt: skip
-    return done.returncode, done.stdout, done.stderr
-
-
-def one_line(err: str) -> str:
-    assert "Traceback" not in err, err
-    lines = [line for line in err.splitlines() if not line.startswith("\r")]
-    assert len(lines) == 1 and lines[0].startswith("rpl: "), err
-    return lines[0]
 
 
 def files_in(folder) -> dict:

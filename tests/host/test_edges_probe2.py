@@ -11,24 +11,12 @@ import pytest
 
 from nsklab.host.cli import main  # imported at collection, as the other edge tests
 from nsklab.host.lab.pc import init_workdir
+from tests.host.cli_helpers import one_line, rpl
 
 EXIT_REFUSED = 2
 SHORT = ["--cycles", "1", "--freq", "1", "--amp", "0.3"]
 HUGE = "1" + "0" * 5000  # past Python's 4300-digit int() limit
 BIG = "1" + "0" * 400  # past a float's range
-
-
-def rpl(*args, cwd, timeout=180, env=None):
-    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout, env=env)  # fmt: skip
-    return done.returncode, done.stdout, done.stderr
-
-
-def one_line(err: str) -> str:
-    assert "Traceback" not in err and "internal error" not in err, err
-    lines = [line for line in err.splitlines() if line.strip() and not line.startswith("\r")]
-    assert len(lines) == 1 and lines[0].startswith("rpl: "), err
-    return lines[0]
 
 
 @pytest.fixture(scope="module")

@@ -9,15 +9,9 @@ import pytest
 from nsklab.host.cli import main
 from nsklab.host.core.runner import RPLError
 from nsklab.host.lab.pc import LabPC, init_workdir
+from tests.host.cli_helpers import one_line
 
 EXIT_REFUSED = 2
-
-
-def one_line(err: str) -> str:
-    assert "Traceback" not in err and "internal error" not in err, err
-    lines = [line for line in err.splitlines() if line.strip() and not line.startswith("\r")]
-    assert len(lines) == 1 and lines[0].startswith("rpl: "), err
-    return lines[0]
 
 
 def cut_traj(folder, rows: int, keep_note: bool = True):

@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 from nsklab import traj
 from nsklab.host.batch.sweep import SweepError, run_sweep
+from tests.host.cli_helpers import one_line, rpl
 
 SPEC = """
 [base]
@@ -26,19 +27,6 @@ cycles = 1
 [grid]
 controller = ["ACD", "PD", "ACS"]
 """
-
-
-def rpl(*args, cwd, timeout=120):
-    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout)  # fmt: skip
-    return done.returncode, done.stdout, done.stderr
-
-
-def one_line(err: str) -> str:
-    assert "Traceback" not in err, err
-    lines = [line for line in err.splitlines() if not line.startswith("\r")]
-    assert len(lines) == 1 and lines[0].startswith("rpl"), err
-    return lines[0]
 
 
 @pytest.fixture
