@@ -10,6 +10,7 @@ double-rounding ties exactly.
 
 from __future__ import annotations
 
+import math
 import re
 from fractions import Fraction
 
@@ -34,6 +35,18 @@ def c_number(text: str) -> float | None:
     if _C_DECIMAL.fullmatch(text) or _C_NONFINITE.fullmatch(text):
         return float(text)
     return None
+
+
+def finite_c_number(text: str, what: str, error=ValueError) -> float:
+    """c_number(text), finite, or `error` (the caller's InputError kind)
+    naming `what`: the one rule for a number a person types in the shell, a
+    script or a fault (a lab file's reader names its file and line instead)."""
+    value = c_number(text)
+    if value is None:
+        raise error(f"{what} must be a number, got {text!r} (C's decimal form, e.g. 2040 or 1e-3)")
+    if not math.isfinite(value):
+        raise error(f"{what} must be finite, got {text!r}")
+    return value
 
 
 def c_prefix(text: str) -> float:

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from nsklab.firmware import TS, InputError
+from nsklab.traj.cformat import finite_c_number
 
 KINDS = {
     "off": ("", "the signal is zero: resolver reads 0 counts, D/A word 0, no torque"),
@@ -139,19 +140,8 @@ class Fault:
         return first, min(last, end)
 
 
-_C_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$", re.ASCII)
-
-
 def _number(text: str, what: str, spec: str) -> float:
-    if not _C_NUMBER.match(text):  # as C's strtod reads a number: no 1_000, no other scripts' digits
-        raise InputError(f"fault {spec!r}: {what} {text!r} is not a number")
-    try:
-        x = float(text)
-    except ValueError:
-        raise InputError(f"fault {spec!r}: {what} {text!r} is not a number") from None
-    if not math.isfinite(x):
-        raise InputError(f"fault {spec!r}: {what} must be finite, got {text!r}")
-    return x
+    return finite_c_number(text, f"fault {spec!r}: {what}", InputError)  # as C's strtod: no 1_000, no other digits
 
 
 def parse_fault(spec: str) -> Fault:

@@ -4,7 +4,6 @@ function that runs it.  Every user mistake becomes one line saying what to do
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -44,14 +43,9 @@ class Command:
 
 
 def _number(text: str, what: str) -> float:
-    from nsklab.traj.cformat import c_number
+    from nsklab.traj.cformat import finite_c_number
 
-    value = c_number(text)  # C's decimal form, as the lab PC's atof read it: not 1_000, not full-width digits
-    if value is None:
-        raise CommandError(f"{what} must be a number, got {text!r} (C's decimal form, e.g. 2040 or 1e-3)")
-    if not math.isfinite(value):
-        raise CommandError(f"{what} must be finite, got {text!r}")
-    return value
+    return finite_c_number(text, what, CommandError)  # C's decimal form, as the lab PC's atof read it
 
 
 def _args(args, low, high, usage):

@@ -16,7 +16,6 @@ the file and the line (`session.rpl:7: ...`); nothing is run then.
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass
 
@@ -24,6 +23,7 @@ import numpy as np
 
 from nsklab.firmware import TS, InputError
 from nsklab.host.core.controllers import KEY_F1, KEY_F12, KEY_INACTIVE, KEY_STAY, KEY_ZERO
+from nsklab.traj.cformat import finite_c_number
 
 KEYS: dict[str, int | None] = {
     **{f"F{n}": KEY_F1 + n - 1 for n in range(1, 11)},
@@ -113,13 +113,7 @@ def _strip_comment(raw: str) -> str:
 
 
 def _finite(text: str, what: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise InputError(f"{what} must be a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise InputError(f"{what} must be finite, got {text!r}")
-    return value
+    return finite_c_number(text, what, InputError)  # C's decimal form: not 1_000, not other scripts' digits
 
 
 def parse_line(raw: str, line: int, firmware=None) -> Action | None:
