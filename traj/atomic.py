@@ -79,8 +79,10 @@ def write_generation(members) -> list[str]:
     n.  Every new content is staged in a temporary file first (if that fails,
     nothing is moved or replaced); then the files of the existing set are
     renamed to the first generation n free for all of them, and the new
-    files are renamed into place in the order given.  Returns the backups'
-    names."""
+    files are renamed into place in the order given.  A member whose data is
+    None has no new content: its existing file only moves to the generation
+    with the others (a set's companion the new set does not have).  Returns
+    the backups' names."""
     for path, _, _ in members:  # only a file is kept as a backup: a folder, a FIFO, a device is never moved
         if os.path.lexists(path) and not (os.path.islink(path) or stat.S_ISREG(os.lstat(path).st_mode)):
             kind = "a folder" if os.path.isdir(path) else "not a regular file"
@@ -88,7 +90,7 @@ def write_generation(members) -> list[str]:
     staged = []
     try:
         for path, data, _ in members:
-            staged.append(stage_file(path, data))
+            staged.append(None if data is None else stage_file(path, data))
         n = 1
         while any(os.path.lexists(backup(n)) for _, _, backup in members):
             n += 1
@@ -98,11 +100,14 @@ def write_generation(members) -> list[str]:
                 _rename(path, backup(n))
                 backups.append(backup(n))
         for (path, _, _), tmp in zip(members, list(staged)):
-            _rename(tmp, path)
-            staged.remove(tmp)
+            if tmp is not None:
+                _rename(tmp, path)
+                staged.remove(tmp)
         return backups
     finally:
         for tmp in staged:
+            if tmp is None:
+                continue
             try:
                 os.unlink(tmp)
             except FileNotFoundError:

@@ -113,9 +113,10 @@ def cover_points(rows: np.ndarray, points: int, name: str, source: str) -> None:
     `source` says where they come from): the firmware would track rows the
     file does not hold."""
     if len(rows) < points:
-        raise LabFileError(f"{name}: {len(rows)} rows, but a cycle is {points} points ({source}): the DSP would "
-                           f"track rows the file does not hold; give a file of {points} rows or more, or "
-                           f"{len(rows)} points (--points)")  # fmt: skip
+        n = len(rows)
+        raise LabFileError(f"{name}: {n} rows, but a cycle is {points} points ({source}): the DSP would track "
+                           f"rows the file does not hold; give a file of {points} rows or more, or say {n} points "
+                           f"(--points {n}; a sweep spec's points = {n})")  # fmt: skip
 
 
 def parse_tra(text: str, name: str = "traj.tra") -> np.ndarray:

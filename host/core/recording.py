@@ -93,15 +93,21 @@ class InputSchedule:
         return cls(record.actions, record.table_loads, getattr(record, "skipped", ()))
 
 
+REPLAY_CHUNK = 1 << 16
+"""Ticks of resolver counts made Python ints at once when a record is replayed."""
+
+
 def replay_inputs(fw, positions, schedule: InputSchedule):
     """Re-run `fw` on recorded resolver counts with the schedule's inputs
     applied before each tick; returns `fw`."""
     skipped = schedule.skipped
-    for t, (p1, p2) in enumerate(np.asarray(positions).tolist()):
-        for host_input in schedule.at(t):
-            apply_input(fw, host_input)
-        if t not in skipped:
-            fw.tick(p1, p2)
+    positions = np.asarray(positions)
+    for start in range(0, len(positions), REPLAY_CHUNK):  # Python ints a block at a time: a record of 10^7 ticks
+        for t, (p1, p2) in enumerate(positions[start : start + REPLAY_CHUNK].tolist(), start):  # was 3 GB as one list
+            for host_input in schedule.at(t):
+                apply_input(fw, host_input)
+            if t not in skipped:
+                fw.tick(p1, p2)
     return fw
 
 

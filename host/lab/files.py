@@ -479,9 +479,15 @@ def upload_members(data: SavedData, path, reference) -> list[tuple]:
 def write_upload(data: SavedData, path="aaact.c", reference=None) -> Upload:
     """Write captured data: `path` and `reference` (by default
     reference_path(path)) as one generation (the earlier pair kept together
-    as aaact.c.N, aaaref.c.N)."""
+    as aaact.c.N, aaaref.c.N, and with them an earlier emulator upload's
+    sidecar and record, aaact.c.N.json, aaact.c.N.rec.npz: a set is never
+    split, and the new pair has none beside it)."""
     reference = reference_path(path) if reference is None else reference
-    backups = write_generation(upload_members(data, path, reference))
+    up = os.fspath(path)
+    companions = [
+        (f"{up}{suffix}", None, lambda n, suffix=suffix: f"{up}.{n}{suffix}") for suffix in (".json", ".rec.npz")
+    ]  # fmt: skip -- an earlier emulator set's sidecar and record go with it
+    backups = write_generation(upload_members(data, path, reference) + companions)
     return Upload(data.mode, len(data.records), os.fspath(path), os.fspath(reference), tuple(backups))
 
 

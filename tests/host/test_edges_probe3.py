@@ -236,3 +236,48 @@ def test_a_sidecar_that_lists_no_sha256_of_its_table_is_a_mixed_set(upload_set, 
     (tmp_path / "aaact.c.json").write_text(json.dumps(sidecar))
     assert main(["replay", str(log)]) == 1
     assert "lists no sha256 of aaaref.c" in capsys.readouterr().out
+
+
+# -- probe 4, D1: an empty upload (test() without F12) over an emulator set keeps that set whole -----------
+
+
+def test_an_empty_upload_over_an_earlier_set_moves_the_whole_set(tmp_path, capsys):
+    init_workdir(tmp_path)
+    assert main(["run", "--workdir", str(tmp_path), "--cycles", "1", "--freq", "1", "--amp", "0.3"]) == 0
+    first = {n: (tmp_path / n).read_bytes() for n in ("aaact.c", "aaact.c.json", "aaact.c.rec.npz", "aaaref.c")}
+    (tmp_path / "s.rpl").write_text("wait until idle\n")
+    assert main(["shell", "--workdir", str(tmp_path), "--script", str(tmp_path / "s.rpl")]) == 0
+    assert "nothing was saved (no F12)" in capsys.readouterr().out
+    kept = {n: (tmp_path / n.replace("aaact.c", "aaact.c.1").replace("aaaref.c", "aaaref.c.1")).read_bytes()
+            for n in first}  # fmt: skip
+    assert kept == first
+    assert (tmp_path / "aaact.c").read_text() == "" and not (tmp_path / "aaact.c.json").exists()
+    assert not (tmp_path / "aaact.c.rec.npz").exists()
+    assert main(["replay", str(tmp_path / "aaact.c.1")]) == 0
+
+
+# -- probe 4, T1: a record of a long session is replayed a block of ticks at a time ------------------------
+
+
+def test_a_long_record_is_replayed_without_one_python_list_of_it(monkeypatch):
+    """A shell upload's record covers the session from its start (10^7
+    ticks after minutes at --speed max): made one list of Python ints, it
+    was 3 GB (MemoryError). A block at a time, the same ticks, bounded."""
+    import tracemalloc
+
+    import numpy as np
+
+    from nsklab.firmware import Firmware
+    from nsklab.host.core import recording
+
+    ticks = 3 * recording.REPLAY_CHUNK + 5
+    positions = np.zeros((ticks, 2), np.int32)
+    positions[:, 0] = np.arange(ticks) % 7
+    schedule = recording.InputSchedule([(ticks - 1, "VF_kp1", 5.0, "host")], [])
+    tracemalloc.start()
+    fw = recording.replay_inputs(Firmware(), positions, schedule)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    whole_list = ticks * (56 + 2 * 8)  # a list a tick (its two small ints cached): what one tolist() holds
+    assert peak < whole_list / 2, peak
+    assert fw["VF_kp1"] == 5.0  # the input of the last tick was applied: every tick ran
