@@ -30,7 +30,7 @@ from importlib import metadata
 
 import numpy as np
 
-from nsklab.firmware import InputError
+from nsklab.firmware import PTS, SAVE_LAYOUTS, InputError
 from nsklab.host.core.recording import Recorder
 from nsklab.traj import safefile
 from nsklab.traj.atomic import write_bytes, write_text
@@ -260,6 +260,11 @@ def read_sidecar(path) -> dict:
             raise RecordError(f"{path}: the sidecar's '{key}' has the wrong type")
     if info["records"] < 0 or not all(isinstance(v, str) for v in info.get("sha256", {}).values()):
         raise RecordError(f"{path}: the sidecar's record count or hashes are malformed")
+    if info["save_mode"] not in SAVE_LAYOUTS:  # every reader of the set (replay, diff, plot) relies on it
+        raise RecordError(f"{path}: save mode {info['save_mode']} is unknown ({min(SAVE_LAYOUTS)}-"
+                          f"{max(SAVE_LAYOUTS)})")  # fmt: skip
+    if info.get("points") is not None and not 0 <= info["points"] <= PTS:
+        raise RecordError(f"{path}: the sidecar's points {info['points']} is beyond the firmware's 0-{PTS} rows")
     for key in ("record_file", "upload", "reference"):
         name = info.get(key, "-")
         if os.path.basename(name) != name or name in ("", ".", ".."):

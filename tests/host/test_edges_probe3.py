@@ -281,3 +281,24 @@ def test_a_long_record_is_replayed_without_one_python_list_of_it(monkeypatch):
     whole_list = ticks * (56 + 2 * 8)  # a list a tick (its two small ints cached): what one tolist() holds
     assert peak < whole_list / 2, peak
     assert fw["VF_kp1"] == 5.0  # the input of the last tick was applied: every tick ran
+
+
+# -- probe 4, T2: a sidecar's save mode and points are checked where it is read, for every reader ----------
+
+
+@pytest.mark.parametrize("key, value, said", [("save_mode", 99, "save mode 99 is unknown (0-19)"),
+                                              ("save_mode", -1, "save mode -1 is unknown"),
+                                              ("points", 10**9, "points 1000000000 is beyond")])  # fmt: skip
+@pytest.mark.parametrize("command", [["replay"], ["diff"], ["plot"], ["replay", "--play"]])
+def test_a_sidecar_with_an_unknown_save_mode_is_one_line_everywhere(upload_set, tmp_path, capsys, key, value,
+                                                                     said, command):  # fmt: skip
+    import json
+
+    log = copy_of(upload_set, tmp_path)
+    sidecar = json.loads((tmp_path / "aaact.c.json").read_text())
+    sidecar[key] = value
+    (tmp_path / "aaact.c.json").write_text(json.dumps(sidecar))
+    argv = [*command, str(log), *([str(log)] if command == ["diff"] else [])]
+    assert main(argv) == EXIT_REFUSED
+    line = one_line(capsys.readouterr().err)
+    assert f"aaact.c.json: the sidecar's {said}" in line or f"aaact.c.json: {said}" in line
