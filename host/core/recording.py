@@ -171,7 +171,10 @@ class PairLog:
         return copy
 
     def as_array(self) -> np.ndarray:
-        """(n, 2) int32; a spilled log is a read-only memory map of its file."""
+        """(n, 2) int32; a spilled log is a read-only memory map of its file
+        (its tail spilled first: no copy of the whole log is made in memory)."""
+        if self._file is not None and self.tail and not self._read_only:
+            self._spill()
         tail = np.frombuffer(self.tail.tobytes(), dtype=np.int32).reshape(-1, 2)
         if self._file is None:
             return tail
