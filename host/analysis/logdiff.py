@@ -27,7 +27,7 @@ from nsklab.firmware import VARIABLES
 from nsklab.host.analysis.divergence import STATE_COLUMNS, DiffReport, First, column_stats, exact_text, record_time
 from nsklab.host.analysis.precision import BITS, EXACT, TEXT
 from nsklab.host.analysis.replay import OUTPUTS, _make, record_window
-from nsklab.host.core.recording import InputSchedule, apply_input
+from nsklab.host.core.recording import InputSchedule, apply_input, replay_inputs
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import RecordError, file_sha256, read_record, read_sidecar, record_name, sidecar_name
 from nsklab.traj.cformat import g
@@ -143,6 +143,28 @@ def _input_divergence(t: int, ia: list, ib: list) -> First | None:
     return None
 
 
+def _first_data_difference(ra, rb, sa: InputSchedule, sb: InputSchedule, ticks: int) -> int:
+    """The first tick below `ticks` where two records' own data differ --
+    a host input, the resolver counts, a tick that ran no control(), the
+    applied D/A words -- else `ticks`."""
+    first = [ticks]
+    counts = np.flatnonzero((ra.positions[:ticks] != rb.positions[:ticks]).any(axis=1))
+    if len(counts):
+        first.append(int(counts[0]))
+    for t in sorted(set(sa.input_ticks()) | set(sb.input_ticks())):
+        if t >= min(first):
+            break
+        if _input_divergence(t, sa.at(t), sb.at(t)) is not None:
+            first.append(t)
+            break
+    first.extend(t for t in sa.skipped ^ sb.skipped if t < ticks)
+    if ra.applied is not None and rb.applied is not None:
+        words = np.flatnonzero((ra.applied[:ticks] != rb.applied[:ticks]).any(axis=1))
+        if len(words):
+            first.append(int(words[0]))
+    return min(first)
+
+
 def _tick_divergence(ra, rb, impl_a: str, impl_b: str) -> tuple[First | None, list]:
     """The first tick and stage where two records differ (see the module docstring)."""
     notes = []
@@ -168,7 +190,17 @@ def _tick_divergence(ra, rb, impl_a: str, impl_b: str) -> tuple[First | None, li
         notes.append(f"A has {len(pa)} ticks, B {len(pb)}: compared over the first {ticks}")
     applied = ra.applied is not None or rb.applied is not None  # a side without one gave the plant its firmware's u
     skip_a, skip_b = sa.skipped, sb.skipped
-    for t in range(ticks):
+    start = 0
+    if impl_a == impl_b and (ra.applied is None) == (rb.applied is None):
+        # one firmware from one snapshot on the same inputs and counts is in the same state (it is deterministic):
+        # the first tick can differ only where the records' own data first do; both firmwares are brought there at
+        # a replay's speed instead of being compared word by word on every tick (minutes for 10^7 ticks)
+        start = _first_data_difference(ra, rb, sa, sb, ticks)
+        if start == ticks:
+            return None, notes
+        replay_inputs(fa, pa[:start], sa)
+        replay_inputs(fb, pb[:start], sb)
+    for t in range(start, ticks):
         ia, ib = sa.at(t), sb.at(t)
         first = _input_divergence(t, ia, ib)
         if first is not None:

@@ -83,6 +83,10 @@ class InputSchedule:
         for tick, rows in table_loads:
             self._by_tick.setdefault(int(tick), []).append(HostInput(rows=np.asarray(rows, np.float32)))
 
+    def input_ticks(self):
+        """The ticks that have inputs."""
+        return self._by_tick.keys()
+
     def at(self, tick: int) -> list[HostInput]:
         """The inputs applied before tick `tick`."""
         return self._by_tick.get(tick, [])

@@ -302,3 +302,39 @@ def test_a_sidecar_with_an_unknown_save_mode_is_one_line_everywhere(upload_set, 
     assert main(argv) == EXIT_REFUSED
     line = one_line(capsys.readouterr().err)
     assert f"aaact.c.json: the sidecar's {said}" in line or f"aaact.c.json: {said}" in line
+
+
+# -- probe 4, H1: rpl diff of two records ticks their firmwares only up to the first tick their data differ --
+
+
+def test_diff_of_records_with_the_same_data_compares_no_tick_word_by_word(upload_set, tmp_path, monkeypatch):
+    """One firmware from one snapshot on the same inputs and counts is in one
+    state: a diff of 1.5e7 identical ticks took minutes word by word."""
+    from nsklab.host.analysis import logdiff
+
+    calls = {"words": 0}
+    real = logdiff._first_word
+
+    def counted(wa, wb):
+        calls["words"] += 1
+        return real(wa, wb)
+
+    monkeypatch.setattr(logdiff, "_first_word", counted)
+    log = copy_of(upload_set, tmp_path)
+    report = logdiff.diff_logs(log, upload_set / "aaact.c")
+    assert not report.differs and report.first is None
+    assert calls["words"] == 1  # the initial state only
+
+
+def test_diff_of_records_finds_the_same_first_tick_from_where_their_data_differ(tmp_path):
+    from nsklab.host.analysis import logdiff
+
+    init_workdir(tmp_path)
+    base = ["run", "--workdir", str(tmp_path), "--cycles", "2", "--freq", "1", "--amp", "0.3"]
+    assert main([*base, "--out", "a.c"]) == 0
+    assert main([*base, "--out", "b.c", "--fault", "resolver1:bias=20@1.2"]) == 0
+    first = logdiff.diff_logs(tmp_path / "a.c", tmp_path / "b.c").first
+    slow = logdiff._tick_divergence  # the word-by-word path, as when the implementations differ
+    ra, rb = (logdiff._record_of(tmp_path / n, [], n)[1] for n in ("a.c", "b.c"))
+    assert first is not None and (first.column, first.stage) == ("pos1", "sensor stage")
+    assert slow(ra, rb, "c", "reference")[0].tick == first.tick
