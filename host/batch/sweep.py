@@ -52,8 +52,8 @@ from pathlib import Path
 
 import numpy as np
 
-from nsklab.firmware import InputError
 from nsklab.host.batch import outputs
+from nsklab.host.batch.spec_values import SweepError, axis_label, check, check_extra, check_numbers, kind_of
 from nsklab.host.core.experiment import run_batch, shape_key, trajectory_rows
 from nsklab.host.core.parameters import EXPERIMENT, PARAMETERS, canonical, checked
 from nsklab.host.core.spec import ExperimentSpec
@@ -66,10 +66,6 @@ BASE_EXTRA = ("set", "stages", "friction_params", "plant_friction")
 names: nsklab.host.core.parameters) and these."""
 DRAWS = ("uniform", "normal", "loguniform", "choice")
 DEFAULT_CHUNK = 1000  # instances in flight: about 190 MB of firmware state
-
-
-class SweepError(InputError):
-    """A sweep spec that cannot be run; the message names the key."""
 
 
 def seed_value(name: str) -> float:
@@ -89,42 +85,61 @@ def _linked(name: str) -> list[str]:
     return name.split()
 
 
-def _axis(name: str, value) -> list:
-    if len(_linked(name)) > 1:  # a linked axis: one factor for several names
-        if not (isinstance(value, dict) and set(value) == {"scale"} and isinstance(value["scale"], list)):
-            raise SweepError(f"[grid] {name!r}: names linked in one axis take {{scale = [...]}}")
-        for single in _linked(name):
+def _factors(name: str, scale: list, where: str) -> list[float]:
+    """The factors of {scale = [...]}: numbers, at least one (none: no points),
+    for names that have a seed value."""
+    label = f"{where}: [grid] {axis_label(name)}"
+    if not scale:
+        raise SweepError(f"{label}: an empty list (scale = [] gives no points)")
+    check_numbers(scale, label, "scale takes numbers")
+    for single in _linked(name):
+        try:
             seed_value(single)
-        return [float(k) for k in value["scale"]]
+        except SweepError as exc:
+            raise SweepError(f"{where}: [grid] {exc}") from None
+    return [float(k) for k in scale]
+
+
+def _axis(name: str, value, where: str = "sweep") -> list:
+    label = f"{where}: [grid] {axis_label(name)}"
+    scaled = isinstance(value, dict) and set(value) == {"scale"} and isinstance(value["scale"], list)
+    if len(_linked(name)) > 1:  # a linked axis: one factor for several names
+        if not scaled:
+            raise SweepError(f"{label}: names linked in one axis take {{scale = [...]}}")
+        return _factors(name, value["scale"], where)
     if isinstance(value, list):
         if not value:
-            raise SweepError(f"[grid] {name}: an empty list")
+            raise SweepError(f"{label}: an empty list")
+        for v in value:
+            check(name, v, label, in_list=True)
         return value
-    if isinstance(value, dict) and set(value) == {"scale"} and isinstance(value["scale"], list):
-        base = seed_value(name)
-        return [base * float(k) for k in value["scale"]]
-    raise SweepError(f"[grid] {name}: give a list of values, or {{scale = [...]}}")
+    if scaled:
+        return [seed_value(name) * k for k in _factors(name, value["scale"], where)]
+    raise SweepError(f"{label}: give a list of values, or {{scale = [...]}}")
 
 
-def _draw(name: str, how: dict, rng: np.random.Generator, n: int) -> list:
+def _draw(name: str, how: dict, rng: np.random.Generator, n: int, where: str = "sweep") -> list:
+    label = f"{where}: [random] {name}"
     if not isinstance(how, dict) or len(how) != 1 or next(iter(how)) not in DRAWS:
-        raise SweepError(f"[random] {name}: give one of {', '.join(f'{{{d} = [...]}}' for d in DRAWS)}")
+        raise SweepError(f"{label}: give one of {', '.join(f'{{{d} = [...]}}' for d in DRAWS)}")
     kind, args = next(iter(how.items()))
     if not isinstance(args, list) or (kind != "choice" and len(args) != 2) or (kind == "choice" and not args):
-        raise SweepError(f"[random] {name}: {kind} takes {'a list of choices' if kind == 'choice' else '[a, b]'}")
+        raise SweepError(f"{label}: {kind} takes {'a list of choices' if kind == 'choice' else '[a, b]'}")
+    if kind == "choice":
+        for v in args:
+            check(name, v, label, in_list=True)
+    else:
+        check_numbers(args, label, f"{kind} takes two numbers")
     if kind in ("uniform", "normal"):
-        try:
-            a, b = float(args[0]), float(args[1])
-        except (TypeError, ValueError):
-            raise SweepError(f"[random] {name}: {kind} takes two numbers, got {args}") from None
+        a, b = float(args[0]), float(args[1])
         if not (math.isfinite(a) and math.isfinite(b)) or (a > b if kind == "uniform" else b < 0):
             need = "uniform needs finite a <= b" if kind == "uniform" else "normal needs a finite mean and sigma >= 0"
-            raise SweepError(f"[random] {name}: {need}, got {args}")
+            raise SweepError(f"{label}: {need}, got {args}")
         return (rng.uniform(a, b, n) if kind == "uniform" else rng.normal(a, b, n)).tolist()
     if kind == "loguniform":
         lo, hi = float(args[0]), float(args[1])
         if not 0 < lo < hi:
-            raise SweepError(f"[random] {name}: loguniform needs 0 < a < b")
+            raise SweepError(f"{label}: loguniform needs 0 < a < b")
         return np.exp(rng.uniform(math.log(lo), math.log(hi), n)).tolist()
     return [args[int(k)] for k in rng.integers(0, len(args), n)]
 
@@ -148,15 +163,8 @@ def load_spec(path) -> dict:
 
 def _table(section, name: str, where: str) -> dict:
     if not isinstance(section, dict):
-        raise SweepError(f"{where}: {name} must be a table ([{name}] or {name} = {{...}}), got {section!r}")
+        raise SweepError(f"{where}: [{name}]: takes a table ([{name}] or {name} = {{...}}), got {kind_of(section)}")
     return section
-
-
-def _scalar_list(name: str, values: list, where: str) -> list:
-    for v in values:
-        if isinstance(v, (list, dict)):
-            raise SweepError(f"{where}: [grid] {name}: the values are numbers or words, not {v!r}")
-    return values
 
 
 def base_of(keys: dict, where: str = "sweep", workdir=".") -> ExperimentSpec:
@@ -165,6 +173,8 @@ def base_of(keys: dict, where: str = "sweep", workdir=".") -> ExperimentSpec:
     `plant_friction` (files, as rpl run's options)."""
     keys = {k.replace("-", "_"): v for k, v in _table(keys, "base", where).items()}
     extra = {k: keys.pop(k) for k in BASE_EXTRA if k in keys}
+    for key, value in extra.items():
+        check_extra(key, value, f"{where}: [base]")
     pairs = []
     for name, value in keys.items():
         try:
@@ -174,6 +184,7 @@ def base_of(keys: dict, where: str = "sweep", workdir=".") -> ExperimentSpec:
                 f"{where}: [base] {name} is not a key of rpl run (the parameters of rpl run "
                 "--list-parameters, and set, stages, friction_params, plant_friction)"
             ) from None
+        check(name, value, f"{where}: [base] {name}")
         pairs.append((name, value))
     for key in ("traj", *FILE_KEYS[1:]):  # a file a spec names is in --workdir: no absolute path, no '..'
         name = keys.get(key) if key == "traj" else extra.get(key)
@@ -185,7 +196,9 @@ def base_of(keys: dict, where: str = "sweep", workdir=".") -> ExperimentSpec:
             raise SweepError(
                 f"{where}: [base] {key} = {name!r}: name a file inside --workdir (no absolute path, no '..')"
             )
-    sets = _table(extra.get("set", {}), "base.set", where)
+    sets = extra.get("set", {})
+    for name, value in sets.items():
+        check(name, value, f"{where}: [base.set] {name}")
     stages = extra.get("stages", [])
     if not isinstance(stages, list) or not all(isinstance(x, str) for x in stages):
         raise SweepError(f'{where}: [base] stages is a list of declarations, e.g. ["ResolverOffset(link=1, counts=9)"]')
@@ -218,7 +231,7 @@ def points_of(spec: dict, where: str = "sweep", workdir=".") -> tuple[Experiment
     n_draws = random.pop("n", 0 if not random else None)
     seed = random.pop("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise SweepError(f"{where}: [random] seed must be a whole number >= 0, got {seed!r}")
+        raise SweepError(f"{where}: [random] seed: takes a whole number >= 0, got {kind_of(seed)}")
     for name in (*[n for key in grid for n in _linked(key)], *random):
         try:
             canonical(name)
@@ -226,18 +239,24 @@ def points_of(spec: dict, where: str = "sweep", workdir=".") -> tuple[Experiment
             raise SweepError(f"{where}: {name} is not a parameter (rpl run --list-parameters lists them)") from None
     axes = list(grid)
     try:
-        values = [_scalar_list(name, _axis(name, grid[name]), where) for name in axes]
+        values = [_axis(name, grid[name], where) for name in axes]
+    except SweepError:
+        raise
     except (TypeError, ValueError) as exc:
         raise SweepError(f"{where}: [grid]: {' '.join(str(exc).split())}") from None
     for name, vs in zip(axes, values):
         _check_values(name, vs, where)
     grid_points = list(itertools.product(*values)) if axes else [()]
     if random:
-        if not isinstance(n_draws, int) or isinstance(n_draws, bool) or n_draws < 1:
+        if n_draws is None:
             raise SweepError(f"{where}: [random] needs n, a whole number of draws >= 1")
+        if not isinstance(n_draws, int) or isinstance(n_draws, bool) or n_draws < 1:
+            raise SweepError(f"{where}: [random] n: takes a whole number of draws >= 1, got {kind_of(n_draws)}")
         rng = np.random.default_rng(seed)
         try:
-            columns = [_draw(name, random[name], rng, n_draws) for name in random]
+            columns = [_draw(name, random[name], rng, n_draws, where) for name in random]
+        except SweepError:
+            raise
         except (TypeError, ValueError) as exc:
             raise SweepError(f"{where}: [random]: {' '.join(str(exc).split())}") from None
         for name, vs in zip(random, columns):
