@@ -52,7 +52,7 @@ from pathlib import Path
 
 import numpy as np
 
-from nsklab.host.batch import outputs
+from nsklab.host.batch import outputs, placement
 from nsklab.host.batch.spec_values import SweepError, axis_label, check, check_extra, check_numbers, kind_of
 from nsklab.host.core.experiment import run_batch, shape_key, trajectory_rows
 from nsklab.host.core.parameters import EXPERIMENT, PARAMETERS, canonical, checked
@@ -623,6 +623,7 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
     _precheck(base, axes, points, facts, chunks, workdir, os.fspath(spec_path))  # every row, before DIR is touched
     del facts
     out = Path(out)
+    placement.check_out(out)  # not inside another sweep's folder; no folder in a chunk file's place
     for name in ("results.csv", "sweep.json"):  # a folder or FIFO there: refused before any chunk runs
         check_replaceable(out / name)
     make_folder(out)

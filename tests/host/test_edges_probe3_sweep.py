@@ -8,6 +8,7 @@ before anything runs; an --out inside another sweep's folder is refused.
 """
 
 import datetime as dt
+import os
 import subprocess
 import sys
 
@@ -209,3 +210,54 @@ def test_right_types_still_run_as_before():
         "s.toml",
     )  # fmt: skip
     assert base.controller == 1 and axes == ["Fc1", "friction", "plant.p1"] and len(points) == 4
+
+
+# L6: a folder in a chunk file's place
+@pytest.fixture
+def swept(tmp_path):
+    (tmp_path / "r.toml").write_text(ONE_POINT)
+    code, out, err = rpl("sweep", "r.toml", "--out", "ro", "--workers", "1", cwd=tmp_path)
+    assert code == 0, err
+    return tmp_path
+
+
+@pytest.mark.parametrize("resume", [True, False])
+def test_a_folder_in_a_chunks_place_is_refused_before_any_work(swept, resume):
+    chunk = swept / "ro" / "chunks" / "00000.json"
+    chunk.unlink()
+    chunk.mkdir()
+    csv = (swept / "ro" / "results.csv").read_bytes()
+    code, out, err = rpl("sweep", "r.toml", "--out", "ro", "--workers", "1", *(["--resume"] if resume else []),
+                         cwd=swept)  # fmt: skip
+    assert code == 2
+    line = one_line(err)
+    assert line.startswith("rpl: ro/chunks/00000.json: is a folder") and "recomputes" not in err
+    assert chunk.is_dir() and (swept / "ro" / "results.csv").read_bytes() == csv
+
+
+def test_a_fifo_in_a_chunks_place_is_refused_before_any_work(swept):
+    chunk = swept / "ro" / "chunks" / "00000.json"
+    chunk.unlink()
+    os.mkfifo(chunk)
+    code, out, err = rpl("sweep", "r.toml", "--out", "ro", "--workers", "1", "--resume", cwd=swept, timeout=60)
+    assert code == 2 and one_line(err).startswith("rpl: ro/chunks/00000.json: is a FIFO")
+
+
+# L7: an --out inside another sweep's folder
+@pytest.mark.parametrize("inside", ["ro/chunks", "ro/records/row-00000", "ro/more"])
+def test_an_out_inside_another_sweeps_folder_is_refused(swept, inside):
+    before = sorted(p.name for p in (swept / "ro" / "chunks").iterdir())
+    code, out, err = rpl("sweep", "r.toml", "--out", inside, "--workers", "1", cwd=swept)
+    assert code == 2
+    line = one_line(err)
+    assert line.startswith(f"rpl: {inside}: inside ro, another sweep's folder") and "outside it" in line
+    assert sorted(p.name for p in (swept / "ro" / "chunks").iterdir()) == before
+    assert not (swept / inside / "results.csv").exists()
+
+
+def test_a_killed_sweeps_chunks_mark_its_folder_too(tmp_path):
+    (tmp_path / "cut" / "chunks").mkdir(parents=True)
+    (tmp_path / "cut" / "chunks" / "00000.json").write_text("{}\n")  # sweep.json not yet written
+    line = refused(tmp_path, ONE_POINT.replace('"PD"', '"ACD"'), "--out", "cut/inner")
+    assert line.startswith("rpl: cut/inner: inside cut, another sweep's folder")
+    assert not (tmp_path / "cut" / "inner").exists()

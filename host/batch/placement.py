@@ -1,0 +1,82 @@
+"""Where a sweep may write: checked before it writes, deletes or runs anything.
+
+A sweep's folder holds one sweep (nsklab.host.batch.outputs); so an --out
+inside another sweep's folder -- its chunks/, its records/, any folder
+below it -- is refused: that sweep's next run would remove or mix with this
+one's files.  A folder is a sweep's when it holds sweep.json, or chunks/
+with a chunk file (NNNNN.json: a sweep stopped before its sweep.json).  The
+ancestors looked at are those up to the working folder (all of them, for an
+--out outside it), by the path as given and as it resolves.
+
+In DIR/chunks, a chunk file's place taken by a folder, FIFO, device or
+socket is refused at once: --resume would say it recomputes that chunk,
+and its write fail after the work.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+from nsklab.firmware import InputError
+from nsklab.firmware._common import check_replaceable
+
+CHUNK_FILE = re.compile(r"\d{5}\.json")
+
+
+def sweep_marker(folder: Path) -> str | None:
+    """What makes `folder` a sweep's folder (its sweep.json, or a chunk file), or None."""
+    if os.path.isfile(folder / "sweep.json"):
+        return "sweep.json"
+    chunks = folder / "chunks"
+    if chunks.is_dir() and not chunks.is_symlink():
+        with os.scandir(chunks) as entries:
+            for entry in entries:
+                if CHUNK_FILE.fullmatch(entry.name):
+                    return f"chunks/{entry.name}"
+    return None
+
+
+def _ancestors(path: Path, stop: Path) -> list[Path]:
+    """The folders above absolute `path`, up to `stop` (included) if it is one of them, else up to the root."""
+    if path == stop:
+        return []
+    above = list(path.parents)
+    return above[: above.index(stop) + 1] if stop in above else above
+
+
+def check_not_inside_a_sweep(out) -> None:
+    """An InputError if `out` lies inside another sweep's folder."""
+    given = os.fspath(out)
+    cwd = Path.cwd()
+    seen = set()
+    for path, stop in ((Path(os.path.abspath(given)), cwd), (Path(os.path.realpath(given)), cwd.resolve())):
+        for folder in _ancestors(path, stop):
+            if folder in seen:
+                continue
+            seen.add(folder)
+            marker = sweep_marker(folder)
+            if marker is not None:
+                shown = os.path.relpath(folder) if not os.path.isabs(given) else os.fspath(folder)
+                raise InputError(
+                    f"{given}: inside {shown}, another sweep's folder ({shown}/{marker}); a sweep's folder holds "
+                    "one sweep, and its next run removes what is not its own: give an --out outside it"
+                )
+
+
+def check_chunk_places(out) -> None:
+    """Each NNNNN.json in DIR/chunks is a file (or absent): an InputError
+    naming the first that is a folder, FIFO, device or socket."""
+    chunks = Path(out) / "chunks"
+    if not chunks.is_dir() or chunks.is_symlink():
+        return  # absent, or refused as a link where the chunks are opened
+    for name in sorted(p.name for p in chunks.iterdir() if p.name.endswith(".json")):
+        check_replaceable(chunks / name)
+
+
+def check_out(out) -> None:
+    """Before a sweep touches `out`: not inside another sweep's folder, and
+    every chunk file's place in it is free for a file."""
+    check_not_inside_a_sweep(out)
+    check_chunk_places(out)
