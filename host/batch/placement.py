@@ -60,8 +60,8 @@ def check_not_inside_a_sweep(out) -> None:
             if marker is not None:
                 shown = os.path.relpath(folder) if not os.path.isabs(given) else os.fspath(folder)
                 raise InputError(
-                    f"{given}: inside {shown}, another sweep's folder ({shown}/{marker}); a sweep's folder holds "
-                    "one sweep, and its next run removes what is not its own: give an --out outside it"
+                    f"{given}: inside {shown}, another sweep's folder ({shown}/{marker}), which holds one sweep "
+                    "(its next run would remove or mix with this one's files): give an --out outside it"
                 )
 
 
