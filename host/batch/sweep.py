@@ -132,8 +132,13 @@ def _draw(name: str, how: dict, rng: np.random.Generator, n: int, where: str = "
         check_numbers(args, label, f"{kind} takes two numbers")
     if kind in ("uniform", "normal"):
         a, b = float(args[0]), float(args[1])
-        if not (math.isfinite(a) and math.isfinite(b)) or (a > b if kind == "uniform" else b < 0):
-            need = "uniform needs finite a <= b" if kind == "uniform" else "normal needs a finite mean and sigma >= 0"
+        wide = kind == "uniform" and not math.isfinite(b - a)  # numpy's draw overflows
+        if not (math.isfinite(a) and math.isfinite(b)) or (a > b if kind == "uniform" else b < 0) or wide:
+            need = (
+                "uniform needs finite a <= b, b - a finite"
+                if kind == "uniform"
+                else "normal needs a finite mean and sigma >= 0"
+            )
             raise SweepError(f"{label}: {need}, got {args}")
         return (rng.uniform(a, b, n) if kind == "uniform" else rng.normal(a, b, n)).tolist()
     if kind == "loguniform":

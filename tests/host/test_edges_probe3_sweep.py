@@ -261,3 +261,9 @@ def test_a_killed_sweeps_chunks_mark_its_folder_too(tmp_path):
     line = refused(tmp_path, ONE_POINT.replace('"PD"', '"ACD"'), "--out", "cut/inner")
     assert line.startswith("rpl: cut/inner: inside cut, another sweep's folder")
     assert not (tmp_path / "cut" / "inner").exists()
+
+
+def test_a_uniform_draw_wider_than_a_float_is_refused_not_an_internal_error(tmp_path):
+    spec = "[base]\ncycles = 1\n[random]\nn = 2\nFc1 = {uniform = [-1.7e308, 1.7e308]}\n"
+    line = refused(tmp_path, spec)
+    assert line.startswith("rpl: s.toml: [random] Fc1: uniform needs finite a <= b") and "b - a" in line
