@@ -9,6 +9,7 @@ before anything runs; an --out inside another sweep's folder is refused.
 
 import datetime as dt
 import os
+import shutil
 import subprocess
 import sys
 
@@ -213,11 +214,20 @@ def test_right_types_still_run_as_before():
 
 
 # L6: a folder in a chunk file's place
-@pytest.fixture
-def swept(tmp_path):
-    (tmp_path / "r.toml").write_text(ONE_POINT)
-    code, out, err = rpl("sweep", "r.toml", "--out", "ro", "--workers", "1", cwd=tmp_path)
+@pytest.fixture(scope="module")
+def one_sweep(tmp_path_factory):
+    """A folder holding r.toml and ro/, the sweep of it (run once for the module)."""
+    folder = tmp_path_factory.mktemp("one_sweep")
+    (folder / "r.toml").write_text(ONE_POINT)
+    code, out, err = rpl("sweep", "r.toml", "--out", "ro", "--workers", "1", cwd=folder)
     assert code == 0, err
+    return folder
+
+
+@pytest.fixture
+def swept(tmp_path, one_sweep):
+    """A copy of one_sweep's folder, for a test to change."""
+    shutil.copytree(one_sweep, tmp_path, dirs_exist_ok=True)
     return tmp_path
 
 
