@@ -252,6 +252,9 @@ def points_of(spec: dict, where: str = "sweep", workdir=".") -> tuple[Experiment
     for name, vs in zip(axes, values):
         _check_values(name, vs, where)
     grid_points = list(itertools.product(*values)) if axes else [()]
+    if not random and n_draws:  # n (or a seed) with nothing to draw: said, not run as one point
+        raise SweepError(f"{where}: [random] n = {n_draws} but no parameter to draw: add one (e.g. Fc1 = "
+                         "{uniform = [0.5, 2.0]}) or leave [random] out")  # fmt: skip
     if random:
         if n_draws is None:
             raise SweepError(f"{where}: [random] needs n, a whole number of draws >= 1")

@@ -10,8 +10,7 @@ before anything runs; an --out inside another sweep's folder is refused.
 import datetime as dt
 import os
 import shutil
-import subprocess
-import sys
+import tomllib
 
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
@@ -19,22 +18,10 @@ from hypothesis import strategies as st
 
 from nsklab.host.batch.sweep import SweepError, points_of
 from nsklab.host.core.parameters import PARAMETERS
+from tests.host.cli_helpers import one_line, rpl
 
 ONE_POINT = '[base]\ncycles = 1\n[grid]\ncontroller = ["PD"]\n'
 PYTHON_WORDS = ("datetime.", "float()", "Error", "'list'", "'dict'", "Traceback", "{'", "True", "False")
-
-
-def rpl(*args, cwd, timeout=120):
-    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout)  # fmt: skip
-    return done.returncode, done.stdout, done.stderr
-
-
-def one_line(err: str) -> str:
-    assert "Traceback" not in err, err
-    lines = err.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("rpl: "), err
-    return lines[0]
 
 
 def refused(tmp_path, spec: str, *extra) -> str:
@@ -277,3 +264,10 @@ def test_a_uniform_draw_wider_than_a_float_is_refused_not_an_internal_error(tmp_
     spec = "[base]\ncycles = 1\n[random]\nn = 2\nFc1 = {uniform = [-1.7e308, 1.7e308]}\n"
     line = refused(tmp_path, spec)
     assert line.startswith("rpl: s.toml: [random] Fc1: uniform needs finite a <= b") and "b - a" in line
+
+
+# [random] n with nothing to draw: said, not run as one point (the helper's note)
+@pytest.mark.parametrize("table", ["[random]\nn = 5\n", "[random]\nn = 5\nseed = 3\n"])
+def test_random_n_with_nothing_to_draw_is_refused(table):
+    with pytest.raises(SweepError, match=r"\[random\] n = 5 but no parameter to draw"):
+        points_of(tomllib.loads("[base]\ncycles = 1\n" + table))
