@@ -73,13 +73,19 @@ def _internal_error_file(folder) -> str:
 
 
 def _traj_sin(args) -> str:
+    from nsklab.host.lab.pc import check_trajectory_target
+
     t = traj.sine(args.A1, args.F1, args.A2, args.F2)
+    check_trajectory_target(args.output)
     traj.write_tra(args.output, t)
     return f"wrote {args.output}: sine, {t.points} points per cycle (VI_PTS), {traj.FILE_ROWS} rows"
 
 
 def _traj_circle(args) -> str:
+    from nsklab.host.lab.pc import check_trajectory_target
+
     t = traj.circle(r=args.r, xc=args.xc, yc=args.yc, tf=args.tf, elbow=args.elbow)
+    check_trajectory_target(args.output)
     traj.write_tra(args.output, t)
     return f"wrote {args.output}: circle r = {args.r:g} m about ({args.xc:g}, {args.yc:g}) m, {t.points} points"
 
@@ -837,6 +843,9 @@ def main(argv=None) -> int:
             return _main(argv)
     except StreamLost as lost:
         return lost.status()
+    except KeyboardInterrupt:  # before the command runs (its parser being built): the same one line
+        sys.stderr.write("rpl: interrupted\n")
+        return EXIT_INTERRUPTED
 
 
 def _main(argv) -> int:

@@ -39,6 +39,7 @@ from nsklab.host.core.spec import SECTION_5_2, ExperimentSpec
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import emulator_version, record_bytes, record_name, sidecar_name
 from nsklab.plant import NSKArm
+from nsklab.traj import safefile
 from nsklab.traj.atomic import make_folder, write_bytes, write_generation, write_text
 
 
@@ -310,6 +311,39 @@ def set_paths(path, reference) -> dict[str, Path]:
     path = Path(path)
     return {"upload": path, "reference": Path(reference), "sidecar": Path(sidecar_name(path)),
             "record": Path(record_name(path))}  # fmt: skip
+
+
+def _is_sidecar(path) -> bool:
+    """`path` is an emulator upload's sidecar (a JSON object with a save mode), not a traj.tra's note."""
+    try:
+        info = safefile.read_json(path, 1 << 20, 8, None, "a sidecar")
+    except (traj.LabFileError, OSError):
+        return False
+    return isinstance(info, dict) and "save_mode" in info
+
+
+def check_trajectory_target(path) -> None:
+    """`rpl traj -o NAME`: NAME and its note (NAME.json) are written as one
+    generation, an earlier pair moved to NAME.N; refused before anything is
+    written when NAME is a lab input the session reads (aaa.c, addresss.c,
+    address.c) or a member of an upload set (its log, sidecar, record or
+    table: moving two of its four files would split it)."""
+    p = Path(path)
+    name = p.name.lower()
+    role = None
+    if name in ("aaa.c", "addresss.c", "address.c"):
+        role = "an input of the lab session"
+    elif name == "aaaref.c" or name.endswith(".aaaref.c"):
+        role = "the reference table of an upload set"
+    elif name.endswith(".rec.npz"):
+        role = "the record of an upload set"
+    elif os.path.lexists(record_name(p)) or _is_sidecar(sidecar_name(p)):
+        role = "the log of an upload set (its sidecar and record are beside it)"
+    elif name.endswith(".json") and _is_sidecar(p):
+        role = "the sidecar of an upload set"
+    if role is not None:
+        raise labfiles.LabFileError(f"{path}: is {role}; a trajectory written there would replace or split it "
+                                    "-- choose another name (e.g. traj.tra or circle.tra)")  # fmt: skip
 
 
 def check_upload_target(path, reference, inputs=()) -> None:

@@ -338,3 +338,68 @@ def test_diff_of_records_finds_the_same_first_tick_from_where_their_data_differ(
     ra, rb = (logdiff._record_of(tmp_path / n, [], n)[1] for n in ("a.c", "b.c"))
     assert first is not None and (first.column, first.stage) == ("pos1", "sensor stage")
     assert slow(ra, rb, "c", "reference")[0].tick == first.tick
+
+
+# -- probe 4, T3: Ctrl-C while rpl imports its modules or builds its parser is one line, exit 130 ----------
+
+
+def test_ctrl_c_during_the_imports_is_one_line(monkeypatch, capsys):
+    import sys
+
+    from nsklab.host import entry
+
+    class Interrupting:
+        def find_spec(self, name, path=None, target=None):
+            if name == "nsklab.host.cli":
+                raise KeyboardInterrupt
+            return None
+
+    monkeypatch.delitem(sys.modules, "nsklab.host.cli")
+    monkeypatch.setattr(sys, "meta_path", [Interrupting(), *sys.meta_path])
+    assert entry.main(["init", "x"]) == 130
+    assert capsys.readouterr().err == "rpl: interrupted\n"
+
+
+def test_ctrl_c_while_the_parser_is_built_is_one_line(monkeypatch, capsys):
+    from nsklab.host import cli
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "build_parser", interrupted)
+    assert cli.main(["init", "x"]) == 130
+    assert capsys.readouterr().err == "rpl: interrupted\n"
+
+
+def test_the_console_script_is_the_guarded_entry():
+    from importlib import metadata
+
+    (script,) = [e for e in metadata.entry_points(group="console_scripts") if e.name == "rpl"]
+    assert script.value == "nsklab.host.entry:main"
+
+
+# -- probe 4, D2: rpl traj -o never writes over a lab input or a member of an upload set ---------------------
+
+
+@pytest.mark.parametrize("name, said", [
+    ("aaact.c", "is the log of an upload set"),
+    ("aaaref.c", "is the reference table of an upload set"),
+    ("aaact.c.json", "is the sidecar of an upload set"),
+    ("aaact.c.rec.npz", "is the record of an upload set"),
+    ("aaa.c", "is an input of the lab session"),
+])  # fmt: skip
+def test_rpl_traj_refuses_a_name_of_an_upload_set(upload_set, tmp_path, capsys, monkeypatch, name, said):
+    copy_of(upload_set, tmp_path)
+    (tmp_path / "aaa.c").write_text("0.8 0.2 0.8 0.2 2 5 aaact.c\n")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    monkeypatch.chdir(tmp_path)
+    assert main(["traj", "circle", "-o", name]) == EXIT_REFUSED
+    assert f"{name}: {said}" in one_line(capsys.readouterr().err)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+def test_rpl_traj_over_its_own_trajectory_keeps_the_earlier_pair(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["traj", "circle", "-o", "c.tra"]) == 0
+    assert main(["traj", "sin", "0.5", "1", "0.5", "1", "-o", "c.tra"]) == 0
+    assert (tmp_path / "c.tra.1").exists() and (tmp_path / "c.tra.1.json").exists()
