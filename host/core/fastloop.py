@@ -30,6 +30,7 @@ from nsklab.firmware import ffi as fw_ffi
 from nsklab.firmware import lib as fw_lib
 from nsklab.host.core.engine import ERROR_LIMIT, Engine
 from nsklab.host.core.recording import SAVE_WIDTHS
+from nsklab.plant import NSKArm
 from nsklab.plant import loop as arm_loop
 
 ENABLED = True
@@ -86,8 +87,11 @@ class SingleLoop:
 
     @staticmethod
     def of(engine: Engine) -> SingleLoop | None:
-        """A SingleLoop for `engine` if it is one C firmware and one arm, else None."""
+        """A SingleLoop for `engine` if it is one C firmware and one NSKArm,
+        else None (a stand-in arm, as --play's recorded counts, ticks in Python)."""
         if not (ENABLED and engine._single and type(engine.fw.members[0]) is Firmware):
+            return None
+        if not isinstance(engine.plant.arms[0], NSKArm):
             return None
         return SingleLoop(engine)
 

@@ -403,3 +403,21 @@ def test_rpl_traj_over_its_own_trajectory_keeps_the_earlier_pair(tmp_path, monke
     assert main(["traj", "circle", "-o", "c.tra"]) == 0
     assert main(["traj", "sin", "0.5", "1", "0.5", "1", "-o", "c.tra"]) == 0
     assert (tmp_path / "c.tra.1").exists() and (tmp_path / "c.tra.1.json").exists()
+
+
+# -- probe 4, F1: --play goes on live past the record's end (the fast C loop is for an NSKArm only) ---------
+
+
+def test_play_goes_on_live_past_the_records_end(upload_set):
+    from nsklab.host.shell.play import playback_session
+
+    session, program = playback_session(upload_set / "aaact.c", None)
+    said = []
+    session.runner.on_message = lambda text, style="": said.append(text)
+    session.runner.start_program(program, "playback")
+    total = session.playback.total
+    while session.ex.tick_count < total + 3000:
+        session.runner.step(most=1000)  # past the end the runner is idle: many ticks a step, as the shell's
+    assert any(text.startswith("end of aaact.c: played") for text in said)
+    assert session.playback.played == total and session.playback.live >= 2999
+    assert not any("internal error" in text for text in said)
