@@ -117,13 +117,20 @@ def _saved_end(values: np.ndarray, width: int) -> tuple[int, str]:
 
 def _first_row(err: np.ndarray, q_d: np.ndarray, c2r: float) -> int | None:
     """The table row of record 0: the offset for which err + q_d is a whole
-    count on every one of the first records (None when none fits)."""
+    count on every one of the first records and, when several fit those,
+    on every record (None when none fits)."""
     points, k = len(q_d), min(len(err), 64)
     offsets = np.arange(points)
     rows = (offsets[:, None] + np.arange(k)[None, :]) % points  # (points, k)
     counts = (err[None, :k, :] + q_d[rows]) / c2r  # (points, k, 2)
     worst = np.abs(counts - np.round(counts)).max(axis=(1, 2))
     fits = np.flatnonzero(worst < FIT_COUNTS)
+    if len(fits) > 1:  # a trajectory that starts at rest (the circle) fits several rows at first: every record decides
+        rows_all = np.arange(len(err))
+        whole = [np.abs((c := (err + q_d[(row + rows_all) % points]) / c2r) - np.round(c)).max() for row in fits]
+        worst = np.full(points, np.inf)
+        worst[fits] = whole
+        fits = fits[np.asarray(whole) < FIT_COUNTS]
     if not len(fits):
         return None
     for natural in (0, points - 1):  # a run's row 0, or F12's last row of the cycle before

@@ -421,3 +421,30 @@ def test_play_goes_on_live_past_the_records_end(upload_set):
     assert any(text.startswith("end of aaact.c: played") for text in said)
     assert session.playback.played == total and session.playback.live >= 2999
     assert not any("internal error" in text for text in said)
+
+
+# -- probe 4, M3: a lab log saved from F12 on the circle (which starts at rest) is replayed from its own row --
+
+
+def test_a_lab_log_of_the_circle_saved_from_f12_replays_from_the_right_row(tmp_path):
+    from nsklab import traj
+    from nsklab.host.analysis.lab_replay import check_lab
+    from nsklab.host.core.controllers import KEY_F12
+
+    init_workdir(tmp_path)
+    circle = traj.circle()
+    traj.write_tra(tmp_path / "traj.tra", circle)
+    session = LabPC(tmp_path, speed=None)
+    pressed = []
+
+    def keyboard(tick):
+        if not pressed and session.fw["Host_Trigger"] == 1.0 and session.fw["i"] == circle.points // 3:
+            pressed.append(session.press(KEY_F12))
+
+    session.runner.after_tick.append(keyboard)
+    session.runner.run(session.test(), "test")
+    (tmp_path / "aaact.c.json").unlink()  # as the lab wrote it: no sidecar, no record
+    (tmp_path / "aaact.c.rec.npz").unlink()
+    result = check_lab(tmp_path / "aaact.c")
+    assert result.ok, result.describe(tmp_path / "aaact.c")
+    assert "replayed from table row 1999" in result.describe(tmp_path / "aaact.c")
