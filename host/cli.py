@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import errno
 import json
+import math
 import os
 import re
 import sys
@@ -38,6 +39,7 @@ import time
 from nsklab import traj
 from nsklab.firmware import InputError
 from nsklab.host.streams import StreamLost, guarded_streams
+from nsklab.traj.cformat import c_number
 
 # Exit status of every command (README, "Reliability").
 EXIT_OK = 0
@@ -52,6 +54,26 @@ EXIT_INTERRUPTED = 130  # Ctrl-C; what was saved is kept
 
 _REFUSED_ERRNOS = {errno.ENOENT, errno.EISDIR, errno.ENOTDIR, errno.EACCES, errno.EPERM, errno.ENAMETOOLONG,
                    errno.ELOOP, errno.EEXIST, errno.EROFS}  # fmt: skip
+
+
+_OS_WORDS = {errno.ENOENT: "no such file or folder", errno.EISDIR: "is a folder", errno.EEXIST: "exists",
+             errno.ENOTDIR: "a part of the path is not a folder", errno.EACCES: "permission denied",
+             errno.EPERM: "permission denied", errno.ELOOP: "too many levels of symlinks",
+             errno.ENAMETOOLONG: "the name is too long for the file system (255 bytes a name, 4096 a path)",
+             errno.EROFS: "the file system is read-only", errno.ENOSPC: "the disk is full"}  # fmt: skip
+
+
+def _os_error_line(exc: OSError) -> str:
+    """An OSError in the project's words: the file it names (a long name
+    shortened), then why; never the bare errno text."""
+    if exc.errno not in _OS_WORDS or exc.filename is None:  # the project's own OSErrors (WriteFailed) name theirs
+        return _one_line(exc)
+    name = os.fspath(exc.filename)
+    if isinstance(name, bytes):
+        name = os.fsdecode(name)
+    if len(name) > 80:
+        name = f"{name[:40]}...{name[-20:]} ({len(name)} characters)"
+    return f"{name}: {_OS_WORDS[exc.errno]}"
 
 
 def _internal_error_file(folder) -> str:
@@ -144,10 +166,24 @@ def _setting(text: str) -> tuple[str, object]:
     if name in ("controller", "traj", "friction"):
         return name, value
     try:
-        number = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--set {name}: {value!r} is not a number") from None
+        number = _c_float(value)
+    except argparse.ArgumentTypeError as exc:
+        raise argparse.ArgumentTypeError(f"{name}: {exc}") from None
     return name, int(number) if number.is_integer() and name in ("cycles", "save_mode", "plant.substeps") else number
+
+
+def _c_float(text: str) -> float:
+    """A number on the command line, read as C reads one (traj.cformat.c_number:
+    ``1_000`` and other scripts' digits are none); a decimal beyond a
+    double's range is said so, not turned into inf (``inf`` and ``nan`` as
+    words go on to the parameter's own finiteness check)."""
+    value = c_number(text.strip())
+    shown = text if len(text) <= 40 else f"{text[:20]}...{text[-8:]} ({len(text)} characters)"
+    if value is None:
+        raise argparse.ArgumentTypeError(f"{shown!r} is not a number (C's decimal form, e.g. 2040 or 1e-3)")
+    if math.isinf(value) and "inf" not in text.lower():
+        raise argparse.ArgumentTypeError(f"{shown} is beyond a double's range (|x| < 1.8e308)")
+    return value
 
 
 def _list_parameters() -> str:
@@ -163,15 +199,12 @@ def _option_type(p):
     if p.kind == "int":
         return _whole
     if p.kind == "float":
-        return float
+        return _c_float
     return str
 
 
 def _whole(text: str) -> int:
-    try:
-        number = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    number = _c_float(text)
     if not number.is_integer():
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number")
     return int(number)
@@ -408,8 +441,12 @@ def _replay(args) -> str:
             print(result.describe(args.log))
         return EXIT_OK if result.ok else EXIT_DIFFERS
     if args.play:
-        from nsklab.host.shell.play import play
+        from nsklab.host.shell.play import play, playback_session
 
+        if sys.stdin is None or not sys.stdin.isatty() or not sys.stdout.isatty():  # checked after the log
+            playback_session(args.log, args.speed)  # the log's own refusals first (a bad sidecar, record)
+            raise InputError("--play shows the session live in a terminal (the status line and strip chart): run "
+                             "it in one, or replay LOG without --play to check it")  # fmt: skip
         return play(args.log, speed=args.speed)
     if (args.diff or args.json) and args.impl == "both":
         from nsklab.host.analysis.logdiff import diff_implementations
@@ -694,7 +731,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--speed", type=_speed, default=1.0, help="--play pacing: times real time or max (default 1)")
     rp.add_argument(
         "--save-mode",
-        type=int,
+        type=_whole,
         default=None,
         help="--lab: the log's save mode (default: aaa.c's beside the log, else the columns' one mode)",
     )
@@ -718,7 +755,7 @@ def build_parser() -> argparse.ArgumentParser:
     df.add_argument("b", help="the second upload")
     df.add_argument("--impl", choices=["c", "reference"], default=None,
                     help="firmware both are re-run on (default: each record's own, from its sidecar)")  # fmt: skip
-    df.add_argument("--save-mode", type=int, default=None,
+    df.add_argument("--save-mode", type=_whole, default=None,
                     help="the save mode of two lab logs without a sidecar or aaa.c beside them")  # fmt: skip
     _diff_options(df, diff_flag=False)
     df.set_defaults(run=_diff)
@@ -728,14 +765,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "spec (nsklab.host.batch.sweep); --show DIR ROW prints the rpl run of one row.")  # fmt: skip
     sw.add_argument("spec", help="the sweep's TOML spec (with --show: the sweep's folder)")
     sw.add_argument("--out", default=None, help="folder for results.csv and sweep.json (required)")
-    sw.add_argument("--show", type=int, default=None, metavar="ROW", help="print the rpl run command of ROW")
+    sw.add_argument("--show", type=_whole, default=None, metavar="ROW", help="print the rpl run command of ROW")
     sw.add_argument(
         "--workers",
-        type=int,
+        type=_whole,
         default=None,
         help=f"local processes (default: every core, {os.cpu_count() or 1} here; 1: in this process)",
     )
-    sw.add_argument("--chunk", type=int, default=None,
+    sw.add_argument("--chunk", type=_whole, default=None,
                     help="instances a batch at most (default: the points split evenly over the workers, at most 1000, "
                     "about 190 MB)")  # fmt: skip
     sw.add_argument("--workdir", default=".", help="where traj.tra files of the spec are (default .)")
@@ -766,7 +803,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="the emulated plant's LuGre parameters (with --from-log: what the table compares with)",
     )
     idp.add_argument("--workdir", default=".", help="the folder --true is read in (default .)")
-    idp.add_argument("--noise", type=float, default=0.0, metavar="COUNTS",
+    idp.add_argument("--noise", type=_c_float, default=0.0, metavar="COUNTS",
                      help="resolver noise, standard deviation [counts] (default 0)")  # fmt: skip
     idp.add_argument(
         "--out", default=None, help="folder for identified.json, identified.md, figures (default: none, the table only)"
@@ -778,11 +815,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="oneshot: estimate from this lab log (aaaref.c, aaa.c beside it; save mode 0 or 6)",
     )
     idp.add_argument(
-        "--save-mode", type=int, default=None, help="oneshot: the save mode (0 or 6; default 0, or the log's aaa.c)"
+        "--save-mode", type=_whole, default=None, help="oneshot: the save mode (0 or 6; default 0, or the log's aaa.c)"
     )
     idp.add_argument("--controller", choices=["PD", "CT"], default="PD", help="oneshot: the tracking controller")
     idp.add_argument("--rigid-body", action="store_true", help="oneshot: estimate p1, p2, p3 too")
-    idp.add_argument("--seed", type=int, default=0, help="oneshot: the resolver noise's seed (default 0)")
+    idp.add_argument("--seed", type=_whole, default=0, help="oneshot: the resolver noise's seed (default 0)")
     idp.set_defaults(run=_identify)
 
     pl = sub.add_parser("plot", help="figures of an upload (PNG; a window with --show)",
@@ -790,7 +827,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "mode logs, like the thesis's figures.")  # fmt: skip
     pl.add_argument("log", help="the upload (aaact.c); aaaref.c beside it gives the positions")
     pl.add_argument("--out", default=None, help="folder for the PNG files (default: beside the log)")
-    pl.add_argument("--save-mode", type=int, default=None, help="the save mode, when there is no sidecar")
+    pl.add_argument("--save-mode", type=_whole, default=None, help="the save mode, when there is no sidecar")
     pl.add_argument("--show", action="store_true", help="open a window as well, when a display exists")
     pl.set_defaults(run=_plot)
 
@@ -798,7 +835,7 @@ def build_parser() -> argparse.ArgumentParser:
                         description="PD, CT, AC, ACS, ACD and CT+LuGre on the sine and the circle, six cycles each, "
                         "and the payload experiment; writes report.md and figures.")  # fmt: skip
     rt.add_argument("--out", default="report", help="folder to write (default report)")
-    rt.add_argument("--cycles", type=int, default=6, help="saved cycles per experiment (default 6)")
+    rt.add_argument("--cycles", type=_whole, default=6, help="saved cycles per experiment (default 6)")
     rt.set_defaults(run=_report)
 
     it = sub.add_parser("init", help="write a working set of lab files", description="Write address.c, "
@@ -812,19 +849,19 @@ def build_parser() -> argparse.ArgumentParser:
     s = tsub.add_parser(
         "sin", help="the sine of Download_sin()", description="q_j = A_j sin(2 pi F_j t), Rpl.c's Download_sin()."
     )
-    s.add_argument("A1", type=float, help="joint 1 amplitude [rad]")
-    s.add_argument("F1", type=float, help="joint 1 frequency [Hz]")
-    s.add_argument("A2", type=float, help="joint 2 amplitude [rad]")
-    s.add_argument("F2", type=float, help="joint 2 frequency [Hz]")
+    s.add_argument("A1", type=_c_float, help="joint 1 amplitude [rad]")
+    s.add_argument("F1", type=_c_float, help="joint 1 frequency [Hz]")
+    s.add_argument("A2", type=_c_float, help="joint 2 amplitude [rad]")
+    s.add_argument("F2", type=_c_float, help="joint 2 frequency [Hz]")
     s.add_argument("-o", "--output", default="traj.tra", help="file to write (default traj.tra)")
     s.set_defaults(run=_traj_sin)
     c = tsub.add_parser(
         "circle", help="the circle of Section 5.1", description="End effector on a circle (Section 5.1)."
     )
-    c.add_argument("--r", type=float, default=0.1, help="radius [m] (default 0.1)")
-    c.add_argument("--xc", type=float, default=0.48, help="centre x [m] (default 0.48)")
-    c.add_argument("--yc", type=float, default=0.0, help="centre y [m] (default 0)")
-    c.add_argument("--tf", type=float, default=4.0, help="duration of one circle [s] (default 4)")
+    c.add_argument("--r", type=_c_float, default=0.1, help="radius [m] (default 0.1)")
+    c.add_argument("--xc", type=_c_float, default=0.48, help="centre x [m] (default 0.48)")
+    c.add_argument("--yc", type=_c_float, default=0.0, help="centre y [m] (default 0)")
+    c.add_argument("--tf", type=_c_float, default=4.0, help="duration of one circle [s] (default 4)")
     c.add_argument("--elbow", choices=["up", "down"], default="down", help="elbow configuration (default down, q2 > 0)")
     c.add_argument("-o", "--output", default="traj.tra", help="file to write (default traj.tra)")
     c.set_defaults(run=_traj_circle)
@@ -862,9 +899,10 @@ def _main(argv) -> int:
         return EXIT_REFUSED
     except OSError as exc:
         if exc.errno in _REFUSED_ERRNOS:  # a file a person named: missing, a folder, not readable
-            sys.stderr.write(f"rpl: {_one_line(exc)}\n")
+            sys.stderr.write(f"rpl: {_os_error_line(exc)}\n")
             return EXIT_REFUSED
-        sys.stderr.write(f"rpl: could not write or read a file ({_one_line(exc)}); check the disk and the folder\n")
+        sys.stderr.write(f"rpl: could not write or read a file ({_os_error_line(exc)}); check the disk and the "
+                         "folder\n")  # fmt: skip
         return EXIT_IO
     except KeyboardInterrupt:
         sys.stderr.write("rpl: interrupted\n")

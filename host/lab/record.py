@@ -168,6 +168,9 @@ def _check_headers(archive: zipfile.ZipFile, path) -> None:
                     from None  # fmt: skip
         if dtype.hasobject:
             raise RecordError(f"{path}: not a readable record ({name!r} holds Python objects, not numbers)")
+        if any(not isinstance(d, int) or d < 0 for d in shape):
+            raise RecordError(f"{path}: not a readable record ({name!r} claims shape {shape}: an array's sizes are "
+                              "whole numbers >= 0)")  # fmt: skip
         claimed = math.prod(shape) * dtype.itemsize
         if claimed > info.file_size:
             raise RecordError(f"{path}: not a readable record ({name!r} claims shape {shape}, {claimed} bytes, "

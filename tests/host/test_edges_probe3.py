@@ -142,7 +142,7 @@ def test_ctrl_c_in_a_recorded_script_keeps_the_recording(tmp_path, capsys, monke
     (["run", "--amp", "-inf", "--no-upload"], "amp takes a finite number, got -inf"),
     (["run", "--speed", "-max"], "speed must be a number (times real time) or 'max': '-max'"),
     (["run", "--cycles", "-1E5"], "cycles must be 1 to 16777216, got -100000"),
-    (["traj", "sin", "-0.5", "1", "-1e400", "1", "-o", "x.tra"], "amp2"),
+    (["traj", "sin", "-0.5", "1", "-1e400", "1", "-o", "x.tra"], "argument A2: -1e400 is beyond a double's range"),
 ])  # fmt: skip
 def test_a_value_starting_with_a_minus_is_the_options_value(tmp_path, capsys, monkeypatch, argv, said):
     monkeypatch.chdir(tmp_path)
@@ -448,3 +448,74 @@ def test_a_lab_log_of_the_circle_saved_from_f12_replays_from_the_right_row(tmp_p
     result = check_lab(tmp_path / "aaact.c")
     assert result.ok, result.describe(tmp_path / "aaact.c")
     assert "replayed from table row 1999" in result.describe(tmp_path / "aaact.c")
+
+
+# -- probe 4, M13: an array header with a negative size is said in the project's words ---------------------
+
+
+def test_a_record_header_with_a_negative_size_is_one_line(upload_set, tmp_path, capsys):
+    import hashlib
+    import json
+    import zipfile
+
+    log = copy_of(upload_set, tmp_path)
+    header = "{'descr': '<i4', 'fortran_order': False, 'shape': (-1, 2), }"
+    header += " " * (63 - (10 + len(header)) % 64) + "\n"
+    member = b"\x93NUMPY\x01\x00" + len(header).to_bytes(2, "little") + header.encode() + b"\0" * 8
+    with zipfile.ZipFile(upload_set / "aaact.c.rec.npz") as old, zipfile.ZipFile(tmp_path / "aaact.c.rec.npz",
+                                                                                   "w") as new:  # fmt: skip
+        for info in old.infolist():
+            new.writestr(info.filename, member if info.filename == "positions.npy" else old.read(info))
+    digest = hashlib.sha256((tmp_path / "aaact.c.rec.npz").read_bytes()).hexdigest()
+    sidecar = json.loads((tmp_path / "aaact.c.json").read_text())
+    sidecar["record_sha256"] = sidecar["sha256"]["aaact.c.rec.npz"] = digest
+    (tmp_path / "aaact.c.json").write_text(json.dumps(sidecar))
+    assert main(["replay", str(log)]) == EXIT_REFUSED
+    line = one_line(capsys.readouterr().err)
+    assert "'positions' claims shape (-1, 2)" in line and "negative dimensions" not in line
+
+
+# -- probe 4, M14, M15: an OSError is said in the project's words, naming its file ---------------------------
+
+
+def test_a_name_too_long_is_said_in_the_projects_words(tmp_path, capsys):
+    init_workdir(tmp_path)
+    argv = ["run", "--workdir", str(tmp_path), "--cycles", "1", "--freq", "1", "--out", "b" * 300 + ".c"]
+    assert main(argv) == EXIT_REFUSED
+    line = one_line(capsys.readouterr().err)
+    assert "bbb.c (" in line and "characters): the name is too long for the file system" in line and "Errno" not in line
+
+
+def test_a_folder_that_takes_no_files_is_not_said_to_be_missing(capsys):
+    import os
+
+    if not os.path.isdir("/proc/self"):
+        pytest.skip("no /proc here")
+    assert main(["run", "--workdir", "/proc", "--cycles", "1", "--no-upload"]) in (EXIT_REFUSED, 5)
+    line = one_line(capsys.readouterr().err)
+    assert "/proc/" in line and "does not exist" not in line
+
+
+# -- probe 4, M7: --play without a terminal is one line, exit 2 (prompt-toolkit warned, then played one tick) --
+
+
+def test_play_without_a_terminal_is_one_line(upload_set, capsys):
+    assert main(["replay", "--play", str(upload_set / "aaact.c")]) == EXIT_REFUSED  # pytest's stdin: no terminal
+    assert "--play shows the session live in a terminal" in one_line(capsys.readouterr().err)
+
+
+# -- probe 4, M16: a number on the command line is read as C reads it; one beyond a double is said so -------
+
+
+@pytest.mark.parametrize("argv, said", [
+    (["run", "--set", "VF_kp1=" + "9" * 5000], "VF_kp1: 99999999999999999999...99999999 (5000 characters) is beyond "
+                                                "a double's range"),
+    (["run", "--set", "VF_kp1=1_000"], "VF_kp1: '1_000' is not a number (C's decimal form"),
+    (["run", "--amp", "\u0663"], "argument --amp: '\u0663' is not a number"),
+    (["run", "--cycles", "\uff15"], "argument --cycles: '\uff15' is not a number"),
+    (["traj", "sin", "0.5", "1", "0.5", "1_0"], "argument F2: '1_0' is not a number"),
+])  # fmt: skip
+def test_a_command_line_number_is_read_as_c_reads_it(tmp_path, capsys, monkeypatch, argv, said):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == EXIT_REFUSED
+    assert said in one_line(capsys.readouterr().err)
