@@ -525,7 +525,12 @@ def _identify(args) -> str | int:
     try:
         # a hard plant's data may give numpy NaN on the way (an empty slice, 0/0): the estimates are checked
         # for being finite and a failed fit is one line in the project's words, not numpy's warnings before it
-        with warnings.catch_warnings(), np_errstate():
+        from contextlib import nullcontext
+
+        from nsklab.traj.atomic import output_folder
+
+        folder = nullcontext() if args.out is None or os.path.lexists(args.out) else output_folder(args.out)
+        with warnings.catch_warnings(), np_errstate(), folder:  # a folder it made is gone again if nothing is kept
             warnings.simplefilter("ignore", RuntimeWarning)
             return _identify_table(args)
     except IdentificationFailed as exc:

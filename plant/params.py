@@ -41,14 +41,14 @@ class ArmParameters:
 
     def __post_init__(self):
         for name in ("p1", "p2", "l1", "l2"):
-            _positive(name, getattr(self, name))
-        _non_negative("p3", self.p3)
+            _positive(f"plant.{name}", getattr(self, name))  # the parameter table's name of it (rpl --set, sweeps)
+        _non_negative("plant.p3", self.p3)
         # M(q) is positive definite for every q2 iff p2 > 0 and
         # min over q2 of det M = p1 p2 - p2^2 - p3^2 > 0 (and then p1 > 2 p3 follows)
         if self.p1 * self.p2 - self.p2**2 - self.p3**2 <= 0 or self.p1 - 2 * self.p3 <= 0:
             raise InputError(
-                f"p1={self.p1}, p2={self.p2}, p3={self.p3}: M(q) is not positive definite for every q "
-                "(need p1*p2 - p2**2 - p3**2 > 0)"
+                f"plant.p1={self.p1}, plant.p2={self.p2}, plant.p3={self.p3}: M(q) is not positive definite for "
+                "every q (need p1*p2 - p2**2 - p3**2 > 0)"
             )
 
     def with_payload(self, mass: float) -> ArmParameters:

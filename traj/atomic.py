@@ -4,6 +4,7 @@ files together, as one numbered generation."""
 
 from __future__ import annotations
 
+import contextlib
 import io
 import os
 import stat
@@ -29,6 +30,29 @@ def make_folder(path) -> None:
         raise LabFileError(f"{os.fspath(path)}: exists and is not a folder") from None
     except OSError as exc:
         raise write_failed(path, exc) from None
+
+
+@contextlib.contextmanager
+def output_folder(path):
+    """mkdir -p `path` for a command's outputs; if the command then fails
+    (a full disk, Ctrl-C), the folders it made are removed again when they
+    hold no file -- an empty folder is no result (files written are kept)."""
+    path = os.fspath(path)
+    made, p = [], os.path.abspath(path)
+    while not os.path.lexists(p):
+        made.append(p)
+        p = os.path.dirname(p)
+    make_folder(path)
+    try:
+        yield path
+    except BaseException:
+        for top in reversed(made):  # the outermost folder made, and every empty folder in it
+            for root, _, _ in os.walk(top, topdown=False):
+                try:
+                    os.rmdir(root)  # only when empty
+                except OSError:
+                    pass
+        raise
 
 
 def write_text(path, text: str) -> None:

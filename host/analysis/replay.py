@@ -41,7 +41,15 @@ from nsklab.host.core.parameters import SAVE_MODE_RANGE
 from nsklab.host.core.recording import InputSchedule, apply_input, replay_inputs
 from nsklab.host.core.session import make_firmware
 from nsklab.host.lab import files as labfiles
-from nsklab.host.lab.record import RecordError, file_sha256, read_record, read_sidecar, record_name, sidecar_name
+from nsklab.host.lab.record import (
+    RecordError,
+    emulator_version,
+    file_sha256,
+    read_record,
+    read_sidecar,
+    record_name,
+    sidecar_name,
+)
 from nsklab.traj.cformat import g
 
 
@@ -62,6 +70,7 @@ class CheckResult:
     bits: list = field(default_factory=list)  # ColumnDiff of the float32 records
     text: list = field(default_factory=list)  # ColumnDiff of the aaact.c values
     notes: list = field(default_factory=list)  # files of the set that are not the sidecar's (a mixed set)
+    said: list = field(default_factory=list)  # what the verdict does not hang on (another emulator's upload)
 
     @property
     def mixed(self) -> bool:
@@ -173,6 +182,9 @@ def check(log, impl: str = "c") -> list[CheckResult]:
         n = info["records"]
         saved = fw.table("TF_output")[: n * width].reshape(n, width).copy()
         result = CheckResult(which, n, len(record.positions), notes=list(notes))
+        recorded, this = info.get("emulator_version"), emulator_version()
+        if recorded != this:  # the firmware's bits are this build's: an upload of another one is replayed on it
+            result.said.append(f"note: uploaded by emulator {recorded or 'of an unknown version'}, replayed by {this}")
         result.bits = _column_diffs(labfiles.SAVE_MODES[mode], record.saved, saved, record.record_tick, True)
         text_values = _text_values(labfiles.upload_text(mode, saved), len(names))
         result.text = _column_diffs(names, logged_values, text_values, record.record_tick, False)
@@ -191,11 +203,12 @@ def describe(results: list[CheckResult], log) -> tuple[str, int]:
     for r in results:
         if r.identical and not r.mixed:  # a mixed set is exit 1, as the README says
             lines.append(f"{log}: {r.implementation} firmware: {r.records} records over {r.ticks} ticks, bit-identical")
+            lines += [f"  {note}" for note in r.said]
             continue
         status = 1
         verdict = "MIXED SET OR EDITED FILE" if r.mixed and not r.bits else "DIFFERS"
         lines.append(f"{log}: {r.implementation} firmware: {verdict} ({r.records} records over {r.ticks} ticks)")
-        lines += [f"  {note}" for note in r.notes]
+        lines += [f"  {note}" for note in r.notes + r.said]
         for kind, diffs in (("saved float32 bits", r.bits), ("aaact.c values", r.text)):
             for d in diffs:
                 lines.append(

@@ -25,7 +25,7 @@ from nsklab.host.core.controllers import CONTROLLERS as LAW_FLAGS
 from nsklab.host.core.controllers import SHOWN_AS
 from nsklab.host.core.experiment import RunResult, run
 from nsklab.host.core.spec import ExperimentSpec
-from nsklab.traj.atomic import check_output_folder, check_writable, make_folder, write_figure, write_text
+from nsklab.traj.atomic import check_output_folder, check_writable, output_folder, write_figure, write_text
 
 THESIS_CONTROLLERS = ("PD", "CT", "AC", "ACS", "ACD", "CTL")  # the statements of Sections 5.6 and 6.1 name these
 CONTROLLERS = THESIS_CONTROLLERS + tuple(name for name in LAW_FLAGS if name not in THESIS_CONTROLLERS)
@@ -221,13 +221,13 @@ def make_report(out="report", cycles: int = 6, progress=None) -> tuple[Path, lis
     start = time.perf_counter()
     out = Path(out)
     check_output_folder(out, ("report.md", *FIGURES))  # a folder or FIFO there: refused now, not after the runs
-    make_folder(out)
-    check_writable(out)  # a read-only folder refused before the runs, not after them
-    results = _runs(cycles, progress or (lambda *a: None))
-    checks = statements(results)
-    figures = _figures(results, out)
-    seconds = time.perf_counter() - start
-    write_text(out / "report.md", report_markdown(results, checks, figures, seconds, cycles))
+    with output_folder(out):  # a folder made here is removed again when nothing could be written into it
+        check_writable(out)  # a read-only folder refused before the runs, not after them
+        results = _runs(cycles, progress or (lambda *a: None))
+        checks = statements(results)
+        figures = _figures(results, out)
+        seconds = time.perf_counter() - start
+        write_text(out / "report.md", report_markdown(results, checks, figures, seconds, cycles))
     return out / "report.md", checks, results
 
 

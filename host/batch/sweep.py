@@ -52,6 +52,7 @@ from pathlib import Path
 
 import numpy as np
 
+from nsklab.firmware import InputError
 from nsklab.host.batch import outputs, placement
 from nsklab.host.batch.spec_values import SweepError, axis_label, check, check_extra, check_numbers, kind_of
 from nsklab.host.core.experiment import run_batch, shape_key, trajectory_rows
@@ -328,6 +329,20 @@ def _run_chunk(payload) -> tuple[list[tuple], dict]:
 def record_folder(row: int) -> str:
     """The folder of row `row`'s record under DIR/records."""
     return f"row-{row:05d}"
+
+
+def _plant_checked(spec: ExperimentSpec, axes: list[str], point: tuple, where) -> ExperimentSpec:
+    """`spec`, its plant buildable (each plant value is checked alone by the
+    parameter table; an arm is also one whose M(q) is positive definite for
+    every q, a rule of p1, p2, p3 together) -- else one line naming the
+    point, before anything runs."""
+    if spec.plant_settings():
+        try:
+            spec.arm_kwargs()
+        except (InputError, ValueError) as exc:
+            shown = ", ".join(f"{axis_label(a)} = {v!r}" for a, v in zip(axes, point)) or "[base]"
+            raise SweepError(f"{where}: the point {shown} is no arm: {' '.join(str(exc).split())}") from None
+    return spec
 
 
 def _row_facts(spec) -> tuple:
@@ -626,7 +641,7 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
         if (s.traj, s.points) not in seen:
             seen.add((s.traj, s.points))
             trajectory_rows(s, workdir)
-    facts = [_row_facts(spec_of(base, axes, p)) for p in points]  # each spec made once here
+    facts = [_row_facts(_plant_checked(spec_of(base, axes, p), axes, p, spec_path)) for p in points]  # made once here
     chunks = _chunks(facts, chunk)
     _precheck(base, axes, points, facts, chunks, workdir, os.fspath(spec_path))  # every row, before DIR is touched
     del facts

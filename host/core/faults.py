@@ -82,7 +82,7 @@ MAX_DELAY = 1000  # ticks: a delay line this long is 2 s
 MAX_FAULTS = 64  # faults in one plan
 _NUMBER_CHARS = r"(?:[^@+#]|(?<=[eE])\+)+"  # a '+' after e or E is an exponent's, not FOR's
 _PATTERN = re.compile(rf"^(?P<target>[a-z0-9]+):(?P<kind>[a-z]+)(=(?P<value>{_NUMBER_CHARS}))?"
-                      rf"(@(?P<at>{_NUMBER_CHARS}))?(\+(?P<for>[^#]+))?(#(?P<seed>\d+))?$")  # fmt: skip
+                      rf"(@(?P<at>{_NUMBER_CHARS}))?(\+(?P<for>[^#]+))?(#(?P<seed>.*))?$")  # fmt: skip
 
 
 def _num(x: float) -> str:
@@ -178,9 +178,11 @@ def parse_fault(spec: str) -> Fault:
         raise InputError(f"fault {spec!r}: FOR must be more than 0 and at most 1e6 s")
     if kind == "overrun" and span is not None:
         raise InputError(f"fault {spec!r}: overrun's VALUE is its length in ticks; it takes no +FOR")
-    seed = None if m["seed"] is None else int(m["seed"])
-    if seed is not None and seed >= 2**63:
-        raise InputError(f"fault {spec!r}: SEED must be below 2^63")
+    seed = None if m["seed"] is None else m["seed"]
+    if seed is not None:
+        if not re.fullmatch(r"[0-9]{1,19}", seed) or int(seed) >= 2**63:
+            raise InputError(f"fault {spec!r}: SEED must be a whole number from 0 to 2^63 - 1, got {seed!r}")
+        seed = int(seed)
     return Fault(target, kind, values, at, span, seed)
 
 

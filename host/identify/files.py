@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from nsklab.host.core.parameters import checked
 from nsklab.host.identify.lab import NOMINAL_J
 from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, LuGreParameters
 from nsklab.traj import LabFileError, safefile
@@ -43,6 +44,9 @@ def read_lugre(path, folder=None) -> tuple[LuGreParameters, LuGreParameters]:
     data = safefile.read_json(path, PARAMS_BYTES, PARAMS_DEPTH, folder, "a friction-parameter file")
     if not isinstance(data, dict) or not set(data) <= set(KEYS):
         raise LabFileError(f"{path}: keys link1 and link2 (and {', '.join(KEYS[2:])}) are expected")
+    if not {"link1", "link2"} & set(data):  # {}: the seed's values, unsaid -- more likely a file not written yet
+        raise LabFileError(f"{path}: gives neither link1 nor link2; give the LuGre parameters of one link or both "
+                           '(e.g. {"link1": {"fc": 2.0}})')  # fmt: skip
     out = []
     for n, (key, seed) in enumerate((("link1", LUGRE_LINK1), ("link2", LUGRE_LINK2))):
         given = data.get(key, {})
@@ -51,6 +55,11 @@ def read_lugre(path, folder=None) -> tuple[LuGreParameters, LuGreParameters]:
         values = {name: _value(f"{path}: {key}.{name}", v) for name, v in given.items()}
         if "beta0" in values and "beta1" not in values:
             values["beta1"] = math.sqrt(values["beta0"] * NOMINAL_J[n])
+        for name, v in values.items():  # the parameter table's physical range, named by file and key
+            try:
+                checked(f"plant.lugre.{key}.{name}", v)
+            except (TypeError, ValueError) as exc:
+                raise LabFileError(f"{path}: {key}.{name}: {exc}") from None
         try:
             out.append(dataclasses.replace(seed, **values))
         except ValueError as exc:

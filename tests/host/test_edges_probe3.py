@@ -519,3 +519,66 @@ def test_a_command_line_number_is_read_as_c_reads_it(tmp_path, capsys, monkeypat
     monkeypatch.chdir(tmp_path)
     assert main(argv) == EXIT_REFUSED
     assert said in one_line(capsys.readouterr().err)
+
+
+# -- probe 4, M4, M11, M17: a friction file and a fault's seed, each refused in its own words ---------------
+
+
+@pytest.mark.parametrize("text, said", [
+    ("{}", "p.json: gives neither link1 nor link2"),
+    ('{"link1": {"beta0": 1e300}}', "p.json: link1.beta0: plant.lugre.link1.beta0 must be 0 to 1e+07 N m/rad"),
+])  # fmt: skip
+@pytest.mark.parametrize("option", ["--plant-friction", "--friction-params"])
+def test_a_friction_file_is_judged_by_file_and_key(tmp_path, capsys, text, said, option):
+    init_workdir(tmp_path)
+    (tmp_path / "p.json").write_text(text)
+    assert main(["run", "--workdir", str(tmp_path), "--cycles", "1", option, "p.json", "--no-upload"]) == EXIT_REFUSED
+    assert said in one_line(capsys.readouterr().err)
+
+
+@pytest.mark.parametrize("seed", ["-1", "1e30", "", "99999999999999999999"])
+def test_a_faults_seed_out_of_range_is_said_so(seed):
+    from nsklab.firmware import InputError
+    from nsklab.host.core.faults import parse_fault
+
+    with pytest.raises(InputError, match=re.escape(f"SEED must be a whole number from 0 to 2^63 - 1, got {seed!r}")):
+        parse_fault(f"dac1:noise=1#{seed}")
+    assert parse_fault("dac1:noise=1#7").seed == 7
+
+
+# -- probe 4, M6: an upload of another emulator's version is replayed and said so ------------------------------
+
+
+def test_an_upload_of_another_emulator_version_is_said_so(upload_set, tmp_path, capsys):
+    import json
+
+    log = copy_of(upload_set, tmp_path)
+    sidecar = json.loads((tmp_path / "aaact.c.json").read_text())
+    sidecar["emulator_version"] = "0.0.0-other"
+    (tmp_path / "aaact.c.json").write_text(json.dumps(sidecar))
+    assert main(["replay", str(log)]) == 0
+    out = capsys.readouterr().out
+    assert "bit-identical" in out and "uploaded by emulator 0.0.0-other, replayed by" in out
+    assert main(["replay", str(upload_set / "aaact.c")]) == 0
+    assert "uploaded by emulator" not in capsys.readouterr().out
+
+
+# -- probe 4, M20: a command that fails leaves no empty folder it made -----------------------------------------
+
+
+@pytest.mark.parametrize("argv", [["report", "--cycles", "1"], ["identify", "thesis", "--link", "1"]])
+def test_a_failed_command_leaves_no_empty_output_folder(tmp_path, capsys, monkeypatch, argv):
+    from nsklab.host.analysis import report
+    from nsklab.host.identify import report as identify_report
+
+    def disk_full(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(report, "_runs", disk_full)
+    monkeypatch.setattr(identify_report, "identify", disk_full)
+    monkeypatch.chdir(tmp_path)
+    assert main([*argv, "--out", "deep/out"]) == 5
+    assert not (tmp_path / "deep").exists()
+    (tmp_path / "kept").mkdir()
+    assert main([*argv, "--out", "kept"]) == 5
+    assert (tmp_path / "kept").is_dir()  # a folder that was there stays

@@ -271,3 +271,15 @@ def test_a_uniform_draw_wider_than_a_float_is_refused_not_an_internal_error(tmp_
 def test_random_n_with_nothing_to_draw_is_refused(table):
     with pytest.raises(SweepError, match=r"\[random\] n = 5 but no parameter to draw"):
         points_of(tomllib.loads("[base]\ncycles = 1\n" + table))
+
+
+# probe 4, M10: a point whose plant is no arm is named, before anything runs
+@pytest.mark.parametrize("spec, said", [
+    ('[grid]\n"plant.p1" = [0, 3.4]\n', "the point plant.p1 = 0 is no arm: plant.p1 must be a positive finite number"),
+    ('"plant.p1" = 0.5\n', "the point [base] is no arm: plant.p1=0.5, plant.p2=0.4, plant.p3=0.3: M(q) is not "
+                           "positive definite"),
+])  # fmt: skip
+def test_a_point_that_is_no_arm_is_named(tmp_path, spec, said):
+    base, _, rest = spec.partition("[grid]")
+    text = "[base]\ncycles = 1\n" + (base if not rest else "") + ("[grid]" + rest if rest else "")
+    assert said in refused(tmp_path, text)
