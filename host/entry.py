@@ -4,7 +4,11 @@ first instant.
 The command line imports numpy, cffi and the firmware before it can catch
 anything (about 0.3 s); a Ctrl-C then gave Python's KeyboardInterrupt
 traceback.  This module imports nothing but the standard library's sys
-before it guards the import of nsklab.host.cli.
+before it guards the import of nsklab.host.cli (a Ctrl-C while numpy loads
+its C extension reaches it as numpy's ImportError, its cause the interrupt).
+What no Python code can guard: the interpreter's own start (its site
+module, and the console script's first import line), the first few
+hundredths of a second, before any of the program runs.
 """
 
 import sys
@@ -19,7 +23,23 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("rpl: interrupted\n")
         return EXIT_INTERRUPTED
+    except ImportError as exc:  # a Ctrl-C while numpy loads its C extension comes back as numpy's ImportError
+        if not _interrupted(exc):
+            raise
+        sys.stderr.write("rpl: interrupted\n")
+        return EXIT_INTERRUPTED
     return cli_main(argv)
+
+
+def _interrupted(exc: BaseException) -> bool:
+    """A KeyboardInterrupt somewhere in `exc`'s chain of causes."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 if __name__ == "__main__":

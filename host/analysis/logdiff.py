@@ -93,7 +93,13 @@ def _record_of(log: Path, notes: list, label: str):
     path = Path(record_name(log))
     if file_sha256(path, os.path.dirname(os.path.abspath(log))) != info["record_sha256"]:
         notes.append(f"{label}'s record is not the one its sidecar was written with (sha256 differs): edited")
-    return info, read_record(path)
+    record = read_record(path)
+    width, mode = len(labfiles.SAVE_MODES[info["save_mode"]]), info["save_mode"]
+    if record.saved.ndim != 2 or (len(record.saved) and record.saved.shape[1] != width):
+        held = record.saved.shape[1] if record.saved.ndim == 2 else "?"
+        raise RecordError(f"{sidecar_name(log)}: save mode {mode} saves {width} values a record, but the record "
+                          f"holds {held}: the sidecar is not this record's (edited?)")  # fmt: skip
+    return info, record
 
 
 def _word_value(words: np.ndarray, n: int):

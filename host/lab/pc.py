@@ -20,6 +20,7 @@ import io
 import json
 import math
 import os
+import re
 import tempfile
 import threading
 import time
@@ -313,6 +314,10 @@ def set_paths(path, reference) -> dict[str, Path]:
             "record": Path(record_name(path))}  # fmt: skip
 
 
+TABLE_NAME = re.compile(r"(?:^|\.)aaaref\.c(?:\.[0-9]+)?$", re.IGNORECASE)
+"""The name of an upload set's reference table: aaaref.c, NAME.aaaref.c, and their generations (aaaref.c.1)."""
+
+
 def _is_sidecar(path) -> bool:
     """`path` is an emulator upload's sidecar (a JSON object with a save mode), not a traj.tra's note."""
     try:
@@ -333,7 +338,7 @@ def check_trajectory_target(path) -> None:
     role = None
     if name in ("aaa.c", "addresss.c", "address.c"):
         role = "an input of the lab session"
-    elif name == "aaaref.c" or name.endswith(".aaaref.c"):
+    elif TABLE_NAME.search(name):
         role = "the reference table of an upload set"
     elif name.endswith(".rec.npz"):
         role = "the record of an upload set"
@@ -375,9 +380,10 @@ def check_upload_target(path, reference, inputs=()) -> None:
             raise labfiles.LabFileError(f"{paths['upload']}: is the name of {what} of an upload set "
                                         f"({paths['upload'].name[: -len(suffix)]}'s); the upload would replace "
                                         "or be taken for it -- choose another name (e.g. run2.c)")  # fmt: skip
-    if paths["upload"].name.lower() == "aaaref.c":
-        raise labfiles.LabFileError(f"{paths['upload']}: is the reference table of aaact.c's set; the upload would "
-                                    "overwrite it -- choose another name")  # fmt: skip
+    if TABLE_NAME.search(paths["upload"].name):  # aaaref.c, NAME.aaaref.c, and every generation's: aaaref.c.1
+        raise labfiles.LabFileError(f"{paths['upload']}: is the reference table of an upload set (aaaref.c, "
+                                    "NAME.aaaref.c or a generation of one); the upload would replace it -- choose "
+                                    "another name")  # fmt: skip
     if paths["upload"].resolve() == paths["reference"].resolve():
         raise labfiles.LabFileError(
             f"{paths['upload']}: is the upload's own reference table; the upload would overwrite it -- "

@@ -582,3 +582,53 @@ def test_a_failed_command_leaves_no_empty_output_folder(tmp_path, capsys, monkey
     (tmp_path / "kept").mkdir()
     assert main([*argv, "--out", "kept"]) == 5
     assert (tmp_path / "kept").is_dir()  # a folder that was there stays
+
+
+# -- probe 5, T2': a sidecar whose real save mode is not its record's is refused by rpl diff in one line ---------
+
+
+@pytest.mark.parametrize("mode", [0, 2, 6, 19])
+def test_diff_refuses_a_sidecar_whose_save_mode_is_not_its_records(upload_set, tmp_path, capsys, mode):
+    import json
+
+    log = copy_of(upload_set, tmp_path)
+    sidecar = json.loads((tmp_path / "aaact.c.json").read_text())
+    sidecar["save_mode"] = mode
+    (tmp_path / "aaact.c.json").write_text(json.dumps(sidecar))
+    assert main(["diff", str(log), str(log)]) == EXIT_REFUSED
+    assert f"aaact.c.json: save mode {mode} saves" in one_line(capsys.readouterr().err)
+
+
+# -- probe 5, D2': a generation's table (aaaref.c.N, NAME.aaaref.c.N) is protected as the others are ------------
+
+
+@pytest.mark.parametrize("name", ["aaaref.c.1", "first.c.aaaref.c.2", "AAAREF.C.3"])
+def test_a_generations_table_is_no_name_for_a_trajectory_or_an_upload(tmp_path, capsys, monkeypatch, name):
+    init_workdir(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    assert main(["traj", "circle", "-o", name]) == EXIT_REFUSED
+    assert f"{name}: is the reference table of an upload set" in one_line(capsys.readouterr().err)
+    assert main(["run", "--cycles", "1", "--freq", "1", "--out", name]) == EXIT_REFUSED
+    assert f"{name}: is the reference table of an upload set" in one_line(capsys.readouterr().err)
+    assert not (tmp_path / name).exists()
+
+
+def test_ctrl_c_while_numpy_loads_is_one_line(monkeypatch, capsys):
+    """numpy turns a KeyboardInterrupt inside its C extension's import into an ImportError (probe 5, T3' (c))."""
+    import sys
+
+    from nsklab.host import entry
+
+    class NumpyInterrupted:
+        def find_spec(self, name, path=None, target=None):
+            if name == "nsklab.host.cli":
+                try:
+                    raise KeyboardInterrupt
+                except KeyboardInterrupt as exc:
+                    raise ImportError("Importing the numpy C-extensions failed.") from exc
+            return None
+
+    monkeypatch.delitem(sys.modules, "nsklab.host.cli")
+    monkeypatch.setattr(sys, "meta_path", [NumpyInterrupted(), *sys.meta_path])
+    assert entry.main(["init", "x"]) == 130
+    assert capsys.readouterr().err == "rpl: interrupted\n"
