@@ -130,11 +130,12 @@ class UsageError(InputError):
     """A mistake on the command line (one line, exit 2)."""
 
 
-SIGNED_VALUE = re.compile(r"^-((\d+\.?\d*|\.\d+)([eE][+-]?\d+)?|inf|infinity|nan|max)$", re.IGNORECASE)
+SIGNED_VALUE = re.compile(r"^-(\d|\.\d|inf|nan|max)", re.IGNORECASE)
 """A value that starts with '-': argparse's own rule (``-1``, ``-0.5``) takes
 ``-inf``, ``-1e-3``, ``-max`` for an option and says "expected one
-argument"; with this rule they are values, checked (and taken or refused) in
-the option's own words."""
+argument"; with this rule a word that starts with '-' and a digit, a point
+and a digit, inf, nan or max is a value, checked (and taken or refused,
+``-1e``) in the option's own words.  No option of rpl looks so."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -480,8 +481,8 @@ def _diff(args) -> int:
 def _sweep(args) -> str | int:
     from nsklab.host.batch import sweep
 
-    if args.show is not None:
-        return sweep.show(args.spec, args.show)
+    if args.show is not None:  # rpl sweep DIR --show ROW (or SPEC --out DIR --show ROW)
+        return sweep.show(args.out if args.out is not None else args.spec, args.show)
     if args.out is None or not args.out.strip():
         raise InputError("rpl sweep SPEC.toml needs --out DIR (the folder for results.csv and sweep.json)")
     start = time.perf_counter()

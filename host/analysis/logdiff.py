@@ -205,7 +205,7 @@ def _tick_divergence(ra, rb, impl_a: str, impl_b: str) -> tuple[First | None, li
         if start == ticks:
             return None, notes
         replay_inputs(fa, pa[:start], sa)
-        replay_inputs(fb, pb[:start], sb)
+        fb.restore(fa.snapshot())  # the same data up to `start`: B's firmware is A's there (one replay, not two)
     for t in range(start, ticks):
         ia, ib = sa.at(t), sb.at(t)
         first = _input_divergence(t, ia, ib)

@@ -131,6 +131,9 @@ def _generation_names(log: Path, info: dict) -> tuple[Path, Path, str]:
 def _load(log: Path):
     """(sidecar, mode, record, aaact.c's values, column names, notes) of an
     emulator log, checked as :func:`check` describes."""
+    if not os.path.lexists(sidecar_name(log)) and os.path.isfile(log) and os.path.getsize(log) == 0:
+        raise RecordError(f"{log}: empty: nothing was saved (test() without F12 writes an empty aaact.c, as Rpl.c's "
+                          "Upload_Table1() does); nothing to replay")  # fmt: skip
     info = read_sidecar(sidecar_name(log))
     mode = int(info["save_mode"])
     if mode not in labfiles.SAVE_MODES:

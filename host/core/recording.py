@@ -119,7 +119,10 @@ class PairLog:
     """An append-only log of int32 pairs (resolver or D/A counts, one pair a
     tick): in memory up to `chunk` pairs, then spilled to an anonymous
     temporary file, so that a session of any length holds at most `chunk`
-    pairs in memory (8 bytes a tick go to disk: 14 MB an hour at real time)."""
+    pairs in memory (8 bytes a tick go to disk: 14 MB an hour at real time).
+    A spill that fails (a full temporary folder) never stops the tick: the
+    log is then `broken` (why, in words), holds nothing and takes no more
+    pairs -- the record it belongs to is lost, the session goes on."""
 
     def __init__(self, chunk: int = 1 << 18):
         self.chunk = int(chunk)
@@ -127,25 +130,37 @@ class PairLog:
         self._file = None
         self._spilled = 0  # pairs in the file
         self._read_only = False
+        self.broken: str | None = None
 
     def append(self, a: int, b: int) -> None:
+        if self.broken:
+            return
         tail = self.tail
         tail.append(a)
         tail.append(b)
         if len(tail) >= 2 * self.chunk:
+            self._spill_or_break()
+
+    def _spill_or_break(self) -> None:
+        try:
             self._spill()
+        except OSError as exc:
+            self.broken = (f"the session's record could not grow in the temporary folder {tempfile.gettempdir()} "
+                           f"({exc.strerror or exc})")  # fmt: skip
+            self.tail = array("i")
+            self._spilled, self._file = 0, None
 
     def extend(self, pairs) -> None:
         """append() of each row of an (n, 2) int32 array, in order (the C
         loop's counts of many ticks, nsklab.host.core.fastloop)."""
         flat = np.ascontiguousarray(pairs, dtype=np.int32).ravel()
         start = 0
-        while start < len(flat):
+        while start < len(flat) and not self.broken:
             take = flat[start : start + 2 * self.chunk - len(self.tail)]
             self.tail.frombytes(take.tobytes())
             start += len(take)
             if len(self.tail) >= 2 * self.chunk:
-                self._spill()
+                self._spill_or_break()
 
     def _spill(self) -> None:
         if not self.tail:
@@ -166,10 +181,12 @@ class PairLog:
     def frozen(self) -> PairLog:
         """A read-only copy of the pairs so far: later appends do not change it."""
         copy = PairLog(self.chunk)
-        if self._file is None:
+        if self._file is not None:
+            self._spill_or_break()
+        copy.broken = self.broken
+        if not self.broken and self._file is None:
             copy.tail = array("i", self.tail)
-        else:
-            self._spill()
+        elif not self.broken:
             copy._file, copy._spilled = self._file, self._spilled
         copy._read_only = True
         return copy
@@ -178,7 +195,7 @@ class PairLog:
         """(n, 2) int32; a spilled log is a read-only memory map of its file
         (its tail spilled first: no copy of the whole log is made in memory)."""
         if self._file is not None and self.tail and not self._read_only:
-            self._spill()
+            self._spill_or_break()
         tail = np.frombuffer(self.tail.tobytes(), dtype=np.int32).reshape(-1, 2)
         if self._file is None:
             return tail
@@ -251,6 +268,11 @@ class Recorder:
 
     def ticks(self) -> int:
         return len(self.positions)
+
+    @property
+    def failure(self) -> str | None:
+        """Why the record was lost (its counts could not be kept), or None."""
+        return self.positions.broken or (self.applied.broken if self.applied is not None else None)
 
     def positions_array(self) -> np.ndarray:
         return self.positions.as_array()

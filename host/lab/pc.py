@@ -300,7 +300,13 @@ def capture_upload(session: Session, name="aaact.c", reference="aaaref.c") -> Pe
     else:
         data = labfiles.capture(fw, session.points)
     recorder = session.recorder.frozen() if session.recorder is not None else None
-    return PendingUpload(data, recorder, sidecar_info(session, data, name, reference))
+    info = sidecar_info(session, data, name, reference)
+    if recorder is not None and recorder.failure:  # the lab files are whole; only the replay record is gone
+        info["record_lost"] = f"{recorder.failure}: this upload has no record"
+        session.say(f"{name}: {info['record_lost']} (its aaact.c and aaaref.c are whole: rpl replay --lab checks "
+                    "them)")  # fmt: skip
+        recorder = None
+    return PendingUpload(data, recorder, info)
 
 
 INPUT_FILES = ("traj.tra", "traj.tra.json", "aaa.c", "addresss.c", "address.c")
@@ -344,8 +350,17 @@ def check_trajectory_target(path) -> None:
         role = "the record of an upload set"
     elif os.path.lexists(record_name(p)) or _is_sidecar(sidecar_name(p)):
         role = "the log of an upload set (its sidecar and record are beside it)"
+    elif os.path.lexists(p.parent / labfiles.reference_name(p.name)) and os.path.lexists(p):
+        role = f"the log of a lab upload set (its table {labfiles.reference_name(p.name)} is beside it)"
     elif name.endswith(".json") and _is_sidecar(p):
         role = "the sidecar of an upload set"
+    if role is None:
+        from nsklab.host.batch.placement import sweep_marker
+
+        for folder in Path(os.path.abspath(path)).parents:  # a sweep's results.csv, sweep.json or chunk files
+            if sweep_marker(folder) is not None:
+                role = f"in {folder}, a sweep's folder ({sweep_marker(folder)})"
+                break
     if role is not None:
         raise labfiles.LabFileError(f"{path}: is {role}; a trajectory written there would replace or split it "
                                     "-- choose another name (e.g. traj.tra or circle.tra)")  # fmt: skip

@@ -253,11 +253,15 @@ def read_sidecar(path) -> dict:
         raise RecordError(f"{exc} (the sidecar)") from None
     if not isinstance(info, dict):
         raise RecordError(f"{path}: the sidecar is not a JSON object")
+    if info.get("record_sha256", "") is None and isinstance(info.get("record_lost"), str):
+        raise RecordError(f"{path}: {info['record_lost']} (the record could not be kept when it was uploaded); "
+                          "rpl replay --lab checks the log as the lab wrote it")  # fmt: skip
     for key, kind in _SIDECAR_TYPES.items():
         if key not in info:
             raise RecordError(f"{path}: the sidecar lacks '{key}'")
         if not isinstance(info[key], kind) or isinstance(info[key], bool):
-            raise RecordError(f"{path}: the sidecar's '{key}' is not a {kind.__name__}")
+            words = {int: "a whole number", list: "a list", str: "a text"}[kind]
+            raise RecordError(f"{path}: the sidecar's '{key}' is not {words} (it is {json.dumps(info[key])[:40]})")
     for key, kind in _OPTIONAL_TYPES.items():
         if key in info and (not isinstance(info[key], kind) or isinstance(info[key], bool)):
             raise RecordError(f"{path}: the sidecar's '{key}' has the wrong type")

@@ -632,3 +632,89 @@ def test_ctrl_c_while_numpy_loads_is_one_line(monkeypatch, capsys):
     monkeypatch.setattr(sys, "meta_path", [NumpyInterrupted(), *sys.meta_path])
     assert entry.main(["init", "x"]) == 130
     assert capsys.readouterr().err == "rpl: interrupted\n"
+
+
+# -- probe 5, N1-N3, N5-N7: the lesser ones -----------------------------------------------------------------------
+
+
+def test_replay_of_an_empty_upload_says_it_is_empty(tmp_path, capsys):
+    (tmp_path / "aaact.c").write_text("")
+    assert main(["replay", str(tmp_path / "aaact.c")]) == EXIT_REFUSED
+    assert "aaact.c: empty: nothing was saved" in one_line(capsys.readouterr().err)
+
+
+def test_rpl_traj_refuses_a_lab_sets_log_and_a_sweeps_files(upload_set, tmp_path, capsys, monkeypatch):
+    (tmp_path / "aaact.c").write_text("0 1 2\n")
+    (tmp_path / "aaaref.c").write_text("0 0 0 0 0 0 0\n")
+    (tmp_path / "sw" / "chunks").mkdir(parents=True)
+    (tmp_path / "sw" / "sweep.json").write_text("{}")
+    monkeypatch.chdir(tmp_path)
+    for name, said in (("aaact.c", "is the log of a lab upload set (its table aaaref.c is beside it)"),
+                       ("sw/results.csv", "a sweep's folder (sweep.json)"),
+                       ("sw/chunks/00000.json", "a sweep's folder (sweep.json)")):  # fmt: skip
+        assert main(["traj", "circle", "-o", name]) == EXIT_REFUSED
+        assert said in one_line(capsys.readouterr().err)
+    assert main(["traj", "circle", "-o", "c.tra"]) == 0  # a name of no set: written, and again over itself
+    assert main(["traj", "circle", "-o", "c.tra"]) == 0
+
+
+def test_a_sidecar_of_a_wrong_type_is_said_in_words(upload_set, tmp_path, capsys):
+    import json
+
+    log = copy_of(upload_set, tmp_path)
+    sidecar = json.loads((tmp_path / "aaact.c.json").read_text())
+    sidecar["save_mode"] = "5"
+    (tmp_path / "aaact.c.json").write_text(json.dumps(sidecar))
+    assert main(["replay", str(log)]) == EXIT_REFUSED
+    assert "the sidecar's 'save_mode' is not a whole number (it is \"5\")" in one_line(capsys.readouterr().err)
+
+
+def test_a_word_that_starts_with_minus_and_a_digit_is_a_value(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["traj", "sin", "-1e", "0.2", "0.5", "0.2"]) == EXIT_REFUSED
+    assert "argument A1: '-1e' is not a number" in one_line(capsys.readouterr().err)
+
+
+def test_sweep_show_reads_the_out_folder_when_given(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    init_workdir(tmp_path)
+    (tmp_path / "s.toml").write_text("[base]\ncycles = 1\nfreq = 1\n[grid]\namp = [0.1]\n")
+    assert main(["sweep", "s.toml", "--out", "o", "--workers", "1"]) == 0
+    capsys.readouterr()
+    assert main(["sweep", "s.toml", "--out", "o", "--show", "0"]) == 0
+    assert capsys.readouterr().out.startswith("rpl run ")
+    assert main(["sweep", "o", "--show", "0"]) == 0
+
+
+# -- probe 5, D3: a full temporary folder loses the replay record, never the session or its save -----------------
+
+
+def test_a_record_that_cannot_spill_loses_only_the_record(tmp_path, monkeypatch, capsys):
+    from nsklab import traj
+    from nsklab.host.core import recording
+    from nsklab.host.core.controllers import KEY_F12
+
+    def full(self):
+        raise OSError(28, "No space left on device")
+
+    init_workdir(tmp_path)
+    quick = traj.sine(0.5, 0.5, 0.5, 0.5)
+    traj.write_tra(tmp_path / "traj.tra", quick)
+    monkeypatch.setattr(recording.PairLog, "_spill", full)
+    session = LabPC(tmp_path, speed=None)
+    session.recorder.positions.chunk = 64  # the spill comes at once, as past 2^18 ticks in a session
+    said, pressed = [], []
+    session.runner.on_message = lambda text, style="": said.append(text)
+
+    def keyboard(tick):
+        if not pressed and session.fw["Host_Trigger"] == 1.0 and session.fw["i"] == quick.points // 3:
+            pressed.append(session.press(KEY_F12))
+
+    session.runner.after_tick.append(keyboard)
+    session.runner.run(session.test(), "test")
+    assert session.ex.tick_count > 10 * quick.points  # the session ticked on to its end
+    assert any("the session's record could not grow in the temporary folder" in m for m in said)
+    assert (tmp_path / "aaact.c").stat().st_size > 0 and not (tmp_path / "aaact.c.rec.npz").exists()
+    assert main(["replay", str(tmp_path / "aaact.c")]) == EXIT_REFUSED
+    assert "this upload has no record" in one_line(capsys.readouterr().err)
+    assert main(["replay", "--lab", str(tmp_path / "aaact.c")]) == 0
