@@ -395,6 +395,13 @@ def check_upload_target(path, reference, inputs=()) -> None:
             raise labfiles.LabFileError(f"{paths['upload']}: is the name of {what} of an upload set "
                                         f"({paths['upload'].name[: -len(suffix)]}'s); the upload would replace "
                                         "or be taken for it -- choose another name (e.g. run2.c)")  # fmt: skip
+    from nsklab.host.batch.placement import sweep_marker
+
+    for folder in Path(os.path.abspath(paths["upload"])).parents:  # a sweep's results.csv, sweep.json, chunks
+        if sweep_marker(folder) is not None:
+            raise labfiles.LabFileError(f"{paths['upload']}: is in {folder}, a sweep's folder "
+                                        f"({sweep_marker(folder)}); the sweep's next run would replace or mix "
+                                        "with the upload -- choose a folder outside it")  # fmt: skip
     if TABLE_NAME.search(paths["upload"].name):  # aaaref.c, NAME.aaaref.c, and every generation's: aaaref.c.1
         raise labfiles.LabFileError(f"{paths['upload']}: is the reference table of an upload set (aaaref.c, "
                                     "NAME.aaaref.c or a generation of one); the upload would replace it -- choose "

@@ -718,3 +718,13 @@ def test_a_record_that_cannot_spill_loses_only_the_record(tmp_path, monkeypatch,
     assert main(["replay", str(tmp_path / "aaact.c")]) == EXIT_REFUSED
     assert "this upload has no record" in one_line(capsys.readouterr().err)
     assert main(["replay", "--lab", str(tmp_path / "aaact.c")]) == 0
+
+
+def test_an_upload_into_a_sweeps_folder_is_refused(tmp_path, capsys):
+    init_workdir(tmp_path)
+    (tmp_path / "sw").mkdir()
+    (tmp_path / "sw" / "sweep.json").write_text("{}")
+    argv = ["run", "--workdir", str(tmp_path), "--cycles", "1", "--freq", "1", "--out", "sw/results.csv"]
+    assert main(argv) == EXIT_REFUSED
+    assert "a sweep's folder (sweep.json)" in one_line(capsys.readouterr().err)
+    assert sorted(p.name for p in (tmp_path / "sw").iterdir()) == ["sweep.json"]
