@@ -29,7 +29,15 @@ from nsklab.host.analysis.precision import BITS, EXACT, TEXT
 from nsklab.host.analysis.replay import OUTPUTS, _make, record_window
 from nsklab.host.core.recording import InputSchedule, apply_input, replay_inputs
 from nsklab.host.lab import files as labfiles
-from nsklab.host.lab.record import RecordError, file_sha256, read_record, read_sidecar, record_name, sidecar_name
+from nsklab.host.lab.record import (
+    RecordError,
+    check_save_mode,
+    file_sha256,
+    read_record,
+    read_sidecar,
+    record_name,
+    sidecar_name,
+)
 from nsklab.traj.cformat import g
 
 SCALAR_NAMES = [v.name for v in VARIABLES if v.count == 1]
@@ -94,6 +102,7 @@ def _record_of(log: Path, notes: list, label: str):
     if file_sha256(path, os.path.dirname(os.path.abspath(log))) != info["record_sha256"]:
         notes.append(f"{label}'s record is not the one its sidecar was written with (sha256 differs): edited")
     record = read_record(path)
+    check_save_mode(record, info, sidecar_name(log))
     width, mode = len(labfiles.SAVE_MODES[info["save_mode"]]), info["save_mode"]
     if record.saved.ndim != 2 or (len(record.saved) and record.saved.shape[1] != width):
         held = record.saved.shape[1] if record.saved.ndim == 2 else "?"

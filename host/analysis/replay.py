@@ -43,6 +43,7 @@ from nsklab.host.core.session import make_firmware
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import (
     RecordError,
+    check_save_mode,
     emulator_version,
     file_sha256,
     read_record,
@@ -160,6 +161,7 @@ def _load(log: Path):
     if known and file_sha256(reference_path, here) != hashes[reference_name]:
         notes.append(f"{reference_path.name} is not the reference table of this upload (sha256 differs)")
     record = read_record(record_path)
+    check_save_mode(record, info, sidecar_name(log))
     logged = labfiles.read_upload(log, mode)
     names = labfiles.upload_columns(mode)
     logged_values = np.column_stack([logged[c] for c in names]) if len(logged["t"]) else np.zeros((0, len(names)))

@@ -425,7 +425,7 @@ def write_upload_set(pending: PendingUpload, path, reference) -> labfiles.Upload
     info = dict(pending.info)
     digests = {os.path.basename(m[0]): hashlib.sha256(m[1].encode()).hexdigest() for m in members}
     if pending.recorder is not None:
-        data = record_bytes(pending.recorder, pending.data.records)
+        data = record_bytes(pending.recorder, pending.data.records, pending.data.mode)
         members.append((os.fspath(paths["record"]), data, lambda n: record_name(f"{up}.{n}")))
         digests[paths["record"].name] = info["record_sha256"] = hashlib.sha256(data).hexdigest()
         info["record_ticks"] = pending.recorder.ticks()
@@ -468,7 +468,9 @@ def rescue_upload(pending: PendingUpload, folder) -> str:
     arrays = {"saved": data.records, "mode": np.int64(data.mode), "points": np.int64(data.points),
               "tables": np.stack(data.tables)}  # fmt: skip
     if pending.recorder is not None:
-        arrays["record"] = np.frombuffer(record_bytes(pending.recorder, pending.data.records), np.uint8)
+        arrays["record"] = np.frombuffer(
+            record_bytes(pending.recorder, pending.data.records, pending.data.mode), np.uint8
+        )
     buffer = io.BytesIO()
     np.savez(buffer, **arrays)
     failures = []

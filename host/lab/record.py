@@ -63,8 +63,10 @@ def write_record(path, recorder: Recorder, saved: np.ndarray) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def record_bytes(recorder: Recorder, saved: np.ndarray) -> bytes:
-    """The record file's bytes (numpy's compressed archive)."""
+def record_bytes(recorder: Recorder, saved: np.ndarray, save_mode: int | None = None) -> bytes:
+    """The record file's bytes (numpy's compressed archive); with
+    `save_mode`, the record keeps it too (a sidecar edited to another mode of
+    the same width is then caught)."""
     buffer = io.BytesIO()
     n = len(saved)
     ticks = np.array([recorder.record_ticks.get(r, -1) for r in range(n)], dtype=np.int64)
@@ -85,6 +87,7 @@ def record_bytes(recorder: Recorder, saved: np.ndarray) -> bytes:
         tables=np.concatenate([r for _, r in loads]) if loads else np.zeros((0, 6), np.float32),
         **({} if recorder.applied is None else {"applied": recorder.applied.as_array()}),
         **({"skipped": np.array(recorder.skipped, dtype=np.int64)} if recorder.skipped else {}),
+        **({} if save_mode is None else {"save_mode": np.int64(save_mode)}),
     )
     return buffer.getvalue()
 
@@ -99,6 +102,7 @@ class Record:
     record_tick: np.ndarray
     applied: np.ndarray | None = None  # D/A counts after an actuator stage, if one ran
     skipped: tuple = ()  # ticks whose control() did not run (a dsp:overrun fault)
+    save_mode: int | None = None  # the upload's save mode, as the record itself keeps it (None: an older record)
 
 
 class RecordError(InputError):
@@ -228,7 +232,15 @@ def _record_of(z: dict) -> Record:
     if skipped and (min(skipped) < 0 or max(skipped) >= len(positions)):
         raise InputError("a skipped tick lies outside the record")
     actions = list(zip(ticks.tolist(), names.tolist(), values.tolist(), sources.tolist()))
-    return Record(snapshot.tobytes(), positions, actions, loads, saved, record_tick, applied, skipped)
+    save_mode = int(need("save_mode", "i", 0)) if "save_mode" in z else None
+    return Record(snapshot.tobytes(), positions, actions, loads, saved, record_tick, applied, skipped, save_mode)
+
+
+def check_save_mode(record: Record, info: dict, sidecar) -> None:
+    """The sidecar's save mode is the one the record keeps (when it keeps one)."""
+    if record.save_mode is not None and record.save_mode != info["save_mode"]:
+        raise RecordError(f"{sidecar}: save mode {info['save_mode']}, but the record was saved in mode "
+                          f"{record.save_mode}: the sidecar was edited, or is another upload's")  # fmt: skip
 
 
 def write_sidecar(path, info: dict) -> None:

@@ -596,7 +596,7 @@ def test_diff_refuses_a_sidecar_whose_save_mode_is_not_its_records(upload_set, t
     sidecar["save_mode"] = mode
     (tmp_path / "aaact.c.json").write_text(json.dumps(sidecar))
     assert main(["diff", str(log), str(log)]) == EXIT_REFUSED
-    assert f"aaact.c.json: save mode {mode} saves" in one_line(capsys.readouterr().err)
+    assert f"aaact.c.json: save mode {mode}" in one_line(capsys.readouterr().err)  # the record keeps its own
 
 
 # -- probe 5, D2': a generation's table (aaaref.c.N, NAME.aaaref.c.N) is protected as the others are ------------
@@ -728,3 +728,19 @@ def test_an_upload_into_a_sweeps_folder_is_refused(tmp_path, capsys):
     assert main(argv) == EXIT_REFUSED
     assert "a sweep's folder (sweep.json)" in one_line(capsys.readouterr().err)
     assert sorted(p.name for p in (tmp_path / "sw").iterdir()) == ["sweep.json"]
+
+
+# -- probe 5, N4: a sidecar edited to another save mode of the same width is caught by the record's own --------
+
+
+def test_a_sidecar_edited_to_another_mode_of_the_same_width_is_refused(upload_set, tmp_path, capsys):
+    import json
+
+    log = copy_of(upload_set, tmp_path)
+    sidecar = json.loads((tmp_path / "aaact.c.json").read_text())
+    assert sidecar["save_mode"] == 5
+    sidecar["save_mode"] = 1  # three columns as well
+    (tmp_path / "aaact.c.json").write_text(json.dumps(sidecar))
+    for argv in (["replay", str(log)], ["diff", str(log), str(upload_set / "aaact.c")]):
+        assert main(argv) == EXIT_REFUSED
+        assert "save mode 1, but the record was saved in mode 5" in one_line(capsys.readouterr().err)
