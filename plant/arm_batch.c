@@ -9,6 +9,7 @@
  * expm1, pow, sin, cos are libm's, as Python's math module's.
  */
 #include "arm_batch.h"
+#include "arm_register.h"
 
 #include <math.h>
 #include <string.h>
@@ -259,19 +260,7 @@ void arm_step_batch(const arm_params *params, arm_state *states, size_t n, const
     }
 }
 
-/* NSKArm._register(x): NaN 0, the register's ends, else round half to even
- * (rint in the default rounding mode, as Python's round()). */
-int32_t arm_register_of(double x)
-{
-    if (x != x)
-        return 0;
-    if (x >= 2147483647.0)
-        return INT32_MAX;
-    if (x <= -2147483648.0)
-        return INT32_MIN;
-    return (int32_t)rint(x); /* the default rounding mode: to nearest, ties to even, as Python's round() */
-}
-
+/* The resolver counts of each arm: round(q / c2r) within the 32-bit register (arm_register.h). */
 void arm_counts_batch(const arm_state *states, size_t n, double c2r, int64_t *counts)
 {
     for (size_t j = 0; j < n; j++) {

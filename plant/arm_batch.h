@@ -28,8 +28,6 @@ typedef struct {
 } arm_state;
 
 void arm_step_batch(const arm_params *params, arm_state *states, size_t n, const int32_t *u, double ts);
-/* NSKArm._register(x): NaN 0, the 32-bit register's ends, else rounded half to even (the one rule in C) */
-int32_t arm_register_of(double x);
 /* counts[2j], counts[2j+1] = round(q / c2r) of arm j within the 32-bit register (NSKArm.counts) */
 void arm_counts_batch(const arm_state *states, size_t n, double c2r, int64_t *counts);
 

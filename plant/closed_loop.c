@@ -26,6 +26,7 @@
  * step.
  */
 #include "arm_batch.h"
+#include "arm_register.h"
 #include "closed_loop.h"
 
 #include <math.h>
