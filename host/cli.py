@@ -39,7 +39,7 @@ import time
 from nsklab import traj
 from nsklab.firmware import InputError
 from nsklab.host.streams import StreamLost, guarded_streams
-from nsklab.traj.cformat import c_number
+from nsklab.traj.cformat import C_FORM, c_number
 
 # Exit status of every command (README, "Reliability").
 EXIT_OK = 0
@@ -117,8 +117,10 @@ def _speed(text: str):
         return None
     from nsklab.host.core.executive import Pacer
 
+    value = c_number(text.strip())
+    if value is None:
+        raise argparse.ArgumentTypeError(f"speed must be a number (times real time) or 'max': {text!r}")
     try:
-        value = float(text)
         Pacer(value)  # the executive's own bounds
     except ValueError as exc:
         message = str(exc) if "speed" in str(exc) else f"speed must be a number (times real time) or 'max': {text!r}"
@@ -181,7 +183,7 @@ def _c_float(text: str) -> float:
     value = c_number(text.strip())
     shown = text if len(text) <= 40 else f"{text[:20]}...{text[-8:]} ({len(text)} characters)"
     if value is None:
-        raise argparse.ArgumentTypeError(f"{shown!r} is not a number (C's decimal form, e.g. 2040 or 1e-3)")
+        raise argparse.ArgumentTypeError(f"{shown!r} is not a number ({C_FORM})")
     if math.isinf(value) and "inf" not in text.lower():
         raise argparse.ArgumentTypeError(f"{shown} is beyond a double's range (|x| < 1.8e308)")
     return value
@@ -205,6 +207,13 @@ def _option_type(p):
 
 
 def _whole(text: str) -> int:
+    """A whole number as C's strtol reads its digits (exact, however many:
+    the option's own range then says if it is too large), or a decimal form
+    of one (``1e3``)."""
+    if re.fullmatch(r"[+-]?[0-9]{1,40}", text.strip()):
+        return int(text.strip())
+    if re.fullmatch(r"[+-]?[0-9]+", text.strip()):
+        raise argparse.ArgumentTypeError(f"a whole number of {len(text.strip())} digits is beyond any count or seed")
     number = _c_float(text)
     if not number.is_integer():
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number")
@@ -641,8 +650,8 @@ def _controller(text: str) -> int:
 
 def _before(text: str) -> int:
     try:
-        value = int(text)
-    except ValueError:
+        value = _whole(text)
+    except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(f"--before takes a number of ticks, got {text!r}") from None
     if value < 0:
         raise argparse.ArgumentTypeError(f"--before takes a number of ticks >= 0, got {value}")

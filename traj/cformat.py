@@ -37,13 +37,17 @@ def c_number(text: str) -> float | None:
     return None
 
 
+C_FORM = "C's decimal form, e.g. 2040 or 1e-3"
+"""How a refusal of a typed number says what a number is (shell, scripts, faults, the command line)."""
+
+
 def finite_c_number(text: str, what: str, error=ValueError) -> float:
     """c_number(text), finite, or `error` (the caller's InputError kind)
     naming `what`: the one rule for a number a person types in the shell, a
     script or a fault (a lab file's reader names its file and line instead)."""
     value = c_number(text)
     if value is None:
-        raise error(f"{what} must be a number, got {text!r} (C's decimal form, e.g. 2040 or 1e-3)")
+        raise error(f"{what} must be a number, got {text!r} ({C_FORM})")
     if not math.isfinite(value):
         raise error(f"{what} must be finite, got {text!r}")
     return value

@@ -31,6 +31,7 @@ from nsklab.host.core.recording import InputSchedule, apply_input, replay_inputs
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import (
     RecordError,
+    check_record_kept,
     check_save_mode,
     file_sha256,
     read_record,
@@ -98,6 +99,7 @@ def _text_is_its_sidecars(log: Path) -> bool:
 
 def _record_of(log: Path, notes: list, label: str):
     info = read_sidecar(sidecar_name(log))
+    check_record_kept(info, sidecar_name(log))
     path = Path(record_name(log))
     if file_sha256(path, os.path.dirname(os.path.abspath(log))) != info["record_sha256"]:
         notes.append(f"{label}'s record is not the one its sidecar was written with (sha256 differs): edited")

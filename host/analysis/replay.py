@@ -37,12 +37,12 @@ from nsklab.host.analysis.divergence import (
     record_time,
 )
 from nsklab.host.analysis.precision import BITS, TEXT, ulp_distance
-from nsklab.host.core.parameters import SAVE_MODE_RANGE
 from nsklab.host.core.recording import InputSchedule, apply_input, replay_inputs
 from nsklab.host.core.session import make_firmware
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import (
     RecordError,
+    check_record_kept,
     check_save_mode,
     emulator_version,
     file_sha256,
@@ -135,10 +135,9 @@ def _load(log: Path):
     if not os.path.lexists(sidecar_name(log)) and os.path.isfile(log) and os.path.getsize(log) == 0:
         raise RecordError(f"{log}: empty: nothing was saved (test() without F12 writes an empty aaact.c, as Rpl.c's "
                           "Upload_Table1() does); nothing to replay")  # fmt: skip
-    info = read_sidecar(sidecar_name(log))
+    info = read_sidecar(sidecar_name(log))  # its save mode one of the firmware's (read_sidecar checks it)
+    check_record_kept(info, sidecar_name(log))
     mode = int(info["save_mode"])
-    if mode not in labfiles.SAVE_MODES:
-        raise RecordError(f"{sidecar_name(log)}: save mode {mode} is unknown ({SAVE_MODE_RANGE})")
     record_path, reference_path, first = _generation_names(log, info)
     if not record_path.exists():
         raise RecordError(f"{record_path}: the record file is missing (it sits next to the upload)")

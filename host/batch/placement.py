@@ -46,23 +46,35 @@ def _ancestors(path: Path, stop: Path) -> list[Path]:
     return above[: above.index(stop) + 1] if stop in above else above
 
 
-def check_not_inside_a_sweep(out) -> None:
-    """An InputError if `out` lies inside another sweep's folder."""
-    given = os.fspath(out)
+def sweep_above(path) -> tuple[str, str] | None:
+    """(the folder, its marker) of the sweep's folder that `path` lies in --
+    its folders up to the working folder (the current one), as the path is
+    written and as it resolves through symlinks -- or None.  The one rule for
+    a sweep's --out, an upload and `rpl traj -o`."""
+    given = os.fspath(path)
     cwd = Path.cwd()
     seen = set()
-    for path, stop in ((Path(os.path.abspath(given)), cwd), (Path(os.path.realpath(given)), cwd.resolve())):
-        for folder in _ancestors(path, stop):
+    for full, stop in ((Path(os.path.abspath(given)), cwd), (Path(os.path.realpath(given)), cwd.resolve())):
+        for folder in _ancestors(full, stop):
             if folder in seen:
                 continue
             seen.add(folder)
             marker = sweep_marker(folder)
             if marker is not None:
                 shown = os.path.relpath(folder) if not os.path.isabs(given) else os.fspath(folder)
-                raise InputError(
-                    f"{given}: inside {shown}, another sweep's folder ({shown}/{marker}), which holds one sweep "
-                    "(its next run would remove or mix with this one's files): give an --out outside it"
-                )
+                return shown, marker
+    return None
+
+
+def check_not_inside_a_sweep(out) -> None:
+    """An InputError if `out` lies inside another sweep's folder."""
+    found = sweep_above(out)
+    if found is not None:
+        shown, marker = found
+        raise InputError(
+            f"{os.fspath(out)}: inside {shown}, another sweep's folder ({shown}/{marker}), which holds one sweep "
+            "(its next run would remove or mix with this one's files): give an --out outside it"
+        )
 
 
 def check_chunk_places(out) -> None:

@@ -284,7 +284,7 @@ def checked(name: str, value):
     if p.kind == "int":
         if x != int(x):
             raise InputError(f"{p.name} takes a whole number, got {value!r}")
-        x = int(x)
+        x = int(value) if isinstance(value, numbers.Integral) else int(x)  # an int exactly (a seed of 2^63 - 1)
     if (p.low is not None and x < p.low) or (p.high is not None and x > p.high):
         unit = f" {p.unit}" if p.unit else ""
         raise InputError(f"{p.name} must be {p.range_text}{unit}, got {value!r}")

@@ -324,6 +324,17 @@ TABLE_NAME = re.compile(r"(?:^|\.)aaaref\.c(?:\.[0-9]+)?$", re.IGNORECASE)
 """The name of an upload set's reference table: aaaref.c, NAME.aaaref.c, and their generations (aaaref.c.1)."""
 
 
+def generation_of(path) -> str | None:
+    """The upload set `path` is an earlier generation of (``aaact.c.2`` ->
+    ``aaact.c``: a later upload moved it there, its table as aaaref.c.2), or
+    None.  Written over, its files would move on while its table stays."""
+    p = Path(path)
+    m = re.fullmatch(r"(.+)\.([0-9]+)", p.name)
+    if m is None or not os.path.lexists(p):
+        return None
+    return m[1] if os.path.lexists(p.parent / m[1]) or os.path.lexists(sidecar_name(p)) else None
+
+
 def _is_sidecar(path) -> bool:
     """`path` is an emulator upload's sidecar (a JSON object with a save mode), not a traj.tra's note."""
     try:
@@ -348,6 +359,8 @@ def check_trajectory_target(path) -> None:
         role = "the reference table of an upload set"
     elif name.endswith(".rec.npz"):
         role = "the record of an upload set"
+    elif generation_of(p) is not None:
+        role = f"an earlier generation of {generation_of(p)} (a later upload or trajectory moved it there)"
     elif os.path.lexists(record_name(p)) or _is_sidecar(sidecar_name(p)):
         role = "the log of an upload set (its sidecar and record are beside it)"
     elif os.path.lexists(p.parent / labfiles.reference_name(p.name)) and os.path.lexists(p):
@@ -355,12 +368,11 @@ def check_trajectory_target(path) -> None:
     elif name.endswith(".json") and _is_sidecar(p):
         role = "the sidecar of an upload set"
     if role is None:
-        from nsklab.host.batch.placement import sweep_marker
+        from nsklab.host.batch.placement import sweep_above
 
-        for folder in Path(os.path.abspath(path)).parents:  # a sweep's results.csv, sweep.json or chunk files
-            if sweep_marker(folder) is not None:
-                role = f"in {folder}, a sweep's folder ({sweep_marker(folder)})"
-                break
+        found = sweep_above(path)  # a sweep's results.csv, sweep.json or chunk files
+        if found is not None:
+            role = f"in {found[0]}, a sweep's folder ({found[1]})"
     if role is not None:
         raise labfiles.LabFileError(f"{path}: is {role}; a trajectory written there would replace or split it "
                                     "-- choose another name (e.g. traj.tra or circle.tra)")  # fmt: skip
@@ -395,13 +407,18 @@ def check_upload_target(path, reference, inputs=()) -> None:
             raise labfiles.LabFileError(f"{paths['upload']}: is the name of {what} of an upload set "
                                         f"({paths['upload'].name[: -len(suffix)]}'s); the upload would replace "
                                         "or be taken for it -- choose another name (e.g. run2.c)")  # fmt: skip
-    from nsklab.host.batch.placement import sweep_marker
+    from nsklab.host.batch.placement import sweep_above
 
-    for folder in Path(os.path.abspath(paths["upload"])).parents:  # a sweep's results.csv, sweep.json, chunks
-        if sweep_marker(folder) is not None:
-            raise labfiles.LabFileError(f"{paths['upload']}: is in {folder}, a sweep's folder "
-                                        f"({sweep_marker(folder)}); the sweep's next run would replace or mix "
-                                        "with the upload -- choose a folder outside it")  # fmt: skip
+    found = sweep_above(paths["upload"])  # a sweep's results.csv, sweep.json, chunks
+    if found is not None:
+        raise labfiles.LabFileError(f"{paths['upload']}: is in {found[0]}, a sweep's folder ({found[1]}); the "
+                                    "sweep's next run would replace or mix with the upload -- choose a folder "
+                                    "outside it")  # fmt: skip
+    earlier = generation_of(paths["upload"])
+    if earlier is not None:
+        raise labfiles.LabFileError(f"{paths['upload']}: is an earlier generation of the upload set {earlier} (a "
+                                    "later upload moved it there, with its table); the upload would split it -- "
+                                    "choose another name")  # fmt: skip
     if TABLE_NAME.search(paths["upload"].name):  # aaaref.c, NAME.aaaref.c, and every generation's: aaaref.c.1
         raise labfiles.LabFileError(f"{paths['upload']}: is the reference table of an upload set (aaaref.c, "
                                     "NAME.aaaref.c or a generation of one); the upload would replace it -- choose "

@@ -236,6 +236,15 @@ def _record_of(z: dict) -> Record:
     return Record(snapshot.tobytes(), positions, actions, loads, saved, record_tick, applied, skipped, save_mode)
 
 
+def check_record_kept(info: dict, sidecar) -> None:
+    """A RecordError when the upload of this sidecar has no record (it could
+    not be kept: a full temporary folder in a long session)."""
+    if info.get("record_sha256") is None:
+        why = info.get("record_lost", "it has none")
+        raise RecordError(f"{sidecar}: {why} (the record could not be kept when it was uploaded); rpl replay --lab "
+                          "checks the log as the lab wrote it")  # fmt: skip
+
+
 def check_save_mode(record: Record, info: dict, sidecar) -> None:
     """The sidecar's save mode is the one the record keeps (when it keeps one)."""
     if record.save_mode is not None and record.save_mode != info["save_mode"]:
@@ -265,10 +274,10 @@ def read_sidecar(path) -> dict:
         raise RecordError(f"{exc} (the sidecar)") from None
     if not isinstance(info, dict):
         raise RecordError(f"{path}: the sidecar is not a JSON object")
-    if info.get("record_sha256", "") is None and isinstance(info.get("record_lost"), str):
-        raise RecordError(f"{path}: {info['record_lost']} (the record could not be kept when it was uploaded); "
-                          "rpl replay --lab checks the log as the lab wrote it")  # fmt: skip
+    lost = info.get("record_sha256", "") is None and isinstance(info.get("record_lost"), str)
     for key, kind in _SIDECAR_TYPES.items():
+        if key == "record_sha256" and lost:  # an upload whose record could not be kept: its lab files are whole
+            continue
         if key not in info:
             raise RecordError(f"{path}: the sidecar lacks '{key}'")
         if not isinstance(info[key], kind) or isinstance(info[key], bool):

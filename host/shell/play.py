@@ -20,7 +20,7 @@ from nsklab.firmware import C2R, TS
 from nsklab.host.core.recording import InputSchedule
 from nsklab.host.core.runner import Ticks
 from nsklab.host.lab.pc import LabPC
-from nsklab.host.lab.record import read_record, read_sidecar, record_name, sidecar_name
+from nsklab.host.lab.record import check_record_kept, read_record, read_sidecar, record_name, sidecar_name
 
 
 class PlaybackArm:
@@ -96,6 +96,7 @@ def playback_session(log, speed: float | None = 1.0) -> tuple[LabPC, object]:
     session's `playback` (a Playback) counts the ticks played."""
     log = Path(log)
     info = read_sidecar(sidecar_name(log))
+    check_record_kept(info, sidecar_name(log))
     record = read_record(record_name(log))  # aaact.c.N.rec.npz for an earlier generation aaact.c.N
     arm = PlaybackArm(record.positions, info)
     session = LabPC(log.parent, impl=info.get("firmware", {}).get("implementation", "c"), speed=speed, arm=arm)

@@ -718,6 +718,8 @@ def test_a_record_that_cannot_spill_loses_only_the_record(tmp_path, monkeypatch,
     assert main(["replay", str(tmp_path / "aaact.c")]) == EXIT_REFUSED
     assert "this upload has no record" in one_line(capsys.readouterr().err)
     assert main(["replay", "--lab", str(tmp_path / "aaact.c")]) == 0
+    assert main(["plot", str(tmp_path / "aaact.c"), "--out", str(tmp_path / "fig")]) == 0  # the lab files are whole
+    assert main(["diff", str(tmp_path / "aaact.c"), str(tmp_path / "aaact.c")]) == 0
 
 
 def test_an_upload_into_a_sweeps_folder_is_refused(tmp_path, capsys):
@@ -744,3 +746,39 @@ def test_a_sidecar_edited_to_another_mode_of_the_same_width_is_refused(upload_se
     for argv in (["replay", str(log)], ["diff", str(log), str(upload_set / "aaact.c")]):
         assert main(argv) == EXIT_REFUSED
         assert "save mode 1, but the record was saved in mode 5" in one_line(capsys.readouterr().err)
+
+
+# -- the review of this change: a generation's log, exact whole numbers, --speed and --before as C reads them -----
+
+
+def test_an_earlier_generations_log_is_no_name_for_an_upload_or_a_trajectory(tmp_path, capsys, monkeypatch):
+    init_workdir(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    run = ["run", "--cycles", "1", "--freq", "1", "--amp", "0.2", "--out", "a.c"]
+    assert main(run) == 0 and main(run) == 0
+    capsys.readouterr()
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
+    assert main([*run[:-1], "a.c.1"]) == EXIT_REFUSED
+    assert "a.c.1: is an earlier generation of the upload set a.c" in one_line(capsys.readouterr().err)
+    assert main(["traj", "circle", "-o", "a.c.1"]) == EXIT_REFUSED
+    assert "a.c.1: is an earlier generation of a.c" in one_line(capsys.readouterr().err)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()} == before
+
+
+@pytest.mark.parametrize("argv, said", [
+    (["run", "--speed", "1_0"], "speed must be a number (times real time) or 'max': '1_0'"),
+    (["run", "--speed", "\u0663"], "speed must be a number"),
+    (["replay", "x.c", "--diff", "--before", "1_000"], "--before takes a number of ticks, got '1_000'"),
+    (["run", "--cycles", "9" * 5000], "a whole number of 5000 digits is beyond any count or seed"),
+])  # fmt: skip
+def test_speed_before_and_long_whole_numbers_are_read_as_c_reads_them(argv, said, capsys):
+    assert main(argv) == EXIT_REFUSED
+    assert said in one_line(capsys.readouterr().err)
+
+
+def test_a_seed_is_read_exactly_up_to_its_range():
+    from nsklab.host.core.parameters import checked
+
+    assert checked("seed", 2**63 - 1) == 2**63 - 1 and checked("seed", 9007199254740993) == 9007199254740993
+    with pytest.raises(ValueError, match="seed must be 0 to 9223372036854775807, got 9223372036854775808"):
+        checked("seed", 2**63)
