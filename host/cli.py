@@ -63,9 +63,19 @@ _OS_WORDS = {errno.ENOENT: "no such file or folder", errno.EISDIR: "is a folder"
              errno.EROFS: "the file system is read-only", errno.ENOSPC: "the disk is full"}  # fmt: skip
 
 
+def _cwd_exists() -> bool:
+    try:
+        os.getcwd()
+    except OSError:
+        return False
+    return True
+
+
 def _os_error_line(exc: OSError) -> str:
     """An OSError in the project's words: the file it names (a long name
     shortened), then why; never the bare errno text."""
+    if exc.errno == errno.ENOENT and exc.filename is None and not _cwd_exists():
+        return "the current folder no longer exists (removed under this command): cd into one that does"
     if exc.errno not in _OS_WORDS or exc.filename is None:  # the project's own OSErrors (WriteFailed) name theirs
         return _one_line(exc)
     name = os.fspath(exc.filename)

@@ -9,7 +9,9 @@ line on standard error (if that can still be written) and the exit status:
 5 for a failed write, 141 for a broken pipe (quiet, as a writer killed by
 SIGPIPE shows in the usual shells).  A stream closed at start is held open on
 the null device, so no file the program opens takes its number and receives
-its text; a write to it fails as a closed stream.
+its text; a write to it fails as a closed stream.  A character the
+stream's encoding cannot hold (a file name under PYTHONIOENCODING=ascii) is
+written escaped (``\xfc``), as Python escapes it on standard error.
 """
 
 import contextlib
@@ -111,6 +113,9 @@ def _hold_closed_descriptors():
 def guarded_streams():
     """sys.stdout and sys.stderr guarded while the block runs; both flushed (guarded) at its end."""
     _hold_closed_descriptors()
+    for stream in (sys.stdout, sys.stderr):  # a name the stream's encoding lacks (PYTHONIOENCODING=ascii): escaped
+        with contextlib.suppress(AttributeError, ValueError, OSError):
+            stream.reconfigure(errors="backslashreplace")
     saved = sys.stdout, sys.stderr
     sys.stdout, sys.stderr = _Guarded(saved[0], "standard output"), _Guarded(saved[1], "standard error")
     try:

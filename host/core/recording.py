@@ -103,16 +103,31 @@ REPLAY_CHUNK = 1 << 16
 
 def replay_inputs(fw, positions, schedule: InputSchedule):
     """Re-run `fw` on recorded resolver counts with the schedule's inputs
-    applied before each tick; returns `fw`."""
-    skipped = schedule.skipped
+    applied before each tick; returns `fw`.  The ticks between two inputs
+    (or skipped ticks) run as one block, in one C call for the C firmware
+    (Firmware.run: control() on the counts, as tick() by tick; a record of
+    10^7 ticks replays in seconds, not minutes), a block of REPLAY_CHUNK at a
+    time (bounded memory: never one list of the whole record)."""
     positions = np.asarray(positions)
-    for start in range(0, len(positions), REPLAY_CHUNK):  # Python ints a block at a time: a record of 10^7 ticks
-        for t, (p1, p2) in enumerate(positions[start : start + REPLAY_CHUNK].tolist(), start):  # was 3 GB as one list
-            for host_input in schedule.at(t):
-                apply_input(fw, host_input)
-            if t not in skipped:
-                fw.tick(p1, p2)
+    n = len(positions)
+    skipped = schedule.skipped
+    marks = sorted(t for t in {*schedule.input_ticks(), *skipped} if 0 <= t < n)
+    t = 0
+    for mark in (*marks, n):
+        _run_block(fw, positions[t:mark])  # ticks t .. mark-1: no input, none skipped
+        if mark == n:
+            break
+        for host_input in schedule.at(mark):
+            apply_input(fw, host_input)
+        if mark not in skipped:
+            fw.tick(int(positions[mark, 0]), int(positions[mark, 1]))
+        t = mark + 1
     return fw
+
+
+def _run_block(fw, block: np.ndarray) -> None:
+    for start in range(0, len(block), REPLAY_CHUNK):
+        fw.run(block[start : start + REPLAY_CHUNK])
 
 
 class PairLog:

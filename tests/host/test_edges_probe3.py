@@ -782,3 +782,30 @@ def test_a_seed_is_read_exactly_up_to_its_range():
     assert checked("seed", 2**63 - 1) == 2**63 - 1 and checked("seed", 9007199254740993) == 9007199254740993
     with pytest.raises(ValueError, match="seed must be 0 to 9223372036854775807, got 9223372036854775808"):
         checked("seed", 2**63)
+
+
+# -- probe 5, T4: a name standard output cannot encode is escaped, not a traceback ------------------------------
+
+
+def test_a_name_the_output_cannot_encode_is_escaped(tmp_path):
+    import os
+
+    from tests.host.cli_helpers import rpl
+
+    env = {**os.environ, "PYTHONIOENCODING": "ascii"}
+    code, out, err = rpl("traj", "circle", "-o", "\u00fcn\u00ef.tra", cwd=tmp_path, env=env, timeout=60)
+    assert code == 0, err
+    assert "wrote \\xfcn\\xef.tra" in out and "Traceback" not in err
+
+
+def test_a_current_folder_removed_is_said_so(tmp_path):
+    import subprocess
+    import sys
+
+    gone = tmp_path / "gone"
+    gone.mkdir()
+    script = ("import os, sys; os.chdir(sys.argv[1]); os.rmdir(sys.argv[1]); from nsklab.host.cli import main; "
+              "sys.exit(main(['run', '--cycles', '1']))")  # fmt: skip
+    done = subprocess.run([sys.executable, "-c", script, str(gone)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == EXIT_REFUSED
+    assert "the current folder no longer exists" in one_line(done.stderr)
