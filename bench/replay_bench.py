@@ -1,7 +1,7 @@
 """Replay speed: a 16 000-record log (the thesis sine, ACD, 7 cycles in save
 mode 5: 16 376 records, the buffer full) replayed and diffed on the C
 firmware -- from its record, as a lab log (no record), and two records
-compared tick by tick (`rpl diff`)."""
+compared (`rpl diff`: word by word from the first tick their data differ)."""
 
 from __future__ import annotations
 
@@ -46,7 +46,7 @@ def run() -> dict[str, float]:
             f"rpl replay --lab --diff --json (no record, C): {n} records [s]": _best(
                 lambda: lab_report(check_lab(lab / "aaact.c"), 50).json_text()
             ),
-            f"rpl diff A B (two records, tick by tick, C): {len(records.positions)} ticks [s]": _best(
+            f"rpl diff A B (two records of the same data, C): {len(records.positions)} ticks [s]": _best(
                 lambda: diff_logs(log, Path(tmp) / "b" / "aaact.c").json_text()
             ),
         }
