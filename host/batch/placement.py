@@ -87,8 +87,28 @@ def check_chunk_places(out) -> None:
         check_replaceable(chunks / name)
 
 
+def check_no_sweep_below(out, depth: int = 2) -> None:
+    """An InputError if a folder below `out` (up to `depth` levels, links not
+    followed) is another sweep's: `out` would then hold it, the rule above
+    seen from the other side."""
+    root = Path(out)
+    level = [root] if root.is_dir() and not root.is_symlink() else []
+    for _ in range(depth):
+        below = []
+        for folder in level:
+            with os.scandir(folder) as entries:
+                below += [Path(e.path) for e in entries if e.is_dir(follow_symlinks=False) and e.name != "records"]
+        for folder in below:
+            marker = sweep_marker(folder)
+            if marker is not None:
+                raise InputError(f"{os.fspath(out)}: holds {os.fspath(folder)}, another sweep's folder "
+                                 f"({marker}); a folder holds one sweep: give an --out beside it")  # fmt: skip
+        level = below
+
+
 def check_out(out) -> None:
-    """Before a sweep touches `out`: not inside another sweep's folder, and
-    every chunk file's place in it is free for a file."""
+    """Before a sweep touches `out`: not inside another sweep's folder, none
+    below it, and every chunk file's place in it is free for a file."""
     check_not_inside_a_sweep(out)
+    check_no_sweep_below(out)
     check_chunk_places(out)

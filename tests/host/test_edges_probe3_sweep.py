@@ -283,3 +283,14 @@ def test_a_point_that_is_no_arm_is_named(tmp_path, spec, said):
     base, _, rest = spec.partition("[grid]")
     text = "[base]\ncycles = 1\n" + (base if not rest else "") + ("[grid]" + rest if rest else "")
     assert said in refused(tmp_path, text)
+
+
+# probe 5, N8: an --out that holds another sweep's folder is refused, as one inside it is
+def test_an_out_that_holds_another_sweeps_folder_is_refused(tmp_path):
+    (tmp_path / "a" / "b").mkdir(parents=True)
+    (tmp_path / "a" / "b" / "sweep.json").write_text("{}")
+    (tmp_path / "s.toml").write_text(ONE_POINT)
+    code, out, err = rpl("sweep", "s.toml", "--out", "a", "--workers", "1", cwd=tmp_path)
+    assert code == 2, (out, err)
+    assert "a: holds a/b, another sweep's folder (sweep.json)" in one_line(err)
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["b"]
