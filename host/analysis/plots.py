@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from nsklab.host.lab import files as labfiles
-from nsklab.host.lab.record import RecordError, read_sidecar, sidecar_name
+from nsklab.host.lab.record import RecordError, check_save_mode, read_record, read_sidecar, record_name, sidecar_name
 from nsklab.traj.atomic import make_folder, write_figure
 
 GROUPS = {  # figure name -> (title, y label, columns)
@@ -46,7 +46,10 @@ def load_log(log, mode: int | None = None) -> tuple[int, dict, dict | None]:
     """(save mode, named columns, reference table or None) of an upload."""
     log = Path(log)
     if mode is None and os.path.lexists(sidecar_name(log)):  # a sidecar that is there is read or refused
-        mode = int(read_sidecar(sidecar_name(log))["save_mode"])
+        info = read_sidecar(sidecar_name(log))
+        if info.get("record_sha256") is not None and os.path.lexists(record_name(log)):  # the record keeps its mode
+            check_save_mode(read_record(record_name(log)), info, sidecar_name(log))
+        mode = int(info["save_mode"])
     elif mode is None:  # a lab log: the save mode from its columns, when only one has that many
         first = next((ln.split() for ln in labfiles._read(log).splitlines() if ln.split()), [])
         candidates = [m for m in labfiles.SAVE_MODES if len(labfiles.upload_columns(m)) == len(first)]

@@ -367,6 +367,8 @@ def check_trajectory_target(path) -> None:
         role = f"the log of a lab upload set (its table {labfiles.reference_name(p.name)} is beside it)"
     elif name.endswith(".json") and _is_sidecar(p):
         role = "the sidecar of an upload set"
+    elif name.endswith(".json") and os.path.lexists(p.parent / p.name[:-5]):
+        role = f"the note (or sidecar) of {p.name[:-5]}"
     if role is None:
         from nsklab.host.batch.placement import sweep_above
 

@@ -809,3 +809,26 @@ def test_a_current_folder_removed_is_said_so(tmp_path):
     done = subprocess.run([sys.executable, "-c", script, str(gone)], capture_output=True, text=True, timeout=120)
     assert done.returncode == EXIT_REFUSED
     assert "the current folder no longer exists" in one_line(done.stderr)
+
+
+# -- probe 6: plot judges an edited sidecar mode by the record; a trajectory's note is no name for another -------
+
+
+def test_plot_refuses_a_sidecar_edited_to_another_mode(upload_set, tmp_path, capsys):
+    import json
+
+    log = copy_of(upload_set, tmp_path)
+    sidecar = json.loads((tmp_path / "aaact.c.json").read_text())
+    sidecar["save_mode"] = 1
+    (tmp_path / "aaact.c.json").write_text(json.dumps(sidecar))
+    assert main(["plot", str(log)]) == EXIT_REFUSED
+    assert "save mode 1, but the record was saved in mode 5" in one_line(capsys.readouterr().err)
+
+
+def test_a_trajectorys_note_is_no_name_for_a_trajectory(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["traj", "circle", "-o", "c.tra"]) == 0
+    note = (tmp_path / "c.tra.json").read_bytes()
+    assert main(["traj", "circle", "-o", "c.tra.json"]) == EXIT_REFUSED
+    assert "c.tra.json: is the note (or sidecar) of c.tra" in one_line(capsys.readouterr().err)
+    assert (tmp_path / "c.tra.json").read_bytes() == note
