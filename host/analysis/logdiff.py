@@ -393,7 +393,10 @@ def diff_texts(a: Path, b: Path, impl: str = "c", before: int = 50, given: int |
     ca, cb = labfiles.read_upload(a, mode), labfiles.read_upload(b, mode)
     names = labfiles.upload_columns(mode)
     n = min(len(ca["t"]), len(cb["t"]))
-    notes = ["compared as aaact.c text, value for value (no record on both sides)"]
+    without = [label for label, p in (("A", a), ("B", b)) if not _has_record(p)]
+    why = f"{' and '.join(without)} {'has' if len(without) == 1 else 'have'} no record" if without else \
+        "a text differs from its record"  # fmt: skip
+    notes = [f"compared as aaact.c text, value for value ({why})"]
     if len(ca["t"]) != len(cb["t"]):
         notes.append(f"A has {len(ca['t'])} records, B {len(cb['t'])}: compared over the first {n}")
     columns, firsts = {}, []

@@ -404,11 +404,6 @@ def check_upload_target(path, reference, inputs=()) -> None:
             raise labfiles.LabFileError(
                 f"{p}: is an input of this session ({p.name}); the upload would overwrite it -- choose another name"
             )
-    for suffix, what in ((".json", "a sidecar"), (".rec.npz", "a record"), (".aaaref.c", "a reference table")):
-        if paths["upload"].name.endswith(suffix):  # read as that member of another set, or moved as one
-            raise labfiles.LabFileError(f"{paths['upload']}: is the name of {what} of an upload set "
-                                        f"({paths['upload'].name[: -len(suffix)]}'s); the upload would replace "
-                                        "or be taken for it -- choose another name (e.g. run2.c)")  # fmt: skip
     from nsklab.host.batch.placement import sweep_above
 
     found = sweep_above(paths["upload"])  # a sweep's results.csv, sweep.json, chunks
@@ -416,11 +411,18 @@ def check_upload_target(path, reference, inputs=()) -> None:
         raise labfiles.LabFileError(f"{paths['upload']}: is in {found[0]}, a sweep's folder ({found[1]}); the "
                                     "sweep's next run would replace or mix with the upload -- choose a folder "
                                     "outside it")  # fmt: skip
+    if paths["upload"].name in ("sweep.json", "results.csv"):  # a sweep's own files
+        raise labfiles.LabFileError(f"{paths['upload']}: is the name of a sweep's file; choose another name")
     earlier = generation_of(paths["upload"])
     if earlier is not None:
         raise labfiles.LabFileError(f"{paths['upload']}: is an earlier generation of the upload set {earlier} (a "
                                     "later upload moved it there, with its table); the upload would split it -- "
                                     "choose another name")  # fmt: skip
+    for suffix, what in ((".json", "a sidecar"), (".rec.npz", "a record"), (".aaaref.c", "a reference table")):
+        if paths["upload"].name.endswith(suffix):  # read as that member of another set, or moved as one
+            raise labfiles.LabFileError(f"{paths['upload']}: is the name of {what} of an upload set "
+                                        f"({paths['upload'].name[: -len(suffix)]}'s); the upload would replace "
+                                        "or be taken for it -- choose another name (e.g. run2.c)")  # fmt: skip
     if TABLE_NAME.search(paths["upload"].name):  # aaaref.c, NAME.aaaref.c, and every generation's: aaaref.c.1
         raise labfiles.LabFileError(f"{paths['upload']}: is the reference table of an upload set (aaaref.c, "
                                     "NAME.aaaref.c or a generation of one); the upload would replace it -- choose "

@@ -832,3 +832,16 @@ def test_a_trajectorys_note_is_no_name_for_a_trajectory(tmp_path, capsys, monkey
     assert main(["traj", "circle", "-o", "c.tra.json"]) == EXIT_REFUSED
     assert "c.tra.json: is the note (or sidecar) of c.tra" in one_line(capsys.readouterr().err)
     assert (tmp_path / "c.tra.json").read_bytes() == note
+
+
+def test_diff_says_which_side_has_no_record_and_an_upload_is_never_named_as_a_sweeps_file(upload_set, tmp_path,
+                                                                                          capsys):  # fmt: skip
+    from nsklab.host.analysis.logdiff import diff_logs
+
+    (tmp_path / "text.c").write_bytes((upload_set / "aaact.c").read_bytes())
+    (tmp_path / "aaa.c").write_text("0.3 1 0.3 1 2 5 aaact.c\n")
+    report = diff_logs(upload_set / "aaact.c", tmp_path / "text.c")
+    assert "(B has no record)" in report.notes[0]
+    init_workdir(tmp_path / "w")
+    assert main(["run", "--workdir", str(tmp_path / "w"), "--cycles", "1", "--out", "sweep.json"]) == EXIT_REFUSED
+    assert "sweep.json: is the name of a sweep's file" in one_line(capsys.readouterr().err)
