@@ -106,9 +106,51 @@ def check_no_sweep_below(out, depth: int = 2) -> None:
         level = below
 
 
+def own_chunk_name(name: str) -> bool:
+    """A chunk file's name, or the temporary file of one (left by a kill -9 mid-write: `.*.tmp`)."""
+    return bool(CHUNK_FILE.fullmatch(name)) or (name.startswith(".") and name.endswith(".tmp"))
+
+
+def _is_summary(path: Path) -> bool:
+    """`path` is a sweep's sweep.json (a JSON object with its spec), read with a bound."""
+    from nsklab.traj import LabFileError, safefile
+
+    try:
+        info = safefile.read_json(path, 64 * safefile.MIB, 64, None, "a sweep's sweep.json")
+    except (LabFileError, OSError):
+        return False
+    return isinstance(info, dict) and isinstance(info.get("spec"), dict)
+
+
+def check_own_files(out) -> None:
+    """The files a sweep replaces in `out` are a sweep's: sweep.json a sweep's
+    summary, results.csv beside one (or beside chunk files, a sweep cut
+    short), chunks/ holding chunk files only -- another writer's file there
+    (a trajectory named sweep.json, an upload in chunks/) is refused by name,
+    never replaced or deleted."""
+    out = Path(out)
+    summary = out / "sweep.json"
+    if os.path.isfile(summary) and not _is_summary(summary):
+        raise InputError(f"{summary}: is no sweep's summary; a sweep never replaces another file (move it, or give "
+                         "another --out)")  # fmt: skip
+    chunks = out / "chunks"
+    others = []
+    if chunks.is_dir() and not chunks.is_symlink():
+        others = sorted(p.name for p in chunks.iterdir() if not own_chunk_name(p.name))
+        if others:
+            raise InputError(f"{chunks / others[0]}: is no chunk file; a sweep's chunks folder holds its chunk "
+                             "files only (move it, or give another --out)")  # fmt: skip
+    has_chunks = chunks.is_dir() and any(CHUNK_FILE.fullmatch(p.name) for p in chunks.iterdir())
+    if os.path.isfile(out / "results.csv") and not (os.path.isfile(summary) or has_chunks):
+        raise InputError(f"{out / 'results.csv'}: is no sweep's (no sweep.json or chunk files beside it); a sweep "
+                         "never replaces another file (move it, or give another --out)")  # fmt: skip
+
+
 def check_out(out) -> None:
     """Before a sweep touches `out`: not inside another sweep's folder, none
-    below it, and every chunk file's place in it is free for a file."""
+    below it, its own files a sweep's, and every chunk file's place in it
+    free for a file."""
     check_not_inside_a_sweep(out)
     check_no_sweep_below(out)
+    check_own_files(out)
     check_chunk_places(out)

@@ -440,8 +440,9 @@ class _Chunks:
                 raise SweepError(f"{self.folder / links[0]}: is a symlink; a sweep's chunks are its own files "
                                  "(remove the link, or give another --out)")  # fmt: skip
         if not resume and self.folder.exists():
-            for old in self.folder.glob("*.json"):
-                old.unlink()
+            for old in self.folder.iterdir():  # chunk files only (placement.check_own_files refused any other)
+                if placement.own_chunk_name(old.name):
+                    old.unlink()
         make_folder(self.folder)
 
     def path(self, n: int) -> Path:

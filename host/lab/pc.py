@@ -355,6 +355,8 @@ def check_trajectory_target(path) -> None:
     role = None
     if name in ("aaa.c", "addresss.c", "address.c"):
         role = "an input of the lab session"
+    elif name in ("sweep.json", "results.csv"):
+        role = "the name of a sweep's file"
     elif TABLE_NAME.search(name):
         role = "the reference table of an upload set"
     elif name.endswith(".rec.npz"):

@@ -294,3 +294,27 @@ def test_an_out_that_holds_another_sweeps_folder_is_refused(tmp_path):
     assert code == 2, (out, err)
     assert "a: holds a/b, another sweep's folder (sweep.json)" in one_line(err)
     assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["b"]
+
+
+# probe 7, D5: a sweep replaces only its own files in --out
+@pytest.mark.parametrize("name, said", [
+    ("sweep.json", "sweep.json: is no sweep's summary"),
+    ("results.csv", "results.csv: is no sweep's (no sweep.json or chunk files beside it)"),
+    ("chunks/x.c.json", "chunks/x.c.json: is no chunk file"),
+    ("chunks/00000.json.json", "chunks/00000.json.json: is no chunk file"),
+])  # fmt: skip
+def test_a_sweep_never_replaces_another_writers_file_in_its_out(tmp_path, name, said):
+    target = tmp_path / "o" / name
+    target.parent.mkdir(parents=True)
+    target.write_text("0 0 1.00531 1.00531 -0 -0 \n")
+    (tmp_path / "s.toml").write_text(ONE_POINT)
+    code, out, err = rpl("sweep", "s.toml", "--out", "o", "--workers", "1", cwd=tmp_path)
+    assert code == 2, (out, err)
+    assert said in one_line(err)
+    assert target.read_text() == "0 0 1.00531 1.00531 -0 -0 \n"
+
+
+def test_rpl_traj_refuses_a_sweeps_file_name(tmp_path):
+    code, out, err = rpl("traj", "circle", "-o", "sweep.json", cwd=tmp_path)
+    assert code == 2 and "sweep.json: is the name of a sweep's file" in one_line(err)
+    assert not (tmp_path / "sweep.json").exists()
