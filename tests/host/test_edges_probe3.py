@@ -650,7 +650,7 @@ def test_rpl_traj_refuses_a_lab_sets_log_and_a_sweeps_files(upload_set, tmp_path
     (tmp_path / "sw" / "sweep.json").write_text("{}")
     monkeypatch.chdir(tmp_path)
     for name, said in (("aaact.c", "is the log of a lab upload set (its table aaaref.c is beside it)"),
-                       ("sw/results.csv", "a sweep's folder (sweep.json)"),
+                       ("sw/results.csv", "is the name of a sweep's file"),
                        ("sw/chunks/00000.json", "a sweep's folder (sweep.json)")):  # fmt: skip
         assert main(["traj", "circle", "-o", name]) == EXIT_REFUSED
         assert said in one_line(capsys.readouterr().err)
