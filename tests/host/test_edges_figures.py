@@ -14,7 +14,7 @@ from nsklab.host.cli import main
 from nsklab.host.core.spec import ExperimentSpec
 from nsklab.host.lab.pc import run_in_workdir
 from nsklab.traj.atomic import check_writable, write_figure
-from tests.host.cli_helpers import one_line
+from tests.host.cli_helpers import one_line, read_only
 
 EXIT_REFUSED, EXIT_IO = 2, 5
 
@@ -64,20 +64,6 @@ def test_a_full_disk_at_the_write_leaves_the_earlier_png_and_no_temporary_file(p
     line = one_line(capsys.readouterr().err)
     assert ".png: cannot be written: the disk is full" in line
     assert {p.name: p.read_bytes() for p in (folder / "fig").iterdir()} == figures
-
-
-def read_only(monkeypatch, folder):
-    """Creating a file in `folder` fails with EROFS, as on a read-only mount (root ignores chmod)."""
-    import tempfile
-
-    real = tempfile.mkstemp
-
-    def mkstemp(*args, dir=None, **kwargs):
-        if dir is not None and os.path.abspath(dir).startswith(os.fspath(folder)):
-            raise OSError(errno.EROFS, "Read-only file system", os.fspath(dir))
-        return real(*args, dir=dir, **kwargs)
-
-    monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
 
 
 def test_plot_into_a_read_only_folder_is_one_line_exit_2_and_keeps_the_pngs(plotted, monkeypatch, capsys):

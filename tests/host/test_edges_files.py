@@ -18,7 +18,7 @@ from nsklab.host.lab.pc import LabPC, init_workdir
 from nsklab.host.shell.commands import execute
 from nsklab.traj import LabFileError, read_tra, safefile
 from nsklab.traj.generators import FILE_ROWS
-from tests.host.cli_helpers import one_line, rpl
+from tests.host.cli_helpers import copy_set, one_line, rpl
 
 EXIT_REFUSED, EXIT_DIFFERS = 2, 1
 SHORT = ["--cycles", "1", "--freq", "1", "--amp", "0.3"]
@@ -172,14 +172,6 @@ def uploaded(tmp_path_factory):
     code, out, err = rpl("run", "--workdir", str(folder), *SHORT, cwd=folder)
     assert code == 0, err
     return folder
-
-
-def copy_set(src, dst):
-    dst.mkdir()
-    for p in src.iterdir():
-        if p.is_file():
-            (dst / p.name).write_bytes(p.read_bytes())
-    return dst
 
 
 @pytest.mark.parametrize("reference", ["../../etc/hostname", "/dev/zero", "..", ""])

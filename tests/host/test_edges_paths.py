@@ -19,7 +19,7 @@ import pytest
 
 from nsklab.host.cli import main  # noqa: F401  (imported at collection, as the other edge tests)
 from nsklab.host.lab.pc import init_workdir
-from tests.host.cli_helpers import one_line, rpl
+from tests.host.cli_helpers import copy_set, one_line, rpl
 
 EXIT_REFUSED = 2
 SHORT = ["--cycles", "1", "--freq", "1", "--amp", "0.3"]
@@ -126,14 +126,6 @@ def uploaded(tmp_path_factory):
     code, out, err = rpl("run", "--workdir", str(folder), *SHORT, "--save", "0", cwd=folder)  # oneshot's mode
     assert code == 0, err
     return folder
-
-
-def copy_set(src, dst):
-    dst.mkdir()
-    for p in src.iterdir():
-        if p.is_file():
-            (dst / p.name).write_bytes(p.read_bytes())
-    return dst
 
 
 def test_the_subject_of_replay_plot_and_diff_may_be_in_another_folder(uploaded, tmp_path):

@@ -11,7 +11,7 @@ import pytest
 
 from nsklab.host.cli import main  # imported at collection, as the other edge tests
 from nsklab.host.lab.pc import init_workdir
-from tests.host.cli_helpers import one_line, rpl
+from tests.host.cli_helpers import copy_set, one_line, read_only, rpl
 
 EXIT_REFUSED = 2
 SHORT = ["--cycles", "1", "--freq", "1", "--amp", "0.3"]
@@ -25,14 +25,6 @@ def uploaded(tmp_path_factory):
     code, out, err = rpl("run", "--workdir", str(folder), *SHORT, "--save", "0", cwd=folder)
     assert code == 0, err
     return folder
-
-
-def copy_set(src, dst):
-    dst.mkdir()
-    for p in src.iterdir():
-        if p.is_file():
-            (dst / p.name).write_bytes(p.read_bytes())
-    return dst
 
 
 # -- S15, S16: numbers no float holds, in every JSON and TOML reader -------------------------------
@@ -310,20 +302,11 @@ def test_a_saveto_the_upload_may_not_take_is_refused_before_tests_run(tmp_path, 
 
 
 def test_a_recording_into_a_read_only_folder_is_refused_before_the_session(tmp_path, monkeypatch, capsys):
-    import errno
-    import tempfile
 
     init_workdir(tmp_path / "w")
     ro = tmp_path / "ro"
     ro.mkdir()
-    real = tempfile.mkstemp
-
-    def mkstemp(*args, dir=None, **kwargs):
-        if dir is not None and os.path.abspath(dir).startswith(os.fspath(ro)):
-            raise OSError(errno.EROFS, "Read-only file system", os.fspath(dir))
-        return real(*args, dir=dir, **kwargs)
-
-    monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+    read_only(monkeypatch, ro)
     code, out = shell_script(tmp_path / "w", capsys, "--record", str(ro / "r.rpl"))
     assert code == EXIT_REFUSED
     assert "read-only" in one_line(out.err) and out.out == ""  # nothing ran
