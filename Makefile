@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-SOURCES := pyproject.toml setup.py firmware/_build.py plant/_build.py $(wildcard firmware/*.c firmware/*.h firmware/laws/*.c firmware/laws/*.h plant/*.c plant/*.h)
+SOURCES := pyproject.toml setup.py host/launcher/rpl firmware/_build.py plant/_build.py $(wildcard firmware/*.c firmware/*.h firmware/laws/*.c firmware/laws/*.h plant/*.c plant/*.h)
 SANITIZE_DIR := build/sanitize
 
 .PHONY: help run test test-fast dist-check bench lint sanitize clean

@@ -3,7 +3,8 @@ outside the checkout, as a user who installed the sdist would.
 
 Imports every nsklab module, checks that the distribution installs no
 top-level name but nsklab (and the rpl script), runs `rpl shell` with piped
-input, `rpl run --cycles 1` and `rpl identify oneshot` (its run-time scipy).
+input, `rpl run --cycles 1` and `rpl identify oneshot` (its run-time scipy),
+and sends Ctrl-C in the interpreter's first 0.1 s (host/launcher/rpl).
 Exits non-zero with one line per problem.
 """
 
@@ -13,9 +14,11 @@ import importlib
 import importlib.metadata
 import os
 import pkgutil
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 problems: list[str] = []
@@ -64,9 +67,17 @@ with tempfile.TemporaryDirectory() as work:
                            timeout=300)  # fmt: skip
     if ident.returncode != 0 or not os.path.exists(os.path.join(work, "id", "identified.json")):
         problems.append(f"rpl identify oneshot: exit {ident.returncode}: {ident.stderr.strip()[-400:]}")
+    for delay in (0.005, 0.015, 0.03, 0.05, 0.08):  # a Ctrl-C in the interpreter's start: the launcher's blocked SIGINT
+        child = subprocess.Popen([str(rpl), "run", "--cycles", "1", "--out", "cut"], cwd=work, stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True)  # fmt: skip
+        time.sleep(delay)
+        child.send_signal(signal.SIGINT)
+        _, err = child.communicate(timeout=120)
+        if child.returncode not in (130, -signal.SIGINT) or "Traceback" in err or "Fatal Python error" in err:
+            problems.append(f"Ctrl-C {delay} s after rpl starts: exit {child.returncode}: {err.strip()[-400:]}")
 
 if problems:
     print("dist-check FAILED:", *problems, sep="\n  ")
     sys.exit(1)
 print(f"dist-check: {len(modules)} nsklab modules import, only nsklab installed at the top level, "
-      "rpl shell, rpl run and rpl identify work from outside the checkout")  # fmt: skip
+      "rpl shell, rpl run and rpl identify work from outside the checkout, Ctrl-C at its start caught")  # fmt: skip

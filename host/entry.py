@@ -3,14 +3,19 @@ first instant.
 
 The command line imports numpy, cffi and the firmware before it can catch
 anything (about 0.3 s); a Ctrl-C then gave Python's KeyboardInterrupt
-traceback.  This module imports nothing but the standard library's sys
-before it guards the import of nsklab.host.cli (a Ctrl-C while numpy loads
-its C extension reaches it as numpy's ImportError, its cause the interrupt).
-What no Python code can guard: the interpreter's own start (its site
-module, and the console script's first import line), the first few
-hundredths of a second, before any of the program runs.
+traceback.  This module imports nothing but the standard library's sys and
+signal before it guards the import of nsklab.host.cli (a Ctrl-C while numpy
+loads its C extension reaches it as numpy's ImportError, its cause the
+interrupt).
+
+What no Python code can guard is the interpreter's own start (its site
+module, the console script's first import line: the first few hundredths of
+a second), so the console command `rpl` (host/launcher/rpl) starts this entry
+with SIGINT blocked: a Ctrl-C there stays pending, and main() unblocks it
+inside its guard, where it becomes "rpl: interrupted", exit 130.
 """
 
+import signal
 import sys
 
 EXIT_INTERRUPTED = 130
@@ -19,6 +24,7 @@ EXIT_INTERRUPTED = 130
 def main(argv=None) -> int:
     """`rpl` (nsklab.host.cli.main), with Ctrl-C during its imports said in one line."""
     try:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # a Ctrl-C of the start, pending, lands here
         from nsklab.host.cli import main as cli_main
     except KeyboardInterrupt:
         sys.stderr.write("rpl: interrupted\n")

@@ -3,6 +3,9 @@ findings, each as the user meets it (the CLI in process or through a
 subprocess, the shell's procedures on a LabPC)."""
 
 import re
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -374,8 +377,36 @@ def test_ctrl_c_while_the_parser_is_built_is_one_line(monkeypatch, capsys):
 def test_the_console_script_is_the_guarded_entry():
     from importlib import metadata
 
-    (script,) = [e for e in metadata.entry_points(group="console_scripts") if e.name == "rpl"]
+    (script,) = [e for e in metadata.entry_points(group="console_scripts") if e.name == "nsklab-rpl"]
     assert script.value == "nsklab.host.entry:main"
+    launcher = Path(sys.executable).with_name("rpl")  # host/launcher/rpl, installed beside it
+    assert launcher.read_text().startswith("#!/bin/sh") and "nsklab-rpl" in launcher.read_text()
+
+
+@pytest.mark.skipif(subprocess.run(["env", "--block-signal=INT", "true"], capture_output=True).returncode != 0,
+                    reason="needs GNU env --block-signal (coreutils 8.31)")  # fmt: skip
+def test_ctrl_c_in_the_interpreters_own_start_is_one_line(tmp_path):
+    """Before the launcher, a SIGINT 0.015-0.09 s after the start landed in
+    Python's site module or the console script's import line: "Fatal Python
+    error: init_import_site" or a traceback, exit 1.  Now it waits, blocked,
+    for the entry's guard (or, in the launcher's first millisecond, ends the
+    shell script, which had run nothing)."""
+    import signal
+    import time
+
+    launcher = Path(sys.executable).with_name("rpl")
+    outcomes = []
+    for delay_ms in range(0, 100, 4):
+        child = subprocess.Popen([str(launcher), "run", "--cycles", "1"], cwd=tmp_path, stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True)  # fmt: skip
+        time.sleep(delay_ms / 1000)
+        child.send_signal(signal.SIGINT)
+        _, err = child.communicate(timeout=120)
+        outcomes.append((delay_ms, child.returncode, err))
+    for delay_ms, status, err in outcomes:
+        assert "Traceback" not in err and "Fatal Python error" not in err, (delay_ms, err)
+        assert (status, err) in ((130, "rpl: interrupted\n"), (-signal.SIGINT, "")), (delay_ms, status, err)
+    assert not (tmp_path / "aaact.c").exists()
 
 
 # -- probe 4, D2: rpl traj -o never writes over a lab input or a member of an upload set ---------------------
