@@ -335,6 +335,27 @@ def generation_of(path) -> str | None:
     return m[1] if os.path.lexists(p.parent / m[1]) or os.path.lexists(sidecar_name(p)) else None
 
 
+def set_member_role(path) -> str | None:
+    """What `path`'s name is to an upload set or a sweep, by the name alone
+    (and, for a generation, the set beside it) -- a sweep's file, an upload
+    set's table or record, an earlier generation of a set -- or None.  The
+    one list of names that neither an upload (check_upload_target) nor a
+    trajectory (check_trajectory_target) may take; each adds the rules of
+    its own kind of file."""
+    p = Path(path)
+    name = p.name.lower()
+    if name in ("sweep.json", "results.csv"):
+        return "the name of a sweep's file"
+    if TABLE_NAME.search(name):
+        return "the name of a reference table of an upload set (aaaref.c, NAME.aaaref.c or a generation of one)"
+    if name.endswith(".rec.npz"):
+        return f"the name of a record of an upload set ({p.name[:-8]}'s)"
+    earlier = generation_of(p)
+    if earlier is not None:
+        return f"an earlier generation of the upload set {earlier} (a later upload or trajectory moved it there)"
+    return None
+
+
 def _is_sidecar(path) -> bool:
     """`path` is an emulator upload's sidecar (a JSON object with a save mode), not a traj.tra's note."""
     try:
@@ -352,17 +373,9 @@ def check_trajectory_target(path) -> None:
     table: moving two of its four files would split it)."""
     p = Path(path)
     name = p.name.lower()
-    role = None
-    if name in ("aaa.c", "addresss.c", "address.c"):
-        role = "an input of the lab session"
-    elif name in ("sweep.json", "results.csv"):
-        role = "the name of a sweep's file"
-    elif TABLE_NAME.search(name):
-        role = "the reference table of an upload set"
-    elif name.endswith(".rec.npz"):
-        role = "the record of an upload set"
-    elif generation_of(p) is not None:
-        role = f"an earlier generation of {generation_of(p)} (a later upload or trajectory moved it there)"
+    role = set_member_role(p)  # the names an upload may not take either
+    if role is not None or name in ("aaa.c", "addresss.c", "address.c"):
+        role = role or "an input of the lab session"
     elif os.path.lexists(record_name(p)) or _is_sidecar(sidecar_name(p)):
         role = "the log of an upload set (its sidecar and record are beside it)"
     elif os.path.lexists(p.parent / labfiles.reference_name(p.name)) and os.path.lexists(p):
@@ -413,22 +426,14 @@ def check_upload_target(path, reference, inputs=()) -> None:
         raise labfiles.LabFileError(f"{paths['upload']}: is in {found[0]}, a sweep's folder ({found[1]}); the "
                                     "sweep's next run would replace or mix with the upload -- choose a folder "
                                     "outside it")  # fmt: skip
-    if paths["upload"].name in ("sweep.json", "results.csv"):  # a sweep's own files
-        raise labfiles.LabFileError(f"{paths['upload']}: is the name of a sweep's file; choose another name")
-    earlier = generation_of(paths["upload"])
-    if earlier is not None:
-        raise labfiles.LabFileError(f"{paths['upload']}: is an earlier generation of the upload set {earlier} (a "
-                                    "later upload moved it there, with its table); the upload would split it -- "
-                                    "choose another name")  # fmt: skip
-    for suffix, what in ((".json", "a sidecar"), (".rec.npz", "a record"), (".aaaref.c", "a reference table")):
-        if paths["upload"].name.endswith(suffix):  # read as that member of another set, or moved as one
-            raise labfiles.LabFileError(f"{paths['upload']}: is the name of {what} of an upload set "
-                                        f"({paths['upload'].name[: -len(suffix)]}'s); the upload would replace "
-                                        "or be taken for it -- choose another name (e.g. run2.c)")  # fmt: skip
-    if TABLE_NAME.search(paths["upload"].name):  # aaaref.c, NAME.aaaref.c, and every generation's: aaaref.c.1
-        raise labfiles.LabFileError(f"{paths['upload']}: is the reference table of an upload set (aaaref.c, "
-                                    "NAME.aaaref.c or a generation of one); the upload would replace it -- choose "
-                                    "another name")  # fmt: skip
+    role = set_member_role(paths["upload"])
+    if role is not None:
+        raise labfiles.LabFileError(f"{paths['upload']}: is {role}; the upload would replace or split it -- choose "
+                                    "another name (e.g. run2.c)")  # fmt: skip
+    if paths["upload"].name.endswith(".json"):  # read as another set's sidecar, or moved as one
+        raise labfiles.LabFileError(f"{paths['upload']}: is the name of a sidecar of an upload set "
+                                    f"({paths['upload'].name[:-5]}'s); the upload would replace or be taken for "
+                                    "it -- choose another name (e.g. run2.c)")  # fmt: skip
     if paths["upload"].resolve() == paths["reference"].resolve():
         raise labfiles.LabFileError(
             f"{paths['upload']}: is the upload's own reference table; the upload would overwrite it -- "

@@ -414,9 +414,9 @@ def test_ctrl_c_in_the_interpreters_own_start_is_one_line(tmp_path):
 
 @pytest.mark.parametrize("name, said", [
     ("aaact.c", "is the log of an upload set"),
-    ("aaaref.c", "is the reference table of an upload set"),
+    ("aaaref.c", "is the name of a reference table of an upload set"),
     ("aaact.c.json", "is the sidecar of an upload set"),
-    ("aaact.c.rec.npz", "is the record of an upload set"),
+    ("aaact.c.rec.npz", "is the name of a record of an upload set (aaact.c's)"),
     ("aaa.c", "is an input of the lab session"),
 ])  # fmt: skip
 def test_rpl_traj_refuses_a_name_of_an_upload_set(upload_set, tmp_path, capsys, monkeypatch, name, said):
@@ -638,9 +638,9 @@ def test_a_generations_table_is_no_name_for_a_trajectory_or_an_upload(tmp_path, 
     init_workdir(tmp_path)
     monkeypatch.chdir(tmp_path)
     assert main(["traj", "circle", "-o", name]) == EXIT_REFUSED
-    assert f"{name}: is the reference table of an upload set" in one_line(capsys.readouterr().err)
+    assert f"{name}: is the name of a reference table of an upload set" in one_line(capsys.readouterr().err)
     assert main(["run", "--cycles", "1", "--freq", "1", "--out", name]) == EXIT_REFUSED
-    assert f"{name}: is the reference table of an upload set" in one_line(capsys.readouterr().err)
+    assert f"{name}: is the name of a reference table of an upload set" in one_line(capsys.readouterr().err)
     assert not (tmp_path / name).exists()
 
 
@@ -792,7 +792,7 @@ def test_an_earlier_generations_log_is_no_name_for_an_upload_or_a_trajectory(tmp
     assert main([*run[:-1], "a.c.1"]) == EXIT_REFUSED
     assert "a.c.1: is an earlier generation of the upload set a.c" in one_line(capsys.readouterr().err)
     assert main(["traj", "circle", "-o", "a.c.1"]) == EXIT_REFUSED
-    assert "a.c.1: is an earlier generation of a.c" in one_line(capsys.readouterr().err)
+    assert "a.c.1: is an earlier generation of the upload set a.c" in one_line(capsys.readouterr().err)
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()} == before
 
 
