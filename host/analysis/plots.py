@@ -33,12 +33,12 @@ GROUPS = {  # figure name -> (title, y label, columns)
 
 
 def _pyplot(show: bool):
-    import matplotlib
+    from nsklab.host.interrupts import held_sigint, pyplot
 
     if not show or not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+        return pyplot()
+    with held_sigint():  # a Ctrl-C while matplotlib loads its C extensions (host/interrupts.py)
+        import matplotlib.pyplot as plt
     return plt
 
 

@@ -110,10 +110,9 @@ FIGURES = (*(f"errors_{t}_link{j}.png" for t in ("sin", "circle") for j in (1, 2
 
 
 def _figures(results: dict, out: Path) -> list[str]:
-    import matplotlib
+    from nsklab.host.interrupts import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     written = []
 

@@ -31,10 +31,9 @@ def _numeric(values) -> bool:
 
 
 def sweep_figures(out, axes, points, rows, spec) -> list[str]:
-    import matplotlib
+    from nsklab.host.interrupts import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     out = Path(out)
     written = []

@@ -58,6 +58,7 @@ from nsklab.host.batch.spec_values import SweepError, axis_label, check, check_e
 from nsklab.host.core.experiment import run_batch, shape_key, trajectory_rows
 from nsklab.host.core.parameters import EXPERIMENT, PARAMETERS, canonical, checked
 from nsklab.host.core.spec import ExperimentSpec
+from nsklab.host.interrupts import held_sigint
 from nsklab.traj import LabFileError, safefile
 from nsklab.traj.atomic import check_replaceable, make_folder, write_text
 
@@ -490,7 +491,8 @@ def _engine(workers: int, dask: str | None):
     """(run_all(payloads) -> iterator of (index, outcome) as they finish, close)."""
     if dask:
         try:
-            from distributed import Client, LocalCluster, as_completed
+            with held_sigint():  # a Ctrl-C swallowed by an extension's import would read as 'needs Dask'
+                from distributed import Client, LocalCluster, as_completed
         except ImportError:
             raise SweepError("--dask needs Dask: pip install 'nsk-servo-lab[dask]'") from None
         if dask == "local":

@@ -53,6 +53,7 @@ import numpy as np
 
 from nsklab.firmware import C2R, TS, InputError
 from nsklab.host.identify.lab import savgol
+from nsklab.host.interrupts import held_sigint
 from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2, ArmParameters
 from nsklab.plant.arm import kinetic_gradient, mass_terms
 
@@ -221,7 +222,8 @@ def _moved_with_the_unidentified(residuals, x, sigma, flagged, others, names, bo
     estimate), the rest refitted.  The linearised interval misses this when
     the cost's valley is curved: a parameter tied to an unidentified one is
     no better known than it."""
-    from scipy.optimize import least_squares
+    with held_sigint():  # a Ctrl-C while scipy loads its C extensions (host/interrupts.py)
+        from scipy.optimize import least_squares
 
     lower, upper = bounds
     moved = {}
@@ -263,7 +265,8 @@ def estimate(q: np.ndarray, tau: np.ndarray, rigid_body: bool = False, filter_ti
     positions q (n, 2) [rad] and held torques tau (n, 2) [N m] sampled every
     Ts.  Each link's bristle deflection at the first record is estimated
     too (a log may begin anywhere: the lab's F12 saves from a cycle's end)."""
-    from scipy.optimize import least_squares
+    with held_sigint():  # a Ctrl-C while scipy loads its C extensions (host/interrupts.py)
+        from scipy.optimize import least_squares
 
     q, tau = np.asarray(q, dtype=np.float64), np.asarray(tau, dtype=np.float64)
     if len(q) < WINDOW_TICKS + FILTER_NOISY + 2:  # said before any filter runs on too few records

@@ -56,10 +56,9 @@ def identify(links, lugre, noise: float = 0.0, out=None, true_given: bool = Fals
 
 
 def _figures(out: Path, results) -> list[str]:
-    import matplotlib
+    from nsklab.host.interrupts import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     names = []
     for link, r in results.items():
@@ -205,12 +204,10 @@ def _finite(x: float) -> float | None:
 
 
 def _oneshot_figures(out: Path, result, links) -> list[str]:
-    import matplotlib
-
     from nsklab.host.identify import oneshot
+    from nsklab.host.interrupts import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     names = []
     for link in links:

@@ -28,6 +28,7 @@ import numpy as np
 
 from nsklab.host.identify import lab
 from nsklab.host.identify.failures import check_finite, step
+from nsklab.host.interrupts import held_sigint
 from nsklab.plant import LUGRE_LINK1, LUGRE_LINK2
 
 SEED = {1: LUGRE_LINK1, 2: LUGRE_LINK2}
@@ -95,7 +96,8 @@ def breakaway(new_bench, link: int, repeats: int = 1) -> tuple[Estimate, dict]:
     # Student's t for the few break-aways (two, by default: 12.7 standard errors), and never below one
     # D/A count of torque: the two ramps of a symmetric arm agree to the bit, and a zero interval would
     # claim a certainty the D/A's resolution does not give
-    from scipy.stats import t as student
+    with held_sigint():  # a Ctrl-C while scipy loads its C extensions (host/interrupts.py)
+        from scipy.stats import t as student
 
     resolution = 1.0 / lab.T2C[link - 1]
     spread = student.ppf(0.975, len(values) - 1) * values.std(ddof=1) / math.sqrt(len(values)) if len(values) > 1 else 0

@@ -645,7 +645,12 @@ def test_a_generations_table_is_no_name_for_a_trajectory_or_an_upload(tmp_path, 
 
 
 def test_ctrl_c_while_numpy_loads_is_one_line(monkeypatch, capsys):
-    """numpy turns a KeyboardInterrupt inside its C extension's import into an ImportError (probe 5, T3' (c))."""
+    """numpy's C extension can swallow a KeyboardInterrupt into an ImportError
+    with no trace of it ('PyCapsule_Import could not import module
+    "datetime"', found once the launcher closed the interpreter's window):
+    the entry now imports with SIGINT held, and says the Ctrl-C after."""
+    import os
+    import signal
     import sys
 
     from nsklab.host import entry
@@ -653,16 +658,68 @@ def test_ctrl_c_while_numpy_loads_is_one_line(monkeypatch, capsys):
     class NumpyInterrupted:
         def find_spec(self, name, path=None, target=None):
             if name == "nsklab.host.cli":
-                try:
-                    raise KeyboardInterrupt
-                except KeyboardInterrupt as exc:
-                    raise ImportError("Importing the numpy C-extensions failed.") from exc
+                swallowed = False
+                try:  # the extension's C code under way, and a Ctrl-C lands in it
+                    os.kill(os.getpid(), signal.SIGINT)
+                    sum(range(200_000))
+                except KeyboardInterrupt:
+                    swallowed = True  # as C code clears the error, leaving no cause or context
+                if swallowed:
+                    raise ImportError('PyCapsule_Import could not import module "datetime"')
             return None
 
     monkeypatch.delitem(sys.modules, "nsklab.host.cli")
     monkeypatch.setattr(sys, "meta_path", [NumpyInterrupted(), *sys.meta_path])
     assert entry.main(["init", "x"]) == 130
     assert capsys.readouterr().err == "rpl: interrupted\n"
+    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, set())  # released after
+
+
+def test_a_ctrl_c_swallowed_by_dasks_import_is_an_interrupt_not_no_dask(monkeypatch):
+    """Every import of C extensions after the start (matplotlib, scipy, Dask) is
+    held too: a swallowed Ctrl-C in Dask's read as '--dask needs Dask'."""
+    import os
+    import signal
+    import sys
+
+    from nsklab.host.batch import sweep
+
+    class DaskInterrupted:
+        def find_spec(self, name, path=None, target=None):
+            if name == "distributed":
+                swallowed = False
+                try:
+                    os.kill(os.getpid(), signal.SIGINT)
+                    sum(range(200_000))
+                except KeyboardInterrupt:
+                    swallowed = True
+                if swallowed:
+                    raise ImportError("an extension module failed to load")
+            return None
+
+    monkeypatch.delitem(sys.modules, "distributed", raising=False)
+    monkeypatch.setattr(sys, "meta_path", [DaskInterrupted(), *sys.meta_path])
+    with pytest.raises(KeyboardInterrupt):
+        sweep._engine(1, "local")
+
+
+def test_held_sigint_delivers_the_ctrl_c_as_the_hold_ends_and_nests():
+    import os
+    import signal
+
+    from nsklab.host.interrupts import held_sigint
+
+    reached = []
+    with pytest.raises(KeyboardInterrupt):
+        with held_sigint():
+            with held_sigint():
+                os.kill(os.getpid(), signal.SIGINT)
+                sum(range(200_000))
+            reached.append("inner hold ended, still held")
+            sum(range(200_000))
+            reached.append("outer block's end")
+    assert reached == ["inner hold ended, still held", "outer block's end"]
+    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, set())
 
 
 # -- probe 5, N1-N3, N5-N7: the lesser ones -----------------------------------------------------------------------
