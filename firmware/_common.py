@@ -233,6 +233,7 @@ def stage_file(path, data: bytes | str) -> str:
     if isinstance(data, str):
         data = data.encode("utf-8")
     path = os.fspath(path)
+    check_file_name(path)
     folder = os.path.dirname(os.path.abspath(path))
     try:
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=".", suffix=".tmp")
@@ -255,10 +256,21 @@ def stage_file(path, data: bytes | str) -> str:
     return tmp
 
 
+def check_file_name(path) -> None:
+    """`path` names a file: not empty or blank, not ending in a separator,
+    '.' or '..' (abspath('') is the folder itself, so the temporary file of
+    an empty name went to the folder above it) -- else an InputError."""
+    name = os.fspath(path)
+    if os.path.basename(name).strip() in ("", ".", ".."):
+        raise InputError(f"{name!r}: is no file name; give the output a file's name (e.g. traj.tra)")
+
+
 def check_replaceable(path) -> None:
-    """A file may be written at `path`: nothing is there, or a regular file
-    or a symlink (replaced as a link); a folder, FIFO, device or socket is
-    never replaced -- an InputError naming it (before any work is done)."""
+    """A file may be written at `path`: a file's name (check_file_name), and
+    nothing is there, or a regular file or a symlink (replaced as a link); a
+    folder, FIFO, device or socket is never replaced -- an InputError naming
+    it (before any work is done)."""
+    check_file_name(path)
     name = os.fspath(path)
     try:
         mode = os.lstat(name).st_mode

@@ -618,6 +618,8 @@ def _shell(args) -> str | int:
 
         record = Path(args.record)
         folder = record.resolve().parent
+        if os.path.basename(args.record).strip() in ("", ".", ".."):  # Path("") is ".", the working folder
+            raise InputError(f"--record {args.record!r}: is no file name; name a new file (e.g. session.rpl)")
         if not folder.is_dir() or record.is_dir():
             raise InputError(f"--record {args.record}: give a file in a folder that exists")
         if record.is_symlink() or (record.exists() and not record.is_file()):

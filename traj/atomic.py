@@ -38,6 +38,8 @@ def output_folder(path):
     (a full disk, Ctrl-C), the folders it made are removed again when they
     hold no file -- an empty folder is no result (files written are kept)."""
     path = os.fspath(path)
+    if not path.strip():  # abspath('') is the working folder itself
+        raise LabFileError(f"{path!r}: is no folder name; give the results a folder (made when absent)")
     made, p = [], os.path.abspath(path)
     while not os.path.lexists(p):
         made.append(p)
@@ -81,6 +83,8 @@ def check_output_folder(folder, names) -> None:
     taken by a folder, FIFO or device -- else one line naming it, before
     anything runs (a refusal after the work would lose it)."""
     path = os.fspath(folder)
+    if not path.strip():  # abspath('') is the working folder: its files would land in the one above
+        raise LabFileError(f"{path!r}: is no folder name; give the results a folder (made when absent)")
     if os.path.lexists(path) and not os.path.isdir(path):
         raise LabFileError(f"{path}: exists and is not a folder; give a folder for the results (made when absent)")
     for name in names:
