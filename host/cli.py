@@ -107,7 +107,11 @@ def _internal_error_file(folder) -> str:
 def _traj_sin(args) -> str:
     from nsklab.host.lab.pc import check_trajectory_target
 
-    t = traj.sine(args.A1, args.F1, args.A2, args.F2)
+    try:
+        t = traj.sine(args.A1, args.F1, args.A2, args.F2)
+    except traj.TrajectoryError as exc:  # the table's names (amp1, freq2) as this command's usage gives them
+        words = {"amp": "A", "freq": "F"}
+        raise traj.TrajectoryError(re.sub(r"\b(amp|freq)([12])\b", lambda m: words[m[1]] + m[2], str(exc))) from None
     check_trajectory_target(args.output)
     traj.write_tra(args.output, t)
     return f"wrote {args.output}: sine, {t.points} points per cycle (VI_PTS), {traj.FILE_ROWS} rows"
@@ -159,6 +163,9 @@ class _Parser(argparse.ArgumentParser):
         self._negative_number_matcher = SIGNED_VALUE  # argparse's attribute for its rule (no public setting)
 
     def error(self, message):
+        explicit = re.fullmatch(r"argument (-\w)/(--[\w-]+): ignored explicit argument '(.*)'", message)
+        if explicit:  # '-help' is argparse's -h with the value 'elp': say it as an unknown option
+            message = f"unknown option {explicit[1]}{explicit[3]} (options take two dashes: {explicit[2]})"
         raise UsageError(f"{message} (see '{self.prog} --help')")
 
 

@@ -49,10 +49,10 @@ def test_usage_errors(argv, capsys):
 # -- issue 23, S19: every trajectory argument checked at the boundary, in one line naming it --------
 
 BEYOND = [
-    (["sin", "0.8", "1e300", "0.8", "0.2"], "freq1 must be 0.01 to 50 Hz, got 1e+300"),
-    (["sin", "0.8", "0.2", "0.8", "60"], "freq2 must be 0.01 to 50 Hz, got 60.0"),
-    (["sin", "1e30", "0.2", "0.8", "0.2"], "amp1 must be -3.14159 to 3.14159 rad, got 1e+30"),
-    (["sin", "0.8", "20", "3e38", "20"], "amp2 must be -3.14159 to 3.14159 rad, got 3e+38"),
+    (["sin", "0.8", "1e300", "0.8", "0.2"], "F1 must be 0.01 to 50 Hz, got 1e+300"),
+    (["sin", "0.8", "0.2", "0.8", "60"], "F2 must be 0.01 to 50 Hz, got 60.0"),
+    (["sin", "1e30", "0.2", "0.8", "0.2"], "A1 must be -3.14159 to 3.14159 rad, got 1e+30"),
+    (["sin", "0.8", "20", "3e38", "20"], "A2 must be -3.14159 to 3.14159 rad, got 3e+38"),
     (["circle", "--r", "1e300"], "radius r must be 0 to 10 m, got 1e+300"),
     (["circle", "--xc", "1e300"], "centre xc must be -10 to 10 m, got 1e+300"),
     (["circle", "--tf", "1e300"], "duration tf must be 0 to 3600 s, got 1e+300"),

@@ -50,3 +50,18 @@ def test_the_one_writer_refuses_a_name_that_is_no_files():
     for name in ("", " ", "x/", ".", "..", "a/.."):
         with pytest.raises(InputError, match="is no file name"):
             stage_file(name, b"data")
+
+
+# lesser ones left from earlier probes: argparse's and the table's words where the usage's belong
+@pytest.mark.parametrize("argv, said", [
+    (["traj", "sin", "-help"],
+     "rpl: unknown option -help (options take two dashes: --help) (see 'rpl traj sin --help')"),
+    (["run", "-help"], "rpl: unknown option -help (options take two dashes: --help) (see 'rpl run --help')"),
+    (["traj", "sin", "1e41", "1", "1", "1"], "rpl: A1 must be a finite number within float32, got 1e+41"),
+    (["traj", "sin", "1", "1", "1", "100"], "rpl: F2 must be 0.01 to 50 Hz, got 100.0"),
+])  # fmt: skip
+def test_a_refusal_says_the_usages_words(tmp_path, monkeypatch, capsys, argv, said):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == EXIT_REFUSED
+    assert one_line(capsys.readouterr().err) == said
+    assert list(tmp_path.iterdir()) == []
