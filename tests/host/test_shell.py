@@ -121,9 +121,11 @@ def test_empty_folder_gets_the_lab_files(tmp_path):
 
 @pytest.mark.slow
 def test_real_shell_in_a_pseudo_terminal(tmp_path):
-    """`rpl shell`: homing, F2, F12, the saved cycles, aaact.c written."""
-    child = pexpect.spawn(sys.executable, ["-m", "nsklab.host.cli", "shell", "--workdir", str(tmp_path), "--speed",
-                                           "25"], dimensions=(40, 140), encoding="utf-8", timeout=90)  # fmt: skip
+    """`rpl shell`: homing, F2, F12, the saved cycles, aaact.c written; started
+    as `make run` starts it, through the console command (host/launcher/rpl)."""
+    launcher = os.path.join(os.path.dirname(sys.executable), "rpl")
+    child = pexpect.spawn(launcher, ["shell", "--workdir", str(tmp_path), "--speed", "25"], dimensions=(40, 140),
+                          encoding="utf-8", timeout=90)  # fmt: skip
     try:
         child.expect("rpl>")
         child.expect("traj.tra: 2501 rows")  # test() is tracking under PD now
