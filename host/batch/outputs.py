@@ -22,7 +22,7 @@ from pathlib import Path
 
 FIGURES = ("heatmap.png", "distributions.png")  # what nsklab.host.batch.figures may draw
 RETIRED = ".retired-"
-_ROW = re.compile(r"row-(\d+)")
+ROW = re.compile(r"row-(\d+)")  # a row record's folder (placement.check_own_records)
 
 
 def retire(path: Path) -> None:
@@ -86,11 +86,11 @@ def retire_stale(out: Path, rows: int, records: bool, drawn) -> list[str]:
         return removed
     if not records or place.is_symlink() or not place.is_dir():
         real = place.is_dir() and not place.is_symlink()  # a link is removed, never listed through
-        count = sum(1 for p in place.iterdir() if _ROW.fullmatch(p.name)) if real else 0
+        count = sum(1 for p in place.iterdir() if ROW.fullmatch(p.name)) if real else 0
         retire(place)
         removed.append(f"records/ ({count} row records)")
         return removed
-    past = sorted(p for p in place.iterdir() if (m := _ROW.fullmatch(p.name)) and int(m.group(1)) >= rows)
+    past = sorted(p for p in place.iterdir() if (m := ROW.fullmatch(p.name)) and int(m.group(1)) >= rows)
     for p in past:
         retire(p)
     if past:

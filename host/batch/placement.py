@@ -140,10 +140,39 @@ def check_own_files(out) -> None:
         if others:
             raise InputError(f"{chunks / others[0]}: is no chunk file; a sweep's chunks folder holds its chunk "
                              "files only (move it, or give another --out)")  # fmt: skip
+    check_own_records(out / "records")
     has_chunks = chunks.is_dir() and any(CHUNK_FILE.fullmatch(p.name) for p in chunks.iterdir())
     if os.path.isfile(out / "results.csv") and not (os.path.isfile(summary) or has_chunks):
         raise InputError(f"{out / 'results.csv'}: is no sweep's (no sweep.json or chunk files beside it); a sweep "
                          "never replaces another file (move it, or give another --out)")  # fmt: skip
+
+
+ROW_FILES = ("aaact.c", "aaaref.c", "aaact.c.json", "aaact.c.rec.npz")  # a row record: one upload set
+
+
+def check_own_records(records: Path) -> None:
+    """DIR/records holds a sweep's row folders only (row-NNNNN, each the
+    files of one upload set, ROW_FILES, as regular files) and what a killed
+    sweep left half-written: a sweep replaces a row folder whole and removes
+    the rows past its own, so another writer's file there (a note in a row
+    folder, a folder of one's own in records/, a FIFO in a log's place) is
+    refused by name before anything runs, never deleted (the final probe: a
+    user's file in row-00007 went with the row)."""
+    from nsklab.host.batch.outputs import RETIRED, ROW
+
+    if not records.is_dir() or records.is_symlink():
+        return  # absent, or a link: removed as a link, or refused where the records are written
+    for entry in sorted(records.iterdir()):
+        if entry.name.startswith(RETIRED) or (entry.name.startswith(".row-") and ".new-" in entry.name):
+            continue  # a killed sweep's leftovers (outputs.clear_leftovers)
+        if not (ROW.fullmatch(entry.name) and entry.is_dir() and not entry.is_symlink()):
+            raise InputError(f"{entry}: is no row record of a sweep; a sweep's records folder holds its row folders "
+                             "only (move it, or give another --out)")  # fmt: skip
+        for member in sorted(entry.iterdir()):
+            if member.name not in ROW_FILES or member.is_symlink() or not member.is_file():
+                raise InputError(f"{member}: is no file of a sweep's row record ({', '.join(ROW_FILES)}, "
+                                 "regular files); a sweep replaces its row folders whole (move it, or give "
+                                 "another --out)")  # fmt: skip
 
 
 def check_out(out) -> None:

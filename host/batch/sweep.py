@@ -43,7 +43,9 @@ import itertools
 import json
 import math
 import os
+import re
 import shlex
+import signal
 import sys
 import time
 import tomllib
@@ -68,6 +70,7 @@ BASE_EXTRA = ("set", "stages", "friction_params", "plant_friction")
 names: nsklab.host.core.parameters) and these."""
 DRAWS = ("uniform", "normal", "loguniform", "choice")
 DEFAULT_CHUNK = 1000  # instances in flight: about 190 MB of firmware state
+CHUNK_LIMIT = 10 * DEFAULT_CHUNK  # --chunk at most: about 1.9 GB a worker where every row saves
 
 
 def seed_value(name: str) -> float:
@@ -154,10 +157,26 @@ def _draw(name: str, how: dict, rng: np.random.Generator, n: int, where: str = "
 SPEC_BYTES = safefile.MIB  # a spec is a few lines; its [grid] lists a few thousand values at most
 
 
+def _refuse_huge_ints(spec: dict, where) -> dict:
+    """`spec`, unless it holds a whole number beyond a float's range (TOML
+    reads up to 4300 digits; every value of a spec is used as a float
+    somewhere): refused naming its key, for every key alike."""
+    stack = [(spec, "")]
+    while stack:  # iterative: a spec may nest deep
+        item, key = stack.pop()
+        if isinstance(item, dict):
+            stack += [(v, f"{key}.{k}" if key else str(k)) for k, v in item.items()]
+        elif isinstance(item, list):
+            stack += [(v, f"{key}[{n}]") for n, v in enumerate(item)]
+        elif isinstance(item, int) and not isinstance(item, bool) and abs(item) > 10**308:
+            raise SweepError(f"{where}: {key}: a whole number of {len(str(abs(item)))} digits, beyond a float's range")
+    return spec
+
+
 def load_spec(path) -> dict:
     """The TOML spec at `path`: a regular file of at most SPEC_BYTES."""
     try:
-        return tomllib.loads(safefile.read_text(path, SPEC_BYTES, what="a sweep spec"))
+        spec = tomllib.loads(safefile.read_text(path, SPEC_BYTES, what="a sweep spec"))
     except LabFileError as exc:
         raise SweepError(str(exc)) from None
     except tomllib.TOMLDecodeError as exc:
@@ -166,6 +185,7 @@ def load_spec(path) -> dict:
         raise SweepError(f"{path}: not a TOML spec (nested too deep)") from None
     except ValueError:  # tomllib's int() of a number of thousands of digits
         raise SweepError(f"{path}: not a TOML spec (a number of more than 4300 digits)") from None
+    return _refuse_huge_ints(spec, path)
 
 
 def _table(section, name: str, where: str) -> dict:
@@ -346,6 +366,19 @@ def _plant_checked(spec: ExperimentSpec, axes: list[str], point: tuple, where) -
     return spec
 
 
+def _shape_checked(spec: ExperimentSpec, axes: list[str], point: tuple, where) -> ExperimentSpec:
+    """`spec`, unless it gives amp or freq (the sine's shape) with another
+    trajectory -- refused, as rpl run refuses them, not ignored: the row's
+    --show would be a command rpl run refuses."""
+    if spec.traj != "sin":
+        given = [p.name for p in EXPERIMENT if p.name in ("amp", "freq") and getattr(spec, p.field) != p.default]
+        if given:
+            shown = ", ".join(f"{axis_label(a)} = {v!r}" for a, v in zip(axes, point)) or "[base]"
+            raise SweepError(f"{where}: the point {shown}: {' and '.join(given)} shape the sine (traj = \"sin\"); "
+                             f"traj = {spec.traj!r} has its own shape: leave them out")  # fmt: skip
+    return spec
+
+
 def _row_facts(spec) -> tuple:
     """What the parent keeps of a point's spec: its timeline shape, faults and
     stages (not the spec: a sweep may have millions of points)."""
@@ -415,8 +448,39 @@ def _spec_hash(spec: dict, chunk: int, workdir=".") -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _chunk_digest(key: str, rows, timing) -> str:
-    return hashlib.sha256(json.dumps({"key": key, "rows": rows, "timing": timing}, sort_keys=True).encode()).hexdigest()
+def _chunk_digest(key: str, n: int, rows, timing) -> str:
+    """A chunk file's own sha256: its sweep's key, its place `n` in the
+    sweep's chunk list (a chunk moved to another's name is not that chunk:
+    the final probe swapped 00000.json and 00001.json, and --resume put each
+    one's rows on the other's points), its rows and timing."""
+    body = {"key": key, "chunk": n, "rows": rows, "timing": timing}
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+
+
+_STOPPED = re.compile(r"stopped at tick [0-9]{1,12}")
+
+
+def _row_fault(row) -> str | None:
+    """What makes `row` (a chunk file's list) no row a run gives, or None:
+    RESULT_COLUMNS in order, the four figures numbers (finite and >= 0 unless
+    the run stopped: a safety stop may leave a non-finite one), the two
+    counts whole numbers >= 0, the status 'ok' or 'stopped at tick N'.  A
+    chunk whose sha256 matches may still hold anything (its digest is
+    integrity, not authentication): its rows are checked before reuse."""
+    if not isinstance(row, list) or len(row) != len(RESULT_COLUMNS):
+        return f"{len(row) if isinstance(row, list) else 'not a list of'} values, not {len(RESULT_COLUMNS)}"
+    *figures, saturated, faults, status = row
+    if not isinstance(status, str) or not (status == "ok" or _STOPPED.fullmatch(status)):
+        return f"status {status!r}"
+    for name, value in zip(RESULT_COLUMNS, figures):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return f"{name} {value!r} is no number"
+        if status == "ok" and not (math.isfinite(value) and value >= 0):
+            return f"{name} {value!r} in a run that did not stop"
+    for name, value in (("saturated", saturated), ("VI_faults", faults)):
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2**63:
+            return f"{name} {value!r} is no count"
+    return None
 
 
 class _Chunks:
@@ -461,22 +525,26 @@ class _Chunks:
         if not isinstance(data, dict) or set(data) != {"key", "rows", "timing", "sha256"}:
             self.stale.append(f"{path.name} not a chunk file")
             return None
-        if data["sha256"] != _chunk_digest(data["key"], data["rows"], data["timing"]):
-            self.stale.append(f"{path.name} edited or truncated (its sha256 differs)")
+        if data["sha256"] != _chunk_digest(data["key"], n, data["rows"], data["timing"]):
+            self.stale.append(f"{path.name} edited, truncated or another chunk's (its sha256 differs)")
             return None
         if data["key"] != self.key:
-            self.stale.append(f"{path.name} from another spec, emulator or version of a file it names")
+            self.stale.append(f"{path.name} from another spec, chunk size, emulator or version of a file it names")
             return None
         rows = data["rows"]
-        if not isinstance(rows, list) or len(rows) != size or not all(
-                isinstance(r, list) and len(r) == len(RESULT_COLUMNS) for r in rows):  # fmt: skip
+        if not isinstance(rows, list) or len(rows) != size:
             self.stale.append(f"{path.name} holds {len(rows) if isinstance(rows, list) else 'no'} rows, not {size}")
             return None
+        for n, row in enumerate(rows):
+            wrong = _row_fault(row)
+            if wrong:
+                self.stale.append(f"{path.name}: its row {n} is no run's row ({wrong})")
+                return None
         return [tuple(r) for r in rows], data["timing"]
 
     def write(self, n: int, rows, timing) -> None:
         rows = [list(r) for r in rows]
-        digest = _chunk_digest(self.key, rows, timing)
+        digest = _chunk_digest(self.key, n, rows, timing)
         write_text(self.path(n), json.dumps({"key": self.key, "rows": rows, "timing": timing, "sha256": digest}) + "\n")
 
     def report(self) -> str | None:
@@ -485,6 +553,14 @@ class _Chunks:
             return None
         shown = "; ".join(self.stale[:3]) + (f"; and {len(self.stale) - 3} more" if len(self.stale) > 3 else "")
         return f"rpl sweep: --resume recomputes {len(self.stale)} chunk(s) of {self.folder}: {shown}"
+
+
+def _worker_ignores_sigint() -> None:
+    """A local worker's start: Ctrl-C is the parent's to answer (it ends the
+    workers at once, _engine's close).  A worker that took it itself printed
+    its own traceback, and one that died of a second Ctrl-C deadlocked the
+    pool's shutdown (the final probe: rpl: interrupted, then no exit)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _engine(workers: int, dask: str | None):
@@ -511,7 +587,7 @@ def _engine(workers: int, dask: str | None):
             for future in as_completed(futures):
                 yield index[future.key], future.result()
 
-        def close():
+        def close(abandon: bool = False):  # a cluster's workers are the cluster's: the client only goes
             client.close()
             if cluster is not None:
                 cluster.close()
@@ -520,20 +596,30 @@ def _engine(workers: int, dask: str | None):
     if workers > 1:
         from concurrent.futures import as_completed as done
 
-        pool = ProcessPoolExecutor(max_workers=workers)
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_ignores_sigint)
 
         def run_all(payloads):
-            futures = {pool.submit(_run_chunk, p): n for n, p in enumerate(payloads)}
+            with held_sigint():  # the workers fork here: none gets a Ctrl-C before it ignores them
+                futures = {pool.submit(_run_chunk, p): n for n, p in enumerate(payloads)}
             for future in done(futures):
                 yield futures[future], future.result()
 
-        return run_all, lambda: pool.shutdown(cancel_futures=True)
+        def close(abandon: bool = False):
+            with held_sigint():  # a second Ctrl-C while the workers are ended: noted, raised after
+                if abandon:  # Ctrl-C or a failed chunk: the running chunks are not waited for (one may take minutes)
+                    for process in list(
+                        (getattr(pool, "_processes", None) or {}).values()
+                    ):  # 3.11: no terminate_workers
+                        process.terminate()
+                pool.shutdown(wait=True, cancel_futures=True)
+
+        return run_all, close
 
     def run_all(payloads):
         for n, p in enumerate(payloads):
             yield n, _run_chunk(p)
 
-    return run_all, lambda: None
+    return run_all, lambda abandon=False: None
 
 
 POINT_LIMIT = 10**6  # more points run only with --yes (hours on a small machine)
@@ -634,17 +720,30 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise SweepError(f"--workers must be a whole number >= 1, got {workers!r}")
     workers = capped_workers(workers)
+    if dask is not None and not dask.strip():
+        raise SweepError("--dask '': give the scheduler's ADDRESS (host:port), or local for a LocalCluster")
+    if dask and dask != "local":  # a peer that is no scheduler, or says nothing: refused before Dask reads it
+        from nsklab.host.batch.scheduler import check_scheduler
+
+        check_scheduler(dask)
     if chunk is None:
         chunk = balanced_chunk(len(points), workers)
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise SweepError(f"--chunk must be a whole number >= 1, got {chunk!r}")
+    if chunk > CHUNK_LIMIT:  # instances in flight a worker: memory, said up front
+        raise SweepError(f"--chunk {chunk}: at most {CHUNK_LIMIT} instances a batch (each worker holds one "
+                         f"batch: about 190 MB a {DEFAULT_CHUNK}); give a smaller --chunk, or leave it to the "
+                         "default")  # fmt: skip
     seen = set()
     for p in points[:1] + points[-1:]:  # each trajectory file read before DIR is made: a refusal writes nothing
         s = spec_of(base, axes, p)
         if (s.traj, s.points) not in seen:
             seen.add((s.traj, s.points))
             trajectory_rows(s, workdir)
-    facts = [_row_facts(_plant_checked(spec_of(base, axes, p), axes, p, spec_path)) for p in points]  # made once here
+    facts = [
+        _row_facts(_shape_checked(_plant_checked(spec_of(base, axes, p), axes, p, spec_path), axes, p, spec_path))
+        for p in points
+    ]  # made once here
     chunks = _chunks(facts, chunk)
     _precheck(base, axes, points, facts, chunks, workdir, os.fspath(spec_path))  # every row, before DIR is touched
     del facts
@@ -652,6 +751,7 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
     placement.check_out(out)  # not inside another sweep's folder; no folder in a chunk file's place
     for name in ("results.csv", "sweep.json"):  # a folder or FIFO there: refused before any chunk runs
         check_replaceable(out / name)
+    made = not os.path.lexists(out)  # a folder this sweep makes: not left empty by a Ctrl-C before any chunk
     make_folder(out)
     key = _spec_hash(spec, chunk, workdir) + ("-records" if records else "")  # records: rows with files
     store = _Chunks(out, key, resume)
@@ -686,8 +786,13 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
             instance_ticks += timing["instance_ticks"]
             if progress is not None:
                 progress(finished, len(points), instance_ticks, time.perf_counter() - started)
-    finally:
-        close()
+    except BaseException:  # Ctrl-C (exit 130 at once, the chunks finished are kept), or a failing chunk
+        close(abandon=True)
+        if made and not any(store.folder.iterdir()) and sorted(p.name for p in out.iterdir()) == ["chunks"]:
+            store.folder.rmdir()
+            out.rmdir()
+        raise
+    close()
     wall = time.perf_counter() - started
     write_text(out / "results.csv", results_csv(axes, points, rows))
     from nsklab.host.lab.record import emulator_version
@@ -748,21 +853,25 @@ def run_command(spec: ExperimentSpec) -> list[str]:
     """The words of the `rpl run` that runs `spec` (every parameter of the
     table spelled out, shell-safe once shlex-joined)."""
     words = ["rpl", "run"]
+
+    def option(name: str, value: str) -> None:  # a value starting with '-' (a file -n.tra) joined: --traj=-n.tra
+        words.extend([f"{name}={value}"] if value.startswith("-") else [name, value])
+
     for p in EXPERIMENT:
         if not p.option:
             continue
         value = getattr(spec, p.field)
         if value is None:
             if p.name == "speed":
-                words += ["--speed", "max"]
+                option("--speed", "max")
             continue
-        words += [f"--{p.name.replace('_', '-')}", repr(value) if isinstance(value, float) else str(value)]
+        option(f"--{p.name.replace('_', '-')}", repr(value) if isinstance(value, float) else str(value))
     for name, value in spec.settings:
-        words += ["--set", f"{name}={value!r}"]
+        option("--set", f"{name}={value!r}")
     for text in spec.stages:
-        words += ["--stage", text]
+        option("--stage", text)
     for text in spec.faults:
-        words += ["--fault", text]
+        option("--fault", text)
     return [*words, "--no-upload"]
 
 

@@ -148,7 +148,8 @@ def test_ctrl_c_in_a_sweep_in_this_process_keeps_no_interrupted_row(tmp_path):
     code, err = interrupt_when(args, tmp_path, lambda proc: (tmp_path / "o" / "chunks").is_dir())
     assert code == 130, err
     assert not (tmp_path / "o" / "results.csv").exists()
-    assert all("interrupted" not in p.read_text() for p in (tmp_path / "o" / "chunks").iterdir())
+    chunks = tmp_path / "o" / "chunks"  # absent when no chunk was done: an interrupted sweep leaves no empty folder
+    assert not chunks.exists() or all("interrupted" not in p.read_text() for p in chunks.iterdir())
     code, _, err = rpl(*args, "--resume", cwd=tmp_path)
     assert code == 0, err
     rows = (tmp_path / "o" / "results.csv").read_text().splitlines()[1:]

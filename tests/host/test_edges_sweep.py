@@ -168,7 +168,7 @@ def test_more_than_a_million_points_need_yes(work):
 
 # -- a chunk file is reused only as it was written ------------------------------------------------
 
-ROWS = [[0.125, 0.5, 0.01, 0.02, 0, 0, "ok"], [1.5e-3, 2.25, 0.3, 0.4, 3, 1, 5814]]
+ROWS = [[0.125, 0.5, 0.01, 0.02, 0, 0, "ok"], [1.5e-3, 2.25, 0.3, 0.4, 3, 1, "stopped at tick 5814"]]
 
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

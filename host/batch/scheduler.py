@@ -1,0 +1,86 @@
+"""Before `rpl sweep --dask ADDRESS` hands the address to Dask: is a Dask
+scheduler there?
+
+Dask's TCP comm reads the first 8 bytes a peer sends as the length of its
+first message and allocates that much, and its handshake waits without a
+limit (distributed 2026.11: `Client(address, timeout=5)` still waited 40 s
+on a peer that accepted and said nothing).  The final probe found both: a
+peer answering "HTTP/1.1 400" made Dask ask for 3.07 EiB (MemoryError,
+exit 70), and a silent one hung the sweep.  A scheduler writes its handshake
+first, at once, a small message: so the peer is asked here, on a plain
+socket with a time limit, and its first 8 bytes must give a handshake's
+length -- else one line, exit 2, and Dask is never given the address.
+"""
+
+from __future__ import annotations
+
+import socket
+import struct
+
+from nsklab.host.batch.spec_values import SweepError
+
+HANDSHAKE_LIMIT = 1 << 20  # bytes: a scheduler's handshake is well under 1 kB
+ANSWER_SECONDS = 10.0  # for the connection and the handshake's first bytes
+
+
+def _host_port(address: str) -> tuple[str, int] | None:
+    """(host, port) of a TCP address (tcp://H:P or H:P, [v6]:P), or None
+    for another scheme (tls://, ucx://, inproc://: left to Dask)."""
+    text = address.strip()
+    if "://" in text:
+        scheme, text = text.split("://", 1)
+        if scheme != "tcp":
+            return None
+    host, sep, port = text.rpartition(":")
+    if not sep or not port.isdigit() or not host:
+        return None  # Dask's own parse says what is wrong
+    return host.strip("[]"), int(port)
+
+
+def check_scheduler(address: str, seconds: float = ANSWER_SECONDS) -> None:
+    """A SweepError unless a peer at `address` answers as a Dask scheduler
+    begins: its first 8 bytes, within `seconds`, the little-endian length of
+    a message of at most HANDSHAKE_LIMIT bytes."""
+    place = _host_port(address)
+    if place is None:
+        return
+    try:
+        peer = socket.create_connection(place, timeout=seconds)
+    except TimeoutError:
+        raise SweepError(f"--dask {address}: no scheduler answers (no connection within {seconds:g} s)") from None
+    except OSError as exc:
+        raise SweepError(f"--dask {address}: no scheduler answers ({exc.strerror or type(exc).__name__})") from None
+    with peer:
+        peer.settimeout(seconds)
+        head = b""
+        try:
+            while len(head) < 8:
+                got = peer.recv(8 - len(head))
+                if not got:
+                    break
+                head += got
+        except TimeoutError:
+            raise SweepError(f"--dask {address}: no scheduler answers (nothing within {seconds:g} s of the "
+                             "connection; a Dask scheduler greets at once)") from None  # fmt: skip
+        except OSError as exc:
+            raise SweepError(f"--dask {address}: no scheduler answers ({exc.strerror or type(exc).__name__})") from None
+        if len(head) < 8:
+            raise SweepError(f"--dask {address}: no scheduler answers (the peer closed the connection without a "
+                             "handshake)")  # fmt: skip
+        (length,) = struct.unpack("<Q", head)
+        if not 0 < length <= HANDSHAKE_LIMIT:
+            shown = head.decode("ascii", errors="replace") if head[:4].isascii() else head.hex()
+            raise SweepError(f"--dask {address}: the peer there is no Dask scheduler (it began with {shown!r}, "
+                             "not a handshake)")  # fmt: skip
+        body = 0
+        try:
+            while body < length:  # the whole handshake comes at once from a scheduler
+                got = peer.recv(min(length - body, 1 << 16))
+                if not got:
+                    break
+                body += len(got)
+        except (TimeoutError, OSError):
+            pass
+        if body < length:
+            raise SweepError(f"--dask {address}: no scheduler answers (its handshake of {length} bytes did not "
+                             f"come within {seconds:g} s)")  # fmt: skip
