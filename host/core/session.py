@@ -92,7 +92,9 @@ class Session:
         if KEY_F1 <= code <= KEY_F10:
             flag = code - 58
             self.ex.key("VF_controlflag", float(flag))
-            return f"F{flag}: controller {FLAG_NAMES.get(flag, flag)}"
+            if flag not in FLAG_NAMES:  # the seed's key writes any flag; servo.c has no law for it
+                return f"F{flag}: controller {flag} -- no control law has flag {flag}: zero torque (as servo.c does)"
+            return f"F{flag}: controller {FLAG_NAMES[flag]}"
         if code == KEY_F12:
             self.ex.key("VF_csaveflag", 100.0)
             return "F12: save trigger (at the cycle end: controller VF_controlflag1, save mode VF_csaveflag1, 7 cycles)"

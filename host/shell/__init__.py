@@ -120,12 +120,15 @@ class ShellState:
         self.log: deque[tuple[str, str]] = deque(maxlen=200)
         self._lock = threading.Lock()
         self._shown: int | None = None  # lines in the last log_text
+        self.transcript = None  # a Transcript when standard output is no terminal: every line written once
         session.runner.on_message = self.add
 
     def add(self, text: str, style: str = "") -> None:
         with self._lock:
             for line in str(text).splitlines() or [""]:
                 self.log.append((style, line))
+                if self.transcript is not None:
+                    self.transcript.add(line)
 
     def cursor_line(self, height: int = 200) -> int:
         """The last line of the text log_text last returned (of log_text(height)
@@ -229,7 +232,7 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
         line = buffer.text.strip()
         if not line:
             return False
-        if line.split()[0] == "quit":  # at once: piped input may end right after it
+        if line.split() == ["quit"]:  # at once: piped input may end right after it ('quit now': its usage)
             leave(app, line)
             return False
 
@@ -302,7 +305,12 @@ def uploads_line(session: LabPC) -> str:
     """The files the session uploaded, each named once (how many generations)."""
     names = [os.path.basename(u.path) for u in session.uploads]
     counts = {n: names.count(n) for n in names}
-    return ", ".join(n if c == 1 else f"{n} ({c} generations)" for n, c in counts.items()) or "nothing uploaded"
+    line = ", ".join(n if c == 1 else f"{n} ({c} generations)" for n, c in counts.items()) or "nothing uploaded"
+    left = session.unuploaded_records()
+    if left:  # said, not dropped silently (the final probe: F12, then quit: only "nothing uploaded")
+        line += (f"; {left} records saved since the last upload were not uploaded: they are gone with the session "
+                 "('upload NAME' before quit keeps them)")  # fmt: skip
+    return line
 
 
 def start_session(session: LabPC, workdir, intro: str, say, autostart: bool = True) -> None:
@@ -316,22 +324,39 @@ def start_session(session: LabPC, workdir, intro: str, say, autostart: bool = Tr
         session.runner.start_program(session.test(), "test")
 
 
-def _feed_bounded_lines(source, pipe, say) -> None:
-    """Piped standard input, line by line, into the app's `pipe`: a line of
-    more than MAX_LINE characters is read no further than its end, dropped and
-    said (prompt-toolkit's work per character grows with the line: a 100 kB
-    line took minutes); the pipe is closed at the end of the input (EOF)."""
+def _feed_bounded_lines(fd: int, pipe, say) -> None:
+    """Piped standard input (descriptor `fd`), line by line, into the app's
+    `pipe`: a line of more than MAX_LINE characters is read no further than
+    its end, dropped and said (prompt-toolkit's work per character grows with
+    the line: a 100 kB line took minutes); the pipe is closed at the end of
+    the input (EOF).  Read with os.read, never through sys.stdin's buffered
+    reader: this daemon thread may still wait in a read when the session
+    ends, and a buffered reader's lock held then aborted the interpreter's
+    exit ("Fatal Python error: _enter_buffered_busy", exit 134: the final
+    probe, `(echo quit; sleep 2) | rpl shell`)."""
+    pending, dropping = b"", False
     try:
         while True:
-            line = source.readline(MAX_LINE + 2)
-            if not line:
+            chunk = os.read(fd, 1 << 16)
+            if not chunk:
                 break
-            if len(line) > MAX_LINE + 1 or (len(line) > MAX_LINE and not line.endswith(b"\n")):
-                while line and not line.endswith(b"\n"):  # the rest of it, in bounded pieces
-                    line = source.readline(1 << 16)
-                say(f"a typed line holds at most {MAX_LINE} characters: that one was dropped", "class:log.error")
-                continue
-            pipe.send_bytes(line)
+            pending += chunk
+            while True:
+                end = pending.find(b"\n")
+                if end < 0:
+                    if len(pending) > MAX_LINE:  # no end in sight: drop what came, keep dropping to the end
+                        pending, dropping = b"", True
+                    break
+                line, pending = pending[: end + 1], pending[end + 1 :]
+                if dropping or len(line) > MAX_LINE + 1:
+                    dropping = False
+                    say(f"a typed line holds at most {MAX_LINE} characters: that one was dropped", "class:log.error")
+                    continue
+                pipe.send_bytes(line)
+        if pending and not dropping:  # a last line without its newline
+            pipe.send_bytes(pending)
+        elif dropping:
+            say(f"a typed line holds at most {MAX_LINE} characters: that one was dropped", "class:log.error")
     except (OSError, ValueError):  # the input or the pipe went away: the session ends as at EOF
         pass
     finally:
@@ -358,10 +383,18 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
 
         pipe_context = create_pipe_input()  # piped lines, bounded, go through it (_feed_bounded_lines)
         piped = input = pipe_context.__enter__()
+    transcript = None
+    if output is None and sys.stdout is not None and not sys.stdout.isatty():  # a file or a pipe: plain lines
+        from prompt_toolkit.output import DummyOutput
+
+        from nsklab.host.shell.transcript import Transcript
+
+        output, transcript = DummyOutput(), Transcript(sys.stdout)
     app = build_app(session, input=input, output=output, recorder=recorder)
+    app.shell_state.transcript = transcript
     start_session(session, workdir, intro, app.shell_state.add, autostart)
     if piped is not None:
-        threading.Thread(target=_feed_bounded_lines, args=(sys.stdin.buffer, piped, app.shell_state.add),
+        threading.Thread(target=_feed_bounded_lines, args=(sys.stdin.fileno(), piped, app.shell_state.add),
                          daemon=True).start()  # fmt: skip
     gc.collect()
     gc.freeze()  # the objects made so far stay out of the collector's way: shorter pauses while ticking
@@ -374,6 +407,8 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
         session.runner.stop()
         if piped is not None:
             pipe_context.__exit__(None, None, None)
+        if transcript is not None:
+            transcript.close()
         if recorder is not None:
             header = (f"rpl shell session recorded {time.strftime('%Y-%m-%d %H:%M')} in {workdir} (impl {impl}, "
                       f"friction {friction})\nreplay: rpl shell --script FILE --workdir DIR, DIR as this one was "

@@ -268,16 +268,19 @@ def cmd_speed(session, args):
 
 
 def cmd_pause(session, args):
+    _args(args, 0, 0, "pause")  # extra words refused, as save's and home's are
     session.runner.pause()
     return f"paused at t = {session.ex.time:.3f} s"
 
 
 def cmd_resume(session, args):
+    _args(args, 0, 0, "resume")  # extra words refused, as save's and home's are
     session.runner.resume()
     return "resumed"
 
 
 def cmd_status(session, args):
+    _args(args, 0, 0, "status")  # extra words refused, as save's and home's are
     s = session.status()
     return (
         f"t = {s['time']:.3f} s, controller {s['controller']}, trigger {s['trigger']:g}, cycles left {s['cycles']:g}, "
@@ -299,6 +302,7 @@ def cmd_help(session, args):
 
 
 def cmd_quit(session, args):
+    _args(args, 0, 0, "quit")  # extra words refused, as save's and home's are
     raise Quit()
 
 
