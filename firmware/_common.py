@@ -158,6 +158,9 @@ def checked_input(var: Variable, value):
         raise InputError(str(exc)) from None
     if var.kind == "f" and not math.isfinite(as_float32(x)):
         raise InputError(f"{var.name} is a float32 and takes a finite number, got {value!r}")
+    if var.kind == "f" and x != 0 and as_float32(x) == 0:  # 1e-50 would silently be stored as 0
+        raise InputError(f"{var.name} is a float32: {value!r} is below its smallest (1.4e-45) and would be "
+                         "stored as 0; give 0 or a larger value")  # fmt: skip
     return x
 
 

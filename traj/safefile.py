@@ -99,6 +99,12 @@ def open_regular(path, folder=None) -> int:
     except PermissionError:
         raise LabFileError(f"{name}: cannot be read (permission denied)") from None
     except OSError as exc:
+        try:  # a socket cannot be opened at all (ENXIO): say what it is, as for a FIFO
+            mode = os.stat(name).st_mode
+        except OSError:
+            mode = stat.S_IFREG
+        if not stat.S_ISREG(mode):
+            raise LabFileError(f"{name}: is {_kind(mode)}, not a regular file; name a file") from None
         raise LabFileError(f"{name}: cannot be opened ({exc.strerror or type(exc).__name__})") from None
     try:
         info = os.fstat(fd)

@@ -10,6 +10,7 @@ when a display exists.
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +31,9 @@ GROUPS = {  # figure name -> (title, y label, columns)
         ("VF_z01", "VF_z11", "VF_z02", "VF_z12", "VF_z01/t2c_1", "VF_z02/t2c_2"),
     ),  # fmt: skip
 }
+
+
+NO_WINDOW_BACKENDS = ("agg", "pdf", "ps", "svg", "pgf", "cairo", "template")  # matplotlib's file-only backends
 
 
 def _pyplot(show: bool):
@@ -68,6 +72,10 @@ def plot_log(log, out=None, mode: int | None = None, show: bool = False) -> list
     log = Path(log)
     mode, cols, ref = load_log(log, mode)
     plt = _pyplot(show)
+    if show and plt.get_backend().lower() in NO_WINDOW_BACKENDS:  # said, not matplotlib's UserWarning
+        sys.stderr.write(f"rpl plot: --show: no window can be opened here (no display, or matplotlib's backend "
+                         f"{plt.get_backend()} draws none); the PNG files are written\n")  # fmt: skip
+        show = False
     out = Path(out) if out else log.parent
     make_folder(out)
     t = cols["t"]

@@ -51,6 +51,7 @@ from nsklab.host.lab.record import (
     record_name,
     sidecar_name,
 )
+from nsklab.traj import LabFileError
 from nsklab.traj.cformat import g
 
 
@@ -109,7 +110,8 @@ def _column_diffs(columns, a: np.ndarray, b: np.ndarray, ticks: np.ndarray, exac
             first = int(np.argmax(bad))
             with np.errstate(invalid="ignore"):
                 delta = np.abs(x.astype(float) - y.astype(float))
-            worst = float(np.nanmax(delta)) if np.isfinite(delta).any() else float("nan")
+            nan_against = bool(np.isnan(delta[bad[:n]]).any())  # NaN on one side: no distance is 0 (the probe)
+            worst = float(np.nanmax(delta)) if np.isfinite(delta).any() and not nan_against else float("nan")
             tick = int(ticks[first]) if first < len(ticks) else -1
             ulp = int(ulp_distance(x, y).max()) if n else 0
             diffs.append(ColumnDiff(name, worst, first, tick, ulp))
@@ -156,15 +158,28 @@ def _load(log: Path):
     if first in hashes and (not log.exists() or file_sha256(log) != hashes[first]):
         notes.append(f"{log.name} is not the file this sidecar and record were written with (sha256 differs): "
                      "edited since the upload, or left from another upload (a mixed set)")  # fmt: skip
+    if reference_name in hashes and not os.path.lexists(reference_path):  # a member the sidecar lists is gone
+        notes.append(f"{reference_path.name}, the reference table of this set (its sidecar lists its sha256), is "
+                     "missing: the set is not whole (a mixed set)")  # fmt: skip
     known = reference_name in hashes and reference_path.exists()
     if known and file_sha256(reference_path, here) != hashes[reference_name]:
         notes.append(f"{reference_path.name} is not the reference table of this upload (sha256 differs)")
     record = read_record(record_path)
     check_save_mode(record, info, sidecar_name(log))
-    logged = labfiles.read_upload(log, mode)
+    foreign = any(n.startswith(f"{log.name} is not the file") for n in notes)  # another upload's log, or edited
+    try:
+        logged = labfiles.read_upload(log, mode)
+    except LabFileError as exc:
+        if not foreign:
+            raise
+        raise MixedSet(f"{log.name} is not the file this sidecar was written with (sha256 differs), nor a "
+                       f"log of its save mode {mode}: {' '.join(str(exc).split())}") from None  # fmt: skip
     names = labfiles.upload_columns(mode)
     logged_values = np.column_stack([logged[c] for c in names]) if len(logged["t"]) else np.zeros((0, len(names)))
     if len(logged_values) != info["records"]:
+        if foreign:  # another upload's log: a mixed set, exit 1
+            raise MixedSet(f"{log}: {len(logged_values)} records, the sidecar says {info['records']}: "
+                           f"{log.name} is not the file this sidecar was written with (sha256 differs)")  # fmt: skip
         why = "truncated, or from another upload" if notes else "truncated?"
         raise RecordError(f"{log}: {len(logged_values)} records, the sidecar says {info['records']} ({why})")
     return info, mode, record, logged_values, names, notes

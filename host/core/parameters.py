@@ -244,7 +244,10 @@ def parameter(name: str) -> Parameter:
 def _number(name: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise InputError(f"{name} takes a number, got {value!r}")
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:  # a whole number of more than 308 digits (TOML reads up to 4300)
+        raise InputError(f"{name} takes a finite number, got a whole number of {len(str(abs(value)))} digits") from None
     if not math.isfinite(x):
         raise InputError(f"{name} takes a finite number, got {value!r}")
     return x

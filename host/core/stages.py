@@ -200,6 +200,9 @@ def parse_stage(text: str):
     if len(set(names)) != len(names):
         raise InputError(f"stage {text!r}: a field is given twice")
     for name, value in kwargs.items():
+        if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 2**64:  # float() would overflow
+            raise InputError(f"stage {text!r}: {name} is beyond its range, got a whole number of "
+                             f"{len(str(abs(value)))} digits")  # fmt: skip
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise InputError(f"stage {text!r}: {name} takes a finite number, got {value!r}")
         if name in ("link", "start", "seed") and value != int(value):

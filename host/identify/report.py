@@ -6,6 +6,7 @@ ws, torque against position in pre-sliding for beta0)."""
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -102,12 +103,21 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
     try:
         if from_log is None:
             folder = Path(out) if out is not None else Path(temporary := tempfile.mkdtemp(prefix="rpl-oneshot-"))
+            new = [p for p in (folder, folder / "experiment") if not os.path.lexists(p)]  # made by this call
             try:
                 log = oneshot.run_experiment(folder / "experiment", lugre if true_given else None, noise, seed,
                                              controller, 0 if save_mode is None else save_mode)  # fmt: skip
             except ExperimentStopped as exc:  # what was saved is kept, as rpl run keeps it
                 kept = "" if temporary is not None else f"; what was saved is in {folder / 'experiment'}"
                 raise ExperimentStopped(f"{exc}{kept}") from exc
+            except KeyboardInterrupt:  # Ctrl-C before any upload: no folder of lab files alone is left behind
+                if folder / "experiment" in new and not any((folder / "experiment").glob("aaact.c*")):
+                    import shutil
+
+                    shutil.rmtree(folder / "experiment", ignore_errors=True)
+                    if folder in new and not any(folder.iterdir()):
+                        folder.rmdir()
+                raise
         else:
             log = Path(from_log)
         q, tau, notes = oneshot.read_log(log, save_mode)

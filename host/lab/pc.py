@@ -37,6 +37,7 @@ from nsklab.host.core.recording import Recorder
 from nsklab.host.core.runner import seconds
 from nsklab.host.core.session import Session
 from nsklab.host.core.spec import SECTION_5_2, ExperimentSpec
+from nsklab.host.interrupts import held_sigint
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import emulator_version, record_bytes, record_name, sidecar_name
 from nsklab.plant import NSKArm
@@ -100,6 +101,7 @@ class LabPC(Session):
         self.npts, self.nstay = RPL_NPTS, 0  # Rpl.c's nPts (2000: the circle's 4 s) and nStayPts
         self.uploaded: dict[str, tuple] = {}  # file -> ((mode, sha256 of the records), t [s]) of its last upload
         self.protected: tuple = ()  # files an upload never replaces beyond the lab's inputs (the script, the recording)
+        self.read_files: set[Path] = set()  # every file a procedure read (load, params, exp): inputs of the session too
         self.failed_uploads: list[tuple[str, str]] = []  # ("rescued" | "lost", message) of uploads that failed
 
     def path(self, name) -> Path:
@@ -112,15 +114,39 @@ class LabPC(Session):
                                         "give a name in it (e.g. aaact.c)")  # fmt: skip
         return p
 
+    def unuploaded_records(self) -> int:
+        """The records in the DSP's save buffer that no upload of this
+        session wrote (0 when nothing was saved, or all of it was uploaded)."""
+        fw = self.fw
+        try:
+            if fw["k"] == 0 and self.saved_k:  # a stop reset k; TF_output still has the data
+                data = labfiles.capture(fw, self.points, k=self.saved_k, mode=self.saved_mode)
+            else:
+                data = labfiles.capture(fw, self.points)
+        except labfiles.LabFileError:  # nothing saved (no save mode)
+            return 0
+        if data.mode < 0 or not len(data.records):
+            return 0
+        fingerprint = (data.mode, hashlib.sha256(data.records.tobytes()).hexdigest())
+        return 0 if any(f == fingerprint for f, _ in self.uploaded.values()) else len(data.records)
+
+    def session_inputs(self) -> tuple:
+        """The files an upload never replaces beyond the lab's INPUT_FILES:
+        the script, the recording, and every file a procedure read (a
+        trajectory `load` made current, its note, a `params` or `exp` file)."""
+        return (*self.protected, *self.read_files)
+
     # -- RPL procedures with files (generators) ---------------------------------------------
     def read_parameter(self, name="addresss.c"):
         """Load the parameter file: each value written, then 0.1 s (as the seed)."""
         entries = yield from self.off_tick(lambda: labfiles.read_addresses(self.path(name), self.workdir))
+        self.read_files.add(self.path(name))
         writes = labfiles.check_parameters(self.fw, entries, name)
         yield from self.apply_parameters(writes, name)
 
     def read_data_from_file(self, name="aaa.c"):
         e = yield from self.off_tick(lambda: labfiles.read_experiment(self.path(name), self.workdir))
+        self.read_files.add(self.path(name))
         self.experiment = e
         self.ex.put("VF_controlflag1", e.controller)
         self.ex.put("VF_csaveflag1", e.save)
@@ -139,6 +165,7 @@ class LabPC(Session):
         rows, noted = yield from self.off_tick(
             lambda: (traj.read_tra(path, self.workdir), traj.points_beside(path, self.workdir))
         )
+        self.read_files |= {path, Path(traj.tra.points_name(path))}  # the file and its note: never an upload's
         if points is not None:
             source = "given"
         elif noted is not None:
@@ -177,7 +204,7 @@ class LabPC(Session):
         yield from self.read_traj_from_file()
         name = self.experiment.saveto if self.experiment else "aaact.c"
         # the upload's names and folder checked before the run, not after it: a refusal loses nothing saved
-        check_upload_target(self.path(name), self.path(labfiles.reference_path(name)), self.protected)
+        check_upload_target(self.path(name), self.path(labfiles.reference_path(name)), self.session_inputs())
         self.say(self.save_window(name))
         yield from self.track(cycles=None)
         if labfiles.save_mode_of(self.fw) is None:
@@ -217,7 +244,7 @@ class LabPC(Session):
         writes nothing (test() uploads by itself; a manual 'upload' after it
         would only add a generation)."""
         reference = labfiles.reference_path(name) if reference is None else reference
-        check_upload_target(self.path(name), self.path(reference), self.protected)  # before anything is moved
+        check_upload_target(self.path(name), self.path(reference), self.session_inputs())  # before anything moves
         pending = capture_upload(self, name, reference)
         fingerprint = (pending.data.mode, hashlib.sha256(pending.data.records.tobytes()).hexdigest())
         earlier = self.uploaded.get(os.fspath(name))
@@ -228,6 +255,10 @@ class LabPC(Session):
         self.uploaded[os.fspath(name)] = (fingerprint, self.ex.time)
 
         def write():
+            with held_sigint():  # a Ctrl-C as the set is written lands after it (and its line): never dropped
+                return write_set()
+
+        def write_set():
             try:
                 up = write_or_rescue(pending, self.path(name), self.path(reference))
             except OSError as exc:  # UploadFailed names the rescue file; RescueFailed says what was lost
@@ -583,14 +614,16 @@ def run_in_workdir(workdir, spec: ExperimentSpec, out="aaact.c", upload: bool = 
     addresss.c as the gains (unless the spec gives them), the run, then
     (with `upload`) the lab files of the run; `out` is relative to `workdir`."""
     workdir = Path(workdir)
-    make_folder(workdir)  # a new working folder, as `rpl init` makes it
     target = Path(out) if Path(out).is_absolute() else workdir / out
     if upload:  # refused before anything runs or is written
+        make_folder(workdir)  # a new working folder, as `rpl init` makes it
         files = [] if spec.traj in ("sin", "circle") else [workdir / spec.traj]
         files += [Path(traj.tra.points_name(f)) for f in files] + [Path(f) for f in inputs]  # its note, the plans
         check_upload_target(target, labfiles.reference_path(target), files)
-    init_workdir(workdir)  # writes only the missing lab files
-    spec = workdir_spec(workdir, spec)
+        init_workdir(workdir)  # writes only the missing lab files
+        spec = workdir_spec(workdir, spec)
+    elif os.path.lexists(workdir / "addresss.c"):  # --no-upload writes nothing, not even the default lab files
+        spec = workdir_spec(workdir, spec)  # (without an addresss.c: Section 5.2's gains, as init would write)
     result = run(spec, workdir, progress=progress, interrupted=interrupted)
     saved = result.session.saved_k or result.session.fw["k"]
     if upload and (saved or not result.interrupted):  # Ctrl-C before anything was saved: nothing to upload
