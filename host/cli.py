@@ -397,6 +397,10 @@ def _run(args) -> str | int:
     if result.interrupted:
         sys.stderr.write(f"rpl: interrupted after {result.ticks_tracked} tracking ticks; what was saved is kept\n")
         return EXIT_INTERRUPTED
+    if interrupt["asked"]:  # after the last tick (the upload, the statistics): said, not swallowed
+        done = f"its upload {result.upload.path} written" if result.upload is not None else "nothing to upload"
+        sys.stderr.write(f"rpl: interrupted after the run's last tick: the run is complete, {done}\n")
+        return EXIT_INTERRUPTED
     return EXIT_OK
 
 
@@ -621,7 +625,7 @@ def _shell(args) -> str | int:
     if args.record is not None:  # refused before the session, not lost at its end
         from pathlib import Path
 
-        from nsklab.host.lab.pc import INPUT_FILES
+        from nsklab.host.lab.pc import INPUT_FILES, set_member_role
 
         record = Path(args.record)
         folder = record.resolve().parent
@@ -634,11 +638,17 @@ def _shell(args) -> str | int:
         if record.exists() and record.suffix in (".c", ".tra", ".json", ".npz", ".toml"):
             raise InputError(f"--record {args.record}: is a lab file, an upload's or a plan; the recording would "
                              "replace it -- name a new file (e.g. session.rpl)")  # fmt: skip
-        inputs = {(Path(args.workdir) / name).resolve() for name in INPUT_FILES}
+        role = set_member_role(record) or ("the name of a sidecar of an upload set" if record.name.endswith(".json")
+                                           else None)  # fmt: skip
+        if role is not None:  # a name an upload or a sweep gives its files: refused before, not at the upload
+            raise InputError(f"--record {args.record}: is {role}; the recording would replace it or be taken for "
+                             "it -- name a new file (e.g. session.rpl)")  # fmt: skip
+        inputs = {(Path(args.workdir) / name).resolve() for name in (*INPUT_FILES, ".rpl_history")}  # the history too
         if args.script is not None:
             inputs.add(Path(args.script).resolve())
         if record.resolve() in inputs:
-            raise InputError(f"--record {args.record}: is an input of this session (the script or a lab file); "
+            raise InputError(f"--record {args.record}: is an input of this session (the script, a lab file or the "
+                             "history); "
                              "the recording would overwrite it -- choose another name")  # fmt: skip
         from nsklab.traj.atomic import check_writable
 
@@ -807,8 +817,8 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"local processes (default: every core, {os.cpu_count() or 1} here; 1: in this process)",
     )
     sw.add_argument("--chunk", type=_whole, default=None,
-                    help="instances a batch at most (default: the points split evenly over the workers, at most 1000, "
-                    "about 190 MB)")  # fmt: skip
+                    help="instances a batch, at most 10000 (default: the points split evenly over the workers, "
+                    "at most 1000, about 190 MB)")  # fmt: skip
     sw.add_argument("--workdir", default=".", help="where traj.tra files of the spec are (default .)")
     sw.add_argument("--dask", default=None, metavar="ADDRESS",
                     help="send the chunks to a Dask scheduler at ADDRESS, or 'local' for a LocalCluster")  # fmt: skip
@@ -953,5 +963,9 @@ def _main(argv) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # python -m nsklab.host.cli: as the console entry (nsklab.host.entry) ends
+    import signal
+
+    status = main()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the command is done: a Ctrl-C in the interpreter's exit is moot
+    sys.exit(status)

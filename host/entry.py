@@ -14,7 +14,9 @@ module, the console script's first import line: the first few hundredths of
 a second), so the console command `rpl` (host/launcher/rpl) starts this entry
 with SIGINT blocked: a Ctrl-C there stays pending, and main() unblocks it
 after the imports, inside its guard, where it becomes "rpl: interrupted",
-exit 130.
+exit 130.  Once the command has returned, a Ctrl-C is ignored: it came
+in the interpreter's exit, after the work and its last line (the final
+probe: a sweep done, its summary printed, then killed by the signal).
 """
 
 import sys
@@ -33,7 +35,12 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("rpl: interrupted\n")
         return EXIT_INTERRUPTED
-    return cli_main(argv)
+    try:
+        return cli_main(argv)
+    finally:  # the command is done: a Ctrl-C in the interpreter's exit (its teardown) changes nothing now
+        import signal
+
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 if __name__ == "__main__":

@@ -390,13 +390,15 @@ def test_ctrl_c_in_the_interpreters_own_start_is_one_line(tmp_path):
     Python's site module or the console script's import line: "Fatal Python
     error: init_import_site" or a traceback, exit 1.  Now it waits, blocked,
     for the entry's guard (or, in the launcher's first millisecond, ends the
-    shell script, which had run nothing)."""
+    shell script, which had run nothing).  Final probe: a SIGINT the
+    launcher trapped while in its exec was lost and the whole run went on
+    (exit 0, its upload written); the launcher traps nothing now."""
     import signal
     import time
 
     launcher = Path(sys.executable).with_name("rpl")
     outcomes = []
-    for delay_ms in range(0, 100, 4):
+    for delay_ms in [*range(0, 100, 4), *[d / 2 for d in range(12)] * 2]:  # and the launcher's first 6 ms
         child = subprocess.Popen([str(launcher), "run", "--cycles", "1"], cwd=tmp_path, stdout=subprocess.PIPE,
                                  stderr=subprocess.PIPE, text=True)  # fmt: skip
         time.sleep(delay_ms / 1000)
@@ -522,7 +524,7 @@ def test_a_folder_that_takes_no_files_is_not_said_to_be_missing(capsys):
 
     if not os.path.isdir("/proc/self"):
         pytest.skip("no /proc here")
-    assert main(["run", "--workdir", "/proc", "--cycles", "1", "--no-upload"]) in (EXIT_REFUSED, 5)
+    assert main(["run", "--workdir", "/proc", "--cycles", "1", "--amp", "0.3", "--freq", "1"]) in (EXIT_REFUSED, 5)
     line = one_line(capsys.readouterr().err)
     assert "/proc/" in line and "does not exist" not in line
 

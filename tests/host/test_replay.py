@@ -81,9 +81,6 @@ def test_edited_record_is_refused(tmp_path):
     [
         (lambda d: os.remove(d / "aaact.c.json"), "no sidecar"),
         (lambda d: os.remove(d / "aaact.c.rec.npz"), "record file is missing"),
-        (lambda d: (d / "aaact.c").write_text("".join((d / "aaact.c").read_text().splitlines(True)[:-10])),
-         "truncated"),
-        (lambda d: (d / "aaact.c").write_text("0 1 2 3\n"), "4 columns, save mode 5 has 3"),
         (lambda d: (d / "aaact.c.json").write_text((d / "aaact.c.json").read_text().replace('"save_mode": 5',
                                                                                             '"save_mode": 42')),
          "save mode 42 is unknown"),
@@ -96,6 +93,26 @@ def test_bad_logs_give_one_clear_line(tmp_path, capsys, damage, message):
     assert main(["replay", str(log)]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        (lambda d: (d / "aaact.c").write_text("".join((d / "aaact.c").read_text().splitlines(True)[:-10])),
+         "the sidecar says"),
+        (lambda d: (d / "aaact.c").write_text("0 1 2 3\n"), "4 columns, save mode 5 has 3"),
+    ],
+)  # fmt: skip
+def test_a_log_cut_or_replaced_beside_its_record_is_a_mixed_set(tmp_path, capsys, damage, message):
+    """The log is not the file its sidecar (whose sha256 of it differs) was
+    written with -- cut short, edited, or another upload's: a mixed set or an
+    edited file, exit 1, as the README's table says (the final probe: `cp
+    b.c a.c` was exit 2, bad input)."""
+    log = make_log(tmp_path)
+    damage(tmp_path)
+    assert main(["replay", str(log)]) == 1
+    out = capsys.readouterr().out
+    assert "MIXED SET OR EDITED FILE" in out and message in out and "is not the file this sidecar" in out
 
 
 def test_replay_writes_nothing(tmp_path):

@@ -124,7 +124,9 @@ def test_real_shell_in_a_pseudo_terminal(tmp_path):
     """`rpl shell`: homing, F2, F12, the saved cycles, aaact.c written; started
     as `make run` starts it, through the console command (host/launcher/rpl)."""
     launcher = os.path.join(os.path.dirname(sys.executable), "rpl")
-    child = pexpect.spawn(launcher, ["shell", "--workdir", str(tmp_path), "--speed", "25"], dimensions=(40, 140),
+    # real time until F12: test()'s three PD cycles are 15 s to press it in (at 25x they were 0.6 s, less than
+    # the screen's lag behind the ticks on an idle machine: the keys came after test() had ended)
+    child = pexpect.spawn(launcher, ["shell", "--workdir", str(tmp_path), "--speed", "1"], dimensions=(40, 140),
                           encoding="utf-8", timeout=90)  # fmt: skip
     try:
         child.expect("rpl>")
@@ -133,6 +135,7 @@ def test_real_shell_in_a_pseudo_terminal(tmp_path):
         child.expect("controller ACD")
         child.send(F12)
         child.expect("save trigger")
+        child.send("speed max\r")  # the saved cycles as fast as the machine goes
         child.expect("uploaded \\d+ records of save mode 5 to aaact.c")
         child.send("\x04")  # Ctrl-D
         child.expect(pexpect.EOF)
