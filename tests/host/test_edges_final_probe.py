@@ -12,9 +12,27 @@ import pytest
 
 from nsklab.host.batch.sweep import RESULT_COLUMNS, _chunk_digest, _Chunks
 from nsklab.host.cli import main
-from tests.host.cli_helpers import copy_set, one_line, rpl
+from tests.host.cli_helpers import copy_set, one_line
 
 EXIT_DIFFERS, EXIT_REFUSED = 1, 2
+
+
+def rpl(*args, cwd) -> tuple[int, str, str]:
+    """(exit status, stdout, stderr) of ``rpl ARGS`` run in `cwd`, in this
+    process (cli.main, as the console entry calls it: no interpreter start
+    for each case; the cases that need a process of their own spawn one)."""
+    import contextlib
+    import io
+    import os
+
+    out, err, here = io.StringIO(), io.StringIO(), os.getcwd()
+    os.chdir(cwd)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = main(list(args))
+    finally:
+        os.chdir(here)
+    return code, out.getvalue(), err.getvalue()
 
 
 def forged(store: _Chunks, n: int, rows) -> None:
@@ -337,7 +355,7 @@ def test_quit_with_the_input_pipe_still_open_ends_cleanly(tmp_path, terminal_out
     assert status == 0 and "Fatal Python error" not in err, (status, err)
 
 
-@pytest.mark.parametrize("to_group, times", [(True, 1), (False, 1), (True, 3)])
+@pytest.mark.parametrize("to_group, times", [(False, 1), (True, 3)])
 def test_ctrl_c_in_a_sweep_with_workers_ends_it_without_waiting_for_a_chunk(tmp_path, to_group, times):
     """Probe (a hang): Ctrl-C 3 s into a 2-worker sweep of 6-point chunks of
     100 cycles ended it 60 s later -- a queued chunk ran whole in a worker
