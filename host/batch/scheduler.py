@@ -14,8 +14,11 @@ length -- else one line, exit 2, and Dask is never given the address.
 
 from __future__ import annotations
 
+import logging
 import socket
 import struct
+import threading
+import time
 
 from nsklab.host.batch.spec_values import SweepError
 
@@ -50,17 +53,25 @@ def check_scheduler(address: str, seconds: float = ANSWER_SECONDS) -> None:
         raise SweepError(f"--dask {address}: no scheduler answers (no connection within {seconds:g} s)") from None
     except OSError as exc:
         raise SweepError(f"--dask {address}: no scheduler answers ({exc.strerror or type(exc).__name__})") from None
+    deadline = time.monotonic() + seconds  # for the whole greeting, not each recv (a peer may drip it)
+
+    def left() -> float:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            raise TimeoutError
+        return remaining
+
     with peer:
-        peer.settimeout(seconds)
         head = b""
         try:
             while len(head) < 8:
+                peer.settimeout(left())
                 got = peer.recv(8 - len(head))
                 if not got:
                     break
                 head += got
         except TimeoutError:
-            raise SweepError(f"--dask {address}: no scheduler answers (nothing within {seconds:g} s of the "
+            raise SweepError(f"--dask {address}: no scheduler answers (no greeting within {seconds:g} s of the "
                              "connection; a Dask scheduler greets at once)") from None  # fmt: skip
         except OSError as exc:
             raise SweepError(f"--dask {address}: no scheduler answers ({exc.strerror or type(exc).__name__})") from None
@@ -75,6 +86,7 @@ def check_scheduler(address: str, seconds: float = ANSWER_SECONDS) -> None:
         body = 0
         try:
             while body < length:  # the whole handshake comes at once from a scheduler
+                peer.settimeout(left())
                 got = peer.recv(min(length - body, 1 << 16))
                 if not got:
                     break
@@ -84,3 +96,37 @@ def check_scheduler(address: str, seconds: float = ANSWER_SECONDS) -> None:
         if body < length:
             raise SweepError(f"--dask {address}: no scheduler answers (its handshake of {length} bytes did not "
                              f"come within {seconds:g} s)")  # fmt: skip
+
+
+def connect_client(address: str, seconds: float = 30.0):
+    """Dask's Client at `address`, made on a thread of its own and waited for
+    at most `seconds`: a peer that greets as a scheduler once (check_scheduler)
+    and then says nothing, or something Dask cannot read, is one SweepError,
+    never a hang or Dask's own traceback (struct.error, MemoryError, a
+    deserialisation failure: the third probe)."""
+    from distributed import Client
+
+    outcome: list = []
+
+    def make():
+        try:
+            outcome.append(Client(address, timeout=seconds))
+        except BaseException as exc:  # whatever Dask raises on a peer it cannot talk to
+            outcome.append(exc)
+
+    maker = threading.Thread(target=make, name="rpl-dask-connect", daemon=True)
+    logging.disable(logging.CRITICAL)  # Dask logs its own traceback for a peer it cannot read: one line here
+    try:
+        maker.start()
+        maker.join(seconds + 5)
+    finally:
+        logging.disable(logging.NOTSET)
+    if not outcome:
+        raise SweepError(f"--dask {address}: no scheduler answers (no Dask connection within {seconds:g} s)")
+    if isinstance(outcome[0], BaseException):
+        exc = outcome[0]
+        if isinstance(exc, KeyboardInterrupt):
+            raise exc
+        raise SweepError(f"--dask {address}: no scheduler answers ({type(exc).__name__}: "
+                         f"{' '.join(str(exc).split())[:200]})")  # fmt: skip
+    return outcome[0]

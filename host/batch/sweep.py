@@ -148,8 +148,8 @@ def _draw(name: str, how: dict, rng: np.random.Generator, n: int, where: str = "
         return (rng.uniform(a, b, n) if kind == "uniform" else rng.normal(a, b, n)).tolist()
     if kind == "loguniform":
         lo, hi = float(args[0]), float(args[1])
-        if not 0 < lo < hi:
-            raise SweepError(f"{label}: loguniform needs 0 < a < b")
+        if not 0 < lo < hi < math.inf:  # log(inf) would reach numpy's uniform as an overflow
+            raise SweepError(f"{label}: loguniform needs finite 0 < a < b, got {args}")
         return np.exp(rng.uniform(math.log(lo), math.log(hi), n)).tolist()
     return [args[int(k)] for k in rng.integers(0, len(args), n)]
 
@@ -287,7 +287,7 @@ def points_of(spec: dict, where: str = "sweep", workdir=".") -> tuple[Experiment
             columns = [_draw(name, random[name], rng, n_draws, where) for name in random]
         except SweepError:
             raise
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:
             raise SweepError(f"{where}: [random]: {' '.join(str(exc).split())}") from None
         for name, vs in zip(random, columns):
             _check_values(name, vs, where)
@@ -458,6 +458,7 @@ def _chunk_digest(key: str, n: int, rows, timing) -> str:
 
 
 _STOPPED = re.compile(r"stopped at tick [0-9]{1,12}")
+ROW_FIGURE_LIMIT = 1e12  # rad: a 2-norm of errors within pi (the safety rule) over 10^20 ticks; a max within pi
 
 
 def _row_fault(row) -> str | None:
@@ -475,7 +476,11 @@ def _row_fault(row) -> str | None:
     for name, value in zip(RESULT_COLUMNS, figures):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             return f"{name} {value!r} is no number"
-        if status == "ok" and not (math.isfinite(value) and value >= 0):
+        if isinstance(value, int) and abs(value) > ROW_FIGURE_LIMIT:
+            return f"{name} {value!r} is beyond any run's"
+        if math.isfinite(value) and not 0 <= value <= ROW_FIGURE_LIMIT:
+            return f"{name} {value!r} is beyond any run's (0 to {ROW_FIGURE_LIMIT:g} rad)"
+        if status == "ok" and not math.isfinite(value):
             return f"{name} {value!r} in a run that did not stop"
     for name, value in (("saturated", saturated), ("VI_faults", faults)):
         if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2**63:
@@ -576,10 +581,9 @@ def _engine(workers: int, dask: str | None):
                                    dashboard_address=None)  # fmt: skip
             client = Client(cluster)
         else:
-            try:
-                cluster, client = None, Client(dask)
-            except (OSError, TimeoutError, ValueError) as exc:  # no scheduler there: not a file error
-                raise SweepError(f"--dask {dask}: no scheduler answers ({' '.join(str(exc).split())})") from None
+            from nsklab.host.batch.scheduler import connect_client
+
+            cluster, client = None, connect_client(dask)  # bounded in time; Dask's own errors one line
 
         def run_all(payloads):
             futures = client.map(_run_chunk, payloads, retries=3, pure=False)
@@ -775,8 +779,9 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
         safefile.check_folder_for_writing(record_dir, inside_of=out)  # not a symlink out of DIR
     payloads = [(base, axes, [points[i] for i in chunks[n]], os.fspath(workdir), record_dir, chunks[n]) for n in todo]
     workers = min(workers, max(1, len(payloads)))  # never more processes than chunks to run
-    run_all, close = _engine(workers, dask)
+    close = None
     try:
+        run_all, close = _engine(workers, dask)
         for k, (chunk_rows, timing) in run_all(payloads):
             n = todo[k]
             store.write(n, chunk_rows, timing)
@@ -786,34 +791,38 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
             instance_ticks += timing["instance_ticks"]
             if progress is not None:
                 progress(finished, len(points), instance_ticks, time.perf_counter() - started)
-    except BaseException:  # Ctrl-C (exit 130 at once, the chunks finished are kept), or a failing chunk
-        close(abandon=True)
+    except BaseException:  # Ctrl-C (exit 130 at once, the chunks finished are kept), or a failing chunk or engine
+        if close is not None:
+            close(abandon=True)
         if made and not any(store.folder.iterdir()) and sorted(p.name for p in out.iterdir()) == ["chunks"]:
             store.folder.rmdir()
             out.rmdir()
         raise
     close()
     wall = time.perf_counter() - started
-    write_text(out / "results.csv", results_csv(axes, points, rows))
-    from nsklab.host.lab.record import emulator_version
+    # the outputs as one generation: a Ctrl-C from here on lands after them (the third probe: one during the
+    # figures left a new results.csv beside the earlier sweep's records)
+    with held_sigint():
+        write_text(out / "results.csv", results_csv(axes, points, rows))
+        from nsklab.host.lab.record import emulator_version
 
-    summary = {
-        "spec": spec, "axes": axes, "points": len(points), "chunks": len(chunks), "chunk": chunk,
-        "engine": f"dask {dask}" if dask else (f"{workers} local workers" if workers > 1 else "in-process"),
-        "resumed_points": reused, "wall_s": wall, "instance_ticks": instance_ticks,
-        "instance_ticks_per_s": instance_ticks / wall if wall > 0 and instance_ticks else None,
-        "seeds": {"random": spec.get("random", {}).get("seed", 0), "resolver_noise": base.seed},
-        "versions": {"nsk-servo-lab": emulator_version(), "numpy": np.__version__},
-    }  # fmt: skip
-    # not sort_keys: the spec's key order is its points' order (--show regenerates them from it)
-    write_text(out / "sweep.json", json.dumps(summary, indent=2, default=str) + "\n")
-    from nsklab.host.batch.figures import sweep_figures
+        summary = {
+            "spec": spec, "axes": axes, "points": len(points), "chunks": len(chunks), "chunk": chunk,
+            "engine": f"dask {dask}" if dask else (f"{workers} local workers" if workers > 1 else "in-process"),
+            "resumed_points": reused, "wall_s": wall, "instance_ticks": instance_ticks,
+            "instance_ticks_per_s": instance_ticks / wall if wall > 0 and instance_ticks else None,
+            "seeds": {"random": spec.get("random", {}).get("seed", 0), "resolver_noise": base.seed},
+            "versions": {"nsk-servo-lab": emulator_version(), "numpy": np.__version__},
+        }  # fmt: skip
+        # not sort_keys: the spec's key order is its points' order (--show regenerates them from it)
+        write_text(out / "sweep.json", json.dumps(summary, indent=2, default=str) + "\n")
+        from nsklab.host.batch.figures import sweep_figures
 
-    summary["figures"] = sweep_figures(out, axes, points, rows, spec)
-    summary["removed"] = outputs.retire_stale(out, len(points), records, summary["figures"])  # DIR: one sweep
-    if summary["removed"]:
-        sys.stderr.write(f"rpl sweep: removed the earlier sweep's {', '.join(summary['removed'])} from {out}: "
-                         "they no longer matched results.csv\n")  # fmt: skip
+        summary["figures"] = sweep_figures(out, axes, points, rows, spec)
+        summary["removed"] = outputs.retire_stale(out, len(points), records, summary["figures"])  # DIR: one sweep
+        if summary["removed"]:
+            sys.stderr.write(f"rpl sweep: removed the earlier sweep's {', '.join(summary['removed'])} from {out}: "
+                             "they no longer matched results.csv\n")  # fmt: skip
     return summary
 
 

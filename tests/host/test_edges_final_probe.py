@@ -556,9 +556,10 @@ def test_ctrl_c_while_a_script_uploads_keeps_the_upload(tmp_path, monkeypatch, c
     assert main(["replay", str(tmp_path / "aaact.c")]) == 0
 
 
-def peer_that(answer: bytes | None):
-    """A TCP peer on 127.0.0.1 that, once connected, sends `answer` (None:
-    nothing) and stays silent until the test ends; returns (address, stop)."""
+def peer_that(answer: bytes | None, drip: float = 0.0):
+    """A TCP peer on 127.0.0.1 that, on each connection, sends `answer` (None:
+    nothing; with `drip`, a byte every `drip` s) and stays silent until the
+    test ends; returns (address, stop)."""
     import socket
     import threading
 
@@ -567,16 +568,22 @@ def peer_that(answer: bytes | None):
     server.listen()
     done = threading.Event()
 
+    def talk(conn):
+        with conn:
+            for at in range(len(answer or b"")) if drip else ([0] if answer else []):
+                conn.sendall(answer[at : at + 1] if drip else answer)
+                if done.wait(drip):
+                    return
+            done.wait(10)
+
     def serve():
         server.settimeout(10)
-        try:
-            conn, _ = server.accept()
-        except OSError:
-            return
-        with conn:
-            if answer:
-                conn.sendall(answer)
-            done.wait(10)
+        while not done.is_set():
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                return
+            threading.Thread(target=talk, args=(conn,), daemon=True).start()
 
     threading.Thread(target=serve, daemon=True).start()
 
@@ -589,7 +596,7 @@ def peer_that(answer: bytes | None):
 
 @pytest.mark.parametrize("answer, said", [
     (b"HTTP/1.1 400 Bad Request\r\n\r\n", "the peer there is no Dask scheduler (it began with 'HTTP/1.1'"),
-    (None, "no scheduler answers (nothing within 0.5 s of the connection"),
+    (None, "no scheduler answers (no greeting within 0.5 s of the connection"),
     (b"\x10\x00\x00\x00\x00\x00\x00\x00", "no scheduler answers (its handshake of 16 bytes did not come within 0.5 s)"),
 ])  # fmt: skip
 def test_a_peer_that_is_no_dask_scheduler_is_refused_before_dask_reads_it(answer, said):
@@ -606,14 +613,44 @@ def test_a_peer_that_is_no_dask_scheduler_is_refused_before_dask_reads_it(answer
         stop()
 
 
+def test_a_peer_that_drips_its_greeting_is_refused_in_the_time_said():
+    """Third probe: the limit was per recv(), so a byte every 9 s held the sweep for minutes."""
+    from nsklab.host.batch.scheduler import check_scheduler
+    from nsklab.host.batch.spec_values import SweepError
+
+    address, stop = peer_that(b"\x10" + b"\x00" * 7 + b"x" * 16, drip=0.2)
+    try:
+        with pytest.raises(SweepError, match="no scheduler answers"):
+            check_scheduler(address, seconds=0.5)
+    finally:
+        stop()
+
+
+def test_a_peer_that_greets_and_then_talks_nonsense_is_one_line_not_dasks_traceback(capsys):
+    """Third probe: past the greeting, Dask's own connection raised struct.error
+    or MemoryError (internal error, exit 70) or logged a traceback, or hung."""
+    from nsklab.host.batch.scheduler import check_scheduler, connect_client
+    from nsklab.host.batch.spec_values import SweepError
+
+    address, stop = peer_that(b"\x40" + b"\x00" * 7 + b"\xff" * 64)
+    try:
+        check_scheduler(address, seconds=2)  # a greeting of the right length
+        with pytest.raises(SweepError, match="no scheduler answers"):
+            connect_client(address, seconds=3)
+    finally:
+        stop()
+    assert "Traceback" not in capsys.readouterr().err
+
+
 def test_a_dask_scheduler_passes_the_check_and_an_empty_address_is_refused(tmp_path, capsys):
     from distributed import LocalCluster
 
-    from nsklab.host.batch.scheduler import check_scheduler
+    from nsklab.host.batch.scheduler import check_scheduler, connect_client
 
     with LocalCluster(n_workers=0, processes=False, protocol="tcp://", dashboard_address=None) as cluster:
         check_scheduler(cluster.scheduler_address)
         check_scheduler(cluster.scheduler_address.removeprefix("tcp://"))
+        connect_client(cluster.scheduler_address, seconds=10).close()
     (tmp_path / "s.toml").write_text("[base]\ncycles = 1\n")
     assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"), "--dask", ""]) == EXIT_REFUSED
     assert "--dask '': give the scheduler's ADDRESS" in one_line(capsys.readouterr().err)
@@ -682,3 +719,47 @@ def test_ctrl_c_in_identify_before_any_upload_leaves_no_folder_of_lab_files(tmp_
     with pytest.raises(KeyboardInterrupt):
         identify_oneshot((1, 2), None, out=tmp_path / "kept")
     assert list(tmp_path.iterdir()) == [tmp_path / "kept"] and list((tmp_path / "kept").iterdir()) == []
+
+
+@pytest.mark.parametrize("body, said", [
+    ("[random]\nn = 2\npayload = {loguniform = [1, inf]}", "loguniform needs finite 0 < a < b"),
+])  # fmt: skip
+def test_a_draw_to_infinity_is_one_line(tmp_path, capsys, body, said):
+    """Third probe: loguniform [1, inf] reached numpy's uniform (OverflowError, exit 70)."""
+    (tmp_path / "s.toml").write_text("[base]\ncycles = 1\n" + body + "\n")
+    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"), "--workers", "1"]) == EXIT_REFUSED
+    assert said in one_line(capsys.readouterr().err)
+
+
+@pytest.mark.parametrize("value", [1.7e308, 10**300, -1.0])
+def test_a_forged_row_figure_beyond_any_runs_is_recomputed(tmp_path, value):
+    """Third probe: an 'ok' row's norm of 1.7e308 (digest redone) passed the
+    row check and overflowed the heatmap's colorbar (internal error, exit 70)."""
+    store = _Chunks(tmp_path, "key", resume=True)
+    forged(store, 0, [[value, *GOOD[1:]]])
+    assert store.done(0, 1) is None and "is beyond any run's" in store.stale[0]
+
+
+def test_ctrl_c_while_a_sweep_writes_its_outputs_leaves_one_generation(recorded_sweep, tmp_path, monkeypatch):
+    """Third probe (a mixed folder): a Ctrl-C while a second sweep drew its
+    figures left its 24-row results.csv beside the first sweep's 12 row
+    records; the outputs are now written with Ctrl-C held, then it lands."""
+    import os
+    import shutil
+    import signal
+
+    from nsklab.host.batch import figures
+
+    folder = tmp_path / "f"
+    shutil.copytree(recorded_sweep, folder, symlinks=True)
+    real = figures.sweep_figures
+
+    def drawn_with_a_ctrl_c(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(figures, "sweep_figures", drawn_with_a_ctrl_c)
+    code, _, err = rpl("sweep", "one.toml", "--out", "rr", "--workers", "1", cwd=folder)
+    assert code == 130 and "interrupted" in err
+    rows = (folder / "rr" / "results.csv").read_text().splitlines()[1:]
+    assert len(rows) == 1 and not (folder / "rr" / "records").exists()  # the earlier sweep's records are gone
