@@ -366,6 +366,16 @@ def _plant_checked(spec: ExperimentSpec, axes: list[str], point: tuple, where) -
     return spec
 
 
+def _point_spec(base: ExperimentSpec, axes: list[str], point: tuple, where) -> ExperimentSpec:
+    """spec_of the point, or one line naming the spec and the point (a value
+    the table takes that makes no experiment: a controller flag of no law)."""
+    try:
+        return spec_of(base, axes, point)
+    except ValueError as exc:
+        shown = ", ".join(f"{axis_label(a)} = {v!r}" for a, v in zip(axes, point)) or "[base]"
+        raise SweepError(f"{where}: the point {shown} is not an experiment: {' '.join(str(exc).split())}") from None
+
+
 def _shape_checked(spec: ExperimentSpec, axes: list[str], point: tuple, where) -> ExperimentSpec:
     """`spec`, unless it gives amp or freq (the sine's shape) with another
     trajectory -- refused, as rpl run refuses them, not ignored: the row's
@@ -745,7 +755,11 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
             seen.add((s.traj, s.points))
             trajectory_rows(s, workdir)
     facts = [
-        _row_facts(_shape_checked(_plant_checked(spec_of(base, axes, p), axes, p, spec_path), axes, p, spec_path))
+        _row_facts(
+            _shape_checked(
+                _plant_checked(_point_spec(base, axes, p, spec_path), axes, p, spec_path), axes, p, spec_path
+            )
+        )
         for p in points
     ]  # made once here
     chunks = _chunks(facts, chunk)

@@ -763,3 +763,12 @@ def test_ctrl_c_while_a_sweep_writes_its_outputs_leaves_one_generation(recorded_
     assert code == 130 and "interrupted" in err
     rows = (folder / "rr" / "results.csv").read_text().splitlines()[1:]
     assert len(rows) == 1 and not (folder / "rr" / "records").exists()  # the earlier sweep's records are gone
+
+
+def test_a_middle_point_that_is_no_experiment_is_named_with_its_spec(tmp_path, capsys):
+    """Third probe: controller 99 in a middle point of a grid was refused without naming the spec or the point."""
+    (tmp_path / "s.toml").write_text('[base]\ncycles = 1\n[grid]\ncontroller = ["PD", 99, "ACD"]\n')
+    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"), "--workers", "1"]) == EXIT_REFUSED
+    line = one_line(capsys.readouterr().err)
+    assert "s.toml: the point controller = 99 is not an experiment: controller 99 is no control law" in line
+    assert not (tmp_path / "o").exists()
