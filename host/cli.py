@@ -635,7 +635,8 @@ def _shell(args) -> str | int:
             raise InputError(f"--record {args.record}: give a file in a folder that exists")
         if record.is_symlink() or (record.exists() and not record.is_file()):
             raise InputError(f"--record {args.record}: is a symlink or a special file; name a new or regular file")
-        if record.exists() and record.suffix in (".c", ".tra", ".json", ".npz", ".toml"):
+        sidecar = record.with_name(record.name + ".json")  # an upload's log under any name (AAACT.C) has one
+        if record.exists() and (record.suffix.lower() in (".c", ".tra", ".json", ".npz", ".toml") or sidecar.exists()):
             raise InputError(f"--record {args.record}: is a lab file, an upload's or a plan; the recording would "
                              "replace it -- name a new file (e.g. session.rpl)")  # fmt: skip
         role = set_member_role(record) or ("the name of a sidecar of an upload set" if record.name.endswith(".json")

@@ -775,6 +775,12 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
     store = _Chunks(out, key, resume)
     for place in (out, out / "records"):  # what a killed sweep left half-removed or half-written
         outputs.clear_leftovers(place)
+    if records and not resume and os.path.isdir(out / "records"):
+        # this sweep's rows replace the earlier sweep's row folders as its chunks finish: the earlier results.csv,
+        # sweep.json and figures go first, so that a cut sweep never leaves them naming this one's records (the
+        # third probe: a Ctrl-C left the earlier results.csv row 0, PD, beside this sweep's row-00000, ACD)
+        for name in ("results.csv", "sweep.json", *outputs.FIGURES):
+            outputs.retire(out / name)
     rows: list = [None] * len(points)
     started, instance_ticks, finished, reused = time.perf_counter(), 0, 0, 0
     todo = []
@@ -808,6 +814,7 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
     except BaseException:  # Ctrl-C (exit 130 at once, the chunks finished are kept), or a failing chunk or engine
         if close is not None:
             close(abandon=True)
+            outputs.clear_leftovers(out / "records")  # a staging folder of a worker ended mid-row
         if made and not any(store.folder.iterdir()) and sorted(p.name for p in out.iterdir()) == ["chunks"]:
             store.folder.rmdir()
             out.rmdir()
@@ -827,6 +834,7 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
             "instance_ticks_per_s": instance_ticks / wall if wall > 0 and instance_ticks else None,
             "seeds": {"random": spec.get("random", {}).get("seed", 0), "resolver_noise": base.seed},
             "versions": {"nsk-servo-lab": emulator_version(), "numpy": np.__version__},
+            "workdir": os.path.abspath(workdir),  # where --show finds the spec's files
         }  # fmt: skip
         # not sort_keys: the spec's key order is its points' order (--show regenerates them from it)
         write_text(out / "sweep.json", json.dumps(summary, indent=2, default=str) + "\n")
@@ -864,7 +872,12 @@ def show(out, row: int) -> str:
         raise SweepError(str(exc)) from None
     if not isinstance(summary, dict) or not isinstance(summary.get("spec"), dict):
         raise SweepError(f"{out}/sweep.json: not a sweep's summary (no 'spec' table); run the sweep again")
-    base, axes, points = points_of(summary["spec"], os.fspath(out / "sweep.json"))
+    where = os.fspath(out / "sweep.json")
+    check_size(summary["spec"], where, yes=True)  # an edited sweep.json: never more points than a sweep may build
+    workdir = summary.get("workdir", ".")  # the spec's files are the sweep's working folder's, not the current one
+    if not isinstance(workdir, str) or not os.path.isdir(workdir):
+        raise SweepError(f"{where}: its working folder {workdir!r} is gone; run the sweep again")
+    base, axes, points = points_of(summary["spec"], where, workdir)
     if axes != summary.get("axes", axes):
         raise SweepError(f"{out}/sweep.json: its spec no longer gives the sweep's axes {summary['axes']}")
     if not 0 <= row < len(points):

@@ -101,6 +101,7 @@ class LabPC(Session):
         self.npts, self.nstay = RPL_NPTS, 0  # Rpl.c's nPts (2000: the circle's 4 s) and nStayPts
         self.uploaded: dict[str, tuple] = {}  # file -> ((mode, sha256 of the records), t [s]) of its last upload
         self.protected: tuple = ()  # files an upload never replaces beyond the lab's inputs (the script, the recording)
+        self.writers: list[threading.Thread] = []  # uploads being written on their own threads (the shell's)
         self.read_files: set[Path] = set()  # every file a procedure read (load, params, exp): inputs of the session too
         self.failed_uploads: list[tuple[str, str]] = []  # ("rescued" | "lost", message) of uploads that failed
 
@@ -272,8 +273,18 @@ class LabPC(Session):
 
         if not background:
             return write()
-        threading.Thread(target=write, name="upload").start()
+        # not a daemon (a thread made by the daemon ticking thread would be one): the upload is never cut by the
+        # session's end -- the third probe: `upload foo.c` piped just before `quit` was never written
+        writer = threading.Thread(target=write, name="upload", daemon=False)
+        self.writers.append(writer)
+        writer.start()
         return None
+
+    def finish_uploads(self) -> None:
+        """Wait for the uploads still being written (the shell's, on their own threads)."""
+        for writer in self.writers:
+            writer.join()
+        self.writers.clear()
 
 
 def sidecar_info(session: Session, data: labfiles.SavedData, name, reference) -> dict:

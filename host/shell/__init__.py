@@ -405,10 +405,13 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
         pass
     finally:
         session.runner.stop()
+        session.finish_uploads()  # an upload typed just before quit is written (and said) before the session ends
         if piped is not None:
             pipe_context.__exit__(None, None, None)
         if transcript is not None:
             transcript.close()
+            if transcript.failure is not None:  # the output failed (full, closed, cut): rpl's own line and status
+                raise transcript.failure
         if recorder is not None:
             header = (f"rpl shell session recorded {time.strftime('%Y-%m-%d %H:%M')} in {workdir} (impl {impl}, "
                       f"friction {friction})\nreplay: rpl shell --script FILE --workdir DIR, DIR as this one was "

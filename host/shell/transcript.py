@@ -11,6 +11,7 @@ oldest are dropped and the count of them said where they were."""
 
 from __future__ import annotations
 
+import sys
 import threading
 from collections import deque
 
@@ -27,6 +28,7 @@ class Transcript:
         self._ready = threading.Condition()
         self._closed = False
         self._broken = False
+        self.failure: BaseException | None = None  # why the output could not be written
         self._thread = threading.Thread(target=self._write_all, name="rpl-transcript", daemon=True)
         self._thread.start()
 
@@ -55,9 +57,11 @@ class Transcript:
             try:
                 self.stream.write(text)
                 self.stream.flush()
-            except (OSError, ValueError):  # the reader went away (a closed pipe): the session goes on
+            except BaseException:  # noqa: BLE001 -- the reader went away (a closed pipe, a full disk: the project's
+                # StreamLost): the session goes on; its last line (rpl's own write) says it with its exit status
                 with self._ready:
                     self._broken = True
+                    self.failure = sys.exc_info()[1]  # raised again by the session's end, on the main thread
                     self._lines.clear()
                 return
 

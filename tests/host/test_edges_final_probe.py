@@ -772,3 +772,117 @@ def test_a_middle_point_that_is_no_experiment_is_named_with_its_spec(tmp_path, c
     line = one_line(capsys.readouterr().err)
     assert "s.toml: the point controller = 99 is not an experiment: controller 99 is no control law" in line
     assert not (tmp_path / "o").exists()
+
+
+def test_a_records_sweep_cut_short_never_leaves_the_earlier_results_naming_its_rows(recorded_sweep, tmp_path,
+                                                                                   monkeypatch):  # fmt: skip
+    """Third probe (a loss): a --records sweep into an earlier --records
+    sweep's folder, cut by Ctrl-C, left the earlier results.csv (row 0: PD)
+    beside its own row-00000 (ACD). The earlier results go first now."""
+    import shutil
+
+    from nsklab.host.batch import outputs
+
+    folder = tmp_path / "f"
+    shutil.copytree(recorded_sweep, folder, symlinks=True)
+    (folder / "acd.toml").write_text('[base]\ncycles = 1\nfreq = 1.0\namp = 0.3\ncontroller = "ACD"\n')
+    real = outputs.write_row
+
+    def row_then_ctrl_c(*args, **kwargs):
+        real(*args, **kwargs)
+        raise KeyboardInterrupt  # the Ctrl-C lands as the first row's set is in place
+
+    monkeypatch.setattr(outputs, "write_row", row_then_ctrl_c)
+    code, _, err = rpl("sweep", "acd.toml", "--out", "rr", "--records", "--workers", "1", cwd=folder)
+    assert code == 130, err
+    assert not (folder / "rr" / "results.csv").exists() and not (folder / "rr" / "sweep.json").exists()
+    sidecar = json.loads((folder / "rr" / "records" / "row-00000" / "aaact.c.json").read_text())
+    assert "ACD" in json.dumps(sidecar) or sidecar.get("controller") in (2, 2.0, "ACD")
+
+
+def test_an_upload_typed_just_before_quit_is_written(tmp_path):
+    """Third probe (a loss): `upload foo.c` piped right before `quit` was
+    never written: the writer thread, made by the daemon ticking thread, was
+    a daemon too and died with the session."""
+    import subprocess
+    import sys
+    import time
+
+    argv = [sys.executable, "-m", "nsklab.host.cli", "shell", "--speed", "max", "--workdir", str(tmp_path)]
+    child = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    child.stdin.write("save\n")
+    child.stdin.flush()
+    deadline = time.monotonic() + 60
+    while not (tmp_path / "aaact.c.json").exists() and time.monotonic() < deadline:  # test() uploaded its save
+        time.sleep(0.1)
+    out, err = child.communicate("upload foo.c\nquit\n", timeout=60)
+    assert child.returncode == 0, err
+    assert "uploaded 16376 records of save mode 5 to foo.c" in out and (tmp_path / "foo.c.json").exists()
+
+
+def test_a_recording_never_replaces_an_upload_under_an_upper_case_name(tmp_path, capsys):
+    """Third probe (a loss): `--record AAACT.C` replaced that upload's log (the suffix check was case-sensitive)."""
+    assert main(["run", "--workdir", str(tmp_path), "--cycles", "1", "--freq", "1", "--amp", "0.3", "--out",
+                 "AAACT.C"]) == 0  # fmt: skip
+    before = (tmp_path / "AAACT.C").read_bytes()
+    (tmp_path / "s.rpl").write_text("wait 2 ticks\n")
+    argv = [
+        "shell",
+        "--script",
+        str(tmp_path / "s.rpl"),
+        "--workdir",
+        str(tmp_path),
+        "--record",
+        str(tmp_path / "AAACT.C"),
+    ]
+    capsys.readouterr()
+    assert main(argv) == EXIT_REFUSED
+    assert "is a lab file, an upload's or a plan" in one_line(capsys.readouterr().err)
+    assert (tmp_path / "AAACT.C").read_bytes() == before
+
+
+@pytest.mark.parametrize("target", ["/dev/full", "closed"])
+def test_the_transcript_on_an_output_that_fails_is_the_projects_line_not_a_threads_traceback(tmp_path, target):
+    """Third probe: stdout /dev/full or closed gave 'Exception in thread rpl-transcript: Traceback ... StreamLost'."""
+    import os
+    import subprocess
+    import sys
+
+    argv = [sys.executable, "-m", "nsklab.host.cli", "shell", "--speed", "max", "--workdir", str(tmp_path)]
+    with open(os.devnull if target == "closed" else target, "w") as out:
+        done = subprocess.run(argv, input="get VF_kp1\nquit\n", stdout=out, stderr=subprocess.PIPE, text=True,
+                              timeout=60, preexec_fn=(lambda: os.close(1)) if target == "closed" else None)  # fmt: skip
+    assert "Traceback" not in done.stderr and "Exception in thread" not in done.stderr, done.stderr
+    assert done.returncode == 5 and one_line(done.stderr).startswith("rpl: standard output"), done.stderr
+
+
+def test_show_of_an_edited_summary_never_builds_more_points_than_a_sweep_may(tmp_path):
+    """Third probe: --show of a sweep.json edited to n = 10^9 asked for 7.45 GiB (MemoryError, exit 70)."""
+    (tmp_path / "s.toml").write_text(
+        "[base]\ncycles = 1\nfreq = 1.0\namp = 0.3\n[random]\nn = 1\nFc1 = {uniform = [1, 2]}\n"
+    )
+    code, _, err = rpl("sweep", "s.toml", "--out", "sw", "--workers", "1", cwd=tmp_path)
+    assert code == 0, err
+    summary = json.loads((tmp_path / "sw" / "sweep.json").read_text())
+    assert summary["workdir"] == str(tmp_path)
+    summary["spec"]["random"]["n"] = 10**9
+    (tmp_path / "sw" / "sweep.json").write_text(json.dumps(summary))
+    code, _, err = rpl("sweep", "sw", "--show", "0", cwd=tmp_path)
+    assert code == EXIT_REFUSED and "a sweep holds at most 10,000,000" in one_line(err), err
+
+
+def test_standard_input_a_folder_is_one_line_from_the_console_command(tmp_path):
+    """Third probe: `rpl run --help < /` ended in Python's 'Fatal Python error: init_sys_streams', exit 1."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    launcher = Path(sys.executable).with_name("rpl")
+    fd = os.open(tmp_path, os.O_RDONLY)
+    try:
+        done = subprocess.run([str(launcher), "run", "--help"], stdin=fd, capture_output=True, text=True, timeout=60)
+    finally:
+        os.close(fd)
+    assert done.returncode == 2 and "Fatal Python error" not in done.stderr
+    assert one_line(done.stderr).startswith("rpl: standard input is a folder")
