@@ -49,7 +49,7 @@ GOOD = [0.125, 0.5, 0.01, 0.02, 0, 0, "ok"]
 @pytest.mark.parametrize("row, said", [
     (["abc", *GOOD[1:]], "norm1 'abc' is no number"),
     ([float("nan"), *GOOD[1:]], "norm1 nan in a run that did not stop"),
-    ([*GOOD[:3], -1.0, *GOOD[4:]], "max2 -1.0 in a run that did not stop"),
+    ([*GOOD[:3], -1.0, *GOOD[4:]], "max2 -1.0 is beyond any run's (0 to 1e+12 rad)"),
     ([*GOOD[:4], 1.5, *GOOD[5:]], "saturated 1.5 is no count"),
     ([*GOOD[:5], True, "ok"], "VI_faults True is no count"),
     ([*GOOD[:6], "fine"], "status 'fine'"),
