@@ -352,6 +352,18 @@ def record_folder(row: int) -> str:
     return f"row-{row:05d}"
 
 
+def _point_label(axes: list[str], point: tuple) -> str:
+    """A point as a refusal names it: `axis = value, ...`, or [base] for a sweep of one point."""
+    return ", ".join(f"{axis_label(a)} = {v!r}" for a, v in zip(axes, point)) or "[base]"
+
+
+def _checked_point(base: ExperimentSpec, axes: list[str], point: tuple, where) -> ExperimentSpec:
+    """The point's spec, checked as one experiment before anything runs: an
+    experiment at all, its plant an arm, the sine's shape only with the sine."""
+    spec = _point_spec(base, axes, point, where)
+    return _shape_checked(_plant_checked(spec, axes, point, where), axes, point, where)
+
+
 def _plant_checked(spec: ExperimentSpec, axes: list[str], point: tuple, where) -> ExperimentSpec:
     """`spec`, its plant buildable (each plant value is checked alone by the
     parameter table; an arm is also one whose M(q) is positive definite for
@@ -361,8 +373,9 @@ def _plant_checked(spec: ExperimentSpec, axes: list[str], point: tuple, where) -
         try:
             spec.arm_kwargs()
         except (InputError, ValueError) as exc:
-            shown = ", ".join(f"{axis_label(a)} = {v!r}" for a, v in zip(axes, point)) or "[base]"
-            raise SweepError(f"{where}: the point {shown} is no arm: {' '.join(str(exc).split())}") from None
+            raise SweepError(
+                f"{where}: the point {_point_label(axes, point)} is no arm: {' '.join(str(exc).split())}"
+            ) from None
     return spec
 
 
@@ -372,8 +385,9 @@ def _point_spec(base: ExperimentSpec, axes: list[str], point: tuple, where) -> E
     try:
         return spec_of(base, axes, point)
     except ValueError as exc:
-        shown = ", ".join(f"{axis_label(a)} = {v!r}" for a, v in zip(axes, point)) or "[base]"
-        raise SweepError(f"{where}: the point {shown} is not an experiment: {' '.join(str(exc).split())}") from None
+        raise SweepError(
+            f"{where}: the point {_point_label(axes, point)} is not an experiment: {' '.join(str(exc).split())}"
+        ) from None
 
 
 def _shape_checked(spec: ExperimentSpec, axes: list[str], point: tuple, where) -> ExperimentSpec:
@@ -383,9 +397,8 @@ def _shape_checked(spec: ExperimentSpec, axes: list[str], point: tuple, where) -
     if spec.traj != "sin":
         given = [p.name for p in EXPERIMENT if p.name in ("amp", "freq") and getattr(spec, p.field) != p.default]
         if given:
-            shown = ", ".join(f"{axis_label(a)} = {v!r}" for a, v in zip(axes, point)) or "[base]"
-            raise SweepError(f"{where}: the point {shown}: {' and '.join(given)} shape the sine (traj = \"sin\"); "
-                             f"traj = {spec.traj!r} has its own shape: leave them out")  # fmt: skip
+            raise SweepError(f"{where}: the point {_point_label(axes, point)}: {' and '.join(given)} shape the sine "
+                             f"(traj = \"sin\"); traj = {spec.traj!r} has its own shape: leave them out")  # fmt: skip
     return spec
 
 
@@ -754,14 +767,7 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
         if (s.traj, s.points) not in seen:
             seen.add((s.traj, s.points))
             trajectory_rows(s, workdir)
-    facts = [
-        _row_facts(
-            _shape_checked(
-                _plant_checked(_point_spec(base, axes, p, spec_path), axes, p, spec_path), axes, p, spec_path
-            )
-        )
-        for p in points
-    ]  # made once here
+    facts = [_row_facts(_checked_point(base, axes, p, spec_path)) for p in points]  # made once here
     chunks = _chunks(facts, chunk)
     _precheck(base, axes, points, facts, chunks, workdir, os.fspath(spec_path))  # every row, before DIR is touched
     del facts

@@ -118,12 +118,8 @@ class LabPC(Session):
     def unuploaded_records(self) -> int:
         """The records in the DSP's save buffer that no upload of this
         session wrote (0 when nothing was saved, or all of it was uploaded)."""
-        fw = self.fw
         try:
-            if fw["k"] == 0 and self.saved_k:  # a stop reset k; TF_output still has the data
-                data = labfiles.capture(fw, self.points, k=self.saved_k, mode=self.saved_mode)
-            else:
-                data = labfiles.capture(fw, self.points)
+            data = saved_data(self)
         except labfiles.LabFileError:  # nothing saved (no save mode)
             return 0
         if data.mode < 0 or not len(data.records):
@@ -333,14 +329,19 @@ class PendingUpload:
     info: dict
 
 
+def saved_data(session: Session) -> labfiles.SavedData:
+    """What the DSP's save buffer holds, copied out (labfiles.capture; a
+    LabFileError when the save mode saves nothing)."""
+    fw = session.fw
+    if fw["k"] == 0 and session.saved_k:  # a stop reset k; TF_output still has the data
+        return labfiles.capture(fw, session.points, k=session.saved_k, mode=session.saved_mode)
+    return labfiles.capture(fw, session.points)
+
+
 def capture_upload(session: Session, name="aaact.c", reference="aaaref.c") -> PendingUpload:
     """Copy what was saved, the table and the record out of `session` (fast:
     do it between ticks).  A stop that reset k keeps what was saved."""
-    fw = session.fw
-    if fw["k"] == 0 and session.saved_k:  # a stop reset k; TF_output still has the data
-        data = labfiles.capture(fw, session.points, k=session.saved_k, mode=session.saved_mode)
-    else:
-        data = labfiles.capture(fw, session.points)
+    data = saved_data(session)
     recorder = session.recorder.frozen() if session.recorder is not None else None
     info = sidecar_info(session, data, name, reference)
     if recorder is not None and recorder.failure:  # the lab files are whole; only the replay record is gone
