@@ -22,11 +22,16 @@ $(STAMP): $(SOURCES)
 run: $(STAMP) ## set up, then the lab PC shell in ./lab (default lab files written there)
 	$(BIN)/rpl shell --workdir lab
 
-test: $(STAMP) lint sanitize ## set up, then the whole test suite (and the sanitizer run)
-	$(BIN)/python -m pytest
+# both cores of the 2-core machines CI runs on (pytest-xdist; worksteal: the long
+# identification tests do not hold up the rest); 2, not auto: each worker may
+# start processes of its own (sweeps, shells), and the machine has 2 cores
+XDIST := -n 2 --dist worksteal
 
-test-fast: $(STAMP) ## the suite without the slow tests (about 3 minutes here)
-	$(BIN)/python -m pytest -m "not slow" -q
+test: $(STAMP) lint sanitize ## set up, then the whole test suite (and the sanitizer run)
+	$(BIN)/python -m pytest $(XDIST)
+
+test-fast: $(STAMP) ## the suite without the slow tests
+	$(BIN)/python -m pytest $(XDIST) -m "not slow" -q
 
 DIST := build/dist
 dist-check: $(STAMP) ## build the sdist, install it in a fresh venv, try it from outside the checkout
@@ -50,7 +55,7 @@ sanitize: $(STAMP) ## the C under ASan + UBSan, against the reference
 	SERVO_EXTENSION=$$(cat $(SANITIZE_DIR).path) \
 	LD_PRELOAD=$$(gcc -print-file-name=libasan.so) \
 	ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-	$(BIN)/python -m pytest -p no:cacheprovider -q tests/firmware
+	$(BIN)/python -m pytest $(XDIST) -p no:cacheprovider -q tests/firmware
 
 clean: ## remove the venv and build products
 	rm -rf $(VENV) build build-cffi *.egg-info firmware/*.so .pytest_cache .ruff_cache .hypothesis

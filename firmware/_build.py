@@ -41,6 +41,8 @@ def _relative(path):
         return os.path.relpath(path)
     except ValueError:  # another drive (Windows)
         return path
+    except OSError:  # no current folder (removed under a run: build_info() imports this for a sidecar)
+        return path
 
 
 def make_ffibuilder(sanitize=False, relative_sources=True):

@@ -919,7 +919,11 @@ def _one_line(exc: Exception) -> str:
 
 
 def main(argv=None) -> int:
-    """`rpl`: the exit status; a failing write to standard output or error is one line, exit 5 (host/streams.py)."""
+    """`rpl`: the exit status; a failing write to standard output or error is one line, exit 5 (host/streams.py).
+    SIGTERM and SIGHUP end the command as Ctrl-C does (host/interrupts.py)."""
+    from nsklab.host.interrupts import forward_stop_signals
+
+    restore = forward_stop_signals()
     try:
         with guarded_streams():
             return _main(argv)
@@ -928,6 +932,8 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:  # before the command runs (its parser being built): the same one line
         sys.stderr.write("rpl: interrupted\n")
         return EXIT_INTERRUPTED
+    finally:
+        restore()
 
 
 def _main(argv) -> int:

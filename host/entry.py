@@ -40,7 +40,7 @@ def main(argv=None) -> int:
     finally:  # the command is done: a Ctrl-C in the interpreter's exit (its teardown) changes nothing now
         import signal
 
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # (cli_main put SIGTERM and SIGHUP back to the system's)
 
 
 if __name__ == "__main__":

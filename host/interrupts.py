@@ -26,7 +26,7 @@ def held_sigint():
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    caught = []
+    caught = []  # SIGTERM and SIGHUP, answered as Ctrl-C (forward_stop_signals), are held with it
     earlier = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
     try:
         yield
@@ -42,6 +42,44 @@ def _deliver(handler) -> None:
         handler(signal.SIGINT, None)
     elif handler != signal.SIG_IGN:  # SIG_DFL, or one set outside Python: Python's own answer
         raise KeyboardInterrupt
+
+
+STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
+"""`kill PID` and a terminal's hang-up: a command ends on them as on Ctrl-C."""
+
+
+def _as_ctrl_c(signum, frame) -> None:
+    """SIGTERM or SIGHUP: what a Ctrl-C would do now -- the handler SIGINT
+    has (rpl run's between-ticks stop, a hold's note, Python's
+    KeyboardInterrupt).  The fourth probe: `kill PID` cut an upload's or a
+    sweep's writes (staging files left, a new results.csv beside the earlier
+    records) and orphaned a sweep's workers."""
+    handler = signal.getsignal(signal.SIGINT)
+    if callable(handler):
+        handler(signal.SIGINT, frame)
+    else:  # SIG_DFL, or SIG_IGN inherited (`rpl … &` in a script): `kill PID` still ends the command
+        raise KeyboardInterrupt
+
+
+def forward_stop_signals():
+    """SIGTERM and SIGHUP answered as Ctrl-C from now on (main thread only);
+    returns the function that puts the earlier handlers back."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    earlier = {signum: signal.signal(signum, _as_ctrl_c) for signum in STOP_SIGNALS}
+
+    def restore() -> None:
+        for signum, handler in earlier.items():
+            signal.signal(signum, signal.SIG_DFL if handler is None else handler)
+
+    return restore
+
+
+def default_stop_signals() -> None:
+    """SIGTERM and SIGHUP back to the system's answer (a sweep's worker, whose
+    parent ends it; the interpreter's exit, once the command is done)."""
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, signal.SIG_DFL)
 
 
 def release_sigint() -> None:

@@ -66,7 +66,14 @@ def diff_logs(a, b, impl: str | None = None, before: int = 50, mode: int | None 
             if mode is not None:  # as rpl replay: the sidecars say the save modes, a second word is refused
                 raise RecordError(f"--save-mode belongs to logs without a record: {a} and {b} are uploads whose "
                                   "sidecars say their save modes (leave it out)")  # fmt: skip
-            return diff_records(a, b, impl, before)
+            report = diff_records(a, b, impl, before)
+            for label, p in (("A", a), ("B", b)):  # a set without its table is no whole set: a mixed set, as replay
+                table = _missing_table(p)
+                if table is not None:
+                    report.notes.insert(0, f"{label}'s set has lost its table {table} (the set is not whole): the "
+                                           "records are compared, the table is not")  # fmt: skip
+                    report.mixed = True
+            return report
         report = diff_texts(a, b, impl or "c", before, mode)  # an edited text: the records cannot speak for it
         report.notes.insert(0, f"{' and '.join(edited)}'s aaact.c is not the text its sidecar was written with "
                                "(sha256 differs: edited, or left from another upload): the texts are compared, "
@@ -74,6 +81,20 @@ def diff_logs(a, b, impl: str | None = None, before: int = 50, mode: int | None 
         report.mixed = True
         return report
     return diff_texts(a, b, impl or "c", before, mode)
+
+
+def _missing_table(log: Path) -> str | None:
+    """The name of the reference table the sidecar of `log` hashed, when it
+    is not beside the log (the final probe: `rpl diff` said "no divergence"
+    of such a set, where `rpl replay` calls it a mixed set); else None."""
+    info = read_sidecar(sidecar_name(log))
+    hashes = info.get("sha256") if isinstance(info.get("sha256"), dict) else {}
+    first = str(info.get("upload", log.name))
+    reference = info.get("reference")
+    if not reference or reference not in hashes or not log.name.startswith(first):
+        return None
+    name = str(reference) + log.name[len(first) :]  # aaact.c.2's table is aaaref.c.2
+    return None if os.path.lexists(log.parent / name) else name
 
 
 def _text_is_its_sidecars(log: Path) -> bool:

@@ -224,9 +224,14 @@ def make_report(out="report", cycles: int = 6, progress=None) -> tuple[Path, lis
         check_writable(out)  # a read-only folder refused before the runs, not after them
         results = _runs(cycles, progress or (lambda *a: None))
         checks = statements(results)
-        figures = _figures(results, out)
-        seconds = time.perf_counter() - start
-        write_text(out / "report.md", report_markdown(results, checks, figures, seconds, cycles))
+        from nsklab.host.interrupts import held_sigint
+
+        # the figures and report.md as one generation: a Ctrl-C (or SIGTERM) while they are drawn lands after
+        # them (the fourth probe: one left a new figure beside an earlier report.md and its other figures)
+        with held_sigint():
+            figures = _figures(results, out)
+            seconds = time.perf_counter() - start
+            write_text(out / "report.md", report_markdown(results, checks, figures, seconds, cycles))
     return out / "report.md", checks, results
 
 

@@ -26,18 +26,25 @@ HANDSHAKE_LIMIT = 1 << 20  # bytes: a scheduler's handshake is well under 1 kB
 ANSWER_SECONDS = 10.0  # for the connection and the handshake's first bytes
 
 
+SCHEMES = ("tcp", "tls")  # Dask's network comms a cluster's scheduler listens on
+ADDRESS_FORM = "give HOST:PORT, tcp://HOST:PORT or tls://HOST:PORT (the scheduler's address), or local"
+
+
 def _host_port(address: str) -> tuple[str, int] | None:
     """(host, port) of a TCP address (tcp://H:P or H:P, [v6]:P), or None
-    for another scheme (tls://, ucx://, inproc://: left to Dask)."""
+    for tls:// (its handshake is Dask's); a SweepError for anything that is
+    no scheduler address -- the fourth probe: 'tcp://h:abc', 'inproc://x',
+    'file:///etc/passwd' were refused in Python's words (ValueError: invalid
+    literal for int()), 'ws://h:1' and 'tcp://:1' only after 30 s."""
     text = address.strip()
+    scheme = "tcp"
     if "://" in text:
         scheme, text = text.split("://", 1)
-        if scheme != "tcp":
-            return None
     host, sep, port = text.rpartition(":")
-    if not sep or not port.isdigit() or not host:
-        return None  # Dask's own parse says what is wrong
-    return host.strip("[]"), int(port)
+    if scheme not in SCHEMES or not sep or not host.strip("[]") or "/" in text or not port.isascii() \
+            or not port.isdigit() or not 0 < int(port) < 65536:  # fmt: skip
+        raise SweepError(f"--dask {address}: is no scheduler address; {ADDRESS_FORM}")
+    return None if scheme == "tls" else (host.strip("[]"), int(port))
 
 
 def check_scheduler(address: str, seconds: float = ANSWER_SECONDS) -> None:
@@ -127,6 +134,9 @@ def connect_client(address: str, seconds: float = 30.0):
         exc = outcome[0]
         if isinstance(exc, KeyboardInterrupt):
             raise exc
+        if isinstance(exc, MemoryError):  # Dask took a message's length from the peer and could not allocate it
+            raise SweepError(f"--dask {address}: no scheduler answers (the peer announced a message too large to "
+                             "read: it is no Dask scheduler, or not one this Dask can talk to)") from None  # fmt: skip
         raise SweepError(f"--dask {address}: no scheduler answers ({type(exc).__name__}: "
                          f"{' '.join(str(exc).split())[:200]})")  # fmt: skip
     return outcome[0]

@@ -47,6 +47,7 @@ import re
 import shlex
 import signal
 import sys
+import threading
 import time
 import tomllib
 from concurrent.futures import ProcessPoolExecutor
@@ -60,7 +61,7 @@ from nsklab.host.batch.spec_values import SweepError, axis_label, check, check_e
 from nsklab.host.core.experiment import run_batch, shape_key, trajectory_rows
 from nsklab.host.core.parameters import EXPERIMENT, PARAMETERS, canonical, checked
 from nsklab.host.core.spec import ExperimentSpec
-from nsklab.host.interrupts import held_sigint
+from nsklab.host.interrupts import default_stop_signals, held_sigint
 from nsklab.traj import LabFileError, safefile
 from nsklab.traj.atomic import check_replaceable, make_folder, write_text
 
@@ -259,11 +260,17 @@ def points_of(spec: dict, where: str = "sweep", workdir=".") -> tuple[Experiment
     seed = random.pop("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise SweepError(f"{where}: [random] seed: takes a whole number >= 0, got {kind_of(seed)}")
-    for name in (*[n for key in grid for n in _linked(key)], *random):
+    varied: dict = {}  # canonical name -> where the spec varies it
+    for name, place in (*[(n, f"[grid] {key!r}") for key in grid for n in _linked(key)],
+                        *[(n, f"[random] {n}") for n in random]):  # fmt: skip
         try:
-            canonical(name)
+            known = canonical(name)
         except ValueError:
             raise SweepError(f"{where}: {name} is not a parameter (rpl run --list-parameters lists them)") from None
+        if known in varied:  # the fourth probe: in [grid] and [random], the grid's values went unused, silently
+            raise SweepError(f"{where}: {name} is varied twice ({varied[known]} and {place}): each parameter takes "
+                             "its values from one place")  # fmt: skip
+        varied[known] = place
     axes = list(grid)
     try:
         values = [_axis(name, grid[name], where) for name in axes]
@@ -587,8 +594,21 @@ def _worker_ignores_sigint() -> None:
     """A local worker's start: Ctrl-C is the parent's to answer (it ends the
     workers at once, _engine's close).  A worker that took it itself printed
     its own traceback, and one that died of a second Ctrl-C deadlocked the
-    pool's shutdown (the final probe: rpl: interrupted, then no exit)."""
+    pool's shutdown (the final probe: rpl: interrupted, then no exit).
+    SIGTERM and SIGHUP end it at once (the parent answers them as Ctrl-C), and
+    a worker whose parent is gone (`kill -9 PID`) ends itself within a
+    second: the fourth probe's orphans ran on, wrote rows no results.csv
+    named, then blocked for ever."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    default_stop_signals()
+    parent = os.getppid()
+
+    def watch_parent() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)  # nobody takes this worker's rows now; a row half-written is a staging folder, cleared later
+
+    threading.Thread(target=watch_parent, name="rpl-parent-watch", daemon=True).start()
 
 
 def _engine(workers: int, dask: str | None):
@@ -637,7 +657,7 @@ def _engine(workers: int, dask: str | None):
                     for process in list(
                         (getattr(pool, "_processes", None) or {}).values()
                     ):  # 3.11: no terminate_workers
-                        process.terminate()
+                        process.kill()  # SIGKILL: no handler of the parent's, inherited at the fork, stands in the way
                 pool.shutdown(wait=True, cancel_futures=True)
 
         return run_all, close
@@ -775,39 +795,46 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
     placement.check_out(out)  # not inside another sweep's folder; no folder in a chunk file's place
     for name in ("results.csv", "sweep.json"):  # a folder or FIFO there: refused before any chunk runs
         check_replaceable(out / name)
-    made = not os.path.lexists(out)  # a folder this sweep makes: not left empty by a Ctrl-C before any chunk
-    make_folder(out)
-    key = _spec_hash(spec, chunk, workdir) + ("-records" if records else "")  # records: rows with files
-    store = _Chunks(out, key, resume)
-    for place in (out, out / "records"):  # what a killed sweep left half-removed or half-written
-        outputs.clear_leftovers(place)
-    if records and not resume and os.path.isdir(out / "records"):
-        # this sweep's rows replace the earlier sweep's row folders as its chunks finish: the earlier results.csv,
-        # sweep.json and figures go first, so that a cut sweep never leaves them naming this one's records (the
-        # third probe: a Ctrl-C left the earlier results.csv row 0, PD, beside this sweep's row-00000, ACD)
-        for name in ("results.csv", "sweep.json", *outputs.FIGURES):
-            outputs.retire(out / name)
-    rows: list = [None] * len(points)
-    started, instance_ticks, finished, reused = time.perf_counter(), 0, 0, 0
-    todo = []
-    for n, idx in enumerate(chunks):
-        kept = store.done(n, len(idx)) if resume else None
-        if kept is None:
-            todo.append(n)
-            continue
-        for i, r in zip(idx, kept[0]):
-            rows[i] = r
-        finished, reused = finished + len(idx), reused + len(idx)
-    if store.report():
-        sys.stderr.write(store.report() + "\n")
     record_dir = os.fspath(out / "records") if records else None
-    if record_dir is not None:
-        safefile.check_folder_for_writing(record_dir, inside_of=out)  # not a symlink out of DIR
-    payloads = [(base, axes, [points[i] for i in chunks[n]], os.fspath(workdir), record_dir, chunks[n]) for n in todo]
-    workers = min(workers, max(1, len(payloads)))  # never more processes than chunks to run
-    close = None
+    if record_dir is not None:  # not a symlink out of DIR, nor a file: refused before anything in DIR is touched
+        safefile.check_folder_for_writing(record_dir, inside_of=out)
+    # every refusal above and the scheduler's answer come before DIR changes: the fourth probe's refused sweeps
+    # (a records/ link, a --dask peer failing after its greeting) had deleted the earlier sweep's chunks and results
+    made = not os.path.lexists(out)  # a folder this sweep makes: not left empty by a Ctrl-C before any chunk
+    store = close = None
     try:
-        run_all, close = _engine(workers, dask)
+        if dask:
+            run_all, close = _engine(workers, dask)
+        make_folder(out)
+        key = _spec_hash(spec, chunk, workdir) + ("-records" if records else "")  # records: rows with files
+        store = _Chunks(out, key, resume)
+        for place in (out, out / "records"):  # what a killed sweep left half-removed or half-written
+            outputs.clear_leftovers(place)
+        if records and not resume and os.path.isdir(out / "records"):
+            # this sweep's rows replace the earlier sweep's row folders as its chunks finish: the earlier
+            # results.csv, sweep.json and figures go first, so that a cut sweep never leaves them naming this one's
+            # records (the third probe: a Ctrl-C left the earlier results.csv row 0, PD, beside this sweep's
+            # row-00000, ACD)
+            for name in ("results.csv", "sweep.json", *outputs.FIGURES):
+                outputs.retire(out / name)
+        rows: list = [None] * len(points)
+        started, instance_ticks, finished, reused = time.perf_counter(), 0, 0, 0
+        todo = []
+        for n, idx in enumerate(chunks):
+            kept = store.done(n, len(idx)) if resume else None
+            if kept is None:
+                todo.append(n)
+                continue
+            for i, r in zip(idx, kept[0]):
+                rows[i] = r
+            finished, reused = finished + len(idx), reused + len(idx)
+        if store.report():
+            sys.stderr.write(store.report() + "\n")
+        payloads = [(base, axes, [points[i] for i in chunks[n]], os.fspath(workdir), record_dir, chunks[n])
+                    for n in todo]  # fmt: skip
+        workers = min(workers, max(1, len(payloads)))  # never more processes than chunks to run
+        if close is None:
+            run_all, close = _engine(workers, dask)
         for k, (chunk_rows, timing) in run_all(payloads):
             n = todo[k]
             store.write(n, chunk_rows, timing)
@@ -821,8 +848,15 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
         if close is not None:
             close(abandon=True)
             outputs.clear_leftovers(out / "records")  # a staging folder of a worker ended mid-row
-        if made and not any(store.folder.iterdir()) and sorted(p.name for p in out.iterdir()) == ["chunks"]:
+        if (
+            made
+            and store is not None
+            and not any(store.folder.iterdir())
+            and sorted(p.name for p in out.iterdir()) == ["chunks"]
+        ):
             store.folder.rmdir()
+            out.rmdir()
+        elif made and store is None and os.path.isdir(out) and not any(out.iterdir()):
             out.rmdir()
         raise
     close()

@@ -89,6 +89,11 @@ def _figures(out: Path, results) -> list[str]:
     return names
 
 
+ONESHOT_RESULTS = ("identified.json", "identified.md", "oneshot_link1.png", "oneshot_link2.png")
+"""What `identify oneshot --out DIR` writes beside DIR/experiment/ (the fourth probe: a Ctrl-C during a
+second identification into DIR left the first's identified.json naming the second's experiment)."""
+
+
 def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: bool = False, from_log=None,
                      save_mode: int | None = None, controller: str = "PD", rigid_body: bool = False,
                      seed: int = 0) -> tuple[str, list[str]]:  # fmt: skip
@@ -104,6 +109,11 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
         if from_log is None:
             folder = Path(out) if out is not None else Path(temporary := tempfile.mkdtemp(prefix="rpl-oneshot-"))
             new = [p for p in (folder, folder / "experiment") if not os.path.lexists(p)]  # made by this call
+            if out is not None:  # the earlier results go first: they name experiment/aaact.c, which this run
+                from nsklab.host.batch.outputs import retire  # replaces -- a cut run never leaves them beside it
+
+                for name in ONESHOT_RESULTS:
+                    retire(folder / name)
             try:
                 log = oneshot.run_experiment(folder / "experiment", lugre if true_given else None, noise, seed,
                                              controller, 0 if save_mode is None else save_mode)  # fmt: skip

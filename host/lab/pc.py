@@ -241,7 +241,11 @@ class LabPC(Session):
         writes nothing (test() uploads by itself; a manual 'upload' after it
         would only add a generation)."""
         reference = labfiles.reference_path(name) if reference is None else reference
-        check_upload_target(self.path(name), self.path(reference), self.session_inputs())  # before anything moves
+        if os.path.isdir(self.workdir):  # before anything moves
+            check_upload_target(self.path(name), self.path(reference), self.session_inputs())
+        # else the working folder was removed under the session: nothing here can make it again, so the save goes
+        # to a rescue file, said (the fourth probe: the refusal "create it first" left the records to the session's
+        # end)
         pending = capture_upload(self, name, reference)
         fingerprint = (pending.data.mode, hashlib.sha256(pending.data.records.tobytes()).hexdigest())
         earlier = self.uploaded.get(os.fspath(name))

@@ -184,6 +184,7 @@ def make_key_bindings(state: ShellState, app_exit, recorder: SessionRecorder | N
     kb.add("escape", "z")(press("Alt-Z"))
 
     @kb.add("c-c")
+    @kb.add("<sigint>")  # a SIGINT to a shell reading a pipe (no terminal to type ^C): the Ctrl-C key, as typed
     def _(event):
         buffer = event.app.current_buffer
         if buffer.text and not (session.runner.busy or session.fw["Host_Trigger"] == 1.0):
@@ -286,7 +287,36 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
         output=output,
     )
     app.shell_state = state
+    app.shell_leave = leave  # the session's end as `quit` makes it (SIGTERM, SIGHUP: run_shell)
     return app
+
+
+def _leave_on_stop_signals(app: Application, ended_by: list):
+    """SIGTERM and SIGHUP end the session as `quit` does (the running upload
+    written, what is lost said) and the command then as on Ctrl-C: the
+    fourth probe's `kill PID` or closed terminal killed the shell at once,
+    cutting an upload (its staging file left).  Returns the function that puts
+    the earlier handlers back."""
+    import signal
+
+    from nsklab.host.interrupts import STOP_SIGNALS
+
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+
+    def on_signal(signum, frame):
+        ended_by.append(signum)
+        loop = getattr(app, "loop", None)
+        if loop is not None and app.is_running:
+            loop.call_soon_threadsafe(app.shell_leave, app)
+
+    earlier = {signum: signal.signal(signum, on_signal) for signum in STOP_SIGNALS}
+
+    def restore() -> None:
+        for signum, handler in earlier.items():
+            signal.signal(signum, signal.SIG_DFL if handler is None else handler)
+
+    return restore
 
 
 def prepare_workdir(workdir) -> str:
@@ -399,8 +429,11 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
     gc.collect()
     gc.freeze()  # the objects made so far stay out of the collector's way: shorter pauses while ticking
     session.runner.start()
+    ended_by: list = []
+    restore = _leave_on_stop_signals(app, ended_by)
     try:
-        app.run()
+        if not ended_by:
+            app.run()
     except EOFError:  # piped input that ends without 'quit': the session ends as with Ctrl-D
         pass
     finally:
@@ -420,5 +453,14 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
     rep = session.runner.pacer.report()
     uploads = uploads_line(session)
     recorded = f"; session recorded in {record}" if record is not None else ""
-    return (f"bye: {session.ex.time:.1f} s emulated, {rep['late']} of {rep['ticks']} ticks late by more than a "
-            f"tick (worst {rep['worst_ms']:.1f} ms); {uploads}{recorded}")  # fmt: skip
+    bye = (f"bye: {session.ex.time:.1f} s emulated, {rep['late']} of {rep['ticks']} ticks late by more than a "
+           f"tick (worst {rep['worst_ms']:.1f} ms); {uploads}{recorded}")  # fmt: skip
+    restore()
+    if ended_by:  # SIGTERM or SIGHUP: the session ended as by quit, said; then the command as on Ctrl-C (exit 130)
+        try:
+            sys.stdout.write(bye + "\n")
+            sys.stdout.flush()
+        except OSError:  # a hung-up terminal takes nothing more
+            pass
+        raise KeyboardInterrupt
+    return bye

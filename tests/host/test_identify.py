@@ -50,11 +50,15 @@ def test_the_seeds_plant_is_identified_within_the_targets(link):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("draw", [11, 23, 37])
+@pytest.mark.parametrize("draw", [11])
 def test_ten_random_plants_with_quantisation_within_the_targets(draw):
     """Each LuGre parameter drawn within x0.5-x2 of the seed's (Fs at least
-    1.2 Fc), resolver quantisation on: the thesis method's targets, on each
-    of the three draws of ten plants oneshot is tested on."""
+    1.2 Fc), resolver quantisation on: the thesis method's targets, on the
+    first of the three draws of ten plants oneshot is tested on.  The other
+    two draws (23, 37) are measured by `make bench` ([identify], worst error
+    over all thirty plants, the README's table): each draw costs about 3
+    minutes of this test's time here (the per-tick path, with Python stages),
+    and `make test` is kept within CI's ten minutes."""
     worst = {}
     for lugre in random_plants(10, seed=draw):
         for link in (1, 2):

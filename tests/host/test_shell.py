@@ -221,15 +221,17 @@ def test_a_session_typed_in_a_terminal_replays_to_the_byte(tmp_path):
     from nsklab.host.shell.headless import run_script
 
     live, headless, script = tmp_path / "live", tmp_path / "headless", tmp_path / "typed.rpl"
-    child = spawn_shell("--workdir", str(live), "--speed", "10", "--record", str(script))
+    # speed 5 and F2, F12 first: the keys within test()'s window (15 s emulated, 3 s here) even on a loaded
+    # machine (make test runs two tests at once; at speed 10 with a line typed first, F12 once came too late)
+    child = spawn_shell("--workdir", str(live), "--speed", "5", "--record", str(script))
     try:
         child.expect("press F12 before")
-        child.send("get VF_kp1\r")
-        child.expect("VF_kp1 = 2040")
         child.send(F2)
         child.expect("controller ACD")
         child.send(F12)
         child.expect("save trigger")
+        child.send("get VF_kp1\r")
+        child.expect("VF_kp1 = 2040")
         child.expect(r"uploaded \d+ records of save mode 5 to aaact.c")
         child.send("display 1\r")
         child.expect("display mode 1")
