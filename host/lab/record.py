@@ -274,6 +274,10 @@ def read_sidecar(path) -> dict:
         raise RecordError(f"{exc} (the sidecar)") from None
     if not isinstance(info, dict):
         raise RecordError(f"{path}: the sidecar is not a JSON object")
+    if "generator" in info and "save_mode" not in info:  # rpl traj's note: the file beside it is a trajectory
+        log = os.fspath(path)[: -len(".json")] if os.fspath(path).endswith(".json") else os.fspath(path)
+        raise RecordError(f"{log}: is a trajectory ({path} is its note, written by rpl traj), not an upload: give "
+                          "an upload's log (aaact.c), or a lab log with --lab")  # fmt: skip
     lost = info.get("record_sha256", "") is None and isinstance(info.get("record_lost"), str)
     for key, kind in _SIDECAR_TYPES.items():
         if key == "record_sha256" and lost:  # an upload whose record could not be kept: its lab files are whole

@@ -431,3 +431,14 @@ def test_sigterm_ends_a_command_started_with_ctrl_c_ignored(tmp_path):
         if child.poll() is None:
             child.kill()
     assert child.returncode == EXIT_INTERRUPTED and one_line(err) == "rpl: interrupted", err
+
+
+@pytest.mark.parametrize("command", ["replay", "plot", "diff"])
+def test_a_trajectory_given_as_a_log_is_named_a_trajectory(tmp_path, command):
+    """Fourth probe: `rpl replay traj.tra` said "traj.tra.json: the sidecar
+    lacks 'save_mode'", taking the trajectory's note for an upload's sidecar."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    args = ["traj.tra", "traj.tra"] if command == "diff" else ["traj.tra"]
+    code, _, err = rpl(command, *args, cwd=tmp_path)
+    line = one_line(err)
+    assert code == EXIT_REFUSED and "traj.tra: is a trajectory (traj.tra.json is its note" in line, err
