@@ -55,8 +55,21 @@ def _size_text(n: int) -> str:
     return f"{n} bytes"
 
 
+def check_no_nul(path) -> None:
+    """A LabFileError for a name holding a NUL character: no file system takes
+    one (a name from a spec or a JSON file may; the fourth probe: Python's
+    ValueError 'embedded null byte', an internal error, exit 70)."""
+    name = os.fspath(path)
+    if ("\x00" if isinstance(name, str) else b"\x00") in name:
+        shown = repr(name)[:80]
+        raise LabFileError(f"{shown}: a file name holds no NUL character (\\u0000): name a file of the folder")
+
+
 def inside(path, folder) -> bool:
-    """Whether `path`, every symlink and ``..`` followed, lies in `folder`."""
+    """Whether `path`, every symlink and ``..`` followed, lies in `folder`
+    (a name holding a NUL: a LabFileError, check_no_nul)."""
+    check_no_nul(path)
+    check_no_nul(folder)
     real, root = os.path.realpath(path), os.path.realpath(folder)
     return real == root or real.startswith(root.rstrip(os.sep) + os.sep)
 

@@ -793,8 +793,8 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
     del facts
     out = Path(out)
     placement.check_out(out)  # not inside another sweep's folder; no folder in a chunk file's place
-    for name in ("results.csv", "sweep.json"):  # a folder or FIFO there: refused before any chunk runs
-        check_replaceable(out / name)
+    for name in ("results.csv", "sweep.json", *outputs.FIGURES):  # a folder or FIFO there: refused before any chunk
+        check_replaceable(out / name)  # runs (the fourth probe: a user's folder heatmap.png/ was removed as a figure)
     record_dir = os.fspath(out / "records") if records else None
     if record_dir is not None:  # not a symlink out of DIR, nor a file: refused before anything in DIR is touched
         safefile.check_folder_for_writing(record_dir, inside_of=out)

@@ -13,7 +13,7 @@ import numpy as np
 
 from nsklab.host.identify.failures import ExperimentStopped, IdentificationFailed, advice, check_finite, step
 from nsklab.host.identify.thesis import SEED, identify_link
-from nsklab.traj.atomic import make_folder, write_figure, write_text
+from nsklab.traj.atomic import check_replaceable, make_folder, write_figure, write_text
 
 UNITS = {"fc": "N m", "fs": "N m", "ws": "rad/s", "beta0": "N m/rad", "beta1": "N m s/rad", "beta2": "N m s/rad"}
 
@@ -112,6 +112,8 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
             if out is not None:  # the earlier results go first: they name experiment/aaact.c, which this run
                 from nsklab.host.batch.outputs import retire  # replaces -- a cut run never leaves them beside it
 
+                for name in ONESHOT_RESULTS:  # a folder or FIFO there is refused, never removed as a result
+                    check_replaceable(folder / name)
                 for name in ONESHOT_RESULTS:
                     retire(folder / name)
             try:

@@ -442,3 +442,51 @@ def test_a_trajectory_given_as_a_log_is_named_a_trajectory(tmp_path, command):
     code, _, err = rpl(command, *args, cwd=tmp_path)
     line = one_line(err)
     assert code == EXIT_REFUSED and "traj.tra: is a trajectory (traj.tra.json is its note" in line, err
+
+
+@pytest.mark.parametrize("name", ["heatmap.png", "distributions.png"])
+@pytest.mark.parametrize("more", [[], ["--resume"], ["--records"]])
+def test_a_sweep_never_removes_a_folder_in_a_figures_place(two_sweeps, tmp_path, name, more):
+    """Fourth probe (a loss): a user's folder DIR/heatmap.png, with its files,
+    was removed by the next sweep into DIR as "the earlier sweep's figure"."""
+    import shutil
+
+    folder = tmp_path / "f"
+    shutil.copytree(two_sweeps, folder, symlinks=True)
+    (folder / "plain" / name).mkdir()
+    (folder / "plain" / name / "notes.txt").write_text("mine")
+    before = _tree(folder)
+    code, _, err = rpl("sweep", "rr.toml", "--out", "plain", "--workers", "1", "--chunk", "1", *more, cwd=folder)
+    assert code == EXIT_REFUSED and f"plain/{name}: is a folder; an output never replaces one" in one_line(err), err
+    assert _tree(folder) == before
+
+
+def test_identify_never_removes_a_folder_in_a_results_place(tmp_path, monkeypatch):
+    from nsklab.firmware import InputError
+    from nsklab.host.identify import oneshot
+    from nsklab.host.identify.report import identify_oneshot
+
+    folder = tmp_path / "idf"
+    (folder / "identified.md").mkdir(parents=True)
+    (folder / "identified.md" / "notes.txt").write_text("mine")
+    monkeypatch.setattr(oneshot, "run_experiment", lambda *args: pytest.fail("ran before the refusal"))
+    with pytest.raises(InputError, match="identified.md: is a folder"):
+        identify_oneshot((1, 2), None, out=folder)
+    assert (folder / "identified.md" / "notes.txt").read_text() == "mine"
+
+
+@pytest.mark.parametrize("body", [
+    '[base]\ncycles = 1\ntraj = "traj.tra\\u0000x"\n',
+    '[base]\ncycles = 1\ntraj = "\\u0000"\n',
+    '[base]\ncycles = 1\nplant_friction = "p\\u0000.json"\n',
+    '[base]\ncycles = 1\nfriction_params = "p\\u0000.json"\n',
+    '[base]\ncycles = 1\n[grid]\ntraj = ["traj.tra", "x\\u0000.tra"]\n',
+])  # fmt: skip
+def test_a_file_name_with_a_nul_in_a_spec_is_one_line(tmp_path, body):
+    """Fourth probe (a traceback): a NUL in a file name a spec gives reached
+    os.path.realpath (ValueError: embedded null byte, internal error, exit 70)."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / "s.toml").write_text(body)
+    code, _, err = rpl("sweep", "s.toml", "--out", "o", "--workers", "1", cwd=tmp_path)
+    assert code == EXIT_REFUSED and "a file name holds no NUL character" in one_line(err), err
+    assert not (tmp_path / "o").exists()
