@@ -525,9 +525,13 @@ def _sweep(args) -> str | int:
             sys.stderr.write(f"\r{done}/{total} points, {rate:,.0f} instance-ticks/s, {left:,.0f} s left ")
             sys.stderr.flush()
 
-    summary = sweep.run_sweep(args.spec, args.out, workers=args.workers, chunk=args.chunk, progress=progress,
-                              workdir=args.workdir, dask=args.dask, resume=args.resume,
-                              records=args.records, yes=args.yes)  # fmt: skip
+    try:
+        summary = sweep.run_sweep(args.spec, args.out, workers=args.workers, chunk=args.chunk, progress=progress,
+                                  workdir=args.workdir, dask=args.dask, resume=args.resume,
+                                  records=args.records, yes=args.yes)  # fmt: skip
+    except sweep.WorkerLost as exc:
+        sys.stderr.write(f"rpl: {exc}\n")
+        return EXIT_INTERRUPTED
     if shown:
         sys.stderr.write("\r" + " " * 80 + "\r")
     rate, resumed = summary["instance_ticks_per_s"], summary["resumed_points"]

@@ -51,6 +51,7 @@ import threading
 import time
 import tomllib
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
@@ -590,6 +591,12 @@ class _Chunks:
         return f"rpl sweep: --resume recomputes {len(self.stale)} chunk(s) of {self.folder}: {shown}"
 
 
+class WorkerLost(Exception):
+    """A local worker process ended abruptly: the sweep stops, its finished
+    chunks kept (`rpl sweep` says it in one line, exit 130 as an interrupted
+    run; the fifth probe: `kill` of one worker was an internal error, exit 70)."""
+
+
 def _worker_ignores_sigint() -> None:
     """A local worker's start: Ctrl-C is the parent's to answer (it ends the
     workers at once, _engine's close).  A worker that took it itself printed
@@ -844,7 +851,7 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
             instance_ticks += timing["instance_ticks"]
             if progress is not None:
                 progress(finished, len(points), instance_ticks, time.perf_counter() - started)
-    except BaseException:  # Ctrl-C (exit 130 at once, the chunks finished are kept), or a failing chunk or engine
+    except BaseException as exc:  # Ctrl-C (exit 130 at once, the chunks finished are kept), or a failing chunk
         if close is not None:
             close(abandon=True)
             outputs.clear_leftovers(out / "records")  # a staging folder of a worker ended mid-row
@@ -858,6 +865,11 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
             out.rmdir()
         elif made and store is None and os.path.isdir(out) and not any(out.iterdir()):
             out.rmdir()
+        if isinstance(exc, BrokenProcessPool):  # a worker killed (a signal, the kernel's OOM killer), not a bug
+            raise WorkerLost(f"a sweep worker ended abruptly (killed by a signal or for memory); the {finished} "
+                             f"points finished are kept in {store.folder if store else out}: `rpl sweep "
+                             f"{shlex.quote(os.fspath(spec_path))} --out {shlex.quote(os.fspath(out))} --resume` "
+                             "goes on from them") from None  # fmt: skip
         raise
     close()
     wall = time.perf_counter() - started

@@ -21,6 +21,7 @@ import json
 import math
 import os
 import re
+import stat
 import tempfile
 import threading
 import time
@@ -241,11 +242,17 @@ class LabPC(Session):
         writes nothing (test() uploads by itself; a manual 'upload' after it
         would only add a generation)."""
         reference = labfiles.reference_path(name) if reference is None else reference
-        if os.path.isdir(self.workdir):  # before anything moves
-            check_upload_target(self.path(name), self.path(reference), self.session_inputs())
-        # else the working folder was removed under the session: nothing here can make it again, so the save goes
-        # to a rescue file, said (the fourth probe: the refusal "create it first" left the records to the session's
-        # end)
+        if _folder_exists(self.workdir):  # before anything moves
+            target, table = self.path(name), self.path(reference)
+            check_upload_target(target, table, self.session_inputs())
+        else:  # the working folder was removed under the session: nothing here can make it again, so the save goes
+            # to a rescue file, said (the fourth probe: "create it first", or Python's bare "[Errno 2]" of a removed
+            # current folder, left the records to the session's end); a name out of the folder is still refused
+            for given in (name, reference):
+                if Path(given).is_absolute() or ".." in Path(given).parts:
+                    raise labfiles.LabFileError(f"{given}: files are read and written inside the working folder "
+                                                f"{self.workdir}; give a name in it (e.g. aaact.c)")  # fmt: skip
+            target, table = self.workdir / name, self.workdir / reference
         pending = capture_upload(self, name, reference)
         fingerprint = (pending.data.mode, hashlib.sha256(pending.data.records.tobytes()).hexdigest())
         earlier = self.uploaded.get(os.fspath(name))
@@ -261,7 +268,7 @@ class LabPC(Session):
 
         def write_set():
             try:
-                up = write_or_rescue(pending, self.path(name), self.path(reference))
+                up = write_or_rescue(pending, target, table)
             except OSError as exc:  # UploadFailed names the rescue file; RescueFailed says what was lost
                 self.failed_uploads.append(("lost" if isinstance(exc, RescueFailed) else "rescued", str(exc)))
                 self.say(str(exc))
@@ -509,6 +516,18 @@ def write_upload_set(pending: PendingUpload, path, reference) -> labfiles.Upload
     members.append((os.fspath(paths["sidecar"]), sidecar, lambda n: sidecar_name(f"{up}.{n}")))
     backups = write_generation(members)
     return labfiles.Upload(pending.data.mode, len(pending.data.records), up, ref, tuple(backups))
+
+
+def _folder_exists(folder) -> bool:
+    """Whether `folder` is a folder that still exists: "." (or any name
+    reached through it) of a removed current folder still answers stat(), with
+    no link left to it (the fifth probe: `rm -rf` of the current folder
+    under `rpl shell --script` went past os.path.isdir('.'))."""
+    try:
+        st = os.stat(folder)
+    except OSError:
+        return False
+    return stat.S_ISDIR(st.st_mode) and st.st_nlink > 0
 
 
 class UploadFailed(OSError):

@@ -221,25 +221,28 @@ SCRIPT_THEN_REMOVE = """
 import os, shutil, sys
 from nsklab.host.cli import main
 from nsklab.host.lab import pc
-real = pc.LabPC.upload
+real, removed = pc.LabPC.upload, []
 def remove_then_upload(self, *args, **kwargs):
-    if os.path.isdir(self.workdir):
+    if not removed:
         shutil.rmtree(os.path.abspath(self.workdir))  # the working folder removed before the script's upload
+        removed.append(True)
     return real(self, *args, **kwargs)
 pc.LabPC.upload = remove_then_upload
 sys.exit(main(sys.argv[1:]))
 """
 
 
-def test_a_scripts_upload_into_a_removed_folder_is_rescued_and_said(tmp_path):
+@pytest.mark.parametrize("workdir", ["absolute", "current"])
+def test_a_scripts_upload_into_a_removed_folder_is_rescued_and_said(tmp_path, workdir):
     """Fourth probe: a script's `upload long.c` after the working folder was
     removed said Python's bare "[Errno 2] No such file or directory", and
     the saved records were gone.  Now the upload is rescued and said."""
     work, temp = tmp_path / "w", tmp_path / "tmp"
     work.mkdir(), temp.mkdir()
     (tmp_path / "s.rpl").write_text("wait 5 s\nkey F2\nkey F12\nwait until idle\ntype upload long.c\n")
+    where = ["--workdir", str(work)] if workdir == "absolute" else []  # the current folder: "." (fifth probe)
     done = subprocess.run([sys.executable, "-c", SCRIPT_THEN_REMOVE, "shell", "--script", str(tmp_path / "s.rpl"),
-                           "--workdir", str(work), "--speed", "max"], capture_output=True, text=True, timeout=120,
+                           *where, "--speed", "max"], capture_output=True, text=True, timeout=120, cwd=work,
                           env={**os.environ, "TMPDIR": str(temp)})  # fmt: skip
     rescued = list(temp.glob("rpl-rescue-*.npz"))
     assert "[Errno" not in done.stdout + done.stderr, (done.stdout, done.stderr)
@@ -490,3 +493,26 @@ def test_a_file_name_with_a_nul_in_a_spec_is_one_line(tmp_path, body):
     code, _, err = rpl("sweep", "s.toml", "--out", "o", "--workers", "1", cwd=tmp_path)
     assert code == EXIT_REFUSED and "a file name holds no NUL character" in one_line(err), err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGKILL])
+def test_a_sweep_worker_killed_is_said_and_the_chunks_done_kept(tmp_path, signum):
+    """Fifth probe: `kill` of one local worker (as an OOM kill) ended the
+    sweep as an internal error (BrokenProcessPool, exit 70, a traceback file
+    in the folder).  Now one line says what happened and how to go on."""
+    (tmp_path / "s.toml").write_text('[base]\ncycles = 100\n[grid]\ncontroller = ["ACD", "ACS", "PD", "CT"]\n'
+                                     "payload = [0, 2.5, 5, 7.5, 10, 12.5]\n")  # fmt: skip
+    child = _spawn(["sweep", "s.toml", "--out", "sw", "--workers", "2", "--chunk", "6"], tmp_path)
+    try:
+        _wait_for(lambda: len(_children(child.pid)) >= 2)
+        workers = _children(child.pid)
+        time.sleep(0.5)
+        os.kill(workers[0], signum)
+        _, err = child.communicate(timeout=60)
+        _wait_for(lambda: not any(_alive(w) for w in workers), seconds=15)
+    finally:
+        if child.poll() is None:
+            os.killpg(child.pid, signal.SIGKILL)
+    line = one_line(err)
+    assert child.returncode == EXIT_INTERRUPTED and "a sweep worker ended abruptly" in line and "--resume" in line, err
+    assert not list(tmp_path.glob("rpl-internal-error-*"))
