@@ -101,6 +101,21 @@ def check_writable(folder) -> None:
         raise write_failed(folder, OSError(exc.errno, exc.strerror)) from None
 
 
+def _undo(placed, moved) -> None:
+    """Best effort, in reverse: the new files placed removed (their data is
+    the caller's still), the earlier ones renamed back."""
+    for path in reversed(placed):
+        try:
+            os.unlink(path)
+        except OSError:
+            pass
+    for path, backup in reversed(moved):
+        try:
+            os.replace(os.fspath(backup), os.fspath(path))
+        except OSError:
+            pass
+
+
 def write_generation(members) -> list[str]:
     """Write a set of files as one generation.  `members` is a list of
     (path, data, backup) with backup(n) the name of that file in generation
@@ -122,15 +137,21 @@ def write_generation(members) -> list[str]:
         n = 1
         while any(os.path.lexists(backup(n)) for _, _, backup in members):
             n += 1
-        backups = []
-        for path, _, backup in members:
-            if os.path.lexists(path):
-                _rename(path, backup(n))
-                backups.append(backup(n))
-        for (path, _, _), tmp in zip(members, list(staged)):
-            if tmp is not None:
-                _rename(tmp, path)
-                staged.remove(tmp)
+        backups, moved, placed = [], [], []
+        try:
+            for path, _, backup in members:
+                if os.path.lexists(path):
+                    _rename(path, backup(n))
+                    moved.append((path, backup(n)))
+                    backups.append(backup(n))
+            for (path, _, _), tmp in zip(members, list(staged)):
+                if tmp is not None:
+                    _rename(tmp, path)
+                    staged.remove(tmp)
+                    placed.append(path)
+        except BaseException:  # a rename failed (a generation's name too long for the file system): the earlier set
+            _undo(placed, moved)  # back whole under its names, never split (the fifth probe); the caller rescues
+            raise
         return backups
     finally:
         for tmp in staged:

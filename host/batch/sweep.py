@@ -519,6 +519,20 @@ def _row_fault(row) -> str | None:
     return None
 
 
+def _is_file_not_link(path: Path) -> bool:
+    return os.path.lexists(path) and not os.path.islink(path) and not os.path.isdir(path)
+
+
+def _is_chunk_file(path: Path, folder: Path) -> bool:
+    """Whether `path` is a chunk file as _Chunks writes them (a JSON object of
+    its four keys; read with a chunk's bound), whatever its sweep."""
+    try:
+        data = safefile.read_json(path, 64 * safefile.KIB + 512 * CHUNK_LIMIT, 4, folder, "a chunk file")
+    except LabFileError:
+        return False
+    return isinstance(data, dict) and set(data) == {"key", "rows", "timing", "sha256"}
+
+
 class _Chunks:
     """DIR/chunks/NNNNN.json: a finished chunk's rows, written atomically as
     it finishes (Ctrl-C or a lost worker keeps it), with the sweep's key and
@@ -541,9 +555,15 @@ class _Chunks:
                 raise SweepError(f"{self.folder / links[0]}: is a symlink; a sweep's chunks are its own files "
                                  "(remove the link, or give another --out)")  # fmt: skip
         if not resume and self.folder.exists():
-            for old in self.folder.iterdir():  # chunk files only (placement.check_own_files refused any other)
-                if placement.own_chunk_name(old.name):
-                    old.unlink()
+            # chunk files only (placement.check_own_files refused any other name), and each one a chunk: a user's
+            # file under a chunk's name (even the spec being read) is refused, never deleted (the fifth probe)
+            olds = [old for old in self.folder.iterdir() if placement.own_chunk_name(old.name)]
+            for old in olds:
+                if not _is_chunk_file(old, self.folder):
+                    raise SweepError(f"{old}: is no chunk of a sweep (a sweep replaces only its own chunks): move it, "
+                                     "or give another --out")  # fmt: skip
+            for old in olds:
+                old.unlink()
         make_folder(self.folder)
 
     def path(self, n: int) -> Path:
@@ -805,6 +825,9 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
     record_dir = os.fspath(out / "records") if records else None
     if record_dir is not None:  # not a symlink out of DIR, nor a file: refused before anything in DIR is touched
         safefile.check_folder_for_writing(record_dir, inside_of=out)
+    elif _is_file_not_link(out / "records"):  # a link (removed as a link) or a folder of rows is the sweep's
+        raise SweepError(f"{out / 'records'}: is a file, no sweep's records folder (a sweep without --records removes "
+                         "an earlier sweep's): move it, or give another --out")  # fmt: skip
     # every refusal above and the scheduler's answer come before DIR changes: the fourth probe's refused sweeps
     # (a records/ link, a --dask peer failing after its greeting) had deleted the earlier sweep's chunks and results
     made = not os.path.lexists(out)  # a folder this sweep makes: not left empty by a Ctrl-C before any chunk

@@ -516,3 +516,50 @@ def test_a_sweep_worker_killed_is_said_and_the_chunks_done_kept(tmp_path, signum
     line = one_line(err)
     assert child.returncode == EXIT_INTERRUPTED and "a sweep worker ended abruptly" in line and "--resume" in line, err
     assert not list(tmp_path.glob("rpl-internal-error-*"))
+
+
+def test_a_generation_whose_name_is_too_long_leaves_the_earlier_set_whole(tmp_path):
+    """Fifth probe (a loss): `rpl run --out NAME` a second time with a name
+    whose set fits 255 bytes but whose earlier generation (NAME.aaaref.c.1)
+    does not: the log was moved to NAME.1, the rest stayed, the set split.
+    Now the earlier set is put back whole, the run rescued (exit 4)."""
+    name = "a" * 244 + ".c"
+    code, _, err = rpl("run", "--out", name, "--cycles", "1", "--freq", "1", "--amp", "0.3", cwd=tmp_path)
+    assert code == 0, err
+    before = _tree(tmp_path)
+    code, _, err = rpl(
+        "run", "--out", name, "--cycles", "1", "--freq", "1", "--amp", "0.3", "--payload", "2", cwd=tmp_path
+    )
+    assert code == EXIT_RESCUED and "the run's data is kept in" in one_line(err), err
+    after = {k: v for k, v in _tree(tmp_path).items() if not k.startswith("rpl-rescue-")}
+    assert after == before
+    code, out, err = rpl("replay", name, cwd=tmp_path)
+    assert code == 0, (out, err)
+
+
+@pytest.mark.parametrize("content", ["[base]\ncycles = 1\n", '{"my": "notes"}', "plain text"])
+def test_a_file_under_a_chunks_name_that_is_no_chunk_is_refused_not_deleted(two_sweeps, tmp_path, content):
+    """Fifth probe (a loss): a sweep without --resume deleted any file of
+    DIR/chunks named like a chunk -- a user's notes, even the spec it read."""
+    import shutil
+
+    folder = tmp_path / "f"
+    shutil.copytree(two_sweeps, folder, symlinks=True)
+    (folder / "plain" / "chunks" / "00005.json").write_text(content)
+    before = _tree(folder)
+    code, _, err = rpl("sweep", "rr.toml", "--out", "plain", "--workers", "1", "--chunk", "1", cwd=folder)
+    assert code == EXIT_REFUSED and "chunks/00005.json: is no chunk of a sweep" in one_line(err), err
+    assert _tree(folder) == before
+
+
+def test_a_file_named_records_is_never_removed_by_a_sweep(two_sweeps, tmp_path):
+    import shutil
+
+    folder = tmp_path / "f"
+    shutil.copytree(two_sweeps, folder, symlinks=True)
+    (folder / "plain" / "records").write_text("my notes")
+    before = _tree(folder)
+    for more in ([], ["--resume"]):
+        code, _, err = rpl("sweep", "rr.toml", "--out", "plain", "--workers", "1", "--chunk", "1", *more, cwd=folder)
+        assert code == EXIT_REFUSED and "records: is a file, no sweep's records folder" in one_line(err), err
+        assert _tree(folder) == before
