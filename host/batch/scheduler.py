@@ -26,13 +26,12 @@ HANDSHAKE_LIMIT = 1 << 20  # bytes: a scheduler's handshake is well under 1 kB
 ANSWER_SECONDS = 10.0  # for the connection and the handshake's first bytes
 
 
-SCHEMES = ("tcp", "tls")  # Dask's network comms a cluster's scheduler listens on
-ADDRESS_FORM = "give HOST:PORT, tcp://HOST:PORT or tls://HOST:PORT (the scheduler's address), or local"
+SCHEMES = ("tcp",)  # tls:// needs a Dask security setup rpl does not make (Dask's TypeError: the fifth probe)
+ADDRESS_FORM = "give HOST:PORT or tcp://HOST:PORT (the scheduler's address), or local"
 
 
-def _host_port(address: str) -> tuple[str, int] | None:
-    """(host, port) of a TCP address (tcp://H:P or H:P, [v6]:P), or None
-    for tls:// (its handshake is Dask's); a SweepError for anything that is
+def _host_port(address: str) -> tuple[str, int]:
+    """(host, port) of a TCP address (tcp://H:P or H:P, [v6]:P); a SweepError for anything that is
     no scheduler address -- the fourth probe: 'tcp://h:abc', 'inproc://x',
     'file:///etc/passwd' were refused in Python's words (ValueError: invalid
     literal for int()), 'ws://h:1' and 'tcp://:1' only after 30 s."""
@@ -44,7 +43,7 @@ def _host_port(address: str) -> tuple[str, int] | None:
     if scheme not in SCHEMES or not sep or not host.strip("[]") or "/" in text or not port.isascii() \
             or not port.isdigit() or not 0 < int(port) < 65536:  # fmt: skip
         raise SweepError(f"--dask {address}: is no scheduler address; {ADDRESS_FORM}")
-    return None if scheme == "tls" else (host.strip("[]"), int(port))
+    return host.strip("[]"), int(port)
 
 
 def check_scheduler(address: str, seconds: float = ANSWER_SECONDS) -> None:
@@ -52,8 +51,6 @@ def check_scheduler(address: str, seconds: float = ANSWER_SECONDS) -> None:
     begins: its first 8 bytes, within `seconds`, the little-endian length of
     a message of at most HANDSHAKE_LIMIT bytes."""
     place = _host_port(address)
-    if place is None:
-        return
     try:
         peer = socket.create_connection(place, timeout=seconds)
     except TimeoutError:

@@ -292,7 +292,7 @@ def test_sigterm_ends_the_terminal_shell_as_quit_does_and_says_what_is_lost(tmp_
 
 BAD_ADDRESSES = ["tcp://127.0.0.1:abc", "tcp://127.0.0.1:", "tcp://127.0.0.1:1/../../etc", "inproc://x",
                  "file:///etc/passwd", "http://127.0.0.1:1", "ws://127.0.0.1:1", "tcp://:1", "127.0.0.1:0",
-                 "127.0.0.1:70000", "127.0.0.1:\u0661\u0662", "[]:1"]  # fmt: skip
+                 "127.0.0.1:70000", "127.0.0.1:\u0661\u0662", "[]:1", "tls://127.0.0.1:1"]  # fmt: skip
 
 
 @pytest.mark.parametrize("address", BAD_ADDRESSES)
@@ -305,7 +305,7 @@ def test_a_dask_address_of_no_scheduler_is_refused_at_once_in_the_projects_words
     code, _, err = rpl("sweep", "s.toml", "--out", "o", "--dask", address, cwd=tmp_path)
     assert code == EXIT_REFUSED and time.monotonic() - started < 10, err
     line = one_line(err)
-    assert f"--dask {address}: is no scheduler address; give HOST:PORT, tcp://HOST:PORT" in line
+    assert f"--dask {address}: is no scheduler address; give HOST:PORT or tcp://HOST:PORT" in line
     assert "Error" not in line and not (tmp_path / "o").exists()
 
 
