@@ -71,13 +71,36 @@ def write_row(folder: Path, write) -> None:
         retire(staging)
 
 
-def retire_stale(out: Path, rows: int, records: bool, drawn) -> list[str]:
+def earlier_figures(out: Path) -> tuple[str, ...]:
+    """The figures the earlier sweep in `out` drew, as its sweep.json lists
+    them (none without one): only those are ever removed as its (the sixth
+    probe: a user's own heatmap.png in a folder no sweep had drawn into was
+    removed as "the earlier sweep's")."""
+    from nsklab.traj import LabFileError, safefile
+
+    summary = Path(out) / "sweep.json"
+    if not summary.is_file() or summary.is_symlink():
+        return ()
+    try:
+        data = safefile.read_json(summary, 64 * safefile.MIB, 64, out, "a sweep's summary")
+    except LabFileError:
+        return ()
+    if not isinstance(data, dict):
+        return ()
+    if "figures" not in data:  # a sweep.json of an earlier version (it did not list them): its figures, as then
+        return FIGURES
+    listed = data["figures"]
+    return tuple(name for name in FIGURES if isinstance(listed, list) and name in listed)
+
+
+def retire_stale(out: Path, rows: int, records: bool, drawn, earlier=FIGURES) -> list[str]:
     """After a sweep of `rows` rows wrote its results into `out`: remove
-    what an earlier sweep left there that this one did not replace; returns
-    what was removed, for one line to the user."""
+    what an earlier sweep left there that this one did not replace (of the
+    figures, those it drew: `earlier`); returns what was removed, for one
+    line to the user."""
     out = Path(out)
     removed = []
-    for name in FIGURES:
+    for name in earlier:
         if name not in drawn and os.path.lexists(out / name):
             retire(out / name)
             removed.append(name)

@@ -831,6 +831,7 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
     # every refusal above and the scheduler's answer come before DIR changes: the fourth probe's refused sweeps
     # (a records/ link, a --dask peer failing after its greeting) had deleted the earlier sweep's chunks and results
     made = not os.path.lexists(out)  # a folder this sweep makes: not left empty by a Ctrl-C before any chunk
+    drawn_before = outputs.earlier_figures(out)  # read before this sweep replaces sweep.json
     store = close = None
     try:
         if dask:
@@ -845,7 +846,7 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
             # results.csv, sweep.json and figures go first, so that a cut sweep never leaves them naming this one's
             # records (the third probe: a Ctrl-C left the earlier results.csv row 0, PD, beside this sweep's
             # row-00000, ACD)
-            for name in ("results.csv", "sweep.json", *outputs.FIGURES):
+            for name in ("results.csv", "sweep.json", *drawn_before):
                 outputs.retire(out / name)
         rows: list = [None] * len(points)
         started, instance_ticks, finished, reused = time.perf_counter(), 0, 0, 0
@@ -911,12 +912,13 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
             "versions": {"nsk-servo-lab": emulator_version(), "numpy": np.__version__},
             "workdir": os.path.abspath(workdir),  # where --show finds the spec's files
         }  # fmt: skip
-        # not sort_keys: the spec's key order is its points' order (--show regenerates them from it)
-        write_text(out / "sweep.json", json.dumps(summary, indent=2, default=str) + "\n")
         from nsklab.host.batch.figures import sweep_figures
 
-        summary["figures"] = sweep_figures(out, axes, points, rows, spec)
-        summary["removed"] = outputs.retire_stale(out, len(points), records, summary["figures"])  # DIR: one sweep
+        summary["figures"] = sweep_figures(out, axes, points, rows, spec)  # listed in sweep.json: the next sweep
+        # removes only these as this one's (outputs.earlier_figures)
+        # not sort_keys: the spec's key order is its points' order (--show regenerates them from it)
+        write_text(out / "sweep.json", json.dumps(summary, indent=2, default=str) + "\n")
+        summary["removed"] = outputs.retire_stale(out, len(points), records, summary["figures"], drawn_before)
         if summary["removed"]:
             sys.stderr.write(f"rpl sweep: removed the earlier sweep's {', '.join(summary['removed'])} from {out}: "
                              "they no longer matched results.csv\n")  # fmt: skip

@@ -94,6 +94,32 @@ ONESHOT_RESULTS = ("identified.json", "identified.md", "oneshot_link1.png", "one
 second identification into DIR left the first's identified.json naming the second's experiment)."""
 
 
+def _retire_earlier_results(folder) -> None:
+    """An earlier identification's results in `folder` removed once this
+    run's experiment has changed experiment/ (done, stopped or cut): they
+    name its log (the fourth probe: a cut second run left them naming the new
+    one).  Only an identification's (identified.json of a oneshot run beside
+    them), never on a refusal (the sixth probe: a refused run deleted them),
+    never a user's file in a folder no identification wrote."""
+    if folder is None:
+        return
+    summary = Path(folder) / "identified.json"
+    if not summary.is_file() or summary.is_symlink():
+        return
+    try:
+        from nsklab.traj import safefile
+
+        data = safefile.read_json(summary, safefile.MIB, 8, folder, "an identification's summary")
+    except Exception:  # unreadable: not known to be an identification's
+        return
+    if not (isinstance(data, dict) and str(data.get("method", "")).startswith("oneshot")):
+        return
+    from nsklab.host.batch.outputs import retire
+
+    for name in ONESHOT_RESULTS:
+        retire(Path(folder) / name)
+
+
 def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: bool = False, from_log=None,
                      save_mode: int | None = None, controller: str = "PD", rigid_body: bool = False,
                      seed: int = 0) -> tuple[str, list[str]]:  # fmt: skip
@@ -109,20 +135,18 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
         if from_log is None:
             folder = Path(out) if out is not None else Path(temporary := tempfile.mkdtemp(prefix="rpl-oneshot-"))
             new = [p for p in (folder, folder / "experiment") if not os.path.lexists(p)]  # made by this call
-            if out is not None:  # the earlier results go first: they name experiment/aaact.c, which this run
-                from nsklab.host.batch.outputs import retire  # replaces -- a cut run never leaves them beside it
-
+            if out is not None:
                 for name in ONESHOT_RESULTS:  # a folder or FIFO there is refused, never removed as a result
                     check_replaceable(folder / name)
-                for name in ONESHOT_RESULTS:
-                    retire(folder / name)
             try:
                 log = oneshot.run_experiment(folder / "experiment", lugre if true_given else None, noise, seed,
                                              controller, 0 if save_mode is None else save_mode)  # fmt: skip
             except ExperimentStopped as exc:  # what was saved is kept, as rpl run keeps it
+                _retire_earlier_results(folder if out is not None else None)
                 kept = "" if temporary is not None else f"; what was saved is in {folder / 'experiment'}"
                 raise ExperimentStopped(f"{exc}{kept}") from exc
             except KeyboardInterrupt:  # Ctrl-C before any upload: no folder of lab files alone is left behind
+                _retire_earlier_results(folder if out is not None else None)
                 if folder / "experiment" in new and not any((folder / "experiment").glob("aaact.c*")):
                     import shutil
 
@@ -130,6 +154,7 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
                     if folder in new and not any(folder.iterdir()):
                         folder.rmdir()
                 raise
+            _retire_earlier_results(folder if out is not None else None)
         else:
             log = Path(from_log)
         q, tau, notes = oneshot.read_log(log, save_mode)

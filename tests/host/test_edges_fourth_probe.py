@@ -378,6 +378,7 @@ def test_a_second_identification_cut_short_never_leaves_the_firsts_results(tmp_p
     (folder / "experiment" / "aaact.c").write_text("the first run's log\n")
     for name in ONESHOT_RESULTS:
         (folder / name).write_text("the first run's\n")
+    (folder / "identified.json").write_text('{"method": "oneshot (the first run)"}')
 
     def cut(*args):
         raise KeyboardInterrupt  # in the second run's experiment
@@ -563,3 +564,49 @@ def test_a_file_named_records_is_never_removed_by_a_sweep(two_sweeps, tmp_path):
         code, _, err = rpl("sweep", "rr.toml", "--out", "plain", "--workers", "1", "--chunk", "1", *more, cwd=folder)
         assert code == EXIT_REFUSED and "records: is a file, no sweep's records folder" in one_line(err), err
         assert _tree(folder) == before
+
+
+@pytest.mark.parametrize("earlier", [True, False])
+def test_a_refused_identification_keeps_the_earlier_results_and_a_users_files(tmp_path, monkeypatch, earlier):
+    """Sixth probe (a loss): a second `identify oneshot --out DIR` refused
+    (exit 2) had first deleted the earlier identification's results, and a
+    first one deleted a user's oneshot_link2.png in a folder no
+    identification had written."""
+    from nsklab.firmware import InputError
+    from nsklab.host.identify import oneshot
+    from nsklab.host.identify.report import identify_oneshot
+
+    folder = tmp_path / "idf"
+    folder.mkdir()
+    (folder / "oneshot_link2.png").write_text("mine")
+    if earlier:
+        (folder / "identified.json").write_text('{"method": "oneshot (the first run)"}')
+
+    def refused(*args):
+        raise InputError("refused before the experiment changed anything")
+
+    monkeypatch.setattr(oneshot, "run_experiment", refused)
+    before = _tree(folder)
+    with pytest.raises(InputError):
+        identify_oneshot((1,), None, out=folder)
+    assert _tree(folder) == before
+
+
+@pytest.mark.parametrize("more", [[], ["--resume"]])
+def test_a_users_figure_in_a_folder_no_sweep_drew_into_is_kept(two_sweeps, tmp_path, more):
+    """Sixth probe (a loss): a user's own heatmap.png in a folder that never
+    held a sweep (or beside a 1-D sweep, which draws none) was removed as
+    "the earlier sweep's"."""
+    import shutil
+
+    folder = tmp_path / "f"
+    shutil.copytree(two_sweeps, folder, symlinks=True)
+    fresh = folder / "proj"
+    fresh.mkdir()
+    for place in (fresh, folder / "plain"):
+        (place / "heatmap.png").write_text("my own figure")
+        (place / "distributions.png").write_text("my dist")
+    for out in ("proj", "plain"):
+        code, _, err = rpl("sweep", "rr.toml", "--out", out, "--workers", "1", "--chunk", "1", *more, cwd=folder)
+        assert code == 0 and "removed" not in err, err
+        assert (folder / out / "heatmap.png").read_text() == "my own figure"
