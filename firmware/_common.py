@@ -281,10 +281,17 @@ def check_replaceable(path) -> None:
         return
     except OSError:
         return  # the write itself will say why
-    if stat.S_ISREG(mode) or stat.S_ISLNK(mode):
+    link = ""
+    if stat.S_ISLNK(mode):  # what it leads to counts (the sixth probe: --out /dev/stdout, a link to a pipe or a
+        try:  # terminal, was replaced by a regular file, the link kept as a generation)
+            mode = os.stat(name).st_mode
+        except OSError:
+            return  # a dangling link: replaced as a link
+        link = "a symlink to "
+    if stat.S_ISREG(mode):
         return
     kind = "a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode) else "a device or socket"
-    raise InputError(f"{name}: is {kind}; an output never replaces one (remove it, or choose another name)")
+    raise InputError(f"{name}: is {link}{kind}; an output never replaces one (remove it, or choose another name)")
 
 
 def write_atomically(path, data: bytes | str) -> None:

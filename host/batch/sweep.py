@@ -959,7 +959,10 @@ def show(out, row: int) -> str:
         raise SweepError(f"{out}/sweep.json: its spec no longer gives the sweep's axes {summary['axes']}")
     if not 0 <= row < len(points):
         raise SweepError(f"{out}: row {row} is not in this sweep (0-{len(points) - 1})")
-    return shlex.join(run_command(spec_of(base, axes, points[row])))
+    command = run_command(spec_of(base, axes, points[row]))
+    if os.path.realpath(workdir) != os.path.realpath("."):  # its files are there (the sixth probe: without it, the
+        command += ["--workdir", workdir]  # command pasted here ran the current folder's A.tra, another experiment)
+    return shlex.join(command)
 
 
 def run_command(spec: ExperimentSpec) -> list[str]:

@@ -467,8 +467,10 @@ def check_upload_target(path, reference, inputs=()) -> None:
             raise labfiles.LabFileError(f"{p}: the folder {p.parent} cannot be written (choose another --out)")
         if p.is_dir():
             raise labfiles.LabFileError(f"{p}: is a folder; the upload needs a file name (e.g. aaact.c)")
-        if p.exists() and not p.is_symlink() and not p.is_file():
-            raise labfiles.LabFileError(f"{p}: is not a regular file (a FIFO, a device); the upload needs a file name")
+        if p.exists() and not p.is_file():  # a link counts by what it leads to (the sixth probe: /dev/stdout)
+            link = "a symlink to " if p.is_symlink() else ""
+            raise labfiles.LabFileError(f"{p}: is {link}a FIFO or a device, not a regular file; the upload needs a "
+                                        "file name")  # fmt: skip
         if p.resolve() in protected:
             raise labfiles.LabFileError(
                 f"{p}: is an input of this session ({p.name}); the upload would overwrite it -- choose another name"

@@ -610,3 +610,31 @@ def test_a_users_figure_in_a_folder_no_sweep_drew_into_is_kept(two_sweeps, tmp_p
         code, _, err = rpl("sweep", "rr.toml", "--out", out, "--workers", "1", "--chunk", "1", *more, cwd=folder)
         assert code == 0 and "removed" not in err, err
         assert (folder / out / "heatmap.png").read_text() == "my own figure"
+
+
+def test_show_of_a_sweep_run_with_another_workdir_names_it(tmp_path):
+    """Sixth probe (silent): --show of a sweep run with --workdir W3 printed a
+    command without it; pasted, it ran the current folder's file of that name."""
+    import shlex
+
+    (tmp_path / "W3").mkdir()
+    assert rpl("init", cwd=tmp_path / "W3")[0] == 0
+    (tmp_path / "s.toml").write_text('[base]\ncycles = 1\ntraj = "traj.tra"\n[grid]\npayload = [0, 1]\n')
+    code, _, err = rpl("sweep", "s.toml", "--out", "sw", "--workers", "1", "--workdir", "W3", cwd=tmp_path)
+    assert code == 0, err
+    code, out, err = rpl("sweep", "sw", "--show", "0", cwd=tmp_path)
+    words = shlex.split(out)
+    assert code == 0 and words[words.index("--workdir") + 1] == os.path.realpath(tmp_path / "W3"), (out, err)
+
+
+def test_an_output_named_by_a_link_to_a_pipe_or_device_is_refused(tmp_path):
+    """Sixth probe (a loss, as root: /dev/stdout replaced): `rpl run --out
+    mystdout`, a link to /proc/self/fd/1, made mystdout a regular file."""
+    (tmp_path / "mystdout").symlink_to("/proc/self/fd/1")
+    (tmp_path / "null.c").symlink_to("/dev/null")
+    from tests.host.cli_helpers import rpl as rpl_process  # standard output a pipe, as `| cat`
+
+    for name in ("mystdout", "null.c"):
+        code, _, err = rpl_process("run", "--out", name, "--cycles", "1", "--freq", "1", "--amp", "0.3", cwd=tmp_path)
+        assert code == EXIT_REFUSED and f"{name}: is a symlink to a" in one_line(err), err
+        assert (tmp_path / name).is_symlink()
