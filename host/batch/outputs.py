@@ -41,13 +41,20 @@ def retire(path: Path) -> None:
     shutil.rmtree(hidden)
 
 
+LEFTOVER = re.compile(
+    r"\.retired-(?:results\.csv|sweep\.json|heatmap\.png|distributions\.png|records|row-\d{5,}|\.row-\d{5,}\.new-\d+)"
+    r"-\d+|\.row-\d{5,}\.new-\d+"
+)
+"""What a sweep cut by kill -9 can leave: retire()'s hidden names and write_row()'s staging folders."""
+
+
 def clear_leftovers(folder: Path) -> None:
     """Remove what a sweep stopped mid-way (kill -9) left half-removed or half-written in `folder`."""
     if not Path(folder).is_dir() or Path(folder).is_symlink():
         return
     for p in Path(folder).iterdir():
-        if p.name.startswith(RETIRED) or (p.name.startswith(".row-") and ".new-" in p.name):
-            retire(p)
+        if LEFTOVER.fullmatch(p.name):  # the names retire() and write_row() give, exactly (the sixth probe: a
+            retire(p)  # user's .retired-thesis-drafts/ was removed by its prefix)
 
 
 def write_row(folder: Path, write) -> None:

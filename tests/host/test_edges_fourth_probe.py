@@ -638,3 +638,23 @@ def test_an_output_named_by_a_link_to_a_pipe_or_device_is_refused(tmp_path):
         code, _, err = rpl_process("run", "--out", name, "--cycles", "1", "--freq", "1", "--amp", "0.3", cwd=tmp_path)
         assert code == EXIT_REFUSED and f"{name}: is a symlink to a" in one_line(err), err
         assert (tmp_path / name).is_symlink()
+
+
+def test_a_users_hidden_folder_with_a_leftovers_prefix_is_kept(two_sweeps, tmp_path):
+    """Sixth probe (a loss): any sweep removed `.retired-*` and `.row-*.new-*`
+    entries in its --out folder by their prefix (a user's thesis drafts)."""
+    import shutil
+
+    folder = tmp_path / "f"
+    shutil.copytree(two_sweeps, folder, symlinks=True)
+    for place in (folder / "proj", folder / "rec"):
+        (place / ".retired-thesis-drafts").mkdir(parents=True, exist_ok=True)
+        (place / ".retired-thesis-drafts" / "ch1.tex").write_text("draft")
+        (place / ".row-3.new-york").mkdir()
+    (folder / "rec" / ".retired-row-00001-99").mkdir()  # what a kill -9 of a sweep leaves: cleared
+    for out in ("proj", "rec"):
+        code, _, err = rpl("sweep", "rr.toml", "--out", out, "--workers", "1", "--chunk", "1", "--records", cwd=folder)
+        assert code == 0, err
+        assert (folder / out / ".retired-thesis-drafts" / "ch1.tex").read_text() == "draft"
+        assert (folder / out / ".row-3.new-york").is_dir()
+    assert not (folder / "rec" / ".retired-row-00001-99").exists()
