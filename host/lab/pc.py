@@ -62,7 +62,8 @@ def init_workdir(folder, overwrite: bool = False) -> list[str]:
             note = [traj.tra.points_name(folder / name)] if name == "traj.tra" else []
             for p in [folder / name, *note]:
                 try:
-                    os.unlink(p)
+                    if stat.S_ISREG(os.lstat(p).st_mode):  # a FIFO or folder there is the user's, refused, kept
+                        os.unlink(p)  # (the sixth probe: a refused init removed the FIFO traj.tra.json it named)
                 except FileNotFoundError:
                     pass
         if made and not any(folder.iterdir()):

@@ -658,3 +658,12 @@ def test_a_users_hidden_folder_with_a_leftovers_prefix_is_kept(two_sweeps, tmp_p
         assert (folder / out / ".retired-thesis-drafts" / "ch1.tex").read_text() == "draft"
         assert (folder / out / ".row-3.new-york").is_dir()
     assert not (folder / "rec" / ".retired-row-00001-99").exists()
+
+
+def test_a_refused_init_keeps_the_special_file_it_names(tmp_path):
+    """Sixth probe (a loss): `rpl init` beside a FIFO traj.tra.json refused it
+    ("it is never moved or replaced"), then removed it in its clean-up."""
+    os.mkfifo(tmp_path / "traj.tra.json")
+    code, _, err = rpl("init", cwd=tmp_path)
+    assert code == EXIT_REFUSED and "traj.tra.json: is not a regular file" in one_line(err), err
+    assert (tmp_path / "traj.tra.json").exists()
