@@ -891,9 +891,8 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
             out.rmdir()
         if isinstance(exc, BrokenProcessPool):  # a worker killed (a signal, the kernel's OOM killer), not a bug
             raise WorkerLost(f"a sweep worker ended abruptly (killed by a signal or for memory); the {finished} "
-                             f"points finished are kept in {store.folder if store else out}: `rpl sweep "
-                             f"{shlex.quote(os.fspath(spec_path))} --out {shlex.quote(os.fspath(out))} --resume` "
-                             "goes on from them") from None  # fmt: skip
+                             f"points finished are kept in {store.folder if store else out}: the same command with "
+                             "--resume added (every other option as it was) goes on from them") from None  # fmt: skip
         raise
     close()
     wall = time.perf_counter() - started

@@ -32,6 +32,7 @@ from prompt_toolkit.layout.dimension import Dimension
 from prompt_toolkit.layout.processors import BeforeInput
 from prompt_toolkit.styles import Style
 
+from nsklab.host.interrupts import held_sigint
 from nsklab.host.lab.pc import LabPC, init_workdir
 from nsklab.host.shell import chart
 from nsklab.host.shell.actions import press_key, type_line
@@ -437,14 +438,17 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
     except EOFError:  # piped input that ends without 'quit': the session ends as with Ctrl-D
         pass
     finally:
-        session.runner.stop()
-        session.finish_uploads()  # an upload typed just before quit is written (and said) before the session ends
-        if piped is not None:
-            pipe_context.__exit__(None, None, None)
-        if transcript is not None:
-            transcript.close()
-            if transcript.failure is not None:  # the output failed (full, closed, cut): rpl's own line and status
-                raise transcript.failure
+        # Ctrl-C held while the session ends (the sixth probe: one pressed as the shell waited for an upload typed
+        # just before quit cut it, unsaid): it lands after, as "interrupted", the upload written
+        with held_sigint():
+            session.runner.stop()
+            session.finish_uploads()  # an upload typed just before quit is written (and said) before the end
+            if piped is not None:
+                pipe_context.__exit__(None, None, None)
+            if transcript is not None:
+                transcript.close()
+        if transcript is not None and transcript.failure is not None:  # the output failed: rpl's own line, status
+            raise transcript.failure
         if recorder is not None:
             header = (f"rpl shell session recorded {time.strftime('%Y-%m-%d %H:%M')} in {workdir} (impl {impl}, "
                       f"friction {friction})\nreplay: rpl shell --script FILE --workdir DIR, DIR as this one was "

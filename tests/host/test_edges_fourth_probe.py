@@ -667,3 +667,28 @@ def test_a_refused_init_keeps_the_special_file_it_names(tmp_path):
     code, _, err = rpl("init", cwd=tmp_path)
     assert code == EXIT_REFUSED and "traj.tra.json: is not a regular file" in one_line(err), err
     assert (tmp_path / "traj.tra.json").exists()
+
+
+def test_ctrl_c_while_the_shell_waits_for_its_last_upload_lands_after_it(tmp_path, monkeypatch):
+    """Sixth probe (a loss): Ctrl-C as the terminal shell waited at its end
+    for an upload typed just before quit cut that upload, unsaid.  The end
+    of the session holds Ctrl-C now: the upload is written, then exit 130."""
+    from prompt_toolkit.input import create_pipe_input
+    from prompt_toolkit.output import DummyOutput
+
+    from nsklab.host.lab.pc import LabPC
+    from nsklab.host.shell import run_shell
+
+    done = []
+
+    def finish_then_ctrl_c(self):
+        os.kill(os.getpid(), signal.SIGINT)  # the Ctrl-C while the upload is still being written
+        time.sleep(0.05)
+        done.append("written")
+
+    monkeypatch.setattr(LabPC, "finish_uploads", finish_then_ctrl_c)
+    with create_pipe_input() as pipe:
+        pipe.send_text("quit\r")
+        with pytest.raises(KeyboardInterrupt):
+            run_shell(tmp_path / "w", speed=None, input=pipe, output=DummyOutput())
+    assert done == ["written"]
