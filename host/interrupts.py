@@ -61,12 +61,13 @@ def _as_ctrl_c(signum, frame) -> None:
         raise KeyboardInterrupt
 
 
-def forward_stop_signals():
-    """SIGTERM and SIGHUP answered as Ctrl-C from now on (main thread only);
-    returns the function that puts the earlier handlers back."""
+def forward_stop_signals(handler=_as_ctrl_c):
+    """SIGTERM and SIGHUP answered as Ctrl-C (or by `handler`: the shell's
+    end as by quit) from now on, in the main thread only; returns the
+    function that puts the earlier handlers back."""
     if threading.current_thread() is not threading.main_thread():
         return lambda: None
-    earlier = {signum: signal.signal(signum, _as_ctrl_c) for signum in STOP_SIGNALS}
+    earlier = {signum: signal.signal(signum, handler) for signum in STOP_SIGNALS}
 
     def restore() -> None:
         for signum, handler in earlier.items():

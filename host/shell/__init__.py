@@ -32,7 +32,7 @@ from prompt_toolkit.layout.dimension import Dimension
 from prompt_toolkit.layout.processors import BeforeInput
 from prompt_toolkit.styles import Style
 
-from nsklab.host.interrupts import held_sigint
+from nsklab.host.interrupts import forward_stop_signals, held_sigint
 from nsklab.host.lab.pc import LabPC, init_workdir
 from nsklab.host.shell import chart
 from nsklab.host.shell.actions import press_key, type_line
@@ -298,12 +298,6 @@ def _leave_on_stop_signals(app: Application, ended_by: list):
     fourth probe's `kill PID` or closed terminal killed the shell at once,
     cutting an upload (its staging file left).  Returns the function that puts
     the earlier handlers back."""
-    import signal
-
-    from nsklab.host.interrupts import STOP_SIGNALS
-
-    if threading.current_thread() is not threading.main_thread():
-        return lambda: None
 
     def on_signal(signum, frame):
         ended_by.append(signum)
@@ -311,13 +305,7 @@ def _leave_on_stop_signals(app: Application, ended_by: list):
         if loop is not None and app.is_running:
             loop.call_soon_threadsafe(app.shell_leave, app)
 
-    earlier = {signum: signal.signal(signum, on_signal) for signum in STOP_SIGNALS}
-
-    def restore() -> None:
-        for signum, handler in earlier.items():
-            signal.signal(signum, signal.SIG_DFL if handler is None else handler)
-
-    return restore
+    return forward_stop_signals(on_signal)
 
 
 def prepare_workdir(workdir) -> str:
