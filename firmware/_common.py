@@ -11,6 +11,8 @@ import errno
 import math
 import numbers
 import os
+import re
+import socket
 import stat
 import tempfile
 from dataclasses import dataclass
@@ -227,6 +229,55 @@ def write_failed(path, exc: OSError) -> WriteFailed:
     return failed
 
 
+_HOST = re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname())[:40] or "host"
+STAGE_PREFIX = f".rpl-{_HOST}-"
+"""Every staging file is ``.rpl-HOST-PID-XXXXXXXX.tmp``: the machine and the
+process that write it, so that what a killed one left (kill -9 during an
+upload) is known for its own and cleared by the next write into the folder."""
+_STAGE_TAIL = re.compile(r"(\d{1,10})-[a-z0-9_]{8}\.tmp")  # what follows STAGE_PREFIX (tempfile's 8 characters)
+_CLEARED: set[str] = set()  # folders whose stale staging files this process has cleared
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):  # another user's process (alive), or no pid at all (kept: not ours)
+        return True
+    return True
+
+
+def clear_stale_stages(folder) -> list[str]:
+    """Remove from `folder` the staging files of this machine's processes
+    that are gone (killed mid-write: nothing could answer a kill -9); once per
+    folder and process.  A live process's, another machine's (a shared folder
+    of a Dask cluster) and any other file are never touched.  Returns the
+    names removed."""
+    folder = os.fspath(folder)
+    if folder in _CLEARED:
+        return []
+    _CLEARED.add(folder)
+    removed = []
+    try:
+        with os.scandir(folder) as entries:
+            for entry in entries:
+                if not entry.name.startswith(STAGE_PREFIX):
+                    continue
+                tail = _STAGE_TAIL.fullmatch(entry.name[len(STAGE_PREFIX) :])
+                if tail is None or int(tail.group(1)) == os.getpid() or _pid_alive(int(tail.group(1))):
+                    continue
+                try:
+                    if entry.is_file(follow_symlinks=False):
+                        os.unlink(entry.path)
+                        removed.append(entry.name)
+                except OSError:
+                    pass
+    except OSError:  # an unreadable folder: its staging fails on its own, in the caller's words
+        pass
+    return removed
+
+
 def stage_file(path, data: bytes | str) -> str:
     """Write `data` (text as UTF-8, newlines untouched) to a new temporary
     file beside `path`, fsynced, with the mode the umask gives; returns its
@@ -239,7 +290,8 @@ def stage_file(path, data: bytes | str) -> str:
     check_file_name(path)
     folder = os.path.dirname(os.path.abspath(path))
     try:
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".", suffix=".tmp")
+        clear_stale_stages(folder)
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f"{STAGE_PREFIX}{os.getpid()}-", suffix=".tmp")
     except OSError as exc:
         raise write_failed(path, exc) from None
     try:

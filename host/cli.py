@@ -38,6 +38,8 @@ import time
 
 from nsklab import traj
 from nsklab.firmware import InputError
+from nsklab.host.oserrors import one_line as _one_line
+from nsklab.host.oserrors import os_error_line as _os_error_line
 from nsklab.host.streams import StreamLost, guarded_streams
 from nsklab.traj.cformat import C_FORM, c_number
 
@@ -54,36 +56,6 @@ EXIT_INTERRUPTED = 130  # Ctrl-C; what was saved is kept
 
 _REFUSED_ERRNOS = {errno.ENOENT, errno.EISDIR, errno.ENOTDIR, errno.EACCES, errno.EPERM, errno.ENAMETOOLONG,
                    errno.ELOOP, errno.EEXIST, errno.EROFS}  # fmt: skip
-
-
-_OS_WORDS = {errno.ENOENT: "no such file or folder", errno.EISDIR: "is a folder", errno.EEXIST: "exists",
-             errno.ENOTDIR: "a part of the path is not a folder", errno.EACCES: "permission denied",
-             errno.EPERM: "permission denied", errno.ELOOP: "too many levels of symlinks",
-             errno.ENAMETOOLONG: "the name is too long for the file system (255 bytes a name, 4096 a path)",
-             errno.EROFS: "the file system is read-only", errno.ENOSPC: "the disk is full"}  # fmt: skip
-
-
-def _cwd_exists() -> bool:
-    try:
-        os.getcwd()
-    except OSError:
-        return False
-    return True
-
-
-def _os_error_line(exc: OSError) -> str:
-    """An OSError in the project's words: the file it names (a long name
-    shortened), then why; never the bare errno text."""
-    if exc.errno == errno.ENOENT and exc.filename is None and not _cwd_exists():
-        return "the current folder no longer exists (removed under this command): cd into one that does"
-    if exc.errno not in _OS_WORDS or exc.filename is None:  # the project's own OSErrors (WriteFailed) name theirs
-        return _one_line(exc)
-    name = os.fspath(exc.filename)
-    if isinstance(name, bytes):
-        name = os.fsdecode(name)
-    if len(name) > 80:
-        name = f"{name[:40]}...{name[-20:]} ({len(name)} characters)"
-    return f"{name}: {_OS_WORDS[exc.errno]}"
 
 
 def _internal_error_file(folder) -> str:
@@ -915,11 +887,6 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("-o", "--output", default="traj.tra", help="file to write (default traj.tra)")
     c.set_defaults(run=_traj_circle)
     return parser
-
-
-def _one_line(exc: Exception) -> str:
-    text = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
-    return " ".join(str(text).split()) or type(exc).__name__
 
 
 def main(argv=None) -> int:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from nsklab.firmware import InputError
 from nsklab.host.core.executive import TS, Executive, Pacer, RunStopped
 from nsklab.host.core.fastloop import CAP
+from nsklab.host.oserrors import os_error_line
 
 
 class RPLError(InputError, RuntimeError):
@@ -121,8 +122,11 @@ class Runner:
                 self._fail(exc)
 
     def _fail(self, exc: Exception) -> None:
-        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
-        message = (str(message).splitlines() or [type(exc).__name__])[0]  # one line
+        if isinstance(exc, OSError):  # the file and why, never the bare "[Errno 2] ..." (seventh probe)
+            message = os_error_line(exc)
+        else:
+            message = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+            message = (str(message).splitlines() or [type(exc).__name__])[0]  # one line
         self.error = f"{self.program_name}: {message}"
         with self._lock:
             if self.program is not None:

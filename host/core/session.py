@@ -126,7 +126,10 @@ class Session:
             yield Ticks(1)
 
         self.runner.start_program(ending(), FLAG_NAMES[flag])
-        kept = f"; {self.saved_k} words saved are kept for 'upload'" if self.saved_k else ""
+        # only a save mode's words are kept: k counts on in save mode 99/100 too (the sixth probe: "27986 words saved
+        # are kept" before any F12, and 'upload' then found nothing)
+        saved = self.saved_k if self.saved_mode is not None else 0
+        kept = f"; {saved} words saved are kept for 'upload'" if saved else ""
         what = {100: "inactive: zero torque", 98: "stay: zero torque, the hold reference set here for the next run",
                 97: "zero: zero torque, the hold reference set to 0 for the next run"}  # fmt: skip
         return what[flag] + kept

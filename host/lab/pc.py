@@ -97,6 +97,7 @@ class LabPC(Session):
                  payload: float = 0.0, arm: NSKArm | None = None):  # fmt: skip
         super().__init__(impl=impl, speed=speed, friction=friction, payload=payload, arm=arm)
         self.workdir = Path(workdir)
+        self.workdir_absolute = Path(os.path.abspath(workdir))  # named in messages once the folder may be gone
         self.experiment: labfiles.Experiment | None = None
         self.uploads: list[labfiles.Upload] = []
         self.background_uploads = False  # the shell writes uploads off the executive thread
@@ -243,7 +244,7 @@ class LabPC(Session):
         writes nothing (test() uploads by itself; a manual 'upload' after it
         would only add a generation)."""
         reference = labfiles.reference_path(name) if reference is None else reference
-        if _folder_exists(self.workdir):  # before anything moves
+        if folder_exists(self.workdir):  # before anything moves
             target, table = self.path(name), self.path(reference)
             check_upload_target(target, table, self.session_inputs())
         else:  # the working folder was removed under the session: nothing here can make it again, so the save goes
@@ -521,7 +522,7 @@ def write_upload_set(pending: PendingUpload, path, reference) -> labfiles.Upload
     return labfiles.Upload(pending.data.mode, len(pending.data.records), up, ref, tuple(backups))
 
 
-def _folder_exists(folder) -> bool:
+def folder_exists(folder) -> bool:
     """Whether `folder` is a folder that still exists: "." (or any name
     reached through it) of a removed current folder still answers stat(), with
     no link left to it (the fifth probe: `rm -rf` of the current folder

@@ -20,7 +20,7 @@ import time
 
 from nsklab.firmware import Firmware, InputError
 from nsklab.host.core.executive import Pacer
-from nsklab.host.lab.pc import LabPC
+from nsklab.host.lab.pc import LabPC, folder_exists
 from nsklab.host.shell import prepare_workdir, start_session, uploads_line
 from nsklab.host.shell.actions import press_key, type_line
 from nsklab.host.shell.script import (
@@ -144,7 +144,15 @@ def _run_actions(session, actions, path, update, record, recorder, header, say) 
         say(f"{source}: {len(updates)} expect numbers rewritten from this run")
     verdict = f"{expects - len(failed)} of {expects} expects hold" if failed else f"all {expects} expects hold"
     say(f"{source}: {verdict}; {end} ticks ({end * 0.002:.3f} s emulated); {uploads_line(session)}")
-    return upload_status(session) or (1 if failed else 0)
+    status = upload_status(session)
+    if not status and not folder_exists(session.workdir):  # the seventh probe: a test() cut by it ended exit 0
+        say(f"{source}: the working folder {session.workdir_absolute} was removed during the script: what needed "
+            "its files could not run (exit 5)")  # fmt: skip
+        return EXIT_IO
+    return status or (1 if failed else 0)
+
+
+EXIT_IO = 5  # as rpl run's (host/cli.py): a file could not be written or read
 
 
 def upload_status(session: LabPC) -> int:
