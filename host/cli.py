@@ -38,6 +38,7 @@ import time
 
 from nsklab import traj
 from nsklab.firmware import InputError
+from nsklab.host.oserrors import internal_error_file as _internal_error_file
 from nsklab.host.oserrors import one_line as _one_line
 from nsklab.host.oserrors import os_error_line as _os_error_line
 from nsklab.host.streams import StreamLost, guarded_streams
@@ -56,24 +57,6 @@ EXIT_INTERRUPTED = 130  # Ctrl-C; what was saved is kept
 
 _REFUSED_ERRNOS = {errno.ENOENT, errno.EISDIR, errno.ENOTDIR, errno.EACCES, errno.EPERM, errno.ENAMETOOLONG,
                    errno.ELOOP, errno.EEXIST, errno.EROFS}  # fmt: skip
-
-
-def _internal_error_file(folder) -> str:
-    """The traceback of an internal error, in `folder` (else the temporary folder)."""
-    import tempfile
-    import traceback
-
-    text = traceback.format_exc()
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    for place in (folder, tempfile.gettempdir()):
-        try:
-            fd, name = tempfile.mkstemp(prefix=f"rpl-internal-error-{stamp}-", suffix=".txt", dir=place)
-            with os.fdopen(fd, "w") as f:
-                f.write(text)
-            return name
-        except OSError:
-            continue
-    return "(nowhere: no folder could be written)"
 
 
 def _traj_sin(args) -> str:
@@ -306,8 +289,13 @@ def _run(args) -> str | int:
                              "shape: leave them out")  # fmt: skip
     if not args.out.strip() or args.out.endswith(("/", os.sep)):  # ' ' or 'x/': no file name an upload can take
         raise InputError(f"--out {args.out!r}: give a file name for the upload (e.g. aaact.c or runs/a.c)")
-    plan = []
+    plan, plans = [], {}
     for path in args.faults:  # each plan file, in order, then the --fault texts
+        same = os.path.realpath(os.path.join(args.workdir, path))
+        if same in plans:  # its faults would be applied twice (a bias doubled): a slip, not a plan (the sixth probe)
+            raise InputError(f"--faults {path}: the plan is given twice (as --faults {plans[same]} too); give each "
+                             "plan once (repeat a [[fault]] table inside it to apply a fault twice)")  # fmt: skip
+        plans[same] = path
         plan += list(_read_plan(path, args.workdir))
     plan += list(args.fault)
     spec = ExperimentSpec(stages=tuple(args.stage), raw_controller=args.raw).with_settings(

@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import errno
 import os
+import tempfile
+import time
+import traceback
 
 OS_WORDS = {errno.ENOENT: "no such file or folder", errno.EISDIR: "is a folder", errno.EEXIST: "exists",
             errno.ENOTDIR: "a part of the path is not a folder", errno.EACCES: "permission denied",
@@ -46,3 +49,19 @@ def os_error_line(exc: OSError) -> str:
     if len(name) > 80:
         name = f"{name[:40]}...{name[-20:]} ({len(name)} characters)"
     return f"{name}: {OS_WORDS[exc.errno]}"
+
+
+def internal_error_file(folder, text: str | None = None) -> str:
+    """The traceback of an internal error (`text`, else the exception being
+    handled) in a new file in `folder`, else the temporary folder; its name."""
+    text = traceback.format_exc() if text is None else text
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    for place in (folder, tempfile.gettempdir()):
+        try:
+            fd, name = tempfile.mkstemp(prefix=f"rpl-internal-error-{stamp}-", suffix=".txt", dir=place)
+            with os.fdopen(fd, "w") as f:
+                f.write(text)
+            return name
+        except OSError:
+            continue
+    return "(nowhere: no folder could be written)"

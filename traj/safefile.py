@@ -201,8 +201,16 @@ def read_json(path, limit: int, max_depth: int, folder=None, what: str = "the fi
                                f"has more than {MAX_INT_DIGITS}")  # fmt: skip
         return int(digits)
 
+    def one_each(pairs: list) -> dict:  # a key given twice was the last one silently (the fourth probe)
+        value = dict(pairs)
+        if len(value) < len(pairs):
+            seen: set = set()
+            twice = next(k for k, _ in pairs if k in seen or seen.add(k))
+            raise LabFileError(f"{name}: the key {twice!r} is given twice in one object; give each key once")
+        return value
+
     try:
-        return json.loads(text, parse_int=whole)
+        return json.loads(text, parse_int=whole, object_pairs_hook=one_each)
     except json.JSONDecodeError as exc:
         raise LabFileError(f"{name}:{exc.lineno}: not valid JSON ({exc.msg})") from None
     except RecursionError:

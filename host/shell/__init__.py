@@ -26,6 +26,7 @@ from prompt_toolkit.completion import Completer, Completion, PathCompleter
 from prompt_toolkit.data_structures import Point
 from prompt_toolkit.document import Document
 from prompt_toolkit.key_binding import KeyBindings
+from prompt_toolkit.keys import Keys
 from prompt_toolkit.layout import HSplit, Layout, Window
 from prompt_toolkit.layout.controls import BufferControl, FormattedTextControl
 from prompt_toolkit.layout.dimension import Dimension
@@ -198,6 +199,10 @@ def make_key_bindings(state: ShellState, app_exit, recorder: SessionRecorder | N
         if not event.app.current_buffer.text:
             app_exit(event.app)
 
+    @kb.add(Keys.Vt100MouseEvent)  # over prompt-toolkit's own: the shell asks the terminal for no mouse reports, so
+    def _(event):  # such a sequence is an ANSI colour code in piped or pasted text (`\x1b[31m`), whose parse as a
+        pass  # report was a traceback and "Press ENTER to continue..." for ever (the seventh probe): dropped
+
     return kb
 
 
@@ -290,6 +295,29 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
     app.shell_state = state
     app.shell_leave = leave  # the session's end as `quit` makes it (SIGTERM, SIGHUP: run_shell)
     return app
+
+
+def _say_loop_errors(app: Application, workdir) -> None:
+    """An exception in the input's event loop (a key binding's, prompt-
+    toolkit's own) is one line in the log, the traceback in a file, and the
+    session goes on -- never prompt-toolkit's traceback and "Press ENTER to
+    continue...", which no piped input answers (the seventh probe: a hang)."""
+    import asyncio
+    import traceback
+
+    from nsklab.host.oserrors import internal_error_file
+
+    def handler(loop, context) -> None:
+        exc = context.get("exception")
+        if exc is None:
+            text = str(context.get("message", "an error in the input's event loop"))
+        else:
+            text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+            where = internal_error_file(workdir, text)
+            text = f"{type(exc).__name__}: {' '.join(str(exc).split())} (the traceback is in {where})"
+        app.shell_state.add(f"internal error in the shell's input, the session goes on: {text}", "class:log.error")
+
+    asyncio.get_running_loop().set_exception_handler(handler)
 
 
 def _leave_on_stop_signals(app: Application, ended_by: list):
@@ -422,7 +450,7 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
     restore = _leave_on_stop_signals(app, ended_by)
     try:
         if not ended_by:
-            app.run()
+            app.run(set_exception_handler=False, pre_run=lambda: _say_loop_errors(app, workdir))
     except EOFError:  # piped input that ends without 'quit': the session ends as with Ctrl-D
         pass
     finally:

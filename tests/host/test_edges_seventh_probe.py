@@ -112,3 +112,67 @@ def test_a_writer_killed_mid_upload_leaves_nothing_after_the_next_upload(tmp_pat
     assert [p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
     assert run_rpl("run", "--cycles", "1", cwd=tmp_path)[0] == 0  # a process of its own: it clears once, at start
     assert not [p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+@pytest.mark.parametrize("second", ["plan.toml", "./plan.toml", "sub/../plan.toml"])
+def test_a_fault_plan_given_twice_is_refused_before_anything_runs(tmp_path, second):
+    """Sixth probe (left then): `--faults plan.toml --faults plan.toml`
+    applied every fault of the plan twice (a bias doubled), exit 0."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "plan.toml").write_text('[[fault]]\ntarget = "dac2"\nkind = "bias"\nvalue = 50\nat = 1\n')
+    before = sorted(p.name for p in tmp_path.iterdir())
+    code, out, err = rpl("run", "--cycles", "1", "--faults", "plan.toml", "--faults", second, cwd=tmp_path)
+    assert code == 2 and err.count("\n") == 1 and "the plan is given twice" in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+    assert rpl("run", "--cycles", "1", "--faults", "plan.toml", "--dry-run", cwd=tmp_path)[0] == 0
+
+
+@pytest.mark.parametrize("noise", ["\x1b[31m", "\x1b[1;31mred\x1b[0m", "\x1b[<1;2m", "\x1b[M"])
+def test_escape_sequences_in_piped_input_neither_crash_nor_hang_the_shell(tmp_path, noise):
+    """Seventh probe: an ANSI colour code in the shell's piped input (a
+    coloured log pasted or piped, `foo\\x1b[31m`) was read as a mouse report:
+    prompt-toolkit's traceback, then "Press ENTER to continue..." for ever.
+    The shell takes no mouse; such a sequence is dropped and the lines go on."""
+    (tmp_path / "w").mkdir()
+    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", "shell", "--workdir", str(tmp_path / "w"),
+                           "--speed", "max"], input=f"status{noise}\nstatus\nquit\n", capture_output=True, text=True,
+                          timeout=120)  # fmt: skip
+    said = done.stdout + done.stderr
+    assert done.returncode == 0 and "bye:" in done.stdout, said
+    assert "Traceback" not in said and "Unhandled exception" not in said and "Press ENTER" not in said, said
+    assert said.count("rpl> status") == 2, said
+
+
+SHELL_WITH_A_FAILING_KEY = """
+import sys
+import nsklab.host.shell as shell
+real = shell.make_key_bindings
+def with_a_failing_key(*args, **kwargs):
+    kb = real(*args, **kwargs)
+    @kb.add("c-x")
+    def _(event):
+        raise RuntimeError("boom")
+    return kb
+shell.make_key_bindings = with_a_failing_key
+from nsklab.host.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_a_failing_key_binding_is_one_line_and_the_session_goes_on(tmp_path):
+    """The same for any exception in the input's event loop: one line in
+    the log, its traceback in a file, the session going on to its end
+    (prompt-toolkit drops the keys it had read with the failing one: piped,
+    the rest of that read; typed, nothing more)."""
+    work = tmp_path / "w"
+    work.mkdir()
+    done = subprocess.run([sys.executable, "-c", SHELL_WITH_A_FAILING_KEY, "shell", "--workdir", str(work), "--speed",
+                           "max"], input="status\n\x18status\nquit\n", capture_output=True, text=True,
+                          timeout=120)  # fmt: skip
+    said = done.stdout + done.stderr
+    assert done.returncode == 0 and "bye:" in done.stdout and "Press ENTER" not in said, said
+    line = [x for x in done.stdout.splitlines() if x.startswith("internal error in the shell's input")]
+    assert len(line) == 1 and "RuntimeError: boom" in line[0], said
+    files = list(work.glob("rpl-internal-error-*.txt"))
+    assert len(files) == 1 and str(files[0]) in line[0] and "boom" in files[0].read_text(), said

@@ -40,3 +40,22 @@ def test_read_bytes_gives_the_file_or_refuses_past_the_bound(tmp_path_factory, d
         assert safefile.read_bytes(path, limit) == data and len(data) <= limit
     except safefile.TooLarge as exc:
         assert len(data) > limit and "\n" not in str(exc)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.dictionaries(st.text(alphabet="ab", min_size=1, max_size=3), JSON, min_size=1, max_size=4), st.data())
+def test_read_json_gives_an_object_back_and_refuses_a_key_given_twice(tmp_path_factory, value, data):
+    """Fourth probe (left then): `{"a": 1, "a": 2}` in a parameter file was
+    read as a = 2, the first silently dropped.  A key given twice in one
+    object is now one line naming it."""
+    import pytest
+
+    from nsklab.traj import LabFileError
+
+    path = tmp_path_factory.mktemp("j") / "x.json"
+    path.write_text(json.dumps(value))
+    assert safefile.read_json(path, 1 << 20, 64) == value
+    key = data.draw(st.sampled_from(sorted(value)))
+    path.write_text(json.dumps(value)[:-1] + f", {json.dumps(key)}: 0}}")
+    with pytest.raises(LabFileError, match=f"the key {key!r} is given twice"):
+        safefile.read_json(path, 1 << 20, 64)
