@@ -199,6 +199,10 @@ def make_key_bindings(state: ShellState, app_exit, recorder: SessionRecorder | N
         if not event.app.current_buffer.text:
             app_exit(event.app)
 
+    @kb.add("c-@")  # over emacs's start-selection: with a selection made, Enter takes no line and no key types (a
+    def _(event):  # NUL in piped input, Ctrl-Space typed: every later line was lost, the seventh probe); nothing here
+        pass
+
     @kb.add(Keys.Vt100MouseEvent)  # over prompt-toolkit's own: the shell asks the terminal for no mouse reports, so
     def _(event):  # such a sequence is an ANSI colour code in piped or pasted text (`\x1b[31m`), whose parse as a
         pass  # report was a traceback and "Press ENTER to continue..." for ever (the seventh probe): dropped

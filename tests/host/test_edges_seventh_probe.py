@@ -128,12 +128,14 @@ def test_a_fault_plan_given_twice_is_refused_before_anything_runs(tmp_path, seco
     assert rpl("run", "--cycles", "1", "--faults", "plan.toml", "--dry-run", cwd=tmp_path)[0] == 0
 
 
-@pytest.mark.parametrize("noise", ["\x1b[31m", "\x1b[1;31mred\x1b[0m", "\x1b[<1;2m", "\x1b[M"])
+@pytest.mark.parametrize("noise", ["\x1b[31m", "\x1b[1;31mred\x1b[0m", "\x1b[<1;2m", "\x1b[M", "\x00"])
 def test_escape_sequences_in_piped_input_neither_crash_nor_hang_the_shell(tmp_path, noise):
     """Seventh probe: an ANSI colour code in the shell's piped input (a
     coloured log pasted or piped, `foo\\x1b[31m`) was read as a mouse report:
     prompt-toolkit's traceback, then "Press ENTER to continue..." for ever.
-    The shell takes no mouse; such a sequence is dropped and the lines go on."""
+    The shell takes no mouse; such a sequence is dropped and the lines go on.
+    A NUL (Ctrl-Space, emacs's start of a selection) left Enter taking no
+    line: every later line was lost; it is a key that does nothing now."""
     (tmp_path / "w").mkdir()
     done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", "shell", "--workdir", str(tmp_path / "w"),
                            "--speed", "max"], input=f"status{noise}\nstatus\nquit\n", capture_output=True, text=True,
