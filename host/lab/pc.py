@@ -465,6 +465,9 @@ def check_upload_target(path, reference, inputs=()) -> None:
         parent = p.resolve().parent
         if not parent.is_dir():
             raise labfiles.LabFileError(f"{p}: the folder {p.parent} does not exist (create it first)")
+        if not os.path.isdir(p.parent):  # as the kernel walks it: `nosuch/../x.c` resolves to x.c but opens no file
+            raise labfiles.LabFileError(f"{p}: the folder {p.parent} cannot be reached (a folder on its way does not "
+                                        "exist); give the name without it")  # fmt: skip
         if not os.access(parent, os.W_OK | os.X_OK):
             raise labfiles.LabFileError(f"{p}: the folder {p.parent} cannot be written (choose another --out)")
         if p.is_dir():

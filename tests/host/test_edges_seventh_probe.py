@@ -178,3 +178,14 @@ def test_a_failing_key_binding_is_one_line_and_the_session_goes_on(tmp_path):
     assert len(line) == 1 and "RuntimeError: boom" in line[0], said
     files = list(work.glob("rpl-internal-error-*.txt"))
     assert len(files) == 1 and str(files[0]) in line[0] and "boom" in files[0].read_text(), said
+
+
+def test_an_upload_name_through_a_missing_folder_is_refused_before_the_run(tmp_path):
+    """Fifth probe (left then): `rpl run --out nosuch/../x.c` was accepted
+    (it resolves to x.c) and its upload then failed (the kernel walks
+    `nosuch`): the run went to a rescue file.  Refused before it runs now."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    before = sorted(p.name for p in tmp_path.iterdir())
+    code, out, err = rpl("run", "--cycles", "1", "--out", "nosuch/../x.c", cwd=tmp_path)
+    assert code == 2 and "cannot be reached" in err and err.count("\n") == 1, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
