@@ -43,6 +43,7 @@ from nsklab.host.oserrors import one_line as _one_line
 from nsklab.host.oserrors import os_error_line as _os_error_line
 from nsklab.host.streams import StreamLost, guarded_streams
 from nsklab.traj.cformat import C_FORM, c_number
+from nsklab.traj.safefile import resolved
 
 # Exit status of every command (README, "Reliability").
 EXIT_OK = 0
@@ -592,7 +593,7 @@ def _shell(args) -> str | int:
         from nsklab.host.lab.pc import INPUT_FILES, set_member_role
 
         record = Path(args.record)
-        folder = record.resolve().parent
+        folder = resolved(record).parent
         if os.path.basename(args.record).strip() in ("", ".", ".."):  # Path("") is ".", the working folder
             raise InputError(f"--record {args.record!r}: is no file name; name a new file (e.g. session.rpl)")
         if not folder.is_dir() or record.is_dir():
@@ -608,10 +609,11 @@ def _shell(args) -> str | int:
         if role is not None:  # a name an upload or a sweep gives its files: refused before, not at the upload
             raise InputError(f"--record {args.record}: is {role}; the recording would replace it or be taken for "
                              "it -- name a new file (e.g. session.rpl)")  # fmt: skip
-        inputs = {(Path(args.workdir) / name).resolve() for name in (*INPUT_FILES, ".rpl_history")}  # the history too
+        names = (*INPUT_FILES, ".rpl_history")  # the history too
+        inputs = {Path(os.path.realpath(Path(args.workdir) / name)) for name in names}
         if args.script is not None:
-            inputs.add(Path(args.script).resolve())
-        if record.resolve() in inputs:
+            inputs.add(Path(os.path.realpath(args.script)))
+        if resolved(record) in inputs:
             raise InputError(f"--record {args.record}: is an input of this session (the script, a lab file or the "
                              "history); "
                              "the recording would overwrite it -- choose another name")  # fmt: skip

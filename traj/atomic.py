@@ -5,6 +5,7 @@ files together, as one numbered generation."""
 from __future__ import annotations
 
 import contextlib
+import errno
 import io
 import os
 import stat
@@ -116,6 +117,33 @@ def _undo(placed, moved) -> None:
             pass
 
 
+def _check_member(path) -> None:
+    """`path` may be moved to a generation: absent, a regular file, or a
+    symlink (moved as a link) that dangles or leads to a regular file -- a
+    link to a FIFO or a device counts by what it leads to (the seventh probe:
+    `rpl traj -o` a link to /dev/stdout replaced it), and a looping one is
+    refused by name."""
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return
+    link = ""
+    if stat.S_ISLNK(mode):
+        try:
+            mode = os.stat(path).st_mode
+        except FileNotFoundError:
+            return  # a dangling link: moved as a link
+        except OSError as exc:
+            if exc.errno == errno.ELOOP:
+                raise LabFileError(f"{os.fspath(path)}: a symlink on its way loops (leads back to itself); remove it "
+                                   "or give another name") from None  # fmt: skip
+            raise
+        link = "a symlink to "
+    if not stat.S_ISREG(mode):
+        kind = "a folder" if stat.S_ISDIR(mode) else "a FIFO or a device, not a regular file"
+        raise LabFileError(f"{os.fspath(path)}: is {link}{kind}; give a file name (it is never moved or replaced)")
+
+
 def write_generation(members) -> list[str]:
     """Write a set of files as one generation.  `members` is a list of
     (path, data, backup) with backup(n) the name of that file in generation
@@ -127,9 +155,7 @@ def write_generation(members) -> list[str]:
     with the others (a set's companion the new set does not have).  Returns
     the backups' names."""
     for path, _, _ in members:  # only a file is kept as a backup: a folder, a FIFO, a device is never moved
-        if os.path.lexists(path) and not (os.path.islink(path) or stat.S_ISREG(os.lstat(path).st_mode)):
-            kind = "a folder" if os.path.isdir(path) else "not a regular file"
-            raise LabFileError(f"{os.fspath(path)}: is {kind}; give a file name (it is never moved or replaced)")
+        _check_member(path)
     staged = []
     try:
         for path, data, _ in members:

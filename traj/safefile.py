@@ -13,11 +13,13 @@ A refusal is a LabFileError: one line naming the file.
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
 import re
 import stat
+from pathlib import Path
 
 from nsklab.firmware import InputError
 
@@ -63,6 +65,22 @@ def check_no_nul(path) -> None:
     if ("\x00" if isinstance(name, str) else b"\x00") in name:
         shown = repr(name)[:80]
         raise LabFileError(f"{shown}: a file name holds no NUL character (\\u0000): name a file of the folder")
+
+
+def resolved(path) -> Path:
+    """Path(path).resolve(), or a LabFileError naming `path` when a symlink on
+    its way loops (Python 3.11's RuntimeError, a later one's ELOOP): the
+    seventh probe's `ln -s loop loop; rpl run --out loop` ran the whole run,
+    then ended as an internal error with nothing uploaded."""
+    try:
+        return Path(path).resolve()
+    except RuntimeError:
+        pass
+    except OSError as exc:
+        if exc.errno != errno.ELOOP:
+            raise
+    raise LabFileError(f"{os.fspath(path)}: a symlink on its way loops (leads back to itself); remove it or give "
+                       "another name")  # fmt: skip
 
 
 def inside(path, folder) -> bool:

@@ -94,7 +94,7 @@ def _missing_table(log: Path) -> str | None:
     if not reference or reference not in hashes or not log.name.startswith(first):
         return None
     name = str(reference) + log.name[len(first) :]  # aaact.c.2's table is aaaref.c.2
-    return None if os.path.lexists(log.parent / name) else name
+    return None if os.path.isfile(log.parent / name) else name  # a dangling or looping link is no table either
 
 
 def _text_is_its_sidecars(log: Path) -> bool:
@@ -118,12 +118,19 @@ def _text_is_its_sidecars(log: Path) -> bool:
 # -- two records ------------------------------------------------------------------------------------
 
 
-def _record_of(log: Path, notes: list, label: str):
+def _record_of(log: Path, notes: list, label: str, edited: list | None = None):
+    """(sidecar, record) of an upload; a record its sidecar did not hash is
+    noted, and its label added to `edited` (a mixed set, as `rpl replay`
+    says: the seventh probe's diff of a record copied from another upload
+    said "no divergence", exit 0)."""
     info = read_sidecar(sidecar_name(log))
     check_record_kept(info, sidecar_name(log))
     path = Path(record_name(log))
     if file_sha256(path, os.path.dirname(os.path.abspath(log))) != info["record_sha256"]:
-        notes.append(f"{label}'s record is not the one its sidecar was written with (sha256 differs): edited")
+        notes.append(f"{label}'s record is not the one its sidecar was written with (sha256 differs: edited, or "
+                     "another upload's): a mixed set")  # fmt: skip
+        if edited is not None:
+            edited.append(label)
     record = read_record(path)
     check_save_mode(record, info, sidecar_name(log))
     width, mode = len(labfiles.SAVE_MODES[info["save_mode"]]), info["save_mode"]
@@ -280,8 +287,9 @@ def _implementation(info: dict) -> str:
 
 def diff_records(a: Path, b: Path, impl: str | None = None, before: int = 50) -> DiffReport:
     notes: list = []
-    ia, ra = _record_of(a, notes, "A")
-    ib, rb = _record_of(b, notes, "B")
+    edited: list = []
+    ia, ra = _record_of(a, notes, "A", edited)
+    ib, rb = _record_of(b, notes, "B", edited)
     impl_a, impl_b = impl or _implementation(ia), impl or _implementation(ib)
     if impl_a != impl_b:
         notes.append(f"A re-run on the {impl_a} firmware, B on the {impl_b} (each record's own)")
@@ -292,6 +300,7 @@ def diff_records(a: Path, b: Path, impl: str | None = None, before: int = 50) ->
             if active:
                 notes.append(f"{label}'s faults begun by tick {report.first.tick}: {', '.join(active)} (a motor "
                              "or arm fault shows in a record where it reaches the resolvers)")  # fmt: skip
+    report.mixed = report.mixed or bool(edited)
     return report
 
 

@@ -158,9 +158,11 @@ def _load(log: Path):
     if first in hashes and (not log.exists() or file_sha256(log) != hashes[first]):
         notes.append(f"{log.name} is not the file this sidecar and record were written with (sha256 differs): "
                      "edited since the upload, or left from another upload (a mixed set)")  # fmt: skip
-    if reference_name in hashes and not os.path.lexists(reference_path):  # a member the sidecar lists is gone
+    if reference_name in hashes and not reference_path.is_file():  # a member the sidecar lists is gone (or a
+        # dangling or looping link in its place: the seventh probe's "bit-identical", exit 0)
+        gone = "missing" if not os.path.lexists(reference_path) else "a link to no file"
         notes.append(f"{reference_path.name}, the reference table of this set (its sidecar lists its sha256), is "
-                     "missing: the set is not whole (a mixed set)")  # fmt: skip
+                     f"{gone}: the set is not whole (a mixed set)")  # fmt: skip
     known = reference_name in hashes and reference_path.exists()
     if known and file_sha256(reference_path, here) != hashes[reference_name]:
         notes.append(f"{reference_path.name} is not the reference table of this upload (sha256 differs)")

@@ -14,7 +14,9 @@ length -- else one line, exit 2, and Dask is never given the address.
 
 from __future__ import annotations
 
+import ipaddress
 import logging
+import re
 import socket
 import struct
 import threading
@@ -40,10 +42,26 @@ def _host_port(address: str) -> tuple[str, int]:
     if "://" in text:
         scheme, text = text.split("://", 1)
     host, sep, port = text.rpartition(":")
-    if scheme not in SCHEMES or not sep or not host.strip("[]") or "/" in text or not port.isascii() \
+    if scheme not in SCHEMES or not sep or not _is_host(host.strip("[]")) or "/" in text or not port.isascii() \
             or not port.isdigit() or not 0 < int(port) < 65536:  # fmt: skip
         raise SweepError(f"--dask {address}: is no scheduler address; {ADDRESS_FORM}")
     return host.strip("[]"), int(port)
+
+
+_LABEL = re.compile(r"[A-Za-z0-9_](?:[A-Za-z0-9_-]{0,61}[A-Za-z0-9_])?")  # one part of a host name, 1-63 characters
+
+
+def _is_host(host: str) -> bool:
+    """An IP address, or a host name of ASCII labels of 1-63 characters, 253
+    in all -- what the resolver takes (the seventh probe: `.:1`, `a..b:1` or
+    a 70-character label was the idna codec's UnicodeError, exit 70)."""
+    try:
+        ipaddress.ip_address(host)
+        return True
+    except ValueError:
+        pass
+    name = host[:-1] if host.endswith(".") else host
+    return 0 < len(name) <= 253 and all(_LABEL.fullmatch(label) for label in name.split("."))
 
 
 def check_scheduler(address: str, seconds: float = ANSWER_SECONDS) -> None:
@@ -57,6 +75,8 @@ def check_scheduler(address: str, seconds: float = ANSWER_SECONDS) -> None:
         raise SweepError(f"--dask {address}: no scheduler answers (no connection within {seconds:g} s)") from None
     except OSError as exc:
         raise SweepError(f"--dask {address}: no scheduler answers ({exc.strerror or type(exc).__name__})") from None
+    except UnicodeError:  # the resolver's idna codec, for a name _is_host let through
+        raise SweepError(f"--dask {address}: is no scheduler address; {ADDRESS_FORM}") from None
     deadline = time.monotonic() + seconds  # for the whole greeting, not each recv (a peer may drip it)
 
     def left() -> float:

@@ -910,6 +910,7 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
             "seeds": {"random": spec.get("random", {}).get("seed", 0), "resolver_noise": base.seed},
             "versions": {"nsk-servo-lab": emulator_version(), "numpy": np.__version__},
             "workdir": os.path.abspath(workdir),  # where --show finds the spec's files
+            "files": _named_files(spec, workdir),  # their sha256: --show refuses a command that would run others
         }  # fmt: skip
         from nsklab.host.batch.figures import sweep_figures
 
@@ -958,10 +959,47 @@ def show(out, row: int) -> str:
         raise SweepError(f"{out}/sweep.json: its spec no longer gives the sweep's axes {summary['axes']}")
     if not 0 <= row < len(points):
         raise SweepError(f"{out}: row {row} is not in this sweep (0-{len(points) - 1})")
-    command = run_command(spec_of(base, axes, points[row]))
+    files = summary.get("files")  # the sha256 of the files the spec names, as the sweep ran them
+    if isinstance(files, dict):
+        now = _named_files(summary["spec"], workdir)
+        changed = sorted(name for name in set(files) | set(now) if files.get(name) != now.get(name))
+        if changed:  # the seventh probe: a rewritten A.tra made the command run another experiment, unsaid
+            raise SweepError(f"{where}: {', '.join(changed)} changed since the sweep (sha256 differs): the command "
+                             "would run another experiment; put it back, or run the sweep again")  # fmt: skip
+    command = run_command(_as_the_sweep_ran(spec_of(base, axes, points[row]), workdir))
     if os.path.realpath(workdir) != os.path.realpath("."):  # its files are there (the sixth probe: without it, the
         command += ["--workdir", workdir]  # command pasted here ran the current folder's A.tra, another experiment)
     return shlex.join(command)
+
+
+def _as_the_sweep_ran(spec: ExperimentSpec, workdir) -> ExperimentSpec:
+    """`spec` for `rpl run` in `workdir`: a sweep writes Section 5.2's gains
+    when its spec gives none, where `rpl run` would write the working
+    folder's addresss.c -- so the gains it would write otherwise are spelled
+    out as --set, before the spec's own (the seventh probe: an edited
+    addresss.c made --show's command give other figures, unsaid)."""
+    import dataclasses
+
+    from nsklab.firmware import Firmware
+    from nsklab.host.core.spec import section_5_2_gains
+    from nsklab.host.lab.pc import workdir_gains
+
+    if spec.gains is not None:
+        return spec
+    try:
+        there = workdir_gains(workdir)
+    except LabFileError as exc:  # rpl run would refuse it: said now, naming it
+        raise SweepError(f"{exc} (rpl run reads it in the sweep's working folder {workdir})") from None
+    if there is None:
+        return spec
+    used, given = dict(section_5_2_gains()), dict(there)
+    fw = Firmware()  # a name one of them lacks keeps the firmware's own value there
+    restore = []
+    for name in dict.fromkeys([*given, *used]):
+        swept, run = used.get(name, float(fw[name])), given.get(name, float(fw[name]))
+        if swept != run:
+            restore.append((name, swept))
+    return dataclasses.replace(spec, settings=tuple(restore) + tuple(spec.settings)) if restore else spec
 
 
 def run_command(spec: ExperimentSpec) -> list[str]:

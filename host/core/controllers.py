@@ -50,10 +50,13 @@ def controller_flag(name, raw: bool = True) -> int:
     text = str(name).upper()
     if text in CONTROLLERS:
         return CONTROLLERS[text]
-    try:
-        number = float(name)
-    except ValueError:
-        raise InputError(f"unknown controller {name!r}: use {_names()} or a number") from None
+    from nsklab.traj.cformat import c_number
+
+    # a number in C's decimal form only, as the lab PC's C read it (the seventh probe: '５', '٥' and '1_0' were
+    # Python's float() of them: ACD6, ACD6 and PD); a TOML number as it is
+    number = c_number(name) if isinstance(name, str) else None if isinstance(name, bool) else float(name)
+    if number is None:
+        raise InputError(f"unknown controller {name!r}: use {_names()} or a number (C's decimal form)")
     if number != number or abs(number) == float("inf") or number != int(number):
         raise InputError(f"controller number must be a whole number, got {name!r}")
     if abs(number) >= 2**24:  # VF_controlflag is a float32: beyond 2^24 the flag is not the number given

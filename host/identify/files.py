@@ -38,6 +38,15 @@ def _value(where: str, x) -> float:
     return float(x)
 
 
+def _check_range(path, key: str, values: dict, names) -> None:
+    """The parameter table's physical range of each of `names`, named by file and key."""
+    for name in names:
+        try:
+            checked(f"plant.lugre.{key}.{name}", values[name])
+        except (TypeError, ValueError) as exc:
+            raise LabFileError(f"{path}: {key}.{name}: {exc}") from None
+
+
 def read_lugre(path, folder=None) -> tuple[LuGreParameters, LuGreParameters]:
     """The two links' LuGre parameters of a friction-parameter file (a
     regular file, in `folder` when given)."""
@@ -53,13 +62,11 @@ def read_lugre(path, folder=None) -> tuple[LuGreParameters, LuGreParameters]:
         if not isinstance(given, dict) or not set(given) <= set(NAMES):
             raise LabFileError(f"{path}: {key} takes {', '.join(NAMES)}")
         values = {name: _value(f"{path}: {key}.{name}", v) for name, v in given.items()}
+        # the ranges before beta1 is made of beta0 (the seventh probe: the sqrt of a negative beta0, exit 70)
+        _check_range(path, key, values, list(values))
         if "beta0" in values and "beta1" not in values:
             values["beta1"] = math.sqrt(values["beta0"] * NOMINAL_J[n])
-        for name, v in values.items():  # the parameter table's physical range, named by file and key
-            try:
-                checked(f"plant.lugre.{key}.{name}", v)
-            except (TypeError, ValueError) as exc:
-                raise LabFileError(f"{path}: {key}.{name}: {exc}") from None
+            _check_range(path, key, values, ["beta1"])
         try:
             out.append(dataclasses.replace(seed, **values))
         except ValueError as exc:

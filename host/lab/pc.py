@@ -44,6 +44,7 @@ from nsklab.host.lab.record import emulator_version, record_bytes, record_name, 
 from nsklab.plant import NSKArm
 from nsklab.traj import safefile
 from nsklab.traj.atomic import make_folder, write_bytes, write_generation, write_text
+from nsklab.traj.safefile import resolved
 
 
 def init_workdir(folder, overwrite: bool = False) -> list[str]:
@@ -112,8 +113,8 @@ class LabPC(Session):
         """`name` in the working folder; a name that leads outside it (an
         absolute path, ``..``) is refused, as aaa.c's saveto is confined."""
         p = self.workdir / Path(name)
-        root = self.workdir.resolve()
-        if Path(name).is_absolute() or not (p.resolve() == root or root in p.resolve().parents):
+        root = resolved(self.workdir)
+        if Path(name).is_absolute() or not (resolved(p) == root or root in resolved(p).parents):
             raise labfiles.LabFileError(f"{name}: files are read and written inside the working folder {self.workdir}; "
                                         "give a name in it (e.g. aaact.c)")  # fmt: skip
         return p
@@ -457,12 +458,12 @@ def check_upload_target(path, reference, inputs=()) -> None:
     session (`inputs`, and the working folder's INPUT_FILES).  Raises
     LabFileError naming the file and what to do."""
     paths = set_paths(path, reference)
-    folder = paths["upload"].resolve().parent
-    protected = {Path(p).resolve() for p in inputs}
-    for base in {folder, paths["reference"].resolve().parent}:
-        protected |= {(base / name).resolve() for name in (*INPUT_FILES, ".rpl_history")}  # the shell's too
+    folder = resolved(paths["upload"]).parent
+    protected = {Path(os.path.realpath(p)) for p in inputs}  # realpath: a looping input is no target either
+    for base in {folder, resolved(paths["reference"]).parent}:
+        protected |= {Path(os.path.realpath(base / name)) for name in (*INPUT_FILES, ".rpl_history")}  # the shell's too
     for p in paths.values():
-        parent = p.resolve().parent
+        parent = resolved(p).parent
         if not parent.is_dir():
             raise labfiles.LabFileError(f"{p}: the folder {p.parent} does not exist (create it first)")
         if not os.path.isdir(p.parent):  # as the kernel walks it: `nosuch/../x.c` resolves to x.c but opens no file
@@ -476,7 +477,7 @@ def check_upload_target(path, reference, inputs=()) -> None:
             link = "a symlink to " if p.is_symlink() else ""
             raise labfiles.LabFileError(f"{p}: is {link}a FIFO or a device, not a regular file; the upload needs a "
                                         "file name")  # fmt: skip
-        if p.resolve() in protected:
+        if resolved(p) in protected:
             raise labfiles.LabFileError(
                 f"{p}: is an input of this session ({p.name}); the upload would overwrite it -- choose another name"
             )
@@ -495,7 +496,7 @@ def check_upload_target(path, reference, inputs=()) -> None:
         raise labfiles.LabFileError(f"{paths['upload']}: is the name of a sidecar of an upload set "
                                     f"({paths['upload'].name[:-5]}'s); the upload would replace or be taken for "
                                     "it -- choose another name (e.g. run2.c)")  # fmt: skip
-    if paths["upload"].resolve() == paths["reference"].resolve():
+    if resolved(paths["upload"]) == resolved(paths["reference"]):
         raise labfiles.LabFileError(
             f"{paths['upload']}: is the upload's own reference table; the upload would overwrite it -- "
             "choose another name"

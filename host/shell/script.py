@@ -150,6 +150,10 @@ def _parse_wait(line: int, text: str, rest: str) -> Action:
     value = _finite(words[0], "N")
     if value < 0:
         raise InputError(f"N must not be negative, got {words[0]!r}")
+    ticks_given = value if words[1] == "ticks" else value / TS  # 1e308 s is inf ticks: compared before int()
+    if ticks_given > MAX_WAIT_TICKS:  # (the seventh probe: `wait 1e308 s` was int()'s OverflowError, exit 70)
+        raise InputError(f"a wait of {words[0]} {words[1]} is more than {MAX_WAIT_TICKS} ticks "
+                         f"({MAX_WAIT_TICKS * TS:g} s)")  # fmt: skip
     if words[1] == "ticks":
         if value != int(value):
             raise InputError(f"ticks are whole, got {words[0]!r}")

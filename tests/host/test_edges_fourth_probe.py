@@ -292,7 +292,9 @@ def test_sigterm_ends_the_terminal_shell_as_quit_does_and_says_what_is_lost(tmp_
 
 BAD_ADDRESSES = ["tcp://127.0.0.1:abc", "tcp://127.0.0.1:", "tcp://127.0.0.1:1/../../etc", "inproc://x",
                  "file:///etc/passwd", "http://127.0.0.1:1", "ws://127.0.0.1:1", "tcp://:1", "127.0.0.1:0",
-                 "127.0.0.1:70000", "127.0.0.1:\u0661\u0662", "[]:1", "tls://127.0.0.1:1"]  # fmt: skip
+                 "127.0.0.1:70000", "127.0.0.1:\u0661\u0662", "[]:1", "tls://127.0.0.1:1",
+                 ".:1", "a..b:1", "a" * 70 + ":1", "tcp://" + "a" * 70 + ":1", "a" * 300 + ".com:1", "a-:1",
+                 "h\u00fcst:1", "a b:1"]  # the seventh probe: the idna codec's UnicodeError (exit 70)  # fmt: skip
 
 
 @pytest.mark.parametrize("address", BAD_ADDRESSES)
@@ -665,7 +667,7 @@ def test_a_refused_init_keeps_the_special_file_it_names(tmp_path):
     ("it is never moved or replaced"), then removed it in its clean-up."""
     os.mkfifo(tmp_path / "traj.tra.json")
     code, _, err = rpl("init", cwd=tmp_path)
-    assert code == EXIT_REFUSED and "traj.tra.json: is not a regular file" in one_line(err), err
+    assert code == EXIT_REFUSED and "traj.tra.json: is a FIFO or a device, not a regular file" in one_line(err), err
     assert (tmp_path / "traj.tra.json").exists()
 
 

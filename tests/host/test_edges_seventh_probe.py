@@ -7,6 +7,8 @@ import subprocess
 import sys
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tests.host.cli_helpers import rpl as run_rpl
 from tests.host.test_edges_final_probe import rpl
@@ -189,3 +191,186 @@ def test_an_upload_name_through_a_missing_folder_is_refused_before_the_run(tmp_p
     code, out, err = rpl("run", "--cycles", "1", "--out", "nosuch/../x.c", cwd=tmp_path)
     assert code == 2 and "cannot be reached" in err and err.count("\n") == 1, err
     assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+@pytest.mark.parametrize("out, link", [("loop", "loop"), ("x.c", "x.c.json"), ("x.c", "x.c.aaaref.c")])
+def test_an_upload_named_by_a_symlink_loop_is_refused_before_the_run(tmp_path, out, link):
+    """Seventh probe: `ln -s loop loop; rpl run --out loop` ran the whole run,
+    then ended as an internal error (Path.resolve's RuntimeError), nothing
+    uploaded, no rescue.  One line now, before the run."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    os.symlink(link, tmp_path / link)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    code, out_text, err = rpl("run", "--cycles", "1", "--out", out, cwd=tmp_path)
+    assert code == 2 and f"{link}: a symlink on its way loops" in err and err.count("\n") == 1, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_a_scripts_upload_to_a_symlink_loop_is_one_line_and_the_session_goes_on(tmp_path):
+    """The same in a session script: `upload u.c` (a loop) ended the script
+    as an internal error, the records saved since never written.  Now it is
+    the command's one line; `upload ok.c` then writes them."""
+    work = tmp_path / "w"
+    work.mkdir()
+    assert rpl("init", cwd=work)[0] == 0
+    os.symlink("u.c", work / "u.c")
+    os.symlink("lt", work / "lt")
+    (tmp_path / "u.rpl").write_text("type load lt\nwait 5 s\nkey F12\nwait until idle\ntype upload u.c\n"
+                                    "type upload ok.c\n")  # fmt: skip
+    code, out, err = rpl("shell", "--script", str(tmp_path / "u.rpl"), "--workdir", str(work), "--speed", "max",
+                         cwd=tmp_path)  # fmt: skip
+    assert code == 0, (out, err)
+    assert "lt: a symlink on its way loops" in out and "u.c: a symlink on its way loops" in out, out
+    assert "uploaded 16376 records of save mode 5 to ok.c" in out and (work / "ok.c").is_file(), out
+
+
+@pytest.mark.parametrize("option", ["--plant-friction", "--friction-params"])
+def test_a_negative_beta0_without_beta1_is_refused_by_name(tmp_path, option):
+    """Seventh probe: `{"link1": {"beta0": -1}}` was math's "domain error"
+    (exit 70): beta1 was made of sqrt(beta0 J) before beta0's range was
+    checked."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / "fj.json").write_text('{"link1": {"beta0": -1}}')
+    code, _, err = rpl("run", "--no-upload", "--cycles", "1", option, "fj.json", cwd=tmp_path)
+    assert code == 2 and "fj.json: link1.beta0:" in err and "must be 0 to" in err and err.count("\n") == 1, err
+
+
+@pytest.mark.parametrize("target", ["/dev/null", "fifo", "loop.tra"])
+def test_a_trajectory_written_onto_a_link_to_a_pipe_or_device_is_refused(tmp_path, target):
+    """Seventh probe (the sixth's fix held for uploads only): `rpl traj -o
+    ms3`, ms3 a link to /proc/self/fd/1 or /dev/null, replaced the link by a
+    regular file (as root, `-o /dev/stdout` renamed the system's).  Every
+    generation now judges a link by what it leads to."""
+    if target == "fifo":
+        os.mkfifo(tmp_path / "fifo")
+    os.symlink(target, tmp_path / ("loop.tra" if target == "loop.tra" else "t.tra"))
+    name = "loop.tra" if target == "loop.tra" else "t.tra"
+    before = sorted(p.name for p in tmp_path.iterdir())
+    code, _, err = rpl("traj", "sin", "0.5", "1", "0.5", "1", "-o", name, cwd=tmp_path)
+    assert code == 2 and err.count("\n") == 1 and name in err, err
+    assert "loops" in err if target == "loop.tra" else "is a symlink to a FIFO or a device" in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before and os.path.islink(tmp_path / name)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.floats(allow_nan=True, allow_infinity=True) | st.integers(-(10**400), 10**400), st.sampled_from(["s", "ticks"])
+)
+def test_a_scripts_wait_of_any_number_is_a_wait_or_one_line(number, unit):
+    """Seventh probe: `wait 1e308 s` was int()'s OverflowError (exit 70),
+    while `wait 1e305 s` was refused in one line."""
+    from nsklab.host.shell.script import MAX_WAIT_TICKS, ScriptError, Wait, parse_script
+
+    text = f"wait {number!r} {unit}" if isinstance(number, float) else f"wait {number} {unit}"
+    try:
+        (action,) = parse_script(text, "w.rpl")
+    except ScriptError as exc:
+        assert str(exc).startswith("w.rpl:1: ") and "\n" not in str(exc)
+    else:
+        assert isinstance(action, Wait) and 0 <= action.ticks <= MAX_WAIT_TICKS
+
+
+def test_diff_of_a_set_whose_record_is_another_uploads_is_a_mixed_set(tmp_path):
+    """Seventh probe: a.c's record replaced by b.c's: `rpl replay` said
+    MIXED SET (exit 1), `rpl diff sw2/a.c sw2/b.c` "no divergence", exit 0."""
+    import json
+    import shutil
+
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    for name, payload in (("a.c", "1"), ("b.c", "3")):
+        assert rpl("run", "--out", name, "--cycles", "1", "--payload", payload, cwd=tmp_path)[0] == 0
+    sets = tmp_path / "sw2"
+    sets.mkdir()
+    for p in tmp_path.iterdir():
+        if p.name.startswith(("a.c", "b.c")):
+            shutil.copy(p, sets / p.name)
+    shutil.copy(sets / "b.c.rec.npz", sets / "a.c.rec.npz")
+    code, out, err = rpl("diff", "sw2/a.c", "sw2/b.c", "--json", cwd=tmp_path)
+    report = json.loads(out)
+    assert code == 1 and report["mixed"] is True, (out, err)
+    assert any("A's record is not the one its sidecar was written with" in n for n in report["notes"]), report
+
+
+@pytest.mark.parametrize("link", ["nowhere", "a.c.aaaref.c"])  # dangling; a loop
+def test_a_set_whose_table_is_a_link_to_no_file_is_a_mixed_set(tmp_path, link):
+    """Seventh probe: the table replaced by a dangling (or looping) symlink:
+    `rpl replay` said "bit-identical", exit 0 (a removed table was a mixed
+    set already); `rpl diff` likewise."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / "C").mkdir()
+    assert rpl("run", "--cycles", "1", "--out", "C/a.c", cwd=tmp_path)[0] == 0
+    assert rpl("run", "--cycles", "1", "--out", "C/b.c", cwd=tmp_path)[0] == 0
+    (tmp_path / "C" / "a.c.aaaref.c").unlink()
+    os.symlink(link, tmp_path / "C" / "a.c.aaaref.c")
+    code, out, _ = rpl("replay", "C/a.c", cwd=tmp_path)
+    assert code == 1 and "MIXED SET" in out and "is a link to no file" in out, out
+    code, out, _ = rpl("diff", "C/a.c", "C/b.c", cwd=tmp_path)
+    assert code == 1 and "lost its table" in out, out
+
+
+def test_show_of_a_sweep_beside_an_edited_addresss_c_runs_the_rows_experiment(tmp_path, capsys):
+    """Seventh probe: a sweep writes Section 5.2's gains, `rpl run` the
+    working folder's addresss.c: with kp1 edited there to 500, --show's
+    command gave norm1 0.759 for a row of 0.247.  It now spells the sweep's
+    gains out (--set), and gives the row's figures exactly."""
+    import json
+    import shlex
+
+    from nsklab.host.cli import main
+
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    params = tmp_path / "addresss.c"
+    params.write_text(params.read_text().replace("0x0003002C; 2040", "0x0003002C; 500"))
+    (tmp_path / "pd.toml").write_text('[base]\ncycles = 1\ncontroller = "PD"\n[grid]\npayload = [0, 1]\n')
+    assert rpl("sweep", "pd.toml", "--out", "P1", "--workers", "1", cwd=tmp_path)[0] == 0
+    row = (tmp_path / "P1" / "results.csv").read_text().splitlines()[1].split(",")
+    code, shown, _ = rpl("sweep", "P1", "--show", "0", cwd=tmp_path)
+    assert code == 0 and "--set VF_kp1=2040.0" in shown, shown
+    capsys.readouterr()
+    here = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        assert main([*shlex.split(shown)[1:], "--json"]) == 0
+    finally:
+        os.chdir(here)
+    assert json.loads(capsys.readouterr().out)["norm1"] == float(row[2])
+
+
+def test_show_refuses_a_row_whose_trajectory_file_changed_since_the_sweep(tmp_path):
+    """Seventh probe: A.tra rewritten after the sweep: --show printed a
+    command that ran the new trajectory (another experiment), unsaid."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    assert rpl("traj", "sin", "0.5", "0.2", "0.5", "0.2", "-o", "A.tra", cwd=tmp_path)[0] == 0
+    (tmp_path / "a.toml").write_text('[base]\ncycles = 1\ntraj = "A.tra"\n[grid]\npayload = [0, 1]\n')
+    assert rpl("sweep", "a.toml", "--out", "S", "--workers", "1", cwd=tmp_path)[0] == 0
+    assert rpl("sweep", "S", "--show", "1", cwd=tmp_path)[0] == 0
+    assert rpl("traj", "sin", "0.7", "0.2", "0.5", "0.2", "-o", "A.tra", cwd=tmp_path)[0] == 0
+    code, out, err = rpl("sweep", "S", "--show", "1", cwd=tmp_path)
+    assert code == 2 and "A.tra" in err and "changed since the sweep" in err and err.count("\n") == 1, err
+    assert out == ""
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.text(alphabet="0123456789._-+eE \u0663\uff15\u0665acdACDPT", max_size=6))
+def test_a_controller_given_as_text_is_a_law_or_a_number_in_cs_form(text):
+    """Seventh probe: `--controller ５` (fullwidth), `٥` (Arabic-Indic) ran
+    ACD6 and `1_0` PD: Python's float() of them; every other number was
+    refused outside C's decimal form."""
+    from nsklab.firmware import InputError
+    from nsklab.host.core.controllers import CONTROLLERS, controller_flag
+    from nsklab.traj.cformat import c_number
+
+    try:
+        flag = controller_flag(text)
+    except InputError:
+        assert text.upper() not in CONTROLLERS
+        return
+    assert flag == CONTROLLERS.get(text.upper(), c_number(text))
+    assert text.upper() in CONTROLLERS or text.isascii() and "_" not in text and text.strip() == text
+
+
+@pytest.mark.parametrize("given", ["\uff15", "\u0665", "1_0"])
+def test_a_controller_number_outside_cs_form_is_refused_in_run_and_shell(tmp_path, given):
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    code, _, err = rpl("run", "--cycles", "1", "--controller", given, "--dry-run", cwd=tmp_path)
+    assert code == 2 and "unknown controller" in err, err
