@@ -50,7 +50,7 @@ import sys
 import threading
 import time
 import tomllib
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import CancelledError, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
@@ -638,12 +638,60 @@ def _worker_ignores_sigint() -> None:
     threading.Thread(target=watch_parent, name="rpl-parent-watch", daemon=True).start()
 
 
+DASK_WORKER_WAIT = 30.0  # s: a scheduler without a worker this long is said (at the start: refused; later: ended)
+DASK_POLL = 1.0  # s between looks at a Dask sweep's futures and workers
+
+
+class DaskLost(Exception):
+    """A --dask sweep cannot go on: its scheduler is gone, or has had no worker for DASK_WORKER_WAIT."""
+
+
+def _wait_for_a_worker(client, address: str) -> None:
+    """A SweepError unless the scheduler has a worker within
+    DASK_WORKER_WAIT (the seventh probe: with none, the sweep waited for
+    ever without a word)."""
+    try:
+        client.wait_for_workers(1, timeout=DASK_WORKER_WAIT)
+    except (TimeoutError, OSError) as exc:
+        client.close()
+        why = "has no worker" if isinstance(exc, TimeoutError) else f"did not answer ({type(exc).__name__})"
+        raise SweepError(f"--dask {address}: the scheduler {why} (none joined within {DASK_WORKER_WAIT:g} s): start "
+                         f"one (dask worker {address}), then run the sweep again") from None  # fmt: skip
+
+
+def _dask_results(client, address: str, payloads):
+    """(index, outcome) of each chunk as it finishes on the cluster; DaskLost
+    once the scheduler has had no worker for DASK_WORKER_WAIT (Dask would
+    wait for one for ever: the seventh probe, its workers killed)."""
+    from distributed import wait
+
+    futures = client.map(_run_chunk, payloads, retries=3, pure=False)
+    index = {f.key: n for n, f in enumerate(futures)}
+    pending, alone_since = set(futures), None
+    while pending:
+        try:
+            done = wait(pending, timeout=DASK_POLL, return_when="FIRST_COMPLETED").done
+        except TimeoutError:
+            done = set()
+        for future in done:
+            pending.discard(future)
+            yield index[future.key], future.result()
+        if done:
+            alone_since = None
+        elif not client.scheduler_info().get("workers"):
+            alone_since = alone_since or time.monotonic()
+            if time.monotonic() - alone_since >= DASK_WORKER_WAIT:
+                raise DaskLost(f"the Dask scheduler at {address} has had no worker for {DASK_WORKER_WAIT:g} s")
+        else:
+            alone_since = None
+
+
 def _engine(workers: int, dask: str | None):
     """(run_all(payloads) -> iterator of (index, outcome) as they finish, close)."""
     if dask:
         try:
             with held_sigint():  # a Ctrl-C swallowed by an extension's import would read as 'needs Dask'
-                from distributed import Client, LocalCluster, as_completed
+                from distributed import Client, LocalCluster
         except ImportError:
             raise SweepError("--dask needs Dask: pip install 'nsk-servo-lab[dask]'") from None
         if dask == "local":
@@ -654,17 +702,27 @@ def _engine(workers: int, dask: str | None):
             from nsklab.host.batch.scheduler import connect_client
 
             cluster, client = None, connect_client(dask)  # bounded in time; Dask's own errors one line
+            _wait_for_a_worker(client, dask)  # before DIR changes: a scheduler with none is refused
 
         def run_all(payloads):
-            futures = client.map(_run_chunk, payloads, retries=3, pure=False)
-            index = {f.key: n for n, f in enumerate(futures)}
-            for future in as_completed(futures):
-                yield index[future.key], future.result()
+            try:
+                yield from _dask_results(client, dask, payloads)
+            except (CancelledError, OSError) as exc:  # the scheduler's connection lost (its process killed): the
+                # seventh probe's FutureCancelledError 'scheduler-connection-lost', exit 70
+                raise DaskLost(f"the Dask scheduler at {dask} was lost ({type(exc).__name__})") from None
+
+        import logging
+
+        logging.disable(logging.CRITICAL)  # Dask's own tracebacks (a scheduler lost: its reconnection's) stay out of
+        # the sweep's stderr, which says what happened in one line (DaskLost, the seventh probe)
 
         def close(abandon: bool = False):  # a cluster's workers are the cluster's: the client only goes
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            try:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+            finally:
+                logging.disable(logging.NOTSET)
 
         return run_all, close
     if workers > 1:
@@ -889,6 +947,10 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
             out.rmdir()
         elif made and store is None and os.path.isdir(out) and not any(out.iterdir()):
             out.rmdir()
+        if isinstance(exc, DaskLost):  # the cluster went away under the sweep: the chunks done are kept
+            raise WorkerLost(f"{exc}; the {finished} points finished are kept in {store.folder if store else out}: "
+                             "the same command with --resume added (every other option as it was) goes on from them "
+                             "once the cluster is back") from None  # fmt: skip
         if isinstance(exc, BrokenProcessPool):  # a worker killed (a signal, the kernel's OOM killer), not a bug
             raise WorkerLost(f"a sweep worker ended abruptly (killed by a signal or for memory); the {finished} "
                              f"points finished are kept in {store.folder if store else out}: the same command with "

@@ -11,6 +11,7 @@ depart from the recording from then on).
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 from pathlib import Path
 
@@ -117,7 +118,11 @@ def playback_session(log, speed: float | None = 1.0) -> tuple[LabPC, object]:
 
 
 def play(log, speed: float | None = 1.0, input=None, output=None) -> str:
-    from nsklab.host.shell import build_app
+    """`rpl replay LOG --play`: the log's session in the shell's screen; the
+    closing line.  SIGTERM and SIGHUP end it as Ctrl-D does, then the command
+    as on Ctrl-C (exit 130), as the shell's (the seventh probe: ignored, the
+    playback going on live until a typed quit)."""
+    from nsklab.host.shell import _leave_on_stop_signals, _say_loop_errors, build_app
 
     sys.setswitchinterval(0.0002)
     session, program = playback_session(log, speed)
@@ -125,10 +130,16 @@ def play(log, speed: float | None = 1.0, input=None, output=None) -> str:
     app.shell_state.add(f"playing {log} ({'max' if speed is None else f'{speed:g}x'}); Ctrl-D leaves")
     session.runner.start_program(program, "playback")
     session.runner.start()
+    ended_by: list = []
+    restore = _leave_on_stop_signals(app, ended_by)
     try:
-        app.run()
+        if not ended_by:
+            app.run(set_exception_handler=False, pre_run=lambda: _say_loop_errors(app, os.path.dirname(log) or "."))
     except EOFError:  # input that ends: the playback ends as with Ctrl-D
         pass
     finally:
         session.runner.stop()
+        restore()
+    if ended_by:
+        raise KeyboardInterrupt
     return session.playback.summary(log)

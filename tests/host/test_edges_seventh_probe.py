@@ -5,6 +5,7 @@ test() sets up says so in the project's words and does not exit 0."""
 import os
 import subprocess
 import sys
+import time
 
 import pytest
 from hypothesis import given, settings
@@ -374,3 +375,113 @@ def test_a_controller_number_outside_cs_form_is_refused_in_run_and_shell(tmp_pat
     assert rpl("init", cwd=tmp_path)[0] == 0
     code, _, err = rpl("run", "--cycles", "1", "--controller", given, "--dry-run", cwd=tmp_path)
     assert code == 2 and "unknown controller" in err, err
+
+
+DASK_SWEEP = '[base]\ncycles = 2\n[grid]\ncontroller = ["ACD", "PD"]\npayload = [0, 2.5, 5, 7.5, 10, 12.5]\n'
+
+
+def test_a_dask_scheduler_without_a_worker_is_refused_not_waited_for(tmp_path, monkeypatch, capsys):
+    """Seventh probe: `--dask` at a scheduler with no worker waited for ever,
+    without a word.  Refused now once none has joined in DASK_WORKER_WAIT
+    (30 s; 2 here), before DIR is made."""
+    from distributed import LocalCluster
+
+    from nsklab.host.batch import sweep
+    from nsklab.host.cli import main
+
+    monkeypatch.setattr(sweep, "DASK_WORKER_WAIT", 2.0)
+    (tmp_path / "s.toml").write_text(DASK_SWEEP)
+    with LocalCluster(n_workers=0, processes=False, protocol="tcp://", dashboard_address=None) as cluster:
+        code = main(["sweep", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"), "--dask",
+                     cluster.scheduler_address])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and "the scheduler has no worker (none joined within 2 s)" in err and err.count("\n") == 1, err
+    assert not (tmp_path / "o").exists()
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """A scheduler and one worker, each a process of its own (killed by the test)."""
+    from distributed import Client
+
+    address = f"127.0.0.1:{_free_port()}"
+    scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                                  "--port", address.split(":")[1], "--no-dashboard"], stdout=subprocess.DEVNULL,
+                                 stderr=subprocess.DEVNULL)  # fmt: skip
+    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+                               "--no-nanny", "--no-dashboard"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(1, timeout=60)
+        yield address, scheduler, worker
+    finally:
+        for process in (worker, scheduler):
+            process.kill()
+            process.wait(timeout=30)
+
+
+@pytest.mark.parametrize("killed, said", [("scheduler", "was lost")])  # the workers killed: checked by hand (README)
+def test_a_dask_sweep_whose_cluster_goes_ends_keeping_its_chunks(tmp_path, monkeypatch, capsys, dask_cluster, killed,
+                                                                 said):  # fmt: skip
+    """Seventh probe: the scheduler killed mid-sweep was an internal error
+    (FutureCancelledError, exit 70) under Dask's own traceback; the workers
+    killed, Dask waited for a new one for ever.  Now the sweep ends as for a
+    killed local worker: one line naming --resume, exit 130, the chunks
+    done kept."""
+    import threading
+
+    from nsklab.host.batch import sweep
+    from nsklab.host.cli import main
+
+    address, scheduler, worker = dask_cluster
+    monkeypatch.setattr(sweep, "DASK_WORKER_WAIT", 2.0)
+    (tmp_path / "s.toml").write_text(DASK_SWEEP)
+    chunks = tmp_path / "o" / "chunks"
+
+    def kill_after_a_chunk():
+        for _ in range(1200):
+            if chunks.is_dir() and any(p.suffix == ".json" for p in chunks.iterdir()):
+                (worker if killed == "worker" else scheduler).kill()
+                return
+            time.sleep(0.05)
+
+    watcher = threading.Thread(target=kill_after_a_chunk, daemon=True)
+    watcher.start()
+    code = main(["sweep", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"), "--chunk", "1", "--dask", address])
+    watcher.join(timeout=30)
+    err = capsys.readouterr().err
+    assert code == 130 and said in err and "--resume added" in err and "Traceback" not in err, err
+    assert err.count("\n") == 1, err
+    assert any(p.suffix == ".json" for p in chunks.iterdir())
+
+
+@pytest.mark.parametrize("signum", [15, 1])
+def test_replay_play_in_a_terminal_ends_on_sigterm_and_sighup(tmp_path, signum):
+    """Seventh probe: `rpl replay aaact.c --play` in a terminal ignored
+    SIGTERM and SIGHUP (14 of 15 runs): the playback went on, live, until a
+    typed quit.  It ends now as the shell does: exit 130."""
+    import pexpect
+
+    assert run_rpl("init", cwd=tmp_path)[0] == 0
+    assert run_rpl("run", "--cycles", "1", cwd=tmp_path)[0] == 0
+    child = pexpect.spawn(sys.executable, ["-m", "nsklab.host.cli", "replay", "aaact.c", "--play"], cwd=str(tmp_path),
+                          dimensions=(45, 130), timeout=60, encoding="utf-8")  # fmt: skip
+    try:
+        child.expect("playing")
+        time.sleep(1.0)
+        child.kill(signum)
+        child.expect(pexpect.EOF, timeout=30)
+        child.close()
+        assert child.exitstatus == 130, (child.exitstatus, child.signalstatus)
+    finally:
+        if child.isalive():
+            child.kill(9)
