@@ -214,7 +214,8 @@ _WHY = {errno.EROFS: "the folder is read-only", errno.EACCES: "the folder is not
         errno.EPERM: "the folder is not writable", errno.ENOSPC: "the disk is full",
         errno.EDQUOT: "the disk quota is used up", errno.ENOENT: "its folder does not exist",
         errno.EISDIR: "it is a folder", errno.ENOTDIR: "a part of its path is not a folder",
-        errno.ENAMETOOLONG: "the name is too long for the file system (255 bytes a name)"}  # fmt: skip
+        errno.ENAMETOOLONG: "the name is too long for the file system (255 bytes a name)",
+        errno.EFBIG: "the file is too large (past this process's file-size limit, ulimit -f)"}  # fmt: skip
 
 
 def write_failed(path, exc: OSError) -> WriteFailed:
@@ -224,7 +225,8 @@ def write_failed(path, exc: OSError) -> WriteFailed:
     why = _WHY.get(exc.errno, exc.strerror or type(exc).__name__)
     if exc.errno == errno.ENOENT and os.path.isdir(os.path.dirname(os.path.abspath(os.fspath(path)))):
         why = "its folder takes no new files (a system folder?)"  # /proc: it exists, mkstemp finds no entry
-    failed = WriteFailed(f"{os.fspath(path)}: cannot be written: {why} ({exc.strerror or exc})")
+    said = exc.strerror or str(exc)  # the system's words in brackets only beside the project's (never twice)
+    failed = WriteFailed(f"{os.fspath(path)}: cannot be written: {why}" + (f" ({said})" if said != why else ""))
     failed.errno, failed.strerror = exc.errno, exc.strerror
     return failed
 

@@ -572,9 +572,16 @@ def _identify_table(args) -> str:
 
 
 def _plot(args) -> str:
-    from nsklab.host.analysis.plots import plot_log
+    from contextlib import nullcontext
 
-    written = plot_log(args.log, out=args.out, mode=args.save_mode, show=args.show)
+    from nsklab.host.analysis.plots import plot_log
+    from nsklab.traj.atomic import output_folder
+
+    # a folder this command makes is not left empty by a failure (the seventh probe: `ulimit -f` left pl/), as
+    # report's and identify's
+    folder = nullcontext() if args.out is None or os.path.lexists(args.out) else output_folder(args.out)
+    with folder:
+        written = plot_log(args.log, out=args.out, mode=args.save_mode, show=args.show)
     return "wrote " + ", ".join(written) if written else f"{args.log}: nothing to plot in this save mode"
 
 

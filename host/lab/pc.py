@@ -470,7 +470,8 @@ def check_upload_target(path, reference, inputs=()) -> None:
             raise labfiles.LabFileError(f"{p}: the folder {p.parent} cannot be reached (a folder on its way does not "
                                         "exist); give the name without it")  # fmt: skip
         if not os.access(parent, os.W_OK | os.X_OK):
-            raise labfiles.LabFileError(f"{p}: the folder {p.parent} cannot be written (choose another --out)")
+            raise labfiles.LabFileError(f"{p}: the folder {p.parent} cannot be written (make it writable, or name a "
+                                        "file in another folder)")  # fmt: skip
         if p.is_dir():
             raise labfiles.LabFileError(f"{p}: is a folder; the upload needs a file name (e.g. aaact.c)")
         if p.exists() and not p.is_file():  # a link counts by what it leads to (the sixth probe: /dev/stdout)

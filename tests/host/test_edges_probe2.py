@@ -434,7 +434,8 @@ def test_the_shell_in_a_folder_it_cannot_write_refuses_test_before_its_run(tmp_p
                         mode & os.W_OK else real(p, mode, **kw))  # fmt: skip
     code, out = shell_script(tmp_path, capsys)
     assert code == 0, out.out
-    assert "press F12" not in out.out and "cannot be written (choose another --out)" in out.out
+    assert "press F12" not in out.out
+    assert "cannot be written (make it writable, or name a file in another folder)" in out.out
 
 
 def test_a_dask_scheduler_that_does_not_answer_is_not_a_file_error(tmp_path, monkeypatch, capsys):

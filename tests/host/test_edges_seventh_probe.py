@@ -485,3 +485,27 @@ def test_replay_play_in_a_terminal_ends_on_sigterm_and_sighup(tmp_path, signum):
     finally:
         if child.isalive():
             child.kill(9)
+
+
+def _file_size_limit(limit: int):
+    import resource
+
+    def set_limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return set_limit
+
+
+def test_a_write_past_the_file_size_limit_is_said_once_and_a_failed_plot_leaves_no_folder(tmp_path):
+    """Seventh probe (under `ulimit -f`): "traj.tra: cannot be written: File
+    too large (File too large)", the words doubled; and a failed `rpl plot
+    --out pl` left the empty pl/ it made (report and identify remove theirs)."""
+    assert run_rpl("init", cwd=tmp_path)[0] == 0
+    assert run_rpl("run", "--cycles", "1", cwd=tmp_path)[0] == 0
+    for args in (["traj", "sin", "0.3", "2", "0.3", "2", "-o", "new.tra"], ["plot", "aaact.c", "--out", "pl"]):
+        done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", *args], cwd=tmp_path, capture_output=True,
+                              text=True, timeout=120, preexec_fn=_file_size_limit(4096))  # fmt: skip
+        assert done.returncode == 5 and done.stderr.count("\n") == 1, done.stderr
+        assert "the file is too large" in done.stderr and "File too large (File too large)" not in done.stderr
+    assert not (tmp_path / "pl").exists() and not (tmp_path / "new.tra").exists()
+    assert not [p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
