@@ -665,6 +665,10 @@ def _dask_results(client, address: str, payloads):
     wait for one for ever: the seventh probe, its workers killed)."""
     from distributed import wait
 
+    def lost(exc: BaseException) -> DaskLost:  # the scheduler's connection lost (its process killed): the seventh
+        # probe's FutureCancelledError 'scheduler-connection-lost', exit 70
+        return DaskLost(f"the Dask scheduler at {address} was lost ({type(exc).__name__})")
+
     futures = client.map(_run_chunk, payloads, retries=3, pure=False)
     index = {f.key: n for n, f in enumerate(futures)}
     pending, alone_since = set(futures), None
@@ -673,12 +677,22 @@ def _dask_results(client, address: str, payloads):
             done = wait(pending, timeout=DASK_POLL, return_when="FIRST_COMPLETED").done
         except TimeoutError:
             done = set()
+        except (CancelledError, OSError) as exc:  # the client's own calls only: a chunk's error is its own
+            raise lost(exc) from None
         for future in done:
             pending.discard(future)
-            yield index[future.key], future.result()
+            try:
+                outcome = future.result()  # a chunk's own error (a full disk where it writes rows) as it is
+            except CancelledError as exc:
+                raise lost(exc) from None
+            yield index[future.key], outcome
+        try:
+            workers = done or client.scheduler_info().get("workers")
+        except OSError as exc:
+            raise lost(exc) from None
         if done:
             alone_since = None
-        elif not client.scheduler_info().get("workers"):
+        elif not workers:
             alone_since = alone_since or time.monotonic()
             if time.monotonic() - alone_since >= DASK_WORKER_WAIT:
                 raise DaskLost(f"the Dask scheduler at {address} has had no worker for {DASK_WORKER_WAIT:g} s")
@@ -705,11 +719,7 @@ def _engine(workers: int, dask: str | None):
             _wait_for_a_worker(client, dask)  # before DIR changes: a scheduler with none is refused
 
         def run_all(payloads):
-            try:
-                yield from _dask_results(client, dask, payloads)
-            except (CancelledError, OSError) as exc:  # the scheduler's connection lost (its process killed): the
-                # seventh probe's FutureCancelledError 'scheduler-connection-lost', exit 70
-                raise DaskLost(f"the Dask scheduler at {dask} was lost ({type(exc).__name__})") from None
+            yield from _dask_results(client, dask, payloads)
 
         import logging
 
