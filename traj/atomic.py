@@ -12,7 +12,7 @@ import stat
 
 from nsklab.firmware._common import check_replaceable as check_replaceable  # re-exported: the one rule
 from nsklab.firmware._common import stage_file, write_atomically, write_failed  # the one writer
-from nsklab.traj.safefile import LabFileError
+from nsklab.traj.safefile import LabFileError, symlink_loop
 
 
 def _rename(source, target) -> None:
@@ -135,8 +135,7 @@ def _check_member(path) -> None:
             return  # a dangling link: moved as a link
         except OSError as exc:
             if exc.errno == errno.ELOOP:
-                raise LabFileError(f"{os.fspath(path)}: a symlink on its way loops (leads back to itself); remove it "
-                                   "or give another name") from None  # fmt: skip
+                raise symlink_loop(path) from None
             raise
         link = "a symlink to "
     if not stat.S_ISREG(mode):

@@ -19,6 +19,7 @@ import json
 import os
 import re
 import stat
+from collections import Counter
 from pathlib import Path
 
 from nsklab.firmware import InputError
@@ -79,8 +80,13 @@ def resolved(path) -> Path:
     except OSError as exc:
         if exc.errno != errno.ELOOP:
             raise
-    raise LabFileError(f"{os.fspath(path)}: a symlink on its way loops (leads back to itself); remove it or give "
-                       "another name")  # fmt: skip
+    raise symlink_loop(path)
+
+
+def symlink_loop(path) -> LabFileError:
+    """The one line for a name whose symlinks loop."""
+    return LabFileError(f"{os.fspath(path)}: a symlink on its way loops (leads back to itself); remove it or give "
+                        "another name")  # fmt: skip
 
 
 def inside(path, folder) -> bool:
@@ -222,8 +228,7 @@ def read_json(path, limit: int, max_depth: int, folder=None, what: str = "the fi
     def one_each(pairs: list) -> dict:  # a key given twice was the last one silently (the fourth probe)
         value = dict(pairs)
         if len(value) < len(pairs):
-            seen: set = set()
-            twice = next(k for k, _ in pairs if k in seen or seen.add(k))
+            twice = next(k for k, n in Counter(k for k, _ in pairs).items() if n > 1)
             raise LabFileError(f"{name}: the key {twice!r} is given twice in one object; give each key once")
         return value
 

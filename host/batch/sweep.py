@@ -686,18 +686,19 @@ def _dask_results(client, address: str, payloads):
             except CancelledError as exc:
                 raise lost(exc) from None
             yield index[future.key], outcome
-        try:
-            workers = done or client.scheduler_info().get("workers")
-        except OSError as exc:
-            raise lost(exc) from None
         if done:
             alone_since = None
-        elif not workers:
-            alone_since = alone_since or time.monotonic()
-            if time.monotonic() - alone_since >= DASK_WORKER_WAIT:
-                raise DaskLost(f"the Dask scheduler at {address} has had no worker for {DASK_WORKER_WAIT:g} s")
-        else:
+            continue
+        try:
+            workers = client.scheduler_info().get("workers")
+        except OSError as exc:
+            raise lost(exc) from None
+        if workers:
             alone_since = None
+            continue
+        alone_since = alone_since or time.monotonic()
+        if time.monotonic() - alone_since >= DASK_WORKER_WAIT:
+            raise DaskLost(f"the Dask scheduler at {address} has had no worker for {DASK_WORKER_WAIT:g} s")
 
 
 def _engine(workers: int, dask: str | None):

@@ -50,7 +50,9 @@ class Unpaced(Pacer):
 
 def run_script(path, workdir=".", update: bool = False, record=None, impl: str = "c", friction: str = "lugre",
                out=None) -> int:  # fmt: skip
-    """Run the script at `path` in `workdir`; returns the exit status (0, 1).
+    """Run the script at `path` in `workdir`; returns the exit status (0, 1
+    at a failing expect; 4 or 6 for a failed upload, 5 when the working folder
+    was removed, as rpl run's).
     With `update`, the numbers of `==` and `records` expects are rewritten
     from this run (the other comparisons are bounds: kept, and checked); with
     `record`, the session is written there as a script (waits in ticks).
