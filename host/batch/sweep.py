@@ -685,6 +685,12 @@ def _dask_results(client, address: str, payloads):
                 outcome = future.result()  # a chunk's own error (a full disk where it writes rows) as it is
             except CancelledError as exc:
                 raise lost(exc) from None
+            except OSError as exc:  # a chunk's own error has the future's status 'error'; fetching a finished
+                # chunk's rows over a connection the scheduler's death closed (CommClosedError, an OSError:
+                # CI of stop 28, exit 5 'could not write or read a file') is the cluster lost
+                if future.status == "error":
+                    raise
+                raise lost(exc) from None
             yield index[future.key], outcome
         if done:
             alone_since = None

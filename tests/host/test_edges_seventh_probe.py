@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 import time
+import types
 
 import pytest
 from hypothesis import given, settings
@@ -462,6 +463,47 @@ def test_a_dask_sweep_whose_cluster_goes_ends_keeping_its_chunks(tmp_path, monke
     assert code == 130 and said in err and "--resume added" in err and "Traceback" not in err, err
     assert err.count("\n") == 1, err
     assert any(p.suffix == ".json" for p in chunks.iterdir())
+
+
+class _FinishedChunk:
+    """A Dask future whose chunk ran: its result() fails as the given error does."""
+
+    def __init__(self, key, status, error):
+        self.key, self.status, self._error = key, status, error
+
+    def result(self):
+        raise self._error
+
+
+@pytest.mark.parametrize("status, error, lost", [("finished", "comm", True), ("error", "disk", False)])
+def test_a_chunks_rows_lost_with_the_scheduler_are_the_cluster_lost(monkeypatch, status, error, lost):
+    """CI of stop 28: the scheduler killed just as a chunk finished, fetching
+    its rows raised Dask's CommClosedError (an OSError), taken for the chunk's
+    own: 'could not write or read a file ... check the disk', exit 5.  A
+    finished chunk whose rows cannot be fetched is the cluster lost; a
+    chunk's own OSError (status 'error', a full disk where it writes) stays
+    its own."""
+    import distributed
+    from distributed.comm.core import CommClosedError
+
+    from nsklab.host.batch import sweep
+
+    raised = CommClosedError("in <TCP (closed) ConnectionPool.gather>: Stream is closed") if error == "comm" else (
+        OSError(28, "No space left on device"))  # fmt: skip
+    future = _FinishedChunk("chunk-0", status, raised)
+
+    class Client:
+        def map(self, *args, **kwargs):
+            return [future]
+
+    monkeypatch.setattr(distributed, "wait", lambda pending, **kwargs: types.SimpleNamespace(done=set(pending)))
+    results = sweep._dask_results(Client(), "127.0.0.1:1", [{}])
+    with pytest.raises(sweep.DaskLost if lost else OSError) as caught:
+        next(results)
+    if lost:
+        assert "the Dask scheduler at 127.0.0.1:1 was lost (CommClosedError)" in str(caught.value)
+    else:
+        assert caught.value is raised
 
 
 @pytest.mark.parametrize("signum", [15, 1])
