@@ -128,8 +128,11 @@ class LabPC(Session):
             return 0
         if data.mode < 0 or not len(data.records):
             return 0
-        fingerprint = (data.mode, hashlib.sha256(data.records.tobytes()).hexdigest())
-        return 0 if any(f == fingerprint for f, _ in self.uploaded.values()) else len(data.records)
+        return 0 if any(f == save_fingerprint(data) for f, _ in self.uploaded.values()) else len(data.records)
+
+    def mark_kept(self, name, data: labfiles.SavedData) -> None:
+        """Count what was saved as kept in `name` (an upload, or a script's rescue file)."""
+        self.uploaded[os.fspath(name)] = (save_fingerprint(data), self.ex.time)
 
     def session_inputs(self) -> tuple:
         """The files an upload never replaces beyond the lab's INPUT_FILES:
@@ -257,13 +260,12 @@ class LabPC(Session):
                                                 f"{self.workdir}; give a name in it (e.g. aaact.c)")  # fmt: skip
             target, table = self.workdir / name, self.workdir / reference
         pending = capture_upload(self, name, reference)
-        fingerprint = (pending.data.mode, hashlib.sha256(pending.data.records.tobytes()).hexdigest())
         earlier = self.uploaded.get(os.fspath(name))
-        if earlier is not None and earlier[0] == fingerprint:
+        if earlier is not None and earlier[0] == save_fingerprint(pending.data):
             self.say(f"{name} already holds this save (uploaded at t = {earlier[1]:.1f} s); nothing was saved since "
                      "-- F12 during a run saves again, 'upload OTHER.c' writes it under another name")  # fmt: skip
             return None
-        self.uploaded[os.fspath(name)] = (fingerprint, self.ex.time)
+        self.mark_kept(name, pending.data)
 
         def write():
             with held_sigint():  # a Ctrl-C as the set is written lands after it (and its line): never dropped
@@ -537,6 +539,11 @@ def folder_exists(folder) -> bool:
     except OSError:
         return False
     return stat.S_ISDIR(st.st_mode) and st.st_nlink > 0
+
+
+def save_fingerprint(data: labfiles.SavedData) -> tuple[int, str]:
+    """(save mode, sha256 of the records): what tells one save from another."""
+    return data.mode, hashlib.sha256(data.records.tobytes()).hexdigest()
 
 
 class UploadFailed(OSError):

@@ -14,14 +14,18 @@ from nsklab.host.shell.script import KEYS
 Say = Callable[..., None]  # say(text, style="")
 
 
-def type_line(session: LabPC, line: str, say: Say) -> bool:
+def type_line(session: LabPC, line: str, say: Say, refused: list[str] | None = None) -> bool:
     """Run one typed line as the shell does (echo, answer or one-line
-    error); True when it asks to leave."""
+    error); True when it asks to leave.  A refused line is added to
+    `refused` when one is given (a script keeps what a refused upload would
+    have written: host/shell/headless.py)."""
     say(f"rpl> {line}", "class:prompt")
     try:
         text = execute(session, line)
     except CommandError as exc:
         say(str(exc), "class:log.error")
+        if refused is not None:
+            refused.append(line)
     except Quit:
         return True
     else:

@@ -20,7 +20,7 @@ import time
 
 from nsklab.firmware import Firmware, InputError
 from nsklab.host.core.executive import Pacer
-from nsklab.host.lab.pc import LabPC, folder_exists
+from nsklab.host.lab.pc import LabPC, RescueFailed, capture_upload, folder_exists, rescue_upload
 from nsklab.host.shell import prepare_workdir, start_session, uploads_line
 from nsklab.host.shell.actions import press_key, type_line
 from nsklab.host.shell.script import (
@@ -93,13 +93,14 @@ def _run_actions(session, actions, path, update, record, recorder, header, say) 
     step = session.runner.step
     updates: dict[int, tuple[tuple[int, int], str]] = {}
     failed: list[str] = []
+    refused: list[str] = []  # the typed lines refused (a refused upload's records are kept at the end)
     expects = 0
     for n, action in enumerate(actions):
         where = f"{source}:{action.line}"
         if isinstance(action, Type):
             if recorder is not None and action.command.split()[0] != "quit":
                 recorder.typed(session.ex.tick_count, action.command)
-            if type_line(session, action.command, say):
+            if type_line(session, action.command, say, refused):
                 rest = len(actions) - n - 1
                 later = f"; its {rest} later line(s) are not run" if rest else ""
                 say(f"{where}: quit: the script ends here{later}")
@@ -118,7 +119,7 @@ def _run_actions(session, actions, path, update, record, recorder, header, say) 
                 if waited >= IDLE_LIMIT_TICKS:
                     say(f"{where}: {action.text}: '{session.runner.program_name}' still running after "
                         f"{IDLE_LIMIT_TICKS} ticks ({IDLE_LIMIT_TICKS * 0.002:g} s emulated)")  # fmt: skip
-                    return 1
+                    return _keep_refused_upload(session, refused, source, say) or upload_status(session) or 1
                 waited += max(1, step(most=IDLE_LIMIT_TICKS - waited))
         else:
             expects += 1
@@ -135,7 +136,7 @@ def _run_actions(session, actions, path, update, record, recorder, header, say) 
                 if not update:
                     if recorder is not None:
                         say(f"{source}: --record {record} not written: the script stopped at its failing expect")
-                    return 1
+                    return _keep_refused_upload(session, refused, source, say) or upload_status(session) or 1
     end = session.ex.tick_count
     if recorder is not None:
         write_text(record, recorder.text(end, header))
@@ -144,9 +145,10 @@ def _run_actions(session, actions, path, update, record, recorder, header, say) 
     elif update:
         write_updates(path, updates)
         say(f"{source}: {len(updates)} expect numbers rewritten from this run")
+    kept = _keep_refused_upload(session, refused, source, say)
     verdict = f"{expects - len(failed)} of {expects} expects hold" if failed else f"all {expects} expects hold"
     say(f"{source}: {verdict}; {end} ticks ({end * 0.002:.3f} s emulated); {uploads_line(session)}")
-    status = upload_status(session)
+    status = kept or upload_status(session)
     if not status and not folder_exists(session.workdir):  # the seventh probe: a test() cut by it ended exit 0
         say(f"{source}: the working folder {session.workdir_absolute} was removed during the script: what needed "
             "its files could not run (exit 5)")  # fmt: skip
@@ -155,6 +157,28 @@ def _run_actions(session, actions, path, update, record, recorder, header, say) 
 
 
 EXIT_IO = 5  # as rpl run's (host/cli.py): a file could not be written or read
+
+
+def _keep_refused_upload(session: LabPC, refused: list[str], source: str, say) -> int:
+    """A script that typed an upload that was refused (a folder in the
+    name's place, a folder made read-only) and ended with those records
+    never uploaded: they are kept in a rescue file, as a failed write's are,
+    and the script's status is rpl run's for it (4; 6 when no rescue could
+    be written).  The seventh probe: the records were said "gone with the
+    session" and the script exited 0.  0 when nothing needed keeping."""
+    uploads = [line for line in refused if line.split()[:1] == ["upload"]]
+    left = session.unuploaded_records()
+    if not uploads or not left:
+        return 0
+    pending = capture_upload(session)
+    try:
+        rescue = rescue_upload(pending, session.workdir)
+    except RescueFailed as exc:
+        say(f"{source}: '{uploads[-1]}' was refused and the script ended: {exc}")
+        return 6
+    say(f"{source}: '{uploads[-1]}' was refused and the script ended: its {left} records are kept in {rescue} (exit 4)")
+    session.mark_kept(rescue, pending.data)  # kept: no longer said to be gone with the session
+    return 4
 
 
 def upload_status(session: LabPC) -> int:

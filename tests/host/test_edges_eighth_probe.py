@@ -1,0 +1,65 @@
+"""The items the seventh hostile probe of issue 23 left, and what the eighth
+found, each as the user meets it: a session script never exits 0 with a
+save it was told to upload gone, and a lost upload outranks a failing
+expect in its exit status."""
+
+import os
+
+import numpy as np
+import pytest
+
+from nsklab.host.cli import main
+from nsklab.host.lab.pc import init_workdir
+from tests.host.test_edges_probe2 import F12_SCRIPT, full_disk_in
+
+SECOND_SAVE = F12_SCRIPT + "type run 1\nwait 1 s\nkey F12\nwait until idle\n"
+
+
+def script_status(work, capsys, script):
+    (work / "s.rpl").write_text(script)
+    status = main(["shell", "--script", str(work / "s.rpl"), "--workdir", str(work)])
+    return status, capsys.readouterr().out
+
+
+@pytest.mark.parametrize("expect", ["", "expect Host_Trigger == 7\n"])
+def test_a_scripts_refused_upload_keeps_its_records_and_exits_4(tmp_path, capsys, expect):
+    """Seventh probe: a script's `upload` refused (its folder made read-only
+    mid-session; here a folder in the name's place) left the run's records
+    in the buffer, "gone with the session" at its end, and the script exited
+    0.  Now they are kept in a rescue file, said, exit 4 (as rpl run's for a
+    rescued upload), with or without a failing expect."""
+    work = tmp_path / "w"
+    init_workdir(work)
+    (work / "adir").mkdir()
+    status, out = script_status(work, capsys, SECOND_SAVE + "type upload adir\n" + expect)
+    assert status == 4, out
+    rescues = list(work.glob("rpl-rescue-*.npz"))
+    assert len(rescues) == 1 and "'upload adir' was refused and the script ended: its" in out, out
+    assert f"are kept in {rescues[0]} (exit 4)" in out and "gone with the session" not in out, out
+    with np.load(rescues[0]) as kept:
+        assert int(kept["mode"]) == 5 and len(kept["saved"]) > 0
+
+
+def test_a_refused_upload_then_one_that_works_is_exit_0_and_no_rescue(tmp_path, capsys):
+    work = tmp_path / "w"
+    init_workdir(work)
+    (work / "adir").mkdir()
+    status, out = script_status(work, capsys, SECOND_SAVE + "type upload adir\ntype upload b.c\nwait until idle\n")
+    assert status == 0, out
+    assert not list(work.glob("rpl-rescue-*.npz")) and (work / "b.c").is_file()
+
+
+@pytest.mark.parametrize(("full", "status"), [("work", 4), ("everywhere", 6)])
+def test_a_lost_upload_outranks_a_failing_expect(tmp_path, monkeypatch, capsys, full, status):
+    """Seventh probe (under `ulimit -f`): a script whose upload was lost and
+    whose later expect failed exited 1, the expect's status; a lost (6) or
+    rescued (4) upload is said first, as rpl run's."""
+    import tempfile
+
+    work, temp = tmp_path / "w", tmp_path / "temp"
+    init_workdir(work)
+    temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", os.fspath(temp))
+    monkeypatch.setattr(os, "fsync", full_disk_in(work, *([temp] if full == "everywhere" else [])))
+    code, out = script_status(work, capsys, F12_SCRIPT + "expect Host_Trigger == 7\n")
+    assert code == status and "FAILS" in out, out
