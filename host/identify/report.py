@@ -13,6 +13,7 @@ import numpy as np
 
 from nsklab.host.identify.failures import ExperimentStopped, IdentificationFailed, advice, check_finite, step
 from nsklab.host.identify.thesis import SEED, identify_link
+from nsklab.host.interrupts import held_sigint
 from nsklab.traj.atomic import check_replaceable, make_folder, write_figure, write_text
 
 UNITS = {"fc": "N m", "fs": "N m", "ws": "rad/s", "beta0": "N m/rad", "beta1": "N m s/rad", "beta2": "N m s/rad"}
@@ -46,13 +47,16 @@ def identify(links, lugre, noise: float = 0.0, out=None, true_given: bool = Fals
     written = []
     if out is not None:
         out = Path(out)
-        make_folder(out)
         ident = {
             k: ({n: v for n, v in d.items() if n != "beta1"} if k.startswith("link") else d) for k, d in doc.items()
         }
-        write_text(out / "identified.json", json.dumps(ident, indent=2) + "\n")
-        write_text(out / "identified.md", "# Friction identification (Section 5.4)\n\n```\n" + table + "\n```\n")
-        written = ["identified.json", "identified.md", *_figures(out, results)]
+        with held_sigint():  # the results whole or not begun: a Ctrl-C lands after them (the seventh probe:
+            # one during the figures left identified.json without them); identified.json, the set's summary, last
+            make_folder(out)
+            figures = _figures(out, results)
+            write_text(out / "identified.md", "# Friction identification (Section 5.4)\n\n```\n" + table + "\n```\n")
+            write_text(out / "identified.json", json.dumps(ident, indent=2) + "\n")
+        written = ["identified.json", "identified.md", *figures]
     return table, written
 
 
@@ -219,8 +223,6 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
     written = []
     if out is not None:
         out = Path(out)
-        make_folder(out)
-        write_text(out / "identified.json", json.dumps(doc, indent=2) + "\n")
         md = ["# Friction identification in one experiment (rpl identify oneshot)", "", f"Experiment: {experiment}.",
               "", "```", table, "```", "",
               f"{result.windows} windows of {joint.WINDOW_TICKS} ticks, a Savitzky-Golay filter of "
@@ -228,8 +230,12 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
               "cubic). The intervals are statistical only (the filter's bias is not in them); a parameter whose "
               f"half-width exceeds {100 * joint.IDENTIFIABLE:g} % of its value is flagged as poorly "
               "identifiable."]  # fmt: skip
-        write_text(out / "identified.md", "\n".join(md) + "\n")
-        written = ["identified.json", "identified.md", *_oneshot_figures(out, result, links)]
+        with held_sigint():  # as identify's: whole or not begun, identified.json (the set's summary) last
+            make_folder(out)
+            figures = _oneshot_figures(out, result, links)
+            write_text(out / "identified.md", "\n".join(md) + "\n")
+            write_text(out / "identified.json", json.dumps(doc, indent=2) + "\n")
+        written = ["identified.json", "identified.md", *figures]
     return table, written
 
 

@@ -63,3 +63,26 @@ def test_a_lost_upload_outranks_a_failing_expect(tmp_path, monkeypatch, capsys, 
     monkeypatch.setattr(os, "fsync", full_disk_in(work, *([temp] if full == "everywhere" else [])))
     code, out = script_status(work, capsys, F12_SCRIPT + "expect Host_Trigger == 7\n")
     assert code == status and "FAILS" in out, out
+
+
+def test_ctrl_c_while_identify_writes_its_figures_leaves_the_whole_set(tmp_path, monkeypatch, capsys):
+    """Seventh probe: Ctrl-C while `identify oneshot` drew its figures left
+    identified.json (written first) without them.  The results are written
+    whole under a hold, identified.json last: the Ctrl-C lands after them,
+    exit 130."""
+    import signal
+
+    from nsklab.host.identify import oneshot, report
+
+    log = oneshot.run_experiment(tmp_path / "exp", None, 0.0)
+    real = report.write_figure
+
+    def interrupted_write(path, fig, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C as the first figure is written
+        return real(path, fig, **kwargs)
+
+    monkeypatch.setattr(report, "write_figure", interrupted_write)
+    assert main(["identify", "oneshot", "--from-log", str(log), "--out", str(tmp_path / "id")]) == 130
+    assert "interrupted" in capsys.readouterr().err
+    names = {p.name for p in (tmp_path / "id").iterdir()}
+    assert names == {"identified.json", "identified.md", "oneshot_link1.png", "oneshot_link2.png"}, names
