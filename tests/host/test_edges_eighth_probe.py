@@ -86,3 +86,19 @@ def test_ctrl_c_while_identify_writes_its_figures_leaves_the_whole_set(tmp_path,
     assert "interrupted" in capsys.readouterr().err
     names = {p.name for p in (tmp_path / "id").iterdir()}
     assert names == {"identified.json", "identified.md", "oneshot_link1.png", "oneshot_link2.png"}, names
+
+
+def test_the_launcher_with_few_file_descriptors_left_keeps_standard_error(tmp_path):
+    """Seventh probe (`ulimit -n 12`, a descriptor inherited at 11): the
+    launcher's `env --block-signal=INT true 2>/dev/null` made sh save fd 2
+    above 10, which failed, and the entry then ran with standard error
+    closed: `rpl --help` printed its help and exited 5, unsaid.  The check
+    runs in a command substitution (a child: nothing to save)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    launcher = Path(sys.executable).with_name("rpl")
+    few = 'exec 11</dev/null; ulimit -n 12; exec "$0" run --no-such-option'  # 11 open, 12 the limit
+    done = subprocess.run(["bash", "-c", few, str(launcher)], capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert done.returncode == 2 and "--no-such-option" in done.stderr, (done.returncode, done.stderr)
