@@ -34,7 +34,7 @@ from nsklab.host.lab.record import (
     check_record_kept,
     check_save_mode,
     file_sha256,
-    read_record,
+    read_record_and_sha256,
     read_sidecar,
     record_name,
     sidecar_name,
@@ -126,12 +126,12 @@ def _record_of(log: Path, notes: list, label: str, edited: list | None = None):
     info = read_sidecar(sidecar_name(log))
     check_record_kept(info, sidecar_name(log))
     path = Path(record_name(log))
-    if file_sha256(path, os.path.dirname(os.path.abspath(log))) != info["record_sha256"]:
+    record, sha256 = read_record_and_sha256(path, os.path.dirname(os.path.abspath(log)))  # one open file for both
+    if sha256 != info["record_sha256"]:
         notes.append(f"{label}'s record is not the one its sidecar was written with (sha256 differs: edited, or "
                      "another upload's): a mixed set")  # fmt: skip
         if edited is not None:
             edited.append(label)
-    record = read_record(path)
     check_save_mode(record, info, sidecar_name(log))
     width, mode = len(labfiles.SAVE_MODES[info["save_mode"]]), info["save_mode"]
     if record.saved.ndim != 2 or (len(record.saved) and record.saved.shape[1] != width):

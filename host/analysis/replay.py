@@ -41,12 +41,13 @@ from nsklab.host.core.recording import InputSchedule, apply_input, replay_inputs
 from nsklab.host.core.session import make_firmware
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import (
+    RecordChanged,
     RecordError,
     check_record_kept,
     check_save_mode,
     emulator_version,
     file_sha256,
-    read_record,
+    read_hashed_record,
     read_sidecar,
     record_name,
     sidecar_name,
@@ -144,10 +145,10 @@ def _load(log: Path):
     if not record_path.exists():
         raise RecordError(f"{record_path}: the record file is missing (it sits next to the upload)")
     here = os.path.dirname(os.path.abspath(log))  # the companions are read beside the log, never through a link out
-    if file_sha256(record_path, here) != info["record_sha256"]:
-        raise MixedSet(
-            f"{record_path}: changed since the upload, or from another upload (its sha256 differs from the sidecar's)"
-        )
+    try:  # hashed and read through one open file: a record swapped between the two is never taken for this one
+        record = read_hashed_record(record_path, info["record_sha256"], here)
+    except RecordChanged as exc:
+        raise MixedSet(str(exc)) from None
     hashes = info.get("sha256", {})
     notes = []
     reference_name = str(info.get("reference", "aaaref.c"))
@@ -166,7 +167,6 @@ def _load(log: Path):
     known = reference_name in hashes and reference_path.exists()
     if known and file_sha256(reference_path, here) != hashes[reference_name]:
         notes.append(f"{reference_path.name} is not the reference table of this upload (sha256 differs)")
-    record = read_record(record_path)
     check_save_mode(record, info, sidecar_name(log))
     foreign = any(n.startswith(f"{log.name} is not the file") for n in notes)  # another upload's log, or edited
     try:

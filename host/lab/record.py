@@ -114,6 +114,29 @@ def read_record(path, folder=None) -> Record:
     shape, every action a firmware scalar with a value it can hold.  Any
     other file raises RecordError with one line (a zip that is not one, a
     truncated or altered archive, a record of another build)."""
+    return _read_record(path, folder)[0]
+
+
+class RecordChanged(RecordError):
+    """The record is not the one a sidecar hashed (its sha256 differs)."""
+
+
+def read_hashed_record(path, sha256: str, folder=None) -> Record:
+    """read_record of the record whose sha256 its sidecar gives: the bytes
+    hashed are the bytes read, through one open file (the seventh probe: a
+    record swapped between a separate hash check and the read was replayed
+    as the sidecar's, and said DIFFERS).  RecordChanged when the file is
+    another, before it is parsed."""
+    return _read_record(path, folder, sha256)[0]
+
+
+def read_record_and_sha256(path, folder=None) -> tuple[Record, str]:
+    """(read_record, the sha256 of the very bytes it read): for a caller
+    that notes a record its sidecar did not hash rather than refusing it."""
+    return _read_record(path, folder)
+
+
+def _read_record(path, folder=None, sha256: str | None = None) -> tuple[Record, str]:
     if folder is None:  # a record is a companion: read beside its upload, never through a link out of its folder
         folder = os.path.dirname(os.path.abspath(path))
     try:
@@ -127,6 +150,11 @@ def read_record(path, folder=None) -> Record:
             size = os.fstat(f.fileno()).st_size
             if size > RECORD_BYTES:
                 raise RecordError(f"{path}: {size} bytes, larger than a record ({RECORD_BYTES} bytes at most)")
+            digest = _sha256_of_open(f, path)
+            if sha256 is not None and digest != sha256:
+                raise RecordChanged(f"{path}: changed since the upload, or from another upload (its sha256 differs "
+                                    "from the sidecar's)")  # fmt: skip
+            f.seek(0)
             if zipfile.is_zipfile(f):
                 unpacked = sum(i.file_size for i in zipfile.ZipFile(f).infolist())
                 if unpacked > RECORD_UNPACKED_BYTES:
@@ -141,9 +169,20 @@ def read_record(path, folder=None) -> Record:
     except Exception as exc:  # BadZipFile, zlib.error, EOFError, ValueError, OSError: all "not a record"
         raise RecordError(f"{path}: not a readable record ({type(exc).__name__}: {_first_line(exc)})") from None
     try:
-        return _record_of(arrays)
+        return _record_of(arrays), digest
     except (KeyError, ValueError, TypeError) as exc:
         raise RecordError(f"{path}: not a readable record ({_first_line(exc)})") from None
+
+
+def _sha256_of_open(f, path) -> str:
+    """The sha256 of the open file `f` from its start, at most RECORD_BYTES."""
+    digest, total = hashlib.sha256(), 0
+    while piece := f.read(safefile.MIB):
+        total += len(piece)
+        if total > RECORD_BYTES:  # grown since its fstat
+            raise RecordError(f"{path}: larger than a record ({RECORD_BYTES} bytes at most)")
+        digest.update(piece)
+    return digest.hexdigest()
 
 
 def _check_headers(archive: zipfile.ZipFile, path) -> None:

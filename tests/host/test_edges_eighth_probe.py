@@ -102,3 +102,30 @@ def test_the_launcher_with_few_file_descriptors_left_keeps_standard_error(tmp_pa
     few = 'exec 11</dev/null; ulimit -n 12; exec "$0" run --no-such-option'  # 11 open, 12 the limit
     done = subprocess.run(["bash", "-c", few, str(launcher)], capture_output=True, text=True, timeout=60, cwd=tmp_path)
     assert done.returncode == 2 and "--no-such-option" in done.stderr, (done.returncode, done.stderr)
+
+
+def test_a_record_swapped_once_replay_has_opened_it_is_not_read(tmp_path, monkeypatch):
+    """Seventh probe: a record replaced (another upload's, renamed over it)
+    between replay's sha256 check and its read was replayed as the
+    sidecar's: DIFFERS, a firmware difference that was not one.  The record
+    is hashed and read through one open file: the swap changes nothing
+    (rpl diff reads its records so too: logdiff._record_of)."""
+    from nsklab.traj import safefile
+    from tests.host.test_edges_final_probe import rpl
+
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    assert rpl("run", "--cycles", "1", cwd=tmp_path)[0] == 0
+    assert rpl("run", "--cycles", "1", "--amp", "0.2", "--out", "other.c", cwd=tmp_path)[0] == 0
+    record, other = tmp_path / "aaact.c.rec.npz", tmp_path / "other.c.rec.npz"
+    real, swapped = safefile.open_regular, []
+
+    def open_then_swap(path, folder=None):
+        fd = real(path, folder)
+        if os.path.abspath(path) == str(record) and not swapped:  # the first open of the record: then replaced
+            os.replace(other, record)
+            swapped.append(path)
+        return fd
+
+    monkeypatch.setattr(safefile, "open_regular", open_then_swap)
+    code, out, err = rpl("replay", "aaact.c", cwd=tmp_path)
+    assert swapped and code == 0 and "DIFFERS" not in out and "mixed" not in out + err, (code, out, err)

@@ -13,7 +13,7 @@ from nsklab.host.analysis.lab_replay import check_lab
 from nsklab.host.cli import main
 from nsklab.host.core.spec import ExperimentSpec
 from nsklab.host.lab.pc import run_in_workdir
-from nsklab.host.lab.record import RecordError
+from nsklab.host.lab.record import RecordError, read_record
 
 FAST = traj.sine(0.3, 1.0, 0.3, 1.0)
 
@@ -59,9 +59,9 @@ def test_one_digit_edit_is_found_and_named(tmp_path, capsys):
 
 def test_firmware_change_shows_in_the_bits(tmp_path, monkeypatch):
     log = make_log(tmp_path)
-    record = replay.read_record(tmp_path / "aaact.c.rec.npz")
+    record = read_record(tmp_path / "aaact.c.rec.npz")
     record.positions[300:] += 1  # as if the firmware had seen other counts from tick 300
-    monkeypatch.setattr(replay, "read_record", lambda path: record)
+    monkeypatch.setattr(replay, "read_hashed_record", lambda path, sha256, folder=None: record)
     result = replay.check(log, "c")[0]
     assert result.bits and result.bits[0].first_tick >= 300
 
@@ -150,6 +150,6 @@ def test_play_drives_the_display(tmp_path):
     log = make_log(tmp_path)
     session, program = playback_session(log, speed=None)
     session.runner.run(program, "playback")
-    fw = replay.replay_firmware(replay.read_record(tmp_path / "aaact.c.rec.npz"))
+    fw = replay.replay_firmware(read_record(tmp_path / "aaact.c.rec.npz"))
     assert session.fw["VF_abs_err1"] == fw["VF_abs_err1"] and len(session.ex.history) > 100
     assert np.isfinite(session.fw["User1"])

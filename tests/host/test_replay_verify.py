@@ -23,6 +23,7 @@ from nsklab.host.cli import main
 from nsklab.host.core.spec import ExperimentSpec
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.pc import run_in_workdir
+from nsklab.host.lab.record import read_record
 from tests.host.test_lab_logs import lab_session, seed_upload
 
 QUICK = traj.sine(0.5, 0.5, 0.5, 0.5)  # 1000 points a cycle
@@ -214,9 +215,9 @@ def test_record_diff_names_a_firmware_change_with_the_state_before_it(tmp_path, 
     log = make_log(tmp_path)
     assert main(["replay", str(log), "--diff", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["first"] is None
-    record = replay.read_record(tmp_path / "aaact.c.rec.npz")
+    record = read_record(tmp_path / "aaact.c.rec.npz")
     record.positions[1500:] += 1  # as if the firmware had seen other counts from tick 1500
-    monkeypatch.setattr(replay, "read_record", lambda path: record)
+    monkeypatch.setattr(replay, "read_hashed_record", lambda path, sha256, folder=None: record)
     report = replay.record_report(log, before=4)
     first = report.first
     assert first.tick == 1500 and first.column == "err1" and first.stage == "firmware variable"
