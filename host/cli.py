@@ -543,10 +543,12 @@ def _identify_table(args) -> str:
     true = safefile.named_input(args.true, args.workdir, "--true") if args.true else None  # an input: in --workdir
     links = (1, 2) if args.link == "both" else (int(args.link),)
     if args.out is not None:  # a file in the folder's place, a folder or FIFO where a result goes: refused now
-        from nsklab.traj.atomic import check_output_folder
+        from nsklab.host.identify.report import own_results
+        from nsklab.traj.atomic import check_output_folder, check_own_outputs
 
         figure = "oneshot_link{}.png" if args.method == "oneshot" else "identify_link{}.png"
         check_output_folder(args.out, ("identified.json", "identified.md", *(figure.format(n) for n in links)))
+        check_own_outputs(args.out, own_results(figure.format(n) for n in links), "rpl identify")
     lugre = read_lugre(true, args.workdir) if true else (LUGRE_LINK1, LUGRE_LINK2)
     if not (args.noise >= 0 and args.noise == args.noise and args.noise < 1e3):
         raise InputError(f"--noise takes a number of counts from 0 to below 1000, got {args.noise!r}")

@@ -12,7 +12,7 @@ import stat
 
 from nsklab.firmware._common import check_replaceable as check_replaceable  # re-exported: the one rule
 from nsklab.firmware._common import stage_file, write_atomically, write_failed  # the one writer
-from nsklab.traj.safefile import LabFileError, symlink_loop
+from nsklab.traj.safefile import LabFileError, open_regular, symlink_loop
 
 
 def _rename(source, target) -> None:
@@ -90,6 +90,35 @@ def check_output_folder(folder, names) -> None:
         raise LabFileError(f"{path}: exists and is not a folder; give a folder for the results (made when absent)")
     for name in names:
         check_replaceable(os.path.join(path, name))
+
+
+OWN_HEAD_BYTES = 64 * 1024  # what is read of an existing output to tell whether a command of rpl wrote it
+
+
+def drawn_by_matplotlib(head: bytes) -> bool:
+    """A PNG that matplotlib wrote (its Software tag): every figure rpl draws."""
+    return head.startswith(b"\x89PNG") and b"Matplotlib" in head
+
+
+def check_own_outputs(folder, recognisers: dict, command: str) -> None:
+    """Before a command replaces ``folder/NAME`` with its result: a regular
+    file already there must be one this command writes, as its recogniser
+    (NAME -> a test of the file's first OWN_HEAD_BYTES) tells; else one line
+    naming it, before anything runs (the seventh probe: `rpl report`,
+    `identify` and `rpl plot` replaced a user's own report.md,
+    identified.json or PNG of those names in a folder they never wrote)."""
+    for name, ours in recognisers.items():
+        path = os.path.join(os.fspath(folder), name)
+        try:
+            if not stat.S_ISREG(os.stat(path).st_mode):
+                continue  # absent, or a folder/FIFO: check_replaceable's to refuse
+            with os.fdopen(open_regular(path), "rb") as f:  # never blocks on a FIFO put there since
+                head = f.read(OWN_HEAD_BYTES)
+        except (OSError, LabFileError):
+            continue  # the write itself will say why
+        if not ours(head):
+            raise LabFileError(f"{path}: exists and is not a file {command} wrote (yours?); it is never replaced: "
+                               "move it away, or give another --out")  # fmt: skip
 
 
 def check_writable(folder) -> None:

@@ -17,7 +17,7 @@ import numpy as np
 
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import RecordError, check_save_mode, read_record, read_sidecar, record_name, sidecar_name
-from nsklab.traj.atomic import make_folder, write_figure
+from nsklab.traj.atomic import check_own_outputs, drawn_by_matplotlib, make_folder, write_figure
 
 GROUPS = {  # figure name -> (title, y label, columns)
     "p": ("estimated parameters p_hat", "kg m^2", ("VF_p1", "VF_p2", "VF_p3")),
@@ -67,6 +67,9 @@ def load_log(log, mode: int | None = None) -> tuple[int, dict, dict | None]:
     return mode, columns, reference
 
 
+FIGURES = ("tracking", "velocity")  # LOG.NAME.png: the figures plot_log draws
+
+
 def plot_log(log, out=None, mode: int | None = None, show: bool = False) -> list[str]:
     """Write the log's figures as PNG files; returns their paths."""
     log = Path(log)
@@ -77,6 +80,7 @@ def plot_log(log, out=None, mode: int | None = None, show: bool = False) -> list
                          f"{plt.get_backend()} draws none); the PNG files are written\n")  # fmt: skip
         show = False
     out = Path(out) if out else log.parent
+    check_own_outputs(out, {f"{log.name}.{name}.png": drawn_by_matplotlib for name in FIGURES}, "rpl plot")
     make_folder(out)
     t = cols["t"]
     written = []

@@ -25,7 +25,15 @@ from nsklab.host.core.controllers import CONTROLLERS as LAW_FLAGS
 from nsklab.host.core.controllers import SHOWN_AS
 from nsklab.host.core.experiment import RunResult, run
 from nsklab.host.core.spec import ExperimentSpec
-from nsklab.traj.atomic import check_output_folder, check_writable, output_folder, write_figure, write_text
+from nsklab.traj.atomic import (
+    check_output_folder,
+    check_own_outputs,
+    check_writable,
+    drawn_by_matplotlib,
+    output_folder,
+    write_figure,
+    write_text,
+)
 
 THESIS_CONTROLLERS = ("PD", "CT", "AC", "ACS", "ACD", "CTL")  # the statements of Sections 5.6 and 6.1 name these
 CONTROLLERS = THESIS_CONTROLLERS + tuple(name for name in LAW_FLAGS if name not in THESIS_CONTROLLERS)
@@ -180,9 +188,12 @@ def _figures(results: dict, out: Path) -> list[str]:
     return written
 
 
+REPORT_TITLE = "# The thesis's experiments on the emulator"  # report.md's first line: how a report is known
+
+
 def report_markdown(results: dict, checks: list[Statement], figures: list[str], seconds: float, cycles: int) -> str:
     lines = [
-        "# The thesis's experiments on the emulator",
+        REPORT_TITLE,
         "",
         f"The thesis's six controllers and the emulator's own ({', '.join(NEW_LAWS) or 'none'}), "
         f"Section 5.2's gains and initial estimates, {cycles} saved cycles after one unsaved cycle, "
@@ -220,6 +231,8 @@ def make_report(out="report", cycles: int = 6, progress=None) -> tuple[Path, lis
     start = time.perf_counter()
     out = Path(out)
     check_output_folder(out, ("report.md", *FIGURES))  # a folder or FIFO there: refused now, not after the runs
+    check_own_outputs(out, {"report.md": lambda head: head.startswith(REPORT_TITLE.encode()),
+                            **dict.fromkeys(FIGURES, drawn_by_matplotlib)}, "rpl report")  # fmt: skip
     with output_folder(out):  # a folder made here is removed again when nothing could be written into it
         check_writable(out)  # a read-only folder refused before the runs, not after them
         results = _runs(cycles, progress or (lambda *a: None))

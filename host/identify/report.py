@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -96,6 +97,21 @@ def _figures(out: Path, results) -> list[str]:
 ONESHOT_RESULTS = ("identified.json", "identified.md", "oneshot_link1.png", "oneshot_link2.png")
 """What `identify oneshot --out DIR` writes beside DIR/experiment/ (the fourth probe: a Ctrl-C during a
 second identification into DIR left the first's identified.json naming the second's experiment)."""
+
+
+def own_results(figures) -> dict:
+    """atomic.check_own_outputs's recognisers of an identification's files
+    (identified.json names its method; identified.md begins with its title;
+    the figures are matplotlib's)."""
+    from nsklab.traj.atomic import drawn_by_matplotlib
+
+    def summary(head: bytes) -> bool:
+        return re.search(rb'"method":\s*"(thesis|oneshot) ', head) is not None
+
+    def page(head: bytes) -> bool:
+        return head.startswith(b"# Friction identification")
+
+    return {"identified.json": summary, "identified.md": page, **dict.fromkeys(figures, drawn_by_matplotlib)}
 
 
 def _retire_earlier_results(folder) -> None:

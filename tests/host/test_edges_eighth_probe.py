@@ -129,3 +129,40 @@ def test_a_record_swapped_once_replay_has_opened_it_is_not_read(tmp_path, monkey
     monkeypatch.setattr(safefile, "open_regular", open_then_swap)
     code, out, err = rpl("replay", "aaact.c", cwd=tmp_path)
     assert swapped and code == 0 and "DIFFERS" not in out and "mixed" not in out + err, (code, out, err)
+
+
+@pytest.mark.parametrize(
+    ("args", "name"),
+    [(["report", "--out", "rep"], "rep/report.md"), (["report", "--out", "rep"], "rep/norms_sin.png"),
+     (["identify", "oneshot", "--out", "id"], "id/identified.json"),
+     (["identify", "thesis", "--out", "id"], "id/identified.md"),
+     (["identify", "oneshot", "--link", "1", "--out", "id"], "id/oneshot_link1.png"),
+     (["plot", "aaact.c", "--out", "pl"], "pl/aaact.c.tracking.png")],
+)  # fmt: skip
+def test_a_users_own_file_of_an_outputs_name_is_never_replaced(tmp_path, args, name):
+    """Seventh probe: `rpl report`, `identify` and `rpl plot` replaced a
+    user's own report.md, identified.json or PNG of their names in a folder
+    no rpl command had written.  Refused now, before anything runs, the file
+    untouched."""
+    from tests.host.test_edges_final_probe import rpl
+
+    if args[0] == "plot":
+        assert rpl("init", cwd=tmp_path)[0] == 0
+        assert rpl("run", "--cycles", "1", cwd=tmp_path)[0] == 0
+    mine = tmp_path / name
+    mine.parent.mkdir()
+    mine.write_bytes(b"\x89PNG my own figure" if name.endswith(".png") else b"my notes\n")
+    code, out, err = rpl(*args, cwd=tmp_path)
+    assert code == 2 and err.count("\n") == 1, (code, err)
+    assert f"{name}: exists and is not a file rpl {args[0]} wrote (yours?); it is never replaced" in err, err
+    assert mine.read_bytes() in (b"\x89PNG my own figure", b"my notes\n")
+    assert sorted(p.name for p in mine.parent.iterdir()) == [mine.name]
+
+
+def test_an_earlier_plot_of_rpls_own_is_replaced(tmp_path):
+    from tests.host.test_edges_final_probe import rpl
+
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    assert rpl("run", "--cycles", "1", cwd=tmp_path)[0] == 0
+    assert rpl("plot", "aaact.c", "--out", "pl", cwd=tmp_path)[0] == 0
+    assert rpl("plot", "aaact.c", "--out", "pl", cwd=tmp_path)[0] == 0
