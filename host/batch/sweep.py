@@ -888,7 +888,10 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
         s = spec_of(base, axes, p)
         if (s.traj, s.points) not in seen:
             seen.add((s.traj, s.points))
-            trajectory_rows(s, workdir)
+            try:
+                trajectory_rows(s, workdir)
+            except InputError as exc:  # named by its spec (the seventh probe: "nosuch.tra: no such file" alone)
+                raise SweepError(f"{spec_path}: traj {s.traj!r}: {' '.join(str(exc).split())}") from None
     facts = [_row_facts(_checked_point(base, axes, p, spec_path)) for p in points]  # made once here
     chunks = _chunks(facts, chunk)
     _precheck(base, axes, points, facts, chunks, workdir, os.fspath(spec_path))  # every row, before DIR is touched

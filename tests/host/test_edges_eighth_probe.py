@@ -166,3 +166,22 @@ def test_an_earlier_plot_of_rpls_own_is_replaced(tmp_path):
     assert rpl("run", "--cycles", "1", cwd=tmp_path)[0] == 0
     assert rpl("plot", "aaact.c", "--out", "pl", cwd=tmp_path)[0] == 0
     assert rpl("plot", "aaact.c", "--out", "pl", cwd=tmp_path)[0] == 0
+
+
+@pytest.mark.parametrize(("traj", "said"), [('"nosuch.tra"', "nosuch.tra: no such file"),
+                                            ('["."]', ".: is a folder, not a regular file"),
+                                            ('"bad.tra"', "bad.tra")])  # fmt: skip
+def test_a_trajectory_a_sweep_spec_names_is_refused_naming_the_spec(tmp_path, traj, said):
+    """Seventh probe: a spec's missing or folder traj said "rpl: nosuch.tra:
+    no such file", naming no spec."""
+    from tests.host.test_edges_final_probe import rpl
+
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / "bad.tra").write_text("not a trajectory\n")
+    section = '[grid]\ncontroller = ["PD", "CT"]\n' if traj.startswith('"') else ""
+    where = "[base]\ncycles = 1\ntraj = " + traj + "\n" + section if traj.startswith('"') else (
+        "[base]\ncycles = 1\n[grid]\ntraj = " + traj + "\n")  # fmt: skip
+    (tmp_path / "s.toml").write_text(where)
+    code, out, err = rpl("sweep", "s.toml", "--out", "o", cwd=tmp_path)
+    assert code == 2 and err.startswith("rpl: s.toml: traj ") and said in err and err.count("\n") == 1, err
+    assert not (tmp_path / "o").exists()
