@@ -38,13 +38,13 @@ from nsklab.host.lab.pc import LabPC, init_workdir
 from nsklab.host.shell import chart
 from nsklab.host.shell.actions import press_key, type_line
 from nsklab.host.shell.commands import COMMANDS, KEY_HELP
-from nsklab.host.shell.history import folder_history
+from nsklab.host.shell.history import MAX_ENTRY, folder_history
 from nsklab.host.shell.script import SessionRecorder
 from nsklab.traj.atomic import make_folder, write_text
 
 LAB_FILES = ("address.c", "addresss.c", "aaa.c", "traj.tra")
 LOG_LINES = 200  # messages the shell keeps in view; the window scrolls to the newest
-MAX_LINE = 4096  # characters a typed line holds (a longer one is dropped and said)
+MAX_LINE = MAX_ENTRY  # characters a typed line holds (a longer one is dropped and said), 4096
 
 STYLE = Style.from_dict(
     {

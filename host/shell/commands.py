@@ -22,6 +22,7 @@ from nsklab.host.core.runner import RPLError, Ticks
 from nsklab.host.core.spec import MAX_CYCLES
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.pc import LabPC
+from nsklab.host.shell.script import not_utf8, without_comment
 
 
 class CommandError(InputError):
@@ -393,8 +394,16 @@ COMMANDS: dict[str, Command] = {
 
 
 def execute(session: LabPC, line: str) -> str | None:
-    """Run one typed line; returns the text to show (CommandError, Quit raise)."""
-    words = line.split()
+    """Run one typed line; returns the text to show (CommandError, Quit raise).
+    A '#' at the line's start or after a blank begins a comment, as in a
+    script (the eighth probe: live, `set VF_kp1 5 # tuned` was refused, and
+    its recording, whose reader drops the comment, set the gain); a line
+    that is not UTF-8 text (a Latin-1 terminal's bytes) is refused whole."""
+    stray = not_utf8(line)
+    if stray is not None:
+        raise CommandError(f"a typed line is UTF-8 text, and byte 0x{stray:02x} is not: the line was not run "
+                           "(retype it in UTF-8)")  # fmt: skip
+    words = without_comment(line).split()
     if not words:
         return None
     command = COMMANDS.get(words[0])

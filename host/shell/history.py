@@ -21,6 +21,9 @@ from nsklab.firmware._common import _WHY
 
 NAME = ".rpl_history"
 MAX_BYTES = 1 << 20
+MAX_ENTRY = 4096
+"""Characters in an entry offered (the longest line the shell takes): a longer one, from an edited or foreign
+file, is not offered (the eighth probe: a 300 000-character entry recalled with Up held the shell for good)."""
 """The history read at start is the file's last MiB at most (older lines are not offered)."""
 _MORE_WHY = {errno.ELOOP: "it is a symlink", errno.ENXIO: "it is a FIFO", errno.EMLINK: "it is a symlink"}
 
@@ -77,7 +80,7 @@ class FolderHistory(FileHistory):
                 entry = []
         if entry:
             strings.append("\n".join(entry))
-        return list(reversed(strings))
+        return [s for s in reversed(strings) if len(s) <= MAX_ENTRY]
 
     def store_string(self, string: str) -> None:
         if self.lost is not None:

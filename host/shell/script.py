@@ -101,15 +101,22 @@ _EXPECT_FILE = re.compile(r"^expect\s+file\s+(\S+)\s+records\s+(\S+)\s*$")
 _COMMENT = re.compile(r"(^|\s)#")
 
 
-def _without_comment(raw: str) -> str:
+def without_comment(raw: str) -> str:
     """`raw` up to its comment: a '#' at the line's start or after a blank
-    (a fault's #SEED, typed in a line, is no comment)."""
+    (a fault's #SEED, typed in a line, is no comment).  The one rule of a
+    script's lines and the shell's typed lines."""
     m = _COMMENT.search(raw)
     return raw if m is None else raw[: m.start()]
 
 
 def _strip_comment(raw: str) -> str:
-    return _without_comment(raw).strip()
+    return without_comment(raw).strip()
+
+
+def not_utf8(text: str) -> int | None:
+    """The first byte of `text` that was not UTF-8 where it was read (kept
+    as a surrogate escape, U+DC80-U+DCFF), or None."""
+    return next((ord(c) - 0xDC00 for c in text if "\udc80" <= c <= "\udcff"), None)
 
 
 def _finite(text: str, what: str) -> float:
@@ -166,7 +173,7 @@ def _parse_wait(line: int, text: str, rest: str) -> Action:
 
 
 def _parse_expect(line: int, raw: str, text: str, firmware) -> Action:
-    body = _without_comment(raw)
+    body = without_comment(raw)
     m = _EXPECT_FILE.match(text)
     if m:
         count = _finite(m.group(2), "N")
@@ -248,6 +255,11 @@ def format_wait(ticks: int) -> str:
     return f"wait {ticks} ticks"
 
 
+def _escaped(text: str) -> str:
+    """`text` with the bytes that were not UTF-8 (and any other non-ASCII) as \\xNN: writable, readable back."""
+    return text.encode("utf-8", "surrogateescape").decode("ascii", "backslashreplace")
+
+
 class SessionRecorder:
     """A session written as a script: each typed line and key at the tick
     boundary where it took effect, the ticks between them as waits."""
@@ -262,8 +274,19 @@ class SessionRecorder:
             self.last_tick = tick
 
     def typed(self, tick: int, command: str) -> None:
+        """A typed line as `type LINE`; a line that runs nothing (a comment
+        alone) or that the shell refuses unread (not UTF-8) as a comment: a
+        recording always reads back, and replays what ran (the eighth probe:
+        `type # a note` was a recording rpl refused, a non-UTF-8 line its
+        internal error)."""
         self._wait_until(tick)
-        self.lines.append(f"type {' '.join(command.split())}")
+        line = " ".join(command.split())
+        if not_utf8(line) is not None:
+            self.lines.append(f"# typed, refused (not UTF-8 text): {_escaped(line)}")
+        elif not without_comment(line).strip():
+            self.lines.append(line if line.startswith("#") else f"# {line}")
+        else:
+            self.lines.append(f"type {line}")
 
     def key(self, tick: int, name: str) -> None:
         self._wait_until(tick)
@@ -272,5 +295,5 @@ class SessionRecorder:
     def text(self, end_tick: int, header: str = "") -> str:
         """The script, with a last wait up to `end_tick` (the session's end)."""
         self._wait_until(end_tick)
-        head = [f"# {line}" for line in header.splitlines()]
+        head = [f"# {_escaped(line) if not_utf8(line) is not None else line}" for line in header.splitlines()]
         return "\n".join([*head, *self.lines, f"# end at tick {end_tick} ({end_tick * TS:.3f} s emulated)"]) + "\n"

@@ -185,3 +185,68 @@ def test_a_trajectory_a_sweep_spec_names_is_refused_naming_the_spec(tmp_path, tr
     code, out, err = rpl("sweep", "s.toml", "--out", "o", cwd=tmp_path)
     assert code == 2 and err.startswith("rpl: s.toml: traj ") and said in err and err.count("\n") == 1, err
     assert not (tmp_path / "o").exists()
+
+
+def piped_shell(work, text: bytes, *extra):
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", "shell", "--workdir", str(work), "--speed", "max",
+                           *extra], input=text, capture_output=True, timeout=120)  # fmt: skip
+    return done.returncode, done.stdout.decode("utf-8", "replace"), done.stderr.decode("utf-8", "replace")
+
+
+def test_a_typed_line_that_is_not_utf8_is_refused_and_the_recording_is_written(tmp_path):
+    """Eighth probe: `rpl shell --record rec.rpl` with a typed line holding
+    bytes that are not UTF-8 ended as an internal error (exit 70) at the
+    recording's write, the recording lost.  The line is refused at the
+    boundary, recorded as a comment, and the recording replays."""
+    work = tmp_path / "w"
+    work.mkdir()
+    code, out, err = piped_shell(work, b"status\nget VF_kp1 \xe9t\xe9\nquit\n", "--record", str(tmp_path / "r.rpl"))
+    assert code == 0 and "bye:" in out and "internal error" not in out + err, (code, out, err)
+    assert "a typed line is UTF-8 text, and byte 0xe9 is not: the line was not run" in out, out
+    recording = (tmp_path / "r.rpl").read_text(encoding="utf-8")
+    assert "# typed, refused (not UTF-8 text): get VF_kp1 \\xe9t\\xe9" in recording, recording
+    again = tmp_path / "again"
+    again.mkdir()
+    assert run_script(again, tmp_path / "r.rpl")[0] == 0
+
+
+def run_script(work, script):
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", "shell", "--workdir", str(work), "--script",
+                           str(script)], capture_output=True, text=True, timeout=120)  # fmt: skip
+    return done.returncode, done.stdout, done.stderr
+
+
+def test_a_comment_in_a_typed_line_is_one_rule_live_and_in_its_recording(tmp_path):
+    """Eighth probe: live, `set VF_kp1 5 # tuned` was refused (usage) and
+    `get VF_kp1 #x` named '#x'; the recording's reader took `# tuned` as a
+    comment and set the gain: the replay ran another experiment.  A typed
+    `# a note` was recorded as `type # a note`, which the reader refused.
+    Now '#' after a blank begins a comment in the shell too."""
+    work = tmp_path / "w"
+    work.mkdir()
+    typed = b"set VF_kp1 5 # tuned\nget VF_kp1 #x\n# just a note\nquit\n"
+    code, out, err = piped_shell(work, typed, "--record", str(tmp_path / "r.rpl"))
+    assert code == 0 and "VF_kp1 = 5" in out and "usage" not in out and "'#x'" not in out, out
+    recording = (tmp_path / "r.rpl").read_text()
+    assert "\n# just a note\n" in recording and "type # just a note" not in recording, recording
+    again = tmp_path / "again"
+    again.mkdir()
+    code, replayed, err = run_script(again, tmp_path / "r.rpl")
+    assert code == 0 and "VF_kp1 = 5" in replayed, (replayed, err)
+
+
+def test_a_history_entry_longer_than_a_typed_line_is_not_offered(tmp_path):
+    """Eighth probe: a 300 000-character entry in an edited .rpl_history,
+    recalled with Up, held the terminal shell for good (no key, no
+    SIGTERM).  An entry longer than the shell's longest line is not offered."""
+    from nsklab.host.shell.history import MAX_ENTRY, FolderHistory
+
+    path = tmp_path / ".rpl_history"
+    path.write_text(f"\n# 2026\n+status\n\n# 2026\n+{'a' * 300_000}\n\n# 2026\n+{'b' * MAX_ENTRY}\n")
+    assert FolderHistory(path, print).load_history_strings() == ["b" * MAX_ENTRY, "status"]
