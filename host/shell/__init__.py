@@ -298,7 +298,40 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
     )
     app.shell_state = state
     app.shell_leave = leave  # the session's end as `quit` makes it (SIGTERM, SIGHUP: run_shell)
+    _paste_as_typed(app.input)
     return app
+
+
+PASTE_MARKS = ("\x1b[200~", "\x1b[201~")  # a terminal's bracketed paste: its start and end
+
+
+def _paste_as_typed(input) -> None:
+    """Pasted text is typed text: its lines run one by one, as the lab PC's
+    keyboard took them.  prompt-toolkit's bracketed paste held everything
+    after a start mark until an end mark (the eighth probe: a lone
+    `\x1b[200~`, piped or typed, swallowed every later line, quit and Ctrl-C
+    included), and made a pasted block of lines one line.  The marks are
+    dropped as they come; one split across two reads puts the parser in its
+    paste mode, which the next pause (prompt-toolkit's key flush) ends,
+    feeding what it held as keys."""
+    parser = getattr(input, "vt100_parser", None)  # Vt100Input, the pipe input too; none in a test's DummyInput
+    if parser is None or not hasattr(parser, "_in_bracketed_paste"):
+        return
+    feed, flush = parser.feed, parser.flush
+
+    def typed_feed(data: str) -> None:
+        for mark in PASTE_MARKS:
+            data = data.replace(mark, "")
+        feed(data)
+
+    def flush_paste() -> None:
+        if parser._in_bracketed_paste:
+            parser._in_bracketed_paste = False
+            held, parser._paste_buffer = parser._paste_buffer, ""
+            typed_feed(held)
+        flush()
+
+    parser.feed, parser.flush = typed_feed, flush_paste
 
 
 def _say_loop_errors(app: Application, workdir) -> None:

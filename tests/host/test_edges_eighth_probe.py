@@ -4,6 +4,7 @@ save it was told to upload gone, and a lost upload outranks a failing
 expect in its exit status."""
 
 import os
+import types
 
 import numpy as np
 import pytest
@@ -250,3 +251,31 @@ def test_a_history_entry_longer_than_a_typed_line_is_not_offered(tmp_path):
     path = tmp_path / ".rpl_history"
     path.write_text(f"\n# 2026\n+status\n\n# 2026\n+{'a' * 300_000}\n\n# 2026\n+{'b' * MAX_ENTRY}\n")
     assert FolderHistory(path, print).load_history_strings() == ["b" * MAX_ENTRY, "status"]
+
+
+def test_a_lone_bracketed_paste_start_swallows_no_line(tmp_path):
+    """Eighth probe: `\\x1b[200~` with no end mark, piped or typed, held
+    every later line (quit and Ctrl-C too) in prompt-toolkit's paste mode:
+    the session could not be ended by what it read.  Now the lines after it
+    run, and a pasted block runs line by line."""
+    work = tmp_path / "w"
+    work.mkdir()
+    code, out, err = piped_shell(work, b"\x1b[200~status\nget VF_kp1\x1b[201~\nquit\n")
+    assert code == 0 and "t = " in out and "VF_kp1 = 2040" in out and "bye:" in out, (code, out, err)
+
+
+def test_a_paste_mark_split_across_reads_ends_at_the_next_pause():
+    from prompt_toolkit.input.vt100_parser import Vt100Parser
+    from prompt_toolkit.keys import Keys
+
+    from nsklab.host.shell import _paste_as_typed
+
+    keys = []
+    parser = Vt100Parser(keys.append)
+    _paste_as_typed(types.SimpleNamespace(vt100_parser=parser))
+    parser.feed("\x1b[20")
+    parser.feed("0~ok\n")  # the start mark split: the parser is in its paste mode
+    parser.flush()  # prompt-toolkit's flush after a pause: what was held is typed
+    assert [k.key for k in keys] == ["o", "k", Keys.ControlJ]
+    parser.feed("go\n")
+    assert [k.key for k in keys][3:] == ["g", "o", Keys.ControlJ]
