@@ -122,6 +122,8 @@ class ShellState:
         self.log: deque[tuple[str, str]] = deque(maxlen=200)
         self._lock = threading.Lock()
         self._shown: int | None = None  # lines in the last log_text
+        self.added = 0  # lines added in all
+        self.drawn = 0  # of them, the ones the last log_text could show (a line added later was never on screen)
         self.transcript = None  # a Transcript when standard output is no terminal: every line written once
         session.runner.on_message = self.add
 
@@ -129,8 +131,18 @@ class ShellState:
         with self._lock:
             for line in str(text).splitlines() or [""]:
                 self.log.append((style, line))
+                self.added += 1
                 if self.transcript is not None:
                     self.transcript.add(line)
+
+    def never_drawn(self) -> list[str]:
+        """The lines added since the screen was last drawn (at most the log's
+        200): what a terminal shell prints after its screen is gone -- the
+        eighth probe: an upload typed just before quit failed unsaid, its
+        rescue file unnamed, its loss unsaid."""
+        with self._lock:
+            count = min(self.added - self.drawn, len(self.log))
+            return [line for _, line in list(self.log)[len(self.log) - count :]] if count > 0 else []
 
     def cursor_line(self, height: int = 200) -> int:
         """The last line of the text log_text last returned (of log_text(height)
@@ -146,6 +158,7 @@ class ShellState:
         with self._lock:
             lines = list(self.log)[-height:]
             self._shown = len(lines)
+            self.drawn = self.added
         return [(style, line + "\n") for style, line in lines]
 
 
@@ -512,6 +525,8 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
     recorded = f"; session recorded in {record}" if record is not None else ""
     bye = (f"bye: {session.ex.time:.1f} s emulated, {rep['late']} of {rep['ticks']} ticks late by more than a "
            f"tick (worst {rep['worst_ms']:.1f} ms); {uploads}{recorded}")  # fmt: skip
+    if transcript is None:  # a terminal: the lines its screen never showed (an upload's end after quit) before bye
+        bye = "\n".join([*app.shell_state.never_drawn(), bye])
     restore()
     if ended_by:  # SIGTERM or SIGHUP: the session ended as by quit, said; then the command as on Ctrl-C (exit 130)
         try:

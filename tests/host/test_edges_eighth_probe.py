@@ -279,3 +279,41 @@ def test_a_paste_mark_split_across_reads_ends_at_the_next_pause():
     assert [k.key for k in keys] == ["o", "k", Keys.ControlJ]
     parser.feed("go\n")
     assert [k.key for k in keys][3:] == ["g", "o", Keys.ControlJ]
+
+
+def test_an_upload_that_fails_as_the_terminal_shell_ends_is_said_after_its_screen(tmp_path):
+    """Eighth probe: in the terminal shell an upload typed just before quit
+    that failed (its folder removed) went to a rescue file that nothing
+    named: its line was added to the screen's log after the screen had
+    gone.  The lines never drawn are printed before bye."""
+    import shutil
+    import sys
+
+    import pexpect
+
+    from tests.host.test_shell import F2, F12, expect_drawn
+
+    work, temp = tmp_path / "w", tmp_path / "t"
+    work.mkdir()
+    temp.mkdir()
+    child = pexpect.spawn(sys.executable, ["-m", "nsklab.host.cli", "shell", "--workdir", str(work), "--speed", "5"],
+                          dimensions=(40, 140), encoding="utf-8", timeout=60,
+                          env={**os.environ, "TMPDIR": str(temp)})  # fmt: skip
+    try:
+        child.expect("press F12 before", timeout=60)
+        child.send("speed max\r")
+        child.expect("nothing was saved")
+        child.send(F2)
+        child.send(F12)
+        child.send("run 1\r")
+        assert expect_drawn(child, "done at t = ", timeout=60)
+        shutil.rmtree(work)
+        child.send("upload up.c\r")
+        child.send("quit\r")
+        child.expect(pexpect.EOF, timeout=60)
+        rescues = list(temp.glob("rpl-rescue-*.npz"))
+        assert len(rescues) == 1, list(temp.iterdir())
+        tail = child.before[child.before.rfind("bye:") - 600 :]
+        assert f"the run's data is kept in {rescues[0]}" in child.before.replace("\r\n", ""), tail
+    finally:
+        child.close(force=True)
