@@ -322,13 +322,44 @@ def check_file_name(path) -> None:
         raise InputError(f"{name!r}: is no file name; give the output a file's name (e.g. traj.tra)")
 
 
+def process_file(path) -> str | None:
+    """The /proc path that `path` is, or leads to through its folders or its
+    links (a process's open file: /dev/stdout is /proc/self/fd/1), else
+    None.  Such a name is no file to write: its link, renamed as an earlier
+    generation, would be replaced by a regular file (the eighth probe: with
+    standard output a file, `rpl traj -o /dev/stdout` moved the system's
+    /dev/stdout link and wrote a file in its place)."""
+    name = os.path.abspath(os.fspath(path))
+    name = os.path.join(os.path.realpath(os.path.dirname(name)), os.path.basename(name))
+    for _ in range(40):  # the kernel's own bound on a chain of links
+        if name == "/proc" or name.startswith("/proc/"):
+            return name
+        try:
+            target = os.readlink(name)
+        except OSError:
+            return None
+        name = os.path.normpath(os.path.join(os.path.dirname(name), target))
+    return None
+
+
+def stream_error(path) -> None:
+    """An InputError when `path` is or leads to a process's open file (process_file)."""
+    stream = process_file(path)
+    if stream is not None:
+        raise InputError(f"{os.fspath(path)}: is a process's open file ({stream}: a standard stream, or a file a "
+                         "program holds open); an output is written to a file by its name -- give one (for standard "
+                         "output, the shell's > FILE)")  # fmt: skip
+
+
 def check_replaceable(path) -> None:
     """A file may be written at `path`: a file's name (check_file_name), and
     nothing is there, or a regular file or a symlink (replaced as a link); a
-    folder, FIFO, device or socket is never replaced -- an InputError naming
-    it (before any work is done)."""
+    folder, FIFO, device or socket is never replaced, nor a process's open
+    file (/dev/stdout, /proc/self/fd/N) -- an InputError naming it (before
+    any work is done)."""
     check_file_name(path)
     name = os.fspath(path)
+    stream_error(name)
     try:
         mode = os.lstat(name).st_mode
     except FileNotFoundError:

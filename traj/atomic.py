@@ -12,6 +12,7 @@ import stat
 
 from nsklab.firmware._common import check_replaceable as check_replaceable  # re-exported: the one rule
 from nsklab.firmware._common import stage_file, write_atomically, write_failed  # the one writer
+from nsklab.firmware._common import stream_error as stream_error  # re-exported
 from nsklab.traj.safefile import LabFileError, open_regular, symlink_loop
 
 
@@ -152,6 +153,7 @@ def _check_member(path) -> None:
     link to a FIFO or a device counts by what it leads to (the seventh probe:
     `rpl traj -o` a link to /dev/stdout replaced it), and a looping one is
     refused by name."""
+    stream_error(path)
     try:
         mode = os.lstat(path).st_mode
     except FileNotFoundError:

@@ -43,7 +43,7 @@ from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import emulator_version, record_bytes, record_name, sidecar_name
 from nsklab.plant import NSKArm
 from nsklab.traj import safefile
-from nsklab.traj.atomic import make_folder, write_bytes, write_generation, write_text
+from nsklab.traj.atomic import make_folder, stream_error, write_bytes, write_generation, write_text
 from nsklab.traj.safefile import resolved
 
 
@@ -465,6 +465,7 @@ def check_upload_target(path, reference, inputs=()) -> None:
     for base in {folder, resolved(paths["reference"]).parent}:
         protected |= {Path(os.path.realpath(base / name)) for name in (*INPUT_FILES, ".rpl_history")}  # the shell's too
     for p in paths.values():
+        stream_error(p)  # /dev/stdout, /proc/self/fd/1: no file to upload to (the eighth probe)
         parent = resolved(p).parent
         if not parent.is_dir():
             raise labfiles.LabFileError(f"{p}: the folder {p.parent} does not exist (create it first)")

@@ -15,10 +15,12 @@ CLI gives 2 for a script that cannot be read (ScriptError, with its line).
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
 from nsklab.firmware import Firmware, InputError
+from nsklab.firmware._common import stream_error
 from nsklab.host.core.executive import Pacer
 from nsklab.host.lab.pc import LabPC, RescueFailed, capture_upload, folder_exists, rescue_upload
 from nsklab.host.shell import prepare_workdir, start_session, uploads_line
@@ -59,6 +61,8 @@ def run_script(path, workdir=".", update: bool = False, record=None, impl: str =
     Raises ScriptError (exit 2) before anything runs for a bad script."""
     out = out or sys.stdout
     source = str(path)
+    if update:  # rewritten in place: a process's open file (/dev/stdin) is no script file (the eighth probe)
+        stream_error(path)
     actions = read_script(path, Firmware())
     intro = prepare_workdir(workdir)
     session = LabPC(workdir, impl=impl, speed=None, friction=friction)
@@ -219,4 +223,6 @@ def write_updates(path, updates: dict[int, tuple[tuple[int, int], str]]) -> None
     for number, ((start, end), text) in updates.items():
         raw = lines[number - 1]
         lines[number - 1] = raw[:start] + text + raw[end:]
-    write_text(path, "".join(lines))
+    # a script reached through a symlink is rewritten where it is (the eighth probe: the link was replaced by an
+    # updated copy, the script itself left as it was, unsaid)
+    write_text(os.path.realpath(path), "".join(lines))

@@ -317,3 +317,51 @@ def test_an_upload_that_fails_as_the_terminal_shell_ends_is_said_after_its_scree
         assert f"the run's data is kept in {rescues[0]}" in child.before.replace("\r\n", ""), tail
     finally:
         child.close(force=True)
+
+
+@pytest.mark.parametrize("args", [["traj", "sin", "0.5", "1", "0.5", "1", "-o", "out"],
+                                  ["run", "--cycles", "1", "--out", "out"]])  # fmt: skip
+def test_a_link_to_a_standard_stream_is_no_output(tmp_path, args):
+    """Eighth probe: with standard output a file, `-o /dev/stdout` (a link
+    to /proc/self/fd/1, which leads to a regular file) moved the link as an
+    earlier generation and wrote a regular file in its place -- in /dev, for
+    every program after.  Tried on a link of the test's own: refused before
+    anything runs, the link kept."""
+    import subprocess
+    import sys
+
+    assert run_script_cli(tmp_path, "init") == 0
+    (tmp_path / "out").symlink_to("/proc/self/fd/1")
+    with open(tmp_path / "captured.txt", "w") as captured:
+        done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", *args], cwd=tmp_path, stdout=captured,
+                              stderr=subprocess.PIPE, text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 2 and "out: is a process's open file (/proc/self/fd/1" in done.stderr, done.stderr
+    assert os.readlink(tmp_path / "out") == "/proc/self/fd/1"
+    assert not [p.name for p in tmp_path.iterdir() if p.name.startswith("out.")]
+
+
+def run_script_cli(work, *args):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "nsklab.host.cli", *args], cwd=work, capture_output=True,
+                          timeout=120).returncode  # fmt: skip
+
+
+def test_update_of_a_script_reached_through_a_link_rewrites_the_script(tmp_path):
+    """Eighth probe: `--update` of a symlinked script replaced the link by
+    an updated copy, the script itself as it was, unsaid; of /dev/stdin (a
+    process's open file) it replaced the system's link."""
+    import subprocess
+    import sys
+
+    (tmp_path / "real.rpl").write_text("wait 1 s\nexpect VF_kp1 == 5\n")
+    (tmp_path / "link.rpl").symlink_to("real.rpl")
+    assert run_script_cli(tmp_path, "shell", "--script", "link.rpl", "--update") == 0
+    assert "expect VF_kp1 == 2040" in (tmp_path / "real.rpl").read_text() and (tmp_path / "link.rpl").is_symlink()
+    (tmp_path / "stdin.rpl").symlink_to("/proc/self/fd/0")
+    with open(tmp_path / "real.rpl") as script:
+        done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", "shell", "--script", "stdin.rpl", "--update"],
+                              cwd=tmp_path, stdin=script, capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 2 and "is a process's open file" in done.stderr, done.stderr
+    assert os.readlink(tmp_path / "stdin.rpl") == "/proc/self/fd/0"

@@ -636,9 +636,9 @@ def test_an_output_named_by_a_link_to_a_pipe_or_device_is_refused(tmp_path):
     (tmp_path / "null.c").symlink_to("/dev/null")
     from tests.host.cli_helpers import rpl as rpl_process  # standard output a pipe, as `| cat`
 
-    for name in ("mystdout", "null.c"):
+    for name, said in (("mystdout", "is a process's open file"), ("null.c", "is a symlink to a")):
         code, _, err = rpl_process("run", "--out", name, "--cycles", "1", "--freq", "1", "--amp", "0.3", cwd=tmp_path)
-        assert code == EXIT_REFUSED and f"{name}: is a symlink to a" in one_line(err), err
+        assert code == EXIT_REFUSED and f"{name}: {said}" in one_line(err), err
         assert (tmp_path / name).is_symlink()
 
 
