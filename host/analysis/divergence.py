@@ -20,6 +20,7 @@ actuator stage passed on), then ``saved record`` and ``aaact.c text``.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -106,8 +107,10 @@ class First:
             f"first divergence: {where}, column {self.column} ({self.stage})",
             f"  {names[0]:>8}: {self.logged:<16} {hex_bits(self.logged_value)}",
             f"  {names[1]:>8}: {self.replayed:<16} {hex_bits(self.replayed_value)}",
-            f"  distance: {self.ulp} ULP (float32), {abs(self.logged_value - self.replayed_value):.6g} absolute",
-        ]
+            f"  distance: {self.ulp} ULP (float32), {abs(self.logged_value - self.replayed_value):.6g} absolute"
+            if not (math.isnan(self.logged_value) or math.isnan(self.replayed_value)) else
+            "  distance: none to measure (one side has no value here)",
+        ]  # fmt: skip
 
 
 @dataclass

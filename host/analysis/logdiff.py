@@ -415,6 +415,15 @@ def _mode_of_text(log: Path, given: int | None = None) -> int:
     return _mode_of(log, len(first), None, experiment)[0]
 
 
+def _one_ends(ta, tb, n: int) -> First:
+    """The first divergence of two texts whose first `n` records agree and
+    one of which ends there: record n, held by one log only (NaN for the
+    other)."""
+    shown = [(g(t[n]), float(t[n])) if len(t) > n else (f"(ends: {len(t)} records)", float("nan")) for t in (ta, tb)]
+    return First(n, n, "records", "aaact.c text: one log ends", shown[0][0], shown[1][0], shown[0][1], shown[1][1],
+                 record_time(n))  # fmt: skip
+
+
 def diff_texts(a: Path, b: Path, impl: str = "c", before: int = 50, given: int | None = None) -> DiffReport:
     mode = _mode_of_text(a, given)
     mode_b = _mode_of_text(b, given)
@@ -441,8 +450,11 @@ def diff_texts(a: Path, b: Path, impl: str = "c", before: int = 50, given: int |
             firsts.append(First(r, r, name, "aaact.c text", g(x[r]), g(y[r]), float(x[r]), float(y[r]),
                                 record_time(r)))  # fmt: skip
     first = min(firsts, key=lambda f: (f.record, names.index(f.column))) if firsts else None
+    if first is None and len(ca["t"]) != len(cb["t"]):  # the common records agree, one log goes on: a difference
+        first = _one_ends(ca["t"], cb["t"], n)  # (the eighth probe: a 1-cycle log against a 2-cycle one, a cut log
+        # and test()'s empty aaact.c against a whole one were "no divergence", exit 0)
     report = DiffReport(first, columns, notes=notes)
-    if first is not None and before >= 0:
+    if first is not None and before >= 0 and first.column != "records":
         from nsklab.host.analysis.lab_replay import check_lab, lab_state_window
 
         try:

@@ -365,3 +365,26 @@ def test_update_of_a_script_reached_through_a_link_rewrites_the_script(tmp_path)
                               cwd=tmp_path, stdin=script, capture_output=True, text=True, timeout=120)  # fmt: skip
     assert done.returncode == 2 and "is a process's open file" in done.stderr, done.stderr
     assert os.readlink(tmp_path / "stdin.rpl") == "/proc/self/fd/0"
+
+
+def test_two_text_logs_of_different_lengths_are_a_difference(tmp_path):
+    """Eighth probe: `rpl diff` of two texts whose common records agree and
+    one of which goes on (a 1-cycle log against a 2-cycle one, a cut log,
+    test()'s empty aaact.c) said "no divergence", exit 0: the length only in
+    a note.  The first record one log lacks is the first divergence, exit 1."""
+    from tests.host.test_edges_final_probe import rpl
+
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    assert rpl("run", "--cycles", "1", "--out", "c1.c", cwd=tmp_path)[0] == 0
+    assert rpl("run", "--cycles", "2", "--out", "c2.c", cwd=tmp_path)[0] == 0
+    texts = tmp_path / "T"
+    texts.mkdir()
+    for name in ("c1.c", "c2.c"):
+        (texts / name).write_bytes((tmp_path / name).read_bytes())  # the texts alone: no sidecar, no record
+    (texts / "empty.c").write_text("")
+    for a, b, at in (("c1.c", "c2.c", 2499), ("c2.c", "c1.c", 2499), ("empty.c", "c2.c", 0), ("c1.c", "c1.c", None)):
+        code, out, err = rpl("diff", f"T/{a}", f"T/{b}", "--save-mode", "5", cwd=tmp_path)
+        if at is None:
+            assert code == 0 and "no divergence" in out, out
+        else:
+            assert code == 1 and f"first divergence: tick {at}, record {at}" in out and "one log ends" in out, out
