@@ -928,6 +928,12 @@ def _main(argv) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("rpl: interrupted\n")
         return EXIT_INTERRUPTED
+    except MemoryError as exc:  # the machine's memory (or a ulimit -v) is no bug: the eighth probe's 3 GiB record
+        sys.stderr.write(
+            f"rpl: not enough memory for this command ({_one_line(exc) or 'MemoryError'}): a file it "
+            "reads may be far larger than it should be; free memory, or raise the limit (ulimit -v)\n"
+        )
+        return EXIT_IO  # fmt: skip
     except Exception as exc:  # a bug, not the user's mistake: say so, keep the details
         where = _internal_error_file(getattr(args, "workdir", None) or ".")
         sys.stderr.write(f"rpl: internal error (a bug in rpl, not in your input): {type(exc).__name__}: "

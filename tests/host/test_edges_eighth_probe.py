@@ -388,3 +388,23 @@ def test_two_text_logs_of_different_lengths_are_a_difference(tmp_path):
             assert code == 0 and "no divergence" in out, out
         else:
             assert code == 1 and f"first divergence: tick {at}, record {at}" in out and "one log ends" in out, out
+
+
+def test_not_enough_memory_is_one_line_not_an_internal_error(tmp_path, monkeypatch):
+    """Eighth probe: a 3 MB record that unpacks to 3 GiB (within the 4 GiB
+    bound), under `ulimit -v 4000000`: numpy's MemoryError was an internal
+    error, exit 70, a traceback file left.  One line, exit 5."""
+    from nsklab.host.analysis import replay
+    from tests.host.test_edges_final_probe import rpl
+
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    assert rpl("run", "--cycles", "1", cwd=tmp_path)[0] == 0
+
+    def no_memory(*args, **kwargs):
+        raise MemoryError("Unable to allocate 2.98 GiB for an array with shape (400000000, 2) and data type int32")
+
+    monkeypatch.setattr(replay, "read_hashed_record", no_memory)
+    code, out, err = rpl("replay", "aaact.c", cwd=tmp_path)
+    assert code == 5 and err.startswith("rpl: not enough memory for this command (Unable to allocate") and (
+        err.count("\n") == 1), err  # fmt: skip
+    assert not list(tmp_path.glob("rpl-internal-error-*"))
