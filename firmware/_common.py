@@ -24,6 +24,9 @@ INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
 UINT32_MAX = 2**32 - 1
 
 
+FLT_MAX = float(np.finfo(np.float32).max)  # 3.4028234663852886e+38, the largest float32, as a double
+
+
 def as_float32(x: float) -> float:
     """x as the float32 the firmware stores (inf past float32's range)."""
     with np.errstate(over="ignore"):
@@ -134,8 +137,9 @@ def checked_value(var: Variable, value):
         raise TypeError(f"{var.name} takes a number, not {type(value).__name__}")
     if var.kind == "f":
         x = float(value)
-        if math.isfinite(x) and math.isinf(as_float32(x)):
-            raise InputError(f"{var.name} is a float32: {x!r} is out of its range (|x| < 3.4028235e38)")
+        if math.isfinite(x) and abs(x) > FLT_MAX:  # as the firmware's PutFloat judges it: the double, not its float
+            # (the eighth probe: 3.4028235e38 rounds to FLT_MAX, passed here, and the C refused it unnamed)
+            raise InputError(f"{var.name} is a float32: {x!r} is out of its range (|x| <= {FLT_MAX!r}, FLT_MAX)")
         return x
     x = float(value) if not isinstance(value, numbers.Integral) else int(value)
     if isinstance(x, float) and not (math.isfinite(x) and x == math.floor(x)):

@@ -34,7 +34,7 @@ import numbers
 import numpy as np
 
 from nsklab.firmware import OUTPUT_WORDS, PTS, Firmware, FirmwareError, ffi, lib
-from nsklab.firmware._common import INT32_MAX, INT32_MIN, UINT32_MAX, InputError, checked_value
+from nsklab.firmware._common import FLT_MAX, INT32_MAX, INT32_MIN, UINT32_MAX, InputError, checked_value
 
 _WORDS = ffi.sizeof("servo_state") // 4
 _TABLES = ("TF_q1", "TF_q2", "TF_dq1", "TF_dq2", "TF_ddq1", "TF_ddq2")
@@ -241,8 +241,8 @@ class FirmwareBatch:
             x = x.astype(np.float64)
             with np.errstate(over="ignore"):
                 stored = x.astype(np.float32)  # double -> float, as servo_poke() casts
-            if np.any(np.isfinite(x) & ~np.isfinite(stored)):
-                raise InputError(f"{name} is a float32: a value is out of its range")
+            if np.any(np.isfinite(x) & (np.abs(x) > FLT_MAX)):  # as servo_poke() judges: the double (|x| <= FLT_MAX)
+                raise InputError(f"{name} is a float32: a value is out of its range (|x| <= {FLT_MAX!r}, FLT_MAX)")
             return stored
         xf = x.astype(np.float64)
         if not np.all(np.isfinite(xf)) or np.any(xf != np.floor(xf)):

@@ -22,6 +22,7 @@ from nsklab.host.core.runner import RPLError, Ticks
 from nsklab.host.core.spec import MAX_CYCLES
 from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.pc import LabPC
+from nsklab.host.oserrors import os_error_line
 from nsklab.host.shell.script import not_utf8, without_comment
 
 
@@ -417,7 +418,9 @@ def execute(session: LabPC, line: str) -> str | None:
         return command.run(session, words[1:])
     except (CommandError, Quit):
         raise
-    except (traj.TrajectoryError, labfiles.LabFileError, RPLError, ValueError, KeyError, OSError) as exc:
+    except OSError as exc:  # the project's words, the file named (the eighth probe: "[Errno 36] File name too long")
+        raise CommandError(os_error_line(exc)) from None
+    except (traj.TrajectoryError, labfiles.LabFileError, RPLError, ValueError, KeyError) as exc:
         message = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
         raise CommandError(message) from None
 

@@ -408,3 +408,33 @@ def test_not_enough_memory_is_one_line_not_an_internal_error(tmp_path, monkeypat
     assert code == 5 and err.startswith("rpl: not enough memory for this command (Unable to allocate") and (
         err.count("\n") == 1), err  # fmt: skip
     assert not list(tmp_path.glob("rpl-internal-error-*"))
+
+
+def test_a_shell_command_on_a_name_too_long_says_so_in_the_projects_words(tmp_path):
+    """Eighth probe: `load`, `params`, `exp`, `upload` of a name over 255
+    bytes said Python's "[Errno 36] File name too long"."""
+    work = tmp_path / "w"
+    work.mkdir()
+    long = "a" * 300
+    code, out, err = piped_shell(work, f"load {long}.tra\nparams {long}.c\nexp {long}.c\nquit\n".encode())
+    assert code == 0 and "[Errno" not in out and out.count("the name is too long for the file system") == 3, out
+
+
+@pytest.mark.parametrize("args", [["run", "--cycles", "1", "--no-upload", "--set", "VF_kp1=3.4028235e38"]])
+def test_a_float_that_rounds_to_flt_max_is_refused_naming_its_variable(tmp_path, args):
+    """Eighth probe: 3.4028235e38 rounds to FLT_MAX, passed the boundary
+    check, and the firmware's PutFloat (which judges the double) refused it
+    as "value not representable (status -2) at 0x0003002C", naming no
+    source.  One rule now: |x| <= FLT_MAX, as the firmware judges it."""
+    from nsklab.firmware import Firmware
+    from nsklab.firmware.batch import FirmwareBatch
+    from tests.host.test_edges_final_probe import rpl
+
+    code, out, err = rpl(*args, cwd=tmp_path)
+    assert code == 2 and err.startswith("rpl: VF_kp1 is a float32: 3.4028235e+38 is out of its range"), err
+    fw = Firmware()
+    fw["VF_kp1"] = 3.4028234663852886e38  # FLT_MAX itself: stored
+    with pytest.raises(ValueError, match="out of its range"):
+        fw["VF_kp1"] = 3.4028235e38
+    with pytest.raises(ValueError, match="out of its range"):
+        FirmwareBatch(2).set("VF_kp1", 3.4028235e38)
