@@ -15,6 +15,7 @@ import numpy as np
 from nsklab.host.identify.failures import ExperimentStopped, IdentificationFailed, advice, check_finite, step
 from nsklab.host.identify.thesis import SEED, identify_link
 from nsklab.host.interrupts import held_sigint
+from nsklab.traj import LabFileError
 from nsklab.traj.atomic import check_replaceable, make_folder, write_figure, write_text
 
 UNITS = {"fc": "N m", "fs": "N m", "ws": "rad/s", "beta0": "N m/rad", "beta1": "N m s/rad", "beta2": "N m s/rad"}
@@ -99,6 +100,27 @@ ONESHOT_RESULTS = ("identified.json", "identified.md", "oneshot_link1.png", "one
 second identification into DIR left the first's identified.json naming the second's experiment)."""
 
 
+EXPERIMENT_FILES = ("traj.tra", "aaa.c", "addresss.c")  # what run_experiment writes over, beside its upload
+
+
+def _check_experiment_folder(place: Path) -> None:
+    """DIR/experiment, where oneshot writes its lab files and upload: absent,
+    or a real folder that an earlier oneshot experiment filled (its upload's
+    sidecar there) -- else one line before anything runs (the eighth probe: a
+    user's own aaa.c and addresss.c there were replaced without a copy, and
+    a link there was followed out of DIR)."""
+    if os.path.islink(place):
+        raise LabFileError(f"{place}: is a symlink; the experiment's lab files are written in a real folder -- "
+                           "remove the link, or give another --out")  # fmt: skip
+    if not os.path.isdir(place):
+        return  # absent (made), or a file there: make_folder says so
+    theirs = [name for name in EXPERIMENT_FILES if os.path.lexists(place / name)]
+    if theirs and not os.path.isfile(place / "aaact.c.json"):
+        raise LabFileError(f"{place}: holds {', '.join(theirs)} that no identify oneshot experiment wrote (no "
+                           "aaact.c.json beside them); the experiment would replace them -- move them away, or give "
+                           "another --out")  # fmt: skip
+
+
 def own_results(figures) -> dict:
     """atomic.check_own_outputs's recognisers of an identification's files
     (identified.json names its method; identified.md begins with its title;
@@ -158,6 +180,7 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
             if out is not None:
                 for name in ONESHOT_RESULTS:  # a folder or FIFO there is refused, never removed as a result
                     check_replaceable(folder / name)
+                _check_experiment_folder(folder / "experiment")
             try:
                 log = oneshot.run_experiment(folder / "experiment", lugre if true_given else None, noise, seed,
                                              controller, 0 if save_mode is None else save_mode)  # fmt: skip

@@ -438,3 +438,25 @@ def test_a_float_that_rounds_to_flt_max_is_refused_naming_its_variable(tmp_path,
         fw["VF_kp1"] = 3.4028235e38
     with pytest.raises(ValueError, match="out of its range"):
         FirmwareBatch(2).set("VF_kp1", 3.4028235e38)
+
+
+@pytest.mark.parametrize("kind", ["users files", "link"])
+def test_oneshot_never_replaces_a_users_experiment_folder(tmp_path, kind):
+    """Eighth probe (open since the fourteenth): `identify oneshot --out D`
+    replaced a user's own aaa.c and addresss.c in D/experiment without a
+    copy, and followed D/experiment when it was a link out of D."""
+    from tests.host.test_edges_final_probe import rpl
+
+    (tmp_path / "D").mkdir()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    if kind == "link":
+        (tmp_path / "D" / "experiment").symlink_to(elsewhere)
+    else:
+        (tmp_path / "D" / "experiment").mkdir()
+        (tmp_path / "D" / "experiment" / "aaa.c").write_text("my experiment\n")
+    code, out, err = rpl("identify", "oneshot", "--out", "D", cwd=tmp_path)
+    assert code == 2 and err.count("\n") == 1 and "D/experiment: " in err, err
+    assert not list(elsewhere.iterdir())
+    if kind != "link":
+        assert (tmp_path / "D" / "experiment" / "aaa.c").read_text() == "my experiment\n"
