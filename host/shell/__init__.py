@@ -125,6 +125,7 @@ class ShellState:
         self.added = 0  # lines added in all
         self.drawn = 0  # of them, the ones the last log_text could show (a line added later was never on screen)
         self.transcript = None  # a Transcript when standard output is no terminal: every line written once
+        self.history_note: str | None = None  # why the typed lines are kept in memory only, if they are
         session.runner.on_message = self.add
 
     def add(self, text: str, style: str = "") -> None:
@@ -269,7 +270,11 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
         at_boundary(session, at_tick)
         return False
 
-    history = folder_history(session.workdir, state.add)  # memory, said once, when it cannot be written
+    def history_said(text: str, style: str = "") -> None:  # said at once, and again in the bye line (the eighth
+        state.history_note = text  # probe: said at the start, it scrolled away before anyone read it)
+        state.add(text, style)
+
+    history = folder_history(session.workdir, history_said)  # memory, said once, when it cannot be written
     buffer = Buffer(completer=ShellCompleter(session), history=history, accept_handler=accept, multiline=False,
                     complete_while_typing=False, on_text_insert=on_insert)  # fmt: skip
 
@@ -523,6 +528,8 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
     rep = session.runner.pacer.report()
     uploads = uploads_line(session)
     recorded = f"; session recorded in {record}" if record is not None else ""
+    if app.shell_state.history_note is not None:
+        recorded += f"; {app.shell_state.history_note}"
     bye = (f"bye: {session.ex.time:.1f} s emulated, {rep['late']} of {rep['ticks']} ticks late by more than a "
            f"tick (worst {rep['worst_ms']:.1f} ms); {uploads}{recorded}")  # fmt: skip
     if transcript is None:  # a terminal: the lines its screen never showed (an upload's end after quit) before bye

@@ -460,3 +460,19 @@ def test_oneshot_never_replaces_a_users_experiment_folder(tmp_path, kind):
     assert not list(elsewhere.iterdir())
     if kind != "link":
         assert (tmp_path / "D" / "experiment" / "aaa.c").read_text() == "my experiment\n"
+
+
+@pytest.mark.parametrize("kind", ["link", "folder"])
+def test_a_history_kept_in_memory_only_is_said_again_at_bye(tmp_path, kind):
+    """Eighth probe: with .rpl_history a symlink, FIFO or folder, the
+    terminal shell kept its typed lines in memory only and the one line that
+    said so scrolled away at once: the bye line says it again."""
+    work = tmp_path / "w"
+    work.mkdir()
+    if kind == "link":
+        (work / ".rpl_history").symlink_to(tmp_path / "nowhere")
+    else:
+        (work / ".rpl_history").mkdir()
+    code, out, err = piped_shell(work, b"status\nquit\n")
+    bye = [line for line in out.splitlines() if line.startswith("bye:")]
+    assert code == 0 and len(bye) == 1 and "history: .rpl_history is not a regular file" in bye[0], out
