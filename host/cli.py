@@ -898,12 +898,32 @@ def main(argv=None) -> int:
         with guarded_streams():
             return _main(argv)
     except StreamLost as lost:
+        if hung_up(lost):  # a closed terminal: its SIGHUP's exit status, not 5 (the eighth probe)
+            return EXIT_INTERRUPTED
         return lost.status()
     except KeyboardInterrupt:  # before the command runs (its parser being built): the same one line
         sys.stderr.write("rpl: interrupted\n")
         return EXIT_INTERRUPTED
     finally:
         restore()
+
+
+def hung_up(lost) -> bool:
+    """A write that failed because the terminal was closed under the command
+    (EIO on a terminal, or after a SIGHUP or SIGTERM): the closed terminal's
+    answer is 130, as SIGHUP's, and nothing can be said on it."""
+    import errno
+
+    from nsklab.host.interrupts import STOPS_RECEIVED
+
+    if lost.error.errno != errno.EIO:
+        return False
+    stream = sys.__stdout__ if lost.name == "standard output" else sys.__stderr__
+    try:
+        terminal = stream is not None and os.isatty(stream.fileno())
+    except (OSError, ValueError):
+        terminal = False
+    return terminal or bool(STOPS_RECEIVED)
 
 
 def _main(argv) -> int:

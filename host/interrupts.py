@@ -61,13 +61,22 @@ def _as_ctrl_c(signum, frame) -> None:
         raise KeyboardInterrupt
 
 
+STOPS_RECEIVED: list[int] = []
+"""The SIGTERMs and SIGHUPs this process has had (a hung-up terminal's last failing write is then no I/O error)."""
+
+
 def forward_stop_signals(handler=_as_ctrl_c):
     """SIGTERM and SIGHUP answered as Ctrl-C (or by `handler`: the shell's
     end as by quit) from now on, in the main thread only; returns the
     function that puts the earlier handlers back."""
     if threading.current_thread() is not threading.main_thread():
         return lambda: None
-    earlier = {signum: signal.signal(signum, handler) for signum in STOP_SIGNALS}
+
+    def noted(signum, frame):
+        STOPS_RECEIVED.append(signum)
+        handler(signum, frame)
+
+    earlier = {signum: signal.signal(signum, noted) for signum in STOP_SIGNALS}
 
     def restore() -> None:
         for signum, handler in earlier.items():

@@ -12,6 +12,7 @@ F12 the save trigger.  The seed's three Windows keys (91, 92, 93) are Alt-I
 
 from __future__ import annotations
 
+import errno
 import gc
 import os
 import sys
@@ -364,6 +365,9 @@ def _say_loop_errors(app: Application, workdir) -> None:
 
     def handler(loop, context) -> None:
         exc = context.get("exception")
+        if isinstance(exc, OSError) and exc.errno == errno.EIO:  # the terminal closed (its redraw's EIO): a hang-up,
+            app.shell_leave(app)  # no bug -- the session ends as by quit (the eighth probe: a traceback file left)
+            return
         if exc is None:
             text = str(context.get("message", "an error in the input's event loop"))
         else:

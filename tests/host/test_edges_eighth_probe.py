@@ -476,3 +476,28 @@ def test_a_history_kept_in_memory_only_is_said_again_at_bye(tmp_path, kind):
     code, out, err = piped_shell(work, b"status\nquit\n")
     bye = [line for line in out.splitlines() if line.startswith("bye:")]
     assert code == 0 and len(bye) == 1 and "history: .rpl_history is not a regular file" in bye[0], out
+
+
+@pytest.mark.parametrize("after", [0.1, 0.6])
+def test_a_closed_terminal_ends_the_shell_with_130_and_no_traceback_file(tmp_path, after):
+    """Eighth probe: the terminal closed under `rpl shell` (SIGHUP, then EIO
+    on every read and write) gave exit 5, not SIGHUP's 130, and at times an
+    rpl-internal-error file of prompt-toolkit's redraw EIO."""
+    import sys
+    import time
+
+    import pexpect
+
+    child = pexpect.spawn(sys.executable, ["-m", "nsklab.host.cli", "shell", "--workdir", str(tmp_path), "--speed",
+                                           "5"], dimensions=(40, 140), encoding="utf-8", timeout=60)  # fmt: skip
+    try:
+        child.expect("press F12 before", timeout=60)
+        time.sleep(after)
+    except BaseException:
+        child.close(force=True)
+        raise
+    os.close(child.child_fd)  # the terminal closed: the kernel hangs up the session
+    child.child_fd = -1
+    _, status = os.waitpid(child.pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 130
+    assert not list(tmp_path.glob("rpl-internal-error-*"))
