@@ -12,27 +12,29 @@ the interrupt ('PyCapsule_Import could not import module "datetime"').
 What no Python code can guard is the interpreter's own start (its site
 module, the console script's first import line: the first few hundredths of
 a second), so the console command `rpl` (host/launcher/rpl) starts this entry
-with SIGINT blocked: a Ctrl-C there stays pending, and main() unblocks it
-after the imports, inside its guard, where it becomes "rpl: interrupted",
-exit 130.  Once the command has returned, a Ctrl-C is ignored: it came
+with SIGINT, SIGTERM and SIGHUP blocked: one there stays pending, and main()
+unblocks them after the imports, inside its guard, where it becomes "rpl:
+interrupted", exit 130.  Once the command has returned, a Ctrl-C is ignored: it came
 in the interpreter's exit, after the work and its last line (the final
 probe: a sweep done, its summary printed, then killed by the signal).
 """
 
 import sys
 
-from nsklab.host.interrupts import held_sigint, release_sigint
+from nsklab.host.interrupts import forward_stop_signals, held_sigint, release_signals
 
 EXIT_INTERRUPTED = 130
 
 
 def main(argv=None) -> int:
     """`rpl` (nsklab.host.cli.main), with Ctrl-C during its imports said in one line."""
-    try:
+    restore = forward_stop_signals()  # SIGTERM and SIGHUP as Ctrl-C from here (the eighth probe: a `kill PID` in
+    try:  # the first half second, the launcher blocking SIGINT only, ended the command unsaid)
         with held_sigint():  # numpy's C extension would swallow a Ctrl-C into an ImportError (host/interrupts.py)
             from nsklab.host.cli import main as cli_main
-        release_sigint()  # a Ctrl-C of the start or of the imports, pending till now, lands here
+        release_signals()  # a Ctrl-C, SIGTERM or SIGHUP of the start or of the imports, pending till now, lands here
     except KeyboardInterrupt:
+        restore()
         sys.stderr.write("rpl: interrupted\n")
         return EXIT_INTERRUPTED
     try:
@@ -40,7 +42,8 @@ def main(argv=None) -> int:
     finally:  # the command is done: a Ctrl-C in the interpreter's exit (its teardown) changes nothing now
         import signal
 
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # (cli_main put SIGTERM and SIGHUP back to the system's)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        restore()  # SIGTERM and SIGHUP back to the system's
 
 
 if __name__ == "__main__":

@@ -92,11 +92,12 @@ def default_stop_signals() -> None:
         signal.signal(signum, signal.SIG_DFL)
 
 
-def release_sigint() -> None:
-    """SIGINT unblocked (the console command `rpl` starts the entry with it
-    blocked: host/launcher/rpl); a Ctrl-C pending since then is raised here."""
+def release_signals() -> None:
+    """SIGINT, SIGTERM and SIGHUP unblocked (the console command `rpl` starts
+    the entry with them blocked: host/launcher/rpl); one pending since then
+    is answered here, by the handlers in force (the entry's: Ctrl-C's)."""
     if hasattr(signal, "pthread_sigmask"):
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, *STOP_SIGNALS})
 
 
 def pyplot():

@@ -501,3 +501,30 @@ def test_a_closed_terminal_ends_the_shell_with_130_and_no_traceback_file(tmp_pat
     _, status = os.waitpid(child.pid, 0)
     assert os.waitstatus_to_exitcode(status) == 130
     assert not list(tmp_path.glob("rpl-internal-error-*"))
+
+
+@pytest.mark.skipif(os.system("env --block-signal=INT,TERM,HUP true 2>/dev/null") != 0,
+                    reason="needs GNU env --block-signal (coreutils 8.31)")  # fmt: skip
+@pytest.mark.parametrize("signum", [15, 1])
+def test_sigterm_and_sighup_in_the_interpreters_start_are_ctrl_cs(tmp_path, signum):
+    """Eighth probe: SIGTERM or SIGHUP in a command's first ~0.5 s (the
+    interpreter's start and imports; the launcher blocked SIGINT only) ended
+    it by the signal itself, no line, no 130.  They wait, blocked, for the
+    entry's guard as Ctrl-C does."""
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    launcher = Path(sys.executable).with_name("rpl")
+    outcomes = []
+    for delay_ms in (5, 20, 50, 100, 200, 350):
+        child = subprocess.Popen([str(launcher), "traj", "sin", "0.3", "2", "0.3", "2", "-o", "t.tra"], cwd=tmp_path,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+        time.sleep(delay_ms / 1000)
+        child.send_signal(signum)
+        _, err = child.communicate(timeout=120)
+        outcomes.append((delay_ms, child.returncode, err))
+    for delay_ms, status, err in outcomes:  # before the exec (the launcher's first ms) the shell script itself ends
+        assert (status, err) in ((130, "rpl: interrupted\n"), (-signum, ""), (0, "")), (delay_ms, status, err)
+    assert sum(status == 130 for _, status, _ in outcomes) >= 4, outcomes
