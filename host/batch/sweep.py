@@ -533,6 +533,20 @@ def _is_chunk_file(path: Path, folder: Path) -> bool:
     return isinstance(data, dict) and set(data) == {"key", "rows", "timing", "sha256"}
 
 
+CHUNK_START = b'{"key": "'  # how every chunk file _Chunks.write writes begins
+
+
+def _begins_as_a_chunk(path: Path) -> bool:
+    """Whether `path` (a regular file) begins as a chunk file does, or is
+    empty: a chunk written but cut short (a full disk, a crash before its
+    data reached the disk), which --resume recomputes."""
+    try:
+        with os.fdopen(safefile.open_regular(path, path.parent), "rb") as f:
+            return f.read(len(CHUNK_START)) in (CHUNK_START, b"")
+    except (OSError, LabFileError):
+        return False
+
+
 class _Chunks:
     """DIR/chunks/NNNNN.json: a finished chunk's rows, written atomically as
     it finishes (Ctrl-C or a lost worker keeps it), with the sweep's key and
@@ -564,6 +578,12 @@ class _Chunks:
                                      "or give another --out")  # fmt: skip
             for old in olds:
                 old.unlink()
+        elif resume and self.folder.exists():  # a chunk cut short is recomputed; a user's file is never replaced
+            for old in sorted(self.folder.iterdir()):  # (the eighth probe: "my notes" there were, as "truncated")
+                if placement.own_chunk_name(old.name) and not _is_chunk_file(old, self.folder) and not (
+                        _begins_as_a_chunk(old)):  # fmt: skip
+                    raise SweepError(f"{old}: is no chunk of a sweep (a sweep replaces only its own chunks): move "
+                                     "it, or give another --out")  # fmt: skip
         make_folder(self.folder)
 
     def path(self, n: int) -> Path:

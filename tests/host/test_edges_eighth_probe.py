@@ -3,6 +3,7 @@ found, each as the user meets it: a session script never exits 0 with a
 save it was told to upload gone, and a lost upload outranks a failing
 expect in its exit status."""
 
+import json
 import os
 import types
 
@@ -528,3 +529,26 @@ def test_sigterm_and_sighup_in_the_interpreters_start_are_ctrl_cs(tmp_path, sign
     for delay_ms, status, err in outcomes:  # before the exec (the launcher's first ms) the shell script itself ends
         assert (status, err) in ((130, "rpl: interrupted\n"), (-signum, ""), (0, "")), (delay_ms, status, err)
     assert sum(status == 130 for _, status, _ in outcomes) >= 4, outcomes
+
+
+@pytest.mark.parametrize("mine", [b"my notes\n", b'{"mine": 1}', b"\xff\xfe" * 10])
+def test_resume_never_replaces_a_users_file_under_a_chunks_name(tmp_path, mine):
+    """Eighth probe: a user's file under a chunk's name (SW/chunks/00001.json)
+    was recomputed over by --resume as "unreadable or truncated" (a plain
+    sweep refuses it).  Refused now; a chunk cut short (it begins as every
+    chunk does, or is empty) is still recomputed."""
+    from tests.host.test_edges_final_probe import rpl
+
+    (tmp_path / "s.toml").write_text("[base]\ncycles = 1\nfreq = 1\n[grid]\namp = [0.1, 0.2]\n")
+    args = ["sweep", "s.toml", "--out", "SW", "--workers", "1", "--chunk", "1"]
+    assert rpl(*args, cwd=tmp_path)[0] == 0
+    chunk = tmp_path / "SW" / "chunks" / "00001.json"
+    whole = chunk.read_bytes()
+    chunk.write_bytes(mine)
+    code, out, err = rpl(*args, "--resume", cwd=tmp_path)
+    assert code == 2 and "00001.json: is no chunk of a sweep" in err and err.count("\n") == 1, err
+    assert chunk.read_bytes() == mine
+    chunk.write_bytes(whole[: len(whole) // 2])  # cut short: recomputed
+    code, out, err = rpl(*args, "--resume", cwd=tmp_path)
+    rows = json.loads(chunk.read_text())["rows"]  # the same rows (the timing in it is the new run's)
+    assert code == 0 and "recomputes 1 chunk(s)" in err and rows == json.loads(whole)["rows"], err

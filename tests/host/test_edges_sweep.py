@@ -57,7 +57,7 @@ def test_resume_after_the_named_traj_file_changed_recomputes_every_chunk(work, c
     assert csv_of(work, "out") == csv_of(work, "fresh") != old
 
 
-@pytest.mark.parametrize("damage", ["edit", "truncate", "garbage", "empty"])
+@pytest.mark.parametrize("damage", ["edit", "truncate", "empty"])  # "garbage": tests/host/test_edges_eighth_probe.py
 def test_a_damaged_chunk_is_recomputed_and_said_so(work, capsys, damage):
     sweep(work, "out")
     full = csv_of(work, "out")
@@ -69,8 +69,6 @@ def test_a_damaged_chunk_is_recomputed_and_said_so(work, capsys, damage):
         chunk.write_text(json.dumps(data))
     elif damage == "truncate":
         chunk.write_text(text[: len(text) // 2])
-    elif damage == "garbage":
-        chunk.write_bytes(b"\xff\xfe" * 10)
     else:
         chunk.write_text("")
     (work / "out" / "results.csv").unlink()
@@ -174,9 +172,12 @@ ROWS = [[0.125, 0.5, 0.01, 0.02, 0, 0, "ok"], [1.5e-3, 2.25, 0.3, 0.4, 3, 1, "st
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.data())
 def test_a_chunk_file_changed_in_any_byte_is_never_reused_with_other_rows(tmp_path, data):
+    import shutil
+
     from nsklab.host.batch.sweep import _Chunks
 
-    store = _Chunks(tmp_path, "key", resume=True)
+    shutil.rmtree(tmp_path / "chunks", ignore_errors=True)  # each example from a clean folder (tmp_path is shared:
+    store = _Chunks(tmp_path, "key", resume=True)  # an earlier example's edited file is refused up front now)
     store.write(0, ROWS, {"instance_ticks": 10})
     raw = bytearray(store.path(0).read_bytes())
     edits = data.draw(st.lists(st.tuples(st.integers(0, len(raw) - 1), st.integers(0, 255)), min_size=1, max_size=4))
