@@ -34,6 +34,7 @@ from prompt_toolkit.layout.dimension import Dimension
 from prompt_toolkit.layout.processors import BeforeInput
 from prompt_toolkit.styles import Style
 
+from nsklab.firmware import InputError
 from nsklab.host.interrupts import forward_stop_signals, held_sigint
 from nsklab.host.lab.pc import LabPC, init_workdir
 from nsklab.host.shell import chart
@@ -507,6 +508,7 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
     session.runner.start()
     ended_by: list = []
     restore = _leave_on_stop_signals(app, ended_by)
+    record_failure = None
     try:
         if not ended_by:
             app.run(set_exception_handler=False, pre_run=lambda: _say_loop_errors(app, workdir))
@@ -528,10 +530,15 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
             header = (f"rpl shell session recorded {time.strftime('%Y-%m-%d %H:%M')} in {workdir} (impl {impl}, "
                       f"friction {friction})\nreplay: rpl shell --script FILE --workdir DIR, DIR as this one was "
                       "at the start (an empty folder gets the default lab files)")  # fmt: skip
-            write_text(record, recorder.text(session.ex.tick_count, header))
+            try:
+                write_text(record, recorder.text(session.ex.tick_count, header))
+            except (OSError, InputError) as exc:  # said after the bye line, which says the rest (the eighth probe:
+                record_failure = exc  # the failure's line was the session's last, in place of its bye)
     rep = session.runner.pacer.report()
     uploads = uploads_line(session)
-    recorded = f"; session recorded in {record}" if record is not None else ""
+    recorded = f"; session recorded in {record}" if record is not None and record_failure is None else ""
+    if record_failure is not None:
+        recorded = f"; the session is NOT recorded ({record}: see below)"
     if app.shell_state.history_note is not None:
         recorded += f"; {app.shell_state.history_note}"
     bye = (f"bye: {session.ex.time:.1f} s emulated, {rep['late']} of {rep['ticks']} ticks late by more than a "
@@ -546,4 +553,8 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
         except OSError:  # a hung-up terminal takes nothing more
             pass
         raise KeyboardInterrupt
+    if record_failure is not None:  # the bye first, then the failure as rpl's own line and status
+        sys.stdout.write(bye + "\n")
+        sys.stdout.flush()
+        raise record_failure
     return bye

@@ -552,3 +552,28 @@ def test_resume_never_replaces_a_users_file_under_a_chunks_name(tmp_path, mine):
     code, out, err = rpl(*args, "--resume", cwd=tmp_path)
     rows = json.loads(chunk.read_text())["rows"]  # the same rows (the timing in it is the new run's)
     assert code == 0 and "recomputes 1 chunk(s)" in err and rows == json.loads(whole)["rows"], err
+
+
+def test_a_recording_that_cannot_be_written_keeps_the_bye_line(tmp_path):
+    """Eighth probe: a --record whose folder went away mid-session: the
+    failure's line was the session's last, in place of its bye (what was
+    uploaded, what records are gone).  The bye first, then the failure."""
+    import shutil
+    import subprocess
+    import sys
+
+    work, sub = tmp_path / "w", tmp_path / "sub"
+    work.mkdir()
+    sub.mkdir()
+    child = subprocess.Popen([sys.executable, "-m", "nsklab.host.cli", "shell", "--workdir", str(work), "--speed",
+                              "max", "--record", str(sub / "rec.rpl")], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)  # fmt: skip
+    child.stdin.write("status\n")
+    child.stdin.flush()
+    while "t = " not in child.stdout.readline():
+        pass
+    shutil.rmtree(sub)
+    out, err = child.communicate("quit\n", timeout=120)
+    assert child.returncode == 2 and "rec.rpl: cannot be written" in err, (out, err)
+    bye = [line for line in out.splitlines() if line.startswith("bye:")]
+    assert len(bye) == 1 and "the session is NOT recorded" in bye[0], out
