@@ -27,10 +27,19 @@ def cwd_exists() -> bool:
     return True
 
 
+LINE_LIMIT = 2000  # characters of a refusal's line: an input it quotes is shortened in its middle
+
+
 def one_line(exc: Exception) -> str:
-    """The exception's message on one line (a KeyError's without its quotes)."""
+    """The exception's message on one line (a KeyError's without its quotes),
+    at most LINE_LIMIT characters: a refusal quoting a huge input (a script
+    of one 900 000-character line, the eighth probe) keeps its start and end."""
     text = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
-    return " ".join(str(text).split()) or type(exc).__name__
+    line = " ".join(str(text).split()) or type(exc).__name__
+    if len(line) > LINE_LIMIT:
+        cut = len(line) - LINE_LIMIT + 200
+        line = f"{line[: LINE_LIMIT - 400]} ...[{cut} characters left out]... {line[-200:]}"
+    return line
 
 
 def os_error_line(exc: OSError) -> str:

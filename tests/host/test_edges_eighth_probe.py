@@ -577,3 +577,13 @@ def test_a_recording_that_cannot_be_written_keeps_the_bye_line(tmp_path):
     assert child.returncode == 2 and "rec.rpl: cannot be written" in err, (out, err)
     bye = [line for line in out.splitlines() if line.startswith("bye:")]
     assert len(bye) == 1 and "the session is NOT recorded" in bye[0], out
+
+
+def test_a_refusal_quoting_a_huge_input_is_bounded(tmp_path):
+    """Eighth probe: a script of one 900 000-character line was refused with
+    the whole line in the message (900 086 bytes on standard error)."""
+    from tests.host.test_edges_final_probe import rpl
+
+    (tmp_path / "big.rpl").write_text("x" * 900_000 + "\n")
+    code, out, err = rpl("shell", "--script", "big.rpl", cwd=tmp_path)
+    assert code == 2 and err.count("\n") == 1 and len(err) < 2100 and "characters left out" in err, err[:300]
