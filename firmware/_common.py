@@ -334,8 +334,9 @@ def process_file(path) -> str | None:
     standard output a file, `rpl traj -o /dev/stdout` moved the system's
     /dev/stdout link and wrote a file in its place)."""
     name = os.path.abspath(os.fspath(path))
-    name = os.path.join(os.path.realpath(os.path.dirname(name)), os.path.basename(name))
     for _ in range(40):  # the kernel's own bound on a chain of links
+        # each hop's folders resolved (the ninth probe: x1 -> /dev/fd/1, whose /dev/fd is a link to /proc/self/fd)
+        name = os.path.join(os.path.realpath(os.path.dirname(name)), os.path.basename(name))
         if name == "/proc" or name.startswith("/proc/"):
             return name
         try:

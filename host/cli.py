@@ -595,6 +595,20 @@ def _report(args) -> str:
     return run_report(args.out, cycles=args.cycles)
 
 
+RECORDING_START = b"# rpl shell session recorded "  # the first line of every recording (host/shell)
+
+
+def _is_a_recording(path) -> bool:
+    """Whether the regular file `path` begins as a recording rpl shell wrote."""
+    from nsklab.traj import safefile
+
+    try:
+        with os.fdopen(safefile.open_regular(path), "rb") as f:
+            return f.read(len(RECORDING_START)) == RECORDING_START
+    except (OSError, InputError):
+        return False
+
+
 def _shell(args) -> str | int:
     if args.record is not None:  # refused before the session, not lost at its end
         from pathlib import Path
@@ -626,6 +640,11 @@ def _shell(args) -> str | int:
             raise InputError(f"--record {args.record}: is an input of this session (the script, a lab file or the "
                              "history); "
                              "the recording would overwrite it -- choose another name")  # fmt: skip
+        if record.is_file() and not _is_a_recording(record):  # a new file or an earlier recording only (the ninth
+            # probe: a user's own script or notes under that name were replaced, no copy, unsaid)
+            raise InputError(f"--record {args.record}: exists and is no recording of rpl shell (its first line is "
+                             "not '# rpl shell session recorded ...'); the recording would replace it -- name a new "
+                             "file, or move it away")  # fmt: skip
         from nsklab.traj.atomic import check_writable
 
         check_writable(folder)  # a read-only folder refused before the session, not after it

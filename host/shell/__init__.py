@@ -41,7 +41,7 @@ from nsklab.host.shell import chart
 from nsklab.host.shell.actions import press_key, type_line
 from nsklab.host.shell.commands import COMMANDS, KEY_HELP
 from nsklab.host.shell.history import MAX_ENTRY, folder_history
-from nsklab.host.shell.script import SessionRecorder
+from nsklab.host.shell.script import SessionRecorder, without_comment
 from nsklab.traj.atomic import make_folder, write_text
 
 LAB_FILES = ("address.c", "addresss.c", "aaa.c", "traj.tra")
@@ -259,7 +259,8 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
         line = buffer.text.strip()
         if not line:
             return False
-        if line.split() == ["quit"]:  # at once: piped input may end right after it ('quit now': its usage)
+        if without_comment(line).split() == ["quit"]:  # at once: piped input may end right after it ('quit now':
+            # its usage; `quit # done` is quit, as in a script: the ninth probe)
             leave(app, line)
             return False
 
@@ -460,8 +461,8 @@ def _feed_bounded_lines(fd: int, pipe, say) -> None:
                     say(f"a typed line holds at most {MAX_LINE} characters: that one was dropped", "class:log.error")
                     continue
                 pipe.send_bytes(line)
-        if pending and not dropping:  # a last line without its newline
-            pipe.send_bytes(pending)
+        if pending and not dropping:  # a last line without its newline: typed with its Enter (the ninth probe: it
+            pipe.send_bytes(pending + b"\n")  # was dropped unsaid -- `printf 'status\nset VF_kp1 5' | rpl shell`)
         elif dropping:
             say(f"a typed line holds at most {MAX_LINE} characters: that one was dropped", "class:log.error")
     except (OSError, ValueError):  # the input or the pipe went away: the session ends as at EOF

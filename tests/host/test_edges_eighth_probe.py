@@ -336,7 +336,7 @@ def test_a_link_to_a_standard_stream_is_no_output(tmp_path, args):
     with open(tmp_path / "captured.txt", "w") as captured:
         done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", *args], cwd=tmp_path, stdout=captured,
                               stderr=subprocess.PIPE, text=True, timeout=120)  # fmt: skip
-    assert done.returncode == 2 and "out: is a process's open file (/proc/self/fd/1" in done.stderr, done.stderr
+    assert done.returncode == 2 and "out: is a process's open file (/proc/" in done.stderr, done.stderr
     assert os.readlink(tmp_path / "out") == "/proc/self/fd/1"
     assert not [p.name for p in tmp_path.iterdir() if p.name.startswith("out.")]
 
@@ -587,3 +587,53 @@ def test_a_refusal_quoting_a_huge_input_is_bounded(tmp_path):
     (tmp_path / "big.rpl").write_text("x" * 900_000 + "\n")
     code, out, err = rpl("shell", "--script", "big.rpl", cwd=tmp_path)
     assert code == 2 and err.count("\n") == 1 and len(err) < 2100 and "characters left out" in err, err[:300]
+
+
+def test_a_link_to_a_standard_stream_through_a_folder_link_is_no_output(tmp_path):
+    """Ninth probe: the eighth's fix followed a link's target as text, so a
+    target through a folder link (x1 -> /dev/fd/1, /dev/fd a link to
+    /proc/self/fd; p -> /proc) passed, and the link was replaced."""
+    import subprocess
+    import sys
+
+    (tmp_path / "lk").mkdir()
+    (tmp_path / "lk" / "p").symlink_to("/proc")
+    (tmp_path / "x1").symlink_to("lk/p/self/fd/1")
+    (tmp_path / "fd").symlink_to("/proc/self/fd")
+    (tmp_path / "x2").symlink_to("fd/1")  # a relative target, as a /dev/stdout -> fd/1 of some systems
+    for name in ("x1", "x2"):
+        with open(tmp_path / "captured.txt", "w") as captured:
+            done = subprocess.run([sys.executable, "-m", "nsklab.host.cli", "traj", "sin", "0.5", "1", "0.5", "1", "-o",
+                                   name], cwd=tmp_path, stdout=captured, stderr=subprocess.PIPE, text=True,
+                                  timeout=120)  # fmt: skip
+        assert done.returncode == 2 and f"{name}: is a process's open file" in done.stderr, done.stderr
+        assert (tmp_path / name).is_symlink() and not (tmp_path / f"{name}.1").exists()
+
+
+@pytest.mark.parametrize("kind", ["script", "recording"])
+def test_record_replaces_only_an_earlier_recording(tmp_path, kind):
+    """Ninth probe: `--record mywork.rpl` replaced a user's own script (or
+    notes, a CSV) of that name, no copy, unsaid.  Only a new file or an
+    earlier recording of rpl shell is written over."""
+    work = tmp_path / "w"
+    work.mkdir()
+    mine = tmp_path / "mywork.rpl"
+    text = "type payload 1\nwait 1 s\n" if kind == "script" else "# rpl shell session recorded 2026-12-24\nwait 1 s\n"
+    mine.write_text(text)
+    code, out, err = piped_shell(work, b"quit\n", "--record", str(mine))
+    if kind == "script":
+        assert code == 2 and "exists and is no recording of rpl shell" in err and mine.read_text() == text, err
+    else:
+        assert code == 0 and mine.read_text().startswith("# rpl shell session recorded ") and mine.read_text() != text
+
+
+def test_a_piped_last_line_without_newline_runs_and_quit_with_a_comment_quits(tmp_path):
+    """Ninth probe: the piped shell dropped a last line without its newline
+    unsaid (`printf 'status\\nset VF_kp1 5'`), and `quit # done` was ignored
+    (the lines after it ran on)."""
+    work = tmp_path / "w"
+    work.mkdir()
+    code, out, err = piped_shell(work, b"status\nget VF_kp1")
+    assert code == 0 and "rpl> get VF_kp1" in out and "VF_kp1 = " in out.split("rpl> get VF_kp1")[-1], out
+    code, out, err = piped_shell(work, b"quit # done\nset VF_kp1 7\nget VF_kp1\n")
+    assert code == 0 and "rpl> set VF_kp1 7" not in out and "bye:" in out, out

@@ -651,6 +651,7 @@ def test_a_dask_scheduler_passes_the_check_and_an_empty_address_is_refused(tmp_p
         check_scheduler(cluster.scheduler_address)
         check_scheduler(cluster.scheduler_address.removeprefix("tcp://"))
         connect_client(cluster.scheduler_address, seconds=10).close()
+    capsys.readouterr()  # what the in-process cluster logged as it closed (a flake under load) is not rpl's line
     (tmp_path / "s.toml").write_text("[base]\ncycles = 1\n")
     assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"), "--dask", ""]) == EXIT_REFUSED
     assert "--dask '': give the scheduler's ADDRESS" in one_line(capsys.readouterr().err)
