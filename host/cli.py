@@ -595,20 +595,6 @@ def _report(args) -> str:
     return run_report(args.out, cycles=args.cycles)
 
 
-RECORDING_START = b"# rpl shell session recorded "  # the first line of every recording (host/shell)
-
-
-def _is_a_recording(path) -> bool:
-    """Whether the regular file `path` begins as a recording rpl shell wrote."""
-    from nsklab.traj import safefile
-
-    try:
-        with os.fdopen(safefile.open_regular(path), "rb") as f:
-            return f.read(len(RECORDING_START)) == RECORDING_START
-    except (OSError, InputError):
-        return False
-
-
 def _shell(args) -> str | int:
     if args.record is not None:  # refused before the session, not lost at its end
         from pathlib import Path
@@ -640,7 +626,9 @@ def _shell(args) -> str | int:
             raise InputError(f"--record {args.record}: is an input of this session (the script, a lab file or the "
                              "history); "
                              "the recording would overwrite it -- choose another name")  # fmt: skip
-        if record.is_file() and not _is_a_recording(record):  # a new file or an earlier recording only (the ninth
+        from nsklab.host.shell.script import is_recording
+
+        if record.is_file() and not is_recording(record):  # a new file or an earlier recording only (the ninth
             # probe: a user's own script or notes under that name were replaced, no copy, unsaid)
             raise InputError(f"--record {args.record}: exists and is no recording of rpl shell (its first line is "
                              "not '# rpl shell session recorded ...'); the recording would replace it -- name a new "
@@ -969,10 +957,10 @@ def _main(argv) -> int:
         return EXIT_INTERRUPTED
     except MemoryError as exc:  # the machine's memory (or a ulimit -v) is no bug: the eighth probe's 3 GiB record
         sys.stderr.write(
-            f"rpl: not enough memory for this command ({_one_line(exc) or 'MemoryError'}): a file it "
+            f"rpl: not enough memory for this command ({_one_line(exc)}): a file it "
             "reads may be far larger than it should be; free memory, or raise the limit (ulimit -v)\n"
         )
-        return EXIT_IO  # fmt: skip
+        return EXIT_IO
     except Exception as exc:  # a bug, not the user's mistake: say so, keep the details
         where = _internal_error_file(getattr(args, "workdir", None) or ".")
         sys.stderr.write(f"rpl: internal error (a bug in rpl, not in your input): {type(exc).__name__}: "

@@ -13,7 +13,7 @@ import stat
 from nsklab.firmware._common import check_replaceable as check_replaceable  # re-exported: the one rule
 from nsklab.firmware._common import stage_file, write_atomically, write_failed  # the one writer
 from nsklab.firmware._common import stream_error as stream_error  # re-exported
-from nsklab.traj.safefile import LabFileError, open_regular, symlink_loop
+from nsklab.traj.safefile import LabFileError, read_head, symlink_loop
 
 
 def _rename(source, target) -> None:
@@ -111,12 +111,9 @@ def check_own_outputs(folder, recognisers: dict, command: str) -> None:
     for name, ours in recognisers.items():
         path = os.path.join(os.fspath(folder), name)
         try:
-            if not stat.S_ISREG(os.stat(path).st_mode):
-                continue  # absent, or a folder/FIFO: check_replaceable's to refuse
-            with os.fdopen(open_regular(path), "rb") as f:  # never blocks on a FIFO put there since
-                head = f.read(OWN_HEAD_BYTES)
+            head = read_head(path, OWN_HEAD_BYTES)
         except (OSError, LabFileError):
-            continue  # the write itself will say why
+            continue  # absent, or a folder/FIFO (check_replaceable's to refuse): nothing of a user's to keep
         if not ours(head):
             raise LabFileError(f"{path}: exists and is not a file {command} wrote (yours?); it is never replaced: "
                                "move it away, or give another --out")  # fmt: skip

@@ -173,6 +173,14 @@ def read_bytes(path, limit: int, folder=None, what: str = "the file") -> bytes:
     return data
 
 
+def read_head(path, count: int, folder=None) -> bytes:
+    """The first `count` bytes of the regular file `path` (all of a shorter
+    one): what tells whose a file is (a recording's title, a chunk's start,
+    a figure's tag).  A LabFileError or OSError when it cannot be read."""
+    with os.fdopen(open_regular(path, folder), "rb") as f:
+        return f.read(count)
+
+
 def read_text(path, limit: int, folder=None, what: str = "the file") -> str:
     """read_bytes as UTF-8 text, with universal newlines (``\\r\\n`` and
     ``\\r`` read as ``\\n``, as open() in text mode reads them)."""

@@ -541,8 +541,7 @@ def _begins_as_a_chunk(path: Path) -> bool:
     empty: a chunk written but cut short (a full disk, a crash before its
     data reached the disk), which --resume recomputes."""
     try:
-        with os.fdopen(safefile.open_regular(path, path.parent), "rb") as f:
-            return f.read(len(CHUNK_START)) in (CHUNK_START, b"")
+        return safefile.read_head(path, len(CHUNK_START), path.parent) in (CHUNK_START, b"")
     except (OSError, LabFileError):
         return False
 

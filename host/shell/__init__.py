@@ -41,7 +41,7 @@ from nsklab.host.shell import chart
 from nsklab.host.shell.actions import press_key, type_line
 from nsklab.host.shell.commands import COMMANDS, KEY_HELP
 from nsklab.host.shell.history import MAX_ENTRY, folder_history
-from nsklab.host.shell.script import SessionRecorder, without_comment
+from nsklab.host.shell.script import RECORDING_TITLE, SessionRecorder, without_comment
 from nsklab.traj.atomic import make_folder, write_text
 
 LAB_FILES = ("address.c", "addresss.c", "aaa.c", "traj.tra")
@@ -528,7 +528,7 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
         if transcript is not None and transcript.failure is not None:  # the output failed: rpl's own line, status
             raise transcript.failure
         if recorder is not None:
-            header = (f"rpl shell session recorded {time.strftime('%Y-%m-%d %H:%M')} in {workdir} (impl {impl}, "
+            header = (f"{RECORDING_TITLE} {time.strftime('%Y-%m-%d %H:%M')} in {workdir} (impl {impl}, "
                       f"friction {friction})\nreplay: rpl shell --script FILE --workdir DIR, DIR as this one was "
                       "at the start (an empty folder gets the default lab files)")  # fmt: skip
             try:

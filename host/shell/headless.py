@@ -27,6 +27,7 @@ from nsklab.host.shell import prepare_workdir, start_session, uploads_line
 from nsklab.host.shell.actions import press_key, type_line
 from nsklab.host.shell.script import (
     IDLE_LIMIT_TICKS,
+    RECORDING_TITLE,
     Expect,
     ExpectFile,
     Key,
@@ -76,7 +77,7 @@ def run_script(path, workdir=".", update: bool = False, record=None, impl: str =
     session.runner.on_message = say
     start_session(session, workdir, intro, say)
     recorder = SessionRecorder() if record is not None else None
-    header = (f"rpl shell session recorded {time.strftime('%Y-%m-%d %H:%M')} from {source} (impl {impl}, "
+    header = (f"{RECORDING_TITLE} {time.strftime('%Y-%m-%d %H:%M')} from {source} (impl {impl}, "
               f"friction {friction})")  # fmt: skip
     try:
         return _run_actions(session, actions, path, update, record, recorder, header, say)

@@ -260,6 +260,21 @@ def _escaped(text: str) -> str:
     return text.encode("utf-8", "surrogateescape").decode("ascii", "backslashreplace")
 
 
+RECORDING_TITLE = "rpl shell session recorded"
+"""How every recording's first line begins (after its '# '): how --record knows an earlier one."""
+
+
+def is_recording(path) -> bool:
+    """Whether the regular file `path` begins as a recording rpl shell wrote."""
+    from nsklab.traj import safefile
+
+    start = f"# {RECORDING_TITLE} ".encode()
+    try:
+        return safefile.read_head(path, len(start)) == start
+    except (OSError, InputError):
+        return False
+
+
 class SessionRecorder:
     """A session written as a script: each typed line and key at the tick
     boundary where it took effect, the ticks between them as waits."""
