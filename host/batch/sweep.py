@@ -234,7 +234,12 @@ def base_of(keys: dict, where: str = "sweep", workdir=".") -> ExperimentSpec:
     from nsklab.host.identify.files import firmware_settings, plant_settings, read_lugre
 
     def lugre(key):  # a file of --workdir, a symlink out of it refused as '..' is
-        return read_lugre(safefile.named_input(str(extra[key]), workdir, f"{where}: [base] {key} ="), workdir)
+        try:
+            return read_lugre(safefile.named_input(str(extra[key]), workdir, f"{where}: [base] {key} ="), workdir)
+        except LabFileError as exc:  # the ninth probe: "rpl: ./pf.json:1: not valid JSON", naming no spec
+            said = str(exc)
+            named = f"{where}: [base] {key} = "
+            raise SweepError(said if said.startswith(named) else named + said) from None
 
     files = []
     if "plant_friction" in extra:

@@ -61,6 +61,9 @@ def experiment_gains() -> dict[str, float]:
     return {name: SECTION_5_2[name] * k for name, k in times.items()}
 
 
+EXCITATION = {"generator": "oneshot"}  # what traj.tra.json says of the excitation: an experiment folder oneshot filled
+
+
 def design(lugre=(LUGRE_LINK1, LUGRE_LINK2)) -> Trajectory:
     """The oneshot trajectory (module docstring) for a prior `lugre`."""
     t = np.arange(POINTS) * TS
@@ -81,7 +84,7 @@ def design(lugre=(LUGRE_LINK1, LUGRE_LINK2)) -> Trajectory:
         qs.append(np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * TS)]))  # the positions of v
         vs.append(v)
         accs.append(np.gradient(v, TS))
-    return Trajectory(t, np.column_stack(qs), np.column_stack(vs), np.column_stack(accs), {"generator": "oneshot"})
+    return Trajectory(t, np.column_stack(qs), np.column_stack(vs), np.column_stack(accs), dict(EXCITATION))
 
 
 def run_experiment(out, lugre=None, noise: float = 0.0, seed: int = 0, controller: str = "PD",

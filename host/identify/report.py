@@ -15,7 +15,7 @@ import numpy as np
 from nsklab.host.identify.failures import ExperimentStopped, IdentificationFailed, advice, check_finite, step
 from nsklab.host.identify.thesis import SEED, identify_link
 from nsklab.host.interrupts import held_sigint
-from nsklab.traj import LabFileError
+from nsklab.traj import LabFileError, safefile
 from nsklab.traj.atomic import check_replaceable, make_folder, write_figure, write_text
 
 UNITS = {"fc": "N m", "fs": "N m", "ws": "rad/s", "beta0": "N m/rad", "beta1": "N m s/rad", "beta2": "N m s/rad"}
@@ -115,10 +115,28 @@ def _check_experiment_folder(place: Path) -> None:
     if not os.path.isdir(place):
         return  # absent (made), or a file there: make_folder says so
     theirs = [name for name in EXPERIMENT_FILES if os.path.lexists(place / name)]
-    if theirs and not os.path.isfile(place / "aaact.c.json"):
+    if theirs and not _oneshot_excitation_in(place):
         raise LabFileError(f"{place}: holds {', '.join(theirs)} that no identify oneshot experiment wrote (no "
-                           "aaact.c.json beside them); the experiment would replace them -- move them away, or give "
-                           "another --out")  # fmt: skip
+                           "traj.tra.json of oneshot's excitation beside them); the experiment would replace them -- "
+                           "move them away, or give another --out")  # fmt: skip
+
+
+def _oneshot_excitation_in(place: Path) -> bool:
+    """Whether `place` is an earlier oneshot experiment's folder: its
+    traj.tra.json, written first, names oneshot's excitation (an upload's
+    aaact.c.json alone is no sign: the ninth probe's `rpl run` folder was
+    taken for one and its lab files replaced)."""
+    from nsklab.host.identify.oneshot import EXCITATION
+    from nsklab.traj.tra import NOTE_BYTES, points_name
+
+    note = points_name(place / "traj.tra")
+    if not os.path.isfile(note) or os.path.islink(note):
+        return False
+    try:
+        info = safefile.read_json(note, NOTE_BYTES, 4, place, "a note of the cycle's points")
+    except LabFileError:
+        return False
+    return isinstance(info, dict) and info.get("generator") == EXCITATION
 
 
 def own_results(figures) -> dict:

@@ -1,0 +1,55 @@
+"""The left items of the ninth probe, and the tenth probe's findings: each
+case the way a user met it, before its fix."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.host.test_edges_final_probe import rpl
+
+
+@pytest.mark.parametrize("key", ["plant_friction", "friction_params"])
+@pytest.mark.parametrize(("content", "said"), [(None, "no such file"), ("junk\n", "not valid JSON"),
+                                               ("[1, 2]\n", "pf.json")])  # fmt: skip
+def test_a_friction_file_a_sweep_spec_names_is_refused_naming_the_spec(tmp_path, key, content, said):
+    """Ninth probe (left): a spec's plant_friction file that is not there or
+    not LuGre parameters said "rpl: ./pf.json:1: not valid JSON", naming no spec."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    if content is not None:
+        (tmp_path / "pf.json").write_text(content)
+    (tmp_path / "s.toml").write_text(f'[base]\ncycles = 1\n{key} = "pf.json"\n[grid]\ncontroller = ["PD", "CT"]\n')
+    code, out, err = rpl("sweep", "s.toml", "--out", "o", cwd=tmp_path)
+    assert code == 2 and err.startswith(f"rpl: s.toml: [base] {key} = ") and said in err, err
+    assert "pf.json" in err and err.count("\n") == 1, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_oneshot_refuses_an_experiment_folder_a_plain_run_uploaded(tmp_path):
+    """Ninth probe (left): D/experiment holding an `rpl run` lab folder was
+    taken for an earlier oneshot experiment (its aaact.c.json) and its aaa.c,
+    addresss.c, traj.tra replaced; oneshot's own folder is known by its
+    excitation (traj.tra.json names the oneshot generator)."""
+    place = tmp_path / "D" / "experiment"
+    place.mkdir(parents=True)
+    assert rpl("init", cwd=place)[0] == 0
+    assert rpl("run", "--cycles", "1", cwd=place)[0] == 0
+    before = {p.name: p.read_bytes() for p in place.iterdir()}
+    code, out, err = rpl("identify", "oneshot", "--out", "D", cwd=tmp_path)
+    assert code == 2 and err.count("\n") == 1 and "D/experiment: " in err and "oneshot" in err, err
+    assert {p.name: p.read_bytes() for p in place.iterdir()} == before
+
+
+def test_an_earlier_oneshot_experiment_folder_is_taken_again(tmp_path):
+    """Its own folder, even one cut before its upload (traj.tra.json is written
+    first), is oneshot's to write again."""
+    from nsklab.host.identify import oneshot
+    from nsklab.host.identify.report import _check_experiment_folder
+    from nsklab.traj.tra import write_tra
+
+    place = tmp_path / "experiment"
+    oneshot.run_experiment(place)
+    _check_experiment_folder(place)
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    write_tra(cut / "traj.tra", oneshot.design())
+    _check_experiment_folder(cut)
