@@ -635,6 +635,17 @@ class _Chunks:
         return f"rpl sweep: --resume recomputes {len(self.stale)} chunk(s) of {self.folder}: {shown}"
 
 
+def _what_is_kept(finished: int, folder) -> str:
+    """What a lost sweep keeps, and the command that goes on (the ninth
+    probe: "the 0 points finished are kept in o/chunks", a folder the sweep
+    had just removed)."""
+    if finished == 0:
+        return "no point had finished, nothing is kept: the same command starts the sweep again"
+    points = "the 1 point finished is" if finished == 1 else f"the {finished} points finished are"
+    return (f"{points} kept in {folder}: the same command with --resume added (every other option as it was) goes "
+            "on from them")  # fmt: skip
+
+
 class WorkerLost(Exception):
     """A local worker process ended abruptly: the sweep stops, its finished
     chunks kept (`rpl sweep` says it in one line, exit 130 as an interrupted
@@ -991,14 +1002,12 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
             out.rmdir()
         elif made and store is None and os.path.isdir(out) and not any(out.iterdir()):
             out.rmdir()
+        kept = store.folder if store else out
         if isinstance(exc, DaskLost):  # the cluster went away under the sweep: the chunks done are kept
-            raise WorkerLost(f"{exc}; the {finished} points finished are kept in {store.folder if store else out}: "
-                             "the same command with --resume added (every other option as it was) goes on from them "
-                             "once the cluster is back") from None  # fmt: skip
+            raise WorkerLost(f"{exc}; {_what_is_kept(finished, kept)} once the cluster is back") from None
         if isinstance(exc, BrokenProcessPool):  # a worker killed (a signal, the kernel's OOM killer), not a bug
-            raise WorkerLost(f"a sweep worker ended abruptly (killed by a signal or for memory); the {finished} "
-                             f"points finished are kept in {store.folder if store else out}: the same command with "
-                             "--resume added (every other option as it was) goes on from them") from None  # fmt: skip
+            raise WorkerLost("a sweep worker ended abruptly (killed by a signal or for memory); "
+                             + _what_is_kept(finished, kept)) from None  # fmt: skip
         raise
     close()
     wall = time.perf_counter() - started

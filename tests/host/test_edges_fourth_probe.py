@@ -517,7 +517,8 @@ def test_a_sweep_worker_killed_is_said_and_the_chunks_done_kept(tmp_path, signum
         if child.poll() is None:
             os.killpg(child.pid, signal.SIGKILL)
     line = one_line(err)
-    assert child.returncode == EXIT_INTERRUPTED and "a sweep worker ended abruptly" in line and "--resume" in line, err
+    going_on = "--resume" in line or "no point had finished, nothing is kept" in line  # chunks done, or none yet
+    assert child.returncode == EXIT_INTERRUPTED and "a sweep worker ended abruptly" in line and going_on, err
     assert not list(tmp_path.glob("rpl-internal-error-*"))
 
 

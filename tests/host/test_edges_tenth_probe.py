@@ -53,3 +53,27 @@ def test_an_earlier_oneshot_experiment_folder_is_taken_again(tmp_path):
     cut.mkdir()
     write_tra(cut / "traj.tra", oneshot.design())
     _check_experiment_folder(cut)
+
+
+@pytest.mark.parametrize("lost", ["worker", "cluster"])
+def test_a_sweep_lost_before_any_point_finished_says_nothing_is_kept(tmp_path, monkeypatch, lost):
+    """Ninth probe (left): a worker killed before any chunk finished said
+    "the 0 points finished are kept in o/chunks", a folder the sweep had
+    just removed."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    from nsklab.host.batch import sweep
+
+    def engine(workers, dask):
+        def run_all(payloads):
+            raise BrokenProcessPool("gone") if lost == "worker" else sweep.DaskLost("the scheduler went away")
+            yield
+
+        return run_all, lambda abandon=False: None
+
+    monkeypatch.setattr(sweep, "_engine", engine)
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / "s.toml").write_text('[base]\ncycles = 1\n[grid]\ncontroller = ["PD", "CT"]\n')
+    code, out, err = rpl("sweep", "s.toml", "--out", "o", "--workers", "1", cwd=tmp_path)
+    assert code == 130 and err.count("\n") == 1 and "no point had finished" in err and "kept in" not in err, err
+    assert not (tmp_path / "o").exists()
