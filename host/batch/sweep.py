@@ -1084,7 +1084,27 @@ def show(out, row: int) -> str:
     command = run_command(_as_the_sweep_ran(spec_of(base, axes, points[row]), workdir))
     if os.path.realpath(workdir) != os.path.realpath("."):  # its files are there (the sixth probe: without it, the
         command += ["--workdir", workdir]  # command pasted here ran the current folder's A.tra, another experiment)
-    return shlex.join(command)
+    return pasteable(command)
+
+
+def pasteable(words: list[str]) -> str:
+    """`words` as one line a shell reads back as them: shlex-quoted, and a
+    word holding a byte that is not UTF-8 (a surrogate escape of a file
+    name) or a character that is not printable (a newline, a terminal
+    escape) as bash's $'...' with \\xHH escapes -- never a raw control
+    byte on the screen (the ninth probe: `'w\\udcff<ESC>[31m'`, a word no
+    shell gives back as the folder's name)."""
+
+    def escaped(char: str) -> str:
+        if "\udc80" <= char <= "\udcff":
+            return f"\\x{ord(char) - 0xDC00:02x}"
+        if char in "\\'":
+            return "\\" + char
+        if char.isprintable() and char.isascii():
+            return char
+        return "".join(f"\\x{byte:02x}" for byte in char.encode("utf-8", "surrogatepass"))
+
+    return " ".join(shlex.quote(w) if w.isprintable() else "$'" + "".join(map(escaped, w)) + "'" for w in words)
 
 
 def _as_the_sweep_ran(spec: ExperimentSpec, workdir) -> ExperimentSpec:

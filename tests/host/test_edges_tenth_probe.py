@@ -77,3 +77,56 @@ def test_a_sweep_lost_before_any_point_finished_says_nothing_is_kept(tmp_path, m
     code, out, err = rpl("sweep", "s.toml", "--out", "o", "--workers", "1", cwd=tmp_path)
     assert code == 130 and err.count("\n") == 1 and "no point had finished" in err and "kept in" not in err, err
     assert not (tmp_path / "o").exists()
+
+
+def test_show_prints_a_folder_name_that_is_not_utf8_or_printable_as_a_pasteable_word(tmp_path):
+    """Ninth probe (left): --show printed a working folder named b'w\\xff\\x1b[31m'
+    as `'.../w\\udcff<ESC>[31m'`: a word no shell reads back as the name, and a
+    terminal escape sent to the screen.  Such a word is bash's $'...' now."""
+    import os
+    import shutil
+    import subprocess
+
+    work = tmp_path / os.fsdecode(b"w\xff\x1b[31m")
+    work.mkdir()
+    assert rpl("init", cwd=work)[0] == 0
+    (tmp_path / "s.toml").write_text('[base]\ncycles = 1\n[grid]\ncontroller = ["PD", "CT"]\n')
+    assert rpl("sweep", "s.toml", "--out", "sw", "--workdir", os.fsdecode(work.name), "--workers", "1",
+               cwd=tmp_path)[0] == 0  # fmt: skip
+    code, out, err = rpl("sweep", "sw", "--show", "0", cwd=tmp_path)
+    assert code == 0 and out.isascii() and out.strip().isprintable(), repr(out)
+    if shutil.which("bash"):
+        words = subprocess.run(["bash", "-c", 'f() { printf "%s\\0" "$@"; }; f ' + out.strip()], capture_output=True,
+                               check=True).stdout.split(b"\0")[:-1]  # fmt: skip
+        assert words[-2:] == [b"--workdir", os.fsencode(work)] and words[:2] == [b"rpl", b"run"], words
+
+
+def _surrogate_escaped(data: bytes) -> str:
+    import os
+
+    return os.fsdecode(data)
+
+
+@pytest.mark.skipif(__import__("shutil").which("bash") is None, reason="reads the line back with bash")
+def test_pasteable_words_read_back_as_themselves_in_bash():
+    """Any file-name bytes (no NUL), as --show prints them, are the same
+    bytes once bash reads the line."""
+    import os
+    import subprocess
+
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from nsklab.host.batch.sweep import pasteable
+
+    @settings(max_examples=60, deadline=None)
+    @given(st.lists(st.binary(min_size=1, max_size=12).filter(lambda b: b"\0" not in b), min_size=1, max_size=4))
+    def round_trip(names):
+        words = ["rpl", "run", *map(_surrogate_escaped, names)]
+        line = pasteable(words)
+        assert "\x1b" not in line and "\n" not in line
+        back = subprocess.run(["bash", "-c", 'f() { printf "%s\\0" "$@"; }; f ' + line], capture_output=True,
+                              check=True).stdout.split(b"\0")[:-1]  # fmt: skip
+        assert back == [os.fsencode(w) for w in words], (line, names)
+
+    round_trip()
