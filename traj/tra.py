@@ -6,9 +6,12 @@ rad, rad/s, rad/s^2 -- with C's %g (six significant digits).  Rows past the
 cycle repeat its last row.
 
 Reading (read_traj_from_file()): up to 2501 rows, each number scanned into a
-C float.  Stricter than the seed's fscanf loop, which ignores line structure
-and repeats the last row once at the end of file: here every line must hold
-six finite numbers, and a mistake names the file and line.  When the file has
+C float, as fscanf("%f") rounds it: 3.4028235e38 is FLT_MAX and 1e-46 is 0,
+as in the lab (a decision: --set judges the double before PutFloat, and
+refuses both; here the seed's own reader is the boundary).  Stricter than
+the seed's fscanf loop, which ignores line structure and repeats the last
+row once at the end of file: here every line must hold six finite numbers,
+and a mistake names the file and line.  When the file has
 fewer than 2503 rows, the firmware's rows past it are filled with its last row
 (the seed left stale values there).
 

@@ -130,3 +130,18 @@ def test_pasteable_words_read_back_as_themselves_in_bash():
         assert back == [os.fsencode(w) for w in words], (line, names)
 
     round_trip()
+
+
+def test_a_traj_tra_number_is_read_as_fscanf_reads_it_into_a_float():
+    """Ninth probe (left, a decision): traj.tra took 3.4028235e38 and 1e-46,
+    which --set refuses; the lab PC's fscanf("%f") reads them as FLT_MAX and
+    0, and so does the emulator; 3.5e38, beyond a float, stays refused."""
+    import numpy as np
+
+    from nsklab.traj import LabFileError
+    from nsklab.traj.tra import parse_tra
+
+    rows = parse_tra("3.4028235e38 1e-46 0 0 0 0\n")
+    assert rows[0, 0] == np.finfo(np.float32).max and rows[0, 1] == 0
+    with pytest.raises(LabFileError, match="traj.tra:1: 3.5e38 is beyond float32"):
+        parse_tra("3.5e38 0 0 0 0 0\n")
