@@ -47,6 +47,11 @@ def _deliver(handler) -> None:
 STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
 """`kill PID` and a terminal's hang-up: a command ends on them as on Ctrl-C."""
 
+IGNORED_BY_THE_CALLER = frozenset(s for s in STOP_SIGNALS if signal.getsignal(s) == signal.SIG_IGN)
+"""The stop signals the command was started ignoring (`nohup rpl run … &`: SIGHUP), as its process found them when
+this module was first imported: they stay ignored, here and in a sweep's workers (the tenth probe: the run nohup
+protected ended at the hang-up, its SIG_IGN replaced by the Ctrl-C answer)."""
+
 
 def _as_ctrl_c(signum, frame) -> None:
     """SIGTERM or SIGHUP: what a Ctrl-C would do now -- the handler SIGINT
@@ -76,7 +81,7 @@ def forward_stop_signals(handler=_as_ctrl_c):
         STOPS_RECEIVED.append(signum)
         handler(signum, frame)
 
-    earlier = {signum: signal.signal(signum, noted) for signum in STOP_SIGNALS}
+    earlier = {signum: signal.signal(signum, noted) for signum in STOP_SIGNALS if signum not in IGNORED_BY_THE_CALLER}
 
     def restore() -> None:
         for signum, handler in earlier.items():
@@ -89,7 +94,7 @@ def default_stop_signals() -> None:
     """SIGTERM and SIGHUP back to the system's answer (a sweep's worker, whose
     parent ends it; the interpreter's exit, once the command is done)."""
     for signum in STOP_SIGNALS:
-        signal.signal(signum, signal.SIG_DFL)
+        signal.signal(signum, signal.SIG_IGN if signum in IGNORED_BY_THE_CALLER else signal.SIG_DFL)
 
 
 def release_signals() -> None:

@@ -657,7 +657,8 @@ def _worker_ignores_sigint() -> None:
     workers at once, _engine's close).  A worker that took it itself printed
     its own traceback, and one that died of a second Ctrl-C deadlocked the
     pool's shutdown (the final probe: rpl: interrupted, then no exit).
-    SIGTERM and SIGHUP end it at once (the parent answers them as Ctrl-C), and
+    SIGTERM and SIGHUP end it at once (the parent answers them as Ctrl-C; one
+    the command was started ignoring, nohup's SIGHUP, stays ignored), and
     a worker whose parent is gone (`kill -9 PID`) ends itself within a
     second: the fourth probe's orphans ran on, wrote rows no results.csv
     named, then blocked for ever."""

@@ -424,6 +424,9 @@ def _is_sidecar(path) -> bool:
     return isinstance(info, dict) and "save_mode" in info
 
 
+HISTORY_NAME = ".rpl_history"  # nsklab.host.shell.history.NAME, the shell's file in the working folder
+
+
 def check_trajectory_target(path) -> None:
     """`rpl traj -o NAME`: NAME and its note (NAME.json) are written as one
     generation, an earlier pair moved to NAME.N; refused before anything is
@@ -435,6 +438,8 @@ def check_trajectory_target(path) -> None:
     role = set_member_role(p)  # the names an upload may not take either
     if role is not None or name in ("aaa.c", "addresss.c", "address.c"):
         role = role or "an input of the lab session"
+    elif name == HISTORY_NAME:  # the tenth probe: a trajectory became the next shell's history
+        role = "the shell's typed-line history"
     elif os.path.lexists(record_name(p)) or _is_sidecar(sidecar_name(p)):
         role = "the log of an upload set (its sidecar and record are beside it)"
     elif os.path.lexists(p.parent / labfiles.reference_name(p.name)) and os.path.lexists(p):
@@ -463,7 +468,7 @@ def check_upload_target(path, reference, inputs=()) -> None:
     folder = resolved(paths["upload"]).parent
     protected = {Path(os.path.realpath(p)) for p in inputs}  # realpath: a looping input is no target either
     for base in {folder, resolved(paths["reference"]).parent}:
-        protected |= {Path(os.path.realpath(base / name)) for name in (*INPUT_FILES, ".rpl_history")}  # the shell's too
+        protected |= {Path(os.path.realpath(base / name)) for name in (*INPUT_FILES, HISTORY_NAME)}  # the shell's too
     for p in paths.values():
         stream_error(p)  # /dev/stdout, /proc/self/fd/1: no file to upload to (the eighth probe)
         parent = resolved(p).parent

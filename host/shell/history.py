@@ -19,12 +19,12 @@ from prompt_toolkit.history import FileHistory, History, InMemoryHistory
 
 from nsklab.firmware._common import _WHY
 
-NAME = ".rpl_history"
+NAME = ".rpl_history"  # also nsklab.host.lab.pc.HISTORY_NAME: no upload or trajectory is written under it
 MAX_BYTES = 1 << 20
+"""The history read at start is the file's last MiB at most (older lines are not offered)."""
 MAX_ENTRY = 4096
 """Characters in an entry offered (the longest line the shell takes): a longer one, from an edited or foreign
 file, is not offered (the eighth probe: a 300 000-character entry recalled with Up held the shell for good)."""
-"""The history read at start is the file's last MiB at most (older lines are not offered)."""
 _MORE_WHY = {errno.ELOOP: "it is a symlink", errno.ENXIO: "it is a FIFO", errno.EMLINK: "it is a symlink"}
 
 

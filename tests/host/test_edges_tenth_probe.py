@@ -145,3 +145,60 @@ def test_a_traj_tra_number_is_read_as_fscanf_reads_it_into_a_float():
     assert rows[0, 0] == np.finfo(np.float32).max and rows[0, 1] == 0
     with pytest.raises(LabFileError, match="traj.tra:1: 3.5e38 is beyond float32"):
         parse_tra("3.5e38 0 0 0 0 0\n")
+
+
+def _started_ignoring_sighup(args, cwd):
+    """`rpl ARGS` started as `nohup rpl ARGS` starts it: SIGHUP ignored, in
+    a process group of its own (a terminal's hang-up goes to the group)."""
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    launcher = Path(sys.executable).with_name("rpl")
+    return subprocess.Popen([str(launcher), *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_IGN))  # fmt: skip
+
+
+@pytest.mark.parametrize("command", [["run", "--cycles", "3", "--speed", "1", "--no-upload"],
+                                     ["sweep", "s.toml", "--out", "sw", "--workers", "2", "--chunk", "1"]])  # fmt: skip
+def test_a_command_started_under_nohup_keeps_ignoring_the_hang_up(tmp_path, command):
+    """Tenth probe (a loss): `nohup rpl run ... &`, then the terminal closed:
+    rpl had replaced nohup's SIG_IGN with its Ctrl-C answer, and the run the
+    user protected ended at the hang-up (exit 130).  An inherited ignore of
+    SIGHUP (or SIGTERM) is kept, in a sweep's workers too; Ctrl-C still ends
+    the command."""
+    import os
+    import signal
+    import time
+
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / "s.toml").write_text('[base]\ncycles = 2000\n[grid]\ncontroller = ["PD", "CT", "ACD", "ACS"]\n')
+    child = _started_ignoring_sighup(command, tmp_path)
+    try:
+        time.sleep(4.0)  # past the imports and into the run (a sweep's workers started)
+        assert child.poll() is None, child.communicate()
+        os.killpg(child.pid, signal.SIGHUP)
+        time.sleep(1.5)
+        assert child.poll() is None, child.communicate()
+        os.killpg(child.pid, signal.SIGINT)
+        _, err = child.communicate(timeout=120)
+    finally:
+        if child.poll() is None:
+            os.killpg(child.pid, signal.SIGKILL)
+            child.wait()
+    assert child.returncode == 130 and "rpl: interrupted" in err and "ended abruptly" not in err, err
+
+
+def test_rpl_traj_never_writes_over_the_shells_history(tmp_path):
+    """Tenth probe: `rpl traj ... -o .rpl_history` moved the user's history
+    to .rpl_history.1 and made a trajectory the next shell's history."""
+    from nsklab.host.lab.pc import HISTORY_NAME
+    from nsklab.host.shell.history import NAME
+
+    assert HISTORY_NAME == NAME
+    (tmp_path / NAME).write_text("set VF_kp1 2040\n")
+    code, out, err = rpl("traj", "sin", "0.3", "2", "0.3", "2", "-o", NAME, cwd=tmp_path)
+    assert code == 2 and err.startswith(f"rpl: {NAME}: is the shell's typed-line history") and err.count("\n") == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == [NAME] and (tmp_path / NAME).read_text() == "set VF_kp1 2040\n"
