@@ -355,8 +355,12 @@ def _run(args) -> str | int:
             f"the statistics and the upload cover the {result.ticks_tracked} tracking ticks before\n"
         )
         return EXIT_SAFETY
-    if result.interrupted:
-        sys.stderr.write(f"rpl: interrupted after {result.ticks_tracked} tracking ticks; what was saved is kept\n")
+    if result.interrupted:  # what it kept, said (the tenth probe: "what was saved is kept" with nothing saved)
+        if result.upload is not None:
+            kept = f"what was saved is kept in {result.upload.path}"
+        else:
+            kept = "nothing written (--no-upload)" if args.no_upload else "nothing had been saved yet: nothing uploaded"
+        sys.stderr.write(f"rpl: interrupted after {result.ticks_tracked} tracking ticks; {kept}\n")
         return EXIT_INTERRUPTED
     if interrupt["asked"]:  # after the last tick (the upload, the statistics): said, not swallowed
         done = f"its upload {result.upload.path} written" if result.upload is not None else "nothing to upload"

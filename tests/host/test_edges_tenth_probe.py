@@ -202,3 +202,28 @@ def test_rpl_traj_never_writes_over_the_shells_history(tmp_path):
     code, out, err = rpl("traj", "sin", "0.3", "2", "0.3", "2", "-o", NAME, cwd=tmp_path)
     assert code == 2 and err.startswith(f"rpl: {NAME}: is the shell's typed-line history") and err.count("\n") == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == [NAME] and (tmp_path / NAME).read_text() == "set VF_kp1 2040\n"
+
+
+@pytest.mark.parametrize(("after", "extra", "said"), [
+    (1, [], "nothing had been saved yet: nothing uploaded"),
+    (1, ["--no-upload"], "nothing written (--no-upload)"),
+    (29, [], "what was saved is kept in aaact.c"),
+])  # fmt: skip
+def test_an_interrupted_run_says_what_it_kept(tmp_path, monkeypatch, after, extra, said):
+    """Tenth probe: a run interrupted in its homing or warm-up said "what was
+    saved is kept" with nothing saved, and nothing written."""
+    from nsklab.host.lab import pc
+
+    real = pc.run
+    asked = {"n": 0}
+
+    def ctrl_c_after(n):
+        asked["n"] += 1
+        return asked["n"] > n
+
+    monkeypatch.setattr(pc, "run", lambda spec, workdir, progress=None, interrupted=None: real(
+        spec, workdir, progress=progress, interrupted=lambda: ctrl_c_after(after)))  # fmt: skip
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    code, out, err = rpl("run", "--cycles", "2", "--warmup", "1", *extra, cwd=tmp_path)
+    assert code == 130 and said in err and err.count("\n") == 1, err
+    assert (tmp_path / "aaact.c").exists() == (after > 1)
