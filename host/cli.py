@@ -42,7 +42,7 @@ from nsklab.host.oserrors import internal_error_file as _internal_error_file
 from nsklab.host.oserrors import one_line as _one_line
 from nsklab.host.oserrors import os_error_line as _os_error_line
 from nsklab.host.streams import StreamLost, guarded_streams
-from nsklab.traj.cformat import C_FORM, c_number
+from nsklab.traj.cformat import C_FORM, UNDERFLOW, c_number, underflows
 from nsklab.traj.safefile import resolved
 
 # Exit status of every command (README, "Reliability").
@@ -159,6 +159,8 @@ def _c_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{shown!r} is not a number ({C_FORM})")
     if math.isinf(value) and "inf" not in text.lower():
         raise argparse.ArgumentTypeError(f"{shown} is beyond a double's range (|x| < 1.8e308)")
+    if underflows(text.strip(), value):
+        raise argparse.ArgumentTypeError(f"{shown} {UNDERFLOW}")
     return value
 
 

@@ -37,6 +37,17 @@ def c_number(text: str) -> float | None:
     return None
 
 
+def underflows(text: str, value: float) -> bool:
+    """Whether the decimal `text` names a nonzero number that its double
+    `value` holds as 0 (``1e-400``: below a double's smallest, 4.9e-324)."""
+    return value == 0.0 and re.search(r"[1-9]", re.split(r"[eE]", text, maxsplit=1)[0]) is not None
+
+
+UNDERFLOW = "is below a double's smallest (4.9e-324) and would be read as 0; give 0 or a larger value"
+"""The refusal of a number that underflows (underflows()): the tenth probe's 1e-400, taken as 0 unsaid where 1e-46,
+below a float32's smallest, was refused."""
+
+
 C_FORM = "C's decimal form, e.g. 2040 or 1e-3"
 """How a refusal of a typed number says what a number is (shell, scripts, faults, the command line)."""
 
@@ -50,6 +61,8 @@ def finite_c_number(text: str, what: str, error=ValueError) -> float:
         raise error(f"{what} must be a number, got {text!r} ({C_FORM})")
     if not math.isfinite(value):
         raise error(f"{what} must be finite, got {text!r}")
+    if underflows(text, value):
+        raise error(f"{what}: {text} {UNDERFLOW}")
     return value
 
 

@@ -227,3 +227,44 @@ def test_an_interrupted_run_says_what_it_kept(tmp_path, monkeypatch, after, extr
     code, out, err = rpl("run", "--cycles", "2", "--warmup", "1", *extra, cwd=tmp_path)
     assert code == 130 and said in err and err.count("\n") == 1, err
     assert (tmp_path / "aaact.c").exists() == (after > 1)
+
+
+@pytest.mark.parametrize("value", ["1e-400", "-1e-4000", "0.0000001e-320"])
+@pytest.mark.parametrize("where", ["--set", "addresss.c", "shell"])
+def test_a_number_below_a_doubles_smallest_is_refused_not_stored_as_0(tmp_path, value, where):
+    """Tenth probe: `--set VF_kp1=1e-46` was refused ("would be stored as 0")
+    but 1e-400, which a double cannot hold either, was taken as 0 unsaid (on
+    the command line, in addresss.c and typed in the shell)."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    if where == "shell":
+        from tests.host.test_edges_eighth_probe import piped_shell
+
+        code, out, err = piped_shell(tmp_path, f"set VF_kp1 {value}\nget VF_kp1\nquit\n".encode())
+        assert code == 0 and "below a double's smallest" in out + err and "VF_kp1 = 2040" in out, out + err
+        return
+    if where == "addresss.c":
+        params = tmp_path / "addresss.c"
+        params.write_text(params.read_text().replace("0x0003002C; 2040", f"0x0003002C; {value}"))
+        args = ["run", "--dry-run"]
+    else:
+        args = ["run", "--dry-run", "--set", f"VF_kp1={value}"]
+    code, out, err = rpl(*args, cwd=tmp_path)
+    assert code == 2 and "below a double's smallest" in err and err.count("\n") == 1, err
+    assert (where != "addresss.c") or "addresss.c:45" in err, err
+
+
+def test_underflows_is_exactly_a_nonzero_decimal_read_as_0():
+    from fractions import Fraction
+
+    from hypothesis import given
+    from hypothesis import strategies as st
+
+    from nsklab.traj.cformat import underflows
+
+    @given(st.from_regex(r"[+-]?(?:[0-9]{1,4}\.?[0-9]{0,4}|\.[0-9]{1,4})(?:[eE][+-]?[0-9]{1,4})?", fullmatch=True))
+    def check(text):
+        mantissa, _, exponent = text.lower().partition("e")
+        exact = Fraction(mantissa) != 0  # the decimal's own value is nonzero
+        assert underflows(text, float(text)) == (exact and float(text) == 0.0), text
+
+    check()
