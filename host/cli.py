@@ -42,7 +42,7 @@ from nsklab.host.oserrors import internal_error_file as _internal_error_file
 from nsklab.host.oserrors import one_line as _one_line
 from nsklab.host.oserrors import os_error_line as _os_error_line
 from nsklab.host.streams import StreamLost, guarded_streams
-from nsklab.traj.cformat import C_FORM, UNDERFLOW, c_number, underflows
+from nsklab.traj.cformat import C_FORM, UNDERFLOW, Underflow, c_number, toml_float, underflows
 from nsklab.traj.safefile import resolved
 
 # Exit status of every command (README, "Reliability").
@@ -246,9 +246,11 @@ def _read_plan(path, workdir=".") -> tuple[str, ...]:
     where = safefile.named_input(path, workdir, "--faults")
     try:
         text = safefile.read_text(where, 1 << 20, folder=workdir, what="a fault plan")
-        data = tomllib.loads(text)
+        data = tomllib.loads(text, parse_float=toml_float)
     except InputError:
         raise
+    except Underflow as exc:
+        raise InputError(f"{path}: {exc}") from None
     except FileNotFoundError:
         raise InputError(f"{path}: no such fault plan") from None
     except tomllib.TOMLDecodeError as exc:

@@ -48,6 +48,20 @@ UNDERFLOW = "is below a double's smallest (4.9e-324) and would be read as 0; giv
 below a float32's smallest, was refused."""
 
 
+class Underflow(Exception):
+    """A TOML float that underflows (toml_float); its text is the message's start."""
+
+
+def toml_float(text: str) -> float:
+    """tomllib's parse_float for the emulator's TOML (sweep specs, fault
+    plans): the float of `text`, or Underflow for one a double holds as 0
+    (tomllib itself gives 0.0 for 1e-400, unsaid)."""
+    value = float(text)
+    if underflows(text.replace("_", ""), value):
+        raise Underflow(f"{text} {UNDERFLOW}")
+    return value
+
+
 C_FORM = "C's decimal form, e.g. 2040 or 1e-3"
 """How a refusal of a typed number says what a number is (shell, scripts, faults, the command line)."""
 

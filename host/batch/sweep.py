@@ -65,6 +65,7 @@ from nsklab.host.core.spec import ExperimentSpec
 from nsklab.host.interrupts import default_stop_signals, held_sigint
 from nsklab.traj import LabFileError, safefile
 from nsklab.traj.atomic import check_replaceable, make_folder, write_text
+from nsklab.traj.cformat import Underflow, toml_float
 
 RESULT_COLUMNS = ("norm1", "norm2", "max1", "max2", "saturated", "VI_faults", "status")
 BASE_EXTRA = ("set", "stages", "friction_params", "plant_friction")
@@ -178,9 +179,11 @@ def _refuse_huge_ints(spec: dict, where) -> dict:
 def load_spec(path) -> dict:
     """The TOML spec at `path`: a regular file of at most SPEC_BYTES."""
     try:
-        spec = tomllib.loads(safefile.read_text(path, SPEC_BYTES, what="a sweep spec"))
+        spec = tomllib.loads(safefile.read_text(path, SPEC_BYTES, what="a sweep spec"), parse_float=toml_float)
     except LabFileError as exc:
         raise SweepError(str(exc)) from None
+    except Underflow as exc:
+        raise SweepError(f"{path}: {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise SweepError(f"{path}: not a TOML spec ({' '.join(str(exc).split())})") from None
     except RecursionError:

@@ -268,3 +268,19 @@ def test_underflows_is_exactly_a_nonzero_decimal_read_as_0():
         assert underflows(text, float(text)) == (exact and float(text) == 0.0), text
 
     check()
+
+
+@pytest.mark.parametrize("kind", ["sweep", "faults"])
+def test_a_toml_number_below_a_doubles_smallest_is_refused(tmp_path, kind):
+    """Tenth probe: `[base] set = {VF_kp1 = 1e-400}` ran with the gain 0,
+    where 1e-46 was refused."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    if kind == "sweep":
+        (tmp_path / "s.toml").write_text('[base]\ncycles = 1\nset = {VF_kp1 = 1e-400}\n[grid]\ncontroller = ["PD"]\n')
+        args = ["sweep", "s.toml", "--out", "o"]
+    else:
+        (tmp_path / "s.toml").write_text('[[fault]]\ntarget = "dac1"\nkind = "bias"\nvalue = 1e-400\nat = 1.0\n')
+        args = ["run", "--dry-run", "--faults", "s.toml"]
+    code, out, err = rpl(*args, cwd=tmp_path)
+    assert code == 2 and err.startswith("rpl: s.toml: 1e-400 is below a double's smallest"), err
+    assert err.count("\n") == 1 and not (tmp_path / "o").exists(), err
