@@ -151,6 +151,9 @@ def parse_fault(spec: str) -> Fault:
         raise InputError("a fault is TARGET:KIND[=VALUE][@AT][+FOR][#SEED] in at most 200 characters")
     text = spec.strip().replace(" ", "")
     m = _PATTERN.match(text)
+    if re.search(r"[=,@]\+", text):  # the tenth probe: bias=+5 refused without saying why
+        raise InputError(f"fault {spec!r}: a '+' begins FOR (the fault's duration): write a positive VALUE or AT "
+                         "without its '+' (bias=5, not bias=+5)")  # fmt: skip
     if not m:
         raise InputError(f"fault {spec!r}: write TARGET:KIND[=VALUE][@AT][+FOR][#SEED], e.g. resolver1:stuck@2+0.5 "
                          "(rpl run --list-faults)")  # fmt: skip

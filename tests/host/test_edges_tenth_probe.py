@@ -284,3 +284,13 @@ def test_a_toml_number_below_a_doubles_smallest_is_refused(tmp_path, kind):
     code, out, err = rpl(*args, cwd=tmp_path)
     assert code == 2 and err.startswith("rpl: s.toml: 1e-400 is below a double's smallest"), err
     assert err.count("\n") == 1 and not (tmp_path / "o").exists(), err
+
+
+@pytest.mark.parametrize("fault", ["dac1:bias=+5@1", "dac1:bias=5@+1", "dac1:bias=5,+1@1"])
+def test_a_plus_signed_fault_value_says_why_it_is_refused(tmp_path, fault):
+    """Tenth probe: `--fault dac1:bias=+5@1` got the generic "write
+    TARGET:KIND[=VALUE]..." line; a '+' there is FOR's mark."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    code, out, err = rpl("run", "--dry-run", "--fault", fault, cwd=tmp_path)
+    assert code == 2 and "a '+' begins FOR" in err and err.count("\n") == 1, err
+    assert rpl("run", "--dry-run", "--fault", "dac1:bias=5@1", cwd=tmp_path)[0] == 0
