@@ -56,8 +56,9 @@ def diff_logs(a, b, impl: str | None = None, before: int = 50, mode: int | None 
     two texts without a sidecar or aaa.c (rpl diff --save-mode)."""
     a, b = Path(a), Path(b)
     for p in (a, b):
-        if not p.exists():
-            raise RecordError(f"{p}: no such file")
+        if not p.exists():  # a dangling link or a loop of links said as what it is (the tenth probe: "no such file")
+            why = "a symlink that leads nowhere (a loop, or a missing target)" if p.is_symlink() else "no such file"
+            raise RecordError(f"{p}: {why}")
     if mode is not None and mode not in labfiles.SAVE_MODES:
         raise RecordError(f"--save-mode {mode}: no such save mode ({labfiles.SAVE_MODE_RANGE})")
     if _has_record(a) and _has_record(b):

@@ -294,3 +294,13 @@ def test_a_plus_signed_fault_value_says_why_it_is_refused(tmp_path, fault):
     code, out, err = rpl("run", "--dry-run", "--fault", fault, cwd=tmp_path)
     assert code == 2 and "a '+' begins FOR" in err and err.count("\n") == 1, err
     assert rpl("run", "--dry-run", "--fault", "dac1:bias=5@1", cwd=tmp_path)[0] == 0
+
+
+@pytest.mark.parametrize("link", ["loop", "dangling"])
+def test_diff_says_a_link_that_leads_nowhere_is_one(tmp_path, link):
+    """Tenth probe: `rpl diff up.c loop1` said "loop1: no such file"."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    assert rpl("run", "--cycles", "1", cwd=tmp_path)[0] == 0
+    (tmp_path / "l").symlink_to("l" if link == "loop" else "nosuch")
+    code, out, err = rpl("diff", "aaact.c", "l", cwd=tmp_path)
+    assert code == 2 and err == "rpl: l: a symlink that leads nowhere (a loop, or a missing target)\n", err
