@@ -317,10 +317,15 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
         input=input,
         output=output,
     )
+    app.timeoutlen = ESCAPE_WAIT  # a lone Esc waits this long for its key (prompt-toolkit's 1 s: the tenth
+    # probe's Esc, then `status` typed 0.8 s later, was Alt-S, "stay", and ended the run in progress)
     app.shell_state = state
     app.shell_leave = leave  # the session's end as `quit` makes it (SIGTERM, SIGHUP: run_shell)
     _paste_as_typed(app.input)
     return app
+
+
+ESCAPE_WAIT = 0.3  # s: Esc then a key within it is Alt-key (a terminal sends Alt-S as ESC s at once)
 
 
 PASTE_MARKS = ("\x1b[200~", "\x1b[201~")  # a terminal's bracketed paste: its start and end

@@ -304,3 +304,28 @@ def test_diff_says_a_link_that_leads_nowhere_is_one(tmp_path, link):
     (tmp_path / "l").symlink_to("l" if link == "loop" else "nosuch")
     code, out, err = rpl("diff", "aaact.c", "l", cwd=tmp_path)
     assert code == 2 and err == "rpl: l: a symlink that leads nowhere (a loop, or a missing target)\n", err
+
+
+@pytest.mark.slow
+def test_a_lone_escape_then_a_typed_command_is_no_alt_key(tmp_path):
+    """Tenth probe: Esc pressed alone (a "cancel" reflex), then `status`
+    typed a moment later, was Alt-S ("stay": the run in progress ended) and
+    the command `tatus`.  An Esc waits 0.3 s for its key, not 1 s."""
+    import time
+
+    from tests.host.test_shell import expect_drawn, spawn_shell
+
+    child = spawn_shell("--workdir", str(tmp_path), timeout=30)
+    try:
+        child.expect("press F12 before", timeout=60)
+        child.send("\x1b")
+        time.sleep(0.8)
+        child.send("status\r")
+        assert expect_drawn(child, "s, controller"), child.drawn[0][-2000:]
+        assert "stay" not in child.drawn[0] and "unknown command" not in child.drawn[0], child.drawn[0][-2000:]
+        child.send("\x1bs")  # Alt-S as a terminal sends it: still the key
+        assert expect_drawn(child, "stay: zero torque"), child.drawn[0][-2000:]
+        child.send("quit\r")
+        child.expect("bye")
+    finally:
+        child.close(force=True)
