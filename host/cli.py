@@ -38,6 +38,7 @@ import time
 
 from nsklab import traj
 from nsklab.firmware import InputError
+from nsklab.host.interrupts import InterruptedAfter
 from nsklab.host.oserrors import internal_error_file as _internal_error_file
 from nsklab.host.oserrors import one_line as _one_line
 from nsklab.host.oserrors import os_error_line as _os_error_line
@@ -960,8 +961,9 @@ def _main(argv) -> int:
         sys.stderr.write(f"rpl: could not write or read a file ({_os_error_line(exc)}); check the disk and the "
                          "folder\n")  # fmt: skip
         return EXIT_IO
-    except KeyboardInterrupt:
-        sys.stderr.write("rpl: interrupted\n")
+    except KeyboardInterrupt as exc:  # after a command's last writes: what it wrote, whole (InterruptedAfter)
+        said = f"interrupted after {exc}" if isinstance(exc, InterruptedAfter) else "interrupted"
+        sys.stderr.write(f"rpl: {said}\n")
         return EXIT_INTERRUPTED
     except MemoryError as exc:  # the machine's memory (or a ulimit -v) is no bug: the eighth probe's 3 GiB record
         sys.stderr.write(

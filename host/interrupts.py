@@ -17,27 +17,40 @@ import signal
 import threading
 
 
+class InterruptedAfter(KeyboardInterrupt):
+    """A Ctrl-C held over a command's last writes, raised once they are done:
+    its text says what was written, whole (`rpl: interrupted after ...`; the
+    tenth probe: a report written whole under a SIGTERM said only "rpl:
+    interrupted")."""
+
+
 @contextlib.contextmanager
-def held_sigint():
+def held_sigint(done: str | None = None):
     """A Ctrl-C during the block noted, not raised; as the block ends the
     earlier SIGINT handler is back and gets it (Python's default raises
-    KeyboardInterrupt, an outer hold notes it: holds nest).  Outside the
-    main thread, where no handler can be set, nothing is held."""
+    KeyboardInterrupt -- InterruptedAfter(`done`) when the block ran to its
+    end and `done` says what it wrote -- an outer hold notes it: holds
+    nest).  Outside the main thread, where no handler can be set, nothing is
+    held."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     caught = []  # SIGTERM and SIGHUP, answered as Ctrl-C (forward_stop_signals), are held with it
     earlier = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    finished = False
     try:
         yield
+        finished = True
     finally:
         signal.signal(signal.SIGINT, earlier)
         if caught:
-            _deliver(earlier)
+            _deliver(earlier, done if finished else None)
 
 
-def _deliver(handler) -> None:
+def _deliver(handler, done: str | None = None) -> None:
     """A Ctrl-C noted under a hold, given to the handler it displaced."""
+    if done is not None and handler is signal.default_int_handler:
+        raise InterruptedAfter(done)
     if callable(handler):
         handler(signal.SIGINT, None)
     elif handler != signal.SIG_IGN:  # SIG_DFL, or one set outside Python: Python's own answer

@@ -241,7 +241,7 @@ def make_report(out="report", cycles: int = 6, progress=None) -> tuple[Path, lis
 
         # the figures and report.md as one generation: a Ctrl-C (or SIGTERM) while they are drawn lands after
         # them (the fourth probe: one left a new figure beside an earlier report.md and its other figures)
-        with held_sigint():
+        with held_sigint(f"the report was written whole: {out / 'report.md'} and its figures"):
             figures = _figures(results, out)
             seconds = time.perf_counter() - start
             write_text(out / "report.md", report_markdown(results, checks, figures, seconds, cycles))

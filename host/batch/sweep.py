@@ -1017,7 +1017,7 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
     wall = time.perf_counter() - started
     # the outputs as one generation: a Ctrl-C from here on lands after them (the third probe: one during the
     # figures left a new results.csv beside the earlier sweep's records)
-    with held_sigint():
+    with held_sigint(f"the sweep was done: {out / 'results.csv'} and sweep.json written whole"):
         write_text(out / "results.csv", results_csv(axes, points, rows))
         from nsklab.host.lab.record import emulator_version
 

@@ -52,7 +52,8 @@ def identify(links, lugre, noise: float = 0.0, out=None, true_given: bool = Fals
         ident = {
             k: ({n: v for n, v in d.items() if n != "beta1"} if k.startswith("link") else d) for k, d in doc.items()
         }
-        with held_sigint():  # the results whole or not begun: a Ctrl-C lands after them (the seventh probe:
+        with held_sigint(f"the identification was written whole: {out / 'identified.json'}, .md and figures"):
+            # the results whole or not begun: a Ctrl-C lands after them (the seventh probe:
             # one during the figures left identified.json without them); identified.json, the set's summary, last
             make_folder(out)
             figures = _figures(out, results)
@@ -287,7 +288,8 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
               "cubic). The intervals are statistical only (the filter's bias is not in them); a parameter whose "
               f"half-width exceeds {100 * joint.IDENTIFIABLE:g} % of its value is flagged as poorly "
               "identifiable."]  # fmt: skip
-        with held_sigint():  # as identify's: whole or not begun, identified.json (the set's summary) last
+        with held_sigint(f"the identification was written whole: {out / 'identified.json'}, .md and figures"):
+            # as identify's: whole or not begun, identified.json (the set's summary) last
             make_folder(out)
             figures = _oneshot_figures(out, result, links)
             write_text(out / "identified.md", "\n".join(md) + "\n")

@@ -329,3 +329,46 @@ def test_a_lone_escape_then_a_typed_command_is_no_alt_key(tmp_path):
         child.expect("bye")
     finally:
         child.close(force=True)
+
+
+def test_a_ctrl_c_held_over_a_sweeps_outputs_says_they_were_written(tmp_path, monkeypatch):
+    """Tenth probe: a SIGTERM while `rpl report` drew its figures was
+    answered once the report was written whole, then said only "rpl:
+    interrupted": now it says what was written (the sweep's and
+    identify's outputs are held the same way)."""
+    import os
+    import signal
+
+    from nsklab.host.batch import sweep
+
+    real = sweep.write_text
+
+    def write_text(path, text):
+        if str(path).endswith("results.csv"):
+            os.kill(os.getpid(), signal.SIGINT)  # a Ctrl-C as the outputs are written
+        return real(path, text)
+
+    monkeypatch.setattr(sweep, "write_text", write_text)
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / "s.toml").write_text('[base]\ncycles = 1\n[grid]\ncontroller = ["PD", "CT"]\n')
+    code, out, err = rpl("sweep", "s.toml", "--out", "o", "--workers", "1", cwd=tmp_path)
+    assert code == 130 and err == "rpl: interrupted after the sweep was done: o/results.csv and sweep.json written " \
+        "whole\n", err  # fmt: skip
+    assert (tmp_path / "o" / "results.csv").exists() and (tmp_path / "o" / "sweep.json").exists()
+
+
+def test_a_hold_cut_by_an_error_says_nothing_was_written_whole():
+    """held_sigint(done): `done` is said only when its block ran to its end."""
+    import os
+    import signal
+
+    from nsklab.host.interrupts import InterruptedAfter, held_sigint
+
+    with pytest.raises(InterruptedAfter, match="all written"):
+        with held_sigint("all written"):
+            os.kill(os.getpid(), signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt) as caught:
+        with held_sigint("all written"):
+            os.kill(os.getpid(), signal.SIGINT)
+            raise OSError("disk full")
+    assert not isinstance(caught.value, InterruptedAfter)
