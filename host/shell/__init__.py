@@ -15,6 +15,7 @@ from __future__ import annotations
 import errno
 import gc
 import os
+import re
 import sys
 import threading
 import time
@@ -325,10 +326,65 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
     return app
 
 
-ESCAPE_WAIT = 0.3  # s: Esc then a key within it is Alt-key (a terminal sends Alt-S as ESC s at once)
+ESCAPE_WAIT = 0.3  # s: a lone Esc, flushed as a key after prompt-toolkit's ttimeoutlen (0.5 s), waits this
+# long for the key it may prefix: Esc, then a key within about 0.8 s, is Alt-key (a terminal sends Alt-S as ESC s)
 
 
 PASTE_MARKS = ("\x1b[200~", "\x1b[201~")  # a terminal's bracketed paste: its start and end
+
+
+CSI_LONGEST = 32  # characters of a CSI's parameters and intermediates: a mouse report or a CPR takes about 12
+_CSI_BODY = re.compile(r"[\x30-\x3f\x20-\x2f]*")
+_CSI_FINAL = re.compile(r"[\x40-\x7e]")
+
+
+class EscapeBound:
+    """Terminal input with every CSI (``ESC [`` ... final byte) longer than
+    CSI_LONGEST dropped, final byte and all, before prompt-toolkit's parser
+    sees it: the parser's work grows with the cube of a sequence's length
+    (the tenth probe: ``ESC [`` + 5000 digits held the shell for minutes, the
+    DSP's ticks starved).  A CSI cut by the end of a read is held until the
+    next read or the key flush (flush()), so a split one is judged whole."""
+
+    def __init__(self) -> None:
+        self._held = ""
+        self._dropping = False
+
+    def feed(self, data: str) -> str:
+        """What of `data` (after what was held) goes on to the parser now."""
+        data, self._held = self._held + data, ""
+        out, i = [], 0
+        while i < len(data):
+            if self._dropping:
+                final = _CSI_FINAL.search(data, i)
+                if final is None:
+                    return "".join(out)
+                self._dropping, i = False, final.end()
+                continue
+            start = data.find("\x1b[", i)
+            if start < 0:
+                if data.endswith("\x1b"):  # an ESC that may begin a CSI: judged with the next read
+                    out.append(data[i:-1])
+                    self._held = "\x1b"
+                else:
+                    out.append(data[i:])
+                break
+            out.append(data[i:start])
+            end = _CSI_BODY.match(data, start + 2).end()
+            if end - (start + 2) > CSI_LONGEST:
+                self._dropping, i = True, end
+            elif end == len(data):
+                self._held = data[start:]  # cut by the read: judged with the next
+                break
+            else:
+                i = end + 1 if _CSI_FINAL.match(data, end) else end
+                out.append(data[start:i])
+        return "".join(out)
+
+    def flush(self) -> str:
+        """What was held (prompt-toolkit's key flush: no more input came)."""
+        held, self._held = self._held, ""
+        return held
 
 
 def _paste_as_typed(input) -> None:
@@ -344,13 +400,20 @@ def _paste_as_typed(input) -> None:
     if parser is None or not hasattr(parser, "_in_bracketed_paste"):
         return
     feed, flush = parser.feed, parser.flush
+    bound = EscapeBound()
 
-    def typed_feed(data: str) -> None:
+    def unmarked(data: str) -> str:
         for mark in PASTE_MARKS:
             data = data.replace(mark, "")
-        feed(data)
+        return data
+
+    def typed_feed(data: str) -> None:
+        feed(unmarked(bound.feed(data)))
 
     def flush_paste() -> None:
+        held = bound.flush()
+        if held:
+            feed(unmarked(held))
         if parser._in_bracketed_paste:
             parser._in_bracketed_paste = False
             held, parser._paste_buffer = parser._paste_buffer, ""

@@ -309,8 +309,9 @@ def test_diff_says_a_link_that_leads_nowhere_is_one(tmp_path, link):
 @pytest.mark.slow
 def test_a_lone_escape_then_a_typed_command_is_no_alt_key(tmp_path):
     """Tenth probe: Esc pressed alone (a "cancel" reflex), then `status`
-    typed a moment later, was Alt-S ("stay": the run in progress ended) and
-    the command `tatus`.  An Esc waits 0.3 s for its key, not 1 s."""
+    typed a second later, was Alt-S ("stay": the run in progress ended) and
+    the command `tatus`.  A lone Esc is a key on its own after about 0.8 s
+    (prompt-toolkit's 0.5 s flush, then 0.3 s for its key), not 1.5 s."""
     import time
 
     from tests.host.test_shell import expect_drawn, spawn_shell
@@ -319,7 +320,7 @@ def test_a_lone_escape_then_a_typed_command_is_no_alt_key(tmp_path):
     try:
         child.expect("press F12 before", timeout=60)
         child.send("\x1b")
-        time.sleep(0.8)
+        time.sleep(1.3)
         child.send("status\r")
         assert expect_drawn(child, "s, controller"), child.drawn[0][-2000:]
         assert "stay" not in child.drawn[0] and "unknown command" not in child.drawn[0], child.drawn[0][-2000:]
@@ -372,3 +373,49 @@ def test_a_hold_cut_by_an_error_says_nothing_was_written_whole():
             os.kill(os.getpid(), signal.SIGINT)
             raise OSError("disk full")
     assert not isinstance(caught.value, InterruptedAfter)
+
+
+@pytest.mark.slow
+def test_a_very_long_escape_sequence_typed_in_the_terminal_holds_nothing(tmp_path):
+    """Tenth probe (a hang): `ESC [` + 5000 digits + `~` typed or pasted (a
+    garbled paste, a stuck key) held the terminal shell for minutes, the
+    DSP's ticks starved (prompt-toolkit's parser is cubic in a sequence's
+    length).  A CSI longer than any a terminal sends is dropped."""
+    from tests.host.test_shell import expect_drawn, spawn_shell
+
+    child = spawn_shell("--workdir", str(tmp_path), timeout=30)
+    try:
+        child.expect("press F12 before", timeout=60)
+        child.send("\x1b[" + "1" * 5000 + "~")
+        child.send("status\r")
+        assert expect_drawn(child, "s, controller", timeout=15), child.drawn[0][-2000:]
+        child.send("quit\r")
+        child.expect("bye", timeout=30)
+    finally:
+        child.close(force=True)
+
+
+def test_the_escape_bound_drops_only_overlong_sequences_however_the_reads_split():
+    """What a terminal sends (keys, a mouse report, a cursor-position report,
+    plain text) reaches the parser as it came, whatever the reads' split; an
+    overlong CSI is dropped, its final byte too."""
+    from hypothesis import given
+    from hypothesis import strategies as st
+
+    from nsklab.host.shell import EscapeBound
+
+    pieces = st.sampled_from(["a", "status\r", "\x1b[A", "\x1b[1;5C", "\x1b[<0;123;45M", "\x1b[12;80R", "\x1b",
+                              "\x1bs", "\x1b[" + "9" * 40 + "~", "\x1b[" + "1;" * 30 + "m", "[", "~"])  # fmt: skip
+
+    @given(st.lists(pieces, max_size=12), st.lists(st.integers(0, 400), max_size=6))
+    def check(parts, cuts):
+        text = "".join(parts)
+        want = "".join(p for p in parts if not (p.startswith("\x1b[") and len(p) > 40))
+        bound, got, at = EscapeBound(), [], 0
+        for cut in sorted(c % (len(text) + 1) for c in cuts) + [len(text)]:
+            got.append(bound.feed(text[at:cut]))
+            at = max(at, cut)
+        got.append(bound.flush())
+        assert "".join(got) == want, (parts, cuts)
+
+    check()
