@@ -21,7 +21,7 @@ probe: a sweep done, its summary printed, then killed by the signal).
 
 import sys
 
-from nsklab.host.interrupts import forward_stop_signals, held_sigint, release_signals
+from nsklab.host.interrupts import end_on_stop_signals, forward_stop_signals, held_sigint, release_signals
 
 EXIT_INTERRUPTED = 130
 
@@ -37,13 +37,17 @@ def main(argv=None) -> int:
         restore()
         sys.stderr.write("rpl: interrupted\n")
         return EXIT_INTERRUPTED
+    status = None
     try:
-        return cli_main(argv)
+        status = cli_main(argv)
+        return status
     finally:  # the command is done: a Ctrl-C in the interpreter's exit (its teardown) changes nothing now
         import signal
 
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         restore()  # SIGTERM and SIGHUP back to the system's
+        if status is not None:  # ... or, once the command has its status, the end with it at once (the tenth
+            end_on_stop_signals(status)  # probe: a run complete, then killed by a SIGTERM in the teardown, unsaid)
 
 
 if __name__ == "__main__":

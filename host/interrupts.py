@@ -103,6 +103,20 @@ def forward_stop_signals(handler=_as_ctrl_c):
     return restore
 
 
+def end_on_stop_signals(status: int) -> None:
+    """SIGTERM and SIGHUP end the process at once with `status`: the command
+    is done, its output flushed, only the interpreter's teardown is left (a
+    signal's own end there reported a complete command as killed, 143)."""
+    import os
+
+    def end(signum, frame) -> None:
+        os._exit(status)
+
+    for signum in STOP_SIGNALS:
+        if signum not in IGNORED_BY_THE_CALLER:
+            signal.signal(signum, end)
+
+
 def default_stop_signals() -> None:
     """SIGTERM and SIGHUP back to the system's answer (a sweep's worker, whose
     parent ends it; the interpreter's exit, once the command is done)."""

@@ -419,3 +419,26 @@ def test_the_escape_bound_drops_only_overlong_sequences_however_the_reads_split(
         assert "".join(got) == want, (parts, cuts)
 
     check()
+
+
+def test_a_stop_signal_after_the_command_is_done_ends_it_with_its_status(tmp_path, monkeypatch):
+    """Tenth probe: SIGTERM or SIGHUP in the interpreter's exit, after a
+    complete command's last line, ended it by the signal (exit 143, 129):
+    now the process ends at once with the command's own status."""
+    import os
+    import signal
+
+    from nsklab.host import entry
+
+    ended = []
+    monkeypatch.setattr(os, "_exit", lambda status: ended.append(status))
+    saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    monkeypatch.chdir(tmp_path)
+    try:
+        assert entry.main(["traj", "sin", "0.3", "2", "0.3", "2", "-o", "t.tra"]) == 0
+        for signum in (signal.SIGTERM, signal.SIGHUP):
+            signal.getsignal(signum)(signum, None)
+        assert ended == [0, 0] and (tmp_path / "t.tra").exists()
+    finally:
+        for signum, handler in saved.items():
+            signal.signal(signum, handler)
