@@ -146,8 +146,10 @@ def checked_value(var: Variable, value):
         raise InputError(f"{var.name} is an integer variable: {value!r} is not a whole number")
     n = int(x)
     lo, hi = (INT32_MIN, INT32_MAX) if var.kind == "i" else (0, UINT32_MAX)
-    if not lo <= n <= hi:
-        raise InputError(f"{var.name} is a 32-bit {'int' if var.kind == 'i' else 'unsigned'}: {n} is out of range")
+    if not lo <= n <= hi:  # a float said as given (the tenth probe: 1e39 as its 40-digit integer)
+        shown = n if isinstance(x, int) else repr(x)
+        raise InputError(f"{var.name} is a 32-bit {'int' if var.kind == 'i' else 'unsigned'}: {shown} is out of range "
+                         f"({lo} to {hi})")  # fmt: skip
     return n
 
 

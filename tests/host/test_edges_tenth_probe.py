@@ -442,3 +442,10 @@ def test_a_stop_signal_after_the_command_is_done_ends_it_with_its_status(tmp_pat
     finally:
         for signum, handler in saved.items():
             signal.signal(signum, handler)
+
+
+def test_an_integer_variables_huge_float_is_said_as_given(tmp_path):
+    """Tenth probe: `--set iSave=1e39` said "999999999999999939709166371603178586112 is out of range"."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    code, out, err = rpl("run", "--dry-run", "--set", "VI_PTS=1e39", cwd=tmp_path)
+    assert code == 2 and "VI_PTS is a 32-bit int: 1e+39 is out of range (-2147483648 to 2147483647)" in err, err
