@@ -449,3 +449,18 @@ def test_an_integer_variables_huge_float_is_said_as_given(tmp_path):
     assert rpl("init", cwd=tmp_path)[0] == 0
     code, out, err = rpl("run", "--dry-run", "--set", "VI_PTS=1e39", cwd=tmp_path)
     assert code == 2 and "VI_PTS is a 32-bit int: 1e+39 is out of range (-2147483648 to 2147483647)" in err, err
+
+
+@pytest.mark.parametrize("name", ["x.c/", "sub/"])
+def test_an_upload_named_with_a_trailing_slash_needs_a_file_name(tmp_path, name):
+    """Tenth probe: `upload x.c/` said "x.c/.aaaref.c: the folder x.c does
+    not exist", a file the user never named."""
+    from tests.host.test_edges_eighth_probe import piped_shell
+
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / "sub").mkdir()
+    code, out, err = rpl("run", "--cycles", "1", "--out", name, cwd=tmp_path)
+    assert code == 2 and err.count("\n") == 1 and "file name" in err and "aaaref" not in err, err
+    code, out, err = piped_shell(tmp_path, f"upload {name}\nquit\n".encode())
+    said = [line for line in out.splitlines() if line.startswith(name)]
+    assert code == 0 and len(said) == 1 and "the upload needs a file name" in said[0] and "aaaref" not in out, out
