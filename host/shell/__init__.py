@@ -228,9 +228,10 @@ def make_key_bindings(state: ShellState, app_exit, recorder: SessionRecorder | N
 
 
 def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
-              recorder: SessionRecorder | None = None) -> Application:  # fmt: skip
+              recorder: SessionRecorder | None = None, recall_earlier: bool = True) -> Application:  # fmt: skip
     """The shell's Application on `session` (input/output for tests); with
-    `recorder`, every typed line and key is noted at its tick."""
+    `recorder`, every typed line and key is noted at its tick; without
+    `recall_earlier` (piped input) the history offers this session's lines only."""
     state = ShellState(session)
 
     def leave(app, typed: str = ""):
@@ -278,7 +279,8 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
         state.history_note = text  # probe: said at the start, it scrolled away before anyone read it)
         state.add(text, style)
 
-    history = folder_history(session.workdir, history_said)  # memory, said once, when it cannot be written
+    # memory, said once, when it cannot be written
+    history = folder_history(session.workdir, history_said, recall_earlier)
     buffer = Buffer(completer=ShellCompleter(session), history=history, accept_handler=accept, multiline=False,
                     complete_while_typing=False, on_text_insert=on_insert)  # fmt: skip
 
@@ -566,7 +568,7 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
         from nsklab.host.shell.transcript import Transcript
 
         output, transcript = DummyOutput(), Transcript(sys.stdout)
-    app = build_app(session, input=input, output=output, recorder=recorder)
+    app = build_app(session, input=input, output=output, recorder=recorder, recall_earlier=piped is None)
     app.shell_state.transcript = transcript
     start_session(session, workdir, intro, app.shell_state.add, autostart)
     if piped is not None:

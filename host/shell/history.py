@@ -35,9 +35,10 @@ def _why(exc: OSError) -> str:
 class FolderHistory(FileHistory):
     """FileHistory that degrades to memory with one line (`say`) when its file cannot be read or written."""
 
-    def __init__(self, path, say):
+    def __init__(self, path, say, recall_earlier: bool = True):
         super().__init__(str(path))
         self._say, self.lost = say, None  # lost: why the file is no longer written (None: it is)
+        self._recall_earlier = recall_earlier  # False: the earlier sessions' lines are not offered (piped input)
 
     def _give_up(self, why: str) -> None:
         if self.lost is None:
@@ -47,7 +48,11 @@ class FolderHistory(FileHistory):
     def load_history_strings(self):
         """The typed lines, newest first, from the file's last MAX_BYTES
         (prompt_toolkit's format: '+'-prefixed lines, one entry after each
-        '#' line); opened without following a symlink or waiting on a FIFO."""
+        '#' line); opened without following a symlink or waiting on a FIFO.
+        None for a piped session (the tenth probe: an Up key in piped input
+        recalled an earlier session's `quit`)."""
+        if not self._recall_earlier:
+            return []
         try:
             fd = os.open(self.filename, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
         except FileNotFoundError:
@@ -99,18 +104,19 @@ class FolderHistory(FileHistory):
             self._give_up(_why(exc))
 
 
-def folder_history(workdir, say) -> History:
+def folder_history(workdir, say, recall_earlier: bool = True) -> History:
     """The history of a shell in `workdir`: the folder's .rpl_history when it is a regular file or
-    none yet, else memory only (a symlink, FIFO or device there is left alone; nothing outside is read)."""
+    none yet, else memory only (a symlink, FIFO or device there is left alone; nothing outside is read);
+    `recall_earlier` False: the file's earlier lines are not offered (a piped session's own are)."""
     path = Path(workdir) / NAME
     try:
         info = os.lstat(path)
     except FileNotFoundError:
-        return FolderHistory(path, say)
+        return FolderHistory(path, say, recall_earlier)
     except OSError as exc:
         say(f"history: {NAME} cannot be read ({_why(exc)}); kept in memory")
         return InMemoryHistory()
     if not stat.S_ISREG(info.st_mode):
         say(f"history: {NAME} is not a regular file (a symlink, FIFO or device is left alone); kept in memory")
         return InMemoryHistory()
-    return FolderHistory(path, say)
+    return FolderHistory(path, say, recall_earlier)

@@ -464,3 +464,17 @@ def test_an_upload_named_with_a_trailing_slash_needs_a_file_name(tmp_path, name)
     code, out, err = piped_shell(tmp_path, f"upload {name}\nquit\n".encode())
     said = [line for line in out.splitlines() if line.startswith(name)]
     assert code == 0 and len(said) == 1 and "the upload needs a file name" in said[0] and "aaaref" not in out, out
+
+
+def test_a_piped_shell_never_recalls_an_earlier_sessions_line(tmp_path):
+    """Tenth probe: Up (ESC [ A) in piped input recalled the last line of an
+    earlier session's .rpl_history -- `quit` -- and every later piped line
+    was dropped.  A piped session recalls its own lines only (they are still
+    added to the file)."""
+    from tests.host.test_edges_eighth_probe import piped_shell
+
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / ".rpl_history").write_text("\n# 2026-12-24 07:00:00\n+quit\n")
+    code, out, err = piped_shell(tmp_path, b"\x1b[A\nget VF_kp1\nstatus\nquit\n")
+    assert code == 0 and "VF_kp1 = 2040" in out, out + err
+    assert "+get VF_kp1" in (tmp_path / ".rpl_history").read_text()
