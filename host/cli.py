@@ -43,7 +43,7 @@ from nsklab.host.oserrors import internal_error_file as _internal_error_file
 from nsklab.host.oserrors import one_line as _one_line
 from nsklab.host.oserrors import os_error_line as _os_error_line
 from nsklab.host.streams import StreamLost, guarded_streams
-from nsklab.traj.cformat import C_FORM, UNDERFLOW, Underflow, c_number, toml_float, underflows
+from nsklab.traj.cformat import C_FORM, UNDERFLOW, c_number, underflows
 from nsklab.traj.safefile import resolved
 
 # Exit status of every command (README, "Reliability").
@@ -239,25 +239,18 @@ class ProgressBar:
 def _read_plan(path, workdir=".") -> tuple[str, ...]:
     """--faults PLAN.toml: [[fault]] tables, a regular file of at most 1 MiB
     in the working folder (a relative name is the working folder's)."""
-    import tomllib
-
+    from nsklab.host import tomlinput
     from nsklab.host.core.faults import parse_plan
     from nsklab.traj import safefile
 
     where = safefile.named_input(path, workdir, "--faults")
     try:
         text = safefile.read_text(where, 1 << 20, folder=workdir, what="a fault plan")
-        data = tomllib.loads(text, parse_float=toml_float)
+        data = tomlinput.loads(text, path, "fault plan", InputError)
     except InputError:
         raise
-    except Underflow as exc:
-        raise InputError(f"{path}: {exc}") from None
     except FileNotFoundError:
         raise InputError(f"{path}: no such fault plan") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not a TOML fault plan ({' '.join(str(exc).split())})") from None
-    except ValueError:  # tomllib's int() of a number of thousands of digits
-        raise InputError(f"{path}: not a TOML fault plan (a number of more than 4300 digits)") from None
     except OSError as exc:
         raise InputError(f"{path}: the fault plan cannot be read ({exc.strerror or type(exc).__name__})") from None
     return parse_plan(data, str(path))

@@ -16,7 +16,7 @@ import datetime as dt
 import json
 
 from nsklab.firmware import InputError
-from nsklab.host.core.parameters import PARAMETERS, canonical
+from nsklab.host.core.parameters import PARAMETERS, canonical, is_known
 
 NUMBER_KINDS = ("float", "f")
 WHOLE_KINDS = ("int", "i", "u")
@@ -81,10 +81,9 @@ def check(name: str, value, where: str, in_list: bool = False) -> None:
     its TOML type is one the parameter never takes; `where` is the spec,
     table and key ("s.toml: [base] payload"); `in_list`: one value of an
     axis's list (faults then takes one string)."""
-    try:
-        p = PARAMETERS[canonical(name)]
-    except ValueError:
+    if not is_known(name):
         return  # an unknown name: refused where names are checked, in their words
+    p = PARAMETERS[canonical(name)]
     fits, words = _takes(p.kind, in_list)
     if p.kind == "choice":
         words = f"one of {', '.join(p.choices)}"

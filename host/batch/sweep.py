@@ -49,7 +49,6 @@ import signal
 import sys
 import threading
 import time
-import tomllib
 from concurrent.futures import CancelledError, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
@@ -57,6 +56,7 @@ from pathlib import Path
 import numpy as np
 
 from nsklab.firmware import InputError
+from nsklab.host import tomlinput
 from nsklab.host.batch import outputs, placement
 from nsklab.host.batch.spec_values import SweepError, axis_label, check, check_extra, check_numbers, kind_of
 from nsklab.host.core.experiment import run_batch, shape_key, trajectory_rows
@@ -65,7 +65,6 @@ from nsklab.host.core.spec import ExperimentSpec
 from nsklab.host.interrupts import default_stop_signals, held_sigint
 from nsklab.traj import LabFileError, safefile
 from nsklab.traj.atomic import check_replaceable, make_folder, write_text
-from nsklab.traj.cformat import Underflow, toml_float
 
 RESULT_COLUMNS = ("norm1", "norm2", "max1", "max2", "saturated", "VI_faults", "status")
 BASE_EXTRA = ("set", "stages", "friction_params", "plant_friction")
@@ -179,17 +178,10 @@ def _refuse_huge_ints(spec: dict, where) -> dict:
 def load_spec(path) -> dict:
     """The TOML spec at `path`: a regular file of at most SPEC_BYTES."""
     try:
-        spec = tomllib.loads(safefile.read_text(path, SPEC_BYTES, what="a sweep spec"), parse_float=toml_float)
+        text = safefile.read_text(path, SPEC_BYTES, what="a sweep spec")
     except LabFileError as exc:
         raise SweepError(str(exc)) from None
-    except Underflow as exc:
-        raise SweepError(f"{path}: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"{path}: not a TOML spec ({' '.join(str(exc).split())})") from None
-    except RecursionError:
-        raise SweepError(f"{path}: not a TOML spec (nested too deep)") from None
-    except ValueError:  # tomllib's int() of a number of thousands of digits
-        raise SweepError(f"{path}: not a TOML spec (a number of more than 4300 digits)") from None
+    spec = tomlinput.loads(text, path, "spec", SweepError)
     return _refuse_huge_ints(spec, path)
 
 

@@ -226,6 +226,12 @@ EXPERIMENT_NAMES = tuple(p.name for p in EXPERIMENT)
 _FIRMWARE_BY_NAME = {v.name: v for v in VARIABLES if v.count == 1}
 
 
+def is_known(name: str) -> bool:
+    """`name` is a parameter of the table or an alias of one (no message built: canonical()'s close matches
+    cost milliseconds a name, the tenth probe's 60 000 unknown names a minute)."""
+    return ALIASES.get(name, name) in PARAMETERS
+
+
 def canonical(name: str) -> str:
     """The table's name for `name` (aliases resolved); InputError if unknown."""
     name = ALIASES.get(name, name)

@@ -478,3 +478,40 @@ def test_a_piped_shell_never_recalls_an_earlier_sessions_line(tmp_path):
     code, out, err = piped_shell(tmp_path, b"\x1b[A\nget VF_kp1\nstatus\nquit\n")
     assert code == 0 and "VF_kp1 = 2040" in out, out + err
     assert "+get VF_kp1" in (tmp_path / ".rpl_history").read_text()
+
+
+@pytest.mark.parametrize("kind", ["sweep", "faults"])
+@pytest.mark.parametrize(("body", "said"), [
+    ("x = " + "[" * 1000 + "]" * 1000 + "\n", "nested too deep"),
+    ("x = " + "{a=" * 3000 + "1" + "}" * 3000 + "\n", "nested too deep"),
+    ("[base]\ncycles = 1\n" + "a." * 100000 + "b = 1\n", "a dotted key of more than 64 parts"),
+    ('x = {"' + '"."'.join(["k"] * 5000) + '" = 1}\n', "a dotted key of more than 64 parts"),
+])  # fmt: skip
+def test_a_toml_file_tomllib_answers_badly_is_one_line_at_once(tmp_path, kind, body, said):
+    """Tenth probe: a fault plan nested 1000 deep was an internal error
+    (RecursionError, exit 70; the sweep reader had the guard), and a spec or
+    plan with one dotted key of 100 000 parts (200 kB) ran for minutes in
+    tomllib."""
+    import time
+
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / "s.toml").write_text(body)
+    args = ["sweep", "s.toml", "--out", "o"] if kind == "sweep" else ["run", "--dry-run", "--faults", "s.toml"]
+    started = time.monotonic()
+    code, out, err = rpl(*args, cwd=tmp_path)
+    assert code == 2 and err.startswith(f"rpl: s.toml: not a TOML {'spec' if kind == 'sweep' else 'fault plan'} (")
+    assert said in err and err.count("\n") == 1, err
+    assert time.monotonic() - started < 30  # a bound on the case, not a speed figure: it ran for minutes
+
+
+def test_a_spec_setting_sixty_thousand_unknown_names_is_refused_at_once(tmp_path):
+    """Tenth probe: `[base] set = {a0 = 1, ..., a59999 = 1}` took 57 s before
+    "no parameter 'a0'": each name's type check built the close-matches hint."""
+    import time
+
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / "s.toml").write_text("[base]\ncycles = 1\nset = {" + ", ".join(f"a{i} = 1" for i in range(60000)) + "}\n")
+    started = time.monotonic()
+    code, out, err = rpl("sweep", "s.toml", "--out", "o", cwd=tmp_path)
+    assert code == 2 and "no parameter 'a0'" in err and err.count("\n") == 1, err
+    assert time.monotonic() - started < 30  # a bound on the case (it took a minute), not a speed figure
