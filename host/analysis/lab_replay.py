@@ -207,7 +207,13 @@ def rebuild_positions(log, mode: int | None = None) -> RebuiltLog:
         raise RecordError(f"{log}: no row of aaaref.c makes err + q_d whole resolver counts: the reference table is "
                           "not this log's (or the log was edited in its first records)")  # fmt: skip
     rows = (first_row + np.arange(end)) % points
-    rebuilt.counts = np.round((err + q_d[rows]) / C2R).astype(np.int64)  # q = err + q_d
+    counts = np.round((err + q_d[rows]) / C2R)  # q = err + q_d
+    beyond = ~(np.abs(counts) <= 2**31 - 1)  # the resolver's 32-bit register (the tenth probe: err near FLT_MAX
+    if beyond.any():  # went on to numpy's cast warning)
+        record = int(np.flatnonzero(beyond.any(axis=1))[0])
+        raise RecordError(f"{log}: record {record} (t = {cols['t'][record]:g} s): err + q_d is beyond the resolver's "
+                          "32-bit counts, no position the DSP read: the log was edited there")  # fmt: skip
+    rebuilt.counts = counts.astype(np.int64)
     rebuilt.tables, rebuilt.first_row = tables, first_row
     return rebuilt
 

@@ -544,7 +544,8 @@ def parse_reference(text: str, name: str = "aaaref.c") -> dict[str, np.ndarray]:
             raise LabFileError(f"{name}:{number}: {len(fields)} columns, need 7 ({' '.join(columns)})")
         if len(rows) >= PTS:
             raise LabFileError(f"{name}:{number}: more rows than the firmware's tables hold ({PTS})")
-        rows.append([finite_number(field, f"{name}:{number}") for field in fields])
+        # the table's values are the TF_ tables' C floats (the tenth probe: 1e39 went on to numpy's warnings)
+        rows.append([finite_float32(field, f"{name}:{number}") for field in fields])
     if not rows:
         raise LabFileError(f"{name}: no rows (the reference table holds one row per point of the cycle)")
     data = np.array(rows, dtype=np.float64).reshape(len(rows), 7)

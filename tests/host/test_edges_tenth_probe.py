@@ -510,8 +510,35 @@ def test_a_spec_setting_sixty_thousand_unknown_names_is_refused_at_once(tmp_path
     import time
 
     assert rpl("init", cwd=tmp_path)[0] == 0
-    (tmp_path / "s.toml").write_text("[base]\ncycles = 1\nset = {" + ", ".join(f"a{i} = 1" for i in range(60000)) + "}\n")
+    names = ", ".join(f"a{i} = 1" for i in range(60000))
+    (tmp_path / "s.toml").write_text("[base]\ncycles = 1\nset = {" + names + "}\n")
     started = time.monotonic()
     code, out, err = rpl("sweep", "s.toml", "--out", "o", cwd=tmp_path)
     assert code == 2 and "no parameter 'a0'" in err and err.count("\n") == 1, err
     assert time.monotonic() - started < 30  # a bound on the case (it took a minute), not a speed figure
+
+
+@pytest.mark.parametrize(("member", "line", "column", "value"), [("aaaref.c", 5, 1, "1e39"),
+                                                                  ("aaact.c", 5, 1, "3.4e38"),
+                                                                  ("aaact.c", 5, 2, "-3.4028235e38")])  # fmt: skip
+def test_a_lab_value_near_or_beyond_float32_is_one_line_in_the_projects_words(tmp_path, member, line, column, value):
+    """Tenth probe: an aaaref.c value of 1e39 (finite, beyond float32) gave
+    numpy's RuntimeWarnings and then "no row of aaaref.c makes err + q_d
+    whole ..."; an aaact.c err near FLT_MAX gave numpy's cast warning."""
+    from tests.host.cli_helpers import rpl as rpl_process
+
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    assert rpl("run", "--cycles", "1", cwd=tmp_path)[0] == 0
+    path = tmp_path / member
+    rows = path.read_text().splitlines()
+    fields = rows[line - 1].split()
+    fields[column] = value
+    rows[line - 1] = " ".join(fields)
+    path.write_text("\n".join(rows) + "\n")
+    for args in (["replay", "--lab", "aaact.c"], ["diff", "aaact.c", "aaact.c", "--save-mode", "5"]):
+        code, out, err = rpl_process(*args, cwd=tmp_path)
+        assert "Warning" not in err and "Traceback" not in err and code in (1, 2), (args, code, out, err)
+        if code == 2:
+            assert err.count("\n") == 1 and err.startswith("rpl: "), err
+        if member == "aaaref.c" and args[0] == "replay":
+            assert code == 2 and f"aaaref.c:{line}: " in err and "beyond float32" in err, err
