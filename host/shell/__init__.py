@@ -340,10 +340,19 @@ _CSI_BODY = re.compile(r"[\x30-\x3f\x20-\x2f]*")
 _CSI_FINAL = re.compile(r"[\x40-\x7e]")
 
 
+def _without_paste_marks(data: str) -> str:
+    """`data` with every bracketed-paste mark dropped, also those that
+    dropping one makes (``ESC [2`` + ``ESC [200~`` + ``00~``)."""
+    while any(mark in data for mark in PASTE_MARKS):
+        for mark in PASTE_MARKS:
+            data = data.replace(mark, "")
+    return data
+
+
 class EscapeBound:
     """Terminal input with every CSI (``ESC [`` ... final byte) longer than
-    CSI_LONGEST dropped, final byte and all, before prompt-toolkit's parser
-    sees it: the parser's work grows with the cube of a sequence's length
+    CSI_LONGEST, or cut by a control byte before its final byte, dropped
+    before prompt-toolkit's parser sees it: the parser's work grows with the cube of a sequence's length
     (the tenth probe: ``ESC [`` + 5000 digits held the shell for minutes, the
     DSP's ticks starved).  A CSI cut by the end of a read is held until the
     next read or the key flush (flush()), so a split one is judged whole."""
@@ -353,15 +362,19 @@ class EscapeBound:
         self._dropping = False
 
     def feed(self, data: str) -> str:
-        """What of `data` (after what was held) goes on to the parser now."""
-        data, self._held = self._held + data, ""
+        """What of `data` (after what was held) goes on to the parser now,
+        bracketed-paste marks dropped first: dropped after, one inside a CSI
+        rejoined its halves into an overlong one (the eleventh probe:
+        ``ESC [`` + ``ESC [200~`` + 5000 digits held the shell again)."""
+        data, self._held = _without_paste_marks(self._held + data), ""
         out, i = [], 0
         while i < len(data):
-            if self._dropping:
-                final = _CSI_FINAL.search(data, i)
-                if final is None:
+            if self._dropping:  # the rest of an overlong CSI's body, then its final byte, if it has one
+                end = _CSI_BODY.match(data, i).end()
+                if end == len(data):
                     return "".join(out)
-                self._dropping, i = False, final.end()
+                self._dropping = False
+                i = end + 1 if _CSI_FINAL.match(data, end) else end
                 continue
             start = data.find("\x1b[", i)
             if start < 0:
@@ -378,9 +391,11 @@ class EscapeBound:
             elif end == len(data):
                 self._held = data[start:]  # cut by the read: judged with the next
                 break
-            else:
-                i = end + 1 if _CSI_FINAL.match(data, end) else end
-                out.append(data[start:i])
+            elif _CSI_FINAL.match(data, end):
+                out.append(data[start : end + 1])
+                i = end + 1
+            else:  # cut by a control byte or another ESC: no terminal sends it, and passed on it would stay the
+                i = end  # parser's pending prefix for what follows (the eleventh probe): dropped
         return "".join(out)
 
     def flush(self) -> str:
@@ -402,20 +417,15 @@ def _paste_as_typed(input) -> None:
     if parser is None or not hasattr(parser, "_in_bracketed_paste"):
         return
     feed, flush = parser.feed, parser.flush
-    bound = EscapeBound()
-
-    def unmarked(data: str) -> str:
-        for mark in PASTE_MARKS:
-            data = data.replace(mark, "")
-        return data
+    bound = EscapeBound()  # drops the paste marks too
 
     def typed_feed(data: str) -> None:
-        feed(unmarked(bound.feed(data)))
+        feed(bound.feed(data))
 
     def flush_paste() -> None:
         held = bound.flush()
         if held:
-            feed(unmarked(held))
+            feed(held)
         if parser._in_bracketed_paste:
             parser._in_bracketed_paste = False
             held, parser._paste_buffer = parser._paste_buffer, ""

@@ -386,9 +386,14 @@ def test_a_very_long_escape_sequence_typed_in_the_terminal_holds_nothing(tmp_pat
     child = spawn_shell("--workdir", str(tmp_path), timeout=30)
     try:
         child.expect("press F12 before", timeout=60)
-        child.send("\x1b[" + "1" * 5000 + "~")
-        child.send("status\r")
-        assert expect_drawn(child, "s, controller", timeout=15), child.drawn[0][-2000:]
+        for garbled in (
+            "\x1b[" + "1" * 5000 + "~",
+            "\x1b[\x1b[200~" + "9" * 5000 + "~",
+            "\x1b[\x1b[201~" + "9" * 4000 + "~",
+        ):
+            child.send(garbled)  # the eleventh probe: a paste mark inside rejoined the halves into one
+            child.send("status\r")
+            assert expect_drawn(child, "s, controller", timeout=15), child.drawn[0][-2000:]
         child.send("quit\r")
         child.expect("bye", timeout=30)
     finally:
@@ -397,26 +402,41 @@ def test_a_very_long_escape_sequence_typed_in_the_terminal_holds_nothing(tmp_pat
 
 def test_the_escape_bound_drops_only_overlong_sequences_however_the_reads_split():
     """What a terminal sends (keys, a mouse report, a cursor-position report,
-    plain text) reaches the parser as it came, whatever the reads' split; an
-    overlong CSI is dropped, its final byte too."""
+    plain text) reaches the parser as it came, whatever the reads' split; the
+    paste marks are dropped, and then every overlong CSI, its final byte too
+    (the eleventh probe: a mark inside one rejoined its halves)."""
+    import re
+
     from hypothesis import given
     from hypothesis import strategies as st
 
-    from nsklab.host.shell import EscapeBound
+    from nsklab.host.shell import PASTE_MARKS, EscapeBound
 
     pieces = st.sampled_from(["a", "status\r", "\x1b[A", "\x1b[1;5C", "\x1b[<0;123;45M", "\x1b[12;80R", "\x1b",
-                              "\x1bs", "\x1b[" + "9" * 40 + "~", "\x1b[" + "1;" * 30 + "m", "[", "~"])  # fmt: skip
+                              "\x1bs", "\x1b[" + "9" * 40 + "~", "\x1b[" + "1;" * 30 + "m", "[", "~", "9" * 20, "2",
+                              "0~", *PASTE_MARKS])  # fmt: skip
+    body, final = r"[\x30-\x3f\x20-\x2f]", r"[\x40-\x7e]"
+    dropped = re.compile(rf"\x1b\[{body}{{33,}}{final}?|\x1b\[{body}{{0,32}}(?=[^\x20-\x7e])")  # overlong, or cut
 
-    @given(st.lists(pieces, max_size=12), st.lists(st.integers(0, 400), max_size=6))
-    def check(parts, cuts):
-        text = "".join(parts)
-        want = "".join(p for p in parts if not (p.startswith("\x1b[") and len(p) > 40))
+    def fed(text, cuts):
         bound, got, at = EscapeBound(), [], 0
         for cut in sorted(c % (len(text) + 1) for c in cuts) + [len(text)]:
             got.append(bound.feed(text[at:cut]))
             at = max(at, cut)
-        got.append(bound.flush())
-        assert "".join(got) == want, (parts, cuts)
+        return "".join(got) + bound.flush()
+
+    @given(st.lists(pieces, max_size=12), st.lists(st.integers(0, 400), max_size=6))
+    def check(parts, cuts):
+        text = "".join(parts)
+        got = fed(text, cuts)
+        assert not any(mark in got for mark in PASTE_MARKS), (parts, cuts)  # the parser never pastes
+        assert not re.search(rf"\x1b\[{body}{{33,}}", got), (parts, cuts)  # nor meets an overlong CSI
+        if not any(mark in text for mark in PASTE_MARKS) or not cuts:  # marks split by reads: dropped as they come
+            unmarked = text
+            while any(mark in unmarked for mark in PASTE_MARKS):
+                for mark in PASTE_MARKS:
+                    unmarked = unmarked.replace(mark, "")
+            assert got == dropped.sub("", unmarked), (parts, cuts)
 
     check()
 
