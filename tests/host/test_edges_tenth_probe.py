@@ -504,14 +504,18 @@ def test_a_piped_shell_never_recalls_an_earlier_sessions_line(tmp_path):
 @pytest.mark.parametrize(("body", "said"), [
     ("x = " + "[" * 1000 + "]" * 1000 + "\n", "nested too deep"),
     ("x = " + "{a=" * 3000 + "1" + "}" * 3000 + "\n", "nested too deep"),
-    ("[base]\ncycles = 1\n" + "a." * 100000 + "b = 1\n", "a dotted key of more than 64 parts"),
-    ('x = {"' + '"."'.join(["k"] * 5000) + '" = 1}\n', "a dotted key of more than 64 parts"),
+    ("[base]\ncycles = 1\n" + "a." * 100000 + "b = 1\n", "a key of more than 8 dotted parts"),
+    ('x = {"' + '"."'.join(["k"] * 5000) + '" = 1}\n', "a key of more than 8 dotted parts"),
+    ('"\\"".' * 40000 + "b = 1\n", "a key of more than 8 dotted parts"),  # quoted parts holding an escaped quote
+    ("[base]\ncycles = 1\n[" + ".".join(["h"] * 63) + "]\n" + "".join(".".join(["a"] * 62) + f".k{i} = 1\n"
+                                                              for i in range(7000)), "a key of more than 8 dotted"),
 ])  # fmt: skip
 def test_a_toml_file_tomllib_answers_badly_is_one_line_at_once(tmp_path, kind, body, said):
     """Tenth probe: a fault plan nested 1000 deep was an internal error
     (RecursionError, exit 70; the sweep reader had the guard), and a spec or
     plan with one dotted key of 100 000 parts (200 kB) ran for minutes in
-    tomllib."""
+    tomllib.  Eleventh probe: quoted parts holding an escaped quote passed the
+    tenth's check, and 7 000 keys under a 63-part header took 35 s."""
     import time
 
     assert rpl("init", cwd=tmp_path)[0] == 0
@@ -562,3 +566,64 @@ def test_a_lab_value_near_or_beyond_float32_is_one_line_in_the_projects_words(tm
             assert err.count("\n") == 1 and err.startswith("rpl: "), err
         if member == "aaaref.c" and args[0] == "replay":
             assert code == 2 and f"aaaref.c:{line}: " in err and "beyond float32" in err, err
+
+
+@pytest.mark.parametrize("kind", ["sweep", "faults"])
+def test_a_long_comment_or_string_in_a_toml_file_costs_nothing(tmp_path, kind):
+    """Eleventh probe (a hang): the tenth's dotted-key check, a regular
+    expression, backtracked for minutes on a comment of 100 000 letters."""
+    import time
+
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    long = "a" * 300000
+    if kind == "sweep":
+        body = f'[base]\ncycles = 1\nnote = "{long}"\n# {long}\n[grid]\ncontroller = ["PD"]\n'
+        args = ["sweep", "s.toml", "--out", "o"]
+    else:
+        body = f'# {long}\n[[fault]]\ntarget = "dac1"\nkind = "bias"\nvalue = 5\nat = 1.0\n'
+        args = ["run", "--dry-run", "--faults", "s.toml"]
+    (tmp_path / "s.toml").write_text(body)
+    started = time.monotonic()
+    code, out, err = rpl(*args, cwd=tmp_path)
+    assert code in (0, 2) and "dotted parts" not in err, err
+    assert time.monotonic() - started < 30  # a bound on the case (it ran for minutes), not a speed figure
+
+
+def test_the_key_path_scan_reads_toml_as_tomllib_does():
+    """longest_key_path on TOML made of headers, dotted and quoted keys,
+    strings holding dots, quotes, '#' and '=', numbers, arrays over lines
+    and inline tables: the parts of the longest path, header included (an
+    inline table's keys on their own)."""
+    import tomllib
+
+    from hypothesis import given
+    from hypothesis import strategies as st
+
+    from nsklab.host.tomlinput import longest_key_path
+
+    part = st.sampled_from(["a", "b1", "x_y", '"q.r"', "'s.t'", '"a\\"b"', "'#'"])
+    key = st.lists(part, min_size=1, max_size=5)
+    scalar = st.sampled_from(["1", "1.5", "-2e-3", '"a.b = c # d"', "'x.y'", '"""m.\n.n"""', "'''p.\nq'''",
+                              "1979-05-27T07:32:00.5", "true", "[1.5, 2.5,\n 3.5]"])  # fmt: skip
+
+    @given(st.lists(st.tuples(key, st.lists(st.tuples(key, scalar), max_size=3), st.booleans()), max_size=4))
+    def check(tables):
+        lines, want = [], 0
+        for header, pairs, inline in tables:
+            lines.append("[" + ".".join(header) + "]")
+            want = max(want, len(header))
+            flat = [(k, v) for k, v in pairs if "\n" not in v]
+            if inline and flat:
+                lines.append("z = {" + ", ".join(".".join(k) + f" = {v}" for k, v in flat) + "}")
+                want = max(want, len(header) + 1, *(len(k) for k, _ in flat))
+            else:
+                lines += [".".join(k) + f" = {v}  # a.b.c" for k, v in pairs]
+                want = max(want, *(len(header) + len(k) for k, _ in pairs)) if pairs else want
+        text = "\n".join(lines) + "\n"
+        try:
+            tomllib.loads(text)
+        except tomllib.TOMLDecodeError:
+            return  # a key given twice, a table redefined: tomllib's refusal, whatever the scan says
+        assert longest_key_path(text) == want, text
+
+    check()
