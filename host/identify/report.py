@@ -39,8 +39,8 @@ def identify(links, lugre, noise: float = 0.0, out=None, true_given: bool = Fals
         for name, e in r.estimates.items():
             ref = getattr(reference, name)
             ci = "+-" + format(e.ci95, ".3g")
-            error = 100 * (e.value - ref) / ref
-            lines.append(f"{'link ' + str(link):6} {name:>9} {ref:12.5g} {e.value:12.5g} {ci:>12} {error:+7.1f}%")
+            lines.append(f"{'link ' + str(link):6} {name:>9} {ref:12.5g} {e.value:12.5g} {ci:>12} "
+                         f"{error_text(e.value, ref)}")  # fmt: skip
             entry[name] = {"value": float(e.value), "ci95": float(e.ci95), "unit": UNITS[name]}
         entry["beta1"] = {"value": None, "ci95": None, "unit": UNITS["beta1"],
                           "note": "not identified by this method (nor by the seed)"}  # fmt: skip
@@ -102,6 +102,17 @@ second identification into DIR left the first's identified.json naming the secon
 
 
 EXPERIMENT_FILES = ("traj.tra", "aaa.c", "addresss.c")  # what run_experiment writes over, beside its upload
+
+
+def error_text(value: float, true: float) -> str:
+    """The table's error column: the relative error in %, or the difference
+    itself when the true value is 0 (the eleventh probe: a true beta2 of 0,
+    which --true takes, was a ZeroDivisionError, exit 70; 1e-300 printed a
+    300-digit percentage)."""
+    if true == 0:
+        return f"{value - true:+.3g} (true 0)"
+    percent = 100 * (value - true) / true
+    return f"{percent:+7.1f}%" if abs(percent) < 1e6 else f"{percent:+.2e}%"
 
 
 def _check_experiment_folder(place: Path) -> None:
@@ -258,7 +269,7 @@ def identify_oneshot(links, lugre, noise: float = 0.0, out=None, true_given: boo
             flag = "" if e.identifiable else "  poorly identifiable" + (f" ({e.note})" if e.note else "")
             ci = "+-" + format(e.ci95, ".3g")
             lines.append(f"{'link ' + str(link):6} {name:>9} {ref:12.5g} {e.value:12.5g} {ci:>12} "
-                         f"{100 * (e.value - ref) / ref:+7.1f}%{flag}")  # fmt: skip
+                         f"{error_text(e.value, ref)}{flag}")  # fmt: skip
             entry[name] = {
                 "value": e.value,
                 "ci95": _finite(e.ci95),

@@ -627,3 +627,16 @@ def test_the_key_path_scan_reads_toml_as_tomllib_does():
         assert longest_key_path(text) == want, text
 
     check()
+
+
+def test_a_true_value_of_0_is_an_error_column_not_an_internal_error(tmp_path):
+    """Eleventh probe: `identify oneshot --true` with beta2 = 0 (taken by the
+    file's checks) was a ZeroDivisionError, exit 70."""
+    from nsklab.host.identify.report import error_text
+
+    assert error_text(1.5, 0.0) == "+1.5 (true 0)" and error_text(1.1, 1.0) == "  +10.0%"
+    assert error_text(1.0, 1e-300) == "+1.00e+302%"
+    (tmp_path / "tb0.json").write_text('{"link1": {"beta2": 0}}')
+    code, out, err = rpl("identify", "oneshot", "--true", "tb0.json", "--out", "idf", "--link", "1", cwd=tmp_path)
+    assert code == 0 and "(true 0)" in out, out + err
+    assert not list(tmp_path.glob("rpl-internal-error-*"))
