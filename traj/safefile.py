@@ -223,6 +223,8 @@ def read_json(path, limit: int, max_depth: int, folder=None, what: str = "the fi
     LabFileError naming the file (and the line) otherwise."""
     text = read_text(path, limit, folder, what)
     name = os.fspath(path)
+    if text.startswith("\ufeff"):  # a UTF-8 byte-order mark, as some editors save (the eleventh probe: json's own
+        text = text[1:]  # "decode using utf-8-sig" was the message): read past it
     depth = json_depth(text)
     if depth > max_depth:
         raise LabFileError(f"{name}: nested {depth} deep; {what} nests at most {max_depth} deep")
@@ -240,8 +242,16 @@ def read_json(path, limit: int, max_depth: int, folder=None, what: str = "the fi
             raise LabFileError(f"{name}: the key {twice!r} is given twice in one object; give each key once")
         return value
 
+    def real(digits: str) -> float:  # 1e-400, which a double holds as 0, refused as everywhere (the eleventh probe)
+        from nsklab.traj.cformat import UNDERFLOW, underflows
+
+        value = float(digits)
+        if underflows(digits, value):
+            raise LabFileError(f"{name}: {digits} {UNDERFLOW}")
+        return value
+
     try:
-        return json.loads(text, parse_int=whole, object_pairs_hook=one_each)
+        return json.loads(text, parse_int=whole, parse_float=real, object_pairs_hook=one_each)
     except json.JSONDecodeError as exc:
         raise LabFileError(f"{name}:{exc.lineno}: not valid JSON ({exc.msg})") from None
     except RecursionError:

@@ -32,7 +32,7 @@ import numpy as np
 from nsklab.firmware._common import as_float32
 from nsklab.traj import safefile
 from nsklab.traj.atomic import write_generation
-from nsklab.traj.cformat import c_number, g, parse_float32
+from nsklab.traj.cformat import UNDERFLOW, c_number, g, parse_float32, underflows
 from nsklab.traj.generators import FILE_ROWS, FIRMWARE_ROWS, Trajectory
 from nsklab.traj.safefile import LabFileError, TooLarge
 
@@ -52,6 +52,8 @@ def finite_number(text: str, where: str, label: str = "") -> float:
         raise LabFileError(f"{where}: {named}{text!r} is not a number (as C's atof() reads it)")
     if not math.isfinite(value):
         raise LabFileError(f"{where}: {named}{text} is not a finite number")
+    if underflows(text, value):  # 1e-400: a typo or an edit, no number C printed (the eleventh probe: aaa.c's save
+        raise LabFileError(f"{where}: {named}{text} {UNDERFLOW}")  # mode 1e-400 was taken as mode 0)
     return value
 
 

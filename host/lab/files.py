@@ -71,7 +71,7 @@ from nsklab.host.core.parameters import SAVE_MODE_RANGE
 from nsklab.host.core.recording import save_mode_of
 from nsklab.traj import LabFileError, parse_tra, read_tra, safefile, tra_text, write_tra
 from nsklab.traj.atomic import write_generation, write_text
-from nsklab.traj.cformat import UNDERFLOW, c_number, c_prefix, g, parse_float32, underflows
+from nsklab.traj.cformat import c_number, c_prefix, g, parse_float32
 from nsklab.traj.tra import LINE_BYTES, finite_float32, finite_number
 
 T2C_F32 = tuple(np.float32(x) for x in T2C)  # t2c_1, t2c_2 as the firmware stores them
@@ -288,10 +288,7 @@ def _parameter_value(token: str, where: str, label: str) -> float:
         seed = c_prefix(text)
         raise LabFileError(f"{where}: {label} = {token!r} is not a number (Rpl.c's atof() would read {seed:g}; "
                            "write it with a decimal point, e.g. 1.5)") from None  # fmt: skip
-    value = finite_number(text, where, label)
-    if underflows(text, value):
-        raise LabFileError(f"{where}: {label} = {text} {UNDERFLOW}")
-    return value
+    return finite_number(text, where, label)  # a value a double holds as 0 (1e-400) refused there too
 
 
 def read_addresses(path, folder=None) -> list[AddressEntry]:

@@ -640,3 +640,34 @@ def test_a_true_value_of_0_is_an_error_column_not_an_internal_error(tmp_path):
     code, out, err = rpl("identify", "oneshot", "--true", "tb0.json", "--out", "idf", "--link", "1", cwd=tmp_path)
     assert code == 0 and "(true 0)" in out, out + err
     assert not list(tmp_path.glob("rpl-internal-error-*"))
+
+
+@pytest.mark.parametrize("where", ["aaa.c", "friction json", "true json"])
+def test_a_number_below_a_doubles_smallest_is_refused_in_every_lab_and_json_file(tmp_path, where):
+    """Eleventh probe: the tenth's fix missed aaa.c (a save mode of 1e-400
+    was taken as mode 0 and another save recorded) and the JSON readers
+    (a friction file's beta2 = 1e-400 ran as 0)."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    if where == "aaa.c":
+        (tmp_path / "aaa.c").write_text("0.8 0.2 0.8 0.2 2 1e-400 s.c\n")
+        (tmp_path / "s.rpl").write_text("wait until idle\n")  # test() reads aaa.c once homed
+        code, out, err = rpl("shell", "--script", "s.rpl", cwd=tmp_path)
+        assert "aaa.c:1: save = 1e-400 is below a double's smallest" in out + err, out + err
+        return
+    elif where == "friction json":
+        (tmp_path / "f.json").write_text('{"link1": {"beta2": 1e-400}}')
+        args = ["run", "--dry-run", "--plant-friction", "f.json"]
+    else:
+        (tmp_path / "f.json").write_text('{"link1": {"beta2": 1e-400}}')
+        args = ["identify", "oneshot", "--true", "f.json", "--out", "idf"]
+    code, out, err = rpl(*args, cwd=tmp_path)
+    assert code == 2 and "1e-400 is below a double's smallest" in err and err.count("\n") == 1, err
+
+
+def test_a_json_file_saved_with_a_byte_order_mark_is_read(tmp_path):
+    """Eleventh probe: a friction file with a UTF-8 BOM (as some editors
+    save) said json's "decode using utf-8-sig"."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / "f.json").write_bytes(b'\xef\xbb\xbf{"link1": {"beta2": 2.0}}')
+    code, out, err = rpl("run", "--dry-run", "--plant-friction", "f.json", cwd=tmp_path)
+    assert code == 0, err
