@@ -129,8 +129,10 @@ def open_regular(path, folder=None) -> int:
     check_inside(name, folder)
     try:
         fd = os.open(name, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
-    except FileNotFoundError:
-        raise LabFileError(f"{name}: no such file") from None
+    except FileNotFoundError:  # a dangling link said as one (the eleventh probe: replay, plot said "no such file")
+        dangling = os.path.islink(name)
+        raise LabFileError(f"{name}: " + ("a symlink that leads nowhere (a loop, or a missing target)" if dangling
+                                          else "no such file")) from None  # fmt: skip
     except IsADirectoryError:
         raise LabFileError(f"{name}: is a folder, not a file") from None
     except PermissionError:

@@ -247,8 +247,9 @@ class LabPC(Session):
         that the ticks are not held up.  The same save to the same file again
         writes nothing (test() uploads by itself; a manual 'upload' after it
         would only add a generation)."""
-        if os.fspath(name).endswith(os.sep):  # the tenth probe: `upload x.c/` named a table x.c/.aaaref.c
-            raise labfiles.LabFileError(f"{name}: ends in '{os.sep}', a folder's name; the upload needs a file name "
+        if os.path.basename(os.fspath(name)) in ("", ".", ".."):  # the tenth probe: `upload x.c/` named a table
+            # x.c/.aaaref.c (the eleventh: `upload x.c/.`, x.c/..aaaref.c)
+            raise labfiles.LabFileError(f"{name}: names a folder, not a file; the upload needs a file name "
                                         "(e.g. aaact.c)")  # fmt: skip
         reference = labfiles.reference_path(name) if reference is None else reference
         if folder_exists(self.workdir):  # before anything moves

@@ -671,3 +671,24 @@ def test_a_json_file_saved_with_a_byte_order_mark_is_read(tmp_path):
     (tmp_path / "f.json").write_bytes(b'\xef\xbb\xbf{"link1": {"beta2": 2.0}}')
     code, out, err = rpl("run", "--dry-run", "--plant-friction", "f.json", cwd=tmp_path)
     assert code == 0, err
+
+
+@pytest.mark.parametrize("name", ["x.c/.", "sub/.", ".", "sub/.."])
+def test_an_upload_named_as_a_folder_needs_a_file_name(tmp_path, name):
+    """Eleventh probe: `upload x.c/.` said "x.c/..aaaref.c: the folder x.c does not exist"."""
+    from tests.host.test_edges_eighth_probe import piped_shell
+
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / "sub").mkdir()
+    code, out, err = piped_shell(tmp_path, f"upload {name}\nquit\n".encode())
+    said = [line for line in out.splitlines() if line.startswith(name + ":")]
+    assert code == 0 and len(said) == 1 and "the upload needs a file name" in said[0] and "aaaref" not in out, out
+
+
+@pytest.mark.parametrize("command", ["replay", "plot"])
+def test_replay_and_plot_say_a_link_that_leads_nowhere_is_one(tmp_path, command):
+    """Eleventh probe: the tenth's fix was rpl diff's only; replay and plot
+    still said "no such file" of a dangling link."""
+    (tmp_path / "l").symlink_to("nosuch")
+    code, out, err = rpl(command, "l", cwd=tmp_path)
+    assert code == 2 and "l: a symlink that leads nowhere" in err and err.count("\n") == 1, err
