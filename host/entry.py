@@ -21,7 +21,7 @@ probe: a sweep done, its summary printed, then killed by the signal).
 
 import sys
 
-from nsklab.host.interrupts import end_on_stop_signals, forward_stop_signals, held_sigint, release_signals
+from nsklab.host.interrupts import forward_stop_signals, held_sigint, ignore_stop_signals, release_signals
 
 EXIT_INTERRUPTED = 130
 
@@ -45,9 +45,9 @@ def main(argv=None) -> int:
         import signal
 
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-        restore()  # SIGTERM and SIGHUP back to the system's
-        if status is not None:  # ... or, once the command has its status, the end with it at once (the tenth
-            end_on_stop_signals(status)  # probe: a run complete, then killed by a SIGTERM in the teardown, unsaid)
+        restore()  # SIGTERM and SIGHUP back to the system's, or, once the command has its status, ignored as
+        if status is not None:  # SIGINT is (the tenth probe: a run complete, then killed by a SIGTERM in the
+            ignore_stop_signals()  # teardown, exit 143)
 
 
 if __name__ == "__main__":

@@ -103,18 +103,14 @@ def forward_stop_signals(handler=_as_ctrl_c):
     return restore
 
 
-def end_on_stop_signals(status: int) -> None:
-    """SIGTERM and SIGHUP end the process at once with `status`: the command
-    is done, its output flushed, only the interpreter's teardown is left (a
-    signal's own end there reported a complete command as killed, 143)."""
-    import os
-
-    def end(signum, frame) -> None:
-        os._exit(status)
-
+def ignore_stop_signals() -> None:
+    """SIGTERM and SIGHUP ignored, as SIGINT is, once the command is done and
+    only the interpreter's teardown is left (a signal's own end there
+    reported a complete command as killed, 143; a Python handler is no
+    answer: the interpreter's finalisation puts the system's back first, the
+    eleventh probe)."""
     for signum in STOP_SIGNALS:
-        if signum not in IGNORED_BY_THE_CALLER:
-            signal.signal(signum, end)
+        signal.signal(signum, signal.SIG_IGN)
 
 
 def default_stop_signals() -> None:

@@ -62,7 +62,7 @@ from nsklab.host.batch.spec_values import SweepError, axis_label, check, check_e
 from nsklab.host.core.experiment import run_batch, shape_key, trajectory_rows
 from nsklab.host.core.parameters import EXPERIMENT, PARAMETERS, canonical, checked
 from nsklab.host.core.spec import ExperimentSpec
-from nsklab.host.interrupts import default_stop_signals, held_sigint
+from nsklab.host.interrupts import InterruptedAfter, default_stop_signals, held_sigint
 from nsklab.traj import LabFileError, safefile
 from nsklab.traj.atomic import check_replaceable, make_folder, write_text
 
@@ -1004,6 +1004,9 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
         if isinstance(exc, BrokenProcessPool):  # a worker killed (a signal, the kernel's OOM killer), not a bug
             raise WorkerLost("a sweep worker ended abruptly (killed by a signal or for memory); "
                              + _what_is_kept(finished, kept)) from None  # fmt: skip
+        if isinstance(exc, KeyboardInterrupt) and not isinstance(exc, InterruptedAfter) and finished:
+            # what a Ctrl-C keeps, said (the eleventh probe: only "rpl: interrupted", the chunks kept unsaid)
+            raise InterruptedAfter(f"{finished} of {len(points)} points; {_what_is_kept(finished, kept)}") from None
         raise
     close()
     wall = time.perf_counter() - started

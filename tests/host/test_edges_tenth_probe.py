@@ -390,8 +390,9 @@ def test_a_very_long_escape_sequence_typed_in_the_terminal_holds_nothing(tmp_pat
             "\x1b[" + "1" * 5000 + "~",
             "\x1b[\x1b[200~" + "9" * 5000 + "~",
             "\x1b[\x1b[201~" + "9" * 4000 + "~",
+            "\x1b[" + "\uff19" * 4000 + "~",  # fullwidth digits: prompt-toolkit's \d takes them
         ):
-            child.send(garbled)  # the eleventh probe: a paste mark inside rejoined the halves into one
+            child.send(garbled + "\r")  # the eleventh probe: a paste mark inside rejoined the halves into one
             child.send("status\r")
             assert expect_drawn(child, "s, controller", timeout=15), child.drawn[0][-2000:]
         child.send("quit\r")
@@ -441,24 +442,22 @@ def test_the_escape_bound_drops_only_overlong_sequences_however_the_reads_split(
     check()
 
 
-def test_a_stop_signal_after_the_command_is_done_ends_it_with_its_status(tmp_path, monkeypatch):
+def test_a_stop_signal_after_the_command_is_done_is_ignored_as_ctrl_c_is(tmp_path, monkeypatch):
     """Tenth probe: SIGTERM or SIGHUP in the interpreter's exit, after a
-    complete command's last line, ended it by the signal (exit 143, 129):
-    now the process ends at once with the command's own status."""
-    import os
+    complete command's last line, ended it by the signal (exit 143, 129).
+    Eleventh: a Python handler there is no answer (the interpreter's
+    finalisation puts the system's back first): they are ignored, as SIGINT."""
     import signal
 
     from nsklab.host import entry
 
-    ended = []
-    monkeypatch.setattr(os, "_exit", lambda status: ended.append(status))
     saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     monkeypatch.chdir(tmp_path)
     try:
         assert entry.main(["traj", "sin", "0.3", "2", "0.3", "2", "-o", "t.tra"]) == 0
-        for signum in (signal.SIGTERM, signal.SIGHUP):
-            signal.getsignal(signum)(signum, None)
-        assert ended == [0, 0] and (tmp_path / "t.tra").exists()
+        for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            assert signal.getsignal(signum) == signal.SIG_IGN, signum
+        assert (tmp_path / "t.tra").exists()
     finally:
         for signum, handler in saved.items():
             signal.signal(signum, handler)
@@ -692,3 +691,25 @@ def test_replay_and_plot_say_a_link_that_leads_nowhere_is_one(tmp_path, command)
     (tmp_path / "l").symlink_to("nosuch")
     code, out, err = rpl(command, "l", cwd=tmp_path)
     assert code == 2 and "l: a symlink that leads nowhere" in err and err.count("\n") == 1, err
+
+
+def test_a_sweep_interrupted_with_chunks_done_says_they_are_kept(tmp_path, monkeypatch):
+    """Eleventh probe: a Ctrl-C after some chunks said only "rpl:
+    interrupted": the points kept and --resume unsaid."""
+    from nsklab.host.batch import sweep
+
+    real = sweep._Chunks.write
+    written = []
+
+    def write(self, n, rows, timing):
+        if len(written) == 2:
+            raise KeyboardInterrupt  # a Ctrl-C once two chunks are on disk, as the third finishes
+        real(self, n, rows, timing)
+        written.append(n)
+
+    monkeypatch.setattr(sweep._Chunks, "write", write)
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / "s.toml").write_text('[base]\ncycles = 1\n[grid]\ncontroller = ["PD", "CT", "ACD", "ACS"]\n')
+    code, out, err = rpl("sweep", "s.toml", "--out", "o", "--workers", "1", "--chunk", "1", cwd=tmp_path)
+    assert code == 130 and err.startswith("rpl: interrupted after 2 of 4 points; the 2 points finished are kept in ")
+    assert "--resume" in err and err.count("\n") == 1, err
