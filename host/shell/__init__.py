@@ -377,25 +377,29 @@ class EscapeBound:
                 i = end + 1 if _CSI_FINAL.match(data, end) else end
                 continue
             start = data.find("\x1b[", i)
+            # an ESC just before a CSI that is dropped or held goes with it: passed on, it would stay the parser's
+            # pending prefix and join what follows the dropped CSI (the twelfth probe: ESC, a dropped CSI, then
+            # `[` + 5000 digits, was ESC [ + 5000 digits to the parser)
+            before = data[i:] if start < 0 else data[i:start]
+            plain = before.rstrip("\x1b")
             if start < 0:
-                if data.endswith("\x1b"):  # an ESC that may begin a CSI: judged with the next read
-                    out.append(data[i:-1])
-                    self._held = "\x1b"
-                else:
-                    out.append(data[i:])
+                out.append(plain)
+                self._held = before[len(plain) :]  # ESCs that may begin a CSI: judged with the next read
                 break
-            out.append(data[i:start])
             end = _CSI_BODY.match(data, start + 2).end()
             if end - (start + 2) > CSI_LONGEST:
+                out.append(plain)
                 self._dropping, i = True, end
             elif end == len(data):
-                self._held = data[start:]  # cut by the read: judged with the next
+                out.append(plain)
+                self._held = before[len(plain) :] + data[start:]  # cut by the read: judged with the next
                 break
             elif _CSI_FINAL.match(data, end):
-                out.append(data[start : end + 1])
+                out.append(before + data[start : end + 1])
                 i = end + 1
             else:  # cut by a control byte or another ESC: no terminal sends it, and passed on it would stay the
-                i = end  # parser's pending prefix for what follows (the eleventh probe): dropped
+                out.append(plain)  # parser's pending prefix for what follows (the eleventh probe): dropped
+                i = end
         return "".join(out)
 
     def flush(self) -> str:

@@ -391,6 +391,7 @@ def test_a_very_long_escape_sequence_typed_in_the_terminal_holds_nothing(tmp_pat
             "\x1b[\x1b[200~" + "9" * 5000 + "~",
             "\x1b[\x1b[201~" + "9" * 4000 + "~",
             "\x1b[" + "\uff19" * 4000 + "~",  # fullwidth digits: prompt-toolkit's \d takes them
+            "\x1b\x1b[" + "4" * 40 + "m[" + "9" * 5000 + "~",  # the twelfth: an ESC before a dropped CSI
         ):
             child.send(garbled + "\r")  # the eleventh probe: a paste mark inside rejoined the halves into one
             child.send("status\r")
@@ -408,16 +409,19 @@ def test_the_escape_bound_drops_only_overlong_sequences_however_the_reads_split(
     (the eleventh probe: a mark inside one rejoined its halves)."""
     import re
 
-    from hypothesis import given
+    from hypothesis import given, settings
     from hypothesis import strategies as st
 
     from nsklab.host.shell import PASTE_MARKS, EscapeBound
 
     pieces = st.sampled_from(["a", "status\r", "\x1b[A", "\x1b[1;5C", "\x1b[<0;123;45M", "\x1b[12;80R", "\x1b",
                               "\x1bs", "\x1b[" + "9" * 40 + "~", "\x1b[" + "1;" * 30 + "m", "[", "~", "9" * 20, "2",
-                              "0~", *PASTE_MARKS])  # fmt: skip
+                              "0~", "[" + "9" * 40, "\x1b\x1b", *PASTE_MARKS])  # fmt: skip
     body, final = r"[\x30-\x3f\x20-\x2f]", r"[\x40-\x7e]"
-    dropped = re.compile(rf"\x1b\[{body}{{33,}}{final}?|\x1b\[{body}{{0,32}}(?=[^\x20-\x7e])")  # overlong, or cut
+    dropped = re.compile(
+        rf"\x1b*\x1b\[{body}{{33,}}{final}?|\x1b*\x1b\[{body}{{0,32}}(?=[^\x20-\x7e])"
+    )  # overlong or cut,
+    # with the ESCs just before it
 
     def fed(text, cuts):
         bound, got, at = EscapeBound(), [], 0
@@ -426,6 +430,7 @@ def test_the_escape_bound_drops_only_overlong_sequences_however_the_reads_split(
             at = max(at, cut)
         return "".join(got) + bound.flush()
 
+    @settings(max_examples=600, deadline=None)
     @given(st.lists(pieces, max_size=12), st.lists(st.integers(0, 400), max_size=6))
     def check(parts, cuts):
         text = "".join(parts)
