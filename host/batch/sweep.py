@@ -942,6 +942,7 @@ def run_sweep(spec_path, out, workers: int | None = None, chunk: int | None = No
     made = not os.path.lexists(out)  # a folder this sweep makes: not left empty by a Ctrl-C before any chunk
     drawn_before = outputs.earlier_figures(out)  # read before this sweep replaces sweep.json
     store = close = None
+    finished = 0  # points done or reused: said when the sweep is cut (a Ctrl-C in the set-up too, the twelfth probe)
     try:
         if dask:
             run_all, close = _engine(workers, dask)

@@ -718,3 +718,19 @@ def test_a_sweep_interrupted_with_chunks_done_says_they_are_kept(tmp_path, monke
     code, out, err = rpl("sweep", "s.toml", "--out", "o", "--workers", "1", "--chunk", "1", cwd=tmp_path)
     assert code == 130 and err.startswith("rpl: interrupted after 2 of 4 points; the 2 points finished are kept in ")
     assert "--resume" in err and err.count("\n") == 1, err
+
+
+def test_a_ctrl_c_in_a_sweeps_set_up_is_one_line(tmp_path, monkeypatch):
+    """Twelfth probe: a Ctrl-C before the first chunk (in the chunk store's
+    set-up) was an internal error, UnboundLocalError 'finished', exit 70."""
+    from nsklab.host.batch import sweep
+
+    def ctrl_c(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep, "_Chunks", ctrl_c)
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / "s.toml").write_text('[base]\ncycles = 1\n[grid]\ncontroller = ["PD", "CT"]\n')
+    code, out, err = rpl("sweep", "s.toml", "--out", "o", "--workers", "1", cwd=tmp_path)
+    assert code == 130 and err == "rpl: interrupted\n", err
+    assert not list(tmp_path.glob("rpl-internal-error-*"))
