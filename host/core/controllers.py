@@ -50,13 +50,15 @@ def controller_flag(name, raw: bool = True) -> int:
     text = str(name).upper()
     if text in CONTROLLERS:
         return CONTROLLERS[text]
-    from nsklab.traj.cformat import c_number
+    from nsklab.traj.cformat import UNDERFLOW, c_number, underflows
 
     # a number in C's decimal form only, as the lab PC's C read it (the seventh probe: '５', '٥' and '1_0' were
     # Python's float() of them: ACD6, ACD6 and PD); a TOML number as it is
     number = c_number(name) if isinstance(name, str) else None if isinstance(name, bool) else float(name)
     if number is None:
         raise InputError(f"unknown controller {name!r}: use {_names()} or a number (C's decimal form)")
+    if isinstance(name, str) and underflows(name.strip(), number):  # the twelfth probe: 1e-400 ran as flag 0
+        raise InputError(f"controller number {name} {UNDERFLOW}")
     if number != number or abs(number) == float("inf") or number != int(number):
         raise InputError(f"controller number must be a whole number, got {name!r}")
     if abs(number) >= 2**24:  # VF_controlflag is a float32: beyond 2^24 the flag is not the number given

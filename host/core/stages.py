@@ -34,6 +34,7 @@ from dataclasses import fields as dataclasses_fields
 import numpy as np
 
 from nsklab.firmware import InputError
+from nsklab.traj.cformat import UNDERFLOW, underflows
 
 Stage = Callable[[int, int, int], tuple[int, int]]
 
@@ -192,6 +193,8 @@ def parse_stage(text: str):
             kwargs[kw.arg] = ast.literal_eval(kw.value)
         except ValueError:
             raise InputError(f"stage {text!r}: {kw.arg} takes a number") from None
+        if isinstance(kwargs[kw.arg], float) and underflows(source.replace(" ", ""), kwargs[kw.arg]):
+            raise InputError(f"stage {text!r}: {kw.arg}: {source.strip()} {UNDERFLOW}")  # the twelfth probe
     fields = {f.name for f in dataclasses_fields(cls) if f.init}
     unknown = set(kwargs) - fields
     if unknown or None in kwargs:
@@ -205,7 +208,7 @@ def parse_stage(text: str):
                              f"{len(str(abs(value)))} digits")  # fmt: skip
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise InputError(f"stage {text!r}: {name} takes a finite number, got {value!r}")
-        if name in ("link", "start", "seed") and value != int(value):
+        if name in ("link", "start", "seed", "counts") and value != int(value):  # counts: the twelfth probe's 1000.7
             raise InputError(f"stage {text!r}: {name} takes a whole number, got {value!r}")
         limit = {"start": 2.0**40, "seed": 2.0**63 - 1}.get(name, 1e9)
         low = 0 if name in ("start", "seed", "sigma") else -limit

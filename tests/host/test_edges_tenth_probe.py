@@ -734,3 +734,17 @@ def test_a_ctrl_c_in_a_sweeps_set_up_is_one_line(tmp_path, monkeypatch):
     code, out, err = rpl("sweep", "s.toml", "--out", "o", "--workers", "1", cwd=tmp_path)
     assert code == 130 and err == "rpl: interrupted\n", err
     assert not list(tmp_path.glob("rpl-internal-error-*"))
+
+
+@pytest.mark.parametrize(("args", "said"), [
+    (["--stage", "DacGain(link=2, gain=1e-400)"], "below a double's smallest"),
+    (["--stage", "ResolverNoise(sigma=1e-400)"], "below a double's smallest"),
+    (["--stage", "ResolverOffset(link=1, counts=1000.7)"], "counts takes a whole number"),
+    (["--raw", "--controller", "1e-400"], "below a double's smallest"),
+])  # fmt: skip
+def test_a_stage_or_raw_controller_value_is_taken_as_given_or_refused(tmp_path, args, said):
+    """Twelfth probe: a stage's gain or sigma of 1e-400 ran as 0, counts=1000.7
+    as 1000, and --raw --controller 1e-400 as flag 0, unsaid."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    code, out, err = rpl("run", "--dry-run", *args, cwd=tmp_path)
+    assert code == 2 and said in err and err.count("\n") == 1, err
