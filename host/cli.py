@@ -903,18 +903,25 @@ def main(argv=None) -> int:
     from nsklab.host.interrupts import forward_stop_signals
 
     restore = forward_stop_signals()
+    status = None
     try:
         with guarded_streams():
-            return _main(argv)
+            status = _main(argv)
+        return status
     except StreamLost as lost:
         if hung_up(lost):  # a closed terminal: its SIGHUP's exit status, not 5 (the eighth probe)
             return EXIT_INTERRUPTED
         return lost.status()
     except KeyboardInterrupt:  # before the command runs (its parser being built): the same one line
+        if status is not None:  # ... or after its last line, as the streams are flushed: its own status stands
+            return status  # (the twelfth probe: "rpl: interrupted", 130, after a complete command)
         sys.stderr.write("rpl: interrupted\n")
         return EXIT_INTERRUPTED
     finally:
-        restore()
+        try:
+            restore()
+        except KeyboardInterrupt:  # one as the handlers are put back, the command done (the twelfth probe: Python's
+            pass  # traceback, a death by SIGINT)
 
 
 def hung_up(lost) -> bool:

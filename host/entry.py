@@ -19,6 +19,7 @@ in the interpreter's exit, after the work and its last line (the final
 probe: a sweep done, its summary printed, then killed by the signal).
 """
 
+import signal
 import sys
 
 from nsklab.host.interrupts import forward_stop_signals, held_sigint, ignore_stop_signals, release_signals
@@ -41,9 +42,10 @@ def main(argv=None) -> int:
     try:
         status = cli_main(argv)
         return status
+    except KeyboardInterrupt:  # in the few instructions as cli.main ends (its handlers put back): said, not Python's
+        sys.stderr.write("rpl: interrupted\n")  # traceback (the twelfth probe)
+        return EXIT_INTERRUPTED
     finally:  # the command is done: a Ctrl-C in the interpreter's exit (its teardown) changes nothing now
-        import signal
-
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         restore()  # SIGTERM and SIGHUP back to the system's, or, once the command has its status, ignored as
         if status is not None:  # SIGINT is (the tenth probe: a run complete, then killed by a SIGTERM in the

@@ -124,6 +124,9 @@ def _run_actions(session, actions, path, update, record, recorder, header, say) 
                 if waited >= IDLE_LIMIT_TICKS:
                     say(f"{where}: {action.text}: '{session.runner.program_name}' still running after "
                         f"{IDLE_LIMIT_TICKS} ticks ({IDLE_LIMIT_TICKS * 0.002:g} s emulated)")  # fmt: skip
+                    if recorder is not None:  # said, as at a failing expect (CI's hypothesis example: F7, home,
+                        # during test(), then `wait until idle`: the recording was not written, unsaid)
+                        say(f"{source}: --record {record} not written: the script stopped at its wait")
                     return _keep_refused_upload(session, refused, source, say) or upload_status(session) or 1
                 waited += max(1, step(most=IDLE_LIMIT_TICKS - waited))
         else:

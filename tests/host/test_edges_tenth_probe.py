@@ -748,3 +748,36 @@ def test_a_stage_or_raw_controller_value_is_taken_as_given_or_refused(tmp_path, 
     assert rpl("init", cwd=tmp_path)[0] == 0
     code, out, err = rpl("run", "--dry-run", *args, cwd=tmp_path)
     assert code == 2 and said in err and err.count("\n") == 1, err
+
+
+def test_a_script_stopped_at_its_wait_says_its_recording_was_not_written(tmp_path):
+    """CI's hypothesis example: F7 (home) during test(), then `wait until
+    idle`, stopped the script at the wait's bound and its --record was not
+    written, unsaid (a failing expect says it)."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / "s.rpl").write_text("wait 2500 ticks\nkey F7\nwait until idle\n")
+    code, out, err = rpl("shell", "--script", "s.rpl", "--record", "r.rpl", cwd=tmp_path)
+    assert code == 1 and "--record r.rpl not written: the script stopped at its wait" in out + err, out + err
+    assert not (tmp_path / "r.rpl").exists()
+
+
+def test_a_ctrl_c_as_the_command_ends_keeps_its_status(tmp_path, monkeypatch):
+    """Twelfth probe: SIGINT just after a command's last line, as cli.main
+    put its handlers back, was Python's traceback and a death by SIGINT."""
+    from nsklab.host import cli, interrupts
+
+    real = interrupts.forward_stop_signals
+
+    def forward(*args, **kwargs):
+        restore = real(*args, **kwargs)
+
+        def restore_then_ctrl_c():
+            restore()
+            raise KeyboardInterrupt  # the Ctrl-C lands as the handlers are put back
+
+        return restore_then_ctrl_c
+
+    monkeypatch.setattr(interrupts, "forward_stop_signals", forward)
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["traj", "sin", "0.3", "2", "0.3", "2", "-o", "t.tra"]) == 0
+    assert (tmp_path / "t.tra").exists()

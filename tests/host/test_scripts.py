@@ -201,7 +201,10 @@ def test_a_session_recorded_and_rerun_gives_the_same_files_and_messages(tmp_path
     script, recorded = base / "s.rpl", base / "recorded.rpl"
     script.write_text("\n".join(actions) + "\n")
     first, second = io.StringIO(), io.StringIO()
-    run_script(script, fast_lab(base / "one"), record=recorded, out=first)
+    status = run_script(script, fast_lab(base / "one"), record=recorded, out=first)
+    if not recorded.exists():  # a script that stopped (F7's home holds test() past `wait until idle`'s bound): said
+        assert status != 0 and f"--record {recorded} not written" in first.getvalue(), first.getvalue()
+        return
     run_script(recorded, fast_lab(base / "two"), out=second)
     one = first.getvalue().replace(str(base / "one"), "LAB").splitlines()
     two = second.getvalue().replace(str(base / "two"), "LAB").splitlines()
