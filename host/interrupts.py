@@ -115,7 +115,7 @@ def ignore_stop_signals() -> None:
 
 def default_stop_signals() -> None:
     """SIGTERM and SIGHUP back to the system's answer (a sweep's worker, whose
-    parent ends it; the interpreter's exit, once the command is done)."""
+    parent ends it), or ignored when the command was started ignoring them."""
     for signum in STOP_SIGNALS:
         signal.signal(signum, signal.SIG_IGN if signum in IGNORED_BY_THE_CALLER else signal.SIG_DFL)
 
