@@ -984,8 +984,9 @@ def _main(argv) -> int:
 
 
 if __name__ == "__main__":  # python -m nsklab.host.cli: as the console entry (nsklab.host.entry) ends
-    import signal
+    from nsklab.host.interrupts import keep_ctrl_c_raised_in_callbacks, quiet_for_the_exit
 
+    keep_ctrl_c_raised_in_callbacks()
     status = main()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the command is done: a Ctrl-C in the interpreter's exit is moot
+    quiet_for_the_exit()  # the command is done: a signal in the interpreter's exit is moot
     sys.exit(status)

@@ -19,37 +19,43 @@ in the interpreter's exit, after the work and its last line (the final
 probe: a sweep done, its summary printed, then killed by the signal).
 """
 
-import signal
 import sys
 
-from nsklab.host.interrupts import forward_stop_signals, held_sigint, ignore_stop_signals, release_signals
+from nsklab.host.interrupts import (
+    forward_stop_signals,
+    held_sigint,
+    keep_ctrl_c_raised_in_callbacks,
+    quiet_for_the_exit,
+    release_signals,
+)
 
 EXIT_INTERRUPTED = 130
 
 
 def main(argv=None) -> int:
     """`rpl` (nsklab.host.cli.main), with Ctrl-C during its imports said in one line."""
-    restore = forward_stop_signals()  # SIGTERM and SIGHUP as Ctrl-C from here (the eighth probe: a `kill PID` in
-    try:  # the first half second, the launcher blocking SIGINT only, ended the command unsaid)
-        with held_sigint():  # numpy's C extension would swallow a Ctrl-C into an ImportError (host/interrupts.py)
-            from nsklab.host.cli import main as cli_main
-        release_signals()  # a Ctrl-C, SIGTERM or SIGHUP of the start or of the imports, pending till now, lands here
-    except KeyboardInterrupt:
-        restore()
-        sys.stderr.write("rpl: interrupted\n")
-        return EXIT_INTERRUPTED
-    status = None
-    try:
-        status = cli_main(argv)
-        return status
-    except KeyboardInterrupt:  # in the few instructions as cli.main ends (its handlers put back): said, not Python's
-        sys.stderr.write("rpl: interrupted\n")  # traceback (the twelfth probe)
-        return EXIT_INTERRUPTED
-    finally:  # the command is done: a Ctrl-C in the interpreter's exit (its teardown) changes nothing now
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        restore()  # SIGTERM and SIGHUP back to the system's, or, once the command has its status, ignored as
-        if status is not None:  # SIGINT is (the tenth probe: a run complete, then killed by a SIGTERM in the
-            ignore_stop_signals()  # teardown, exit 143)
+    keep_ctrl_c_raised_in_callbacks()  # one that lands in an import's weakref callback is not lost
+    forward_stop_signals()  # SIGTERM and SIGHUP as Ctrl-C from here (the eighth probe: a `kill PID` in the first
+    try:  # half second, the launcher blocking SIGINT only, ended the command unsaid)
+        try:
+            with held_sigint():  # numpy's C extension would swallow a Ctrl-C into an ImportError (host/interrupts.py)
+                from nsklab.host.cli import main as cli_main
+            release_signals()  # a Ctrl-C, SIGTERM or SIGHUP of the start or the imports, pending till now, lands here
+        except KeyboardInterrupt:
+            return _interrupted()
+        try:
+            return cli_main(argv)
+        except KeyboardInterrupt:  # in the few instructions as cli.main ends (its handlers put back): said, not
+            return _interrupted()  # Python's traceback (the twelfth probe)
+    finally:  # the command is done, its status set: a Ctrl-C, SIGTERM or SIGHUP in the interpreter's exit (its
+        quiet_for_the_exit()  # teardown) changes nothing now (the tenth, eleventh and thirteenth probes)
+
+
+def _interrupted() -> int:
+    """The Ctrl-C said; a second one while it is said changes nothing."""
+    quiet_for_the_exit()
+    sys.stderr.write("rpl: interrupted\n")
+    return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -103,14 +103,52 @@ def forward_stop_signals(handler=_as_ctrl_c):
     return restore
 
 
-def ignore_stop_signals() -> None:
-    """SIGTERM and SIGHUP ignored, as SIGINT is, once the command is done and
-    only the interpreter's teardown is left (a signal's own end there
-    reported a complete command as killed, 143; a Python handler is no
-    answer: the interpreter's finalisation puts the system's back first, the
-    eleventh probe)."""
-    for signum in STOP_SIGNALS:
-        signal.signal(signum, signal.SIG_IGN)
+def keep_ctrl_c_raised_in_callbacks() -> None:
+    """A Ctrl-C whose KeyboardInterrupt was raised where Python cannot raise
+    it -- a weakref callback, a __del__, the garbage collector's run, all
+    within an import -- is given again to the main thread, to whatever
+    handler SIGINT has then (rpl's guard: "rpl: interrupted", 130; a hold's
+    note), instead of Python's "Exception ignored in ..." and the command
+    going on (the thirteenth probe: a Ctrl-C early in a sweep was ignored
+    so, and the sweep ran to its end, exit 0; once in about 110 tries).
+    Every other such exception goes to Python's own hook."""
+    import _thread
+    import sys
+
+    earlier = sys.unraisablehook
+    if getattr(earlier, "keeps_ctrl_c", False):
+        return
+
+    def hook(unraisable) -> None:
+        if isinstance(unraisable.exc_value, KeyboardInterrupt):  # given again once the callback is over: from here,
+            again = threading.Timer(0.01, _thread.interrupt_main)  # the main thread's handler would raise it in
+            again.daemon = True  # this hook, where it is lost the same way; nothing happens when SIGINT is ignored
+            again.start()  # by then (the command done)
+        else:
+            earlier(unraisable)
+
+    hook.keeps_ctrl_c = True
+    sys.unraisablehook = hook
+
+
+def quiet_for_the_exit() -> None:
+    """SIGINT, SIGTERM and SIGHUP ignored, all three, as the command ends:
+    its status is what it returns, whatever comes in the interpreter's
+    exit (a signal's own end there reported a complete command as killed,
+    143, the tenth probe; a Python handler is no answer: the interpreter's
+    finalisation puts the system's back first, the eleventh).  A signal
+    whose Python handler runs between two of these calls (a SIGTERM
+    answered as Ctrl-C raises KeyboardInterrupt once SIGINT is ignored) is
+    dropped here and the setting goes on: the thirteenth probe, a SIGTERM
+    there gave Python's traceback, or killed the command as it ended (2 of
+    28 tries)."""
+    while True:
+        try:
+            for signum in (*STOP_SIGNALS, signal.SIGINT):
+                signal.signal(signum, signal.SIG_IGN)
+            return
+        except KeyboardInterrupt:
+            continue
 
 
 def default_stop_signals() -> None:

@@ -338,6 +338,8 @@ PASTE_MARKS = ("\x1b[200~", "\x1b[201~")  # a terminal's bracketed paste: its st
 CSI_LONGEST = 32  # characters of a CSI's parameters and intermediates: a mouse report or a CPR takes about 12
 _CSI_BODY = re.compile(r"[\x30-\x3f\x20-\x2f]*")
 _CSI_FINAL = re.compile(r"[\x40-\x7e]")
+ESC_RUN_LONGEST = 2  # ESCs in a row a key sends: Esc then Alt-Esc, or Alt and a CSI key (ESC ESC [ A)
+_ESC_RUN = re.compile(f"\x1b{{{ESC_RUN_LONGEST + 1},}}")
 
 
 def _without_paste_marks(data: str) -> str:
@@ -355,7 +357,12 @@ class EscapeBound:
     before prompt-toolkit's parser sees it: the parser's work grows with the cube of a sequence's length
     (the tenth probe: ``ESC [`` + 5000 digits held the shell for minutes, the
     DSP's ticks starved).  A CSI cut by the end of a read is held until the
-    next read or the key flush (flush()), so a split one is judged whole."""
+    next read or the key flush (flush()), so a split one is judged whole.
+    A run of ESCs longer than any key sends is cut to its last
+    ESC_RUN_LONGEST: held whole, a pasted run of 100 000 was re-read at
+    every read and given to the parser in one block, each ESC a key (the
+    thirteenth probe: the shell deaf for minutes).  What is held is thus
+    at most two ESCs and a CSI's CSI_LONGEST + 3 characters."""
 
     def __init__(self) -> None:
         self._held = ""
@@ -366,7 +373,7 @@ class EscapeBound:
         bracketed-paste marks dropped first: dropped after, one inside a CSI
         rejoined its halves into an overlong one (the eleventh probe:
         ``ESC [`` + ``ESC [200~`` + 5000 digits held the shell again)."""
-        data, self._held = _without_paste_marks(self._held + data), ""
+        data, self._held = _ESC_RUN.sub("\x1b" * ESC_RUN_LONGEST, _without_paste_marks(self._held + data)), ""
         out, i = [], 0
         while i < len(data):
             if self._dropping:  # the rest of an overlong CSI's body, then its final byte, if it has one
@@ -414,9 +421,8 @@ def _paste_as_typed(input) -> None:
     after a start mark until an end mark (the eighth probe: a lone
     `\x1b[200~`, piped or typed, swallowed every later line, quit and Ctrl-C
     included), and made a pasted block of lines one line.  The marks are
-    dropped as they come; one split across two reads puts the parser in its
-    paste mode, which the next pause (prompt-toolkit's key flush) ends,
-    feeding what it held as keys."""
+    dropped before the parser sees them (EscapeBound: one split across two
+    reads is held, as any CSI cut by a read, and judged whole)."""
     parser = getattr(input, "vt100_parser", None)  # Vt100Input, the pipe input too; none in a test's DummyInput
     if parser is None or not hasattr(parser, "_in_bracketed_paste"):
         return
@@ -426,17 +432,13 @@ def _paste_as_typed(input) -> None:
     def typed_feed(data: str) -> None:
         feed(bound.feed(data))
 
-    def flush_paste() -> None:
+    def flush_held() -> None:
         held = bound.flush()
         if held:
             feed(held)
-        if parser._in_bracketed_paste:
-            parser._in_bracketed_paste = False
-            held, parser._paste_buffer = parser._paste_buffer, ""
-            typed_feed(held)
         flush()
 
-    parser.feed, parser.flush = typed_feed, flush_paste
+    parser.feed, parser.flush = typed_feed, flush_held
 
 
 def _say_loop_errors(app: Application, workdir) -> None:

@@ -405,8 +405,9 @@ def test_a_very_long_escape_sequence_typed_in_the_terminal_holds_nothing(tmp_pat
 def test_the_escape_bound_drops_only_overlong_sequences_however_the_reads_split():
     """What a terminal sends (keys, a mouse report, a cursor-position report,
     plain text) reaches the parser as it came, whatever the reads' split; the
-    paste marks are dropped, and then every overlong CSI, its final byte too
-    (the eleventh probe: a mark inside one rejoined its halves)."""
+    paste marks are dropped, a run of ESCs cut to two (the thirteenth probe),
+    and then every overlong CSI, its final byte too (the eleventh probe: a
+    mark inside one rejoined its halves)."""
     import re
 
     from hypothesis import given, settings
@@ -442,7 +443,7 @@ def test_the_escape_bound_drops_only_overlong_sequences_however_the_reads_split(
             while any(mark in unmarked for mark in PASTE_MARKS):
                 for mark in PASTE_MARKS:
                     unmarked = unmarked.replace(mark, "")
-            assert got == dropped.sub("", unmarked), (parts, cuts)
+            assert got == dropped.sub("", re.sub("\x1b{3,}", "\x1b\x1b", unmarked)), (parts, cuts)
 
     check()
 
