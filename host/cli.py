@@ -182,6 +182,19 @@ def _option_type(p):
     return str
 
 
+def _file_name(text: str) -> str:
+    """A file named on the command line, as given; one whose name ends in
+    '/', '/.' or '..' names a folder (pathlib reads "x.c/." as x.c: the
+    thirteenth probe's --from-log, plot, diff, replay and run --out read or
+    wrote x.c)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"{text!r} is no file name; name a file")
+    if os.path.basename(text) in ("", ".", ".."):
+        raise argparse.ArgumentTypeError(f"{text!r} names a folder, not a file (it ends in '/', '/.' or '..'); name "
+                                         "the file")  # fmt: skip
+    return text
+
+
 def _whole(text: str) -> int:
     """A whole number as C's strtol reads its digits (exact, however many:
     the option's own range then says if it is too large), or a decimal form
@@ -286,7 +299,8 @@ def _run(args) -> str | int:
         if given:
             raise InputError(f"{' and '.join(given)} shape the sine (--traj sin); --traj {args.traj} has its own "
                              "shape: leave them out")  # fmt: skip
-    if not args.out.strip() or args.out.endswith(("/", os.sep)):  # ' ' or 'x/': no file name an upload can take
+    if os.path.basename(args.out).strip() in ("", ".", ".."):  # ' ', 'x/' or 'x.c/.' (pathlib's x.c: the thirteenth
+        # probe): no file name an upload can take
         raise InputError(f"--out {args.out!r}: give a file name for the upload (e.g. aaact.c or runs/a.c)")
     plan, plans = [], {}
     for path in args.faults:  # each plan file, in order, then the --fault texts
@@ -751,7 +765,8 @@ def build_parser() -> argparse.ArgumentParser:
         "every uploaded column, record by record; exit 1 on any difference.  --lab: a lab log without a record "
         "(aaact.c, aaaref.c, addresss.c).  --play: play the log back through the shell's display.",
     )
-    rp.add_argument("log", help="the upload (aaact.c); its sidecar aaact.c.json and record sit beside it")
+    rp.add_argument("log", type=_file_name,
+                    help="the upload (aaact.c); its sidecar aaact.c.json and record sit beside it")  # fmt: skip
     mode = rp.add_mutually_exclusive_group()
     mode.add_argument("--check", action="store_true", help="replay and compare (default)")
     mode.add_argument("--play", action="store_true", help="play the log back with the live display")
@@ -780,8 +795,8 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Compare two uploads: two records (aaact.c with sidecar and record: tick by "
                         "tick, host inputs, sensor counts, firmware state, outputs) or two aaact.c texts; exit 1 "
                         "when they differ.")  # fmt: skip
-    df.add_argument("a", help="the first upload (aaact.c)")
-    df.add_argument("b", help="the second upload")
+    df.add_argument("a", type=_file_name, help="the first upload (aaact.c)")
+    df.add_argument("b", type=_file_name, help="the second upload")
     df.add_argument("--impl", choices=["c", "reference"], default=None,
                     help="firmware both are re-run on (default: each record's own, from its sidecar)")  # fmt: skip
     df.add_argument("--save-mode", type=_whole, default=None,
@@ -840,6 +855,7 @@ def build_parser() -> argparse.ArgumentParser:
     idp.add_argument(
         "--from-log",
         default=None,
+        type=_file_name,
         metavar="aaact.c",
         help="oneshot: estimate from this lab log (aaaref.c, aaa.c beside it; save mode 0 or 6)",
     )
@@ -854,7 +870,7 @@ def build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plot", help="figures of an upload (PNG; a window with --show)",
                         description="Position, velocity and tracking error per link, and the estimates the save "
                         "mode logs, like the thesis's figures.")  # fmt: skip
-    pl.add_argument("log", help="the upload (aaact.c); aaaref.c beside it gives the positions")
+    pl.add_argument("log", type=_file_name, help="the upload (aaact.c); aaaref.c beside it gives the positions")
     pl.add_argument("--out", default=None, help="folder for the PNG files (default: beside the log)")
     pl.add_argument("--save-mode", type=_whole, default=None, help="the save mode, when there is no sidecar")
     pl.add_argument("--show", action="store_true", help="open a window as well, when a display exists")

@@ -98,7 +98,11 @@ def longest_key_path(text: str) -> int:
 
 def loads(text: str, path, what: str, error) -> dict:
     """The TOML `text` of the file `path` (`what`: "spec", "fault plan"), or
-    `error` (the caller's refusal kind) naming the file and the reason."""
+    `error` (the caller's refusal kind) naming the file and the reason.  One
+    byte-order mark at its start is skipped, as JSON's is (safefile.read_json;
+    Notepad writes one; tomllib calls it an "Invalid statement")."""
+    if text.startswith("\ufeff"):
+        text = text[1:]
     if longest_key_path(text) > MAX_KEY_PARTS:
         raise error(f"{path}: not a TOML {what} (a key of more than {MAX_KEY_PARTS} dotted parts, its table's "
                     "included)")  # fmt: skip

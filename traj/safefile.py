@@ -113,6 +113,11 @@ def named_input(name, folder, source: str) -> str:
     command line or in a file: a LabFileError, saying how to proceed,
     otherwise.  Open the path it returns with ``folder=folder``."""
     text = os.fspath(name)
+    if not text.strip():
+        raise LabFileError(f"{source} {text!r}: is no file name; name a file")
+    if os.path.basename(text) in ("", ".", ".."):  # "x.c/." would be read as x.c once it is a pathlib.Path
+        raise LabFileError(f"{source} {text!r}: names a folder, not a file (it ends in '/', '/.' or '..'); name the "
+                           "file")  # fmt: skip
     path = text if os.path.isabs(text) else os.path.join(os.fspath(folder), text)
     if not inside(path, folder):
         raise LabFileError(f"{source} {text}: leads outside the working folder {os.fspath(folder)} (an absolute "

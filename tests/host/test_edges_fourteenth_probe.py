@@ -6,6 +6,8 @@ import signal
 
 import pytest
 
+from tests.host.test_edges_final_probe import rpl
+
 SIGNALS = {"SIGINT": signal.SIGINT, "SIGTERM": signal.SIGTERM, "SIGHUP": signal.SIGHUP}
 
 
@@ -121,3 +123,60 @@ print("went on")
     done = subprocess.run([sys.executable, "-c", program], cwd=tmp_path, capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and done.stdout == "went on\n"
     assert "Exception ignored" in done.stderr and "ValueError: in a __del__" in done.stderr
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    """A working folder with one upload (a.c, a.c.aaaref.c) and a trajectory t.tra."""
+    folder = tmp_path_factory.mktemp("lab")
+    assert rpl("init", cwd=folder)[0] == 0
+    assert rpl("traj", "sin", "0.3", "2", "0.3", "2", "-o", "t.tra", cwd=folder)[0] == 0
+    assert rpl("run", "--cycles", "1", "--out", "a.c", cwd=folder)[0] == 0
+    return folder
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["plot", "a.c/."],
+        ["replay", "a.c/."],
+        ["diff", "a.c/.", "a.c"],
+        ["diff", "a.c", "a.c/"],
+        ["identify", "oneshot", "--from-log", "a.c/."],
+        ["run", "--cycles", "1", "--traj", "t.tra/."],
+        ["run", "--cycles", "1", "--out", "b.c/."],
+        ["run", "--cycles", "1", "--out", "b.c/.."],
+        ["traj", "sin", "0.3", "2", "0.3", "2", "-o", "u.tra/."],
+    ],
+)
+def test_a_file_named_with_a_trailing_dot_names_a_folder(lab, args):
+    """Thirteenth probe (left in the README): --traj, plot, diff, replay and
+    --from-log read "x.c/." as x.c, and `run --out x.c/.` wrote x.c --
+    pathlib drops the trailing "/.".  Refused as a folder's name, nothing
+    written."""
+    before = sorted(p.name for p in lab.iterdir())
+    code, out, err = rpl(*args, cwd=lab)
+    assert code == 2, (code, err)
+    said = ("names a folder, not a file", "give a file name for the upload", "is no file name; give the output a file")
+    assert any(words in err for words in said), err
+    assert sorted(p.name for p in lab.iterdir()) == before
+
+
+@pytest.mark.parametrize("args", [["run", "--traj", ""], ["replay", " "], ["diff", "a.c", ""]])
+def test_an_empty_file_name_is_no_file_name(lab, args):
+    code, out, err = rpl(*args, cwd=lab)
+    assert code == 2 and "is no file name; name a file" in err, err
+
+
+def test_a_toml_spec_with_a_byte_order_mark_is_read(tmp_path):
+    """Thirteenth probe (left): a spec saved by Notepad, a byte-order mark
+    at its start, was "Invalid statement" (tomllib); one is skipped, as in
+    JSON."""
+    from nsklab.host.tomlinput import loads
+
+    class Refused(Exception):
+        pass
+
+    assert loads("\ufeff[base]\ncycles = 2\n", "s.toml", "spec", Refused) == {"base": {"cycles": 2}}
+    with pytest.raises(Refused, match="s.toml: not a TOML spec"):
+        loads("\ufeff\ufeff[base]\n", "s.toml", "spec", Refused)
