@@ -203,6 +203,9 @@ def _whole(text: str) -> int:
         return int(text.strip())
     if re.fullmatch(r"[+-]?[0-9]+", text.strip()):
         raise argparse.ArgumentTypeError(f"a whole number of {len(text.strip())} digits is beyond any count or seed")
+    value = c_number(text.strip())
+    if value is not None and underflows(text.strip(), value):  # 1e-400: a double's 0, and no count (the thirteenth
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number")  # probe: "give 0 or a larger value")
     number = _c_float(text)
     if not number.is_integer():
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number")
@@ -349,7 +352,7 @@ def _run(args) -> str | int:
         result = run_in_workdir(args.workdir, spec, out=args.out, upload=not args.no_upload, progress=bar,
                                 interrupted=lambda: interrupt["asked"], inputs=plans)  # fmt: skip
     except UploadFailed as exc:
-        sys.stderr.write(f"rpl: {exc}\n")
+        sys.stderr.write(f"rpl: {_one_line(exc)}\n")
         return EXIT_RESCUED
     except RescueFailed as exc:  # nothing could be written anywhere: its own status, the message says what was lost
         sys.stderr.write(f"rpl: {_one_line(exc)}\n")
@@ -507,7 +510,7 @@ def _sweep(args) -> str | int:
                                   workdir=args.workdir, dask=args.dask, resume=args.resume,
                                   records=args.records, yes=args.yes)  # fmt: skip
     except sweep.WorkerLost as exc:
-        sys.stderr.write(f"rpl: {exc}\n")
+        sys.stderr.write(f"rpl: {_one_line(exc)}\n")
         return EXIT_INTERRUPTED
     if shown:
         sys.stderr.write("\r" + " " * 80 + "\r")
@@ -963,7 +966,7 @@ def _main(argv) -> int:
     try:
         args = parser.parse_args(argv)
     except UsageError as exc:
-        sys.stderr.write(f"rpl: {exc}\n")
+        sys.stderr.write(f"rpl: {_one_line(exc)}\n")
         return EXIT_REFUSED
     try:
         message = args.run(args)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import errno
 import os
+import re
 import tempfile
 import time
 import traceback
@@ -30,12 +31,22 @@ def cwd_exists() -> bool:
 LINE_LIMIT = 2000  # characters of a refusal's line: an input it quotes is shortened in its middle
 
 
+_CONTROL = re.compile("[\x00-\x1f\x7f-\x9f]")
+
+
+def visible(text: str) -> str:
+    """`text` with each control character (ESC, BEL, C1's CSI ...) shown as
+    its escape, ``\\x1b``: a file name or address that holds one, quoted
+    in a message, drove the terminal instead (the thirteenth probe)."""
+    return _CONTROL.sub(lambda m: repr(m.group())[1:-1], text)
+
+
 def one_line(exc: Exception) -> str:
     """The exception's message on one line (a KeyError's without its quotes),
     at most LINE_LIMIT characters: a refusal quoting a huge input (a script
     of one 900 000-character line, the eighth probe) keeps its start and end."""
     text = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
-    line = " ".join(str(text).split()) or type(exc).__name__
+    line = visible(" ".join(str(text).split())) or type(exc).__name__
     if len(line) > LINE_LIMIT:
         cut = len(line) - LINE_LIMIT + 200
         line = f"{line[: LINE_LIMIT - 400]} ...[{cut} characters left out]... {line[-200:]}"
@@ -57,7 +68,7 @@ def os_error_line(exc: OSError) -> str:
         name = os.fsdecode(name)
     if len(name) > 80:
         name = f"{name[:40]}...{name[-20:]} ({len(name)} characters)"
-    return f"{name}: {OS_WORDS[exc.errno]}"
+    return f"{visible(name)}: {OS_WORDS[exc.errno]}"
 
 
 def internal_error_file(folder, text: str | None = None) -> str:

@@ -6,6 +6,7 @@ ws, torque against position in pre-sliding for beta0)."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 from pathlib import Path
@@ -108,10 +109,11 @@ def error_text(value: float, true: float) -> str:
     """The table's error column: the relative error in %, or the difference
     itself when the true value is 0 (the eleventh probe: a true beta2 of 0,
     which --true takes, was a ZeroDivisionError, exit 70; 1e-300 printed a
-    300-digit percentage)."""
-    if true == 0:
-        return f"{value - true:+.3g} (true 0)"
-    percent = 100 * (value - true) / true
+    300-digit percentage; the thirteenth: 5e-324, a double's smallest,
+    gave +inf%).  A percentage beyond a double is said as the difference."""
+    percent = 100 * (value - true) / true if true != 0 else math.inf
+    if not math.isfinite(percent):
+        return f"{value - true:+.3g} (true {true:.3g})"
     return f"{percent:+7.1f}%" if abs(percent) < 1e6 else f"{percent:+.2e}%"
 
 

@@ -180,3 +180,47 @@ def test_a_toml_spec_with_a_byte_order_mark_is_read(tmp_path):
     assert loads("\ufeff[base]\ncycles = 2\n", "s.toml", "spec", Refused) == {"base": {"cycles": 2}}
     with pytest.raises(Refused, match="s.toml: not a TOML spec"):
         loads("\ufeff\ufeff[base]\n", "s.toml", "spec", Refused)
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["plot", "a\x1b[31mred\x07.c"],
+        ["run", "--cycles", "1", "--traj", "q\x1b]0;title\x07.tra"],
+        ["sweep", "s.toml", "--out", "o", "--dask", "h\x1b[2J:1"],
+        ["traj", "circle", "-o", "missing/\x9bq"],
+    ],
+)
+def test_a_control_character_in_a_name_is_shown_not_sent_to_the_terminal(lab, args):
+    """Thirteenth probe (left): a file name or --dask address holding ESC or
+    BEL was echoed raw in the refusal, and drove the terminal."""
+    (lab / "s.toml").write_text("[base]\ncycles = 1\n")
+    code, out, err = rpl(*args, cwd=lab)
+    assert code == 2, err
+    assert not any(c in err for c in "\x1b\x07\x9b") and ("\\x1b" in err or "\\x9b" in err), err
+
+
+@pytest.mark.parametrize("option", ["--workers", "--chunk"])
+def test_a_count_below_a_doubles_smallest_is_not_a_whole_number(lab, option):
+    """Thirteenth probe (left): `--workers 1e-400` said "give 0 or a larger value", and 0 is no count of workers."""
+    (lab / "s.toml").write_text("[base]\ncycles = 1\n")
+    code, out, err = rpl("sweep", "s.toml", "--out", "o", option, "1e-400", cwd=lab)
+    assert code == 2 and "'1e-400' is not a whole number" in err, err
+
+
+def test_a_true_value_too_small_for_a_percentage_gives_the_difference():
+    """Thirteenth probe (left): --true with 5e-324 (a double's smallest) put +inf% in the table."""
+    from hypothesis import given
+    from hypothesis import strategies as st
+
+    from nsklab.host.identify.report import error_text
+
+    assert error_text(1.0, 5e-324) == "+1 (true 4.94e-324)"
+    assert error_text(1.1, 1.0) == "  +10.0%"
+
+    @given(st.floats(-1e300, 1e300), st.floats(-1e300, 1e300))
+    def finite(value, true):
+        text = error_text(value, true)
+        assert "inf" not in text and "nan" not in text, (value, true, text)
+
+    finite()
