@@ -38,7 +38,7 @@ import time
 
 from nsklab import traj
 from nsklab.firmware import InputError
-from nsklab.host.interrupts import InterruptedAfter
+from nsklab.host.interrupts import CTRL_C_IGNORED_BY_THE_CALLER, InterruptedAfter, forward_stop_signals
 from nsklab.host.oserrors import internal_error_file as _internal_error_file
 from nsklab.host.oserrors import one_line as _one_line
 from nsklab.host.oserrors import os_error_line as _os_error_line
@@ -345,7 +345,10 @@ def _run(args) -> str | int:
     def on_sigint(signum, frame):
         interrupt["asked"] = True  # the run ends between two ticks, the arm made safe, what was saved kept
 
-    previous = signal.signal(signal.SIGINT, on_sigint)
+    if CTRL_C_IGNORED_BY_THE_CALLER:  # `rpl run &` in a script: Ctrl-C stays ignored; `kill PID` still stops the
+        previous, put_back = None, forward_stop_signals(on_sigint)  # run between two ticks, what was saved kept
+    else:
+        previous, put_back = signal.signal(signal.SIGINT, on_sigint), None
     try:
         plans = [p if os.path.isabs(p) else os.path.join(args.workdir, p) for p in args.faults]
         plans += [os.path.join(args.workdir, f) for f in (args.friction_params, args.plant_friction) if f]  # inputs
@@ -358,7 +361,10 @@ def _run(args) -> str | int:
         sys.stderr.write(f"rpl: {_one_line(exc)}\n")
         return EXIT_LOST
     finally:
-        signal.signal(signal.SIGINT, previous)
+        if put_back is None:
+            signal.signal(signal.SIGINT, previous)
+        else:
+            put_back()
         bar.close()
     if args.json:
         sys.stdout.write(json.dumps(run_json(result), sort_keys=True) + "\n")

@@ -44,21 +44,29 @@ def held_sigint(done: str | None = None):
     finally:
         signal.signal(signal.SIGINT, earlier)
         if caught:
-            _deliver(earlier, done if finished else None)
+            _deliver(earlier, done if finished else None, stopped=any(s != signal.SIGINT for s in caught))
 
 
-def _deliver(handler, done: str | None = None) -> None:
-    """A Ctrl-C noted under a hold, given to the handler it displaced."""
+def _deliver(handler, done: str | None = None, stopped: bool = False) -> None:
+    """A Ctrl-C noted under a hold, given to the handler it displaced; a
+    SIGTERM or SIGHUP (`stopped`) ends the command even where Ctrl-C is
+    ignored (the caller's SIG_IGN: `rpl run &` in a script)."""
     if done is not None and handler is signal.default_int_handler:
         raise InterruptedAfter(done)
     if callable(handler):
         handler(signal.SIGINT, None)
-    elif handler != signal.SIG_IGN:  # SIG_DFL, or one set outside Python: Python's own answer
+    elif handler != signal.SIG_IGN or stopped:  # SIG_DFL, or one set outside Python: Python's own answer
         raise KeyboardInterrupt
 
 
 STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
 """`kill PID` and a terminal's hang-up: a command ends on them as on Ctrl-C."""
+
+CTRL_C_IGNORED_BY_THE_CALLER = signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+"""The command was started with SIGINT ignored (`rpl run … &` in a script: the shell ignores it for a background job,
+so that a Ctrl-C at the terminal stops the script, not the job): Ctrl-C stays ignored (the thirteenth probe: the
+job was stopped by a Ctrl-C meant for the script; Python keeps an inherited SIG_IGN, rpl's own handlers replaced
+it).  SIGTERM and SIGHUP still end the command as a Ctrl-C would."""
 
 IGNORED_BY_THE_CALLER = frozenset(s for s in STOP_SIGNALS if signal.getsignal(s) == signal.SIG_IGN)
 """The stop signals the command was started ignoring (`nohup rpl run … &`: SIGHUP), as its process found them when
@@ -74,7 +82,7 @@ def _as_ctrl_c(signum, frame) -> None:
     records) and orphaned a sweep's workers."""
     handler = signal.getsignal(signal.SIGINT)
     if callable(handler):
-        handler(signal.SIGINT, frame)
+        handler(signum, frame)  # a hold notes which it was: a SIGTERM ends a command that ignores Ctrl-C
     else:  # SIG_DFL, or SIG_IGN inherited (`rpl … &` in a script): `kill PID` still ends the command
         raise KeyboardInterrupt
 

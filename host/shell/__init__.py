@@ -36,7 +36,7 @@ from prompt_toolkit.layout.processors import BeforeInput
 from prompt_toolkit.styles import Style
 
 from nsklab.firmware import InputError
-from nsklab.host.interrupts import forward_stop_signals, held_sigint
+from nsklab.host.interrupts import CTRL_C_IGNORED_BY_THE_CALLER, forward_stop_signals, held_sigint
 from nsklab.host.lab.pc import LabPC, init_workdir
 from nsklab.host.shell import chart
 from nsklab.host.shell.actions import press_key, type_line
@@ -598,7 +598,8 @@ def run_shell(workdir=".", speed: float | None = 1.0, impl: str = "c", friction:
     record_failure = None
     try:
         if not ended_by:
-            app.run(set_exception_handler=False, pre_run=lambda: _say_loop_errors(app, workdir))
+            app.run(set_exception_handler=False, pre_run=lambda: _say_loop_errors(app, workdir),
+                    handle_sigint=not CTRL_C_IGNORED_BY_THE_CALLER)  # fmt: skip
     except EOFError:  # piped input that ends without 'quit': the session ends as with Ctrl-D
         pass
     finally:

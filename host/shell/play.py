@@ -122,6 +122,7 @@ def play(log, speed: float | None = 1.0, input=None, output=None) -> str:
     closing line.  SIGTERM and SIGHUP end it as Ctrl-D does, then the command
     as on Ctrl-C (exit 130), as the shell's (the seventh probe: ignored, the
     playback going on live until a typed quit)."""
+    from nsklab.host.interrupts import CTRL_C_IGNORED_BY_THE_CALLER
     from nsklab.host.shell import _leave_on_stop_signals, _say_loop_errors, build_app
 
     sys.setswitchinterval(0.0002)
@@ -134,7 +135,8 @@ def play(log, speed: float | None = 1.0, input=None, output=None) -> str:
     restore = _leave_on_stop_signals(app, ended_by)
     try:
         if not ended_by:
-            app.run(set_exception_handler=False, pre_run=lambda: _say_loop_errors(app, os.path.dirname(log) or "."))
+            app.run(set_exception_handler=False, pre_run=lambda: _say_loop_errors(app, os.path.dirname(log) or "."),
+                    handle_sigint=not CTRL_C_IGNORED_BY_THE_CALLER)  # fmt: skip
     except EOFError:  # input that ends: the playback ends as with Ctrl-D
         pass
     finally:

@@ -224,3 +224,44 @@ def test_a_true_value_too_small_for_a_percentage_gives_the_difference():
         assert "inf" not in text and "nan" not in text, (value, true, text)
 
     finite()
+
+
+def _started_ignoring_ctrl_c(args, cwd):
+    """`rpl ARGS &` as a shell script starts it: SIGINT ignored, its own process group here (to signal it alone)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    launcher = Path(sys.executable).with_name("rpl")
+    return subprocess.Popen([str(launcher), *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))  # fmt: skip
+
+
+@pytest.mark.parametrize("command", [["run", "--cycles", "4", "--speed", "2"],
+                                     ["sweep", "s.toml", "--out", "sw", "--workers", "1", "--chunk", "1"]])  # fmt: skip
+def test_a_command_started_ignoring_ctrl_c_keeps_ignoring_it_and_ends_on_sigterm(tmp_path, command):
+    """Thirteenth probe (left): `rpl run &` in a script, which the shell
+    starts with SIGINT ignored so that a Ctrl-C stops the script and not
+    the job, was stopped by `kill -INT` (rpl's own handlers replaced the
+    ignore).  It keeps ignoring Ctrl-C; SIGTERM still ends it as Ctrl-C
+    would, a run between two ticks with what was saved kept."""
+    import time
+
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    (tmp_path / "s.toml").write_text('[base]\ncycles = 400\n[grid]\ncontroller = ["PD", "CT", "ACD"]\n')
+    child = _started_ignoring_ctrl_c(command, tmp_path)
+    try:
+        time.sleep(3.0)  # past the imports and into the run
+        os.killpg(child.pid, signal.SIGINT)
+        time.sleep(1.5)
+        assert child.poll() is None, child.communicate()
+        os.killpg(child.pid, signal.SIGTERM)
+        _, err = child.communicate(timeout=120)
+    finally:
+        if child.poll() is None:
+            os.killpg(child.pid, signal.SIGKILL)
+            child.wait()
+    assert child.returncode == 130 and "Traceback" not in err, err
+    if command[0] == "run":
+        assert "interrupted" in err and (tmp_path / "aaact.c").exists(), err
