@@ -1013,5 +1013,10 @@ if __name__ == "__main__":  # python -m nsklab.host.cli: as the console entry (n
 
     keep_ctrl_c_raised_in_callbacks()
     status = main()
-    quiet_for_the_exit()  # the command is done: a signal in the interpreter's exit is moot
+    while True:  # the command is done: a signal in the interpreter's exit is moot (nsklab.host.entry.main)
+        try:
+            quiet_for_the_exit()
+            break
+        except KeyboardInterrupt:
+            continue
     sys.exit(status)

@@ -36,26 +36,26 @@ def main(argv=None) -> int:
     """`rpl` (nsklab.host.cli.main), with Ctrl-C during its imports said in one line."""
     keep_ctrl_c_raised_in_callbacks()  # one that lands in an import's weakref callback is not lost
     forward_stop_signals()  # SIGTERM and SIGHUP as Ctrl-C from here (the eighth probe: a `kill PID` in the first
-    try:  # half second, the launcher blocking SIGINT only, ended the command unsaid)
+    status = None  # half second, the launcher blocking SIGINT only, ended the command unsaid)
+    try:
         try:
             with held_sigint():  # numpy's C extension would swallow a Ctrl-C into an ImportError (host/interrupts.py)
                 from nsklab.host.cli import main as cli_main
             release_signals()  # a Ctrl-C, SIGTERM or SIGHUP of the start or the imports, pending till now, lands here
-        except KeyboardInterrupt:
-            return _interrupted()
-        try:
-            return cli_main(argv)
-        except KeyboardInterrupt:  # in the few instructions as cli.main ends (its handlers put back): said, not
-            return _interrupted()  # Python's traceback (the twelfth probe)
+            status = cli_main(argv)
+        except KeyboardInterrupt:  # the imports', or in the few instructions as cli.main ends (its handlers put
+            pass  # back): said below, not Python's traceback (the twelfth probe)
     finally:  # the command is done, its status set: a Ctrl-C, SIGTERM or SIGHUP in the interpreter's exit (its
-        quiet_for_the_exit()  # teardown) changes nothing now (the tenth, eleventh and thirteenth probes)
-
-
-def _interrupted() -> int:
-    """The Ctrl-C said; a second one while it is said changes nothing."""
-    quiet_for_the_exit()
-    sys.stderr.write("rpl: interrupted\n")
-    return EXIT_INTERRUPTED
+        while True:  # teardown) changes nothing now (the tenth, eleventh and thirteenth probes).  The loop is here,
+            try:  # not in the function: a signal's handler can run as the function is entered, before its own
+                quiet_for_the_exit()  # try (the fourteenth probe: a SIGTERM there was Python's traceback, -2)
+                break
+            except KeyboardInterrupt:
+                continue
+    if status is None:
+        sys.stderr.write("rpl: interrupted\n")
+        return EXIT_INTERRUPTED
+    return status
 
 
 if __name__ == "__main__":

@@ -265,3 +265,24 @@ def test_a_command_started_ignoring_ctrl_c_keeps_ignoring_it_and_ends_on_sigterm
     assert child.returncode == 130 and "Traceback" not in err, err
     if command[0] == "run":
         assert "interrupted" in err and (tmp_path / "aaact.c").exists(), err
+
+
+def test_a_ctrl_c_as_the_entry_enters_its_last_step_changes_nothing(monkeypatch, capsys):
+    """Fourteenth probe: a SIGTERM just after `rpl replay`'s verdict was
+    answered as Ctrl-C as quiet_for_the_exit was entered, before its own
+    try: Python's traceback, exit -2.  The entry's own loop catches it."""
+    from nsklab.host import cli, entry, interrupts
+
+    calls = []
+
+    def quiet_entered_under_a_signal():
+        calls.append(1)
+        if len(calls) == 1:
+            raise KeyboardInterrupt  # the handler, run at the function's first instruction
+        interrupts.quiet_for_the_exit()
+
+    monkeypatch.setattr(entry, "quiet_for_the_exit", quiet_entered_under_a_signal)
+    monkeypatch.setattr(cli, "main", lambda argv: 0)
+    assert entry.main(["replay", "aaact.c"]) == 0
+    assert len(calls) == 2 and capsys.readouterr().err == ""
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
