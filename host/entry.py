@@ -21,6 +21,7 @@ probe: a sweep done, its summary printed, then killed by the signal).
 
 import sys
 
+from nsklab.host import interrupts
 from nsklab.host.interrupts import (
     forward_stop_signals,
     held_sigint,
@@ -46,6 +47,7 @@ def main(argv=None) -> int:
         except KeyboardInterrupt:  # the imports', or in the few instructions as cli.main ends (its handlers put
             pass  # back): said below, not Python's traceback (the twelfth probe)
     finally:  # the command is done, its status set: a Ctrl-C, SIGTERM or SIGHUP in the interpreter's exit (its
+        interrupts.COMMAND_DONE = True  # no call before it: SIGTERM and SIGHUP are answered by nothing from here
         while True:  # teardown) changes nothing now (the tenth, eleventh and thirteenth probes).  The loop is here,
             try:  # not in the function: a signal's handler can run as the function is entered, before its own
                 quiet_for_the_exit()  # try (the fourteenth probe: a SIGTERM there was Python's traceback, -2)

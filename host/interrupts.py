@@ -87,6 +87,12 @@ def _as_ctrl_c(signum, frame) -> None:
         raise KeyboardInterrupt
 
 
+COMMAND_DONE = False
+"""Set (by the entry, as its first step once the command has its status, with no call between: no handler can run
+before it) when only the interpreter's exit is left: a SIGTERM or SIGHUP answered from then on changes nothing (the
+fourteenth probe: one answered as Ctrl-C while SIGINT, SIGTERM and SIGHUP were being ignored was a KeyboardInterrupt
+outside every guard, Python's traceback, exit -2)."""
+
 STOPS_RECEIVED: list[int] = []
 """The SIGTERMs and SIGHUPs this process has had (a hung-up terminal's last failing write is then no I/O error)."""
 
@@ -100,7 +106,8 @@ def forward_stop_signals(handler=_as_ctrl_c):
 
     def noted(signum, frame):
         STOPS_RECEIVED.append(signum)
-        handler(signum, frame)
+        if not COMMAND_DONE:
+            handler(signum, frame)
 
     earlier = {signum: signal.signal(signum, noted) for signum in STOP_SIGNALS if signum not in IGNORED_BY_THE_CALLER}
 

@@ -114,10 +114,9 @@ def named_input(name, folder, source: str) -> str:
     otherwise.  Open the path it returns with ``folder=folder``."""
     text = os.fspath(name)
     if not text.strip():
-        raise LabFileError(f"{source} {text!r}: is no file name; name a file")
-    if os.path.basename(text) in ("", ".", ".."):  # "x.c/." would be read as x.c once it is a pathlib.Path
-        raise LabFileError(f"{source} {text!r}: names a folder, not a file (it ends in '/', '/.' or '..'); name the "
-                           "file")  # fmt: skip
+        raise LabFileError(f"{text!r}: is no file name; name a file")
+    if text not in (".", "..") and os.path.basename(text) in ("", ".", ".."):  # "x.c/." would be read as x.c
+        raise LabFileError(f"{text}: names a folder, not a file (it ends in '/', '/.' or '..'); name the file")
     path = text if os.path.isabs(text) else os.path.join(os.fspath(folder), text)
     if not inside(path, folder):
         raise LabFileError(f"{source} {text}: leads outside the working folder {os.fspath(folder)} (an absolute "

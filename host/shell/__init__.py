@@ -243,15 +243,25 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
         if app.is_running and not (app.future is not None and app.future.done()):
             app.exit(result="bye")
 
-    overlong = [False]  # the line being typed passed MAX_LINE: dropped up to its Enter
+    overlong = [False]  # the line being typed passed MAX_LINE: dropped up to its Enter, or until it is cleared
+    dropping = [False]
 
     def on_insert(buffer: Buffer) -> None:
         """A line longer than MAX_LINE is dropped as it comes (prompt-toolkit's
         work per character grows with the line: a 100 kB pasted line took
         minutes), and said once at its Enter."""
         if len(buffer.text) > MAX_LINE:
-            overlong[0] = True
-            buffer.reset()
+            overlong[0], dropping[0] = True, True
+            try:
+                buffer.reset()
+            finally:
+                dropping[0] = False
+
+    def on_change(buffer: Buffer) -> None:
+        """A line the user clears (Ctrl-U, Ctrl-C, backspace to its start) is a new line: the next
+        command typed is no part of the overlong one (the fourteenth probe: it was dropped with it)."""
+        if overlong[0] and not dropping[0] and not buffer.text:
+            overlong[0] = False
 
     def accept(buffer: Buffer) -> bool:
         if overlong[0]:
@@ -282,7 +292,7 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
     # memory, said once, when it cannot be written
     history = folder_history(session.workdir, history_said, recall_earlier)
     buffer = Buffer(completer=ShellCompleter(session), history=history, accept_handler=accept, multiline=False,
-                    complete_while_typing=False, on_text_insert=on_insert)  # fmt: skip
+                    complete_while_typing=False, on_text_insert=on_insert, on_text_changed=on_change)  # fmt: skip
 
     def chart_fragments():
         width = max(20, (app.output.get_size().columns if app.output else 80) - 1)
@@ -415,6 +425,51 @@ class EscapeBound:
         return held
 
 
+ESCAPES_PER_READ = 16  # Escape keys (a lone Esc, an Alt-key's first half) one read gives on; typed, a read has one
+
+
+class TypedRuns:
+    """The keys the parser finds, given on to prompt-toolkit with each run of
+    plain printable characters of one read as one key, the paste key whose
+    binding inserts its text (a bracketed paste's, with no marks: no line
+    ends are in a run).  prompt-toolkit's work is per key (its bindings'
+    filters, its cache), about half a millisecond each here: a pasted 20 kB,
+    key by key, held the interpreter for seconds and the DSP's ticks were
+    seconds late (the fourteenth probe).  Typed by hand, a key is a read of
+    its own: a run of one, the key itself.  The key after an Escape is its
+    own (Esc then s is Alt-S); past ESCAPES_PER_READ Escapes in one read (a
+    pasted blob of Alt-keys: 50 000 held the shell for 90 s) an Escape is
+    dropped and the key after it typed as a plain one."""
+
+    def __init__(self, deliver) -> None:
+        self._deliver, self._run, self._after_escape, self._escapes = deliver, [], False, 0
+
+    def key(self, press) -> None:
+        if press.key == Keys.Escape:
+            self._escapes += 1
+            if self._escapes > ESCAPES_PER_READ:
+                return
+        plain = press.key == press.data and len(press.data) == 1 and press.data.isprintable()
+        if plain and not self._after_escape:
+            self._run.append(press.data)
+            return
+        self._give_run()
+        self._after_escape = press.key == Keys.Escape
+        self._deliver(press)
+
+    def end_of_read(self) -> None:
+        """What a read brought is all given on."""
+        self._give_run()
+        self._escapes = 0
+
+    def _give_run(self) -> None:
+        if self._run:
+            from prompt_toolkit.key_binding import KeyPress
+
+            text, self._run = "".join(self._run), []
+            self._deliver(KeyPress(text, text) if len(text) == 1 else KeyPress(Keys.BracketedPaste, text))
+
+
 def _paste_as_typed(input) -> None:
     """Pasted text is typed text: its lines run one by one, as the lab PC's
     keyboard took them.  prompt-toolkit's bracketed paste held everything
@@ -428,15 +483,19 @@ def _paste_as_typed(input) -> None:
         return
     feed, flush = parser.feed, parser.flush
     bound = EscapeBound()  # drops the paste marks too
+    runs = TypedRuns(parser.feed_key_callback)
+    parser.feed_key_callback = runs.key
 
     def typed_feed(data: str) -> None:
         feed(bound.feed(data))
+        runs.end_of_read()
 
     def flush_held() -> None:
         held = bound.flush()
         if held:
             feed(held)
         flush()
+        runs.end_of_read()
 
     parser.feed, parser.flush = typed_feed, flush_held
 

@@ -1,6 +1,6 @@
 """Each test leaves the process's Ctrl-C, SIGTERM and SIGHUP answers as it
 found them: `rpl`'s entry ignores all three as a command ends (its status
-set), which in a test worker would outlive the test; and Python's hook
+set, and marks the command done), which in a test worker would outlive the test; and Python's hook
 for exceptions it cannot raise (the entry replaces it), as it found it."""
 
 import signal
@@ -17,6 +17,9 @@ def _signal_answers_put_back():
     hook = sys.unraisablehook
     yield
     sys.unraisablehook = hook
+    from nsklab.host import interrupts
+
+    interrupts.COMMAND_DONE = False  # the entry sets it as a command ends
     for signum, handler in saved.items():
         if handler is not None:
             signal.signal(signum, handler)

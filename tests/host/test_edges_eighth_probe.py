@@ -277,9 +277,10 @@ def test_a_paste_mark_split_across_reads_ends_at_the_next_pause():
     parser.feed("\x1b[20")
     parser.feed("0~ok\n")  # the start mark split: the parser is in its paste mode
     parser.flush()  # prompt-toolkit's flush after a pause: what was held is typed
-    assert [k.key for k in keys] == ["o", "k", Keys.ControlJ]
+    typed = [(k.key, k.data) for k in keys]  # a read's run of characters is one key, its text inserted
+    assert typed == [(Keys.BracketedPaste, "ok"), (Keys.ControlJ, "\n")]
     parser.feed("go\n")
-    assert [k.key for k in keys][3:] == ["g", "o", Keys.ControlJ]
+    assert [(k.key, k.data) for k in keys][2:] == [(Keys.BracketedPaste, "go"), (Keys.ControlJ, "\n")]
 
 
 def test_an_upload_that_fails_as_the_terminal_shell_ends_is_said_after_its_screen(tmp_path):

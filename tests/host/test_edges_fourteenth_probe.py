@@ -249,7 +249,7 @@ def test_a_command_started_ignoring_ctrl_c_keeps_ignoring_it_and_ends_on_sigterm
     import time
 
     assert rpl("init", cwd=tmp_path)[0] == 0
-    (tmp_path / "s.toml").write_text('[base]\ncycles = 400\n[grid]\ncontroller = ["PD", "CT", "ACD"]\n')
+    (tmp_path / "s.toml").write_text('[base]\ncycles = 4000\n[grid]\ncontroller = ["PD", "CT", "ACD"]\n')
     child = _started_ignoring_ctrl_c(command, tmp_path)
     try:
         time.sleep(3.0)  # past the imports and into the run
@@ -286,3 +286,77 @@ def test_a_ctrl_c_as_the_entry_enters_its_last_step_changes_nothing(monkeypatch,
     assert entry.main(["replay", "aaact.c"]) == 0
     assert len(calls) == 2 and capsys.readouterr().err == ""
     assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
+
+
+def test_a_stop_signal_once_the_command_is_done_is_answered_by_nothing(monkeypatch):
+    """Fourteenth probe: a SIGTERM answered as Ctrl-C while the entry ignored
+    its signals raised KeyboardInterrupt outside every guard.  Once the
+    entry marks the command done, SIGTERM and SIGHUP do nothing, whatever
+    SIGINT's handler is then."""
+    from nsklab.host import interrupts
+
+    restore = interrupts.forward_stop_signals()
+    try:
+        interrupts.COMMAND_DONE = True
+        os.kill(os.getpid(), signal.SIGTERM)
+        sum(range(100_000))  # the handler runs here: nothing is raised
+        interrupts.COMMAND_DONE = False
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGTERM)
+            sum(range(100_000))
+    finally:
+        restore()
+
+
+def test_a_reads_run_of_characters_is_one_key_and_an_alt_key_stays_one():
+    """Fourteenth probe: a pasted 20 kB (prompt-toolkit's work is per key)
+    held the terminal shell for seconds, the DSP's ticks seconds late; a
+    pasted blob of 50 000 Alt-keys for 90 s.  A read's run of plain
+    characters is now one key; the key after an Escape stays its own; past
+    16 Escapes in a read they are dropped."""
+    import types
+
+    from prompt_toolkit.input.vt100_parser import Vt100Parser
+    from prompt_toolkit.keys import Keys
+
+    from nsklab.host.shell import ESCAPES_PER_READ, _paste_as_typed
+
+    keys = []
+    parser = Vt100Parser(keys.append)
+    _paste_as_typed(types.SimpleNamespace(vt100_parser=parser))
+
+    def typed(text):
+        keys.clear()
+        parser.feed(text)
+        parser.flush()
+        return [(k.key, k.data) for k in keys]
+
+    assert typed("status\r") == [(Keys.BracketedPaste, "status"), (Keys.ControlM, "\r")]
+    assert typed("s") == [("s", "s")]  # typed by hand: a key a read
+    assert typed("\x1bsx") == [(Keys.Escape, "\x1b"), ("s", "s"), ("x", "x")]  # Alt-S, then x
+    assert typed("ab\x1b[Acd") == [(Keys.BracketedPaste, "ab"), (Keys.Up, "\x1b[A"), (Keys.BracketedPaste, "cd")]
+    flood = typed("\x1bx" * 1000)
+    assert sum(1 for key, _ in flood if key == Keys.Escape) == ESCAPES_PER_READ
+    assert "".join(data for key, data in flood if key != Keys.Escape) == "x" * 1000
+    assert len(flood) < 3 * ESCAPES_PER_READ
+
+
+@pytest.mark.slow
+def test_a_long_paste_cleared_with_ctrl_u_leaves_the_next_command_and_the_ticks(tmp_path):
+    """Fourteenth probe: 20 000 pasted characters, then Ctrl-U and a command:
+    the command was dropped with the overlong line; and such a paste held
+    the DSP's ticks for seconds.  Now the cleared line is a new line, and
+    the paste is a few keys."""
+    from tests.host.test_shell import expect_drawn, spawn_shell
+
+    child = spawn_shell("--workdir", str(tmp_path), "--speed", "1", timeout=30)
+    try:
+        child.expect("press F12 before", timeout=60)
+        for paste, name in (("x" * 20_000, "VF_kp1 = 2040"), ("\x1bx" * 10_000, "VF_kp2 = ")):
+            child.send(paste + "\x15" + f"get {name.split()[0]}\r")
+            assert expect_drawn(child, name, timeout=20), child.drawn[0][-2000:]
+        child.send("quit\r")
+        child.expect(r"bye: .*ticks late by more than a tick \(worst ([0-9.]+) ms\)", timeout=30)
+        assert float(child.match.group(1)) < 1000, child.match.group(0)
+    finally:
+        child.close(force=True)
