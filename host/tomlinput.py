@@ -103,6 +103,8 @@ def loads(text: str, path, what: str, error) -> dict:
     Notepad writes one; tomllib calls it an "Invalid statement")."""
     if text.startswith("\ufeff"):
         text = text[1:]
+    if text.startswith("\ufeff"):
+        raise error(f"{path}: starts with two byte-order marks; save it as UTF-8 (with one mark, or none)")
     if longest_key_path(text) > MAX_KEY_PARTS:
         raise error(f"{path}: not a TOML {what} (a key of more than {MAX_KEY_PARTS} dotted parts, its table's "
                     "included)")  # fmt: skip

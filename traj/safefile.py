@@ -231,6 +231,8 @@ def read_json(path, limit: int, max_depth: int, folder=None, what: str = "the fi
     name = os.fspath(path)
     if text.startswith("\ufeff"):  # a UTF-8 byte-order mark, as some editors save (the eleventh probe: json's own
         text = text[1:]  # "decode using utf-8-sig" was the message): read past it
+    if text.startswith("\ufeff"):  # json's words again (the fourteenth probe)
+        raise LabFileError(f"{name}: starts with two byte-order marks; save it as UTF-8 (with one mark, or none)")
     depth = json_depth(text)
     if depth > max_depth:
         raise LabFileError(f"{name}: nested {depth} deep; {what} nests at most {max_depth} deep")

@@ -208,8 +208,10 @@ def _check_values(spec: str, kind: str, v: tuple) -> None:
         need(0 <= x <= 1, "takes a probability from 0 to 1")
     elif kind in ("noise", "jitter"):
         need(0 <= x <= 1e6, "takes a standard deviation from 0 to 1e6")
-    elif kind in ("quantise", "saturate"):
-        need(0 < x <= 1e9, "takes a step or limit > 0")
+    elif kind == "quantise":  # a subnormal step overflowed the rounding (the fourteenth probe: 1e-310 stopped the
+        need(1e-6 <= x <= 1e9, "takes a step from 1e-6 to 1e9")  # run with Python's "cannot convert infinity")
+    elif kind == "saturate":
+        need(0 < x <= 1e9, "takes a limit > 0, at most 1e9")
     elif kind == "payload":
         need(0 <= x <= 100, "takes 0 to 100 kg")
     elif kind == "friction":

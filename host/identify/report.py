@@ -128,6 +128,9 @@ def _check_experiment_folder(place: Path) -> None:
                            "remove the link, or give another --out")  # fmt: skip
     if not os.path.isdir(place):
         return  # absent (made), or a file there: make_folder says so
+    for name in (*EXPERIMENT_FILES, "traj.tra.json", "aaact.c", "aaaref.c", "aaact.c.json", "aaact.c.rec.npz"):
+        check_replaceable(place / name)  # a FIFO or folder there refused before any is written (the fourteenth
+        # probe: a FIFO aaact.c was refused after the lab files were written beside it)
     theirs = [name for name in EXPERIMENT_FILES if os.path.lexists(place / name)]
     if theirs and not _oneshot_excitation_in(place):
         raise LabFileError(f"{place}: holds {', '.join(theirs)} that no identify oneshot experiment wrote (no "

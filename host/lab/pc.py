@@ -43,7 +43,7 @@ from nsklab.host.lab import files as labfiles
 from nsklab.host.lab.record import emulator_version, record_bytes, record_name, sidecar_name
 from nsklab.plant import NSKArm
 from nsklab.traj import safefile
-from nsklab.traj.atomic import make_folder, stream_error, write_bytes, write_generation, write_text
+from nsklab.traj.atomic import check_replaceable, make_folder, stream_error, write_bytes, write_generation, write_text
 from nsklab.traj.safefile import resolved
 
 
@@ -77,6 +77,11 @@ def _write_set(folder: Path, overwrite: bool, written: list) -> None:
     def want(name):
         return overwrite or not (folder / name).exists()
 
+    for name in ("address.c", "addresss.c", "aaa.c", "traj.tra"):  # all checked before any is written (the
+        if want(name):  # fourteenth probe: `init --force` with a FIFO traj.tra wrote address.c and addresss.c, then
+            check_replaceable(folder / name)  # refused)
+    if want("traj.tra"):
+        check_replaceable(traj.tra.points_name(folder / "traj.tra"))
     if want("address.c"):
         write_address_c(folder / "address.c")
         written.append("address.c")

@@ -178,7 +178,7 @@ def test_a_toml_spec_with_a_byte_order_mark_is_read(tmp_path):
         pass
 
     assert loads("\ufeff[base]\ncycles = 2\n", "s.toml", "spec", Refused) == {"base": {"cycles": 2}}
-    with pytest.raises(Refused, match="s.toml: not a TOML spec"):
+    with pytest.raises(Refused, match="s.toml: starts with two byte-order marks"):
         loads("\ufeff\ufeff[base]\n", "s.toml", "spec", Refused)
 
 
@@ -360,3 +360,46 @@ def test_a_long_paste_cleared_with_ctrl_u_leaves_the_next_command_and_the_ticks(
         assert float(child.match.group(1)) < 1000, child.match.group(0)
     finally:
         child.close(force=True)
+
+
+def test_a_json_file_with_two_byte_order_marks_is_said_in_our_words(tmp_path):
+    """Fourteenth probe: two BOMs gave json's "decode using utf-8-sig"."""
+    from nsklab.traj import LabFileError
+    from nsklab.traj.safefile import read_json
+
+    (tmp_path / "bb.json").write_text("\ufeff\ufeff{}", encoding="utf-8")
+    with pytest.raises(LabFileError, match="bb.json: starts with two byte-order marks; save it as UTF-8"):
+        read_json(tmp_path / "bb.json", 1000, 8)
+    (tmp_path / "b.json").write_text("\ufeff{}", encoding="utf-8")
+    assert read_json(tmp_path / "b.json", 1000, 8) == {}
+
+
+@pytest.mark.parametrize("fault", ["resolver1:quantise=1e-310@0", "dac1:quantise=5e-324", "motor1:quantise=1e-7"])
+def test_a_quantise_step_too_small_to_round_by_is_refused(lab, fault):
+    """Fourteenth probe: a subnormal quantise step passed the check (> 0) and
+    stopped the run with Python's "cannot convert float infinity to integer"."""
+    code, out, err = rpl("run", "--cycles", "1", "--no-upload", "--fault", fault, cwd=lab)
+    assert code == 2 and "takes a step from 1e-6 to 1e9" in err, err
+
+
+def test_a_refused_init_force_writes_none_of_the_set(tmp_path):
+    """Fourteenth probe: `rpl init --force` with traj.tra a FIFO refused it,
+    having rewritten address.c and addresss.c first (an edited gain lost)."""
+    assert rpl("init", cwd=tmp_path)[0] == 0
+    edited = (tmp_path / "addresss.c").read_text().replace("2040", "1234")
+    (tmp_path / "addresss.c").write_text(edited)
+    (tmp_path / "traj.tra").unlink()
+    os.mkfifo(tmp_path / "traj.tra")
+    code, out, err = rpl("init", "--force", ".", cwd=tmp_path)
+    assert code == 2 and "traj.tra: is a FIFO" in err, err
+    assert (tmp_path / "addresss.c").read_text() == edited
+
+
+def test_a_refused_oneshot_leaves_no_lab_files_in_its_experiment_folder(tmp_path):
+    """Fourteenth probe: a FIFO as DIR/experiment/aaact.c was refused after
+    the experiment's aaa.c, addresss.c and traj.tra were written beside it."""
+    (tmp_path / "io" / "experiment").mkdir(parents=True)
+    os.mkfifo(tmp_path / "io" / "experiment" / "aaact.c")
+    code, out, err = rpl("identify", "oneshot", "--link", "1", "--out", "io", cwd=tmp_path)
+    assert code == 2 and "aaact.c: is a FIFO" in err, err
+    assert sorted(p.name for p in (tmp_path / "io" / "experiment").iterdir()) == ["aaact.c"]
