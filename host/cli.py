@@ -195,6 +195,14 @@ def _file_name(text: str) -> str:
     return text
 
 
+def _folder_name(text: str) -> str:
+    """A folder named on the command line, as given; a blank name is none (the fifteenth probe: `--workdir ''`
+    was the current folder, unsaid)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"{text!r} is no folder name; name a folder (. for this one)")
+    return text
+
+
 def _whole(text: str) -> int:
     """A whole number as C's strtol reads its digits (exact, however many:
     the option's own range then says if it is too large), or a decimal form
@@ -717,7 +725,12 @@ def build_parser() -> argparse.ArgumentParser:
     sh = sub.add_parser("shell", help="the interactive lab PC (F-keys, F12, strip chart)",
                         description="The lab PC: F1-F10 select controllers, F12 saves, commands with completion; "
                         "'help' inside lists them.")  # fmt: skip
-    sh.add_argument("--workdir", default=".", help="working folder with the lab files (default .; written when empty)")
+    sh.add_argument(
+        "--workdir",
+        default=".",
+        type=_folder_name,
+        help="working folder with the lab files (default .; written when empty)",
+    )
     sh.add_argument("--speed", type=_speed, default=1.0, help="times real time, or 'max' (default 1)")
     sh.add_argument("--impl", choices=["c", "reference"], default="c", help="firmware implementation (default c)")
     sh.add_argument("--friction", default="lugre", help="plant friction model (default lugre)")
@@ -739,7 +752,9 @@ def build_parser() -> argparse.ArgumentParser:
     _table_options(rn)
     rn.add_argument("--out", default="aaact.c",
                     help="upload file (default aaact.c, table aaaref.c; NAME.aaaref.c beside another)")  # fmt: skip
-    rn.add_argument("--workdir", default=".", help="working folder (default .; missing lab files are written)")
+    rn.add_argument(
+        "--workdir", default=".", type=_folder_name, help="working folder (default .; missing lab files are written)"
+    )
     rn.add_argument("--stage", action="append", default=[], metavar="DECLARATION",
                     help="a tick stage, e.g. 'ResolverOffset(link=1, counts=1000)' or 'DacGain(link=2, gain=0.8)'; "
                     "repeatable (default none)")  # fmt: skip
@@ -761,9 +776,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="list every parameter (--set names, these options): unit, range, default")  # fmt: skip
     rn.add_argument("--list-controllers", action="store_true", help="list the firmware's control laws, and exit")
     rn.add_argument("--no-upload", action="store_true", help="run only: write no lab files")
-    rn.add_argument("--friction-params", default=None, metavar="PARAMS.json",
+    rn.add_argument("--friction-params", default=None, metavar="PARAMS.json", type=_file_name,
                     help="identified LuGre parameters into the firmware's Fc, Fs, inv_vs of both links")  # fmt: skip
-    rn.add_argument("--plant-friction", default=None, metavar="PARAMS.json",
+    rn.add_argument("--plant-friction", default=None, metavar="PARAMS.json", type=_file_name,
                     help="the emulated plant's LuGre parameters (identified.json's schema)")  # fmt: skip
     rn.set_defaults(run=_run)
 
@@ -828,7 +843,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--chunk", type=_whole, default=None,
                     help="instances a batch, at most 10000 (default: the points split evenly over the workers, "
                     "at most 1000, about 190 MB)")  # fmt: skip
-    sw.add_argument("--workdir", default=".", help="where traj.tra files of the spec are (default .)")
+    sw.add_argument(
+        "--workdir", default=".", type=_folder_name, help="where traj.tra files of the spec are (default .)"
+    )
     sw.add_argument("--dask", default=None, metavar="ADDRESS",
                     help="send the chunks to a Dask scheduler at ADDRESS, or 'local' for a LocalCluster")  # fmt: skip
     sw.add_argument("--resume", action="store_true", help="run only the chunks DIR/chunks does not hold yet")
@@ -852,10 +869,11 @@ def build_parser() -> argparse.ArgumentParser:
     idp.add_argument(
         "--true",
         default=None,
+        type=_file_name,
         metavar="PARAMS.json",
         help="the emulated plant's LuGre parameters (with --from-log: what the table compares with)",
     )
-    idp.add_argument("--workdir", default=".", help="the folder --true is read in (default .)")
+    idp.add_argument("--workdir", default=".", type=_folder_name, help="the folder --true is read in (default .)")
     idp.add_argument("--noise", type=_c_float, default=0.0, metavar="COUNTS",
                      help="resolver noise, standard deviation [counts] (default 0)")  # fmt: skip
     idp.add_argument(

@@ -403,3 +403,23 @@ def test_a_refused_oneshot_leaves_no_lab_files_in_its_experiment_folder(tmp_path
     code, out, err = rpl("identify", "oneshot", "--link", "1", "--out", "io", cwd=tmp_path)
     assert code == 2 and "aaact.c: is a FIFO" in err, err
     assert sorted(p.name for p in (tmp_path / "io" / "experiment").iterdir()) == ["aaact.c"]
+
+
+@pytest.mark.parametrize(
+    "args, said",
+    [
+        (["run", "--cycles", "1", "--plant-friction", ""], "'' is no file name"),
+        (["run", "--cycles", "1", "--friction-params", ""], "'' is no file name"),
+        (["identify", "oneshot", "--link", "1", "--true", ""], "'' is no file name"),
+        (["run", "--cycles", "1", "--workdir", ""], "'' is no folder name"),
+        (["sweep", "s.toml", "--out", "o", "--workdir", " "], "' ' is no folder name"),
+    ],
+)
+def test_an_empty_name_is_refused_not_taken_as_not_given(lab, args, said):
+    """Fifteenth probe: `--plant-friction ''`, `--friction-params ''` and
+    `--true ''` ran as if not given, `--workdir ''` in the current folder,
+    while `--traj ''` was refused: a script's empty variable went unsaid."""
+    before = sorted(p.name for p in lab.iterdir())
+    code, out, err = rpl(*args, cwd=lab)
+    assert code == 2 and said in err, err
+    assert sorted(p.name for p in lab.iterdir()) == before
