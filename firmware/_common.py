@@ -292,9 +292,9 @@ def stage_file(path, data: bytes | str) -> str:
     name.  os.replace(tmp, path) then puts it in place atomically.  A
     failure (a read-only folder, a full disk) leaves no file and raises
     WriteFailed naming `path`."""
-    if isinstance(data, str):
-        data = data.encode("utf-8")
-    path = os.fspath(path)
+    if isinstance(data, str):  # a file name that is not UTF-8 (a Latin-1 folder's), quoted in the text, is written
+        data = data.encode("utf-8", "surrogateescape")  # as its own bytes (the fifteenth probe: identified.md's
+    path = os.fspath(path)  # UnicodeEncodeError lost the fit, exit 70)
     check_file_name(path)
     folder = os.path.dirname(os.path.abspath(path))
     try:

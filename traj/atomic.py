@@ -32,6 +32,10 @@ def make_folder(path) -> None:
         raise LabFileError(f"{os.fspath(path)}: exists and is not a folder") from None
     except OSError as exc:
         raise write_failed(path, exc) from None
+    except RecursionError:  # os.makedirs recurses once a folder (the fifteenth probe: 1100 levels, exit 70)
+        depth = os.fspath(path).count(os.sep) + 1
+        raise LabFileError(f"{os.fspath(path)}: a path of {depth} folders, too deep to make; give a shorter one"
+                           ) from None  # fmt: skip
 
 
 @contextlib.contextmanager

@@ -27,7 +27,7 @@ from prompt_toolkit.buffer import Buffer
 from prompt_toolkit.completion import Completer, Completion, PathCompleter
 from prompt_toolkit.data_structures import Point
 from prompt_toolkit.document import Document
-from prompt_toolkit.key_binding import KeyBindings
+from prompt_toolkit.key_binding import KeyBindings, merge_key_bindings
 from prompt_toolkit.keys import Keys
 from prompt_toolkit.layout import HSplit, Layout, Window
 from prompt_toolkit.layout.controls import BufferControl, FormattedTextControl
@@ -257,6 +257,13 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
             finally:
                 dropping[0] = False
 
+    line_keys = KeyBindings()
+
+    @line_keys.add("c-u")  # emacs's unix-line-discard, and the line is a new one even when the overlong one's
+    def _(event):  # reset had left it empty (the fifteenth probe: 50 000 pasted, Ctrl-U, and `get` was dropped)
+        overlong[0] = False
+        event.current_buffer.delete_before_cursor(count=len(event.current_buffer.document.text_before_cursor))
+
     def on_change(buffer: Buffer) -> None:
         """A line the user clears (Ctrl-U, Ctrl-C, backspace to its start) is a new line: the next
         command typed is no part of the overlong one (the fourteenth probe: it was dropped with it)."""
@@ -323,7 +330,7 @@ def build_app(session: LabPC, input=None, output=None, chart_height: int = 12,
     )
     app = Application(
         layout=Layout(body, focused_element=buffer),
-        key_bindings=make_key_bindings(state, leave, recorder),
+        key_bindings=merge_key_bindings([make_key_bindings(state, leave, recorder), line_keys]),
         style=STYLE,
         full_screen=True,
         refresh_interval=0.2,
@@ -359,6 +366,24 @@ def _without_paste_marks(data: str) -> str:
         for mark in PASTE_MARKS:
             data = data.replace(mark, "")
     return data
+
+
+_ALT_KEY = re.compile(r"\x1b(?=[^\x00-\x1f\x1b\[O\x7f])")  # an Alt-key's ESC: one before a plain character
+
+
+def _past_the_alt_keys_of_a_read(data: str) -> str:
+    """`data` with the ESC of each Alt-key past the first ESCAPES_PER_READ
+    dropped, its key then typed as a plain one: a pasted blob of Alt-keys
+    (ESC x * 50 000) cost prompt-toolkit's parser and key processor seconds,
+    the DSP's ticks late (the fifteenth probe).  Typed, a read holds one."""
+    seen = 0
+
+    def kept(match) -> str:
+        nonlocal seen
+        seen += 1
+        return match.group() if seen <= ESCAPES_PER_READ else ""
+
+    return _ALT_KEY.sub(kept, data) if data.count("\x1b") > ESCAPES_PER_READ else data
 
 
 class EscapeBound:
@@ -425,7 +450,7 @@ class EscapeBound:
         return held
 
 
-ESCAPES_PER_READ = 16  # Escape keys (a lone Esc, an Alt-key's first half) one read gives on; typed, a read has one
+ESCAPES_PER_READ = 4  # Escape keys (a lone Esc, an Alt-key's first half) one read gives on; typed, a read has one
 
 
 class TypedRuns:
@@ -487,7 +512,7 @@ def _paste_as_typed(input) -> None:
     parser.feed_key_callback = runs.key
 
     def typed_feed(data: str) -> None:
-        feed(bound.feed(data))
+        feed(_past_the_alt_keys_of_a_read(bound.feed(data)))
         runs.end_of_read()
 
     def flush_held() -> None:

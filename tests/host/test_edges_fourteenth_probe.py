@@ -423,3 +423,37 @@ def test_an_empty_name_is_refused_not_taken_as_not_given(lab, args, said):
     code, out, err = rpl(*args, cwd=lab)
     assert code == 2 and said in err, err
     assert sorted(p.name for p in lab.iterdir()) == before
+
+
+def test_a_path_too_deep_for_makedirs_is_refused_in_one_line(tmp_path):
+    """Fifteenth probe: `rpl init` (run --workdir, sweep --out, identify
+    --out, plot --out) with a path of 1100 folders, 2.2 kB and legal, was
+    os.makedirs' RecursionError, exit 70."""
+    deep = "k/" * 1100 + "o"
+    code, out, err = rpl("init", deep, cwd=tmp_path)
+    assert code == 2 and "a path of 1101 folders, too deep to make; give a shorter one" in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_text_quoting_a_name_that_is_not_utf8_is_written_with_its_bytes(tmp_path):
+    """Fifteenth probe: identified.md naming an --out folder `id\\xff` (a
+    Latin-1 name, decoded by Python as a surrogate) was a UnicodeEncodeError,
+    exit 70, the fit lost.  The name is written as its own bytes."""
+    from nsklab.traj.atomic import write_text
+
+    name = os.fsdecode(b"id\xff")
+    write_text(tmp_path / "identified.md", f"# results in {name}\n")
+    assert (tmp_path / "identified.md").read_bytes() == b"# results in id\xff\n"
+
+
+def test_ctrl_u_after_an_overlong_line_reset_to_empty_takes_the_next_command(tmp_path):
+    """Fifteenth probe: a pasted line that passed MAX_LINE exactly at a read's
+    end left the line empty; Ctrl-U then changed nothing and the command
+    typed after it was dropped with the overlong line."""
+    from nsklab.host.lab.pc import LabPC, init_workdir
+    from nsklab.host.shell import MAX_LINE
+    from tests.host.test_shell import run_app
+
+    init_workdir(tmp_path)
+    log, code = run_app(LabPC(tmp_path, speed=50.0), ["x" * (MAX_LINE + 1), "\x15get VF_kp1\r"])
+    assert code == "bye" and any(line.startswith("VF_kp1 = 2040") for line in log), log[-10:]
