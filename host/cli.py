@@ -295,7 +295,6 @@ def _run(args) -> str | int:
 
     from nsklab.host.core.parameters import EXPERIMENT
     from nsklab.host.core.spec import ExperimentSpec
-    from nsklab.host.lab.pc import RescueFailed, UploadFailed, run_in_workdir
     from nsklab.traj import safefile
 
     if args.traj not in ("sin", "circle"):  # --traj names a file of the working folder (as every input)
@@ -357,6 +356,19 @@ def _run(args) -> str | int:
         previous, put_back = None, forward_stop_signals(on_sigint)  # run between two ticks, what was saved kept
     else:
         previous, put_back = signal.signal(signal.SIGINT, on_sigint), None
+    try:  # the handler stays till the report is out: a Ctrl-C as the table is written is said as after the last
+        return _run_and_report(args, spec, bar, interrupt)  # tick (the fifteenth probe: a bare "interrupted", 130)
+    finally:
+        if put_back is None:
+            signal.signal(signal.SIGINT, previous)
+        else:
+            put_back()
+
+
+def _run_and_report(args, spec, bar, interrupt) -> int:
+    """rpl run's experiment, its upload and its table; the exit status."""
+    from nsklab.host.lab.pc import RescueFailed, UploadFailed, run_in_workdir
+
     try:
         plans = [p if os.path.isabs(p) else os.path.join(args.workdir, p) for p in args.faults]
         plans += [os.path.join(args.workdir, f) for f in (args.friction_params, args.plant_friction) if f]  # inputs
@@ -369,10 +381,6 @@ def _run(args) -> str | int:
         sys.stderr.write(f"rpl: {_one_line(exc)}\n")
         return EXIT_LOST
     finally:
-        if put_back is None:
-            signal.signal(signal.SIGINT, previous)
-        else:
-            put_back()
         bar.close()
     if args.json:
         sys.stdout.write(json.dumps(run_json(result), sort_keys=True) + "\n")

@@ -457,3 +457,22 @@ def test_ctrl_u_after_an_overlong_line_reset_to_empty_takes_the_next_command(tmp
     init_workdir(tmp_path)
     log, code = run_app(LabPC(tmp_path, speed=50.0), ["x" * (MAX_LINE + 1), "\x15get VF_kp1\r"])
     assert code == "bye" and any(line.startswith("VF_kp1 = 2040") for line in log), log[-10:]
+
+
+def test_a_ctrl_c_as_the_runs_table_is_written_is_said_as_after_its_last_tick(lab, monkeypatch):
+    """Fifteenth probe: a SIGTERM just after `rpl run`'s table (21 of 40
+    tries) was a bare "rpl: interrupted": the run's handler was put back
+    before its report.  It stays till the report is out."""
+    from nsklab.host import cli
+
+    real = cli._run_text
+
+    def written_under_a_ctrl_c(result, args):
+        os.kill(os.getpid(), signal.SIGINT)
+        sum(range(100_000))  # the handler runs here
+        return real(result, args)
+
+    monkeypatch.setattr(cli, "_run_text", written_under_a_ctrl_c)
+    code, out, err = rpl("run", "--cycles", "1", "--no-upload", cwd=lab)
+    assert code == 130 and "interrupted after the run's last tick: the run is complete" in err, err
+    assert "2-norm" in out
