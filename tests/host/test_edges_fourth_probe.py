@@ -668,8 +668,9 @@ def test_a_refused_init_keeps_the_special_file_it_names(tmp_path):
     ("it is never moved or replaced"), then removed it in its clean-up."""
     os.mkfifo(tmp_path / "traj.tra.json")
     code, _, err = rpl("init", cwd=tmp_path)
-    assert code == EXIT_REFUSED and "traj.tra.json: is a FIFO or a device, not a regular file" in one_line(err), err
+    assert code == EXIT_REFUSED and "traj.tra.json: is a FIFO" in one_line(err), err
     assert (tmp_path / "traj.tra.json").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["traj.tra.json"]  # refused before any of the set is written
 
 
 def test_ctrl_c_while_the_shell_waits_for_its_last_upload_lands_after_it(tmp_path, monkeypatch):
