@@ -1034,17 +1034,7 @@ def _main(argv) -> int:
     return 0
 
 
-if __name__ == "__main__":  # python -m nsklab.host.cli: as the console entry (nsklab.host.entry) ends
-    from nsklab.host import interrupts
-    from nsklab.host.interrupts import keep_ctrl_c_raised_in_callbacks, quiet_for_the_exit
+if __name__ == "__main__":  # python -m nsklab.host.cli: the console entry's own guard and end (nsklab.host.entry)
+    from nsklab.host.entry import main as entry_main
 
-    keep_ctrl_c_raised_in_callbacks()
-    status = main()
-    interrupts.COMMAND_DONE = True
-    while True:  # the command is done: a signal in the interpreter's exit is moot (nsklab.host.entry.main)
-        try:
-            quiet_for_the_exit()
-            break
-        except KeyboardInterrupt:
-            continue
-    sys.exit(status)
+    sys.exit(entry_main())

@@ -151,19 +151,14 @@ def quiet_for_the_exit() -> None:
     its status is what it returns, whatever comes in the interpreter's
     exit (a signal's own end there reported a complete command as killed,
     143, the tenth probe; a Python handler is no answer: the interpreter's
-    finalisation puts the system's back first, the eleventh).  A signal
-    whose Python handler runs between two of these calls (a SIGTERM
-    answered as Ctrl-C raises KeyboardInterrupt once SIGINT is ignored) is
-    dropped here and the setting goes on: the thirteenth probe, a SIGTERM
-    there gave Python's traceback, or killed the command as it ended (2 of
-    28 tries)."""
-    while True:
-        try:
-            for signum in (*STOP_SIGNALS, signal.SIGINT):
-                signal.signal(signum, signal.SIG_IGN)
-            return
-        except KeyboardInterrupt:
-            continue
+    finalisation puts the system's back first, the eleventh).  Called in
+    a loop that drops a KeyboardInterrupt and calls again (the entry's): a
+    signal's Python handler can run between two of these settings, or as
+    this function is entered (the thirteenth and fourteenth probes: a
+    SIGTERM there gave Python's traceback, or killed the command as it
+    ended)."""
+    for signum in (*STOP_SIGNALS, signal.SIGINT):
+        signal.signal(signum, signal.SIG_IGN)
 
 
 def default_stop_signals() -> None:

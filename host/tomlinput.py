@@ -17,6 +17,7 @@ import re
 import tomllib
 
 from nsklab.traj.cformat import Underflow, toml_float
+from nsklab.traj.safefile import past_byte_order_mark
 
 MAX_KEY_PARTS = 8
 """Parts of a key's path, its table's header included ([base] plant.lugre.link1.beta2 is 5)."""
@@ -101,10 +102,7 @@ def loads(text: str, path, what: str, error) -> dict:
     `error` (the caller's refusal kind) naming the file and the reason.  One
     byte-order mark at its start is skipped, as JSON's is (safefile.read_json;
     Notepad writes one; tomllib calls it an "Invalid statement")."""
-    if text.startswith("\ufeff"):
-        text = text[1:]
-    if text.startswith("\ufeff"):
-        raise error(f"{path}: starts with two byte-order marks; save it as UTF-8 (with one mark, or none)")
+    text = past_byte_order_mark(text, path, error)
     if longest_key_path(text) > MAX_KEY_PARTS:
         raise error(f"{path}: not a TOML {what} (a key of more than {MAX_KEY_PARTS} dotted parts, its table's "
                     "included)")  # fmt: skip

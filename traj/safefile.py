@@ -223,16 +223,24 @@ def json_depth(text: str) -> int:
 MAX_INT_DIGITS = 308  # a whole number of 308 digits is below 1e308: a float holds it
 
 
+def past_byte_order_mark(text: str, name, error=LabFileError) -> str:
+    """`text` past one UTF-8 byte-order mark at its start, as some editors
+    save (Notepad); two are `error` naming the file (the fourteenth probe:
+    the parser's own words)."""
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    if text.startswith("\ufeff"):
+        raise error(f"{os.fspath(name)}: starts with two byte-order marks; save it as UTF-8 (with one mark, or none)")
+    return text
+
+
 def read_json(path, limit: int, max_depth: int, folder=None, what: str = "the file"):
     """The JSON value of `path`, bounded in size, in nesting depth and in
     the digits of a whole number (no more than a float holds); a
     LabFileError naming the file (and the line) otherwise."""
     text = read_text(path, limit, folder, what)
     name = os.fspath(path)
-    if text.startswith("\ufeff"):  # a UTF-8 byte-order mark, as some editors save (the eleventh probe: json's own
-        text = text[1:]  # "decode using utf-8-sig" was the message): read past it
-    if text.startswith("\ufeff"):  # json's words again (the fourteenth probe)
-        raise LabFileError(f"{name}: starts with two byte-order marks; save it as UTF-8 (with one mark, or none)")
+    text = past_byte_order_mark(text, name)  # the eleventh probe: json's own "decode using utf-8-sig"
     depth = json_depth(text)
     if depth > max_depth:
         raise LabFileError(f"{name}: nested {depth} deep; {what} nests at most {max_depth} deep")

@@ -7,6 +7,7 @@ import signal
 import pytest
 
 from tests.host.test_edges_final_probe import rpl
+from tests.host.test_edges_tenth_probe import started_ignoring
 
 SIGNALS = {"SIGINT": signal.SIGINT, "SIGTERM": signal.SIGTERM, "SIGHUP": signal.SIGHUP}
 
@@ -226,18 +227,6 @@ def test_a_true_value_too_small_for_a_percentage_gives_the_difference():
     finite()
 
 
-def _started_ignoring_ctrl_c(args, cwd):
-    """`rpl ARGS &` as a shell script starts it: SIGINT ignored, its own process group here (to signal it alone)."""
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    launcher = Path(sys.executable).with_name("rpl")
-    return subprocess.Popen([str(launcher), *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))  # fmt: skip
-
-
 @pytest.mark.parametrize("command", [["run", "--cycles", "4", "--speed", "2"],
                                      ["sweep", "s.toml", "--out", "sw", "--workers", "1", "--chunk", "1"]])  # fmt: skip
 def test_a_command_started_ignoring_ctrl_c_keeps_ignoring_it_and_ends_on_sigterm(tmp_path, command):
@@ -250,7 +239,7 @@ def test_a_command_started_ignoring_ctrl_c_keeps_ignoring_it_and_ends_on_sigterm
 
     assert rpl("init", cwd=tmp_path)[0] == 0
     (tmp_path / "s.toml").write_text('[base]\ncycles = 4000\n[grid]\ncontroller = ["PD", "CT", "ACD"]\n')
-    child = _started_ignoring_ctrl_c(command, tmp_path)
+    child = started_ignoring(signal.SIGINT, command, tmp_path)  # as `rpl ARGS &` in a shell script
     try:
         time.sleep(3.0)  # past the imports and into the run
         os.killpg(child.pid, signal.SIGINT)

@@ -147,9 +147,10 @@ def test_a_traj_tra_number_is_read_as_fscanf_reads_it_into_a_float():
         parse_tra("3.5e38 0 0 0 0 0\n")
 
 
-def _started_ignoring_sighup(args, cwd):
-    """`rpl ARGS` started as `nohup rpl ARGS` starts it: SIGHUP ignored, in
-    a process group of its own (a terminal's hang-up goes to the group)."""
+def started_ignoring(signum, args, cwd):
+    """`rpl ARGS` through the console command, started with `signum`
+    ignored, in a process group of its own (a terminal's hang-up goes to the
+    group; to signal it alone)."""
     import signal
     import subprocess
     import sys
@@ -158,7 +159,14 @@ def _started_ignoring_sighup(args, cwd):
     launcher = Path(sys.executable).with_name("rpl")
     return subprocess.Popen([str(launcher), *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_IGN))  # fmt: skip
+                            preexec_fn=lambda: signal.signal(signum, signal.SIG_IGN))  # fmt: skip
+
+
+def _started_ignoring_sighup(args, cwd):
+    """`rpl ARGS` started as `nohup rpl ARGS` starts it: SIGHUP ignored."""
+    import signal
+
+    return started_ignoring(signal.SIGHUP, args, cwd)
 
 
 @pytest.mark.parametrize("command", [["run", "--cycles", "3", "--speed", "1", "--no-upload"],
